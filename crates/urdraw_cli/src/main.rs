@@ -1,0 +1,56 @@
+//! The `urdraw` command line: kinematics queries now, drawing tasks on top of them.
+
+mod args;
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use crate::args::{Cli, Command};
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Fk(args) => commands::kin::fk(args),
+        Command::Ik(args) => commands::kin::ik(args),
+        Command::Jacobian(args) => commands::kin::jacobian(args),
+    }
+}
+
+/// Clap's usage errors, folded onto one line (help and version pass through as they are).
+fn parse_args() -> Result<Cli, ExitCode> {
+    match Cli::try_parse() {
+        Ok(cli) => Ok(cli),
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            Err(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            let text = e.render().to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+                .map(|l| l.strip_prefix("error: ").unwrap_or(l))
+                .collect();
+            eprintln!("urdraw: error: {}", message.join("; "));
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match parse_args() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the error and its causes, joined.
+            let message = format!("{e:#}").replace('\n', " ");
+            eprintln!("urdraw: error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}

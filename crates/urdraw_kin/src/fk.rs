@@ -1,0 +1,158 @@
+//! Forward kinematics: `T_base_tool0(q)`, any TCP, and every joint frame's origin.
+//!
+//! For the UR layout ([`Structure::Ur`]) the frames are written out in closed form from six
+//! sine/cosine pairs (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`): no 4×4 products. Any other
+//! D-H table goes through the general chain `R_i = R_{i−1}·Rz(θ_i)·Rx(α_i)`,
+//! `o_i = o_{i−1} + d_i·z_{i−1} + a_i·x_i`.
+
+use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+
+use crate::frame::{Base, Point, Pose, Tcp, Tool0};
+use crate::math::{JointVector, Mat3, Vec3, sin_cos};
+use crate::model::{DhModel, Structure};
+
+/// Every D-H frame of a configuration, in `base`: the data that FK, the Jacobians and the
+/// safety checks share.
+#[derive(Clone, Copy, Debug)]
+pub struct Chain {
+    /// `z_{i}` for `i = 0..6`: joint `i+1` turns about `z[i]` (unit vectors in `base`).
+    pub z: [Vec3; 6],
+    /// `o_{i}` for `i = 0..=6`: the origin of D-H frame `i` in `base`, metres (`o[0]` is the
+    /// base origin, `o[6]` the flange).
+    pub origin_m: [Vec3; 7],
+    /// The flange's rotation in `base` (columns: tool0's axes).
+    pub rotation_tool0: Mat3,
+}
+
+impl Chain {
+    /// The flange pose.
+    pub fn base_from_tool0(&self) -> Pose<Base, Tool0> {
+        Pose::from_isometry(IsometryMatrix3::from_parts(
+            Translation3::from(self.origin_m[6]),
+            Rotation3::from_matrix_unchecked(self.rotation_tool0),
+        ))
+    }
+
+    /// The origins of D-H frames 1..=6 (the joint frames the safety checks use), in `base`.
+    pub fn joint_origins(&self) -> [Point<Base>; 6] {
+        std::array::from_fn(|i| Point::new(self.origin_m[i + 1]))
+    }
+}
+
+/// All D-H frames of configuration `q` (rad).
+#[inline]
+pub fn chain(model: &DhModel, q: &JointVector) -> Chain {
+    match model.structure() {
+        Structure::Ur => chain_ur(model, q),
+        Structure::General => chain_general(model, q),
+    }
+}
+
+/// `T_base_tool0(q)`: the flange pose in `base` (SPEC §2).
+#[inline]
+pub fn base_from_tool0(model: &DhModel, q: &JointVector) -> Pose<Base, Tool0> {
+    chain(model, q).base_from_tool0()
+}
+
+/// `T_base_tcp(q) = T_base_tool0(q) · T_tool0_tcp`.
+#[inline]
+pub fn base_from_tcp(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &JointVector,
+) -> Pose<Base, Tcp> {
+    base_from_tool0(model, q) * *tool0_from_tcp
+}
+
+/// The origins of D-H frames 1..=6 in `base`, metres.
+pub fn joint_origins(model: &DhModel, q: &JointVector) -> [Point<Base>; 6] {
+    chain(model, q).joint_origins()
+}
+
+fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
+    let a = model.a_m();
+    let d = model.d_m();
+    let (a2, a3) = (a[1], a[2]);
+    let (d1, d4, d5, d6) = (d[0], d[3], d[4], d[5]);
+    let (s1, c1) = sin_cos(q[0]);
+    let (s2, c2) = sin_cos(q[1]);
+    let q23 = q[1] + q[2];
+    let (s23, c23) = sin_cos(q23);
+    let (s234, c234) = sin_cos(q23 + q[3]);
+    let (s5, c5) = sin_cos(q[4]);
+    let (s6, c6) = sin_cos(q[5]);
+
+    // Frames 1..3 turn about the same horizontal axis y4 = (s1, −c1, 0).
+    let z1 = Vec3::new(s1, -c1, 0.0);
+    let x2 = Vec3::new(c1 * c2, s1 * c2, s2);
+    let x3 = Vec3::new(c1 * c23, s1 * c23, s23);
+    let x4 = Vec3::new(c1 * c234, s1 * c234, s234);
+    let z4 = Vec3::new(c1 * s234, s1 * s234, -c234);
+    let y4 = z1;
+    // Frame 5: x5 = c5·x4 + s5·y4, y5 = −z4, z5 = −s5·x4 + c5·y4.
+    let x5 = x4 * c5 + y4 * s5;
+    let y5 = -z4;
+    let z5 = y4 * c5 - x4 * s5;
+    // Frame 6: x6 = c6·x5 + s6·y5, y6 = −s6·x5 + c6·y5, z6 = z5.
+    let x6 = x5 * c6 + y5 * s6;
+    let y6 = y5 * c6 - x5 * s6;
+
+    let o1 = Vec3::new(0.0, 0.0, d1);
+    let o2 = o1 + x2 * a2;
+    let o3 = o2 + x3 * a3;
+    let o4 = o3 + z1 * d4;
+    let o5 = o4 + z4 * d5;
+    let o6 = o5 + z5 * d6;
+    Chain {
+        z: [Vec3::z(), z1, z1, z1, z4, z5],
+        origin_m: [Vec3::zeros(), o1, o2, o3, o4, o5, o6],
+        rotation_tool0: Mat3::from_columns(&[x6, y6, z5]),
+    }
+}
+
+fn chain_general(model: &DhModel, q: &JointVector) -> Chain {
+    let mut r = Mat3::identity();
+    let mut o = Vec3::zeros();
+    let mut z = [Vec3::z(); 6];
+    let mut origin_m = [Vec3::zeros(); 7];
+    for i in 0..6 {
+        z[i] = r.column(2).into_owned();
+        let (s, c) = sin_cos(q[i] + model.theta_offset_rad()[i]);
+        let (sa, ca) = sin_cos(model.alpha_rad()[i]);
+        let local = Mat3::new(c, -s * ca, s * sa, s, c * ca, -c * sa, 0.0, sa, ca);
+        let z_prev = z[i];
+        r *= local;
+        o += z_prev * model.d_m()[i] + r.column(0) * model.a_m()[i];
+        origin_m[i + 1] = o;
+    }
+    Chain {
+        z,
+        origin_m,
+        rotation_tool0: r,
+    }
+}
+
+/// One standard D-H matrix `A_i` (SPEC §2), as a plain 4×4 product of the textbook formula.
+/// Slow; for tests and cross-checks.
+pub fn dh_matrix(theta_rad: f64, d_m: f64, a_m: f64, alpha_rad: f64) -> nalgebra::Matrix4<f64> {
+    let (s, c) = theta_rad.sin_cos();
+    let (sa, ca) = alpha_rad.sin_cos();
+    nalgebra::Matrix4::new(
+        c,
+        -s * ca,
+        s * sa,
+        a_m * c,
+        s,
+        c * ca,
+        -c * sa,
+        a_m * s,
+        0.0,
+        sa,
+        ca,
+        d_m,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    )
+}

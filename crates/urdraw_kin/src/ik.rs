@@ -1,0 +1,454 @@
+//! Inverse kinematics: every real solution of a flange or TCP pose, each with its branch, and
+//! the selection of the one nearest the current joints (SPEC §3).
+//!
+//! # Algorithm (UR layout)
+//!
+//! With `o5 = p − d6·z6` the wrist centre:
+//! 1. `θ1`: `o5·(s1, −c1, 0) = d4` gives `θ1 = atan2(o5y, o5x) + atan2(d4, ±sqrt(ρ² − d4²))`
+//!    (shoulder branch);
+//! 2. `θ5`: `cos θ5 = z6·y4`, `|sin θ5| = |z6 × y4|` with `y4 = (s1, −c1, 0)` (wrist branch);
+//! 3. `θ6 = atan2(−y6·y4 / s5, x6·y4 / s5)`;
+//! 4. `θ2+θ3+θ4` from `x4 = c5·x5 − s5·z6`, `x5 = c6·x6 − s6·y6`;
+//! 5. `θ2`, `θ3`: the planar two-link problem for the origin of frame 4 (elbow branch).
+//!
+//! All square roots and inverse cosines are taken of clamped arguments, so no branch produces
+//! NaN. At the wrist singularity (`|sin θ5| < 1e-12`) `θ6` is not determined by the pose and is
+//! taken from the caller's hint; the two wrist branches then coincide and one is returned.
+//! At the shoulder singularity (`ρ = |d4|`) and the elbow singularity (`θ3 = 0, π`) the two
+//! branches coincide and one is returned. An unreachable pose gives an empty set.
+//!
+//! # General D-H tables
+//!
+//! For a [`Structure::General`] model (a calibrated robot) the closed form is solved on
+//! [`DhModel::nominal_ur`] and each branch is refined with Newton's method on the real model
+//! (`q ← q + J_b⁻¹·log(T(q)⁻¹·T_goal)^∨`) until the pose error is below 1e-13 m and rad; a
+//! branch that does not converge in 30 iterations is dropped. This is exact for calibration
+//! deltas of the usual size (millimetres, milliradians); a table far from the UR layout may
+//! lose branches.
+//!
+//! # Branches
+//!
+//! UR's documentation names no branches, so urdraw defines them from the configuration, and
+//! [`branch_of`] classifies any `q` the same way the solver labels its solutions:
+//! - shoulder **right** when the wrist centre's coordinate along `x1` is `≥ 0`
+//!   (`a2 c2 + a3 c23 + d5 s234 ≥ 0`), **left** otherwise;
+//! - elbow **up** when the elbow lies above the line from the shoulder to the wrist
+//!   (`a2·a3·sin θ3·(a2 c2 + a3 c23) < 0`), **down** otherwise;
+//! - wrist **up** when `sin θ5 ≥ 0`, **down** otherwise.
+
+use std::fmt;
+
+use crate::frame::{Base, Pose, Tcp, Tool0};
+use crate::jacobian::fk_with_body_jacobian;
+use crate::math::{JointVector, TAU, Vec3, atan2, sin_cos, wrap_to_pi};
+
+const PI: f64 = std::f64::consts::PI;
+use crate::model::{DhModel, JointLimits, Structure};
+use crate::se3::error_twist;
+
+/// Which side of the shoulder the arm works on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Shoulder {
+    /// Wrist centre at a negative coordinate along `x1`.
+    Left,
+    /// Wrist centre at a non-negative coordinate along `x1`.
+    Right,
+}
+
+/// Whether the elbow is above or below the shoulder–wrist line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Elbow {
+    /// Above the shoulder–wrist line.
+    Up,
+    /// Below it.
+    Down,
+}
+
+/// The sign of `sin θ5`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Wrist {
+    /// `sin θ5 ≥ 0`.
+    Up,
+    /// `sin θ5 < 0`.
+    Down,
+}
+
+/// One of the (up to) eight IK branches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Branch {
+    /// Shoulder side.
+    pub shoulder: Shoulder,
+    /// Elbow side.
+    pub elbow: Elbow,
+    /// Wrist side.
+    pub wrist: Wrist,
+}
+
+impl fmt::Display for Branch {
+    /// `shoulder_left/elbow_up/wrist_down` and the like.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let shoulder = match self.shoulder {
+            Shoulder::Left => "left",
+            Shoulder::Right => "right",
+        };
+        let elbow = match self.elbow {
+            Elbow::Up => "up",
+            Elbow::Down => "down",
+        };
+        let wrist = match self.wrist {
+            Wrist::Up => "up",
+            Wrist::Down => "down",
+        };
+        write!(f, "shoulder_{shoulder}/elbow_{elbow}/wrist_{wrist}")
+    }
+}
+
+/// One IK solution: joint angles in `(−π, π]` and the branch they belong to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkSolution {
+    /// Joint angles, rad, each wrapped into `(−π, π]`.
+    pub q: JointVector,
+    /// The branch.
+    pub branch: Branch,
+}
+
+/// The real solutions of one pose: at most eight, held inline (no allocation).
+#[derive(Clone, Copy, Debug)]
+pub struct IkSolutions {
+    items: [IkSolution; 8],
+    len: usize,
+}
+
+impl IkSolutions {
+    fn new() -> Self {
+        let empty = IkSolution {
+            q: JointVector::zeros(),
+            branch: Branch {
+                shoulder: Shoulder::Right,
+                elbow: Elbow::Up,
+                wrist: Wrist::Up,
+            },
+        };
+        Self {
+            items: [empty; 8],
+            len: 0,
+        }
+    }
+    fn push(&mut self, solution: IkSolution) {
+        if self.len < 8 {
+            self.items[self.len] = solution;
+            self.len += 1;
+        }
+    }
+    /// The solutions.
+    pub fn as_slice(&self) -> &[IkSolution] {
+        &self.items[..self.len]
+    }
+    /// How many solutions there are.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// True when the pose is unreachable.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    /// Iterates over the solutions.
+    pub fn iter(&self) -> std::slice::Iter<'_, IkSolution> {
+        self.as_slice().iter()
+    }
+}
+
+impl<'a> IntoIterator for &'a IkSolutions {
+    type Item = &'a IkSolution;
+    type IntoIter = std::slice::Iter<'a, IkSolution>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+/// Below this `|sin θ5|` the wrist is singular and `θ6` comes from the hint.
+pub const WRIST_SINGULAR_SIN: f64 = 1e-12;
+
+/// Every real solution for the flange pose `base_from_tool0`.
+///
+/// `hint` (rad) supplies the joints the pose does not determine: `θ6` at the wrist
+/// singularity, `θ1` when the wrist centre is on the base axis of a model with `d4 = 0`.
+/// Pass the current joints.
+pub fn ik_tool0(
+    model: &DhModel,
+    base_from_tool0: &Pose<Base, Tool0>,
+    hint: &JointVector,
+) -> IkSolutions {
+    match model.structure() {
+        Structure::Ur => closed_form(model, base_from_tool0, hint, Reach::Exact),
+        Structure::General => {
+            // Seeds from the nominal layout, clamped: a pose just out of the nominal arm's reach
+            // can be inside the calibrated arm's.
+            let seeds = closed_form(&model.nominal_ur(), base_from_tool0, hint, Reach::Clamped);
+            let mut out = IkSolutions::new();
+            for seed in &seeds {
+                if let Some(q) = refine(model, base_from_tool0, &seed.q) {
+                    let is_new = out
+                        .iter()
+                        .all(|s| (0..6).any(|i| wrap_to_pi(s.q[i] - q[i]).abs() > 1e-9));
+                    if is_new {
+                        out.push(IkSolution {
+                            q,
+                            branch: branch_of(model, &q),
+                        });
+                    }
+                }
+            }
+            out
+        }
+    }
+}
+
+/// Every real solution for the TCP pose `base_from_tcp` (converted to a flange target through
+/// `tool0_from_tcp`, SPEC §3).
+pub fn ik_tcp(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    base_from_tcp: &Pose<Base, Tcp>,
+    hint: &JointVector,
+) -> IkSolutions {
+    ik_tool0(model, &(*base_from_tcp * tool0_from_tcp.inverse()), hint)
+}
+
+/// Whether the closed form drops unreachable branches or clamps them (for Newton seeds).
+#[derive(Clone, Copy, PartialEq)]
+enum Reach {
+    Exact,
+    Clamped,
+}
+
+fn closed_form(
+    model: &DhModel,
+    base_from_tool0: &Pose<Base, Tool0>,
+    hint: &JointVector,
+    reach: Reach,
+) -> IkSolutions {
+    let mut out = IkSolutions::new();
+    let a = model.a_m();
+    let d = model.d_m();
+    let (a2, a3) = (a[1], a[2]);
+    let (d1, d4, d5, d6) = (d[0], d[3], d[4], d[5]);
+    let r = base_from_tool0.rotation_matrix();
+    let x6: Vec3 = r.column(0).into_owned();
+    let y6: Vec3 = r.column(1).into_owned();
+    let z6: Vec3 = r.column(2).into_owned();
+    let p = base_from_tool0.translation();
+    if !(p.iter().chain(r.iter()).all(|v| v.is_finite())) {
+        return out;
+    }
+
+    let o5 = p - z6 * d6;
+    let inv_2a2a3 = 0.5 / (a2 * a3);
+    let rho_sq = o5.x * o5.x + o5.y * o5.y;
+    let radicand = rho_sq - d4 * d4;
+    if radicand < -1e-14 && reach == Reach::Exact {
+        return out; // the wrist centre is closer to the base axis than the shoulder offset
+    }
+    let root = radicand.max(0.0).sqrt();
+    for (shoulder, sign1) in [(Shoulder::Right, 1.0), (Shoulder::Left, -1.0)] {
+        if sign1 < 0.0 && root == 0.0 {
+            break; // shoulder singularity: both branches coincide
+        }
+        // θ1 = atan2(o5y, o5x) + atan2(d4, ±root), its sine and cosine by the addition
+        // formulas (|o5_xy| = ρ, so the pair is already unit length up to rounding).
+        let (s1, c1) = if rho_sq < 1e-24 {
+            sin_cos(hint[0])
+        } else {
+            let (sr, cr) = (
+                o5.y * sign1 * root + o5.x * d4,
+                o5.x * sign1 * root - o5.y * d4,
+            );
+            let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
+            (sr * inv_n, cr * inv_n)
+        };
+        let theta1 = atan2(s1, c1);
+        let y4 = Vec3::new(s1, -c1, 0.0);
+        let radial = Vec3::new(c1, s1, 0.0);
+        let c5 = z6.dot(&y4).clamp(-1.0, 1.0);
+        let s5_abs = z6.cross(&y4).norm();
+        let wrist_singular = s5_abs < WRIST_SINGULAR_SIN;
+        // Wrist up (s5 ≥ 0); wrist down is θ5 → −θ5, θ6 → θ6 + π, θ234 → θ234 + π.
+        let s5_up = if wrist_singular { 0.0 } else { s5_abs };
+        let theta5_up = atan2(s5_up, c5);
+        let (s6, c6) = if wrist_singular {
+            sin_cos(hint[5])
+        } else {
+            let (sr, cr) = (-y6.dot(&y4), x6.dot(&y4));
+            let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
+            (sr * inv_n, cr * inv_n)
+        };
+        let theta6_up = if wrist_singular {
+            hint[5]
+        } else {
+            atan2(s6, c6)
+        };
+        let x4 = (x6 * c6 - y6 * s6) * c5 - z6 * s5_up;
+        let (s234, c234) = {
+            let (sr, cr) = (x4.z, x4.dot(&radial));
+            let n = (sr * sr + cr * cr).sqrt();
+            if n > 0.0 {
+                (sr * (1.0 / n), cr * (1.0 / n))
+            } else {
+                (0.0, 1.0)
+            }
+        };
+        let theta234_up = atan2(s234, c234);
+        for (wrist, sign5) in [(Wrist::Up, 1.0), (Wrist::Down, -1.0)] {
+            if sign5 < 0.0 && wrist_singular {
+                break;
+            }
+            let (theta5, theta6, theta234) = if sign5 > 0.0 {
+                (theta5_up, theta6_up, theta234_up)
+            } else {
+                (-theta5_up, wrap_to_pi(theta6_up + PI), theta234_up + PI)
+            };
+            let z4 = Vec3::new(c1 * s234, s1 * s234, -c234) * sign5;
+            let o4 = o5 - z4 * d5;
+            let x = o4.dot(&radial);
+            let y = o4.z - d1;
+            let c3 = (x * x + y * y - a2 * a2 - a3 * a3) * inv_2a2a3;
+            if c3.abs() > 1.0 + 1e-12 && reach == Reach::Exact {
+                continue; // this shoulder/wrist pair cannot reach: the arm is too short
+            }
+            let c3 = c3.clamp(-1.0, 1.0);
+            let s3_abs = ((1.0 - c3) * (1.0 + c3)).max(0.0).sqrt();
+            let theta3_up = atan2(s3_abs, c3);
+            let x_sign = if x < 0.0 { -1.0 } else { 1.0 };
+            for sign3 in [1.0, -1.0] {
+                if sign3 < 0.0 && s3_abs == 0.0 {
+                    break; // elbow singularity: both branches coincide
+                }
+                let theta3 = sign3 * theta3_up;
+                // θ2 = atan2(y, x) − atan2(k2, k1), as one atan2 of the quotient.
+                let (k1, k2) = (a2 + a3 * c3, a3 * sign3 * s3_abs);
+                let theta2 = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
+                    hint[1]
+                } else {
+                    atan2(y * k1 - x * k2, x * k1 + y * k2)
+                };
+                let theta4 = wrap_to_pi(theta234 - theta2 - theta3);
+                let q = JointVector::from([theta1, theta2, theta3, theta4, theta5, theta6]);
+                if q.iter().all(|v| v.is_finite()) {
+                    let elbow = if a2 * a3 * sign3 * x_sign < 0.0 {
+                        Elbow::Up
+                    } else {
+                        Elbow::Down
+                    };
+                    out.push(IkSolution {
+                        q,
+                        branch: Branch {
+                            shoulder,
+                            elbow,
+                            wrist,
+                        },
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+fn refine(model: &DhModel, goal: &Pose<Base, Tool0>, q0: &JointVector) -> Option<JointVector> {
+    let flange = Pose::<Tool0, Tcp>::identity();
+    let mut q = *q0;
+    for _ in 0..30 {
+        let (pose, jb) = fk_with_body_jacobian(model, &flange, &q);
+        let err = error_twist(&(pose * flange.inverse()), goal).0;
+        if err.v.norm() < 1e-13 && err.w.norm() < 1e-13 {
+            return Some(q.map(wrap_to_pi));
+        }
+        let dq = jb.0.lu().solve(&(-err.to_vector()))?;
+        if !dq.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        q += dq;
+    }
+    None
+}
+
+/// The branch of configuration `q` (rad), by the definitions in the module docs.
+pub fn branch_of(model: &DhModel, q: &JointVector) -> Branch {
+    let (a2, a3, d5) = (model.a_m()[1], model.a_m()[2], model.d_m()[4]);
+    let c2 = q[1].cos();
+    let c23 = (q[1] + q[2]).cos();
+    let s234 = (q[1] + q[2] + q[3]).sin();
+    let x_elbow_plane = a2 * c2 + a3 * c23;
+    let shoulder = if x_elbow_plane + d5 * s234 >= 0.0 {
+        Shoulder::Right
+    } else {
+        Shoulder::Left
+    };
+    let x_sign = if x_elbow_plane < 0.0 { -1.0 } else { 1.0 };
+    let elbow = if a2 * a3 * q[2].sin() * x_sign < 0.0 {
+        Elbow::Up
+    } else {
+        Elbow::Down
+    };
+    let wrist = if q[4].sin() >= 0.0 {
+        Wrist::Up
+    } else {
+        Wrist::Down
+    };
+    Branch {
+        shoulder,
+        elbow,
+        wrist,
+    }
+}
+
+/// The representation of `q_solution` (each joint shifted by a multiple of 2π) nearest to
+/// `q_current` joint by joint, within `limits`; `None` when some joint has no representation
+/// inside its limits.
+pub fn nearest_representation(
+    q_solution: &JointVector,
+    q_current: &JointVector,
+    limits: &JointLimits,
+) -> Option<JointVector> {
+    let mut q = JointVector::zeros();
+    for i in 0..6 {
+        let (lo, hi) = (limits.position_min_rad[i], limits.position_max_rad[i]);
+        let nearest = q_current[i] + wrap_to_pi(q_solution[i] - q_current[i]);
+        let mut best: Option<f64> = None;
+        for k in -2..=2 {
+            let candidate = nearest + TAU * f64::from(k);
+            if candidate >= lo && candidate <= hi {
+                let better = best
+                    .is_none_or(|b| (candidate - q_current[i]).abs() < (b - q_current[i]).abs());
+                if better {
+                    best = Some(candidate);
+                }
+            }
+        }
+        q[i] = best?;
+    }
+    Some(q)
+}
+
+/// Among `solutions`, the one nearest to `q_current` (Euclidean distance in joint space, after
+/// choosing each joint's 2π representation by [`nearest_representation`]) that `accept`s.
+/// Returns the adjusted joints and the branch.
+pub fn select_nearest<'a>(
+    solutions: impl IntoIterator<Item = &'a IkSolution>,
+    q_current: &JointVector,
+    limits: &JointLimits,
+    mut accept: impl FnMut(&JointVector) -> bool,
+) -> Option<(JointVector, Branch)> {
+    let mut best: Option<(f64, JointVector, Branch)> = None;
+    for solution in solutions {
+        let Some(q) = nearest_representation(&solution.q, q_current, limits) else {
+            continue;
+        };
+        let distance = (q - q_current).norm();
+        if best.as_ref().is_some_and(|(d, _, _)| *d <= distance) || !accept(&q) {
+            continue;
+        }
+        best = Some((distance, q, solution.branch));
+    }
+    best.map(|(_, q, branch)| (q, branch))
+}

@@ -1,0 +1,145 @@
+//! Jacobians of any TCP, with their frames in their types (SPEC §1).
+//!
+//! Both map joint rates `q̇` (rad/s) to a twist `[v; w]` (m/s; rad/s), rows in the order
+//! `vx, vy, vz, wx, wy, wz`:
+//!
+//! - [`BodyJacobian`] (`J_b`, Pinocchio's LOCAL, RTB's `jacobe`): the body twist of the TCP,
+//!   expressed in the TCP frame, `[g⁻¹ġ]^∨`;
+//! - [`SpatialJacobian`] (`J_s`, Pinocchio's WORLD): the spatial twist in `base`, `[ġ g⁻¹]^∨`.
+//!   It does not depend on the TCP: its linear part is the velocity of the point of the moving
+//!   body that is passing through the base origin.
+//!
+//! `J_b = Ad(g⁻¹)·J_s` with `g = T_base_tcp`, and `det J_b = det J_s` for every TCP.
+
+use nalgebra::{SVD, Vector6};
+
+use crate::fk::{Chain, chain};
+use crate::frame::{Base, Pose, Tcp, Tool0};
+use crate::math::{JointVector, Mat6};
+use crate::model::DhModel;
+use crate::se3::{BodyTwist, SpatialTwist, Twist, adjoint};
+
+/// `J_b`: joint rates → body twist of the TCP in the TCP frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyJacobian(pub Mat6);
+
+/// `J_s`: joint rates → spatial twist in `base`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpatialJacobian(pub Mat6);
+
+macro_rules! jacobian_measures {
+    ($ty:ty) => {
+        impl $ty {
+            /// The determinant (the same for `J_b` and `J_s`, and for every TCP).
+            pub fn det(&self) -> f64 {
+                self.0.determinant()
+            }
+            /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))` (= `|det J|` for this square
+            /// Jacobian). Mixed units: rows are in m and rad.
+            pub fn manipulability(&self) -> f64 {
+                (self.0 * self.0.transpose()).determinant().max(0.0).sqrt()
+            }
+            /// The smallest singular value (mixed units, as above).
+            pub fn sigma_min(&self) -> f64 {
+                SVD::new(self.0, false, false)
+                    .singular_values
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
+    };
+}
+jacobian_measures!(BodyJacobian);
+jacobian_measures!(SpatialJacobian);
+
+impl BodyJacobian {
+    /// The body twist produced by joint rates `qd_rad_per_s`.
+    pub fn twist(&self, qd_rad_per_s: &JointVector) -> BodyTwist {
+        BodyTwist(Twist::from_vector(&(self.0 * qd_rad_per_s)))
+    }
+    /// `J_s = Ad(g)·J_b` for `g = base_from_tcp`, the TCP pose this Jacobian was taken at.
+    pub fn to_spatial(&self, base_from_tcp: &Pose<Base, Tcp>) -> SpatialJacobian {
+        SpatialJacobian(adjoint(base_from_tcp.isometry()) * self.0)
+    }
+}
+
+impl SpatialJacobian {
+    /// The spatial twist produced by joint rates `qd_rad_per_s`.
+    pub fn twist(&self, qd_rad_per_s: &JointVector) -> SpatialTwist {
+        SpatialTwist(Twist::from_vector(&(self.0 * qd_rad_per_s)))
+    }
+    /// `J_b = Ad(g⁻¹)·J_s` for `g = base_from_tcp`.
+    pub fn to_body(&self, base_from_tcp: &Pose<Base, Tcp>) -> BodyJacobian {
+        BodyJacobian(adjoint(base_from_tcp.inverse().isometry()) * self.0)
+    }
+}
+
+/// `J_s(q)` in `base`. Column `i` is the unit twist of joint `i+1`: `[−z_i × o_i; z_i]`.
+pub fn spatial_jacobian(model: &DhModel, q: &JointVector) -> SpatialJacobian {
+    let frames = chain(model, q);
+    let mut j = Mat6::zeros();
+    for i in 0..6 {
+        let w = frames.z[i];
+        let v = frames.origin_m[i].cross(&w);
+        j.set_column(i, &Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
+    }
+    SpatialJacobian(j)
+}
+
+/// FK and `J_b` of the TCP in one pass: `(T_base_tcp(q), J_b(q))`.
+///
+/// Column `i` of `J_b` is `[Rᵀ(z_i × (p − o_i)); Rᵀ z_i]` with `(R, p)` the TCP pose in `base`.
+#[inline]
+pub fn fk_with_body_jacobian(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &JointVector,
+) -> (Pose<Base, Tcp>, BodyJacobian) {
+    let frames = chain(model, q);
+    let base_from_tcp = frames.base_from_tool0() * *tool0_from_tcp;
+    (
+        base_from_tcp,
+        body_jacobian_from_chain(&frames, &base_from_tcp),
+    )
+}
+
+/// `J_b` of the TCP at `base_from_tcp`, from already computed frames.
+pub fn body_jacobian_from_chain(frames: &Chain, base_from_tcp: &Pose<Base, Tcp>) -> BodyJacobian {
+    let rt = base_from_tcp.rotation_matrix().transpose();
+    let p = base_from_tcp.translation();
+    let mut j = Mat6::zeros();
+    for i in 0..6 {
+        let z = frames.z[i];
+        let v = rt * z.cross(&(p - frames.origin_m[i]));
+        let w = rt * z;
+        j.set_column(i, &Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
+    }
+    BodyJacobian(j)
+}
+
+/// `J_b(q)` of the TCP.
+pub fn body_jacobian(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &JointVector,
+) -> BodyJacobian {
+    fk_with_body_jacobian(model, tool0_from_tcp, q).1
+}
+
+/// The closed form of `det J_b` for the UR layout (SPEC §2), with `L1 = |a2|`, `L2 = |a3|`,
+/// `L4 = d5`:
+///
+/// `det J_b = −L1·L2·sin θ3·(L1 cos θ2 + L2 cos(θ2+θ3) − L4 sin(θ2+θ3+θ4))·sin θ5`.
+///
+/// It vanishes at the elbow (θ3 = 0, π), wrist (θ5 = 0, π) and shoulder singularities. For a
+/// [`crate::Structure::General`] model it is the value for [`DhModel::nominal_ur`], an approximation;
+/// use `body_jacobian(..).det()` when exactness matters there.
+#[inline]
+pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
+    let l1 = model.a_m()[1].abs();
+    let l2 = model.a_m()[2].abs();
+    let l4 = model.d_m()[4];
+    let shoulder = l1 * q[1].cos() + l2 * (q[1] + q[2]).cos() - l4 * (q[1] + q[2] + q[3]).sin();
+    -l1 * l2 * q[2].sin() * shoulder * q[4].sin()
+}

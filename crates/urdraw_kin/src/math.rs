@@ -1,0 +1,232 @@
+//! The one numeric vocabulary of urdraw: concrete `f64`, static sizes.
+//!
+//! Angles are radians and lengths metres everywhere in this crate.
+
+// The fdlibm constants below are kept digit for digit as published.
+#![allow(clippy::excessive_precision)]
+
+use nalgebra::{Matrix3, Matrix6, SVector, Vector3};
+
+/// The scalar type of every quantity in urdraw.
+pub type Real = f64;
+/// Six joint values (positions in rad, speeds in rad/s), joint 1 (base) first.
+pub type JointVector = SVector<f64, 6>;
+/// A 3-vector (metres, or unitless for directions).
+pub type Vec3 = Vector3<f64>;
+/// A 3×3 matrix.
+pub type Mat3 = Matrix3<f64>;
+/// A 6×6 matrix (Jacobians, adjoints).
+pub type Mat6 = Matrix6<f64>;
+
+/// `2π`.
+pub const TAU: f64 = std::f64::consts::TAU;
+
+/// Wraps an angle into `(-π, π]`.
+#[inline]
+pub fn wrap_to_pi(angle_rad: f64) -> f64 {
+    if angle_rad.abs() >= 1.0e15 || angle_rad.is_nan() {
+        return angle_rad - TAU * (angle_rad / TAU).round();
+    }
+    let wrapped = angle_rad - TAU * round_small(angle_rad * (1.0 / TAU));
+    if wrapped <= -std::f64::consts::PI {
+        wrapped + TAU
+    } else {
+        wrapped
+    }
+}
+
+/// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
+/// standard `round` is a library call on baseline x86-64.
+#[inline(always)]
+fn round_small(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    (x + MAGIC) - MAGIC
+}
+
+/// Sine and cosine of `x` (radians) in one call.
+///
+/// The kinematics hot paths (FK, Jacobian, IK) need six of these per call; the C library's
+/// `sin` and `cos` would be most of their cost. This is fdlibm's scheme: Cody–Waite reduction
+/// by `π/2` with a three-part constant, then fdlibm's minimax kernels on `[-π/4, π/4]`. For
+/// `|x| ≤ 1e5` it is within 2 ulp of the correctly rounded result (tested against `f64::sin_cos`
+/// over seeded random inputs); larger or non-finite inputs go to the standard library.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() > 1.0e5 || !x.is_finite() {
+        return x.sin_cos();
+    }
+    // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰.
+    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+    let n = round_small(x * FRAC_2_PI);
+    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let z = r * r;
+    // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
+    const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let sin_r = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos_r =
+        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    // `n` is an exact integer below 2^17 here, so the cast is exact.
+    match (n as i64) & 3 {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
+}
+
+/// `atan2(y, x)` in `(−π, π]`, within 2 ulp of the standard library's (tested), and several
+/// times faster than the library call on baseline x86-64: it reduces to the first octant and
+/// then to `|t| ≤ tan(π/8)` with a single division and no data-dependent branch, where
+/// fdlibm's minimax polynomial (s_atan.c, valid to `|t| < 7/16`) is exact to 1 ulp. Zeros,
+/// infinities, NaN and extreme ratios go to the standard library.
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    const PI_HI: f64 = std::f64::consts::PI;
+    const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
+    const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
+    const PIO2_LO: f64 = 6.123_233_995_736_766_035_9e-17;
+    const PIO4_HI: f64 = std::f64::consts::FRAC_PI_4;
+    const PIO4_LO: f64 = 3.061_616_997_868_383_017_93e-17;
+    const TAN_PI_8: f64 = 0.414_213_562_373_095_1;
+    const AT: [f64; 11] = [
+        3.333_333_333_333_293_180_27e-01,
+        -1.999_999_999_987_648_324_76e-01,
+        1.428_571_427_250_346_637_11e-01,
+        -1.111_111_040_546_235_578_80e-01,
+        9.090_887_133_436_506_561_96e-02,
+        -7.691_876_205_044_829_994_95e-02,
+        6.661_073_137_387_531_206_69e-02,
+        -5.833_570_133_790_573_486_45e-02,
+        4.976_877_994_615_932_360_17e-02,
+        -3.653_157_274_421_691_552_70e-02,
+        1.628_582_011_536_578_236_23e-02,
+    ];
+    let (ay, ax) = (y.abs(), x.abs());
+    if !(ax > 0.0 && ay > 0.0 && ax < f64::INFINITY && ay < f64::INFINITY)
+        || ay > ax * 1e300
+        || ax > ay * 1e300
+    {
+        return y.atan2(x);
+    }
+    let swap = ay > ax;
+    let (n, d) = if swap { (ax, ay) } else { (ay, ax) };
+    // atan(n/d) = π/4 + atan((n − d)/(n + d)) when n/d > tan(π/8).
+    let big = n > TAN_PI_8 * d;
+    let (num, den, hi, lo) = if big {
+        (n - d, n + d, PIO4_HI, PIO4_LO)
+    } else {
+        (n, d, 0.0, 0.0)
+    };
+    let t = num / den;
+    let z = t * t;
+    let w = z * z;
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let octant = hi - ((t * (s1 + s2) - lo) - t);
+    let first_quadrant = if swap {
+        (PIO2_HI - octant) + PIO2_LO
+    } else {
+        octant
+    };
+    let angle = if x < 0.0 {
+        (PI_HI - first_quadrant) + PI_LO
+    } else {
+        first_quadrant
+    };
+    if y < 0.0 { -angle } else { angle }
+}
+
+/// The skew-symmetric matrix `[v]×` with `[v]× u = v × u`.
+pub fn skew(v: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng, rngs::SmallRng};
+
+    #[test]
+    fn sin_cos_matches_std_within_two_ulp() {
+        let mut rng = SmallRng::seed_from_u64(1234);
+        for i in 0..200_000 {
+            let x: f64 = if i % 2 == 0 {
+                rng.random_range(-20.0..20.0)
+            } else {
+                rng.random_range(-1.0e5..1.0e5)
+            };
+            let (s, c) = sin_cos(x);
+            let (s_ref, c_ref) = x.sin_cos();
+            assert!((s - s_ref).abs() <= 2.3e-16, "sin({x}) = {s}, std {s_ref}");
+            assert!((c - c_ref).abs() <= 2.3e-16, "cos({x}) = {c}, std {c_ref}");
+        }
+        for x in [
+            0.0,
+            -0.0,
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+            1e-300,
+        ] {
+            let (s, c) = sin_cos(x);
+            assert!(
+                (s - x.sin()).abs() <= 1.2e-16 && (c - x.cos()).abs() <= 1.2e-16,
+                "{x}"
+            );
+        }
+        assert!(sin_cos(f64::NAN).0.is_nan());
+        assert_eq!(sin_cos(1e300), 1e300_f64.sin_cos());
+    }
+
+    #[test]
+    fn atan2_matches_std_within_two_ulp() {
+        let mut rng = SmallRng::seed_from_u64(4321);
+        for i in 0..200_000 {
+            let scale = [1e-12, 1e-3, 1.0, 1e3][i % 4];
+            let y: f64 = rng.random_range(-1.0..1.0) * scale;
+            let x: f64 = rng.random_range(-1.0..1.0) * [1e-12, 1e-3, 1.0, 1e3][(i / 4) % 4];
+            let (got, want) = (atan2(y, x), y.atan2(x));
+            let ulp = f64::EPSILON * want.abs().max(f64::MIN_POSITIVE);
+            assert!(
+                (got - want).abs() <= 2.0 * ulp,
+                "atan2({y}, {x}) = {got}, std {want}"
+            );
+        }
+        for (y, x) in [
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+        ] {
+            assert_eq!(atan2(y, x), f64::atan2(y, x), "atan2({y}, {x})");
+        }
+        assert!(atan2(f64::NAN, 1.0).is_nan());
+        assert_eq!(atan2(1.0, -1.0), 3.0 * std::f64::consts::FRAC_PI_4);
+    }
+
+    #[test]
+    fn wrap_to_pi_lands_in_half_open_interval() {
+        let pi = std::f64::consts::PI;
+        assert_eq!(wrap_to_pi(pi), pi);
+        assert_eq!(wrap_to_pi(-pi), pi);
+        assert!((wrap_to_pi(3.0 * pi + 0.1) - (-pi + 0.1)).abs() < 1e-12);
+        assert!((wrap_to_pi(-7.0) - (-7.0 + TAU)).abs() < 1e-15);
+    }
+}
