@@ -27,6 +27,8 @@ pub enum Command {
     Ik(IkArgs),
     /// The body (default) or spatial Jacobian of six joint angles.
     Jacobian(JacobianArgs),
+    /// Draw on the built-in simulator (the letter T: `urdraw draw t`).
+    Draw(crate::commands::draw::DrawArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).

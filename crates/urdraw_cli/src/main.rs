@@ -9,11 +9,13 @@ use clap::Parser;
 
 use crate::args::{Cli, Command};
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+/// Runs a command; `Ok(false)` is a run that finished but failed (exit status 1).
+fn run(cli: Cli) -> anyhow::Result<bool> {
     match cli.command {
-        Command::Fk(args) => commands::kin::fk(args),
-        Command::Ik(args) => commands::kin::ik(args),
-        Command::Jacobian(args) => commands::kin::jacobian(args),
+        Command::Fk(args) => commands::kin::fk(args).map(|()| true),
+        Command::Ik(args) => commands::kin::ik(args).map(|()| true),
+        Command::Jacobian(args) => commands::kin::jacobian(args).map(|()| true),
+        Command::Draw(args) => commands::draw::draw(args),
     }
 }
 
@@ -45,7 +47,8 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
         Err(e) => {
             // One line: the error and its causes, joined.
             let message = format!("{e:#}").replace('\n', " ");

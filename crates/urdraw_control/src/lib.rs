@@ -1,0 +1,55 @@
+//! Safety limits, the three control methods, the one driver loop, and the drawing tasks.
+//!
+//! # Overview
+//!
+//! - [`safety`]: the workspace box in `table`, joint spheres, pen tip, joint position and
+//!   speed limits (SPEC §5); checks accumulate [`safety::Violation`]s naming body, face and
+//!   distance; moves are checked along their path.
+//! - [`controller`]: IK, resolved-rate (RR) and Jacobian-transpose (JT) as pure step
+//!   functions (SPEC §3, §4).
+//! - [`plan`]: waypoints on and above a board, and the straight-line targets between them
+//!   (lift first, lower last).
+//! - [`driver`]: [`driver::run`] drives a [`urdraw_robot::RobotBackend`] through a plan with
+//!   one method, owning durations, the safety gate, the iteration cap and the event log;
+//!   [`driver::preflight`] checks a whole plan before anything moves.
+//! - [`task_t`]: the letter T of SPEC §6.
+//!
+//! # Example
+//!
+//! ```
+//! use urdraw_control::{controller::{Method, StepContext}, driver, safety, task_t};
+//! use urdraw_kin::{DhModel, fk, model::tool0_from_pen};
+//! use urdraw_robot::sim::{SimConfig, SimRobot};
+//!
+//! let model = DhModel::ur5();
+//! let pen = tool0_from_pen();
+//! let q0 = task_t::default_start_joints();
+//! let start = fk::base_from_tcp(&model, &pen, &q0);
+//! let end = fk::base_from_tcp(&model, &pen, &task_t::default_end_joints());
+//! let plan = task_t::plan_t(&start, &end, 0.02)?;
+//! let safety = safety::Safety::new(safety::SafetyConfig::default_for(&model));
+//! let ctx = StepContext { model: &model, tool0_from_tcp: &pen, safety: &safety };
+//! let options = driver::DriveOptions::new(Method::Rr);
+//! driver::preflight(&ctx, &plan, &options, &q0)?;
+//! let config = SimConfig { board: Some(plan.board), ..SimConfig::default() };
+//! let mut robot = SimRobot::new(model.clone(), pen, q0, config)?;
+//! let report = driver::run(&mut robot, &ctx, &plan, &options, &mut driver::NullSink);
+//! assert_eq!(report.status, driver::RunStatus::Ok);
+//! assert!(report.waypoints.iter().all(|w| w.d_r3_m < 1e-4));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! None.
+//!
+//! ## Limitations
+//!
+//! - RR and JT converge to each intermediate target in turn (regulation), rather than
+//!   tracking a time-parametrised reference with feed-forward.
+
+pub mod controller;
+pub mod driver;
+pub mod plan;
+pub mod safety;
+pub mod task_t;

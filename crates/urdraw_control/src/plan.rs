@@ -1,0 +1,157 @@
+//! A drawing plan: named waypoints of the pen (TCP) in `base`, each on the board (pen down)
+//! or above it, and the straight-line targets the controllers follow between them.
+//!
+//! A leg between two waypoints that are both on the board is a **stroke**: it leaves ink and
+//! must be straight. Any other leg is **travel**. Travel that leaves the board lifts first
+//! (straight up to the destination's height), then moves; travel that lands on the board
+//! moves at its height first, then lowers (SPEC §6). Every leg is followed as a straight line
+//! sampled at most `spacing_m` apart, so that no control method bows a stroke.
+
+use nalgebra::UnitQuaternion;
+use urdraw_kin::{Base, Pose, Tcp, Vec3};
+use urdraw_robot::Board;
+
+/// A named pose of the pen.
+#[derive(Clone, Debug)]
+pub struct Waypoint {
+    /// The name reported in tables and logs (`start`, `middle_up`, …).
+    pub name: String,
+    /// The pen pose in `base`.
+    pub base_from_tcp: Pose<Base, Tcp>,
+    /// Whether the pen touches the board here.
+    pub on_board: bool,
+}
+
+/// What to draw: waypoints in order, and the board they lie on.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The waypoints; the first is where the drawing starts.
+    pub waypoints: Vec<Waypoint>,
+    /// The board.
+    pub board: Board,
+}
+
+/// A leg's kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LegKind {
+    /// Pen down from board to board: ink, must be straight.
+    Stroke,
+    /// Anything else.
+    Travel,
+}
+
+/// How legs are turned into targets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interpolation {
+    /// Follow straight lines through intermediate targets (`false`: one target per
+    /// waypoint, point-to-point as the original project did).
+    pub straight: bool,
+    /// Largest distance between consecutive targets, m.
+    pub spacing_m: f64,
+}
+
+/// One target of a leg.
+#[derive(Clone, Copy, Debug)]
+pub struct Target {
+    /// The pen pose to reach.
+    pub base_from_tcp: Pose<Base, Tcp>,
+    /// Whether this target ends the leg (it is the waypoint itself).
+    pub is_waypoint: bool,
+}
+
+impl Plan {
+    /// The kind of the leg that ends at waypoint `index` (the first waypoint's is travel).
+    pub fn leg_kind(&self, index: usize) -> LegKind {
+        if index > 0 && self.waypoints[index - 1].on_board && self.waypoints[index].on_board {
+            LegKind::Stroke
+        } else {
+            LegKind::Travel
+        }
+    }
+
+    /// The targets of the leg ending at waypoint `index`, from `from` (the pen pose where the
+    /// leg starts), ending with the waypoint.
+    pub fn leg_targets(
+        &self,
+        index: usize,
+        from: &Pose<Base, Tcp>,
+        interpolation: &Interpolation,
+    ) -> Vec<Target> {
+        let to = &self.waypoints[index];
+        if !interpolation.straight || index == 0 {
+            return vec![Target {
+                base_from_tcp: to.base_from_tcp,
+                is_waypoint: true,
+            }];
+        }
+        // Corners: lift first, lower last, measured along the board normal.
+        let normal = self
+            .board
+            .base_from_board
+            .rotation_matrix()
+            .column(2)
+            .into_owned();
+        let p0 = from.translation();
+        let p1 = to.base_from_tcp.translation();
+        let h0 = (p0 - self.board.base_from_board.translation()).dot(&normal);
+        let h1 = (p1 - self.board.base_from_board.translation()).dot(&normal);
+        let lateral = (p1 - p0) - normal * (h1 - h0);
+        let mut corners: Vec<Vec3> = vec![p0];
+        if lateral.norm() > 1e-9 && (h1 - h0).abs() > 1e-9 {
+            if h1 > h0 {
+                corners.push(p0 + normal * (h1 - h0)); // lift first
+            } else {
+                corners.push(p0 + lateral); // travel at height, then lower
+            }
+        }
+        corners.push(p1);
+        let q0 = UnitQuaternion::from_rotation_matrix(from.rotation());
+        let q1 = UnitQuaternion::from_rotation_matrix(to.base_from_tcp.rotation());
+        let total: f64 = corners.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let angle = q0.angle_to(&q1);
+        let mut targets = Vec::new();
+        let mut travelled = 0.0;
+        for w in corners.windows(2) {
+            let length = (w[1] - w[0]).norm();
+            // Orientation turns in proportion to the distance travelled (at most 1° per
+            // spacing when the leg has no length).
+            let steps = ((length / interpolation.spacing_m).ceil() as usize)
+                .max((angle / 1f64.to_radians()).ceil() as usize)
+                .max(1);
+            for k in 1..=steps {
+                let s = k as f64 / steps as f64;
+                let p = w[0] + (w[1] - w[0]) * s;
+                let along = if total > 0.0 {
+                    (travelled + length * s) / total
+                } else {
+                    s
+                };
+                let rotation = q0.slerp(&q1, along).to_rotation_matrix();
+                targets.push(Target {
+                    base_from_tcp: Pose::from_parts(p, rotation),
+                    is_waypoint: false,
+                });
+            }
+            travelled += length;
+        }
+        if let Some(last) = targets.last_mut() {
+            *last = Target {
+                base_from_tcp: to.base_from_tcp,
+                is_waypoint: true,
+            };
+        }
+        targets
+    }
+}
+
+/// The distance from `p` to the segment `[a, b]`, m.
+pub fn distance_to_segment_m(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
+    let ab = b - a;
+    let len_sq = ab.norm_squared();
+    let s = if len_sq > 0.0 {
+        ((p - a).dot(&ab) / len_sq).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * s)).norm()
+}

@@ -1,0 +1,450 @@
+use urdraw_control::controller::{
+    self, ControlError, ControllerOptions, Method, SingularityPolicy, Step, StepContext,
+};
+use urdraw_control::driver::{self, DriveOptions, Event, EventSink, RunStatus};
+use urdraw_control::safety::{Body, Face, Safety, SafetyConfig, Violation};
+use urdraw_control::task_t::{self, t_points};
+use urdraw_kin::frame::table_from_base;
+use urdraw_kin::model::tool0_from_pen;
+use urdraw_kin::se3::pose_errors;
+use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Vec3, fk};
+use urdraw_robot::sim::{SimConfig, SimRobot};
+
+fn ur5() -> DhModel {
+    DhModel::ur5()
+}
+
+fn default_safety() -> Safety {
+    Safety::new(SafetyConfig::default_for(&ur5()))
+}
+
+fn shifted(pose: &Pose<Base, Tcp>, d: Vec3) -> Pose<Base, Tcp> {
+    Pose::from_parts(pose.translation() + d, *pose.rotation())
+}
+
+#[test]
+fn every_body_and_every_face_is_checked_with_its_distance() {
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let q = task_t::default_start_joints();
+    let chain = fk::chain(&model, &q);
+    let mut bodies: Vec<(Body, Vec3, f64)> = chain
+        .joint_origins()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let r = SafetyConfig::default_for(&model).joint_radii_m[i];
+            (Body::Joint(i + 1), (table_from_base() * *p).coords, r)
+        })
+        .collect();
+    let tip = (chain.base_from_tool0() * pen).origin();
+    bodies.push((Body::PenTip, (table_from_base() * tip).coords, 0.0));
+    assert!(
+        default_safety()
+            .check_configuration(&model, &pen, &q)
+            .is_empty()
+    );
+    for (body, p, r) in &bodies {
+        for (face, axis, is_min) in [
+            (Face::XMin, 0, true),
+            (Face::XMax, 0, false),
+            (Face::YMin, 1, true),
+            (Face::YMax, 1, false),
+            (Face::ZMin, 2, true),
+            (Face::ZMax, 2, false),
+        ] {
+            // Move one face 3 mm into this body's sphere: exactly this body must break it
+            // (others too, if they stick out further), by 3 mm.
+            let mut config = SafetyConfig::default_for(&model);
+            config.box_min_in_table_m = Vec3::from_element(-10.0);
+            config.box_max_in_table_m = Vec3::from_element(10.0);
+            if is_min {
+                config.box_min_in_table_m[axis] = p[axis] - r + 0.003;
+            } else {
+                config.box_max_in_table_m[axis] = p[axis] + r - 0.003;
+            }
+            let violations = Safety::new(config).check_configuration(&model, &pen, &q);
+            let found = violations.iter().find_map(|v| match v {
+                Violation::OutsideBox {
+                    body: b,
+                    face: f,
+                    distance_m,
+                    ..
+                } if b == body && *f == face => Some(*distance_m),
+                _ => None,
+            });
+            let d = found
+                .unwrap_or_else(|| panic!("{body} through {face:?} not reported: {violations:?}"));
+            assert!((d - 0.003).abs() < 1e-12, "{body} {face:?}: {d}");
+            let text = violations
+                .iter()
+                .find(|v| matches!(v, Violation::OutsideBox { body: b, face: f, .. } if b == body && *f == face))
+                .unwrap()
+                .to_string();
+            assert!(
+                text.contains(face.name()) && text.contains("3.00 mm"),
+                "{text}"
+            );
+        }
+    }
+}
+
+#[test]
+fn joint_limits_and_speeds_are_violations() {
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let safety = default_safety();
+    let mut q = task_t::default_start_joints();
+    q[3] = 7.0;
+    let v = safety.check_configuration(&model, &pen, &q);
+    assert!(
+        v.iter()
+            .any(|v| matches!(v, Violation::JointPosition { joint: 4, .. }))
+    );
+    let q0 = task_t::default_start_joints();
+    let mut q1 = q0;
+    q1[0] += 0.1;
+    let (_, v) = safety.check_move(&model, &pen, &q0, &q1, 0.05).unwrap_err();
+    assert!(
+        matches!(v[0], Violation::JointSpeed { joint: 1, .. }),
+        "{v:?}"
+    );
+    assert!(safety.check_move(&model, &pen, &q0, &q1, 0.1).is_ok());
+}
+
+#[test]
+fn a_move_is_checked_between_its_ends() {
+    // Joint 1 sweeps the pen on an arc: make the box's y_max cut the arc's middle only.
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let q0 = task_t::default_start_joints();
+    let mut q1 = q0;
+    q1[0] -= 1.0;
+    // The largest table y over every body (joint origins and pen tip).
+    let y = |q: &JointVector| {
+        let chain = fk::chain(&model, q);
+        let tip = (chain.base_from_tool0() * pen).origin();
+        chain
+            .joint_origins()
+            .iter()
+            .chain([&tip])
+            .map(|p| (table_from_base() * *p).coords.y)
+            .fold(f64::MIN, f64::max)
+    };
+    let ends = y(&q0).max(y(&q1));
+    let middle = (1..100)
+        .map(|k| y(&(q0 + (q1 - q0) * (k as f64 / 100.0))))
+        .fold(f64::MIN, f64::max);
+    assert!(
+        middle > ends + 0.01,
+        "the arc should bulge: ends {ends}, middle {middle}"
+    );
+    let mut config = SafetyConfig::default_for(&model);
+    config.box_min_in_table_m = Vec3::from_element(-10.0);
+    config.box_max_in_table_m = Vec3::new(10.0, (ends + middle) / 2.0, 10.0);
+    config.joint_radii_m = [0.0; 6];
+    let safety = Safety::new(config);
+    assert!(safety.is_safe(&model, &pen, &q0) && safety.is_safe(&model, &pen, &q1));
+    let (at, v) = safety.check_move(&model, &pen, &q0, &q1, 1.0).unwrap_err();
+    assert!(at > 0.0 && at < 1.0, "{at}");
+    assert!(matches!(
+        v[0],
+        Violation::OutsideBox {
+            face: Face::YMax,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn t_formulas_match_a_hand_worked_example() {
+    // Bar along +y at x = 0.4: the stem points from the middle toward the base axis (−x),
+    // as long as the bar.
+    let p = t_points(&Vec3::new(0.4, 0.0, 0.05), &Vec3::new(0.4, 0.1, 0.05), 0.02).unwrap();
+    let close = |a: Vec3, b: [f64; 3]| (a - Vec3::from(b)).norm() < 1e-15;
+    assert!(close(p.middle, [0.4, 0.05, 0.05]));
+    assert!(close(p.middle_up, [0.4, 0.05, 0.07]));
+    assert!(
+        close(p.vertical_end, [0.3, 0.05, 0.05]),
+        "{:?}",
+        p.vertical_end
+    );
+    assert!(close(p.vertical_end_up, [0.3, 0.05, 0.07]));
+    // A slanted bar: the stem is perpendicular to it and as long.
+    let (s, e) = (Vec3::new(0.5, -0.1, 0.05), Vec3::new(0.45, 0.05, 0.05));
+    let p = t_points(&s, &e, 0.02).unwrap();
+    let stem = p.vertical_end - p.middle;
+    assert!(stem.dot(&(e - s)).abs() < 1e-15);
+    assert!((stem.norm() - (e - s).norm()).abs() < 1e-15);
+    assert!(
+        stem.dot(&(Vec3::new(0.0, 0.0, 0.05) - p.middle)) > 0.0,
+        "toward the base axis"
+    );
+    assert!(t_points(&s, &s, 0.02).is_err());
+    assert!(t_points(&Vec3::new(0.1, 0.0, 0.0), &Vec3::new(0.2, 0.0, 0.0), 0.02).is_err());
+}
+
+fn ctx<'a>(
+    model: &'a DhModel,
+    pen: &'a Pose<urdraw_kin::Tool0, Tcp>,
+    safety: &'a Safety,
+) -> StepContext<'a> {
+    StepContext {
+        model,
+        tool0_from_tcp: pen,
+        safety,
+    }
+}
+
+#[test]
+fn controller_steps_reduce_the_error_as_the_spec_says() {
+    let (model, pen, safety) = (ur5(), tool0_from_pen(), default_safety());
+    let ctx = ctx(&model, &pen, &safety);
+    let q = task_t::default_start_joints();
+    let here = fk::base_from_tcp(&model, &pen, &q);
+    let goal = shifted(&here, Vec3::new(0.002, -0.001, 0.0005));
+    let options = ControllerOptions::default();
+    // IK: one move, exact.
+    let Step::Move { q_next, .. } =
+        controller::step(Method::Ik, &options, &ctx, &q, &goal).unwrap()
+    else {
+        panic!("IK should move")
+    };
+    let (_, d) = pose_errors(&fk::base_from_tcp(&model, &pen, &q_next), &goal);
+    assert!(d < 1e-14, "{d}");
+    // RR: the error shrinks by about (1 − K) per step.
+    let Step::Move { q_next, err, .. } =
+        controller::step(Method::Rr, &options, &ctx, &q, &goal).unwrap()
+    else {
+        panic!("RR should move")
+    };
+    let (_, d_after) = pose_errors(&fk::base_from_tcp(&model, &pen, &q_next), &goal);
+    let ratio = d_after / err.d_r3_m;
+    assert!((ratio - 0.5).abs() < 0.01, "RR ratio {ratio}");
+    // JT: the error shrinks, not necessarily by much.
+    let Step::Move { q_next, err, .. } =
+        controller::step(Method::Jt, &options, &ctx, &q, &goal).unwrap()
+    else {
+        panic!("JT should move")
+    };
+    let (_, d_after) = pose_errors(&fk::base_from_tcp(&model, &pen, &q_next), &goal);
+    assert!(d_after < err.d_r3_m, "JT did not reduce the error");
+    // At the goal every method reports convergence.
+    for m in [Method::Rr, Method::Jt, Method::Ik] {
+        assert!(matches!(
+            controller::step(m, &options, &ctx, &q, &here).unwrap(),
+            Step::Converged { .. }
+        ));
+    }
+}
+
+#[test]
+fn ik_step_names_why_it_cannot_move() {
+    let (model, pen, safety) = (ur5(), tool0_from_pen(), default_safety());
+    let ctx = ctx(&model, &pen, &safety);
+    let q = task_t::default_start_joints();
+    let here = fk::base_from_tcp(&model, &pen, &q);
+    let options = ControllerOptions::default();
+    let far = shifted(&here, Vec3::new(2.0, 0.0, 0.0));
+    assert_eq!(
+        controller::step(Method::Ik, &options, &ctx, &q, &far).unwrap_err(),
+        ControlError::Unreachable
+    );
+    // Below the table: every solution puts the pen tip through z_min.
+    let below = shifted(&here, Vec3::new(0.0, 0.0, -0.06));
+    let err = controller::step(Method::Ik, &options, &ctx, &q, &below).unwrap_err();
+    assert!(matches!(err, ControlError::AllUnsafe { .. }), "{err}");
+    assert!(err.to_string().contains("z_min"), "{err}");
+    // A threshold above every solution's |det J_b|: all singular.
+    let strict = ControllerOptions {
+        det_threshold: 1.0,
+        ..options
+    };
+    let goal = shifted(&here, Vec3::new(0.001, 0.0, 0.0));
+    assert!(matches!(
+        controller::step(Method::Ik, &strict, &ctx, &q, &goal).unwrap_err(),
+        ControlError::AllSingular { .. }
+    ));
+}
+
+#[test]
+fn rr_near_a_singularity_damps_by_default_and_aborts_on_request() {
+    let (model, pen, safety) = (ur5(), tool0_from_pen(), default_safety());
+    let ctx = ctx(&model, &pen, &safety);
+    let mut q = task_t::default_start_joints();
+    q[4] = 1e-7; // wrist singular: |det J_b| ≈ 1e-8
+    let here = fk::base_from_tcp(&model, &pen, &q);
+    let goal = shifted(&here, Vec3::new(0.0, 0.002, 0.0));
+    let damped = ControllerOptions::default();
+    let Step::Move {
+        q_next, damping, ..
+    } = controller::step(Method::Rr, &damped, &ctx, &q, &goal).unwrap()
+    else {
+        panic!("should move")
+    };
+    assert!(damping > 0.0);
+    assert!(
+        (q_next - q).norm() < 1.0,
+        "damped step stays bounded: {}",
+        (q_next - q).norm()
+    );
+    let abort = ControllerOptions {
+        singularity: SingularityPolicy::Abort,
+        ..damped
+    };
+    assert!(matches!(
+        controller::step(Method::Rr, &abort, &ctx, &q, &goal).unwrap_err(),
+        ControlError::Singular { .. }
+    ));
+}
+
+struct Recorder {
+    commands: usize,
+    errors: Vec<String>,
+    after_error_commands: usize,
+}
+
+impl EventSink for Recorder {
+    fn event(&mut self, event: &Event<'_>) {
+        match event {
+            Event::Command { .. } => {
+                self.commands += 1;
+                if !self.errors.is_empty() {
+                    self.after_error_commands += 1;
+                }
+            }
+            Event::Error { message, .. } => self.errors.push(message.to_string()),
+            _ => {}
+        }
+    }
+}
+
+fn t_setup() -> (
+    DhModel,
+    Pose<urdraw_kin::Tool0, Tcp>,
+    urdraw_control::plan::Plan,
+) {
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let start = fk::base_from_tcp(&model, &pen, &task_t::default_start_joints());
+    let end = fk::base_from_tcp(&model, &pen, &task_t::default_end_joints());
+    let plan = task_t::plan_t(&start, &end, 0.02).unwrap();
+    (model, pen, plan)
+}
+
+fn sim(model: &DhModel, plan: &urdraw_control::plan::Plan) -> SimRobot {
+    let config = SimConfig {
+        board: Some(plan.board),
+        ..SimConfig::default()
+    };
+    SimRobot::new(
+        model.clone(),
+        tool0_from_pen(),
+        task_t::default_start_joints(),
+        config,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_default_t_is_drawn_straight_by_every_method() {
+    let (model, pen, plan) = t_setup();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    for method in [Method::Ik, Method::Rr, Method::Jt] {
+        let options = DriveOptions::new(method);
+        driver::preflight(&ctx, &plan, &options, &task_t::default_start_joints()).unwrap();
+        let mut robot = sim(&model, &plan);
+        let mut sink = Recorder {
+            commands: 0,
+            errors: vec![],
+            after_error_commands: 0,
+        };
+        let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+        assert_eq!(report.status, RunStatus::Ok, "{method:?}");
+        assert_eq!(report.waypoints.len(), 6);
+        for w in &report.waypoints {
+            let bound = if method == Method::Ik { 1e-9 } else { 1e-4 };
+            assert!(
+                w.reached && w.d_r3_m <= bound,
+                "{method:?} {}: {}",
+                w.name,
+                w.d_r3_m
+            );
+        }
+        assert!(
+            report.max_stroke_deviation_m < 0.0005,
+            "{method:?}: {}",
+            report.max_stroke_deviation_m
+        );
+        assert_eq!(robot.ink().len(), 2, "{method:?}: the two strokes of a T");
+        assert!(sink.errors.is_empty());
+        assert_eq!(sink.commands, report.iterations);
+    }
+}
+
+#[test]
+fn the_iteration_cap_stops_the_run_and_says_so() {
+    let (model, pen, plan) = t_setup();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    let options = DriveOptions {
+        max_iterations: 50,
+        ..DriveOptions::new(Method::Jt)
+    };
+    let mut robot = sim(&model, &plan);
+    let mut sink = Recorder {
+        commands: 0,
+        errors: vec![],
+        after_error_commands: 0,
+    };
+    let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+    let RunStatus::Failed(message) = &report.status else {
+        panic!("should fail")
+    };
+    assert!(
+        message.contains("iteration cap 50") && message.contains("end"),
+        "{message}"
+    );
+    assert_eq!(sink.errors.len(), 1);
+    assert_eq!(sink.after_error_commands, 0);
+    assert_eq!(sink.commands, 50);
+    assert!(!report.waypoints[1].reached);
+}
+
+#[test]
+fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
+    let (model, pen, _) = t_setup();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    let q0 = task_t::default_start_joints();
+    let options = DriveOptions::new(Method::Ik);
+    // A long bar near the base: drawing the stem swings the shoulder out through y_min.
+    let down = *fk::base_from_tcp(&model, &pen, &q0).rotation();
+    let s = Vec3::new(0.35, -0.2, 0.05);
+    let e = s + Vec3::new(2f64.cos(), 2f64.sin(), 0.0) * 0.5;
+    let start: Pose<Base, Tcp> = Pose::from_parts(s, down);
+    let end: Pose<Base, Tcp> = Pose::from_parts(e, down);
+    let plan = task_t::plan_t(&start, &end, 0.02).unwrap();
+    let q_start = urdraw_kin::ik::select_nearest(
+        &urdraw_kin::ik::ik_tcp(&model, &pen, &start, &q0),
+        &q0,
+        model.limits(),
+        |_| true,
+    )
+    .unwrap()
+    .0;
+    let err = driver::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
+    assert_eq!(err.waypoint, "vertical_end", "{err}");
+    assert!(
+        err.to_string()
+            .contains("leaves the safety box through face y_min"),
+        "{err}"
+    );
+    // A singular start.
+    let (_, _, plan) = t_setup();
+    let mut singular = q0;
+    singular[4] = 0.0;
+    let err = driver::preflight(&ctx, &plan, &options, &singular).unwrap_err();
+    assert!(err.reason.contains("singular"), "{err}");
+}

@@ -1,0 +1,118 @@
+//! The robot interface of SPEC §8, and the built-in simulated UR.
+//!
+//! # Overview
+//!
+//! - [`RobotBackend`]: what the control code needs from a robot — read the joints, move to
+//!   joints in a given duration, switch between free-drive (the pendant) and program control,
+//!   stop. The driver in `urdraw_control` is generic over it, so the same code drives the
+//!   simulator and, later, a real controller.
+//! - [`sim::SimRobot`]: a kinematic UR of any model. It executes each move by linear
+//!   interpolation in joint space over its duration, refuses moves that would break a joint
+//!   speed or position limit, records its state at 500 Hz of simulated time, and leaves ink
+//!   where the pen tip is within 0.5 mm of the [`Board`].
+//!
+//! # Example
+//!
+//! ```
+//! use urdraw_kin::{DhModel, JointVector, model::tool0_from_pen};
+//! use urdraw_robot::{RobotBackend, sim::{SimConfig, SimRobot}};
+//!
+//! let q0 = JointVector::from([2.7498, -1.0955, 1.6680, 0.9983, 1.5708, -1.9626]);
+//! let mut robot = SimRobot::new(DhModel::ur5(), tool0_from_pen(), q0, SimConfig::default())?;
+//! let mut q1 = q0;
+//! q1[0] += 0.1;
+//! robot.move_joints(&q1, 0.2)?; // 0.5 rad/s, under the 1 rad/s default limit
+//! assert!((robot.read_joints()? - q1).norm() < 1e-12);
+//! assert_eq!(robot.drain_states().len(), 101); // t = 0, then 0.2 s at 500 Hz
+//! # Ok::<(), urdraw_robot::sim::SimError>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! None.
+//!
+//! ## Limitations
+//!
+//! - The simulator is kinematic: no dynamics, no acceleration limits, no collisions other
+//!   than the ink test against the board plane.
+
+pub mod sim;
+
+use urdraw_kin::{Base, Board as BoardFrame, JointVector, Point, Pose};
+
+/// Who commands the arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The program (urdraw) commands the joints.
+    Program,
+    /// Free-drive / teach mode: the user moves the arm by hand; move commands are refused.
+    FreeDrive,
+}
+
+/// One recorded robot state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotState {
+    /// The robot's clock, seconds since the backend started.
+    pub t_secs: f64,
+    /// Joint positions, rad.
+    pub q: JointVector,
+}
+
+/// The robot interface (SPEC §8). Every call either does what it says or returns an error;
+/// a refused move leaves the robot where it was.
+pub trait RobotBackend {
+    /// The backend's error type.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// The current joint positions, rad.
+    fn read_joints(&mut self) -> Result<JointVector, Self::Error>;
+
+    /// Moves to `q` (rad), arriving after `duration_secs`. Returns when the move is done.
+    fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), Self::Error>;
+
+    /// Switches between program control and free-drive.
+    fn set_mode(&mut self, mode: Mode) -> Result<(), Self::Error>;
+
+    /// Stops the arm where it is.
+    fn stop(&mut self) -> Result<(), Self::Error>;
+
+    /// The robot's clock, seconds.
+    fn time_secs(&self) -> f64;
+
+    /// The states recorded since the last call, oldest first (empty for a backend that does
+    /// not record).
+    fn drain_states(&mut self) -> Vec<RobotState> {
+        Vec::new()
+    }
+
+    /// Holds still for `duration_secs` (a settle pause).
+    fn hold(&mut self, duration_secs: f64) -> Result<(), Self::Error> {
+        let q = self.read_joints()?;
+        self.move_joints(&q, duration_secs)
+    }
+}
+
+/// A drawing board: a plane placed in `base` (origin on the board, z along its normal, away
+/// from the board's drawing side, i.e. towards the pen when it is lifted).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Board {
+    /// The board frame in `base`.
+    pub base_from_board: Pose<Base, BoardFrame>,
+}
+
+impl Board {
+    /// The horizontal plane `z = height_m` in `base`, board axes along base axes.
+    pub fn horizontal(height_m: f64) -> Self {
+        Self {
+            base_from_board: Pose::from_parts(
+                urdraw_kin::Vec3::new(0.0, 0.0, height_m),
+                nalgebra::Rotation3::identity(),
+            ),
+        }
+    }
+
+    /// A point of `base` in board coordinates (z = height above the board), metres.
+    pub fn to_board(&self, p_in_base: &Point<Base>) -> Point<BoardFrame> {
+        self.base_from_board.inverse() * *p_in_base
+    }
+}

@@ -1,0 +1,290 @@
+//! The built-in simulated UR: kinematic, with a simulated clock.
+
+use std::time::{Duration, Instant};
+
+use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
+
+use crate::{Board, Mode, RobotBackend, RobotState};
+
+/// How the simulator behaves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// The joint speed limit each move is checked against, rad/s (default 1.0 on every joint;
+    /// it may not exceed the model's hardware limit, π rad/s on a UR5).
+    pub speed_limit_rad_per_s: [f64; 6],
+    /// The control period: states are recorded every tick, s (default 0.002, 500 Hz).
+    pub tick_secs: f64,
+    /// Pace the simulated clock in wall time (`--realtime`); otherwise a run takes as long as
+    /// the CPU needs.
+    pub realtime: bool,
+    /// The drawing board, if any: ink is left where the pen tip is within
+    /// `ink_distance_m` of it.
+    pub board: Option<Board>,
+    /// How close to the board the pen tip must be to leave ink, m (default 0.5 mm).
+    pub ink_distance_m: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            speed_limit_rad_per_s: [1.0; 6],
+            tick_secs: 0.002,
+            realtime: false,
+            board: None,
+            ink_distance_m: 0.0005,
+        }
+    }
+}
+
+/// Why the simulator refused a command.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A configuration that cannot be simulated.
+    #[error("simulator configuration: {0}")]
+    Config(String),
+    /// A target or duration that is NaN or infinite, or a negative duration.
+    #[error("move refused: {what} is not a finite, non-negative number ({value})")]
+    NotFinite {
+        /// What was wrong.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A joint would exceed its speed limit.
+    #[error(
+        "move refused: joint {joint} would turn at {speed_rad_per_s:.4} rad/s, over its limit {limit_rad_per_s:.4} rad/s"
+    )]
+    SpeedLimit {
+        /// Joint number, 1..=6.
+        joint: usize,
+        /// The speed the move needs, rad/s.
+        speed_rad_per_s: f64,
+        /// The limit, rad/s.
+        limit_rad_per_s: f64,
+    },
+    /// A joint target outside its position limits.
+    #[error(
+        "move refused: joint {joint} target {position_rad:.4} rad is outside [{min_rad:.4}, {max_rad:.4}] rad"
+    )]
+    PositionLimit {
+        /// Joint number, 1..=6.
+        joint: usize,
+        /// The target, rad.
+        position_rad: f64,
+        /// Lower limit, rad.
+        min_rad: f64,
+        /// Upper limit, rad.
+        max_rad: f64,
+    },
+    /// A move while the arm is in free-drive.
+    #[error("move refused: the arm is in free-drive")]
+    FreeDrive,
+}
+
+/// A kinematic UR with a simulated clock. See the crate docs.
+#[derive(Debug)]
+pub struct SimRobot {
+    model: DhModel,
+    tool0_from_tcp: Pose<Tool0, Tcp>,
+    config: SimConfig,
+    q: JointVector,
+    mode: Mode,
+    /// The simulated clock, in whole ticks (so that long runs accumulate no rounding).
+    tick: u64,
+    /// Time of the last move's end, s (may fall between ticks).
+    t_secs: f64,
+    states: Vec<RobotState>,
+    ink: Vec<Vec<[f64; 2]>>,
+    pen_down: bool,
+    wall_start: Instant,
+}
+
+impl SimRobot {
+    /// A simulated robot standing at `q0` (rad), in program mode, at time 0.
+    pub fn new(
+        model: DhModel,
+        tool0_from_tcp: Pose<Tool0, Tcp>,
+        q0: JointVector,
+        config: SimConfig,
+    ) -> Result<Self, SimError> {
+        if !(config.tick_secs.is_finite() && config.tick_secs > 0.0) {
+            return Err(SimError::Config(format!(
+                "tick {} s must be positive",
+                config.tick_secs
+            )));
+        }
+        for (i, (&v, &hw)) in config
+            .speed_limit_rad_per_s
+            .iter()
+            .zip(&model.limits().speed_max_rad_per_s)
+            .enumerate()
+        {
+            if !(v.is_finite() && v > 0.0 && v <= hw + 1e-12) {
+                return Err(SimError::Config(format!(
+                    "joint {} speed limit {v} rad/s must be in (0, {hw:.4}] rad/s (the {} hardware limit)",
+                    i + 1,
+                    model.name()
+                )));
+            }
+        }
+        if let Some(v) = q0.iter().find(|v| !v.is_finite()) {
+            return Err(SimError::NotFinite {
+                what: "initial joint",
+                value: *v,
+            });
+        }
+        check_position(&model, &q0)?;
+        let mut robot = Self {
+            model,
+            tool0_from_tcp,
+            config,
+            q: q0,
+            mode: Mode::Program,
+            tick: 0,
+            t_secs: 0.0,
+            states: Vec::new(),
+            ink: Vec::new(),
+            pen_down: false,
+            wall_start: Instant::now(),
+        };
+        robot.record(0.0, q0);
+        Ok(robot)
+    }
+
+    /// The configuration the simulator checks moves against.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The ink left on the board so far: polylines in board coordinates (x, y), metres.
+    pub fn ink(&self) -> &[Vec<[f64; 2]>] {
+        &self.ink
+    }
+
+    fn record(&mut self, t_secs: f64, q: JointVector) {
+        self.states.push(RobotState { t_secs, q });
+        if let Some(board) = &self.config.board {
+            let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &q).origin();
+            let p = board.to_board(&pen).coords;
+            let down = p.z.abs() <= self.config.ink_distance_m;
+            if down {
+                if !self.pen_down {
+                    self.ink.push(Vec::new());
+                }
+                if let Some(line) = self.ink.last_mut() {
+                    line.push([p.x, p.y]);
+                }
+            }
+            self.pen_down = down;
+        }
+    }
+}
+
+fn check_position(model: &DhModel, q: &JointVector) -> Result<(), SimError> {
+    let limits = model.limits();
+    match limits.first_violation(q) {
+        Some((i, v)) => Err(SimError::PositionLimit {
+            joint: i + 1,
+            position_rad: v,
+            min_rad: limits.position_min_rad[i],
+            max_rad: limits.position_max_rad[i],
+        }),
+        None => Ok(()),
+    }
+}
+
+impl RobotBackend for SimRobot {
+    type Error = SimError;
+
+    fn read_joints(&mut self) -> Result<JointVector, SimError> {
+        Ok(self.q)
+    }
+
+    fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), SimError> {
+        if self.mode == Mode::FreeDrive {
+            return Err(SimError::FreeDrive);
+        }
+        if let Some(v) = q.iter().find(|v| !v.is_finite()) {
+            return Err(SimError::NotFinite {
+                what: "joint target",
+                value: *v,
+            });
+        }
+        if !(duration_secs.is_finite() && duration_secs >= 0.0) {
+            return Err(SimError::NotFinite {
+                what: "move duration",
+                value: duration_secs,
+            });
+        }
+        check_position(&self.model, q)?;
+        let dq = q - self.q;
+        for i in 0..6 {
+            let limit = self.config.speed_limit_rad_per_s[i];
+            // A zero-duration move is allowed only when it does not move.
+            let speed = if dq[i] == 0.0 {
+                0.0
+            } else {
+                dq[i].abs() / duration_secs
+            };
+            if speed > limit * (1.0 + 1e-9) {
+                return Err(SimError::SpeedLimit {
+                    joint: i + 1,
+                    speed_rad_per_s: speed,
+                    limit_rad_per_s: limit,
+                });
+            }
+        }
+        let (q0, t0) = (self.q, self.t_secs);
+        let tick = self.config.tick_secs;
+        // Snap to the tick grid when the move ends within a nanosecond of a tick, so that
+        // tick-aligned moves accumulate no rounding in the clock.
+        let mut t1 = t0 + duration_secs;
+        let nearest_tick = (t1 / tick).round() * tick;
+        if (nearest_tick - t1).abs() < 1e-9 {
+            t1 = nearest_tick;
+        }
+        // Record every tick that falls in (t0, t1], interpolating linearly in joint space.
+        loop {
+            let next = self.tick + 1;
+            let t = next as f64 * tick;
+            if t > t1 + 1e-12 {
+                break;
+            }
+            let s = if duration_secs > 0.0 {
+                ((t - t0) / duration_secs).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.tick = next;
+            self.record(t, q0 + dq * s);
+        }
+        self.q = *q;
+        self.t_secs = t1;
+        if self.config.realtime {
+            let due = self.wall_start + Duration::from_secs_f64(self.t_secs);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        Ok(())
+    }
+
+    fn set_mode(&mut self, mode: Mode) -> Result<(), SimError> {
+        self.mode = mode;
+        Ok(())
+    }
+
+    fn stop(&mut self) -> Result<(), SimError> {
+        // Kinematic: moves complete within move_joints, so the arm is already still.
+        Ok(())
+    }
+
+    fn time_secs(&self) -> f64 {
+        self.t_secs
+    }
+
+    fn drain_states(&mut self) -> Vec<RobotState> {
+        std::mem::take(&mut self.states)
+    }
+}

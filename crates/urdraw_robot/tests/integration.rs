@@ -1,0 +1,96 @@
+//! The simulated robot's contract: limits refused, states at 500 Hz, ink on the board.
+#![allow(clippy::unwrap_used, clippy::approx_constant)]
+
+use urdraw_kin::model::tool0_from_pen;
+use urdraw_kin::{DhModel, JointVector, fk};
+use urdraw_robot::sim::{SimConfig, SimError, SimRobot};
+use urdraw_robot::{Board, Mode, RobotBackend};
+
+fn start() -> JointVector {
+    JointVector::from([2.7498, -1.0955, 1.6680, 0.9983, 1.5708, -1.9626])
+}
+
+fn robot(config: SimConfig) -> SimRobot {
+    SimRobot::new(DhModel::ur5(), tool0_from_pen(), start(), config).unwrap()
+}
+
+#[test]
+fn moves_interpolate_linearly_and_record_every_tick() {
+    let mut r = robot(SimConfig::default());
+    let mut q1 = start();
+    q1[1] += 0.05;
+    q1[5] -= 0.1;
+    r.move_joints(&q1, 0.1).unwrap();
+    let states = r.drain_states();
+    assert_eq!(states.len(), 51);
+    for (k, s) in states.iter().enumerate() {
+        assert!((s.t_secs - k as f64 * 0.002).abs() < 1e-12);
+        let expected = start() + (q1 - start()) * (k as f64 / 50.0);
+        assert!((s.q - expected).norm() < 1e-12, "tick {k}");
+    }
+    assert!((r.time_secs() - 0.1).abs() < 1e-15);
+    assert!(r.drain_states().is_empty());
+}
+
+#[test]
+fn limits_and_free_drive_refuse_the_move_and_leave_the_arm() {
+    let mut r = robot(SimConfig::default());
+    let mut fast = start();
+    fast[2] += 0.5;
+    let err = r.move_joints(&fast, 0.25).unwrap_err();
+    assert!(
+        matches!(err, SimError::SpeedLimit { joint: 3, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("2.0000 rad/s"), "{err}");
+    let mut far = start();
+    far[0] = 7.0;
+    assert!(matches!(
+        r.move_joints(&far, 100.0).unwrap_err(),
+        SimError::PositionLimit { joint: 1, .. }
+    ));
+    let mut nan = start();
+    nan[4] = f64::NAN;
+    assert!(r.move_joints(&nan, 1.0).is_err());
+    r.set_mode(Mode::FreeDrive).unwrap();
+    assert_eq!(
+        r.move_joints(&start(), 1.0).unwrap_err(),
+        SimError::FreeDrive
+    );
+    r.set_mode(Mode::Program).unwrap();
+    assert_eq!(r.read_joints().unwrap(), start());
+    assert_eq!(r.time_secs(), 0.0);
+    // A speed limit above the hardware's is a configuration error.
+    let config = SimConfig {
+        speed_limit_rad_per_s: [4.0; 6],
+        ..SimConfig::default()
+    };
+    assert!(SimRobot::new(DhModel::ur5(), tool0_from_pen(), start(), config).is_err());
+}
+
+#[test]
+fn ink_is_left_only_near_the_board() {
+    let ur5 = DhModel::ur5();
+    let pen_z = fk::base_from_tcp(&ur5, &tool0_from_pen(), &start())
+        .translation()
+        .z;
+    let config = SimConfig {
+        board: Some(Board::horizontal(pen_z)),
+        ..SimConfig::default()
+    };
+    let mut r = robot(config);
+    // Along the board: joint 1 sweeps the pen at constant height.
+    let mut q1 = start();
+    q1[0] += 0.1;
+    r.move_joints(&q1, 0.2).unwrap();
+    // Lift: joint 2 raises the pen well above 0.5 mm.
+    let mut q2 = q1;
+    q2[1] -= 0.05;
+    r.move_joints(&q2, 0.1).unwrap();
+    let ink = r.ink();
+    assert_eq!(ink.len(), 1, "one stroke");
+    assert!(ink[0].len() > 100);
+    let first = ink[0][0];
+    let p0 = fk::base_from_tcp(&ur5, &tool0_from_pen(), &start()).translation();
+    assert!((first[0] - p0.x).abs() < 1e-12 && (first[1] - p0.y).abs() < 1e-12);
+}
