@@ -297,8 +297,24 @@ fn bad_taught_poses_fail_before_any_command() {
         &["waypoint start", "z_min"],
     );
     assert_no_commands(&dir);
-    // A T whose stem swings the arm out of the box.
+    // A T whose bar runs out of the box through x_min.
     let dir = out_dir("leaves");
+    assert_fails_naming(
+        &[
+            "draw",
+            "t",
+            "--start-pose",
+            "0.55,0.2,0.05",
+            "--end-pose",
+            "0.65,0.25,0.05",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        &["waypoint end", "safety box through face x_min"],
+    );
+    assert_no_commands(&dir);
+    // A T whose stem crosses the shoulder singularity: a branch change with the pen down.
+    let dir2 = out_dir("branch");
     let end = format!(
         "{},{},0.05",
         0.35 + 0.5 * 2f64.cos(),
@@ -313,11 +329,12 @@ fn bad_taught_poses_fail_before_any_command() {
             "--end-pose",
             &end,
             "--out",
-            dir.to_str().unwrap(),
+            dir2.to_str().unwrap(),
         ],
-        &["waypoint vertical_end", "safety box"],
+        &["waypoint vertical_end", "branch"],
     );
-    assert_no_commands(&dir);
+    assert_no_commands(&dir2);
+    let _ = std::fs::remove_dir_all(&dir2);
     // A singular start (wrist: θ5 = 0).
     let dir = out_dir("singular");
     assert_fails_naming(

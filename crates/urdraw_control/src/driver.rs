@@ -90,6 +90,9 @@ pub struct DriveOptions {
     pub tcp_speed_limit_m_per_s: f64,
     /// Pause after each waypoint, s (default 0).
     pub settle_secs: f64,
+    /// Preflight: every target must keep `|det J_b|` at least this (default 1e-4, a hundred
+    /// times the singular threshold).
+    pub det_margin: f64,
 }
 
 impl DriveOptions {
@@ -111,6 +114,7 @@ impl DriveOptions {
             speed_limit_rad_per_s: [1.0; 6],
             tcp_speed_limit_m_per_s: 0.25,
             settle_secs: 0.0,
+            det_margin: 1e-4,
         }
     }
 
@@ -469,8 +473,9 @@ pub struct PreflightError {
 
 /// Checks the whole plan before anything moves: the start configuration is safe and not
 /// singular, and IK (nearest safe, non-singular solution, 2π-aware) reaches every target of
-/// every leg from `q_start` with every move between them passing the safety gate. Returns
-/// the joints IK would end at.
+/// every leg from `q_start` with every move between them passing the safety gate, every
+/// target keeps `|det J_b| ≥ det_margin`, and no stroke changes IK branch (no elbow or wrist
+/// flip while the pen is down). Returns the joints IK would end at.
 pub fn preflight(
     ctx: &StepContext<'_>,
     plan: &Plan,
@@ -515,16 +520,38 @@ pub fn preflight(
         straight: true,
         spacing_m: options.interpolation.spacing_m.min(0.005),
     };
+    let mut current_branch = urdraw_kin::ik::branch_of(ctx.model, &q);
     for (index, waypoint) in plan.waypoints.iter().enumerate() {
         let from = if index == 0 {
             fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q)
         } else {
             plan.waypoints[index - 1].base_from_tcp
         };
+        let stroke = plan.leg_kind(index) == LegKind::Stroke;
         for target in plan.leg_targets(index, &from, &straight) {
             let step = controller::ik_step(&ik_options, ctx, &q, &target.base_from_tcp)
                 .map_err(|e| fail(&waypoint.name, e.to_string()))?;
             if let (Step::Move { q_next, .. }, _) = step {
+                let abs_det = det_body_jacobian(ctx.model, &q_next).abs();
+                if abs_det < options.det_margin {
+                    return Err(fail(
+                        &waypoint.name,
+                        format!(
+                            "too close to a singularity: |det J_b| = {abs_det:.3e} is below the margin {:.1e}",
+                            options.det_margin
+                        ),
+                    ));
+                }
+                let branch = urdraw_kin::ik::branch_of(ctx.model, &q_next);
+                if stroke && branch != current_branch {
+                    return Err(fail(
+                        &waypoint.name,
+                        format!(
+                            "the arm would change branch while the pen is down ({current_branch} -> {branch})"
+                        ),
+                    ));
+                }
+                current_branch = branch;
                 let joints = (0..6)
                     .map(|i| (q_next[i] - q[i]).abs() / options.speed_limit_rad_per_s[i])
                     .fold(0.0, f64::max)

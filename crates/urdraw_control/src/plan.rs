@@ -144,6 +144,69 @@ impl Plan {
     }
 }
 
+/// Where a drawing lies: the board, the pen's orientation while drawing, the lift.
+#[derive(Clone, Copy, Debug)]
+pub struct Placement {
+    /// The board (strokes are in its x-y plane, metres).
+    pub board: Board,
+    /// The pen's orientation in `base` for every waypoint.
+    pub pen_rotation: nalgebra::Rotation3<f64>,
+    /// How high the pen travels above the board between strokes, m.
+    pub pen_up_m: f64,
+}
+
+impl Placement {
+    /// The pen pose at board point `(x, y)` (m), `height_m` above the board.
+    pub fn pose_at(&self, xy: [f64; 2], height_m: f64) -> Pose<Base, Tcp> {
+        let p = self.board.base_from_board
+            * urdraw_kin::Point::<urdraw_kin::Board>::xyz(xy[0], xy[1], height_m);
+        Pose::from_parts(p.coords, self.pen_rotation)
+    }
+}
+
+/// A plan for strokes on a board: `start` (where the robot stands), then for each stroke the
+/// point above its first point (`stroke K above`), its points (`stroke K point J`, pen down),
+/// and finally the point above the last one (`end above`). Strokes with fewer than one point
+/// are skipped. Stroke and point numbers are 1-based, as the user counts.
+pub fn from_strokes(
+    placement: &Placement,
+    strokes: &[Vec<[f64; 2]>],
+    start: &Pose<Base, Tcp>,
+) -> Plan {
+    let mut waypoints = vec![Waypoint {
+        name: "start".to_string(),
+        base_from_tcp: *start,
+        on_board: false,
+    }];
+    let mut last: Option<[f64; 2]> = None;
+    for (k, stroke) in strokes.iter().enumerate().filter(|(_, s)| !s.is_empty()) {
+        waypoints.push(Waypoint {
+            name: format!("stroke {} above", k + 1),
+            base_from_tcp: placement.pose_at(stroke[0], placement.pen_up_m),
+            on_board: false,
+        });
+        for (j, p) in stroke.iter().enumerate() {
+            waypoints.push(Waypoint {
+                name: format!("stroke {} point {}", k + 1, j + 1),
+                base_from_tcp: placement.pose_at(*p, 0.0),
+                on_board: true,
+            });
+        }
+        last = stroke.last().copied();
+    }
+    if let Some(p) = last {
+        waypoints.push(Waypoint {
+            name: "end above".to_string(),
+            base_from_tcp: placement.pose_at(p, placement.pen_up_m),
+            on_board: false,
+        });
+    }
+    Plan {
+        waypoints,
+        board: placement.board,
+    }
+}
+
 /// The distance from `p` to the segment `[a, b]`, m.
 pub fn distance_to_segment_m(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     let ab = b - a;

@@ -198,9 +198,11 @@ fn joints_arg(text: &str, what: &str, to_rad: f64, robot: &Robot) -> Result<Join
     Ok(q)
 }
 
-/// The joints for a taught pose: the IK solution nearest `near` within the joint limits.
+/// The joints for a taught pose: the safe IK solution nearest `near` within the joint limits
+/// (or the nearest of all, when none is safe, so that the preflight names the violation).
 fn joints_for_pose(
     robot: &Robot,
+    safety: &Safety,
     pose: &Pose<Base, Tcp>,
     near: &JointVector,
     name: &str,
@@ -214,9 +216,13 @@ fn joints_for_pose(
             pose.translation().z
         );
     }
-    ik::select_nearest(&solutions, near, robot.model.limits(), |_| true)
-        .map(|(q, _)| q)
-        .ok_or_else(|| anyhow!("waypoint {name}: no IK solution within the joint limits"))
+    let limits = robot.model.limits();
+    ik::select_nearest(&solutions, near, limits, |q| {
+        safety.is_safe(&robot.model, &robot.tool0_from_tcp, q)
+    })
+    .or_else(|| ik::select_nearest(&solutions, near, limits, |_| true))
+    .map(|(q, _)| q)
+    .ok_or_else(|| anyhow!("waypoint {name}: no IK solution within the joint limits"))
 }
 
 struct Setup {
@@ -256,6 +262,9 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
             robot.model.name()
         );
     }
+    let mut safety_config = SafetyConfig::default_for(&robot.model);
+    safety_config.speed_limit_rad_per_s = [speed; 6];
+    let safety = Safety::new(safety_config);
     let default_start = task_t::default_start_joints();
     let (q_start, g_start) = match (&args.start_joints, &args.start_pose) {
         (Some(text), _) => {
@@ -268,7 +277,7 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
         (None, Some(text)) => {
             let pose = parse_pose(text, "--start-pose", to_rad)?;
             (
-                joints_for_pose(&robot, &pose, &default_start, "start")?,
+                joints_for_pose(&robot, &safety, &pose, &default_start, "start")?,
                 pose,
             )
         }
@@ -284,7 +293,7 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
         }
         (None, Some(text)) => {
             let pose = parse_pose(text, "--end-pose", to_rad)?;
-            joints_for_pose(&robot, &pose, &q_start, "end")?;
+            joints_for_pose(&robot, &safety, &pose, &q_start, "end")?;
             pose
         }
         (None, None) => {
@@ -294,9 +303,6 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
     };
     let lift_m = positive(args.lift_mm, "--lift-mm")? * 1e-3;
     let plan = task_t::plan_t(&g_start, &g_end, lift_m)?;
-    let mut safety_config = SafetyConfig::default_for(&robot.model);
-    safety_config.speed_limit_rad_per_s = [speed; 6];
-    let safety = Safety::new(safety_config);
     let methods: Vec<Method> = match args.method {
         MethodArg::Ik => vec![Method::Ik],
         MethodArg::Rr => vec![Method::Rr],

@@ -1,0 +1,339 @@
+//! A drawing: strokes (polylines) in a plane, and the operations of a pen-plotter pipeline —
+//! fitting into a rectangle, Ramer–Douglas–Peucker simplification, merging strokes whose ends
+//! meet, ordering to minimise pen-up travel, decimation, statistics.
+//!
+//! Units are whatever the source uses (pixels, SVG user units) until [`Drawing::fit_into`]
+//! maps them to board metres.
+
+/// A 2-D point.
+pub type Point2 = [f64; 2];
+
+/// Strokes in drawing order; each is drawn pen-down from its first point to its last.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Drawing {
+    /// The strokes.
+    pub strokes: Vec<Vec<Point2>>,
+}
+
+fn dist(a: &Point2, b: &Point2) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+/// Length of a polyline.
+pub fn polyline_length(points: &[Point2]) -> f64 {
+    points.windows(2).map(|w| dist(&w[0], &w[1])).sum()
+}
+
+/// Drawing statistics, in the spirit of vpype's `stat`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    /// Strokes.
+    pub strokes: usize,
+    /// Points over all strokes.
+    pub points: usize,
+    /// Total pen-down length (drawing units).
+    pub pen_down_length: f64,
+    /// Total pen-up travel between consecutive strokes, from `origin` to the first stroke
+    /// when one is given (drawing units).
+    pub pen_up_length: f64,
+}
+
+impl Drawing {
+    /// A drawing of the given strokes; strokes with no point are dropped.
+    pub fn new(strokes: Vec<Vec<Point2>>) -> Self {
+        Self {
+            strokes: strokes.into_iter().filter(|s| !s.is_empty()).collect(),
+        }
+    }
+
+    /// The bounding box `(min, max)`, or `None` for an empty drawing.
+    pub fn bounds(&self) -> Option<(Point2, Point2)> {
+        let mut it = self.strokes.iter().flatten();
+        let first = *it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        }))
+    }
+
+    /// Points over all strokes.
+    pub fn point_count(&self) -> usize {
+        self.strokes.iter().map(Vec::len).sum()
+    }
+
+    /// Statistics; pen-up travel starts at `origin` if given.
+    pub fn stats(&self, origin: Option<Point2>) -> Stats {
+        let mut pen_up = 0.0;
+        let mut previous = origin;
+        for s in &self.strokes {
+            if let (Some(p), Some(first)) = (previous, s.first()) {
+                pen_up += dist(&p, first);
+            }
+            previous = s.last().copied();
+        }
+        Stats {
+            strokes: self.strokes.len(),
+            points: self.point_count(),
+            pen_down_length: self.strokes.iter().map(|s| polyline_length(s)).sum(),
+            pen_up_length: pen_up,
+        }
+    }
+
+    /// Applies `p → scale·p + offset` (with y mirrored first when `flip_y`) to every point.
+    pub fn transformed(&self, scale: f64, offset: Point2, flip_y: bool) -> Drawing {
+        let sy = if flip_y { -1.0 } else { 1.0 };
+        Drawing {
+            strokes: self
+                .strokes
+                .iter()
+                .map(|s| {
+                    s.iter()
+                        .map(|p| [scale * p[0] + offset[0], scale * sy * p[1] + offset[1]])
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+
+    /// The scale and offset that fit this drawing into the rectangle `[0, width] × [0, height]`
+    /// less `margin` on every side, keeping the aspect ratio and centring it (y mirrored when
+    /// `flip_y`, for sources whose y axis points down, such as images). `None` for an empty
+    /// drawing or a rectangle with no room inside its margin.
+    pub fn fit_transform(
+        &self,
+        width: f64,
+        height: f64,
+        margin: f64,
+        flip_y: bool,
+    ) -> Option<(f64, Point2)> {
+        let (lo, hi) = self.bounds()?;
+        let (w_in, h_in) = (width - 2.0 * margin, height - 2.0 * margin);
+        if !(w_in > 0.0 && h_in > 0.0) {
+            return None;
+        }
+        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        let scale = match (w > 0.0, h > 0.0) {
+            (true, true) => (w_in / w).min(h_in / h),
+            (true, false) => w_in / w,
+            (false, true) => h_in / h,
+            (false, false) => 1.0,
+        };
+        let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+        let sy = if flip_y { -1.0 } else { 1.0 };
+        Some((
+            scale,
+            [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy],
+        ))
+    }
+
+    /// This drawing fitted into the rectangle (see [`Drawing::fit_transform`]).
+    pub fn fit_into(&self, width: f64, height: f64, margin: f64, flip_y: bool) -> Option<Drawing> {
+        let (scale, offset) = self.fit_transform(width, height, margin, flip_y)?;
+        Some(self.transformed(scale, offset, flip_y))
+    }
+
+    /// Ramer–Douglas–Peucker on every stroke: drops points closer than `tolerance` to the
+    /// simplified line. End points are kept.
+    pub fn simplified(&self, tolerance: f64) -> Drawing {
+        Drawing {
+            strokes: self.strokes.iter().map(|s| rdp(s, tolerance)).collect(),
+        }
+    }
+
+    /// Joins strokes whose ends lie within `gap` of each other (reversing strokes as needed),
+    /// repeatedly, until no two ends are that close.
+    pub fn merged(&self, gap: f64) -> Drawing {
+        let mut strokes: Vec<Vec<Point2>> = self.strokes.clone();
+        loop {
+            let mut joined = false;
+            let mut i = 0;
+            while i < strokes.len() {
+                let mut j = i + 1;
+                while j < strokes.len() {
+                    let (a_first, a_last) = (strokes[i][0], strokes[i][strokes[i].len() - 1]);
+                    let (b_first, b_last) = (strokes[j][0], strokes[j][strokes[j].len() - 1]);
+                    let b = if dist(&a_last, &b_first) <= gap {
+                        Some(strokes[j].clone())
+                    } else if dist(&a_last, &b_last) <= gap {
+                        Some(strokes[j].iter().rev().copied().collect())
+                    } else if dist(&a_first, &b_last) <= gap {
+                        let mut b: Vec<Point2> = strokes[j].clone();
+                        b.extend(strokes[i].iter().copied());
+                        strokes[i] = b;
+                        Some(Vec::new())
+                    } else if dist(&a_first, &b_first) <= gap {
+                        let mut b: Vec<Point2> = strokes[j].iter().rev().copied().collect();
+                        b.extend(strokes[i].iter().copied());
+                        strokes[i] = b;
+                        Some(Vec::new())
+                    } else {
+                        None
+                    };
+                    match b {
+                        Some(tail) => {
+                            strokes[i].extend(tail);
+                            strokes.swap_remove(j);
+                            joined = true;
+                        }
+                        None => j += 1,
+                    }
+                }
+                i += 1;
+            }
+            if !joined {
+                return Drawing { strokes };
+            }
+        }
+    }
+
+    /// Orders the strokes to shorten pen-up travel from `origin`: greedy nearest neighbour
+    /// (each stroke may be drawn reversed), then 2-opt improvement (reversing runs of strokes)
+    /// until no move helps or `max_passes` passes are done.
+    pub fn ordered(&self, origin: Point2, max_passes: usize) -> Drawing {
+        let n = self.strokes.len();
+        if n == 0 {
+            return self.clone();
+        }
+        let ends: Vec<(Point2, Point2)> = self
+            .strokes
+            .iter()
+            .map(|s| (s[0], s[s.len() - 1]))
+            .collect();
+        // Greedy: (index, reversed).
+        let mut used = vec![false; n];
+        let mut order: Vec<(usize, bool)> = Vec::with_capacity(n);
+        let mut at = origin;
+        for _ in 0..n {
+            let mut best = (f64::INFINITY, 0, false);
+            for (i, (first, last)) in ends.iter().enumerate() {
+                if used[i] {
+                    continue;
+                }
+                let d_first = dist(&at, first);
+                if d_first < best.0 {
+                    best = (d_first, i, false);
+                }
+                let d_last = dist(&at, last);
+                if d_last < best.0 {
+                    best = (d_last, i, true);
+                }
+            }
+            let (_, i, reversed) = best;
+            used[i] = true;
+            order.push((i, reversed));
+            at = if reversed { ends[i].0 } else { ends[i].1 };
+        }
+        let start_of = |(i, r): (usize, bool)| if r { ends[i].1 } else { ends[i].0 };
+        let end_of = |(i, r): (usize, bool)| if r { ends[i].0 } else { ends[i].1 };
+        // 2-opt: reversing order[a..=b] (and each stroke's direction) replaces the jumps
+        // (end(a−1) → start(a)) and (end(b) → start(b+1)) by (end(a−1) → end(b)) and
+        // (start(a) → start(b+1)).
+        // Above a few thousand strokes the runs tried are bounded, to keep a pass O(n·w).
+        let window = if n <= 2000 { n } else { 400 };
+        for _ in 0..max_passes {
+            let mut improved = false;
+            for a in 0..n {
+                let before = if a == 0 { origin } else { end_of(order[a - 1]) };
+                for b in a..n.min(a + window) {
+                    let old_in = dist(&before, &start_of(order[a]));
+                    let new_in = dist(&before, &end_of(order[b]));
+                    let (old_out, new_out) = if b + 1 < n {
+                        let next = start_of(order[b + 1]);
+                        (
+                            dist(&end_of(order[b]), &next),
+                            dist(&start_of(order[a]), &next),
+                        )
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    if new_in + new_out < old_in + old_out - 1e-12 {
+                        order[a..=b].reverse();
+                        for o in &mut order[a..=b] {
+                            o.1 = !o.1;
+                        }
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+        Drawing {
+            strokes: order
+                .iter()
+                .map(|&(i, r)| {
+                    if r {
+                        self.strokes[i].iter().rev().copied().collect()
+                    } else {
+                        self.strokes[i].clone()
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Keeps every `n`-th point of each stroke (and always its first and last).
+    pub fn decimated(&self, n: usize) -> Drawing {
+        if n <= 1 {
+            return self.clone();
+        }
+        Drawing {
+            strokes: self
+                .strokes
+                .iter()
+                .map(|s| {
+                    let mut out: Vec<Point2> = s.iter().step_by(n).copied().collect();
+                    if let (Some(last), Some(kept)) = (s.last(), out.last())
+                        && kept != last
+                    {
+                        out.push(*last);
+                    }
+                    out
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Ramer–Douglas–Peucker simplification of one polyline (iterative, end points kept).
+pub fn rdp(points: &[Point2], tolerance: f64) -> Vec<Point2> {
+    if points.len() < 3 {
+        return points.to_vec();
+    }
+    let mut keep = vec![false; points.len()];
+    keep[0] = true;
+    keep[points.len() - 1] = true;
+    let mut stack = vec![(0usize, points.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (pa, pb) = (points[a], points[b]);
+        let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        let mut worst = (0.0, a);
+        for (k, p) in points.iter().enumerate().take(b).skip(a + 1) {
+            let d = if len > 0.0 {
+                ((p[0] - pa[0]) * dy - (p[1] - pa[1]) * dx).abs() / len
+            } else {
+                dist(p, &pa)
+            };
+            if d > worst.0 {
+                worst = (d, k);
+            }
+        }
+        if worst.0 > tolerance {
+            keep[worst.1] = true;
+            stack.push((a, worst.1));
+            stack.push((worst.1, b));
+        }
+    }
+    points
+        .iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(*p))
+        .collect()
+}

@@ -1,0 +1,40 @@
+//! Drawings for urdraw: strokes on a board from splines, pictures, SVG files and text.
+//!
+//! # Overview
+//!
+//! - [`drawing`]: [`drawing::Drawing`], a list of strokes (polylines), with the pen-plotter
+//!   pipeline: fit into a rectangle keeping the aspect ratio, Ramer–Douglas–Peucker
+//!   simplification, merging strokes whose ends meet, ordering to minimise pen-up travel
+//!   (greedy nearest neighbour with reversal, then 2-opt), decimation, vpype-style statistics.
+//! - [`spline`]: cubic B-splines (clamped, approximating) and interpolating splines in 3-D,
+//!   sampled by arc length.
+//! - [`trace`]: edge pixels linked into open polylines, each pixel in exactly one stroke.
+//! - `picture` (feature `image`): PNG/JPEG → grayscale → threshold (Otsu by default) →
+//!   Canny → [`trace`].
+//!
+//! # Example
+//!
+//! ```
+//! use urdraw_path::drawing::Drawing;
+//!
+//! let square = vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [0.0, 0.0]];
+//! let line = vec![[20.0, 0.0], [30.0, 0.0]];
+//! let drawing = Drawing::new(vec![line, square]).ordered([0.0, 0.0], 10);
+//! assert_eq!(drawing.strokes[0][0], [0.0, 0.0]); // the square first: it starts at the origin
+//! let fitted = drawing.fit_into(0.1, 0.1, 0.005, false).ok_or("empty")?;
+//! assert!(fitted.stats(None).pen_down_length > 0.0);
+//! # Ok::<(), &'static str>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! - `image`: pictures (PNG and JPEG decoding with `image`, Canny edges with `imageproc`).
+//!
+//! ## Limitations
+//!
+//! - Ordering is heuristic (greedy + 2-opt); above 2,000 strokes 2-opt only tries runs of up
+//!   to 400 strokes.
+
+pub mod drawing;
+pub mod spline;
+pub mod trace;
