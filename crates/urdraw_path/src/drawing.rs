@@ -298,6 +298,18 @@ impl Drawing {
     }
 }
 
+/// The distance from `p` to the segment `[a, b]`.
+pub fn segment_distance(p: &Point2, a: &Point2, b: &Point2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
 /// Ramer–Douglas–Peucker simplification of one polyline (iterative, end points kept).
 pub fn rdp(points: &[Point2], tolerance: f64) -> Vec<Point2> {
     if points.len() < 3 {
@@ -312,15 +324,11 @@ pub fn rdp(points: &[Point2], tolerance: f64) -> Vec<Point2> {
             continue;
         }
         let (pa, pb) = (points[a], points[b]);
-        let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
-        let len = (dx * dx + dy * dy).sqrt();
+        // Distance to the segment, not the infinite line: a stroke that doubles back over
+        // itself keeps its turning point.
         let mut worst = (0.0, a);
         for (k, p) in points.iter().enumerate().take(b).skip(a + 1) {
-            let d = if len > 0.0 {
-                ((p[0] - pa[0]) * dy - (p[1] - pa[1]) * dx).abs() / len
-            } else {
-                dist(p, &pa)
-            };
+            let d = segment_distance(p, &pa, &pb);
             if d > worst.0 {
                 worst = (d, k);
             }
@@ -336,4 +344,57 @@ pub fn rdp(points: &[Point2], tolerance: f64) -> Vec<Point2> {
         .zip(keep)
         .filter_map(|(p, k)| k.then_some(*p))
         .collect()
+}
+
+/// The steps from source strokes to an ordered drawing on the board, in order: fit into the
+/// board rectangle (keeping the aspect ratio), simplify, merge, order, decimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pipeline {
+    /// Board rectangle width and height, m.
+    pub size_m: [f64; 2],
+    /// Margin inside the rectangle, m.
+    pub margin_m: f64,
+    /// Mirror y (sources whose y axis points down: images, SVG).
+    pub flip_y: bool,
+    /// Ramer–Douglas–Peucker tolerance on the board, m (0 = off).
+    pub simplify_m: f64,
+    /// Join strokes whose ends are closer than this on the board, m (0 = off).
+    pub merge_gap_m: f64,
+    /// Keep every n-th point (1 = all).
+    pub every: usize,
+    /// 2-opt passes after greedy ordering (0 = greedy only).
+    pub two_opt_passes: usize,
+    /// Where the pen starts, board coordinates, m (ordering starts from here).
+    pub origin_m: Point2,
+}
+
+impl Default for Pipeline {
+    fn default() -> Self {
+        Self {
+            size_m: [0.1, 0.1],
+            margin_m: 0.005,
+            flip_y: true,
+            simplify_m: 0.0002,
+            merge_gap_m: 0.0005,
+            every: 1,
+            two_opt_passes: 10,
+            origin_m: [0.0, 0.0],
+        }
+    }
+}
+
+impl Pipeline {
+    /// Runs the pipeline; `None` when the drawing is empty or the rectangle has no room.
+    pub fn run(&self, source: &Drawing) -> Option<Drawing> {
+        let fitted = source.fit_into(self.size_m[0], self.size_m[1], self.margin_m, self.flip_y)?;
+        let mut d = fitted;
+        if self.simplify_m > 0.0 {
+            d = d.simplified(self.simplify_m);
+        }
+        if self.merge_gap_m > 0.0 {
+            d = d.merged(self.merge_gap_m);
+        }
+        d = d.ordered(self.origin_m, self.two_opt_passes);
+        Some(d.decimated(self.every))
+    }
 }

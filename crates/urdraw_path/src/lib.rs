@@ -9,6 +9,9 @@
 //! - [`spline`]: cubic B-splines (clamped, approximating) and interpolating splines in 3-D,
 //!   sampled by arc length.
 //! - [`trace`]: edge pixels linked into open polylines, each pixel in exactly one stroke.
+//! - `svg` (feature `svg`): SVG files (paths, shapes, transforms) via usvg, curves flattened
+//!   within a tolerance.
+//! - [`text`]: single-stroke Hershey fonts (`.jhf`), laid out into strokes.
 //! - `picture` (feature `image`): PNG/JPEG → grayscale → threshold (Otsu by default) →
 //!   Canny → [`trace`].
 //!
@@ -29,6 +32,7 @@
 //! ## Optional cargo features
 //!
 //! - `image`: pictures (PNG and JPEG decoding with `image`, Canny edges with `imageproc`).
+//! - `svg`: SVG files with `usvg` (no fonts: `<text>` is skipped).
 //!
 //! ## Limitations
 //!
@@ -36,5 +40,10 @@
 //!   to 400 strokes.
 
 pub mod drawing;
+#[cfg(feature = "image")]
+pub mod picture;
 pub mod spline;
+#[cfg(feature = "svg")]
+pub mod svg;
+pub mod text;
 pub mod trace;

@@ -200,6 +200,14 @@ fn dist3(a: &Point3, b: &Point3) -> f64 {
 /// The arc length is tabulated on 2,000 parameter steps per sample (at least 20,000) and
 /// inverted by linear interpolation.
 pub fn sample_by_arc_length(curve: &dyn Curve, count: usize) -> Vec<Point3> {
+    arc_length_parameters(curve, count)
+        .into_iter()
+        .map(|u| curve.at(u))
+        .collect()
+}
+
+/// The parameters of [`sample_by_arc_length`]'s samples.
+pub fn arc_length_parameters(curve: &dyn Curve, count: usize) -> Vec<f64> {
     let count = count.max(2);
     let steps = (2000 * count).max(20_000);
     let mut u_table = Vec::with_capacity(steps + 1);
@@ -228,18 +236,18 @@ pub fn sample_by_arc_length(curve: &dyn Curve, count: usize) -> Vec<Point3> {
         } else {
             0.0
         };
-        out.push(curve.at(u_table[k] + f * (u_table[k + 1] - u_table[k])));
+        out.push(u_table[k] + f * (u_table[k + 1] - u_table[k]));
     }
     out
 }
 
-/// The arc length of `curve`, m (tabulated as in [`sample_by_arc_length`]).
-pub fn arc_length(curve: &dyn Curve) -> f64 {
+/// The arc length of `curve` between parameters `u0` and `u1`, m (by 20,000 chords).
+pub fn arc_length(curve: &dyn Curve, u0: f64, u1: f64) -> f64 {
     let steps = 20_000;
-    let mut previous = curve.at(0.0);
+    let mut previous = curve.at(u0);
     let mut s = 0.0;
     for k in 1..=steps {
-        let p = curve.at(k as f64 / steps as f64);
+        let p = curve.at(u0 + (u1 - u0) * k as f64 / steps as f64);
         s += dist3(&previous, &p);
         previous = p;
     }

@@ -42,6 +42,97 @@ impl EdgeMap<'_> {
     }
 }
 
+/// Zhang–Suen thinning: reduces edges that are two or more pixels thick (Canny keeps both
+/// pixels where the gradient ties across a sharp step, as in a binary image) to one-pixel
+/// lines, keeping their connectivity and end points. Returns the thinned flags.
+pub fn thin(map: &EdgeMap<'_>) -> Vec<bool> {
+    let (w, h) = (map.width as i64, map.height as i64);
+    let mut on: Vec<bool> = map.edges.to_vec();
+    let get = |on: &[bool], x: i64, y: i64| {
+        x >= 0 && y >= 0 && x < w && y < h && on[(y * w + x) as usize]
+    };
+    loop {
+        let mut changed = false;
+        for step in 0..2 {
+            let mut remove = Vec::new();
+            for y in 0..h {
+                for x in 0..w {
+                    if !get(&on, x, y) {
+                        continue;
+                    }
+                    // P2..P9 clockwise from north.
+                    let p = [
+                        get(&on, x, y - 1),
+                        get(&on, x + 1, y - 1),
+                        get(&on, x + 1, y),
+                        get(&on, x + 1, y + 1),
+                        get(&on, x, y + 1),
+                        get(&on, x - 1, y + 1),
+                        get(&on, x - 1, y),
+                        get(&on, x - 1, y - 1),
+                    ];
+                    let b = p.iter().filter(|v| **v).count();
+                    let a = (0..8).filter(|&i| !p[i] && p[(i + 1) % 8]).count();
+                    let (n, e, s, wv) = (p[0], p[2], p[4], p[6]);
+                    let cond = if step == 0 {
+                        !(n && e && s) && !(e && s && wv)
+                    } else {
+                        !(n && e && wv) && !(n && s && wv)
+                    };
+                    if (2..=6).contains(&b) && a == 1 && cond {
+                        remove.push((y * w + x) as usize);
+                    }
+                }
+            }
+            changed |= !remove.is_empty();
+            for i in remove {
+                on[i] = false;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    // Staircase corners: Zhang–Suen keeps 4-connected staircases, whose corner pixels add a
+    // right-angle detour at every step. Drop every pixel whose neighbours stay 8-connected
+    // among themselves without it (and that has at least two), in one raster pass.
+    for y in 0..h {
+        for x in 0..w {
+            if !get(&on, x, y) {
+                continue;
+            }
+            let around: Vec<(i64, i64)> = NEIGHBOURS_8
+                .iter()
+                .copied()
+                .filter(|(dx, dy)| get(&on, x + dx, y + dy))
+                .collect();
+            if around.len() >= 2 && connected(&around) {
+                on[(y * w + x) as usize] = false;
+            }
+        }
+    }
+    on
+}
+
+/// Whether offsets (all within one pixel of the centre, the centre itself excluded) form one
+/// 8-connected group.
+fn connected(offsets: &[(i64, i64)]) -> bool {
+    let mut reached = vec![false; offsets.len()];
+    reached[0] = true;
+    let mut stack = vec![0];
+    while let Some(i) = stack.pop() {
+        for j in 0..offsets.len() {
+            let touching = (offsets[i].0 - offsets[j].0).abs() <= 1
+                && (offsets[i].1 - offsets[j].1).abs() <= 1;
+            if !reached[j] && touching {
+                reached[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    reached.iter().all(|r| *r)
+}
+
 /// Links the edge pixels into strokes of pixel-centre coordinates `(x, y)` (y down).
 pub fn trace(map: &EdgeMap<'_>) -> Vec<Vec<Point2>> {
     let (w, h) = (map.width, map.height);

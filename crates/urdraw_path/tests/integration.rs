@@ -2,3 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod path;
+#[cfg(feature = "image")]
+mod pictures;
+#[cfg(feature = "svg")]
+mod svg_text;

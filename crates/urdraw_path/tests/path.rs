@@ -52,18 +52,15 @@ fn bspline_ends_at_first_and_last_points_and_samples_are_equally_spaced() {
     for curve in [&b as &dyn Curve, &spline::interpolating(&points).unwrap()] {
         let samples = spline::sample_by_arc_length(curve, 100);
         assert_eq!(samples.len(), 100);
-        let gaps: Vec<f64> = samples
+        // Arc length between consecutive samples, integrated independently.
+        let u = spline::arc_length_parameters(curve, 100);
+        let arcs: Vec<f64> = u
             .windows(2)
-            .map(|w| {
-                ((w[1][0] - w[0][0]).powi(2)
-                    + (w[1][1] - w[0][1]).powi(2)
-                    + (w[1][2] - w[0][2]).powi(2))
-                .sqrt()
-            })
+            .map(|w| spline::arc_length(curve, w[0], w[1]))
             .collect();
-        let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
-        for g in &gaps {
-            assert!((g - mean).abs() <= 0.01 * mean, "gap {g} vs mean {mean}");
+        let mean = arcs.iter().sum::<f64>() / arcs.len() as f64;
+        for a in &arcs {
+            assert!((a - mean).abs() <= 0.01 * mean, "arc {a} vs mean {mean}");
         }
     }
     assert!(spline::bspline_clamped(&points[..3]).is_err());
@@ -78,6 +75,9 @@ fn rdp_keeps_corners_and_drops_collinear_points() {
     assert_eq!(rdp(&line, 0.1), vec![[0.0, 0.0], [10.0, 0.0]]);
     let corner = vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 2.0]];
     assert_eq!(rdp(&corner, 0.1), vec![[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]);
+    // A stroke that doubles back keeps its turning point.
+    let back = vec![[0.0, 0.0], [10.0, 0.0], [2.0, 0.0]];
+    assert_eq!(rdp(&back, 1.0), back);
 }
 
 #[test]
