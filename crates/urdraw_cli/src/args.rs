@@ -27,8 +27,10 @@ pub enum Command {
     Ik(IkArgs),
     /// The body (default) or spatial Jacobian of six joint angles.
     Jacobian(JacobianArgs),
-    /// Draw on the built-in simulator (the letter T: `urdraw draw t`).
+    /// Draw on the built-in simulator: the letter T, splines, pictures, SVG files, text.
     Draw(crate::commands::draw::DrawArgs),
+    /// Plan a drawing without a robot: strokes, statistics, SVG and JSON.
+    Paths(crate::commands::sources::PathsArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).

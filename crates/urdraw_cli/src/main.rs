@@ -16,6 +16,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Ik(args) => commands::kin::ik(args).map(|()| true),
         Command::Jacobian(args) => commands::kin::jacobian(args).map(|()| true),
         Command::Draw(args) => commands::draw::draw(args),
+        Command::Paths(args) => commands::sources::paths(args).map(|()| true),
     }
 }
 

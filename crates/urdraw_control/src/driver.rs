@@ -230,19 +230,8 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
         self.report.status = RunStatus::Failed(message);
     }
 
-    /// The move duration: joint speeds and pen speed under their limits, whole ticks.
     fn duration_secs(&self, q: &JointVector, q_next: &JointVector) -> f64 {
-        let o = self.options;
-        let joints = (0..6)
-            .map(|i| (q_next[i] - q[i]).abs() / o.speed_limit_rad_per_s[i])
-            .fold(0.0, f64::max);
-        let p0 = fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q).translation();
-        let p1 = fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q_next).translation();
-        let pen = (p1 - p0).norm() / o.tcp_speed_limit_m_per_s;
-        let ticks = (joints.max(pen) / o.tick_secs * (1.0 + 1e-12))
-            .ceil()
-            .max(1.0);
-        ticks * o.tick_secs
+        move_duration_secs(self.ctx, self.options, q, q_next)
     }
 
     /// Drives to one target; returns the steps taken, or the failure message.
@@ -337,6 +326,26 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
             }
         }
     }
+}
+
+/// The duration of a move from `q` to `q_next`: every joint under its speed limit and the
+/// pen under its speed limit, rounded up to whole control ticks (at least one), s.
+pub fn move_duration_secs(
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    q: &JointVector,
+    q_next: &JointVector,
+) -> f64 {
+    let joints = (0..6)
+        .map(|i| (q_next[i] - q[i]).abs() / options.speed_limit_rad_per_s[i])
+        .fold(0.0, f64::max);
+    let p0 = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q).translation();
+    let p1 = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_next).translation();
+    let pen = (p1 - p0).norm() / options.tcp_speed_limit_m_per_s;
+    let ticks = (joints.max(pen) / options.tick_secs * (1.0 + 1e-12))
+        .ceil()
+        .max(1.0);
+    ticks * options.tick_secs
 }
 
 /// The planned pen-down and pen-up path lengths, m (straight legs, lifts included).
@@ -461,6 +470,20 @@ pub fn run<B: RobotBackend>(
     runner.report
 }
 
+/// What the preflight's IK walk found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreflightReport {
+    /// The joints at the end of the plan, rad.
+    pub q_end: JointVector,
+    /// The drawing time IK motion would take under the speed limits, s (an estimate for RR
+    /// and JT, which take more, smaller steps).
+    pub duration_secs: f64,
+    /// The smallest `|det J_b|` over the targets.
+    pub min_abs_det_jb: f64,
+    /// How many targets were checked.
+    pub targets: usize,
+}
+
 /// A plan that cannot be drawn, found before anything moved.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("preflight: waypoint {waypoint}: {reason}")]
@@ -475,13 +498,13 @@ pub struct PreflightError {
 /// singular, and IK (nearest safe, non-singular solution, 2π-aware) reaches every target of
 /// every leg from `q_start` with every move between them passing the safety gate, every
 /// target keeps `|det J_b| ≥ det_margin`, and no stroke changes IK branch (no elbow or wrist
-/// flip while the pen is down). Returns the joints IK would end at.
+/// flip while the pen is down). Returns what the IK walk measured.
 pub fn preflight(
     ctx: &StepContext<'_>,
     plan: &Plan,
     options: &DriveOptions,
     q_start: &JointVector,
-) -> Result<JointVector, PreflightError> {
+) -> Result<PreflightReport, PreflightError> {
     let fail = |waypoint: &str, reason: String| PreflightError {
         waypoint: waypoint.to_string(),
         reason,
@@ -521,6 +544,12 @@ pub fn preflight(
         spacing_m: options.interpolation.spacing_m.min(0.005),
     };
     let mut current_branch = urdraw_kin::ik::branch_of(ctx.model, &q);
+    let mut report = PreflightReport {
+        q_end: q,
+        duration_secs: 0.0,
+        min_abs_det_jb: abs_det,
+        targets: 0,
+    };
     for (index, waypoint) in plan.waypoints.iter().enumerate() {
         let from = if index == 0 {
             fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q)
@@ -552,12 +581,12 @@ pub fn preflight(
                     ));
                 }
                 current_branch = branch;
-                let joints = (0..6)
-                    .map(|i| (q_next[i] - q[i]).abs() / options.speed_limit_rad_per_s[i])
-                    .fold(0.0, f64::max)
-                    .max(options.tick_secs);
+                let duration = move_duration_secs(ctx, options, &q, &q_next);
+                report.duration_secs += duration;
+                report.min_abs_det_jb = report.min_abs_det_jb.min(abs_det);
+                report.targets += 1;
                 ctx.safety
-                    .check_move(ctx.model, ctx.tool0_from_tcp, &q, &q_next, joints)
+                    .check_move(ctx.model, ctx.tool0_from_tcp, &q, &q_next, duration)
                     .map_err(|(_, v)| {
                         let text: Vec<String> = v.iter().map(|v| v.to_string()).collect();
                         fail(&waypoint.name, format!("unsafe path: {}", text.join("; ")))
@@ -566,5 +595,6 @@ pub fn preflight(
             }
         }
     }
-    Ok(q)
+    report.q_end = q;
+    Ok(report)
 }

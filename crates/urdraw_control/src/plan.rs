@@ -9,7 +9,7 @@
 
 use nalgebra::UnitQuaternion;
 use urdraw_kin::{Base, Pose, Tcp, Vec3};
-use urdraw_robot::Board;
+pub use urdraw_robot::Board;
 
 /// A named pose of the pen.
 #[derive(Clone, Debug)]
@@ -153,6 +153,58 @@ pub struct Placement {
     pub pen_rotation: nalgebra::Rotation3<f64>,
     /// How high the pen travels above the board between strokes, m.
     pub pen_up_m: f64,
+}
+
+/// Why a board cannot be placed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlacementError {
+    /// The taught points do not span a direction or a plane.
+    #[error("the taught board points are degenerate: {0}")]
+    Degenerate(String),
+}
+
+/// A board from taught points in `base` (m): `origin`, a point along its x axis, and
+/// optionally a third point on its +y side (a tilted board). With two points the normal
+/// is base z (the x direction is projected onto the horizontal). The normal always has a
+/// non-negative base-z component: the pen comes from above.
+pub fn board_from_points(
+    origin: &Vec3,
+    x_point: &Vec3,
+    y_point: Option<&Vec3>,
+) -> Result<Board, PlacementError> {
+    let degenerate = |m: &str| PlacementError::Degenerate(m.to_string());
+    let (x, z) = match y_point {
+        None => {
+            let mut d = x_point - origin;
+            d.z = 0.0;
+            let x = nalgebra::Unit::try_new(d, 1e-6)
+                .ok_or_else(|| degenerate("the x point is (almost) straight above the origin"))?;
+            (x.into_inner(), Vec3::z())
+        }
+        Some(p2) => {
+            let x = nalgebra::Unit::try_new(x_point - origin, 1e-6)
+                .ok_or_else(|| degenerate("the x point coincides with the origin"))?
+                .into_inner();
+            let n = nalgebra::Unit::try_new(x.cross(&(p2 - origin)), 1e-6)
+                .ok_or_else(|| degenerate("the three points are (almost) on one line"))?
+                .into_inner();
+            (x, if n.z < 0.0 { -n } else { n })
+        }
+    };
+    let y = z.cross(&x);
+    let rotation =
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
+    Ok(Board {
+        base_from_board: Pose::from_parts(*origin, rotation),
+    })
+}
+
+/// The pen pointing straight into `board`: its z axis along the board's −z, its x along the
+/// board's x.
+pub fn pen_down_rotation(board: &Board) -> nalgebra::Rotation3<f64> {
+    *board.base_from_board.rotation()
+        * nalgebra::Rotation3::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI)
 }
 
 impl Placement {

@@ -1,4 +1,5 @@
-//! `urdraw draw t`: the letter T on the simulated robot with IK, RR and/or JT.
+//! `urdraw draw t | spline | image | svg | text`: plan, preflight, then drive the simulated
+//! robot with IK, RR and/or JT, writing summary.json, run.jsonl and drawing.svg.
 
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -10,12 +11,14 @@ use nalgebra::{Rotation3, Vector3};
 use serde_json::{Value, json};
 use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
 use urdraw_control::driver::{self, DriveOptions, Event, EventSink, RunReport, RunStatus};
-use urdraw_control::plan::Plan;
+use urdraw_control::plan::{LegKind, Plan};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::sim::{SimConfig, SimRobot};
 
+use super::sources::{self, ImageSource, SplineSource, SvgSource, TextSource};
+use super::svg_out;
 use crate::args::{Robot, parse_exact, parse_numbers, parse_tcp};
 
 /// `urdraw draw`.
@@ -31,6 +34,34 @@ pub struct DrawArgs {
 pub enum DrawTask {
     /// The letter T between two taught poses (SPEC §6).
     T(DrawTArgs),
+    /// A cubic spline through or along taught points.
+    Spline {
+        #[command(flatten)]
+        source: SplineSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// A picture's edges (PNG or JPEG).
+    Image {
+        #[command(flatten)]
+        source: ImageSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// An SVG file's paths and shapes.
+    Svg {
+        #[command(flatten)]
+        source: SvgSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Text in a single-stroke Hershey font.
+    Text {
+        #[command(flatten)]
+        source: TextSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
 }
 
 /// `--method`.
@@ -64,12 +95,89 @@ pub enum SingularityArg {
     Abort,
 }
 
-/// `urdraw draw t`.
-#[derive(Args, Debug)]
-pub struct DrawTArgs {
+/// The arm and its limits (shared by `draw` and `paths`).
+#[derive(Args, Debug, Clone)]
+pub struct RobotArgs {
+    /// Built-in robot model.
+    #[arg(long, default_value = "ur5", conflicts_with = "model_file")]
+    pub model: String,
+    /// A robot model file (TOML).
+    #[arg(long, value_name = "FILE")]
+    pub model_file: Option<PathBuf>,
+    /// Tool centre point: pen (default), tool0, or X,Y,Z[,RX,RY,RZ] in tool0.
+    #[arg(long, default_value = "pen")]
+    pub tcp: String,
+    /// Angles of joint arguments and R,P,Y in degrees.
+    #[arg(long)]
+    pub deg: bool,
+    /// Joint speed limit, rad/s (at most the model's hardware limit, π on a UR5).
+    #[arg(long, default_value_t = 1.0, value_name = "RAD_PER_S")]
+    pub speed_limit: f64,
+    /// Pen speed limit, m/s.
+    #[arg(long, default_value_t = 0.25, value_name = "M_PER_S")]
+    pub tcp_speed_limit: f64,
+}
+
+/// How the run is controlled and what it writes.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
     /// Control method.
     #[arg(long, value_enum, default_value = "all")]
     pub method: MethodArg,
+    /// Tolerances and motion style.
+    #[arg(long, value_enum, default_value = "urdraw")]
+    pub preset: PresetArg,
+    /// Write summary.json and, per method, run.jsonl and drawing.svg here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Check the whole drawing (IK, safety, singularity margin, branch continuity), move nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Pace the simulator in wall time.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
+    #[arg(long, value_name = "MM")]
+    pub eps_v_mm: Option<f64>,
+    /// Stop tolerance on orientation, degrees (preset default: 0.1, matlab 3).
+    #[arg(long, value_name = "DEG")]
+    pub eps_w_deg: Option<f64>,
+    /// RR gain K.
+    #[arg(long, default_value_t = 0.5)]
+    pub gain_rr: f64,
+    /// JT gain K.
+    #[arg(long, default_value_t = 0.4)]
+    pub gain_jt: f64,
+    /// Near singularities (preset default: damped; matlab: abort).
+    #[arg(long, value_enum)]
+    pub singularity: Option<SingularityArg>,
+    /// |det J_b| below this is singular.
+    #[arg(long, default_value_t = 1e-6)]
+    pub det_threshold: f64,
+    /// Preflight: every target must keep |det J_b| at least this.
+    #[arg(long, default_value_t = 1e-4)]
+    pub det_margin: f64,
+    /// Controller steps allowed per waypoint.
+    #[arg(long, default_value_t = 100_000)]
+    pub max_iterations: usize,
+    /// Pause after each waypoint, s.
+    #[arg(long, default_value_t = 0.0, value_name = "SECS")]
+    pub settle: f64,
+    /// Largest spacing of the straight-line targets the controllers follow, mm (default 5 for IK, 1 for RR and JT).
+    #[arg(long, value_name = "MM")]
+    pub target_spacing_mm: Option<f64>,
+}
+
+/// `urdraw draw t`.
+#[derive(Args, Debug)]
+pub struct DrawTArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Taught start joints Q1,...,Q6 (default: the built-in UR5 teaching).
     #[arg(
         long,
@@ -92,80 +200,37 @@ pub struct DrawTArgs {
     /// Taught end pose, as --start-pose.
     #[arg(long, value_name = "X,Y,Z[,R,P,Y]", allow_hyphen_values = true)]
     pub end_pose: Option<String>,
-    /// Tolerances and motion style.
-    #[arg(long, value_enum, default_value = "urdraw")]
-    pub preset: PresetArg,
-    /// Write summary.json and, per method, run.jsonl and drawing.svg here.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// Print the summary as JSON instead of tables.
-    #[arg(long)]
-    pub json: bool,
-    /// Pace the simulator in wall time.
-    #[arg(long)]
-    pub realtime: bool,
-    /// Built-in robot model.
-    #[arg(long, default_value = "ur5", conflicts_with = "model_file")]
-    pub model: String,
-    /// A robot model file (TOML).
-    #[arg(long, value_name = "FILE")]
-    pub model_file: Option<PathBuf>,
-    /// Tool centre point: pen (default), tool0, or X,Y,Z[,RX,RY,RZ] in tool0.
-    #[arg(long, default_value = "pen")]
-    pub tcp: String,
-    /// Angles of --start-joints, --end-joints and R,P,Y in degrees.
-    #[arg(long)]
-    pub deg: bool,
-    /// Joint speed limit, rad/s (at most the model's hardware limit, π on a UR5).
-    #[arg(long, default_value_t = 1.0, value_name = "RAD_PER_S")]
-    pub speed_limit: f64,
-    /// Pen speed limit, m/s.
-    #[arg(long, default_value_t = 0.25, value_name = "M_PER_S")]
-    pub tcp_speed_limit: f64,
-    /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
-    #[arg(long, value_name = "MM")]
-    pub eps_v_mm: Option<f64>,
-    /// Stop tolerance on orientation, degrees (preset default: 0.1, matlab 3).
-    #[arg(long, value_name = "DEG")]
-    pub eps_w_deg: Option<f64>,
-    /// RR gain K.
-    #[arg(long, default_value_t = 0.5)]
-    pub gain_rr: f64,
-    /// JT gain K.
-    #[arg(long, default_value_t = 0.4)]
-    pub gain_jt: f64,
-    /// Near singularities (preset default: damped; matlab: abort).
-    #[arg(long, value_enum)]
-    pub singularity: Option<SingularityArg>,
-    /// |det J_b| below this is singular.
-    #[arg(long, default_value_t = 1e-6)]
-    pub det_threshold: f64,
-    /// Controller steps allowed per waypoint.
-    #[arg(long, default_value_t = 100_000)]
-    pub max_iterations: usize,
-    /// Pause after each waypoint, s.
-    #[arg(long, default_value_t = 0.0, value_name = "SECS")]
-    pub settle: f64,
     /// Pen lift between strokes, mm.
     #[arg(long, default_value_t = 20.0, value_name = "MM")]
     pub lift_mm: f64,
-    /// Largest spacing of straight-line targets, mm (default 5 for IK, 1 for RR and JT).
-    #[arg(long, value_name = "MM")]
-    pub spacing_mm: Option<f64>,
 }
 
 /// `urdraw draw ...`; returns whether every run succeeded.
 pub fn draw(args: DrawArgs) -> Result<bool> {
     match args.task {
         DrawTask::T(t) => draw_t(t),
+        DrawTask::Spline { source, run } => draw_source(sources::Source::Spline(source), run),
+        DrawTask::Image { source, run } => draw_source(sources::Source::Image(source), run),
+        DrawTask::Svg { source, run } => draw_source(sources::Source::Svg(source), run),
+        DrawTask::Text { source, run } => draw_source(sources::Source::Text(source), run),
     }
 }
 
-fn positive(value: f64, what: &str) -> Result<f64> {
+/// A positive finite number, or an error naming the option.
+pub fn positive(value: f64, what: &str) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
         bail!("{what} must be a positive number, got {value}")
+    }
+}
+
+/// The angle factor to radians of `--deg`.
+pub fn to_rad(deg: bool) -> f64 {
+    if deg {
+        std::f64::consts::PI / 180.0
+    } else {
+        1.0
     }
 }
 
@@ -185,7 +250,8 @@ fn parse_pose(text: &str, what: &str, to_rad: f64) -> Result<Pose<Base, Tcp>> {
     ))
 }
 
-fn joints_arg(text: &str, what: &str, to_rad: f64, robot: &Robot) -> Result<JointVector> {
+/// Six joints from a comma list, in radians, within the model's limits.
+pub fn joints_arg(text: &str, what: &str, to_rad: f64, robot: &Robot) -> Result<JointVector> {
     let q = JointVector::from(parse_exact::<6>(text, what)?) * to_rad;
     if let Some((i, v)) = robot.model.limits().first_violation(&q) {
         bail!(
@@ -200,7 +266,7 @@ fn joints_arg(text: &str, what: &str, to_rad: f64, robot: &Robot) -> Result<Join
 
 /// The joints for a taught pose: the safe IK solution nearest `near` within the joint limits
 /// (or the nearest of all, when none is safe, so that the preflight names the violation).
-fn joints_for_pose(
+pub fn joints_for_pose(
     robot: &Robot,
     safety: &Safety,
     pose: &Pose<Base, Tcp>,
@@ -225,20 +291,8 @@ fn joints_for_pose(
     .ok_or_else(|| anyhow!("waypoint {name}: no IK solution within the joint limits"))
 }
 
-struct Setup {
-    robot: Robot,
-    q_start: JointVector,
-    plan: Plan,
-    safety: Safety,
-    options: Vec<DriveOptions>,
-}
-
-fn setup(args: &DrawTArgs) -> Result<Setup> {
-    let to_rad = if args.deg {
-        std::f64::consts::PI / 180.0
-    } else {
-        1.0
-    };
+/// The robot, its TCP, and the safety cell with the working speed limit.
+pub fn robot_setup(args: &RobotArgs) -> Result<(Robot, Safety)> {
     let opts = crate::args::KinOptions {
         deg: args.deg,
         frame: crate::args::FrameArg::Base,
@@ -249,10 +303,11 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
         tcp: None,
     };
     let mut robot = opts.robot()?;
-    let (tcp, name) = parse_tcp(&args.tcp, to_rad)?;
+    let (tcp, name) = parse_tcp(&args.tcp, to_rad(args.deg))?;
     robot.tool0_from_tcp = tcp;
     robot.tcp_name = name;
     let speed = positive(args.speed_limit, "--speed-limit")?;
+    positive(args.tcp_speed_limit, "--tcp-speed-limit")?;
     let hardware = robot.model.limits().speed_max_rad_per_s;
     if let Some(i) = (0..6).find(|&i| speed > hardware[i] + 1e-12) {
         bail!(
@@ -264,7 +319,63 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
     }
     let mut safety_config = SafetyConfig::default_for(&robot.model);
     safety_config.speed_limit_rad_per_s = [speed; 6];
-    let safety = Safety::new(safety_config);
+    Ok((robot, Safety::new(safety_config)))
+}
+
+/// The drive options of each method asked for.
+pub fn drive_options(run: &RunArgs) -> Result<Vec<DriveOptions>> {
+    let methods: Vec<Method> = match run.method {
+        MethodArg::Ik => vec![Method::Ik],
+        MethodArg::Rr => vec![Method::Rr],
+        MethodArg::Jt => vec![Method::Jt],
+        MethodArg::All => vec![Method::Ik, Method::Rr, Method::Jt],
+    };
+    if run.max_iterations == 0 {
+        bail!("--max-iterations must be at least 1");
+    }
+    if !(run.settle.is_finite() && run.settle >= 0.0) {
+        bail!(
+            "--settle must be a non-negative number of seconds, got {}",
+            run.settle
+        );
+    }
+    let mut options = Vec::new();
+    for method in methods {
+        let mut o = match run.preset {
+            PresetArg::Urdraw => DriveOptions::new(method),
+            PresetArg::Matlab => DriveOptions::matlab(method),
+        };
+        o.speed_limit_rad_per_s = [run.robot.speed_limit; 6];
+        o.tcp_speed_limit_m_per_s = run.robot.tcp_speed_limit;
+        if let Some(mm) = run.eps_v_mm {
+            o.controller.eps_v_m = positive(mm, "--eps-v-mm")? * 1e-3;
+        }
+        if let Some(deg) = run.eps_w_deg {
+            o.controller.eps_w_rad = positive(deg, "--eps-w-deg")?.to_radians();
+        }
+        o.controller.gain_rr = positive(run.gain_rr, "--gain-rr")?;
+        o.controller.gain_jt = positive(run.gain_jt, "--gain-jt")?;
+        o.controller.det_threshold = positive(run.det_threshold, "--det-threshold")?;
+        o.det_margin = positive(run.det_margin, "--det-margin")?;
+        if let Some(s) = run.singularity {
+            o.controller.singularity = match s {
+                SingularityArg::Damped => SingularityPolicy::Damped,
+                SingularityArg::Abort => SingularityPolicy::Abort,
+            };
+        }
+        o.max_iterations = run.max_iterations;
+        o.settle_secs = run.settle;
+        if let Some(mm) = run.target_spacing_mm {
+            o.interpolation.spacing_m = positive(mm, "--target-spacing-mm")? * 1e-3;
+        }
+        options.push(o);
+    }
+    Ok(options)
+}
+
+fn draw_t(args: DrawTArgs) -> Result<bool> {
+    let (robot, safety) = robot_setup(&args.run.robot)?;
+    let to_rad = to_rad(args.run.robot.deg);
     let default_start = task_t::default_start_joints();
     let (q_start, g_start) = match (&args.start_joints, &args.start_pose) {
         (Some(text), _) => {
@@ -296,65 +407,65 @@ fn setup(args: &DrawTArgs) -> Result<Setup> {
             joints_for_pose(&robot, &safety, &pose, &q_start, "end")?;
             pose
         }
-        (None, None) => {
-            let q = task_t::default_end_joints();
-            fk::base_from_tcp(&robot.model, &robot.tool0_from_tcp, &q)
-        }
+        (None, None) => fk::base_from_tcp(
+            &robot.model,
+            &robot.tool0_from_tcp,
+            &task_t::default_end_joints(),
+        ),
     };
     let lift_m = positive(args.lift_mm, "--lift-mm")? * 1e-3;
     let plan = task_t::plan_t(&g_start, &g_end, lift_m)?;
-    let methods: Vec<Method> = match args.method {
-        MethodArg::Ik => vec![Method::Ik],
-        MethodArg::Rr => vec![Method::Rr],
-        MethodArg::Jt => vec![Method::Jt],
-        MethodArg::All => vec![Method::Ik, Method::Rr, Method::Jt],
-    };
-    let mut options = Vec::new();
-    for method in methods {
-        let mut o = match args.preset {
-            PresetArg::Urdraw => DriveOptions::new(method),
-            PresetArg::Matlab => DriveOptions::matlab(method),
-        };
-        o.speed_limit_rad_per_s = [speed; 6];
-        o.tcp_speed_limit_m_per_s = positive(args.tcp_speed_limit, "--tcp-speed-limit")?;
-        if let Some(mm) = args.eps_v_mm {
-            o.controller.eps_v_m = positive(mm, "--eps-v-mm")? * 1e-3;
-        }
-        if let Some(deg) = args.eps_w_deg {
-            o.controller.eps_w_rad = positive(deg, "--eps-w-deg")?.to_radians();
-        }
-        o.controller.gain_rr = positive(args.gain_rr, "--gain-rr")?;
-        o.controller.gain_jt = positive(args.gain_jt, "--gain-jt")?;
-        o.controller.det_threshold = positive(args.det_threshold, "--det-threshold")?;
-        if let Some(s) = args.singularity {
-            o.controller.singularity = match s {
-                SingularityArg::Damped => SingularityPolicy::Damped,
-                SingularityArg::Abort => SingularityPolicy::Abort,
-            };
-        }
-        if args.max_iterations == 0 {
-            bail!("--max-iterations must be at least 1");
-        }
-        o.max_iterations = args.max_iterations;
-        if !(args.settle.is_finite() && args.settle >= 0.0) {
-            bail!(
-                "--settle must be a non-negative number of seconds, got {}",
-                args.settle
-            );
-        }
-        o.settle_secs = args.settle;
-        if let Some(mm) = args.spacing_mm {
-            o.interpolation.spacing_m = positive(mm, "--spacing-mm")? * 1e-3;
-        }
-        options.push(o);
-    }
-    Ok(Setup {
-        robot,
-        q_start,
-        plan,
-        safety,
-        options,
-    })
+    let options = drive_options(&args.run)?;
+    execute(
+        &Job {
+            task: "t",
+            robot: &robot,
+            safety: &safety,
+            plan: &plan,
+            q_start,
+            planned: None,
+            extra: json!({}),
+        },
+        &args.run,
+        &options,
+    )
+}
+
+fn draw_source(source: sources::Source, run: RunArgs) -> Result<bool> {
+    let (robot, safety) = robot_setup(&run.robot)?;
+    let built = sources::build(&source, &robot, &safety, to_rad(run.robot.deg))?;
+    let options = drive_options(&run)?;
+    execute(
+        &Job {
+            task: source.task_name(),
+            robot: &robot,
+            safety: &safety,
+            plan: &built.plan,
+            q_start: built.q_start,
+            planned: Some(&built.strokes_on_board),
+            extra: built.stats_json.clone(),
+        },
+        &run,
+        &options,
+    )
+}
+
+/// Everything a run needs.
+pub struct Job<'a> {
+    /// `t`, `spline`, `image`, `svg`, `text`.
+    pub task: &'static str,
+    /// The arm.
+    pub robot: &'a Robot,
+    /// The safety cell.
+    pub safety: &'a Safety,
+    /// The plan.
+    pub plan: &'a Plan,
+    /// Where the robot starts.
+    pub q_start: JointVector,
+    /// The planned strokes in board coordinates (m), for drawings; `None` for the T.
+    pub planned: Option<&'a [Vec<[f64; 2]>]>,
+    /// More summary fields (drawing statistics).
+    pub extra: Value,
 }
 
 /// Writes run.jsonl lines.
@@ -441,6 +552,14 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
         RunStatus::Ok => ("ok", Value::Null),
         RunStatus::Failed(m) => ("failed", json!(m)),
     };
+    let max = |f: fn(&driver::WaypointReport) -> f64| {
+        report
+            .waypoints
+            .iter()
+            .filter(|w| w.reached)
+            .map(f)
+            .fold(0.0, f64::max)
+    };
     json!({
         "method": report.method.name(),
         "status": status,
@@ -449,6 +568,8 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
             "name": w.name, "d_so3": w.d_so3, "d_r3_m": w.d_r3_m,
             "iterations": w.iterations, "time_s": w.time_secs, "reached": w.reached,
         })).collect::<Vec<_>>(),
+        "max_d_so3": max(|w| w.d_so3),
+        "max_d_r3_m": max(|w| w.d_r3_m),
         "max_stroke_deviation_m": report.max_stroke_deviation_m,
         "duration_s": report.duration_secs,
         "iterations": report.iterations,
@@ -461,86 +582,53 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
     })
 }
 
-/// The ink (and the planned strokes, for comparison) as SVG, board millimetres, y up.
-fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
+/// The planned legs as board polylines (mm): strokes solid, travel dashed.
+fn planned_layers(plan: &Plan) -> (Vec<Vec<[f64; 2]>>, Vec<Vec<[f64; 2]>>) {
     let board = &plan.board;
-    let planned: Vec<(bool, [f64; 2], [f64; 2])> = (1..plan.waypoints.len())
-        .map(|i| {
-            let a = board
-                .to_board(&plan.waypoints[i - 1].base_from_tcp.origin())
-                .coords;
-            let b = board
-                .to_board(&plan.waypoints[i].base_from_tcp.origin())
-                .coords;
-            (
-                plan.leg_kind(i) == urdraw_control::plan::LegKind::Stroke,
-                [a.x * 1e3, a.y * 1e3],
-                [b.x * 1e3, b.y * 1e3],
-            )
-        })
-        .collect();
-    let mut xs: Vec<f64> = Vec::new();
-    let mut ys: Vec<f64> = Vec::new();
-    for (_, a, b) in &planned {
-        xs.extend([a[0], b[0]]);
-        ys.extend([a[1], b[1]]);
-    }
-    for line in ink {
-        for p in line {
-            xs.push(p[0] * 1e3);
-            ys.push(p[1] * 1e3);
+    let mut strokes: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut travel = Vec::new();
+    let mut in_stroke = false;
+    for i in 1..plan.waypoints.len() {
+        let a = board
+            .to_board(&plan.waypoints[i - 1].base_from_tcp.origin())
+            .coords;
+        let b = board
+            .to_board(&plan.waypoints[i].base_from_tcp.origin())
+            .coords;
+        let (a, b) = ([a.x * 1e3, a.y * 1e3], [b.x * 1e3, b.y * 1e3]);
+        if plan.leg_kind(i) == LegKind::Stroke {
+            match strokes.last_mut() {
+                Some(s) if in_stroke => s.push(b),
+                _ => strokes.push(vec![a, b]),
+            }
+            in_stroke = true;
+        } else {
+            in_stroke = false;
+            if (a[0] - b[0]).abs() + (a[1] - b[1]).abs() > 1e-9 {
+                travel.push(vec![a, b]);
+            }
         }
     }
-    let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let margin = 10.0;
-    let (x0, x1, y0, y1) = if xs.is_empty() {
-        (0.0, 1.0, 0.0, 1.0)
-    } else {
-        (
-            min(&xs) - margin,
-            max(&xs) + margin,
-            min(&ys) - margin,
-            max(&ys) + margin,
-        )
-    };
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{:.3} {:.3} {:.3} {:.3}\" width=\"{:.0}mm\" height=\"{:.0}mm\">\n",
-        x0,
-        -y1,
-        x1 - x0,
-        y1 - y0,
-        x1 - x0,
-        y1 - y0
-    );
-    svg.push_str("<title>urdraw: ink on the board (board mm, y up)</title>\n");
-    svg.push_str("<g fill=\"none\" stroke-linecap=\"round\" transform=\"scale(1,-1)\">\n");
-    for (stroke, a, b) in &planned {
-        let style = if *stroke {
-            "stroke=\"#9ab\" stroke-width=\"1.2\""
-        } else {
-            "stroke=\"#bbb\" stroke-width=\"0.4\" stroke-dasharray=\"2 2\""
-        };
-        svg.push_str(&format!(
-            "<line class=\"planned\" x1=\"{:.3}\" y1=\"{:.3}\" x2=\"{:.3}\" y2=\"{:.3}\" {style}/>\n",
-            a[0], a[1], b[0], b[1]
-        ));
-    }
-    for line in ink {
-        let points: Vec<String> = line
-            .iter()
-            .map(|p| format!("{:.3},{:.3}", p[0] * 1e3, p[1] * 1e3))
-            .collect();
-        svg.push_str(&format!(
-            "<polyline class=\"ink\" points=\"{}\" stroke=\"#123\" stroke-width=\"0.5\"/>\n",
-            points.join(" ")
-        ));
-    }
-    svg.push_str("</g>\n</svg>\n");
-    svg
+    (strokes, travel)
 }
 
-fn print_tables(reports: &[(RunReport, usize)], plan: &Plan) {
+fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
+    let (strokes, travel) = planned_layers(plan);
+    let ink_mm: Vec<Vec<[f64; 2]>> = ink
+        .iter()
+        .map(|s| s.iter().map(|p| [p[0] * 1e3, p[1] * 1e3]).collect())
+        .collect();
+    svg_out::document(
+        "urdraw: ink on the board (board mm, y up)",
+        &[
+            svg_out::Layer::planned(&strokes),
+            svg_out::Layer::travel(&travel),
+            svg_out::Layer::ink(&ink_mm),
+        ],
+    )
+}
+
+fn print_t_tables(reports: &[(RunReport, usize)], plan: &Plan) {
     let mut header = format!("{:<16}", "waypoint");
     for (r, _) in reports {
         let m = r.method.name().to_uppercase();
@@ -586,6 +674,32 @@ fn print_tables(reports: &[(RunReport, usize)], plan: &Plan) {
         println!("{row}");
     }
     println!();
+}
+
+fn print_drawing_table(reports: &[(RunReport, usize)], plan: &Plan) {
+    println!(
+        "{:<6} {:>10} {:>11} {:>11} {:>11} {:>10} {:>10}",
+        "method", "reached", "max d_SO3", "max d_R3 m", "dev mm", "iter", "time s"
+    );
+    for (r, _) in reports {
+        let reached = r.waypoints.iter().filter(|w| w.reached).count();
+        let max_so3 = r.waypoints.iter().map(|w| w.d_so3).fold(0.0, f64::max);
+        let max_r3 = r.waypoints.iter().map(|w| w.d_r3_m).fold(0.0, f64::max);
+        println!(
+            "{:<6} {:>10} {:>11.2e} {:>11.2e} {:>11.4} {:>10} {:>10.3}",
+            r.method.name().to_uppercase(),
+            format!("{reached}/{}", plan.waypoints.len()),
+            max_so3,
+            max_r3,
+            r.max_stroke_deviation_m * 1e3,
+            r.iterations,
+            r.duration_secs
+        );
+    }
+    println!();
+}
+
+fn print_totals(reports: &[(RunReport, usize)]) {
     for (r, ink) in reports {
         let status = match &r.status {
             RunStatus::Ok => "ok".to_string(),
@@ -607,97 +721,149 @@ fn print_tables(reports: &[(RunReport, usize)], plan: &Plan) {
     }
 }
 
-fn draw_t(args: DrawTArgs) -> Result<bool> {
-    let setup = setup(&args)?;
-    let Setup {
-        robot,
-        q_start,
-        plan,
-        safety,
-        options,
-    } = setup;
+/// Preflight, then every method on a fresh simulator; writes the outputs; `Ok(false)` when a
+/// run failed.
+pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result<bool> {
     let ctx = StepContext {
-        model: &robot.model,
-        tool0_from_tcp: &robot.tool0_from_tcp,
-        safety: &safety,
+        model: &job.robot.model,
+        tool0_from_tcp: &job.robot.tool0_from_tcp,
+        safety: job.safety,
     };
-    let out = args.out.as_deref();
+    let out = run.out.as_deref();
     if let Some(dir) = out {
         fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    // Preflight, once for the plan: if it fails nothing moves and every run.jsonl says why.
-    if let Some(first) = options.first()
-        && let Err(e) = driver::preflight(&ctx, &plan, first, &q_start)
-    {
-        for o in &options {
-            let mut sink = open_sink(out, o.method)?;
-            sink.event(&Event::Error {
-                t_secs: 0.0,
-                message: &e.to_string(),
-            });
-            close_sink(sink)?;
+    let base_summary = |runs: Value, preflight: Value| {
+        let mut s = json!({
+            "task": job.task,
+            "robot": "sim",
+            "model": job.robot.model.name(),
+            "tcp": job.robot.tcp_name,
+            "preset": match run.preset { PresetArg::Urdraw => "urdraw", PresetArg::Matlab => "matlab" },
+            "start_joints": q_json(&job.q_start),
+            "preflight": preflight,
+            "runs": runs,
+        });
+        if let (Some(map), Some(extra)) = (s.as_object_mut(), job.extra.as_object()) {
+            for (k, v) in extra {
+                map.insert(k.clone(), v.clone());
+            }
         }
+        if job.task == "t"
+            && let Some(map) = s.as_object_mut()
+        {
+            map.insert(
+                "waypoints".into(),
+                json!(
+                    job.plan
+                        .waypoints
+                        .iter()
+                        .map(|w| json!({
+                            "name": w.name,
+                            "xyz_m": w.base_from_tcp.translation().as_slice(),
+                            "on_board": w.on_board,
+                        }))
+                        .collect::<Vec<_>>()
+                ),
+            );
+        }
+        s
+    };
+    // Preflight, once for the plan: if it fails nothing moves and every run.jsonl says why.
+    let first = options.first().ok_or_else(|| anyhow!("no method to run"))?;
+    let preflight = match driver::preflight(&ctx, job.plan, first, &job.q_start) {
+        Ok(report) => report,
+        Err(e) => {
+            for o in options {
+                let mut sink = open_sink(out, o.method)?;
+                sink.event(&Event::Error {
+                    t_secs: 0.0,
+                    message: &e.to_string(),
+                });
+                close_sink(sink)?;
+            }
+            if let Some(dir) = out {
+                let summary = base_summary(
+                    json!([]),
+                    json!({"ok": false, "error": e.to_string(), "waypoint": e.waypoint}),
+                );
+                fs::write(dir.join("summary.json"), format!("{summary:#}\n"))?;
+            }
+            bail!("{e}");
+        }
+    };
+    let preflight_json = json!({
+        "ok": true,
+        "targets": preflight.targets,
+        "estimated_duration_s": preflight.duration_secs,
+        "min_abs_det_jb": preflight.min_abs_det_jb,
+    });
+    if run.dry_run {
+        let summary = base_summary(json!([]), preflight_json);
         if let Some(dir) = out {
-            let summary = json!({
-                "task": "t", "robot": "sim", "model": robot.model.name(), "status": "failed",
-                "error": e.to_string(), "runs": [],
-            });
             fs::write(dir.join("summary.json"), format!("{summary:#}\n"))?;
         }
-        bail!("{e}");
+        if run.json {
+            println!("{summary:#}");
+        } else {
+            println!(
+                "preflight ok: {} waypoints, {} targets checked (IK, safety along every move, |det J_b| >= {:.1e}, no branch change with the pen down); min |det J_b| {:.3e}; estimated drawing time {:.1} s",
+                job.plan.waypoints.len(),
+                preflight.targets,
+                first.det_margin,
+                preflight.min_abs_det_jb,
+                preflight.duration_secs
+            );
+        }
+        return Ok(true);
     }
     let mut reports = Vec::new();
     let mut runs_json = Vec::new();
-    for o in &options {
+    for o in options {
         let config = SimConfig {
             speed_limit_rad_per_s: o.speed_limit_rad_per_s,
             tick_secs: o.tick_secs,
-            realtime: args.realtime,
-            board: Some(plan.board),
+            realtime: run.realtime,
+            board: Some(job.plan.board),
             ..SimConfig::default()
         };
-        let mut sim = SimRobot::new(robot.model.clone(), robot.tool0_from_tcp, q_start, config)?;
+        let mut sim = SimRobot::new(
+            job.robot.model.clone(),
+            job.robot.tool0_from_tcp,
+            job.q_start,
+            config,
+        )?;
         let mut sink = open_sink(out, o.method)?;
-        let report = driver::run(&mut sim, &ctx, &plan, o, &mut sink);
+        let report = driver::run(&mut sim, &ctx, job.plan, o, &mut sink);
         close_sink(sink)?;
         let ink = sim.ink().to_vec();
         if let Some(dir) = out {
             let path = dir.join(o.method.name()).join("drawing.svg");
-            fs::write(&path, drawing_svg(&plan, &ink))
+            fs::write(&path, drawing_svg(job.plan, &ink))
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
         runs_json.push(run_json(&report, &ink));
         reports.push((report, ink.len()));
     }
-    let summary = json!({
-        "task": "t",
-        "robot": "sim",
-        "model": robot.model.name(),
-        "tcp": robot.tcp_name,
-        "preset": match args.preset { PresetArg::Urdraw => "urdraw", PresetArg::Matlab => "matlab" },
-        "start_joints": q_json(&q_start),
-        "waypoints": plan.waypoints.iter().map(|w| json!({
-            "name": w.name,
-            "xyz_m": w.base_from_tcp.translation().as_slice(),
-            "on_board": w.on_board,
-        })).collect::<Vec<_>>(),
-        "runs": runs_json,
-    });
+    let summary = base_summary(json!(runs_json), preflight_json);
     if let Some(dir) = out {
         fs::write(dir.join("summary.json"), format!("{summary:#}\n"))
             .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
     }
-    if args.json {
+    if run.json {
         println!("{summary:#}");
     } else {
-        print_tables(&reports, &plan);
+        if job.planned.is_some() {
+            print_drawing_table(&reports, job.plan);
+        } else {
+            print_t_tables(&reports, job.plan);
+        }
+        print_totals(&reports);
     }
     let ok = reports.iter().all(|(r, _)| r.status == RunStatus::Ok);
-    if !ok {
-        for (r, _) in &reports {
-            if let RunStatus::Failed(m) = &r.status {
-                eprintln!("urdraw: error: {}: {m}", r.method.name());
-            }
+    for (r, _) in &reports {
+        if let RunStatus::Failed(m) = &r.status {
+            eprintln!("urdraw: error: {}: {m}", r.method.name());
         }
     }
     Ok(ok)

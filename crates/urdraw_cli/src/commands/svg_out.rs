@@ -1,0 +1,85 @@
+//! Plain SVG writing for drawings (board millimetres, y up), deterministic: fixed float
+//! formatting, layers in a fixed order.
+
+/// One group of polylines with one style.
+pub struct Layer<'a> {
+    class: &'static str,
+    style: &'static str,
+    lines: &'a [Vec<[f64; 2]>],
+}
+
+impl<'a> Layer<'a> {
+    /// Planned pen-down strokes.
+    pub fn planned(lines: &'a [Vec<[f64; 2]>]) -> Self {
+        Self {
+            class: "planned",
+            style: "stroke=\"#9ab\" stroke-width=\"1.2\"",
+            lines,
+        }
+    }
+    /// Pen-up travel, dashed.
+    pub fn travel(lines: &'a [Vec<[f64; 2]>]) -> Self {
+        Self {
+            class: "travel",
+            style: "stroke=\"#bbb\" stroke-width=\"0.4\" stroke-dasharray=\"2 2\"",
+            lines,
+        }
+    }
+    /// Ink the simulator left.
+    pub fn ink(lines: &'a [Vec<[f64; 2]>]) -> Self {
+        Self {
+            class: "ink",
+            style: "stroke=\"#123\" stroke-width=\"0.5\"",
+            lines,
+        }
+    }
+}
+
+/// An SVG document of the layers, its view box the layers' bounds plus 10 mm.
+pub fn document(title: &str, layers: &[Layer<'_>]) -> String {
+    let points = || layers.iter().flat_map(|l| l.lines.iter().flatten());
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in points() {
+        x0 = x0.min(p[0]);
+        y0 = y0.min(p[1]);
+        x1 = x1.max(p[0]);
+        y1 = y1.max(p[1]);
+    }
+    if !x0.is_finite() {
+        (x0, y0, x1, y1) = (0.0, 0.0, 1.0, 1.0);
+    }
+    let margin = 10.0;
+    let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{:.3} {:.3} {:.3} {:.3}\" width=\"{:.0}mm\" height=\"{:.0}mm\">\n",
+        x0,
+        -y1,
+        x1 - x0,
+        y1 - y0,
+        x1 - x0,
+        y1 - y0
+    );
+    svg.push_str(&format!("<title>{title}</title>\n"));
+    svg.push_str("<g fill=\"none\" stroke-linecap=\"round\" stroke-linejoin=\"round\" transform=\"scale(1,-1)\">\n");
+    for layer in layers {
+        for line in layer.lines {
+            let pts: Vec<String> = line
+                .iter()
+                .map(|p| format!("{:.3},{:.3}", p[0], p[1]))
+                .collect();
+            svg.push_str(&format!(
+                "<polyline class=\"{}\" points=\"{}\" {}/>\n",
+                layer.class,
+                pts.join(" "),
+                layer.style
+            ));
+        }
+    }
+    svg.push_str("</g>\n</svg>\n");
+    svg
+}
