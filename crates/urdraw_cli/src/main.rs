@@ -54,7 +54,11 @@ fn main() -> ExitCode {
             // One line: the error and its causes, joined.
             let message = format!("{e:#}").replace('\n', " ");
             eprintln!("urdraw: error: {message}");
-            ExitCode::from(2)
+            if e.downcast_ref::<commands::TaskFailure>().is_some() {
+                ExitCode::from(1)
+            } else {
+                ExitCode::from(2)
+            }
         }
     }
 }

@@ -2,4 +2,5 @@
 // Test helpers unwrap freely; 1.5708 rad is a taught joint value from the issue, not π/2.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
 mod draw;
+mod drawings;
 mod kin;

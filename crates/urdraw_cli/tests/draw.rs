@@ -251,7 +251,11 @@ fn assert_no_commands(dir: &Path) {
 fn assert_fails_naming(args: &[&str], needles: &[&str]) -> String {
     let out = urdraw(args);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "urdraw {args:?} succeeded");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "urdraw {args:?}: a task failure exits 1"
+    );
     assert_eq!(
         stderr.trim_end().lines().count(),
         1,

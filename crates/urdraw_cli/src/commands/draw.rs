@@ -275,12 +275,13 @@ pub fn joints_for_pose(
 ) -> Result<JointVector> {
     let solutions = ik::ik_tcp(&robot.model, &robot.tool0_from_tcp, pose, near);
     if solutions.is_empty() {
-        bail!(
+        return Err(super::TaskFailure(format!(
             "waypoint {name}: unreachable taught pose at ({:.4}, {:.4}, {:.4}) m in base",
             pose.translation().x,
             pose.translation().y,
             pose.translation().z
-        );
+        ))
+        .into());
     }
     let limits = robot.model.limits();
     ik::select_nearest(&solutions, near, limits, |q| {
@@ -288,7 +289,12 @@ pub fn joints_for_pose(
     })
     .or_else(|| ik::select_nearest(&solutions, near, limits, |_| true))
     .map(|(q, _)| q)
-    .ok_or_else(|| anyhow!("waypoint {name}: no IK solution within the joint limits"))
+    .ok_or_else(|| {
+        super::TaskFailure(format!(
+            "waypoint {name}: no IK solution within the joint limits"
+        ))
+        .into()
+    })
 }
 
 /// The robot, its TCP, and the safety cell with the working speed limit.
@@ -789,7 +795,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
                 );
                 fs::write(dir.join("summary.json"), format!("{summary:#}\n"))?;
             }
-            bail!("{e}");
+            return Err(super::TaskFailure(e.to_string()).into());
         }
     };
     let preflight_json = json!({

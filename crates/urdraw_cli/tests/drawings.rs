@@ -1,0 +1,337 @@
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::kin::urdraw;
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("urdraw-drawings-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
+    let tag = format!("class=\"{class}\"");
+    svg.lines()
+        .filter(|l| l.contains(&tag))
+        .map(|l| {
+            let pts = l
+                .split("points=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap();
+            pts.split(' ')
+                .map(|p| {
+                    let mut it = p.split(',').map(|x| x.parse::<f64>().unwrap());
+                    [it.next().unwrap(), it.next().unwrap()]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn seg(p: &[f64; 2], a: &[f64; 2], b: &[f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
+fn dist_to(p: &[f64; 2], lines: &[Vec<[f64; 2]>]) -> f64 {
+    lines
+        .iter()
+        .flat_map(|l| {
+            if l.len() == 1 {
+                vec![seg(p, &l[0], &l[0])]
+            } else {
+                l.windows(2)
+                    .map(|w| seg(p, &w[0], &w[1]))
+                    .collect::<Vec<_>>()
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The ink matches the planned strokes both ways, within `tol_mm`.
+fn assert_ink_matches(out: &Path, method: &str, tol_mm: f64) {
+    let svg = std::fs::read_to_string(out.join(method).join("drawing.svg")).unwrap();
+    let planned = polylines(&svg, "planned");
+    let ink = polylines(&svg, "ink");
+    assert!(
+        !planned.is_empty() && !ink.is_empty(),
+        "{method}: nothing drawn"
+    );
+    for p in ink.iter().flatten() {
+        let d = dist_to(p, &planned);
+        assert!(
+            d <= tol_mm,
+            "{method}: ink at {p:?} is {d:.3} mm from every planned stroke"
+        );
+    }
+    for p in planned.iter().flatten() {
+        let d = dist_to(p, &ink);
+        assert!(
+            d <= tol_mm,
+            "{method}: planned point {p:?} is {d:.3} mm from the ink"
+        );
+    }
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = urdraw(args);
+    assert!(
+        o.status.success(),
+        "urdraw {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn write_picture(path: &Path) {
+    // A filled circle and a square: two closed outlines.
+    let img = image::GrayImage::from_fn(200, 160, |x, y| {
+        let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+        let circle = ((fx - 60.0).powi(2) + (fy - 80.0).powi(2)).sqrt() < 40.0;
+        let square = (110.0..170.0).contains(&fx) && (50.0..110.0).contains(&fy);
+        image::Luma([if circle || square { 30 } else { 230 }])
+    });
+    img.save(path).unwrap();
+}
+
+#[test]
+fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
+    let d = dir("image");
+    let png = d.join("shapes.png");
+    write_picture(&png);
+    let out = d.join("run");
+    let text = ok(&[
+        "draw",
+        "image",
+        png.to_str().unwrap(),
+        "--method",
+        "ik",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(text.contains("IK"), "{text}");
+    let s = summary(&out);
+    assert_eq!(s["task"], "image");
+    assert_eq!(s["drawing"]["strokes"], 2, "{}", s["drawing"]);
+    let run = &s["runs"][0];
+    assert_eq!(run["status"], "ok");
+    assert!(run["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005);
+    assert!(
+        run["waypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|w| w["reached"] == true)
+    );
+    assert_ink_matches(&out, "ik", 0.5);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn svg_and_text_are_drawn_by_rr() {
+    let d = dir("svg");
+    let file = d.join("shapes.svg");
+    std::fs::write(
+        &file,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="100" height="60">
+          <rect x="5" y="5" width="40" height="30" fill="none" stroke="black"/>
+          <circle cx="75" cy="30" r="20" fill="none" stroke="black"/>
+          <path d="M5,50 C20,40 40,60 95,50" fill="none" stroke="black" transform="translate(0,2)"/>
+        </svg>"#,
+    )
+    .unwrap();
+    let out = d.join("svg-run");
+    ok(&[
+        "draw",
+        "svg",
+        file.to_str().unwrap(),
+        "--method",
+        "rr",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(summary(&out)["drawing"]["strokes"], 3);
+    assert_ink_matches(&out, "rr", 0.5);
+    let out = d.join("text-run");
+    ok(&[
+        "draw",
+        "text",
+        "HI",
+        "--method",
+        "ik",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["drawing"]["strokes"], 4, "H has three strokes, I one");
+    assert_eq!(s["runs"][0]["ink_strokes"], 4);
+    assert_ink_matches(&out, "ik", 0.5);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn splines_through_taught_points() {
+    let d = dir("spline");
+    let pts = d.join("points.csv");
+    std::fs::write(&pts, "# x,y,z in base (m)\n0.44,-0.11,0.05\n0.46,-0.08,0.05\n0.43,-0.05,0.05\n0.45,-0.02,0.05\n0.47,0.0,0.05\n").unwrap();
+    let out = d.join("run");
+    ok(&[
+        "draw",
+        "spline",
+        "--points",
+        pts.to_str().unwrap(),
+        "--through",
+        "--method",
+        "jt",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["task"], "spline");
+    let samples = s["spline"]["samples_m"].as_array().unwrap();
+    assert_eq!(samples.len(), 100);
+    // The interpolating spline's samples start and end at the first and last control points.
+    let first: Vec<f64> = samples[0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!((first[0] - 0.44).abs() < 1e-9 && (first[1] + 0.11).abs() < 1e-9);
+    let run = &s["runs"][0];
+    assert_eq!(run["status"], "ok");
+    let waypoints = run["waypoints"].as_array().unwrap();
+    assert_eq!(waypoints.len(), 103, "start, above, 100 samples, end above");
+    assert!(
+        waypoints
+            .iter()
+            .all(|w| w["d_r3_m"].as_f64().unwrap() <= 1e-4)
+    );
+    assert_ink_matches(&out, "jt", 0.5);
+    // Joints as taught points, with sample spacing instead of a count.
+    let joints = d.join("joints.csv");
+    std::fs::write(&joints, "2.7498,-1.0955,1.6680,0.9983,1.5708,-1.9626\n2.80,-1.09,1.66,1.00,1.5708,-1.91\n2.86,-1.08,1.65,1.005,1.5708,-1.85\n2.92,-1.075,1.64,1.01,1.5708,-1.79\n2.9779,-1.0733,1.6324,1.0117,1.5708,-1.7345\n").unwrap();
+    let text = ok(&[
+        "paths",
+        "spline",
+        "--joints",
+        joints.to_str().unwrap(),
+        "--spacing",
+        "5",
+    ]);
+    assert!(
+        text.contains("points:") && text.contains("est. drawing time"),
+        "{text}"
+    );
+    // Too few points: a clear error.
+    std::fs::write(&pts, "0.44,-0.11,0.05\n0.46,-0.08,0.05\n").unwrap();
+    let o = urdraw(&["draw", "spline", "--points", pts.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least 4 control points"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn paths_writes_strokes_and_statistics() {
+    let d = dir("paths");
+    let png = d.join("shapes.png");
+    write_picture(&png);
+    let (svg, json) = (d.join("plan.svg"), d.join("plan.json"));
+    let text = ok(&[
+        "paths",
+        "image",
+        png.to_str().unwrap(),
+        "--svg",
+        svg.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    for key in [
+        "strokes:",
+        "points:",
+        "pen-down length:",
+        "pen-up length:",
+        "est. drawing time:",
+    ] {
+        assert!(text.contains(key), "{text}");
+    }
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in [
+        "strokes",
+        "points",
+        "pen_down_length_m",
+        "pen_up_length_m",
+        "estimated_duration_s",
+    ] {
+        assert!(
+            v["stats"][key].is_number(),
+            "stats lack {key}: {}",
+            v["stats"]
+        );
+    }
+    assert_eq!(v["strokes_m"].as_array().unwrap().len(), 2);
+    let doc = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(polylines(&doc, "planned").len(), 2);
+    assert_eq!(
+        polylines(&doc, "travel").len(),
+        1,
+        "one pen-up move between two strokes"
+    );
+    assert!(doc.contains("stroke-dasharray"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn preflight_rejects_a_drawing_partly_outside_the_box() {
+    let d = dir("preflight");
+    let out = d.join("run");
+    // 40 cm of text running from the default board toward and past the base: out of the box.
+    let o = urdraw(&[
+        "draw",
+        "text",
+        "HELLO WORLD",
+        "--size-mm",
+        "600,60",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("preflight: waypoint stroke "), "{stderr}");
+    for method in ["ik", "rr", "jt"] {
+        let log = std::fs::read_to_string(out.join(method).join("run.jsonl")).unwrap();
+        assert!(!log.contains("\"command\""), "{method}: a command was sent");
+        assert!(log.contains("\"error\""));
+    }
+    assert_eq!(summary(&out)["preflight"]["ok"], false);
+    // --dry-run: the preflight alone; a good drawing passes and nothing runs.
+    let out = d.join("dry");
+    let text = ok(&[
+        "draw",
+        "text",
+        "HI",
+        "--dry-run",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(text.contains("preflight ok"), "{text}");
+    assert!(!out.join("ik").exists());
+    assert_eq!(summary(&out)["preflight"]["ok"], true);
+    let _ = std::fs::remove_dir_all(&d);
+}
