@@ -436,9 +436,30 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     .0;
     let err = driver::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
     assert_eq!(err.waypoint, "vertical_end", "{err}");
+    // The stem passes over the shoulder singularity: the wrist centre crosses x1 = 0, which
+    // flips the shoulder branch with the pen down.
     assert!(
-        err.to_string()
-            .contains("leaves the safety box through face y_min"),
+        err.reason.contains("change branch while the pen is down"),
+        "{err}"
+    );
+    // A bar whose far end is past the box's x_min face (table x = −0.6 m), pen down.
+    let down = nalgebra::Rotation3::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+    let start: Pose<Base, Tcp> = Pose::from_parts(Vec3::new(0.55, 0.2, 0.05), down);
+    let end: Pose<Base, Tcp> = Pose::from_parts(Vec3::new(0.65, 0.25, 0.05), down);
+    let plan = task_t::plan_t(&start, &end, 0.02).unwrap();
+    let q_start = urdraw_kin::ik::select_nearest(
+        &urdraw_kin::ik::ik_tcp(&model, &pen, &start, &q0),
+        &q0,
+        model.limits(),
+        |q| safety.is_safe(&model, &pen, q),
+    )
+    .unwrap()
+    .0;
+    let err = driver::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
+    assert_eq!(err.waypoint, "end", "{err}");
+    assert!(
+        err.reason
+            .contains("leaves the safety box through face x_min"),
         "{err}"
     );
     // A singular start.

@@ -75,9 +75,9 @@ pub fn thin(map: &EdgeMap<'_>) -> Vec<bool> {
                     let a = (0..8).filter(|&i| !p[i] && p[(i + 1) % 8]).count();
                     let (n, e, s, wv) = (p[0], p[2], p[4], p[6]);
                     let cond = if step == 0 {
-                        !(n && e && s) && !(e && s && wv)
+                        !(e && s && (n || wv))
                     } else {
-                        !(n && e && wv) && !(n && s && wv)
+                        !(n && wv && (e || s))
                     };
                     if (2..=6).contains(&b) && a == 1 && cond {
                         remove.push((y * w + x) as usize);

@@ -147,7 +147,7 @@ fn tracing_covers_each_pixel_once_without_doubling_back() {
         let (dx, dy) = (x as f64 - 30.0, y as f64 - 30.0);
         let r = (dx * dx + dy * dy).sqrt();
         let ring = (r - 20.0).abs() < 0.5;
-        let stair = x >= 55 && x < 75 && (y == (x - 55) / 2 + 10);
+        let stair = (55..75).contains(&x) && (y == (x - 55) / 2 + 10);
         ring || stair
     });
     let map = EdgeMap {

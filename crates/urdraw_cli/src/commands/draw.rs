@@ -589,9 +589,12 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
 }
 
 /// The planned legs as board polylines (mm): strokes solid, travel dashed.
-fn planned_layers(plan: &Plan) -> (Vec<Vec<[f64; 2]>>, Vec<Vec<[f64; 2]>>) {
+/// Polylines in board millimetres.
+type Lines = Vec<Vec<[f64; 2]>>;
+
+fn planned_layers(plan: &Plan) -> (Lines, Lines) {
     let board = &plan.board;
-    let mut strokes: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut strokes: Lines = Vec::new();
     let mut travel = Vec::new();
     let mut in_stroke = false;
     for i in 1..plan.waypoints.len() {
