@@ -181,6 +181,24 @@ fn svg_and_text_are_drawn_by_rr() {
     assert_eq!(s["drawing"]["strokes"], 4, "H has three strokes, I one");
     assert_eq!(s["runs"][0]["ink_strokes"], 4);
     assert_ink_matches(&out, "ik", 0.5);
+    // A tilted board from three taught points (about 37° about the board's x axis): the pen
+    // follows the board's normal and the ink lands on the tilted plane.
+    let out = d.join("tilted-run");
+    ok(&[
+        "draw",
+        "text",
+        "HI",
+        "--board",
+        "0.44,-0.11,0.05;0.45,-0.01,0.05;0.40,-0.10,0.08",
+        "--method",
+        "ik",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["runs"][0]["status"], "ok");
+    assert_eq!(s["runs"][0]["ink_strokes"], 4);
+    assert_ink_matches(&out, "ik", 0.5);
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -300,26 +318,49 @@ fn paths_writes_strokes_and_statistics() {
 fn preflight_rejects_a_drawing_partly_outside_the_box() {
     let d = dir("preflight");
     let out = d.join("run");
-    // 40 cm of text running from the default board toward and past the base: out of the box.
+    // A board near the box's x_min face (table x = −0.6 m): 200 mm of "HI" runs out of the box
+    // from its third stroke on. The first two strokes are fine; the error names the third.
     let o = urdraw(&[
         "draw",
         "text",
-        "HELLO WORLD",
+        "HI",
+        "--board",
+        "0.5,0.15,0.05;0.6,0.2,0.05",
         "--size-mm",
-        "600,60",
+        "200,60",
         "--out",
         out.to_str().unwrap(),
     ]);
     let stderr = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("preflight: waypoint stroke "), "{stderr}");
+    assert!(
+        stderr.contains("preflight: waypoint stroke 3 above"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("safety box through face x_min"), "{stderr}");
     for method in ["ik", "rr", "jt"] {
         let log = std::fs::read_to_string(out.join(method).join("run.jsonl")).unwrap();
         assert!(!log.contains("\"command\""), "{method}: a command was sent");
         assert!(log.contains("\"error\""));
     }
     assert_eq!(summary(&out)["preflight"]["ok"], false);
+    // 60 cm of text from the default board toward and past the base: the stroke that would
+    // flip the arm with the pen down is named.
+    let o = urdraw(&[
+        "draw",
+        "text",
+        "HELLO WORLD",
+        "--size-mm",
+        "600,60",
+        "--dry-run",
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr.contains("waypoint stroke ") && stderr.contains("change branch"),
+        "{stderr}"
+    );
     // --dry-run: the preflight alone; a good drawing passes and nothing runs.
     let out = d.join("dry");
     let text = ok(&[
