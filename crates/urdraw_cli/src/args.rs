@@ -31,6 +31,8 @@ pub enum Command {
     Draw(crate::commands::draw::DrawArgs),
     /// Plan a drawing without a robot: strokes, statistics, SVG and JSON.
     Paths(crate::commands::sources::PathsArgs),
+    /// Rebuild the HTML report of a saved run (summary.json + run.jsonl).
+    Report(crate::commands::report::ReportArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).

@@ -17,6 +17,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Jacobian(args) => commands::kin::jacobian(args).map(|()| true),
         Command::Draw(args) => commands::draw::draw(args),
         Command::Paths(args) => commands::sources::paths(args).map(|()| true),
+        Command::Report(args) => commands::report::report(args).map(|()| true),
     }
 }
 

@@ -4,3 +4,4 @@
 mod draw;
 mod drawings;
 mod kin;
+mod report;

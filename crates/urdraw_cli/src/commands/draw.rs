@@ -11,15 +11,15 @@ use nalgebra::{Rotation3, Vector3};
 use serde_json::{Value, json};
 use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
 use urdraw_control::driver::{self, DriveOptions, Event, EventSink, RunReport, RunStatus};
-use urdraw_control::plan::{LegKind, Plan};
+use urdraw_control::plan::Plan;
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::sim::{SimConfig, SimRobot};
 
 use super::sources::{self, ImageSource, SplineSource, SvgSource, TextSource};
-use super::svg_out;
 use crate::args::{Robot, parse_exact, parse_numbers, parse_tcp};
+use urdraw_report::svg as svg_out;
 
 /// `urdraw draw`.
 #[derive(Args, Debug)]
@@ -135,6 +135,12 @@ pub struct RunArgs {
     /// Print the summary as JSON instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// Write a self-contained HTML report here (default DIR/report.html with --out DIR).
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
     /// Check the whole drawing (IK, safety, singularity margin, branch continuity), move nothing.
     #[arg(long)]
     pub dry_run: bool,
@@ -474,10 +480,48 @@ pub struct Job<'a> {
     pub extra: Value,
 }
 
-/// Writes run.jsonl lines.
+fn matrix_rows(m: &nalgebra::Matrix4<f64>) -> Value {
+    json!(
+        (0..4)
+            .map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    )
+}
+
+/// The model, TCP, board and safety cell of a run, as summary.json's `setup`.
+fn setup_json(job: &Job<'_>) -> Value {
+    let m = &job.robot.model;
+    let l = m.limits();
+    let c = job.safety.config();
+    json!({
+        "model": {
+            "name": m.name(),
+            "a_m": m.a_m(), "d_m": m.d_m(), "alpha_rad": m.alpha_rad(), "theta_offset_rad": m.theta_offset_rad(),
+            "position_min_rad": l.position_min_rad, "position_max_rad": l.position_max_rad,
+            "speed_max_rad_per_s": l.speed_max_rad_per_s,
+        },
+        "tool0_from_tcp": matrix_rows(&job.robot.tool0_from_tcp.to_matrix()),
+        "pen_rotation": job.plan.waypoints.last().map(|w| {
+            let r = w.base_from_tcp.rotation_matrix();
+            json!((0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>())
+        }),
+        "base_from_board": matrix_rows(&job.plan.board.base_from_board.to_matrix()),
+        "safety": {
+            "box_min_in_table_m": c.box_min_in_table_m.as_slice(),
+            "box_max_in_table_m": c.box_max_in_table_m.as_slice(),
+            "joint_radii_m": c.joint_radii_m,
+            "speed_limit_rad_per_s": c.speed_limit_rad_per_s,
+        },
+    })
+}
+
+/// Writes run.jsonl lines, keeps them for the report when one is wanted, and moves the
+/// progress bar.
 struct JsonlSink {
     out: Option<BufWriter<fs::File>>,
     error: Option<std::io::Error>,
+    kept: Option<Vec<Value>>,
+    progress: Option<indicatif::ProgressBar>,
 }
 
 impl JsonlSink {
@@ -486,6 +530,9 @@ impl JsonlSink {
             && let Err(e) = writeln!(out, "{value}")
         {
             self.error.get_or_insert(e);
+        }
+        if let Some(kept) = &mut self.kept {
+            kept.push(value);
         }
     }
 }
@@ -524,11 +571,15 @@ impl EventSink for JsonlSink {
                 json!({"t": t_secs, "event": "error", "message": message})
             }
         };
+        if let (Some(bar), Event::Waypoint { report, .. }) = (&self.progress, event) {
+            bar.inc(1);
+            bar.set_message(report.name.clone());
+        }
         self.write(value);
     }
 }
 
-fn open_sink(out: Option<&Path>, method: Method) -> Result<JsonlSink> {
+fn open_sink(out: Option<&Path>, method: Method, keep: bool) -> Result<JsonlSink> {
     let out = match out {
         Some(dir) => {
             let dir = dir.join(method.name());
@@ -540,17 +591,43 @@ fn open_sink(out: Option<&Path>, method: Method) -> Result<JsonlSink> {
         }
         None => None,
     };
-    Ok(JsonlSink { out, error: None })
+    Ok(JsonlSink {
+        out,
+        error: None,
+        kept: keep.then(Vec::new),
+        progress: None,
+    })
 }
 
-fn close_sink(sink: JsonlSink) -> Result<()> {
+/// Flushes the sink; returns the events it kept.
+fn close_sink(sink: JsonlSink) -> Result<Vec<Value>> {
+    if let Some(bar) = &sink.progress {
+        bar.finish_and_clear();
+    }
     if let Some(e) = sink.error {
         return Err(e).context("cannot write run.jsonl");
     }
     if let Some(mut out) = sink.out {
         out.flush().context("cannot write run.jsonl")?;
     }
-    Ok(())
+    Ok(sink.kept.unwrap_or_default())
+}
+
+/// A progress bar on stderr, only on a terminal and without --quiet.
+fn progress_bar(run: &RunArgs, method: Method, waypoints: usize) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if run.quiet || run.json || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(waypoints as u64);
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix:>3} [{bar:40}] {pos}/{len} waypoints, {elapsed} elapsed, {eta} left: {msg}",
+    )
+    .map(|s| s.progress_chars("=> "))
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.set_prefix(method.name().to_uppercase());
+    Some(bar)
 }
 
 fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
@@ -589,40 +666,16 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
 }
 
 /// The planned legs as board polylines (mm): strokes solid, travel dashed.
-/// Polylines in board millimetres.
-type Lines = Vec<Vec<[f64; 2]>>;
-
-fn planned_layers(plan: &Plan) -> (Lines, Lines) {
-    let board = &plan.board;
-    let mut strokes: Lines = Vec::new();
-    let mut travel = Vec::new();
-    let mut in_stroke = false;
-    for i in 1..plan.waypoints.len() {
-        let a = board
-            .to_board(&plan.waypoints[i - 1].base_from_tcp.origin())
-            .coords;
-        let b = board
-            .to_board(&plan.waypoints[i].base_from_tcp.origin())
-            .coords;
-        let (a, b) = ([a.x * 1e3, a.y * 1e3], [b.x * 1e3, b.y * 1e3]);
-        if plan.leg_kind(i) == LegKind::Stroke {
-            match strokes.last_mut() {
-                Some(s) if in_stroke => s.push(b),
-                _ => strokes.push(vec![a, b]),
-            }
-            in_stroke = true;
-        } else {
-            in_stroke = false;
-            if (a[0] - b[0]).abs() + (a[1] - b[1]).abs() > 1e-9 {
-                travel.push(vec![a, b]);
-            }
-        }
-    }
-    (strokes, travel)
-}
-
 fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
-    let (strokes, travel) = planned_layers(plan);
+    let points: Vec<([f64; 2], bool)> = plan
+        .waypoints
+        .iter()
+        .map(|w| {
+            let b = plan.board.to_board(&w.base_from_tcp.origin()).coords;
+            ([b.x * 1e3, b.y * 1e3], w.on_board)
+        })
+        .collect();
+    let (strokes, travel) = svg_out::planned_layers(&points);
     let ink_mm: Vec<Vec<[f64; 2]>> = ink
         .iter()
         .map(|s| s.iter().map(|p| [p[0] * 1e3, p[1] * 1e3]).collect())
@@ -758,23 +811,24 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
                 map.insert(k.clone(), v.clone());
             }
         }
-        if job.task == "t"
-            && let Some(map) = s.as_object_mut()
-        {
-            map.insert(
-                "waypoints".into(),
-                json!(
-                    job.plan
-                        .waypoints
-                        .iter()
-                        .map(|w| json!({
-                            "name": w.name,
-                            "xyz_m": w.base_from_tcp.translation().as_slice(),
-                            "on_board": w.on_board,
-                        }))
-                        .collect::<Vec<_>>()
-                ),
-            );
+        let plan_json = json!(
+            job.plan
+                .waypoints
+                .iter()
+                .map(|w| json!({
+                    "name": w.name,
+                    "xyz_m": w.base_from_tcp.translation().as_slice(),
+                    "on_board": w.on_board,
+                }))
+                .collect::<Vec<_>>()
+        );
+        if let Some(map) = s.as_object_mut() {
+            if job.task == "t" {
+                map.insert("waypoints".into(), plan_json.clone());
+            }
+            // Everything `urdraw report` needs to rebuild the run without the command line.
+            map.insert("plan".into(), plan_json);
+            map.insert("setup".into(), setup_json(job));
         }
         s
     };
@@ -784,7 +838,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         Ok(report) => report,
         Err(e) => {
             for o in options {
-                let mut sink = open_sink(out, o.method)?;
+                let mut sink = open_sink(out, o.method, false)?;
                 sink.event(&Event::Error {
                     t_secs: 0.0,
                     message: &e.to_string(),
@@ -826,6 +880,11 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         }
         return Ok(true);
     }
+    let report_path = run
+        .report
+        .clone()
+        .or_else(|| out.map(|d| d.join("report.html")));
+    let mut kept_events = Vec::new();
     let mut reports = Vec::new();
     let mut runs_json = Vec::new();
     for o in options {
@@ -842,9 +901,10 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             job.q_start,
             config,
         )?;
-        let mut sink = open_sink(out, o.method)?;
+        let mut sink = open_sink(out, o.method, report_path.is_some())?;
+        sink.progress = progress_bar(run, o.method, job.plan.waypoints.len());
         let report = driver::run(&mut sim, &ctx, job.plan, o, &mut sink);
-        close_sink(sink)?;
+        kept_events.push((o.method.name().to_string(), close_sink(sink)?));
         let ink = sim.ink().to_vec();
         if let Some(dir) = out {
             let path = dir.join(o.method.name()).join("drawing.svg");
@@ -858,6 +918,13 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     if let Some(dir) = out {
         fs::write(dir.join("summary.json"), format!("{summary:#}\n"))
             .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    }
+    if let Some(path) = &report_path {
+        let html = urdraw_report::render(&urdraw_report::RunFiles {
+            summary: summary.clone(),
+            events: kept_events,
+        })?;
+        fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
     }
     if run.json {
         println!("{summary:#}");

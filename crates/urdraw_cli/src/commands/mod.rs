@@ -1,8 +1,8 @@
 //! One module per subcommand group.
 pub mod draw;
 pub mod kin;
+pub mod report;
 pub mod sources;
-pub mod svg_out;
 
 /// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight), as
 /// opposed to malformed input: the CLI exits with status 1 for it, 2 for the rest.

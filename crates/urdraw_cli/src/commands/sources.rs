@@ -17,8 +17,8 @@ use urdraw_path::drawing::{Drawing, Pipeline};
 use urdraw_path::spline;
 
 use super::draw::{RobotArgs, joints_arg, joints_for_pose, positive, robot_setup, to_rad};
-use super::svg_out;
 use crate::args::{Robot, parse_exact, parse_numbers};
+use urdraw_report::svg as svg_out;
 
 /// Where a drawing goes on the board, and how its strokes are cleaned up.
 #[derive(Args, Debug, Clone)]

@@ -1,6 +1,9 @@
 //! Plain SVG writing for drawings (board millimetres, y up), deterministic: fixed float
 //! formatting, layers in a fixed order.
 
+/// Polylines, board millimetres.
+pub type Lines = Vec<Vec<[f64; 2]>>;
+
 /// One group of polylines with one style.
 pub struct Layer<'a> {
     class: &'static str,
@@ -35,8 +38,38 @@ impl<'a> Layer<'a> {
     }
 }
 
+/// The planned legs between consecutive waypoints given as board points (mm) with their
+/// on-board flag: a leg between two on-board points is a stroke (consecutive strokes are
+/// joined into one polyline), any other leg with some horizontal extent is travel.
+pub fn planned_layers(points: &[([f64; 2], bool)]) -> (Lines, Lines) {
+    let mut strokes: Lines = Vec::new();
+    let mut travel: Lines = Vec::new();
+    let mut in_stroke = false;
+    for w in points.windows(2) {
+        let ((a, a_on), (b, b_on)) = (w[0], w[1]);
+        if a_on && b_on {
+            match strokes.last_mut() {
+                Some(s) if in_stroke => s.push(b),
+                _ => strokes.push(vec![a, b]),
+            }
+            in_stroke = true;
+        } else {
+            in_stroke = false;
+            if (a[0] - b[0]).abs() + (a[1] - b[1]).abs() > 1e-9 {
+                travel.push(vec![a, b]);
+            }
+        }
+    }
+    (strokes, travel)
+}
+
 /// An SVG document of the layers, its view box the layers' bounds plus 10 mm.
 pub fn document(title: &str, layers: &[Layer<'_>]) -> String {
+    document_with(title, layers, "")
+}
+
+/// [`document`] with extra attributes on the `<svg>` element (an id, a class).
+pub fn document_with(title: &str, layers: &[Layer<'_>], attributes: &str) -> String {
     let points = || layers.iter().flat_map(|l| l.lines.iter().flatten());
     let (mut x0, mut y0, mut x1, mut y1) = (
         f64::INFINITY,
@@ -56,7 +89,7 @@ pub fn document(title: &str, layers: &[Layer<'_>]) -> String {
     let margin = 10.0;
     let (x0, y0, x1, y1) = (x0 - margin, y0 - margin, x1 + margin, y1 + margin);
     let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{:.3} {:.3} {:.3} {:.3}\" width=\"{:.0}mm\" height=\"{:.0}mm\">\n",
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{:.3} {:.3} {:.3} {:.3}\" width=\"{:.0}mm\" height=\"{:.0}mm\"{attributes}>\n",
         x0,
         -y1,
         x1 - x0,

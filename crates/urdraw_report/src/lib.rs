@@ -1,0 +1,828 @@
+//! Self-contained HTML reports of urdraw runs, and the SVG drawing panels in them.
+//!
+//! # Overview
+//!
+//! A report is built from what a run saves — `summary.json` (which carries the model, TCP,
+//! board, safety cell and plan in its `setup` and `plan` fields) and one `run.jsonl` per method
+//! — so that [`load_dir`] + [`render`] rebuild it for any old run (`urdraw report RUN_DIR`). The
+//! page needs no network: styles, data and the little script that animates the arm are
+//! inline, plots are plain SVG ([`plot`]). Output is deterministic: fixed float formatting,
+//! no timestamps, methods in run order.
+//!
+//! Contents, per method: the drawing (planned strokes, pen-up travel dashed, the ink the pen
+//! left — recomputed from the recorded states), zoomable; the arm as a stick figure through
+//! the joint frame origins to the pen, in top, front and side views of `base`, with the board,
+//! the safety box and the goal waypoints as small frames, play/pause and a time scrubber;
+//! plots of joint angles and speeds with their limits, the pose error per iteration (log
+//! scale, RR and JT) for the first waypoints, `|det J_b|` and the distance to the nearest safety-box face
+//! over time; tables of per-waypoint errors, totals and messages.
+//!
+//! # Example
+//!
+//! ```
+//! let run = urdraw_report::RunFiles { summary: serde_json::json!({"task": "t", "runs": []}), events: vec![] };
+//! let html = urdraw_report::render(&run)?;
+//! assert!(html.starts_with("<!DOCTYPE html>"));
+//! # Ok::<(), urdraw_report::ReportError>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! None.
+//!
+//! ## Limitations
+//!
+//! - Long runs are thinned: at most 600 animation frames and 800 points per plotted series;
+//!   the waypoint table lists the first 60 waypoints of each method.
+
+pub mod plot;
+pub mod svg;
+
+use std::fmt::Write;
+use std::path::Path;
+
+use serde_json::Value;
+use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_kin::frame::table_from_base;
+use urdraw_kin::jacobian::det_body_jacobian;
+use urdraw_kin::{
+    Base, Board, DhModel, JointLimits, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk,
+};
+
+use crate::plot::{COLORS, HLine, Plot, Series, escape, line_plot};
+
+/// Why a report cannot be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// A file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A file is not the JSON a run writes.
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A saved run: `summary.json` and each method's events.
+#[derive(Clone, Debug)]
+pub struct RunFiles {
+    /// The parsed summary.json.
+    pub summary: Value,
+    /// `(method, run.jsonl events)` in run order.
+    pub events: Vec<(String, Vec<Value>)>,
+}
+
+/// Reads a run directory written by `urdraw draw ... --out DIR`.
+pub fn load_dir(dir: &Path) -> Result<RunFiles, ReportError> {
+    let read = |path: &Path| {
+        std::fs::read_to_string(path).map_err(|source| ReportError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    };
+    let summary_path = dir.join("summary.json");
+    let summary: Value =
+        serde_json::from_str(&read(&summary_path)?).map_err(|e| ReportError::Format {
+            path: summary_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+    let mut events = Vec::new();
+    for run in summary["runs"].as_array().into_iter().flatten() {
+        let method = run["method"].as_str().unwrap_or("").to_string();
+        let path = dir.join(&method).join("run.jsonl");
+        let text = read(&path)?;
+        let mut lines = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            lines.push(serde_json::from_str(line).map_err(|e| ReportError::Format {
+                path: format!("{}, line {}", path.display(), i + 1),
+                message: e.to_string(),
+            })?);
+        }
+        events.push((method, lines));
+    }
+    Ok(RunFiles { summary, events })
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .map(|a| a.iter().filter_map(Value::as_f64).collect())
+        .unwrap_or_default()
+}
+
+fn six(v: &Value) -> Option<[f64; 6]> {
+    numbers(v).try_into().ok()
+}
+
+fn matrix4(v: &Value) -> Option<nalgebra::Matrix4<f64>> {
+    let flat: Vec<f64> = v.as_array()?.iter().flat_map(numbers).collect();
+    (flat.len() == 16).then(|| nalgebra::Matrix4::from_row_slice(&flat))
+}
+
+/// The robot and cell a run used, from summary.json's `setup`.
+struct Setup {
+    model: DhModel,
+    tool0_from_tcp: Pose<Tool0, Tcp>,
+    base_from_board: Pose<Base, Board>,
+    safety: Safety,
+    speed_limit: [f64; 6],
+}
+
+fn setup(summary: &Value) -> Option<Setup> {
+    let s = &summary["setup"];
+    let m = &s["model"];
+    let limits = JointLimits {
+        position_min_rad: six(&m["position_min_rad"])?,
+        position_max_rad: six(&m["position_max_rad"])?,
+        speed_max_rad_per_s: six(&m["speed_max_rad_per_s"])?,
+    };
+    let model = DhModel::new(
+        m["name"].as_str().unwrap_or("model"),
+        six(&m["a_m"])?,
+        six(&m["d_m"])?,
+        six(&m["alpha_rad"])?,
+        six(&m["theta_offset_rad"])?,
+        limits,
+    )
+    .ok()?;
+    let tool0_from_tcp = Pose::try_from_matrix(&matrix4(&s["tool0_from_tcp"])?, 1e-6).ok()?;
+    let base_from_board = Pose::try_from_matrix(&matrix4(&s["base_from_board"])?, 1e-6).ok()?;
+    let mut config = SafetyConfig::default_for(&model);
+    let b = &s["safety"];
+    config.box_min_in_table_m = Vec3::from_column_slice(&numbers(&b["box_min_in_table_m"])).xyz();
+    config.box_max_in_table_m = Vec3::from_column_slice(&numbers(&b["box_max_in_table_m"])).xyz();
+    config.joint_radii_m = six(&b["joint_radii_m"])?;
+    let speed_limit = six(&b["speed_limit_rad_per_s"])?;
+    config.speed_limit_rad_per_s = speed_limit;
+    Some(Setup {
+        model,
+        tool0_from_tcp,
+        base_from_board,
+        safety: Safety::new(config),
+        speed_limit,
+    })
+}
+
+/// One recorded state.
+struct State {
+    t: f64,
+    q: JointVector,
+}
+
+fn states(events: &[Value]) -> Vec<State> {
+    events
+        .iter()
+        .filter(|e| e["event"] == "state")
+        .filter_map(|e| {
+            let q = six(&e["q"])?;
+            Some(State {
+                t: e["t"].as_f64()?,
+                q: JointVector::from(q),
+            })
+        })
+        .collect()
+}
+
+/// Indices of at most `n` items spread evenly over `len`, first and last included.
+fn spread(len: usize, n: usize) -> Vec<usize> {
+    if len <= n {
+        return (0..len).collect();
+    }
+    (0..n).map(|k| k * (len - 1) / (n - 1)).collect()
+}
+
+fn board_mm(board: &Pose<Base, Board>, p: &Vec3) -> [f64; 2] {
+    let b = (board.inverse() * Point::<Base>::new(*p)).coords;
+    [b.x * 1e3, b.y * 1e3]
+}
+
+/// The ink the pen left: board points (mm) of states within 0.5 mm of the board, split where
+/// the pen is lifted.
+fn ink(setup: &Setup, states: &[State]) -> svg::Lines {
+    let mut out: svg::Lines = Vec::new();
+    let mut down = false;
+    for s in states {
+        let p = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation();
+        let b = (setup.base_from_board.inverse() * Point::<Base>::new(p)).coords;
+        let now = b.z.abs() <= 0.0005;
+        if now {
+            if !down {
+                out.push(Vec::new());
+            }
+            if let Some(line) = out.last_mut() {
+                line.push([b.x * 1e3, b.y * 1e3]);
+            }
+        }
+        down = now;
+    }
+    out
+}
+
+fn plan_points(summary: &Value) -> Vec<(Vec3, bool)> {
+    summary["plan"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|w| {
+            let p = numbers(&w["xyz_m"]);
+            (p.len() == 3).then(|| (Vec3::new(p[0], p[1], p[2]), w["on_board"] == true))
+        })
+        .collect()
+}
+
+/// The drawing panel of one method: planned strokes, pen-up travel dashed, ink.
+pub fn drawing_panel(summary: &Value, method_events: &[Value], id: &str) -> String {
+    let Some(setup) = setup(summary) else {
+        return "<p>This run's summary.json has no setup: no drawing panel.</p>".into();
+    };
+    let points: Vec<([f64; 2], bool)> = plan_points(summary)
+        .iter()
+        .map(|(p, on)| (board_mm(&setup.base_from_board, p), *on))
+        .collect();
+    let (strokes, travel) = svg::planned_layers(&points);
+    // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
+    // 2,000-stroke picture's panels stay small.
+    let ink: svg::Lines = ink(&setup, &states(method_events))
+        .iter()
+        .map(|line| urdraw_path::drawing::rdp(line, 0.02))
+        .collect();
+    svg::document_with(
+        "planned strokes, pen-up travel (dashed) and ink, board mm",
+        &[
+            svg::Layer::planned(&strokes),
+            svg::Layer::travel(&travel),
+            svg::Layer::ink(&ink),
+        ],
+        &format!(" id=\"{id}\" class=\"drawing\""),
+    )
+}
+
+/// The arm's frames (joint origins and pen, mm, base) for the animation, and the static
+/// scene: safety-box edges, board strokes, goal frames.
+fn arm_data(setup: &Setup, states: &[State]) -> String {
+    let mut js = String::from("{\"t\":[");
+    let picks = spread(states.len(), 600);
+    let t: Vec<String> = picks
+        .iter()
+        .map(|&i| format!("{:.3}", states[i].t))
+        .collect();
+    js.push_str(&t.join(","));
+    js.push_str("],\"frames\":[");
+    let frames: Vec<String> = picks
+        .iter()
+        .map(|&i| {
+            let chain = fk::chain(&setup.model, &states[i].q);
+            let pen = (chain.base_from_tool0() * setup.tool0_from_tcp).translation();
+            let pts: Vec<String> = chain
+                .origin_m
+                .iter()
+                .chain([&pen])
+                .map(|p| format!("[{:.1},{:.1},{:.1}]", p.x * 1e3, p.y * 1e3, p.z * 1e3))
+                .collect();
+            format!("[{}]", pts.join(","))
+        })
+        .collect();
+    js.push_str(&frames.join(","));
+    js.push_str("]}");
+    js
+}
+
+fn scene_data(setup: &Setup, summary: &Value) -> String {
+    // The safety box's 12 edges, table corners mapped to base.
+    let c = setup.safety.config();
+    let (lo, hi) = (c.box_min_in_table_m, c.box_max_in_table_m);
+    let base_from_table = table_from_base().inverse();
+    let corner = |i: usize| {
+        let p = Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        );
+        (base_from_table * Point::new(p)).coords * 1e3
+    };
+    let mut edges = Vec::new();
+    for i in 0..8usize {
+        for bit in [1usize, 2, 4] {
+            if i & bit == 0 {
+                let (a, b) = (corner(i), corner(i | bit));
+                edges.push(format!(
+                    "[[{:.1},{:.1},{:.1}],[{:.1},{:.1},{:.1}]]",
+                    a.x, a.y, a.z, b.x, b.y, b.z
+                ));
+            }
+        }
+    }
+    // Planned strokes in base, mm (thinned), and goal frames at up to 60 waypoints.
+    let plan = plan_points(summary);
+    let segments: Vec<&[(Vec3, bool)]> = plan.windows(2).filter(|w| w[0].1 && w[1].1).collect();
+    // The views are context, not the drawing: at most 1,500 stroke segments in them.
+    let strokes: Vec<String> = spread(segments.len(), 1500)
+        .iter()
+        .map(|&i| segments[i])
+        .map(|w| {
+            let (a, b) = (w[0].0 * 1e3, w[1].0 * 1e3);
+            format!(
+                "[[{:.1},{:.1},{:.1}],[{:.1},{:.1},{:.1}]]",
+                a.x, a.y, a.z, b.x, b.y, b.z
+            )
+        })
+        .collect();
+    let r = numbers(&summary["setup"]["pen_rotation"]);
+    let axes: [Vec3; 3] = if r.len() == 9 {
+        [
+            Vec3::new(r[0], r[3], r[6]),
+            Vec3::new(r[1], r[4], r[7]),
+            Vec3::new(r[2], r[5], r[8]),
+        ]
+    } else {
+        [Vec3::x(), Vec3::y(), Vec3::z()]
+    };
+    let goals: Vec<String> = spread(plan.len(), 60)
+        .iter()
+        .map(|&i| {
+            let o = plan[i].0 * 1e3;
+            let ends: Vec<String> = axes
+                .iter()
+                .map(|a| {
+                    let e = o + a * 15.0;
+                    format!("[{:.1},{:.1},{:.1}]", e.x, e.y, e.z)
+                })
+                .collect();
+            format!("[[{:.1},{:.1},{:.1}],{}]", o.x, o.y, o.z, ends.join(","))
+        })
+        .collect();
+    format!(
+        "{{\"box\":[{}],\"strokes\":[{}],\"goals\":[{}]}}",
+        edges.join(","),
+        strokes.join(","),
+        goals.join(",")
+    )
+}
+
+fn plots(setup: &Setup, states: &[State], events: &[Value], method: &str) -> String {
+    let mut out = String::new();
+    let names = ["q1", "q2", "q3", "q4", "q5", "q6"];
+    let limits = setup.model.limits();
+    let angles: Vec<Series> = (0..6)
+        .map(|j| Series {
+            name: names[j].into(),
+            color: COLORS[j],
+            points: states.iter().map(|s| (s.t, s.q[j])).collect(),
+        })
+        .collect();
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Joint angles",
+            x_label: "time (s)",
+            y_label: "rad",
+            log_y: false,
+        },
+        &angles,
+        &[
+            HLine {
+                y: limits.position_max_rad[0],
+                label: format!("+{:.2} limit", limits.position_max_rad[0]),
+            },
+            HLine {
+                y: limits.position_min_rad[0],
+                label: format!("{:.2} limit", limits.position_min_rad[0]),
+            },
+        ],
+    ));
+    let speeds: Vec<Series> = (0..6)
+        .map(|j| Series {
+            name: names[j].into(),
+            color: COLORS[j],
+            points: states
+                .windows(2)
+                .filter(|w| w[1].t > w[0].t)
+                .map(|w| (w[1].t, (w[1].q[j] - w[0].q[j]) / (w[1].t - w[0].t)))
+                .collect(),
+        })
+        .collect();
+    let v = setup.speed_limit.iter().copied().fold(0.0, f64::max);
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Joint speeds",
+            x_label: "time (s)",
+            y_label: "rad/s",
+            log_y: false,
+        },
+        &speeds,
+        &[
+            HLine {
+                y: v,
+                label: format!("+{v:.2} limit"),
+            },
+            HLine {
+                y: -v,
+                label: format!("-{v:.2} limit"),
+            },
+        ],
+    ));
+    // Pose error per iteration, one line per waypoint (the first eight with iterations).
+    let mut legs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for e in events.iter().filter(|e| e["event"] == "iteration") {
+        let name = e["waypoint"].as_str().unwrap_or("").to_string();
+        let v_m = e["v_m"].as_f64().unwrap_or(f64::NAN);
+        match legs.last_mut() {
+            Some((n, pts)) if *n == name => pts.push((pts.len() as f64, v_m)),
+            _ => legs.push((name, vec![(0.0, v_m)])),
+        }
+    }
+    let error_series: Vec<Series> = legs
+        .iter()
+        .filter(|(_, p)| p.len() > 1)
+        .take(8)
+        .enumerate()
+        .map(|(k, (name, pts))| Series {
+            name: name.clone(),
+            color: COLORS[k % 8],
+            points: pts.clone(),
+        })
+        .collect();
+    // IK lands on every target in one move: the per-iteration error is the RR/JT story.
+    if !error_series.is_empty() && method != "ik" {
+        out.push_str(&line_plot(
+            &Plot {
+                title: "Position error per iteration (to each target of the leg)",
+                x_label: "iteration",
+                y_label: "|v| (m)",
+                log_y: true,
+            },
+            &error_series,
+            &[],
+        ));
+    }
+    let det: Vec<(f64, f64)> = states
+        .iter()
+        .map(|s| (s.t, det_body_jacobian(&setup.model, &s.q).abs()))
+        .collect();
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Manipulability |det J_b|",
+            x_label: "time (s)",
+            y_label: "|det J_b|",
+            log_y: true,
+        },
+        &[Series {
+            name: "|det J_b|".into(),
+            color: COLORS[0],
+            points: det,
+        }],
+        &[HLine {
+            y: 1e-6,
+            label: "singular".into(),
+        }],
+    ));
+    let margin: Vec<(f64, f64)> = spread(states.len(), 800)
+        .iter()
+        .map(|&i| {
+            (
+                states[i].t,
+                setup
+                    .safety
+                    .box_margin_m(&setup.model, &setup.tool0_from_tcp, &states[i].q),
+            )
+        })
+        .collect();
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Distance to the nearest safety-box face",
+            x_label: "time (s)",
+            y_label: "m",
+            log_y: false,
+        },
+        &[Series {
+            name: "margin".into(),
+            color: COLORS[2],
+            points: margin,
+        }],
+        &[HLine {
+            y: 0.0,
+            label: "box".into(),
+        }],
+    ));
+    out
+}
+
+fn tables(run: &Value) -> String {
+    let mut out = String::from(
+        "<table><tr><th>waypoint</th><th>d_SO3</th><th>d_R3 (m)</th><th>iterations</th><th>time (s)</th><th>reached</th></tr>\n",
+    );
+    let waypoints = run["waypoints"].as_array().cloned().unwrap_or_default();
+    for w in waypoints.iter().take(60) {
+        let _ = writeln!(
+            out,
+            "<tr><td>{}</td><td>{:.2e}</td><td>{:.2e}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
+            escape(w["name"].as_str().unwrap_or("")),
+            w["d_so3"].as_f64().unwrap_or(f64::NAN),
+            w["d_r3_m"].as_f64().unwrap_or(f64::NAN),
+            w["iterations"],
+            w["time_s"].as_f64().unwrap_or(f64::NAN),
+            if w["reached"] == true { "yes" } else { "no" }
+        );
+    }
+    if waypoints.len() > 60 {
+        let _ = writeln!(
+            out,
+            "<tr><td colspan=\"6\">… and {} more waypoints (summary.json has them all)</td></tr>",
+            waypoints.len() - 60
+        );
+    }
+    out.push_str("</table>\n");
+    let mm = |k: &str| run[k].as_f64().unwrap_or(f64::NAN) * 1e3;
+    let _ = writeln!(
+        out,
+        "<table><tr><th>status</th><th>duration (s)</th><th>max stroke deviation (mm)</th><th>pen-down length (mm)</th><th>pen-up length (mm)</th><th>iterations</th><th>min |det J_b|</th></tr>\n<tr><td>{}</td><td>{:.3}</td><td>{:.4}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td><td>{:.3e}</td></tr></table>",
+        escape(run["status"].as_str().unwrap_or("")),
+        run["duration_s"].as_f64().unwrap_or(f64::NAN),
+        mm("max_stroke_deviation_m"),
+        mm("pen_down_length_m"),
+        mm("pen_up_length_m"),
+        run["iterations"],
+        run["min_abs_det_jb"].as_f64().unwrap_or(f64::NAN)
+    );
+    let messages: Vec<String> = ["error"]
+        .iter()
+        .filter_map(|k| run[*k].as_str().map(str::to_string))
+        .chain(
+            run["safety_violations"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|v| v.as_str().map(|s| format!("safety: {s}"))),
+        )
+        .chain(
+            run["messages"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|v| v.as_str().map(str::to_string)),
+        )
+        .collect();
+    if messages.is_empty() {
+        out.push_str("<p class=\"quiet\">No singularity or safety messages.</p>\n");
+    } else {
+        out.push_str("<ul class=\"messages\">\n");
+        for m in messages {
+            let _ = writeln!(out, "<li>{}</li>", escape(&m));
+        }
+        out.push_str("</ul>\n");
+    }
+    out
+}
+
+const STYLE: &str = r#"
+body { font-family: sans-serif; margin: 1.5em; color: #222; max-width: 1400px; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #ccc; }
+.row { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; }
+.drawing { width: 420px; height: 420px; border: 1px solid #ccc; background: #fff; cursor: zoom-in; }
+.view { width: 300px; height: 300px; border: 1px solid #ccc; background: #fcfcfc; }
+.plot { width: 600px; height: 260px; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
+td, th { border: 1px solid #ddd; padding: 2px 8px; text-align: right; }
+th { background: #f3f3f3; } td:first-child { text-align: left; }
+.quiet { color: #777; } .messages li { color: #a40; }
+.controls { margin: 0.5em 0; } .controls input[type=range] { width: 600px; }
+"#;
+
+const SCRIPT: &str = r#"
+(function () {
+  const data = JSON.parse(document.getElementById('urdraw-data').textContent);
+  const views = [['top', 0, 1], ['front', 0, 2], ['side', 1, 2]];
+  const ns = 'http://www.w3.org/2000/svg';
+  function line(svg, a, b, i, j, color, width) {
+    const l = document.createElementNS(ns, 'line');
+    l.setAttribute('x1', a[i]); l.setAttribute('y1', -a[j]);
+    l.setAttribute('x2', b[i]); l.setAttribute('y2', -b[j]);
+    l.setAttribute('stroke', color); l.setAttribute('stroke-width', width);
+    svg.appendChild(l);
+  }
+  data.methods.forEach(function (m) {
+    const panel = document.getElementById('arm-' + m.name);
+    if (!panel || m.arm.frames.length === 0) { return; }
+    const polys = [];
+    views.forEach(function (v) {
+      const svg = panel.querySelector('.view-' + v[0]);
+      data.scene.box.forEach(function (e) { line(svg, e[0], e[1], v[1], v[2], '#e99', 2); });
+      data.scene.strokes.forEach(function (e) { line(svg, e[0], e[1], v[1], v[2], '#9ab', 3); });
+      data.scene.goals.forEach(function (g) {
+        ['#d00', '#0a0', '#00d'].forEach(function (c, k) { line(svg, g[0], g[k + 1], v[1], v[2], c, 2); });
+      });
+      const p = document.createElementNS(ns, 'polyline');
+      p.setAttribute('fill', 'none'); p.setAttribute('stroke', '#223');
+      p.setAttribute('stroke-width', 8); p.setAttribute('stroke-linejoin', 'round');
+      p.setAttribute('class', 'arm');
+      svg.appendChild(p);
+      polys.push([p, v[1], v[2]]);
+    });
+    const scrub = panel.querySelector('input[type=range]');
+    const label = panel.querySelector('.time');
+    const button = panel.querySelector('button');
+    scrub.max = m.arm.frames.length - 1;
+    function show(k) {
+      const f = m.arm.frames[k];
+      polys.forEach(function (p) {
+        p[0].setAttribute('points', f.map(function (q) { return q[p[1]] + ',' + (-q[p[2]]); }).join(' '));
+      });
+      scrub.value = k;
+      label.textContent = 't = ' + m.arm.t[k].toFixed(3) + ' s';
+      panel.dataset.frame = k;
+    }
+    let playing = false, k = 0;
+    function tick() {
+      if (!playing) { return; }
+      k = (k + 1) % m.arm.frames.length;
+      show(k);
+      setTimeout(tick, 30);
+    }
+    button.addEventListener('click', function () {
+      playing = !playing; button.textContent = playing ? 'pause' : 'play';
+      if (playing) { tick(); }
+    });
+    scrub.addEventListener('input', function () { k = Number(scrub.value); show(k); });
+    show(0);
+    if (location.hash === '#play') { button.click(); }
+  });
+  // Zoom the drawings with the wheel, pan by dragging, double-click to reset.
+  document.querySelectorAll('svg.drawing').forEach(function (svg) {
+    const start = svg.getAttribute('viewBox').split(' ').map(Number);
+    let vb = start.slice(), drag = null;
+    function set() { svg.setAttribute('viewBox', vb.join(' ')); }
+    svg.addEventListener('wheel', function (e) {
+      e.preventDefault();
+      const r = svg.getBoundingClientRect();
+      const fx = (e.clientX - r.left) / r.width, fy = (e.clientY - r.top) / r.height;
+      const s = e.deltaY < 0 ? 0.8 : 1.25;
+      const w = vb[2] * s, h = vb[3] * s;
+      vb = [vb[0] + (vb[2] - w) * fx, vb[1] + (vb[3] - h) * fy, w, h]; set();
+    });
+    svg.addEventListener('mousedown', function (e) { drag = [e.clientX, e.clientY, vb[0], vb[1]]; });
+    window.addEventListener('mouseup', function () { drag = null; });
+    svg.addEventListener('mousemove', function (e) {
+      if (!drag) { return; }
+      const r = svg.getBoundingClientRect();
+      vb[0] = drag[2] - (e.clientX - drag[0]) * vb[2] / r.width;
+      vb[1] = drag[3] - (e.clientY - drag[1]) * vb[3] / r.height; set();
+    });
+    svg.addEventListener('dblclick', function () { vb = start.slice(); set(); });
+  });
+  document.body.dataset.ready = 'yes';
+})();
+"#;
+
+fn view_box(setup: &Setup) -> String {
+    // The views frame the safety box (mm, y up via negated coordinates in the script).
+    let c = setup.safety.config();
+    let base_from_table = table_from_base().inverse();
+    let mut lo = Vec3::from_element(f64::INFINITY);
+    let mut hi = Vec3::from_element(f64::NEG_INFINITY);
+    for i in 0..8usize {
+        let p = Vec3::new(
+            if i & 1 == 0 {
+                c.box_min_in_table_m.x
+            } else {
+                c.box_max_in_table_m.x
+            },
+            if i & 2 == 0 {
+                c.box_min_in_table_m.y
+            } else {
+                c.box_max_in_table_m.y
+            },
+            if i & 4 == 0 {
+                c.box_min_in_table_m.z
+            } else {
+                c.box_max_in_table_m.z
+            },
+        );
+        let b = (base_from_table * Point::new(p)).coords * 1e3;
+        lo = lo.inf(&b);
+        hi = hi.sup(&b);
+    }
+    let pad = 100.0;
+    [(0, 1), (0, 2), (1, 2)]
+        .iter()
+        .map(|&(i, j)| {
+            format!(
+                "{:.0} {:.0} {:.0} {:.0}",
+                lo[i] - pad,
+                -hi[j] - pad,
+                hi[i] - lo[i] + 2.0 * pad,
+                hi[j] - lo[j] + 2.0 * pad
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("|")
+}
+
+/// The whole report as one HTML page.
+pub fn render(run: &RunFiles) -> Result<String, ReportError> {
+    let summary = &run.summary;
+    let setup = setup(summary);
+    let mut html =
+        String::from("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    let title = format!(
+        "urdraw report: {} on {} ({})",
+        summary["task"].as_str().unwrap_or("run"),
+        summary["model"].as_str().unwrap_or("robot"),
+        summary["robot"].as_str().unwrap_or("sim")
+    );
+    let _ = writeln!(
+        html,
+        "<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>",
+        escape(&title)
+    );
+    let _ = writeln!(html, "<h1>{}</h1>", escape(&title));
+    let _ = writeln!(
+        html,
+        "<p>preset {}, TCP {}, preflight {}.</p>",
+        escape(summary["preset"].as_str().unwrap_or("-")),
+        escape(summary["tcp"].as_str().unwrap_or("-")),
+        if summary["preflight"]["ok"] == true {
+            "passed".to_string()
+        } else {
+            format!(
+                "failed: {}",
+                escape(summary["preflight"]["error"].as_str().unwrap_or("-"))
+            )
+        }
+    );
+    let runs = summary["runs"].as_array().cloned().unwrap_or_default();
+    let mut methods_js = Vec::new();
+    // The drawing panels side by side.
+    html.push_str("<h2>The drawing</h2>\n<div class=\"row\">\n");
+    for (method, events) in &run.events {
+        let _ = writeln!(
+            html,
+            "<figure><figcaption>{}</figcaption>",
+            escape(&method.to_uppercase())
+        );
+        html.push_str(&drawing_panel(
+            summary,
+            events,
+            &format!("drawing-{method}"),
+        ));
+        html.push_str("</figure>\n");
+    }
+    html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n");
+    for (method, events) in &run.events {
+        let run_summary = runs
+            .iter()
+            .find(|r| r["method"] == method.as_str())
+            .cloned()
+            .unwrap_or(Value::Null);
+        let _ = writeln!(
+            html,
+            "<h2>{} — {}</h2>",
+            escape(&method.to_uppercase()),
+            escape(run_summary["status"].as_str().unwrap_or(""))
+        );
+        let states = states(events);
+        if let Some(setup) = &setup {
+            let boxes: Vec<String> = view_box(setup).split('|').map(str::to_string).collect();
+            let _ = writeln!(
+                html,
+                "<div id=\"arm-{method}\" class=\"arm-panel\">\n<div class=\"row\">"
+            );
+            for (k, name) in ["top", "front", "side"].iter().enumerate() {
+                let _ = writeln!(
+                    html,
+                    "<figure><figcaption>{name} ({})</figcaption><svg class=\"view view-{name}\" xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{}\"></svg></figure>",
+                    ["x–y", "x–z", "y–z"][k],
+                    boxes.get(k).map(String::as_str).unwrap_or("0 0 1 1")
+                );
+            }
+            html.push_str("</div>\n<div class=\"controls\"><button type=\"button\">play</button> <input type=\"range\" min=\"0\" max=\"0\" value=\"0\"> <span class=\"time\"></span></div>\n</div>\n");
+            html.push_str("<p class=\"quiet\">The arm through the D-H frame origins to the pen, in base (mm). Red box: the safety box; blue: the strokes; small frames: goal waypoints (x red, y green, z blue).</p>\n");
+            methods_js.push(format!(
+                "{{\"name\":\"{method}\",\"arm\":{}}}",
+                arm_data(setup, &states)
+            ));
+            html.push_str("<div class=\"row\">\n");
+            html.push_str(&plots(setup, &states, events, method));
+            html.push_str("</div>\n");
+        }
+        html.push_str(&tables(&run_summary));
+    }
+    let scene = setup
+        .as_ref()
+        .map(|s| scene_data(s, summary))
+        .unwrap_or_else(|| "{\"box\":[],\"strokes\":[],\"goals\":[]}".into());
+    let _ = writeln!(
+        html,
+        "<script type=\"application/json\" id=\"urdraw-data\">{{\"scene\":{scene},\"methods\":[{}]}}</script>",
+        methods_js.join(",")
+    );
+    let _ = writeln!(html, "<script>{SCRIPT}</script>\n</body>\n</html>");
+    Ok(html)
+}
