@@ -33,6 +33,8 @@ pub enum Command {
     Paths(crate::commands::sources::PathsArgs),
     /// Rebuild the HTML report of a saved run (summary.json + run.jsonl).
     Report(crate::commands::report::ReportArgs),
+    /// A virtual UR controller (dashboard, RTDE) over the simulator.
+    SimServer(crate::commands::sim_server::SimServerArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).

@@ -5,3 +5,4 @@ mod draw;
 mod drawings;
 mod kin;
 mod report;
+mod sim_server;

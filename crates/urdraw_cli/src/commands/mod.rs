@@ -2,6 +2,7 @@
 pub mod draw;
 pub mod kin;
 pub mod report;
+pub mod sim_server;
 pub mod sources;
 
 /// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight), as

@@ -1,0 +1,81 @@
+//! `urdraw sim-server`: a virtual UR controller on the built-in simulator.
+
+use std::net::IpAddr;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use urdraw_kin::JointVector;
+use urdraw_ur::controller::ControllerState;
+use urdraw_ur::server::{ServerConfig, SimServer};
+
+use super::draw::{RobotArgs, joints_arg, robot_setup, to_rad};
+
+/// `urdraw sim-server`.
+#[derive(Args, Debug)]
+pub struct SimServerArgs {
+    /// Address to listen on (loopback unless you ask otherwise).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: IpAddr,
+    /// Joints the arm starts at (default: the T's start joints).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub initial_joints: Option<String>,
+    /// The controller version it reports (major.minor.bugfix[.build]).
+    #[arg(long, default_value = "5.11.1")]
+    pub controller_version: String,
+    /// A CB3 controller: 125 Hz control rate (default e-Series, 500 Hz).
+    #[arg(long)]
+    pub cb3: bool,
+    /// Dashboard port.
+    #[arg(long, default_value_t = 29999)]
+    pub dashboard_port: u16,
+    /// RTDE port.
+    #[arg(long, default_value_t = 30004)]
+    pub rtde_port: u16,
+    #[command(flatten)]
+    pub robot: RobotArgs,
+}
+
+fn parse_version(text: &str) -> Result<[u32; 4]> {
+    let parts: Vec<u32> = text
+        .split('.')
+        .map(|p| p.parse::<u32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| {
+            format!("--controller-version `{text}` is not major.minor.bugfix[.build]")
+        })?;
+    match parts.as_slice() {
+        [a, b, c] => Ok([*a, *b, *c, 108_318]),
+        [a, b, c, d] => Ok([*a, *b, *c, *d]),
+        _ => bail!("--controller-version `{text}` is not major.minor.bugfix[.build]"),
+    }
+}
+
+/// Runs until killed.
+pub fn sim_server(args: SimServerArgs) -> Result<()> {
+    let (robot, _) = robot_setup(&args.robot)?;
+    let q: JointVector = match &args.initial_joints {
+        Some(text) => joints_arg(text, "--initial-joints", to_rad(args.robot.deg), &robot)?,
+        None => urdraw_control::task_t::default_start_joints(),
+    };
+    let version = parse_version(&args.controller_version)?;
+    let state = ControllerState::new(robot.model.clone(), robot.tool0_from_tcp, q, version);
+    let config = ServerConfig {
+        host: args.host,
+        cb3: args.cb3,
+        ports: [args.dashboard_port, args.rtde_port],
+    };
+    let server = SimServer::start(state, config)
+        .with_context(|| format!("cannot listen on {}", args.host))?;
+    for (name, addr) in &server.addresses {
+        println!("sim-server: {name} listening on {addr}");
+    }
+    println!(
+        "sim-server: {} at {} Hz, controller version {}",
+        robot.model.name(),
+        if args.cb3 { 125 } else { 500 },
+        args.controller_version
+    );
+    loop {
+        std::thread::park();
+    }
+}

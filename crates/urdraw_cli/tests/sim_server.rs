@@ -1,0 +1,148 @@
+//! `urdraw sim-server` against third-party clients that no one on this project wrote:
+//! ur-rtde 1.6.5 from PyPI (RTDEReceiveInterface, RTDEIOInterface, DashboardClient), in the
+//! venv the test command creates.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use urdraw_ur::client::RtdeClient;
+use urdraw_ur::rtde;
+
+fn python() -> PathBuf {
+    let venv = std::env::var("URDRAW_UR_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python")
+        });
+    assert!(
+        venv.exists(),
+        "{} is missing: ./scripts/test creates the venv with ur-rtde==1.6.5",
+        venv.display()
+    );
+    venv
+}
+
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start(host: &str, extra: &[&str]) -> Server {
+    let child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "sim-server",
+            "--host",
+            host,
+            "--initial-joints",
+            "0.1,-1.2,1.3,-1.6,-1.57,0.2",
+        ])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until RTDE accepts connections (bounded).
+    let addr: std::net::SocketAddr = format!("{host}:30004").parse().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(100)).is_err() {
+        assert!(
+            Instant::now() < deadline,
+            "sim-server on {host} did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Server(child)
+}
+
+fn run_clients(host: &str) -> Value {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ur_clients.py");
+    let out = Command::new(python())
+        .arg(script)
+        .arg(host)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "ur-rtde clients failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
+    let host = "127.0.0.5";
+    let _server = start(host, &[]);
+    let v = run_clients(host);
+    let q: Vec<f64> = v["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(
+        q,
+        [0.1, -1.2, 1.3, -1.6, -1.57, 0.2],
+        "getActualQ is the simulator's joints"
+    );
+    assert!(v["timestamp"].as_f64().unwrap() > 40.0);
+    assert_eq!(v["robot_mode"], 3);
+    assert_eq!(v["safety_mode"], 1);
+    // 500 Hz for a 5.11 controller: the clock advances in real time, ~500 distinct packages/s.
+    assert!((v["dt"].as_f64().unwrap() - 1.0).abs() < 0.1, "{}", v["dt"]);
+    let rate = v["distinct_per_s"].as_u64().unwrap();
+    assert!((400..=520).contains(&rate), "{rate} packages/s");
+    // Register writes arrived: read them back over RTDE with our own client.
+    assert_eq!(
+        (v["set_int"].as_bool(), v["set_double"].as_bool()),
+        (Some(true), Some(true))
+    );
+    let mut c = RtdeClient::connect(
+        format!("{host}:30004").parse().unwrap(),
+        Duration::from_secs(2),
+    )
+    .unwrap();
+    c.setup_outputs(
+        125.0,
+        &[
+            "input_int_register_18",
+            "input_double_register_18",
+            "target_speed_fraction",
+        ],
+    )
+    .unwrap();
+    c.start().unwrap();
+    assert_eq!(
+        c.receive().unwrap(),
+        [
+            rtde::Value::Int32(7),
+            rtde::Value::Double(2.5),
+            rtde::Value::Double(0.5)
+        ]
+    );
+    // Dashboard calls succeed and change the state.
+    assert_eq!(v["polyscope"], "5.11.1.108318");
+    assert_eq!(v["mode_after_power_on"], "Robotmode: IDLE");
+    assert_eq!(v["mode_after_brake_release"], "Robotmode: RUNNING");
+    assert_eq!(v["state_after_play"], "PLAYING urdraw.urp");
+    assert_eq!(v["running"], true);
+    assert_eq!(v["state_after_stop"], "STOPPED urdraw.urp");
+    assert_eq!(v["remote"], true);
+}
+
+#[test]
+fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
+    let host = "127.0.0.6";
+    let _server = start(host, &["--cb3", "--controller-version", "3.15.7"]);
+    let v = run_clients(host);
+    // ur_rtde asks a 3.x controller for 125 Hz and its 57-variable recipe.
+    let rate = v["distinct_per_s"].as_u64().unwrap();
+    assert!((100..=130).contains(&rate), "{rate} packages/s");
+    assert_eq!(v["polyscope"], "3.15.7.108318");
+}

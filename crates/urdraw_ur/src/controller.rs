@@ -1,0 +1,405 @@
+//! The virtual controller's state, and the dashboard's line protocol over it (port 29999).
+
+use urdraw_kin::se3::rotation_log;
+use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
+
+use crate::rtde::Value;
+
+/// UR robot modes (RTDE `robot_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RobotMode {
+    /// 3.
+    PowerOff,
+    /// 5.
+    Idle,
+    /// 7.
+    Running,
+}
+
+impl RobotMode {
+    /// The RTDE code.
+    pub fn code(self) -> i32 {
+        match self {
+            RobotMode::PowerOff => 3,
+            RobotMode::Idle => 5,
+            RobotMode::Running => 7,
+        }
+    }
+    /// The dashboard's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotMode::PowerOff => "POWER_OFF",
+            RobotMode::Idle => "IDLE",
+            RobotMode::Running => "RUNNING",
+        }
+    }
+}
+
+/// UR safety modes (RTDE `safety_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SafetyMode {
+    /// 1.
+    Normal,
+    /// 3.
+    ProtectiveStop,
+}
+
+impl SafetyMode {
+    /// The RTDE code.
+    pub fn code(self) -> i32 {
+        match self {
+            SafetyMode::Normal => 1,
+            SafetyMode::ProtectiveStop => 3,
+        }
+    }
+    /// The dashboard's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            SafetyMode::Normal => "NORMAL",
+            SafetyMode::ProtectiveStop => "PROTECTIVE_STOP",
+        }
+    }
+}
+
+/// The program state (RTDE `runtime_state`: 1 stopped, 2 playing, 4 paused).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgramState {
+    /// Stopped.
+    Stopped,
+    /// Playing.
+    Playing,
+    /// Paused.
+    Paused,
+}
+
+impl ProgramState {
+    fn runtime_state(self) -> u32 {
+        match self {
+            ProgramState::Stopped => 1,
+            ProgramState::Playing => 2,
+            ProgramState::Paused => 4,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            ProgramState::Stopped => "STOPPED",
+            ProgramState::Playing => "PLAYING",
+            ProgramState::Paused => "PAUSED",
+        }
+    }
+}
+
+/// Everything a client can see or set.
+#[derive(Clone, Debug)]
+pub struct ControllerState {
+    /// The arm.
+    pub model: DhModel,
+    /// tool0 → TCP.
+    pub tool0_from_tcp: Pose<Tool0, Tcp>,
+    /// Joint positions, rad.
+    pub q: JointVector,
+    /// Joint speeds, rad/s.
+    pub qd: JointVector,
+    /// Controller clock, s (starts above 40 s, as clients expect of a booted controller).
+    pub timestamp_secs: f64,
+    /// Robot mode.
+    pub robot_mode: RobotMode,
+    /// Safety mode.
+    pub safety_mode: SafetyMode,
+    /// Program state.
+    pub program: ProgramState,
+    /// The loaded program's name.
+    pub loaded_program: String,
+    /// `input_int_register_0..47`.
+    pub input_int: [i32; 48],
+    /// `input_double_register_0..47`.
+    pub input_double: [f64; 48],
+    /// `input_bit_register_64..127` and the 0..63 words, as 128 bits.
+    pub input_bits: u128,
+    /// `speed_slider_fraction`.
+    pub speed_slider: f64,
+    /// Standard digital outputs (bits 0..7), configurable (8..15), tool (16..17).
+    pub digital_outputs: u64,
+    /// Standard analog outputs.
+    pub analog_outputs: [f64; 2],
+    /// `output_int_register_0..47` (a program would write them).
+    pub output_int: [i32; 48],
+    /// `output_double_register_0..47`.
+    pub output_double: [f64; 48],
+    /// major, minor, bugfix, build.
+    pub version: [u32; 4],
+}
+
+impl ControllerState {
+    /// A powered-off controller with the arm at `q`.
+    pub fn new(
+        model: DhModel,
+        tool0_from_tcp: Pose<Tool0, Tcp>,
+        q: JointVector,
+        version: [u32; 4],
+    ) -> Self {
+        Self {
+            model,
+            tool0_from_tcp,
+            q,
+            qd: JointVector::zeros(),
+            timestamp_secs: 50.0,
+            robot_mode: RobotMode::PowerOff,
+            safety_mode: SafetyMode::Normal,
+            program: ProgramState::Stopped,
+            loaded_program: "/programs/urdraw.urp".into(),
+            input_int: [0; 48],
+            input_double: [0.0; 48],
+            input_bits: 0,
+            speed_slider: 1.0,
+            digital_outputs: 0,
+            analog_outputs: [0.0; 2],
+            output_int: [0; 48],
+            output_double: [0.0; 48],
+            version,
+        }
+    }
+
+    fn tcp_pose(&self) -> [f64; 6] {
+        let pose = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &self.q);
+        let p = pose.translation();
+        let r = rotation_log(pose.rotation());
+        [p.x, p.y, p.z, r.x, r.y, r.z]
+    }
+
+    /// The value of output variable `name` (UR's type), `None` for a name it does not have.
+    pub fn output(&self, name: &str) -> Option<Value> {
+        let v6 = |v: &JointVector| Value::Vector6d(std::array::from_fn(|i| v[i]));
+        let zeros6 = Value::Vector6d([0.0; 6]);
+        let reg = |prefix: &str| {
+            name.strip_prefix(prefix)
+                .and_then(|i| i.parse::<usize>().ok())
+        };
+        let powered = self.robot_mode != RobotMode::PowerOff;
+        let value = match name {
+            "timestamp" => Value::Double(self.timestamp_secs),
+            "actual_q" | "target_q" => v6(&self.q),
+            "actual_qd" | "target_qd" => v6(&self.qd),
+            "target_qdd"
+            | "target_current"
+            | "target_moment"
+            | "actual_current"
+            | "actual_current_as_torque"
+            | "joint_control_output"
+            | "actual_TCP_speed"
+            | "actual_TCP_force"
+            | "target_TCP_speed"
+            | "ft_raw_wrench"
+            | "payload_inertia" => zeros6,
+            "actual_TCP_pose" | "target_TCP_pose" => Value::Vector6d(self.tcp_pose()),
+            "joint_temperatures" => Value::Vector6d([25.0; 6]),
+            "actual_joint_voltage" => Value::Vector6d([if powered { 48.0 } else { 0.0 }; 6]),
+            "actual_digital_input_bits" => Value::Uint64(0),
+            "actual_digital_output_bits" => Value::Uint64(self.digital_outputs),
+            "actual_execution_time" => Value::Double(0.1),
+            "robot_mode" => Value::Int32(self.robot_mode.code()),
+            "joint_mode" => Value::Vector6Int32([if powered { 253 } else { 239 }; 6]),
+            "safety_mode" | "safety_status" => Value::Int32(self.safety_mode.code()),
+            "actual_tool_accelerometer" => Value::Vector3d([0.0, 0.0, -9.81]),
+            "payload_cog" | "elbow_velocity" => Value::Vector3d([0.0; 3]),
+            "elbow_position" => {
+                let o = fk::joint_origins(&self.model, &self.q)[2].coords;
+                Value::Vector3d([o.x, o.y, o.z])
+            }
+            "speed_scaling" => Value::Double(1.0),
+            "target_speed_fraction" => Value::Double(self.speed_slider),
+            "actual_momentum"
+            | "actual_robot_current"
+            | "payload"
+            | "standard_analog_input0"
+            | "standard_analog_input1"
+            | "io_current"
+            | "tool_analog_input0"
+            | "tool_analog_input1" => Value::Double(0.0),
+            "actual_main_voltage" => Value::Double(48.0),
+            "actual_robot_voltage" => Value::Double(if powered { 48.0 } else { 0.0 }),
+            "tool_output_voltage" => Value::Double(0.0),
+            "standard_analog_output0" => Value::Double(self.analog_outputs[0]),
+            "standard_analog_output1" => Value::Double(self.analog_outputs[1]),
+            "runtime_state" => Value::Uint32(self.program.runtime_state()),
+            "robot_status_bits" => Value::Uint32(
+                u32::from(powered) | (u32::from(self.program == ProgramState::Playing) << 1),
+            ),
+            "safety_status_bits" => Value::Uint32(match self.safety_mode {
+                SafetyMode::Normal => 1,
+                SafetyMode::ProtectiveStop => 1 << 2,
+            }),
+            "output_bit_registers0_to_31" | "output_bit_registers32_to_63" => Value::Uint32(0),
+            "input_bit_registers0_to_31" => Value::Uint32(self.input_bits as u32),
+            "input_bit_registers32_to_63" => Value::Uint32((self.input_bits >> 32) as u32),
+            "speed_slider_fraction" => Value::Double(self.speed_slider),
+            _ => {
+                if let Some(i) = reg("output_int_register_").filter(|i| *i < 48) {
+                    Value::Int32(self.output_int[i])
+                } else if let Some(i) = reg("output_double_register_").filter(|i| *i < 48) {
+                    Value::Double(self.output_double[i])
+                } else if let Some(i) = reg("input_int_register_").filter(|i| *i < 48) {
+                    Value::Int32(self.input_int[i])
+                } else if let Some(i) = reg("input_double_register_").filter(|i| *i < 48) {
+                    Value::Double(self.input_double[i])
+                } else if let Some(i) = reg("input_bit_register_").filter(|i| (64..128).contains(i))
+                {
+                    Value::Bool(self.input_bits >> i & 1 == 1)
+                } else if let Some(i) =
+                    reg("output_bit_register_").filter(|i| (64..128).contains(i))
+                {
+                    let _ = i;
+                    Value::Bool(false)
+                } else {
+                    return None;
+                }
+            }
+        };
+        Some(value)
+    }
+
+    /// Applies a written input; returns false for a name that is not an input.
+    pub fn set_input(&mut self, name: &str, value: &Value) -> bool {
+        let reg = |prefix: &str| {
+            name.strip_prefix(prefix)
+                .and_then(|i| i.parse::<usize>().ok())
+        };
+        match (name, value) {
+            ("speed_slider_fraction", Value::Double(v)) => self.speed_slider = v.clamp(0.0, 1.0),
+            ("standard_digital_output", Value::Uint8(v)) => {
+                self.digital_outputs = (self.digital_outputs & !0xff) | u64::from(*v)
+            }
+            ("configurable_digital_output", Value::Uint8(v)) => {
+                self.digital_outputs = (self.digital_outputs & !0xff00) | (u64::from(*v) << 8)
+            }
+            ("tool_digital_output", Value::Uint8(v)) => {
+                self.digital_outputs =
+                    (self.digital_outputs & !0x3_0000) | (u64::from(*v & 3) << 16)
+            }
+            ("standard_analog_output_0", Value::Double(v)) => self.analog_outputs[0] = *v,
+            ("standard_analog_output_1", Value::Double(v)) => self.analog_outputs[1] = *v,
+            ("input_bit_registers0_to_31", Value::Uint32(v)) => {
+                self.input_bits = (self.input_bits & !0xffff_ffff) | u128::from(*v)
+            }
+            ("input_bit_registers32_to_63", Value::Uint32(v)) => {
+                self.input_bits =
+                    (self.input_bits & !(0xffff_ffffu128 << 32)) | (u128::from(*v) << 32)
+            }
+            (_, Value::Int32(v)) if reg("input_int_register_").is_some_and(|i| i < 48) => {
+                if let Some(i) = reg("input_int_register_") {
+                    self.input_int[i] = *v;
+                }
+            }
+            (_, Value::Double(v)) if reg("input_double_register_").is_some_and(|i| i < 48) => {
+                if let Some(i) = reg("input_double_register_") {
+                    self.input_double[i] = *v;
+                }
+            }
+            (_, Value::Bool(b))
+                if reg("input_bit_register_").is_some_and(|i| (64..128).contains(&i)) =>
+            {
+                if let Some(i) = reg("input_bit_register_") {
+                    if *b {
+                        self.input_bits |= 1 << i;
+                    } else {
+                        self.input_bits &= !(1 << i);
+                    }
+                }
+            }
+            // Masks, output types and external force/torque are accepted and need no state here.
+            ("speed_slider_mask", _)
+            | ("standard_digital_output_mask", _)
+            | ("configurable_digital_output_mask", _)
+            | ("tool_digital_output_mask", _)
+            | ("standard_analog_output_mask", _)
+            | ("standard_analog_output_type", _)
+            | ("external_force_torque", _) => {}
+            _ => return false,
+        }
+        true
+    }
+
+    fn version_string(&self) -> String {
+        let v = self.version;
+        format!("{}.{}.{}.{}", v[0], v[1], v[2], v[3])
+    }
+
+    /// The dashboard's reply to one command line, and whether the connection closes after it.
+    pub fn dashboard(&mut self, line: &str) -> (String, bool) {
+        let command = line.trim();
+        let lower = command.to_ascii_lowercase();
+        let reply = match lower.as_str() {
+            "power on" => {
+                if self.robot_mode == RobotMode::PowerOff {
+                    self.robot_mode = RobotMode::Idle;
+                }
+                "Powering on".to_string()
+            }
+            "power off" => {
+                self.robot_mode = RobotMode::PowerOff;
+                self.program = ProgramState::Stopped;
+                "Powering off".to_string()
+            }
+            "brake release" => {
+                if self.robot_mode != RobotMode::PowerOff {
+                    self.robot_mode = RobotMode::Running;
+                }
+                "Brake releasing".to_string()
+            }
+            "play" => {
+                if self.robot_mode == RobotMode::Running && self.safety_mode == SafetyMode::Normal {
+                    self.program = ProgramState::Playing;
+                    "Starting program".to_string()
+                } else {
+                    "Failed to execute: play".to_string()
+                }
+            }
+            "stop" => {
+                self.program = ProgramState::Stopped;
+                "Stopped".to_string()
+            }
+            "pause" => {
+                if self.program == ProgramState::Playing {
+                    self.program = ProgramState::Paused;
+                }
+                "Pausing program".to_string()
+            }
+            "robotmode" => format!("Robotmode: {}", self.robot_mode.name()),
+            "safetymode" => format!("Safetymode: {}", self.safety_mode.name()),
+            "safetystatus" => format!("Safetystatus: {}", self.safety_mode.name()),
+            "programstate" => format!(
+                "{} {}",
+                self.program.name(),
+                self.loaded_program.rsplit('/').next().unwrap_or("")
+            ),
+            "running" => format!("Program running: {}", self.program == ProgramState::Playing),
+            "polyscopeversion" => format!("URSoftware {} (Dec 12 2026)", self.version_string()),
+            "version" => self.version_string(),
+            "get loaded program" => format!("Loaded program: {}", self.loaded_program),
+            "is in remote control" => "true".to_string(),
+            "get serial number" => "20235500001".to_string(),
+            "get robot model" => self.model.name().trim_end_matches('e').to_ascii_uppercase(),
+            "unlock protective stop" => {
+                self.safety_mode = SafetyMode::Normal;
+                "Protective stop releasing".to_string()
+            }
+            "close safety popup" => "closing safety popup".to_string(),
+            "restart safety" => {
+                self.safety_mode = SafetyMode::Normal;
+                self.robot_mode = RobotMode::PowerOff;
+                "Restarting safety".to_string()
+            }
+            "quit" => return ("Disconnected".to_string(), true),
+            "shutdown" => return ("Shutting down".to_string(), true),
+            _ => {
+                if let Some(program) = command.strip_prefix("load ") {
+                    self.loaded_program = program.trim().to_string();
+                    format!("Loading program: {}", program.trim())
+                } else {
+                    format!("could not understand: '{command}'")
+                }
+            }
+        };
+        (reply, false)
+    }
+}

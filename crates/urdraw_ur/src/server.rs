@@ -1,0 +1,473 @@
+//! The virtual controller's network side: the dashboard (29999) and RTDE (30004) over
+//! [`ControllerState`], one thread per connection, `std::net` only.
+//!
+//! A malformed, truncated or oversized package closes that one connection with a log line on
+//! stderr; every other client keeps being served. Streaming never blocks the controller: a
+//! client that does not read loses packages (the newest is always sent), as on a real
+//! controller.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
+use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::controller::ControllerState;
+use crate::rtde::{self, DataType, Direction, Package, Value};
+
+/// The largest package a client may send, bytes (2,048 bytes of names plus headers).
+pub const MAX_CLIENT_PACKAGE: usize = 4096;
+/// The longest dashboard line, bytes.
+pub const MAX_DASHBOARD_LINE: usize = 1024;
+
+/// How the server runs.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// Address to bind (127.0.0.1 unless the user asks otherwise).
+    pub host: IpAddr,
+    /// CB3 timing: 125 Hz control rate (otherwise e-Series, 500 Hz).
+    pub cb3: bool,
+    /// Ports: dashboard, RTDE (UR's 29999 and 30004 by default).
+    pub ports: [u16; 2],
+}
+
+impl ServerConfig {
+    /// The control period, s.
+    pub fn period_secs(&self) -> f64 {
+        if self.cb3 { 1.0 / 125.0 } else { 1.0 / 500.0 }
+    }
+}
+
+struct Shared {
+    state: Mutex<ControllerState>,
+    stop: AtomicBool,
+    config: ServerConfig,
+    /// Input variables owned by a connection (`IN_USE` for the others).
+    input_owners: Mutex<HashMap<String, u64>>,
+    next_connection: AtomicU64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A running virtual controller.
+pub struct SimServer {
+    shared: Arc<Shared>,
+    threads: Vec<JoinHandle<()>>,
+    /// Where each interface listens: `("dashboard", addr)`, `("rtde", addr)`.
+    pub addresses: Vec<(&'static str, SocketAddr)>,
+}
+
+impl SimServer {
+    /// Binds the ports and starts serving `state`.
+    pub fn start(state: ControllerState, config: ServerConfig) -> std::io::Result<SimServer> {
+        let shared = Arc::new(Shared {
+            state: Mutex::new(state),
+            stop: AtomicBool::new(false),
+            config: config.clone(),
+            input_owners: Mutex::new(HashMap::new()),
+            next_connection: AtomicU64::new(1),
+        });
+        let mut threads = Vec::new();
+        let mut addresses = Vec::new();
+        let kinds: [(&'static str, fn(TcpStream, Arc<Shared>)); 2] =
+            [("dashboard", serve_dashboard), ("rtde", serve_rtde)];
+        for ((name, serve), port) in kinds.into_iter().zip(config.ports) {
+            let listener = TcpListener::bind((config.host, port))?;
+            listener.set_nonblocking(true)?;
+            addresses.push((name, listener.local_addr()?));
+            let shared = Arc::clone(&shared);
+            threads.push(std::thread::spawn(move || {
+                accept_loop(listener, shared, serve)
+            }));
+        }
+        // The control clock.
+        let clock = Arc::clone(&shared);
+        threads.push(std::thread::spawn(move || {
+            let period = clock.config.period_secs();
+            let start = Instant::now();
+            let t0 = lock(&clock.state).timestamp_secs;
+            let mut tick: u64 = 0;
+            while !clock.stop.load(Ordering::Relaxed) {
+                tick += 1;
+                let due = start + Duration::from_secs_f64(period * tick as f64);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+                lock(&clock.state).timestamp_secs = t0 + period * tick as f64;
+            }
+        }));
+        Ok(SimServer {
+            shared,
+            threads,
+            addresses,
+        })
+    }
+
+    /// A copy of the controller's state now.
+    pub fn state(&self) -> ControllerState {
+        lock(&self.shared.state).clone()
+    }
+
+    /// Changes the state (tests inject faults this way).
+    pub fn with_state<R>(&self, f: impl FnOnce(&mut ControllerState) -> R) -> R {
+        f(&mut lock(&self.shared.state))
+    }
+
+    /// Stops every thread and closes the ports.
+    pub fn shutdown(self) {
+        self.shared.stop.store(true, Ordering::Relaxed);
+        for t in self.threads {
+            let _ = t.join();
+        }
+    }
+}
+
+fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: fn(TcpStream, Arc<Shared>)) {
+    while !shared.stop.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                let shared = Arc::clone(&shared);
+                std::thread::spawn(move || serve(stream, shared));
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(5))
+            }
+            Err(e) => {
+                eprintln!("sim-server: accept failed: {e}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    }
+}
+
+fn peer(stream: &TcpStream) -> String {
+    stream
+        .peer_addr()
+        .map(|a| a.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
+fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
+    let who = peer(&stream);
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(100)));
+    let Ok(mut writer) = stream.try_clone() else {
+        return;
+    };
+    if writer
+        .write_all(b"Connected: Universal Robots Dashboard Server\n")
+        .is_err()
+    {
+        return;
+    }
+    let mut reader = BufReader::new(stream);
+    let mut line = Vec::new();
+    while !shared.stop.load(Ordering::Relaxed) {
+        match reader
+            .by_ref()
+            .take((MAX_DASHBOARD_LINE + 1) as u64)
+            .read_until(b'\n', &mut line)
+        {
+            Ok(0) if line.is_empty() => return,
+            Ok(_) => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => continue,
+            Err(_) => return,
+        }
+        if line.last() != Some(&b'\n') {
+            if line.len() > MAX_DASHBOARD_LINE {
+                eprintln!(
+                    "sim-server: dashboard {who}: closing: a line of over {MAX_DASHBOARD_LINE} bytes"
+                );
+                return;
+            }
+            continue; // the rest of the line is on its way
+        }
+        let text = String::from_utf8_lossy(&line).to_string();
+        line.clear();
+        let (reply, close) = lock(&shared.state).dashboard(&text);
+        if writer.write_all(format!("{reply}\n").as_bytes()).is_err() || close {
+            return;
+        }
+    }
+}
+
+struct Output {
+    names: Vec<String>,
+    period: Duration,
+}
+
+struct RtdeConnection {
+    id: u64,
+    who: String,
+    output: Option<Output>,
+    inputs: Vec<Vec<(String, DataType)>>,
+    started: bool,
+}
+
+fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
+    // Replies must arrive whole: retry a full send buffer for a while.
+    let mut at = 0;
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while at < bytes.len() {
+        match stream.write(&bytes[at..]) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => at += n,
+            Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_micros(200))
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+impl RtdeConnection {
+    fn handle(
+        &mut self,
+        package: Package,
+        shared: &Shared,
+        stream: &mut TcpStream,
+    ) -> Result<(), String> {
+        let reply = match package {
+            Package::RequestProtocolVersion(v) => Some(Package::ProtocolVersionReply(v == 2)),
+            Package::GetUrControlVersion => {
+                Some(Package::UrControlVersion(lock(&shared.state).version))
+            }
+            Package::SetupOutputs { frequency, names } => {
+                let state = lock(&shared.state);
+                let types: Vec<String> = names
+                    .iter()
+                    .map(
+                        |n| match (rtde::variable_type(n, Direction::Output), state.output(n)) {
+                            (Some(t), Some(_)) => t.name().to_string(),
+                            _ => "NOT_FOUND".to_string(),
+                        },
+                    )
+                    .collect();
+                drop(state);
+                let max = if shared.config.cb3 { 125.0 } else { 500.0 };
+                let f = if frequency.is_finite() && frequency > 0.0 {
+                    frequency.min(max)
+                } else {
+                    max
+                };
+                let period = if shared.config.cb3 {
+                    Duration::from_secs_f64((125.0 / f).floor().max(1.0) / 125.0)
+                } else {
+                    Duration::from_secs_f64(1.0 / f)
+                };
+                let valid = !names.is_empty() && types.iter().all(|t| t != "NOT_FOUND");
+                self.output = valid.then(|| Output {
+                    names: names.clone(),
+                    period,
+                });
+                Some(Package::OutputsReply { recipe: 1, types })
+            }
+            Package::SetupInputs(names) => {
+                let mut owners = lock(&shared.input_owners);
+                let types: Vec<String> = names
+                    .iter()
+                    .map(|n| match rtde::variable_type(n, Direction::Input) {
+                        None => "NOT_FOUND".to_string(),
+                        Some(_) if owners.get(n).is_some_and(|o| *o != self.id) => {
+                            "IN_USE".to_string()
+                        }
+                        Some(t) => t.name().to_string(),
+                    })
+                    .collect();
+                let valid =
+                    !names.is_empty() && types.iter().all(|t| t != "NOT_FOUND" && t != "IN_USE");
+                let recipe = if valid {
+                    for n in &names {
+                        owners.insert(n.clone(), self.id);
+                    }
+                    self.inputs.push(
+                        names
+                            .iter()
+                            .filter_map(|n| {
+                                Some((n.clone(), rtde::variable_type(n, Direction::Input)?))
+                            })
+                            .collect(),
+                    );
+                    u8::try_from(self.inputs.len()).unwrap_or(0)
+                } else {
+                    0
+                };
+                Some(Package::InputsReply { recipe, types })
+            }
+            Package::Start => {
+                self.started = true;
+                Some(Package::StartReply(true))
+            }
+            Package::Pause => {
+                self.started = false;
+                Some(Package::PauseReply(true))
+            }
+            Package::Data { recipe, payload } => {
+                let fields = usize::from(recipe)
+                    .checked_sub(1)
+                    .and_then(|i| self.inputs.get(i))
+                    .ok_or_else(|| format!("data package for unknown input recipe {recipe}"))?;
+                let types: Vec<DataType> = fields.iter().map(|(_, t)| *t).collect();
+                let values = rtde::decode_fields(&types, &payload).map_err(|e| e.to_string())?;
+                let mut state = lock(&shared.state);
+                for ((name, _), value) in fields.iter().zip(&values) {
+                    state.set_input(name, value);
+                }
+                None
+            }
+            Package::Text {
+                message,
+                source,
+                level,
+            } => {
+                eprintln!(
+                    "sim-server: rtde {}: message from {source} (level {level}): {message}",
+                    self.who
+                );
+                None
+            }
+            other => {
+                return Err(format!(
+                    "a controller-side package from a client: {other:?}"
+                ));
+            }
+        };
+        if let Some(reply) = reply {
+            send(stream, &reply.encode()).map_err(|e| format!("cannot reply: {e}"))?;
+        }
+        Ok(())
+    }
+
+    fn data_package(&self, shared: &Shared) -> Option<Vec<u8>> {
+        let output = self.output.as_ref()?;
+        let state = lock(&shared.state);
+        let mut payload = Vec::with_capacity(1200);
+        for name in &output.names {
+            state
+                .output(name)
+                .unwrap_or(Value::Double(0.0))
+                .encode(&mut payload);
+        }
+        Some(Package::Data { recipe: 1, payload }.encode())
+    }
+}
+
+fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
+    let who = peer(&stream);
+    let id = shared.next_connection.fetch_add(1, Ordering::Relaxed);
+    let _ = stream.set_nodelay(true);
+    if stream.set_nonblocking(true).is_err() {
+        return;
+    }
+    let mut connection = RtdeConnection {
+        id,
+        who: who.clone(),
+        output: None,
+        inputs: Vec::new(),
+        started: false,
+    };
+    let mut buffer: Vec<u8> = Vec::new();
+    let mut chunk = [0u8; 4096];
+    let mut next_due = Instant::now();
+    let outcome: Result<(), String> = loop {
+        if shared.stop.load(Ordering::Relaxed) {
+            break Ok(());
+        }
+        match stream.read(&mut chunk) {
+            Ok(0) => break Ok(()),
+            Ok(n) => buffer.extend_from_slice(&chunk[..n]),
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+            Err(e) if e.kind() == ErrorKind::ConnectionReset => break Ok(()),
+            Err(e) => break Err(format!("read failed: {e}")),
+        }
+        let mut failed = None;
+        loop {
+            let size = match rtde::frame_size(&buffer) {
+                Ok(Some(size)) => size,
+                Ok(None) => break,
+                Err(e) => {
+                    failed = Some(e.to_string());
+                    break;
+                }
+            };
+            if size > MAX_CLIENT_PACKAGE {
+                failed = Some(format!(
+                    "package of {size} bytes, over the {MAX_CLIENT_PACKAGE}-byte limit"
+                ));
+                break;
+            }
+            if buffer.len() < size {
+                break;
+            }
+            let package = rtde::decode(&buffer[..size], true);
+            buffer.drain(..size);
+            let was_started = connection.started;
+            match package
+                .map_err(|e| e.to_string())
+                .and_then(|p| connection.handle(p, &shared, &mut stream))
+            {
+                Ok(()) => {
+                    if connection.started && !was_started {
+                        next_due = Instant::now();
+                    }
+                }
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            }
+        }
+        if let Some(e) = failed {
+            break Err(e);
+        }
+        let now = Instant::now();
+        if connection.started
+            && now >= next_due
+            && let Some(output) = &connection.output
+        {
+            let period = output.period;
+            if let Some(bytes) = connection.data_package(&shared) {
+                // Back-pressure: a client that does not read loses this package.
+                match stream.write(&bytes) {
+                    Ok(n) if n == bytes.len() => {}
+                    Ok(n) => {
+                        // A partial write would break the framing: finish it.
+                        if let Err(e) = send(&mut stream, &bytes[n..]) {
+                            break Err(format!("write failed: {e}"));
+                        }
+                    }
+                    Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            ErrorKind::BrokenPipe | ErrorKind::ConnectionReset
+                        ) =>
+                    {
+                        break Ok(());
+                    }
+                    Err(e) => break Err(format!("write failed: {e}")),
+                }
+            }
+            next_due += period;
+            if next_due + period < now {
+                next_due = now + period; // fell behind: skip, never burst
+            }
+        }
+        let wait = if connection.started && connection.output.is_some() {
+            next_due
+                .saturating_duration_since(Instant::now())
+                .min(Duration::from_micros(500))
+        } else {
+            Duration::from_millis(1)
+        };
+        std::thread::sleep(wait);
+    };
+    lock(&shared.input_owners).retain(|_, owner| *owner != id);
+    if let Err(e) = outcome {
+        eprintln!("sim-server: rtde {who}: closing the connection: {e}");
+    }
+}

@@ -1,0 +1,4 @@
+//! RTDE and dashboard: codecs, the server, third-party clients.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod ur;

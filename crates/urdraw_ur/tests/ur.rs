@@ -1,0 +1,404 @@
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{IpAddr, Ipv4Addr, TcpStream};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng, rngs::SmallRng};
+use urdraw_kin::model::tool0_from_pen;
+use urdraw_kin::{DhModel, JointVector};
+use urdraw_ur::controller::ControllerState;
+use urdraw_ur::rtde::{self, DataType, Direction, Package, Value};
+use urdraw_ur::server::{ServerConfig, SimServer};
+
+const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
+
+/// ur_rtde 1.6.5's default receive recipe for a 5.11 controller (58 names), with its
+/// trailing comma.
+const UR_RTDE_NAMES: &str = "timestamp,target_q,target_qd,target_qdd,target_current,target_moment,actual_q,actual_qd,actual_current,joint_control_output,actual_TCP_pose,actual_TCP_speed,actual_TCP_force,target_TCP_pose,target_TCP_speed,actual_digital_input_bits,joint_temperatures,actual_execution_time,robot_mode,joint_mode,safety_mode,actual_tool_accelerometer,speed_scaling,target_speed_fraction,actual_momentum,actual_main_voltage,actual_robot_voltage,actual_robot_current,actual_joint_voltage,actual_digital_output_bits,runtime_state,standard_analog_input0,standard_analog_input1,standard_analog_output0,standard_analog_output1,robot_status_bits,safety_status_bits,ft_raw_wrench,payload,payload_cog,payload_inertia,output_int_register_2,output_int_register_12,output_int_register_13,output_int_register_14,output_int_register_15,output_int_register_16,output_int_register_17,output_int_register_18,output_int_register_19,output_double_register_12,output_double_register_13,output_double_register_14,output_double_register_15,output_double_register_16,output_double_register_17,output_double_register_18,output_double_register_19,";
+
+fn server(last_octet: u8, cb3: bool) -> SimServer {
+    let state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(Q0),
+        [5, 11, 1, 108_318],
+    );
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, last_octet)),
+        cb3,
+        ports: [29999, 30004],
+    };
+    SimServer::start(state, config).expect("bind on loopback")
+}
+
+fn addr(s: &SimServer, name: &str) -> std::net::SocketAddr {
+    s.addresses.iter().find(|(n, _)| *n == name).unwrap().1
+}
+
+/// A minimal RTDE client on the codec, with the official client's strict checks.
+struct Client {
+    stream: TcpStream,
+    buffer: Vec<u8>,
+}
+
+impl Client {
+    fn connect(s: &SimServer) -> Client {
+        let stream = TcpStream::connect(addr(s, "rtde")).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(1)))
+            .unwrap();
+        Client {
+            stream,
+            buffer: Vec::new(),
+        }
+    }
+    fn send(&mut self, p: &Package) {
+        self.stream.write_all(&p.encode()).unwrap();
+    }
+    fn raw(&mut self) -> Vec<u8> {
+        loop {
+            if let Some(size) = rtde::frame_size(&self.buffer).unwrap()
+                && self.buffer.len() >= size
+            {
+                return self.buffer.drain(..size).collect();
+            }
+            let mut chunk = [0u8; 4096];
+            let n = self.stream.read(&mut chunk).expect("a reply within 1 s");
+            assert!(n > 0, "the server closed the connection");
+            self.buffer.extend_from_slice(&chunk[..n]);
+        }
+    }
+    fn recv(&mut self) -> Package {
+        rtde::decode(&self.raw(), false).unwrap()
+    }
+    fn handshake(&mut self) {
+        self.send(&Package::RequestProtocolVersion(2));
+        let r = self.raw();
+        assert_eq!(r.len(), 4, "V reply is exactly 1 byte of payload");
+        assert_eq!(
+            rtde::decode(&r, false).unwrap(),
+            Package::ProtocolVersionReply(true)
+        );
+        self.send(&Package::GetUrControlVersion);
+        let r = self.raw();
+        assert_eq!(r.len(), 3 + 16, "v reply is exactly 16 bytes");
+        assert_eq!(
+            rtde::decode(&r, false).unwrap(),
+            Package::UrControlVersion([5, 11, 1, 108_318])
+        );
+    }
+    fn outputs(&mut self, frequency: f64, names: &str) -> Vec<String> {
+        let names: Vec<String> = names.split(',').map(str::to_string).collect();
+        self.send(&Package::SetupOutputs { frequency, names });
+        match self.recv() {
+            Package::OutputsReply { recipe, types } => {
+                assert_eq!(recipe, 1);
+                types
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    fn start(&mut self) {
+        self.send(&Package::Start);
+        let r = self.raw();
+        assert_eq!(r.len(), 4, "S reply is exactly 1 byte");
+        assert_eq!(rtde::decode(&r, false).unwrap(), Package::StartReply(true));
+    }
+    fn data(&mut self, types: &[DataType]) -> Vec<Value> {
+        loop {
+            if let Package::Data { recipe, payload } = self.recv() {
+                assert_eq!(recipe, 1);
+                return rtde::decode_fields(types, &payload).unwrap();
+            }
+        }
+    }
+}
+
+fn types_of(strings: &[String]) -> Vec<DataType> {
+    strings
+        .iter()
+        .map(|t| DataType::parse(t).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_package_round_trips_and_decoders_survive_random_bytes() {
+    let packages = [
+        Package::RequestProtocolVersion(2),
+        Package::GetUrControlVersion,
+        Package::SetupOutputs {
+            frequency: 125.0,
+            names: vec!["timestamp".into(), "actual_q".into()],
+        },
+        Package::SetupInputs(vec!["input_int_register_18".into()]),
+        Package::Start,
+        Package::Pause,
+        Package::Data {
+            recipe: 3,
+            payload: vec![1, 2, 3, 4],
+        },
+        Package::Text {
+            message: "hello".into(),
+            source: "urdraw".into(),
+            level: 3,
+        },
+    ];
+    for p in &packages {
+        assert_eq!(&rtde::decode(&p.encode(), true).unwrap(), p);
+    }
+    let replies = [
+        Package::ProtocolVersionReply(true),
+        Package::UrControlVersion([5, 11, 1, 108_318]),
+        Package::OutputsReply {
+            recipe: 1,
+            types: vec!["DOUBLE".into(), "VECTOR6D".into()],
+        },
+        Package::InputsReply {
+            recipe: 2,
+            types: vec!["INT32".into()],
+        },
+        Package::StartReply(true),
+        Package::PauseReply(false),
+    ];
+    for p in &replies {
+        assert_eq!(&rtde::decode(&p.encode(), false).unwrap(), p);
+    }
+    // The exact bytes of UR_PROTOCOLS.md §2.6.
+    assert_eq!(
+        Package::ProtocolVersionReply(true).encode(),
+        [0x00, 0x04, 0x56, 0x01]
+    );
+    assert_eq!(
+        &Package::UrControlVersion([5, 11, 1, 108_318]).encode()[..3],
+        [0x00, 0x13, 0x76]
+    );
+    // Random and mutated bytes: errors, never a panic.
+    let mut rng = SmallRng::seed_from_u64(66);
+    let mut decoded = 0;
+    for i in 0..200_000 {
+        let mut bytes: Vec<u8> = if i % 2 == 0 {
+            (0..rng.random_range(0..64)).map(|_| rng.random()).collect()
+        } else {
+            let mut b = packages[i % packages.len()].encode();
+            let k = rng.random_range(0..b.len());
+            b[k] = rng.random();
+            if rng.random_bool(0.3) {
+                b.truncate(rng.random_range(0..b.len()));
+            }
+            b
+        };
+        if rng.random_bool(0.1) {
+            bytes.extend([0u8; 3]);
+        }
+        for side in [true, false] {
+            decoded += usize::from(rtde::decode(&bytes, side).is_ok());
+        }
+        let types = [DataType::Double, DataType::Vector6d, DataType::Int32];
+        let _ = rtde::decode_fields(&types, &bytes);
+    }
+    assert!(
+        decoded > 1000,
+        "the mutations should leave some packages valid"
+    );
+}
+
+#[test]
+fn variable_types_are_urs() {
+    for (name, t) in [
+        ("timestamp", DataType::Double),
+        ("actual_q", DataType::Vector6d),
+        ("robot_mode", DataType::Int32),
+        ("joint_mode", DataType::Vector6Int32),
+        ("runtime_state", DataType::Uint32),
+        ("actual_digital_input_bits", DataType::Uint64),
+        ("actual_tool_accelerometer", DataType::Vector3d),
+        ("output_int_register_47", DataType::Int32),
+        ("input_double_register_18", DataType::Double),
+        ("output_bit_register_64", DataType::Bool),
+    ] {
+        assert_eq!(
+            rtde::variable_type(name, Direction::Output),
+            Some(t),
+            "{name}"
+        );
+    }
+    assert_eq!(
+        rtde::variable_type("output_int_register_48", Direction::Output),
+        None
+    );
+    assert_eq!(rtde::variable_type("actual_q", Direction::Input), None);
+    assert_eq!(
+        rtde::variable_type("standard_digital_output_mask", Direction::Input),
+        Some(DataType::Uint8)
+    );
+}
+
+#[test]
+fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connection() {
+    let s = server(3, false);
+    // ur_rtde's 58-variable recipe: every name known, with UR's type, streamed at 500 Hz.
+    let mut c = Client::connect(&s);
+    c.handshake();
+    let types = c.outputs(500.0, UR_RTDE_NAMES);
+    assert_eq!(types.len(), 58);
+    assert!(
+        types.iter().all(|t| DataType::parse(t).is_some()),
+        "{types:?}"
+    );
+    let dt = types_of(&types);
+    c.start();
+    let first = c.data(&dt);
+    assert_eq!(first[6], Value::Vector6d(Q0), "actual_q");
+    let Value::Double(t0) = first[0] else {
+        panic!()
+    };
+    assert!(t0 > 40.0, "timestamp as of a booted controller");
+    assert_eq!(first[18], Value::Int32(3), "robot_mode POWER_OFF");
+    assert_eq!(first[20], Value::Int32(1), "safety_mode NORMAL");
+    // Rate: 250 packages in about half a second.
+    let start = Instant::now();
+    for _ in 0..250 {
+        c.data(&dt);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    assert!(
+        (0.4..0.65).contains(&elapsed),
+        "250 packages at 500 Hz took {elapsed} s"
+    );
+
+    // Unknown names: NOT_FOUND and no stream.
+    let mut bad = Client::connect(&s);
+    bad.handshake();
+    let types = bad.outputs(125.0, "timestamp,no_such_variable");
+    assert_eq!(types, ["DOUBLE", "NOT_FOUND"]);
+
+    // Inputs before S (ur_rtde's IO interface never starts), then read back as outputs.
+    let mut io = Client::connect(&s);
+    io.send(&Package::RequestProtocolVersion(2));
+    assert_eq!(io.recv(), Package::ProtocolVersionReply(true));
+    io.send(&Package::SetupInputs(vec![
+        "input_int_register_18".into(),
+        "input_double_register_18".into(),
+    ]));
+    let Package::InputsReply { recipe, types } = io.recv() else {
+        panic!()
+    };
+    assert_eq!(
+        (recipe, types.clone()),
+        (1, vec!["INT32".to_string(), "DOUBLE".to_string()])
+    );
+    let mut payload = Vec::new();
+    Value::Int32(7).encode(&mut payload);
+    Value::Double(2.5).encode(&mut payload);
+    io.send(&Package::Data { recipe: 1, payload });
+    // A second client cannot take the same inputs.
+    let mut other = Client::connect(&s);
+    other.send(&Package::SetupInputs(vec!["input_int_register_18".into()]));
+    let Package::InputsReply { recipe, types } = other.recv() else {
+        panic!()
+    };
+    assert_eq!((recipe, types), (0, vec!["IN_USE".to_string()]));
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while s.state().input_int[18] != 7 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(
+        (s.state().input_int[18], s.state().input_double[18]),
+        (7, 2.5)
+    );
+    let mut reader = Client::connect(&s);
+    reader.handshake();
+    let types = reader.outputs(125.0, "input_int_register_18,input_double_register_18");
+    reader.start();
+    assert_eq!(
+        reader.data(&types_of(&types)),
+        [Value::Int32(7), Value::Double(2.5)]
+    );
+
+    // Garbage and half packages on other connections while `c` streams: no gap over 10 ms.
+    let target = addr(&s, "rtde");
+    let vandal = std::thread::spawn(move || {
+        let mut rng = SmallRng::seed_from_u64(7);
+        for k in 0..40 {
+            if let Ok(mut g) = TcpStream::connect(target) {
+                let junk: Vec<u8> = match k % 3 {
+                    0 => (0..rng.random_range(1..200))
+                        .map(|_| rng.random())
+                        .collect(),
+                    1 => vec![0x00, 0x10, b'O', 0x40], // a half package, then close
+                    _ => vec![0xff, 0xff, b'U'],       // oversized
+                };
+                let _ = g.write_all(&junk);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    });
+    let mut last = Instant::now();
+    let mut worst = Duration::ZERO;
+    let until = Instant::now() + Duration::from_millis(600);
+    while Instant::now() < until {
+        c.data(&dt);
+        let now = Instant::now();
+        worst = worst.max(now - last);
+        last = now;
+    }
+    vandal.join().unwrap();
+    assert!(
+        worst < Duration::from_millis(10),
+        "the good client saw a {worst:?} gap"
+    );
+    s.shutdown();
+}
+
+#[test]
+fn dashboard_commands_change_the_state() {
+    let s = server(4, false);
+    let stream = TcpStream::connect(addr(&s, "dashboard")).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(2)))
+        .unwrap();
+    let mut writer = stream.try_clone().unwrap();
+    let mut reader = BufReader::new(stream);
+    let mut line = String::new();
+    reader.read_line(&mut line).unwrap();
+    assert_eq!(line, "Connected: Universal Robots Dashboard Server\n");
+    let mut ask = |cmd: &str| -> String {
+        writer.write_all(format!("{cmd}\n").as_bytes()).unwrap();
+        let mut reply = String::new();
+        reader.read_line(&mut reply).unwrap();
+        reply.trim_end().to_string()
+    };
+    assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
+    assert_eq!(ask("play"), "Failed to execute: play");
+    assert_eq!(ask("power on"), "Powering on");
+    assert_eq!(ask("robotmode"), "Robotmode: IDLE");
+    assert_eq!(ask("brake release"), "Brake releasing");
+    assert_eq!(ask("robotmode"), "Robotmode: RUNNING");
+    assert_eq!(ask("play"), "Starting program");
+    assert_eq!(ask("programState"), "PLAYING urdraw.urp");
+    assert_eq!(ask("running"), "Program running: true");
+    assert_eq!(ask("pause"), "Pausing program");
+    assert_eq!(ask("programState"), "PAUSED urdraw.urp");
+    assert_eq!(ask("stop"), "Stopped");
+    assert_eq!(ask("running"), "Program running: false");
+    assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
+    assert!(ask("PolyscopeVersion").starts_with("URSoftware 5.11.1.108318"));
+    assert_eq!(ask("version"), "5.11.1.108318");
+    assert_eq!(ask("get robot model"), "UR5");
+    assert_eq!(ask("is in remote control"), "true");
+    assert!(ask("get serial number").chars().all(|c| c.is_ascii_digit()));
+    assert_eq!(
+        ask("load /programs/t.urp"),
+        "Loading program: /programs/t.urp"
+    );
+    assert_eq!(ask("get loaded program"), "Loaded program: /programs/t.urp");
+    s.with_state(|st| st.safety_mode = urdraw_ur::controller::SafetyMode::ProtectiveStop);
+    assert_eq!(ask("safetymode"), "Safetymode: PROTECTIVE_STOP");
+    assert_eq!(ask("unlock protective stop"), "Protective stop releasing");
+    assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
+    assert_eq!(ask("close safety popup"), "closing safety popup");
+    assert_eq!(ask("power off"), "Powering off");
+    assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
+    assert_eq!(ask("frobnicate"), "could not understand: 'frobnicate'");
+    assert_eq!(ask("quit"), "Disconnected");
+    s.shutdown();
+}
