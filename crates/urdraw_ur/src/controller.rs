@@ -100,8 +100,11 @@ pub struct ControllerState {
     pub q: JointVector,
     /// Joint speeds, rad/s.
     pub qd: JointVector,
-    /// Controller clock, s (starts above 40 s, as clients expect of a booted controller).
-    pub timestamp_secs: f64,
+    /// When the controller "booted": the clock reads 50 s then (clients expect a booted
+    /// controller above 40 s) and advances in whole control periods.
+    pub boot: std::time::Instant,
+    /// The control period, s (0.002 e-Series, 0.008 CB3).
+    pub period_secs: f64,
     /// Robot mode.
     pub robot_mode: RobotMode,
     /// Safety mode.
@@ -143,7 +146,8 @@ impl ControllerState {
             tool0_from_tcp,
             q,
             qd: JointVector::zeros(),
-            timestamp_secs: 50.0,
+            boot: std::time::Instant::now(),
+            period_secs: 0.002,
             robot_mode: RobotMode::PowerOff,
             safety_mode: SafetyMode::Normal,
             program: ProgramState::Stopped,
@@ -160,6 +164,12 @@ impl ControllerState {
         }
     }
 
+    /// The controller clock, s: 50 s at boot, advancing in whole control periods.
+    pub fn timestamp_secs(&self) -> f64 {
+        let ticks = (self.boot.elapsed().as_secs_f64() / self.period_secs).floor();
+        50.0 + ticks * self.period_secs
+    }
+
     fn tcp_pose(&self) -> [f64; 6] {
         let pose = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &self.q);
         let p = pose.translation();
@@ -169,93 +179,57 @@ impl ControllerState {
 
     /// The value of output variable `name` (UR's type), `None` for a name it does not have.
     pub fn output(&self, name: &str) -> Option<Value> {
+        resolve(name).map(|v| self.values(&[v])[0])
+    }
+
+    /// The values of resolved output variables, in order (the TCP pose is computed once).
+    pub fn values(&self, vars: &[OutputVar]) -> Vec<Value> {
         let v6 = |v: &JointVector| Value::Vector6d(std::array::from_fn(|i| v[i]));
-        let zeros6 = Value::Vector6d([0.0; 6]);
-        let reg = |prefix: &str| {
-            name.strip_prefix(prefix)
-                .and_then(|i| i.parse::<usize>().ok())
-        };
         let powered = self.robot_mode != RobotMode::PowerOff;
-        let value = match name {
-            "timestamp" => Value::Double(self.timestamp_secs),
-            "actual_q" | "target_q" => v6(&self.q),
-            "actual_qd" | "target_qd" => v6(&self.qd),
-            "target_qdd"
-            | "target_current"
-            | "target_moment"
-            | "actual_current"
-            | "actual_current_as_torque"
-            | "joint_control_output"
-            | "actual_TCP_speed"
-            | "actual_TCP_force"
-            | "target_TCP_speed"
-            | "ft_raw_wrench"
-            | "payload_inertia" => zeros6,
-            "actual_TCP_pose" | "target_TCP_pose" => Value::Vector6d(self.tcp_pose()),
-            "joint_temperatures" => Value::Vector6d([25.0; 6]),
-            "actual_joint_voltage" => Value::Vector6d([if powered { 48.0 } else { 0.0 }; 6]),
-            "actual_digital_input_bits" => Value::Uint64(0),
-            "actual_digital_output_bits" => Value::Uint64(self.digital_outputs),
-            "actual_execution_time" => Value::Double(0.1),
-            "robot_mode" => Value::Int32(self.robot_mode.code()),
-            "joint_mode" => Value::Vector6Int32([if powered { 253 } else { 239 }; 6]),
-            "safety_mode" | "safety_status" => Value::Int32(self.safety_mode.code()),
-            "actual_tool_accelerometer" => Value::Vector3d([0.0, 0.0, -9.81]),
-            "payload_cog" | "elbow_velocity" => Value::Vector3d([0.0; 3]),
-            "elbow_position" => {
-                let o = fk::joint_origins(&self.model, &self.q)[2].coords;
-                Value::Vector3d([o.x, o.y, o.z])
-            }
-            "speed_scaling" => Value::Double(1.0),
-            "target_speed_fraction" => Value::Double(self.speed_slider),
-            "actual_momentum"
-            | "actual_robot_current"
-            | "payload"
-            | "standard_analog_input0"
-            | "standard_analog_input1"
-            | "io_current"
-            | "tool_analog_input0"
-            | "tool_analog_input1" => Value::Double(0.0),
-            "actual_main_voltage" => Value::Double(48.0),
-            "actual_robot_voltage" => Value::Double(if powered { 48.0 } else { 0.0 }),
-            "tool_output_voltage" => Value::Double(0.0),
-            "standard_analog_output0" => Value::Double(self.analog_outputs[0]),
-            "standard_analog_output1" => Value::Double(self.analog_outputs[1]),
-            "runtime_state" => Value::Uint32(self.program.runtime_state()),
-            "robot_status_bits" => Value::Uint32(
-                u32::from(powered) | (u32::from(self.program == ProgramState::Playing) << 1),
-            ),
-            "safety_status_bits" => Value::Uint32(match self.safety_mode {
-                SafetyMode::Normal => 1,
-                SafetyMode::ProtectiveStop => 1 << 2,
-            }),
-            "output_bit_registers0_to_31" | "output_bit_registers32_to_63" => Value::Uint32(0),
-            "input_bit_registers0_to_31" => Value::Uint32(self.input_bits as u32),
-            "input_bit_registers32_to_63" => Value::Uint32((self.input_bits >> 32) as u32),
-            "speed_slider_fraction" => Value::Double(self.speed_slider),
-            _ => {
-                if let Some(i) = reg("output_int_register_").filter(|i| *i < 48) {
-                    Value::Int32(self.output_int[i])
-                } else if let Some(i) = reg("output_double_register_").filter(|i| *i < 48) {
-                    Value::Double(self.output_double[i])
-                } else if let Some(i) = reg("input_int_register_").filter(|i| *i < 48) {
-                    Value::Int32(self.input_int[i])
-                } else if let Some(i) = reg("input_double_register_").filter(|i| *i < 48) {
-                    Value::Double(self.input_double[i])
-                } else if let Some(i) = reg("input_bit_register_").filter(|i| (64..128).contains(i))
-                {
-                    Value::Bool(self.input_bits >> i & 1 == 1)
-                } else if let Some(i) =
-                    reg("output_bit_register_").filter(|i| (64..128).contains(i))
-                {
-                    let _ = i;
-                    Value::Bool(false)
-                } else {
-                    return None;
+        let mut tcp: Option<[f64; 6]> = None;
+        vars.iter()
+            .map(|var| match *var {
+                OutputVar::Timestamp => Value::Double(self.timestamp_secs()),
+                OutputVar::Q => v6(&self.q),
+                OutputVar::Qd => v6(&self.qd),
+                OutputVar::Zeros6 => Value::Vector6d([0.0; 6]),
+                OutputVar::TcpPose => Value::Vector6d(*tcp.get_or_insert_with(|| self.tcp_pose())),
+                OutputVar::JointTemperatures => Value::Vector6d([25.0; 6]),
+                OutputVar::JointVoltage => Value::Vector6d([if powered { 48.0 } else { 0.0 }; 6]),
+                OutputVar::DigitalInputs => Value::Uint64(0),
+                OutputVar::DigitalOutputs => Value::Uint64(self.digital_outputs),
+                OutputVar::Constant(v) => Value::Double(v),
+                OutputVar::RobotVoltage => Value::Double(if powered { 48.0 } else { 0.0 }),
+                OutputVar::RobotMode => Value::Int32(self.robot_mode.code()),
+                OutputVar::JointMode => Value::Vector6Int32([if powered { 253 } else { 239 }; 6]),
+                OutputVar::SafetyMode => Value::Int32(self.safety_mode.code()),
+                OutputVar::Accelerometer => Value::Vector3d([0.0, 0.0, -9.81]),
+                OutputVar::Zeros3 => Value::Vector3d([0.0; 3]),
+                OutputVar::Elbow => {
+                    let o = fk::joint_origins(&self.model, &self.q)[2].coords;
+                    Value::Vector3d([o.x, o.y, o.z])
                 }
-            }
-        };
-        Some(value)
+                OutputVar::SpeedFraction => Value::Double(self.speed_slider),
+                OutputVar::AnalogOutput(i) => Value::Double(self.analog_outputs[i]),
+                OutputVar::RuntimeState => Value::Uint32(self.program.runtime_state()),
+                OutputVar::RobotStatusBits => Value::Uint32(
+                    u32::from(powered) | (u32::from(self.program == ProgramState::Playing) << 1),
+                ),
+                OutputVar::SafetyStatusBits => Value::Uint32(match self.safety_mode {
+                    SafetyMode::Normal => 1,
+                    SafetyMode::ProtectiveStop => 1 << 2,
+                }),
+                OutputVar::ZeroWord => Value::Uint32(0),
+                OutputVar::InputBitsLow => Value::Uint32(self.input_bits as u32),
+                OutputVar::InputBitsHigh => Value::Uint32((self.input_bits >> 32) as u32),
+                OutputVar::OutputInt(i) => Value::Int32(self.output_int[i]),
+                OutputVar::OutputDouble(i) => Value::Double(self.output_double[i]),
+                OutputVar::InputInt(i) => Value::Int32(self.input_int[i]),
+                OutputVar::InputDouble(i) => Value::Double(self.input_double[i]),
+                OutputVar::InputBit(i) => Value::Bool(self.input_bits >> i & 1 == 1),
+                OutputVar::False => Value::Bool(false),
+            })
+            .collect()
     }
 
     /// Applies a written input; returns false for a name that is not an input.
@@ -402,4 +376,146 @@ impl ControllerState {
         };
         (reply, false)
     }
+}
+
+/// An output variable resolved once from its name, so that streaming does no string matching.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OutputVar {
+    /// `timestamp`.
+    Timestamp,
+    /// `actual_q`, `target_q`.
+    Q,
+    /// `actual_qd`, `target_qd`.
+    Qd,
+    /// Six zeros (currents, torques, speeds, wrenches of a kinematic arm).
+    Zeros6,
+    /// `actual_TCP_pose`, `target_TCP_pose`: x, y, z and rotation vector.
+    TcpPose,
+    /// `joint_temperatures`.
+    JointTemperatures,
+    /// `actual_joint_voltage`.
+    JointVoltage,
+    /// `actual_digital_input_bits`.
+    DigitalInputs,
+    /// `actual_digital_output_bits`.
+    DigitalOutputs,
+    /// A constant double.
+    Constant(f64),
+    /// `actual_robot_voltage`.
+    RobotVoltage,
+    /// `robot_mode`.
+    RobotMode,
+    /// `joint_mode`.
+    JointMode,
+    /// `safety_mode`, `safety_status`.
+    SafetyMode,
+    /// `actual_tool_accelerometer`.
+    Accelerometer,
+    /// Three zeros.
+    Zeros3,
+    /// `elbow_position`.
+    Elbow,
+    /// `target_speed_fraction`, `speed_slider_fraction`.
+    SpeedFraction,
+    /// `standard_analog_output0/1`.
+    AnalogOutput(usize),
+    /// `runtime_state`.
+    RuntimeState,
+    /// `robot_status_bits`.
+    RobotStatusBits,
+    /// `safety_status_bits`.
+    SafetyStatusBits,
+    /// A zero UINT32.
+    ZeroWord,
+    /// `input_bit_registers0_to_31`.
+    InputBitsLow,
+    /// `input_bit_registers32_to_63`.
+    InputBitsHigh,
+    /// `output_int_register_N`.
+    OutputInt(usize),
+    /// `output_double_register_N`.
+    OutputDouble(usize),
+    /// `input_int_register_N` (read back).
+    InputInt(usize),
+    /// `input_double_register_N` (read back).
+    InputDouble(usize),
+    /// `input_bit_register_N` (read back).
+    InputBit(usize),
+    /// A false BOOL.
+    False,
+}
+
+/// Resolves an output variable name, `None` for a name the controller does not have.
+pub fn resolve(name: &str) -> Option<OutputVar> {
+    use OutputVar::*;
+    let reg = |prefix: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|i| i.parse::<usize>().ok())
+    };
+    Some(match name {
+        "timestamp" => Timestamp,
+        "actual_q" | "target_q" => Q,
+        "actual_qd" | "target_qd" => Qd,
+        "target_qdd"
+        | "target_current"
+        | "target_moment"
+        | "actual_current"
+        | "actual_current_as_torque"
+        | "joint_control_output"
+        | "actual_TCP_speed"
+        | "actual_TCP_force"
+        | "target_TCP_speed"
+        | "ft_raw_wrench"
+        | "payload_inertia" => Zeros6,
+        "actual_TCP_pose" | "target_TCP_pose" => TcpPose,
+        "joint_temperatures" => JointTemperatures,
+        "actual_joint_voltage" => JointVoltage,
+        "actual_digital_input_bits" => DigitalInputs,
+        "actual_digital_output_bits" => DigitalOutputs,
+        "actual_execution_time" => Constant(0.1),
+        "robot_mode" => RobotMode,
+        "joint_mode" => JointMode,
+        "safety_mode" | "safety_status" => SafetyMode,
+        "actual_tool_accelerometer" => Accelerometer,
+        "payload_cog" | "elbow_velocity" => Zeros3,
+        "elbow_position" => Elbow,
+        "speed_scaling" => Constant(1.0),
+        "target_speed_fraction" | "speed_slider_fraction" => SpeedFraction,
+        "actual_momentum"
+        | "actual_robot_current"
+        | "payload"
+        | "standard_analog_input0"
+        | "standard_analog_input1"
+        | "io_current"
+        | "tool_analog_input0"
+        | "tool_analog_input1"
+        | "tool_output_voltage" => Constant(0.0),
+        "actual_main_voltage" => Constant(48.0),
+        "actual_robot_voltage" => RobotVoltage,
+        "standard_analog_output0" => AnalogOutput(0),
+        "standard_analog_output1" => AnalogOutput(1),
+        "runtime_state" => RuntimeState,
+        "robot_status_bits" => RobotStatusBits,
+        "safety_status_bits" => SafetyStatusBits,
+        "output_bit_registers0_to_31" | "output_bit_registers32_to_63" => ZeroWord,
+        "input_bit_registers0_to_31" => InputBitsLow,
+        "input_bit_registers32_to_63" => InputBitsHigh,
+        _ => {
+            if let Some(i) = reg("output_int_register_").filter(|i| *i < 48) {
+                OutputInt(i)
+            } else if let Some(i) = reg("output_double_register_").filter(|i| *i < 48) {
+                OutputDouble(i)
+            } else if let Some(i) = reg("input_int_register_").filter(|i| *i < 48) {
+                InputInt(i)
+            } else if let Some(i) = reg("input_double_register_").filter(|i| *i < 48) {
+                InputDouble(i)
+            } else if let Some(i) = reg("input_bit_register_").filter(|i| (64..128).contains(i)) {
+                InputBit(i)
+            } else if reg("output_bit_register_").is_some_and(|i| (64..128).contains(&i)) {
+                False
+            } else {
+                return None;
+            }
+        }
+    })
 }

@@ -14,8 +14,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::controller::ControllerState;
-use crate::rtde::{self, DataType, Direction, Package, Value};
+use crate::controller::{ControllerState, OutputVar, resolve};
+use crate::rtde::{self, DataType, Direction, Package};
 
 /// The largest package a client may send, bytes (2,048 bytes of names plus headers).
 pub const MAX_CLIENT_PACKAGE: usize = 4096;
@@ -49,6 +49,9 @@ struct Shared {
     next_connection: AtomicU64,
 }
 
+/// A connection handler.
+type Serve = fn(TcpStream, Arc<Shared>);
+
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
@@ -63,7 +66,9 @@ pub struct SimServer {
 
 impl SimServer {
     /// Binds the ports and starts serving `state`.
-    pub fn start(state: ControllerState, config: ServerConfig) -> std::io::Result<SimServer> {
+    pub fn start(mut state: ControllerState, config: ServerConfig) -> std::io::Result<SimServer> {
+        state.period_secs = config.period_secs();
+        state.boot = Instant::now();
         let shared = Arc::new(Shared {
             state: Mutex::new(state),
             stop: AtomicBool::new(false),
@@ -73,7 +78,7 @@ impl SimServer {
         });
         let mut threads = Vec::new();
         let mut addresses = Vec::new();
-        let kinds: [(&'static str, fn(TcpStream, Arc<Shared>)); 2] =
+        let kinds: [(&'static str, Serve); 2] =
             [("dashboard", serve_dashboard), ("rtde", serve_rtde)];
         for ((name, serve), port) in kinds.into_iter().zip(config.ports) {
             let listener = TcpListener::bind((config.host, port))?;
@@ -84,22 +89,6 @@ impl SimServer {
                 accept_loop(listener, shared, serve)
             }));
         }
-        // The control clock.
-        let clock = Arc::clone(&shared);
-        threads.push(std::thread::spawn(move || {
-            let period = clock.config.period_secs();
-            let start = Instant::now();
-            let t0 = lock(&clock.state).timestamp_secs;
-            let mut tick: u64 = 0;
-            while !clock.stop.load(Ordering::Relaxed) {
-                tick += 1;
-                let due = start + Duration::from_secs_f64(period * tick as f64);
-                if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                    std::thread::sleep(wait);
-                }
-                lock(&clock.state).timestamp_secs = t0 + period * tick as f64;
-            }
-        }));
         Ok(SimServer {
             shared,
             threads,
@@ -126,7 +115,7 @@ impl SimServer {
     }
 }
 
-fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: fn(TcpStream, Arc<Shared>)) {
+fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: Serve) {
     while !shared.stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, _)) => {
@@ -195,7 +184,7 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
 }
 
 struct Output {
-    names: Vec<String>,
+    vars: Vec<OutputVar>,
     period: Duration,
 }
 
@@ -259,11 +248,9 @@ impl RtdeConnection {
                 } else {
                     Duration::from_secs_f64(1.0 / f)
                 };
+                let vars: Option<Vec<OutputVar>> = names.iter().map(|n| resolve(n)).collect();
                 let valid = !names.is_empty() && types.iter().all(|t| t != "NOT_FOUND");
-                self.output = valid.then(|| Output {
-                    names: names.clone(),
-                    period,
-                });
+                self.output = vars.filter(|_| valid).map(|vars| Output { vars, period });
                 Some(Package::OutputsReply { recipe: 1, types })
             }
             Package::SetupInputs(names) => {
@@ -344,13 +331,10 @@ impl RtdeConnection {
 
     fn data_package(&self, shared: &Shared) -> Option<Vec<u8>> {
         let output = self.output.as_ref()?;
-        let state = lock(&shared.state);
+        let values = lock(&shared.state).values(&output.vars);
         let mut payload = Vec::with_capacity(1200);
-        for name in &output.names {
-            state
-                .output(name)
-                .unwrap_or(Value::Double(0.0))
-                .encode(&mut payload);
+        for v in &values {
+            v.encode(&mut payload);
         }
         Some(Package::Data { recipe: 1, payload }.encode())
     }
@@ -360,6 +344,9 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
     let who = peer(&stream);
     let id = shared.next_connection.fetch_add(1, Ordering::Relaxed);
     let _ = stream.set_nodelay(true);
+    // Non-blocking reads, and a precise sleep to the next output (socket read timeouts are
+    // rounded to the kernel's tick, 4 ms here): a streaming connection wakes once per output
+    // and handles what arrived meanwhile, within one control period.
     if stream.set_nonblocking(true).is_err() {
         return;
     }
@@ -380,7 +367,7 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
         match stream.read(&mut chunk) {
             Ok(0) => break Ok(()),
             Ok(n) => buffer.extend_from_slice(&chunk[..n]),
-            Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
             Err(e) if e.kind() == ErrorKind::ConnectionReset => break Ok(()),
             Err(e) => break Err(format!("read failed: {e}")),
         }
@@ -461,6 +448,12 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
             next_due
                 .saturating_duration_since(Instant::now())
                 .min(Duration::from_micros(500))
+        } else {
+            Duration::from_millis(1)
+        };
+        std::thread::sleep(wait);
+        let wait = if connection.started && connection.output.is_some() {
+            next_due.saturating_duration_since(Instant::now())
         } else {
             Duration::from_millis(1)
         };
