@@ -1,6 +1,7 @@
 //! `urdraw sim-server` against third-party clients that no one on this project wrote:
-//! ur-rtde 1.6.5 from PyPI (RTDEReceiveInterface, RTDEIOInterface, DashboardClient), in the
-//! venv the test command creates.
+//! ur-rtde 1.6.5 (RTDEReceiveInterface, RTDEIOInterface, DashboardClient) and urx 0.11.0
+//! (getj on 30002, the realtime monitor on 30003, send_program), from PyPI, in the venv the
+//! test command creates.
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -34,14 +35,12 @@ impl Drop for Server {
 }
 
 fn start(host: &str, extra: &[&str]) -> Server {
+    start_at(host, "0.1,-1.2,1.3,-1.6,-1.57,0.2", extra)
+}
+
+fn start_at(host: &str, joints: &str, extra: &[&str]) -> Server {
     let child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .args([
-            "sim-server",
-            "--host",
-            host,
-            "--initial-joints",
-            "0.1,-1.2,1.3,-1.6,-1.57,0.2",
-        ])
+        .args(["sim-server", "--host", host, "--initial-joints", joints])
         .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -145,4 +144,47 @@ fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
     let rate = v["distinct_per_s"].as_u64().unwrap();
     assert!((100..=130).contains(&rate), "{rate} packages/s");
     assert_eq!(v["polyscope"], "3.15.7.108318");
+}
+
+#[test]
+fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
+    // Inside the default safety cell: the T's start joints, and a target near them.
+    let host = "127.0.0.8";
+    let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
+    let target = [2.8, -1.1, 1.65, 1.0, 1.5708, -1.9];
+    let _server = start_at(host, start, &[]);
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ur_urx.py");
+    let target_arg: Vec<String> = target.iter().map(|v| v.to_string()).collect();
+    let out = Command::new(python())
+        .arg(script)
+        .arg(host)
+        .arg(target_arg.join(","))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "urx failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let nums = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let q0: Vec<f64> = start.split(',').map(|x| x.parse().unwrap()).collect();
+    assert_eq!(nums("getj"), q0, "getj() on 30002");
+    assert_eq!(nums("rt_q"), q0, "the realtime monitor on 30003");
+    for (a, b) in nums("after_program").iter().zip(target) {
+        assert!(
+            (a - b).abs() < 1e-9,
+            "send_program's movej did not arrive: {:?}",
+            nums("after_program")
+        );
+    }
+    for (a, b) in nums("rt_after").iter().zip(target) {
+        assert!((a - b).abs() < 1e-9);
+    }
 }

@@ -131,6 +131,8 @@ pub struct ControllerState {
     pub output_double: [f64; 48],
     /// major, minor, bugfix, build.
     pub version: [u32; 4],
+    /// Free-drive / teach mode is on.
+    pub free_drive: bool,
 }
 
 impl ControllerState {
@@ -161,6 +163,7 @@ impl ControllerState {
             output_int: [0; 48],
             output_double: [0.0; 48],
             version,
+            free_drive: false,
         }
     }
 

@@ -8,6 +8,10 @@
 //! - [`controller`]: the controller state a client sees (joints, modes, registers, I/O) and the
 //!   dashboard's line protocol (port 29999) over it, with its state changes.
 //! - [`client`]: a small blocking RTDE client with the official client's strict checks.
+//! - [`primary`]: the primary/secondary packages (VERSION, ROBOT_STATE with robot mode,
+//!   joint, cartesian and kinematics data, KEY, runtime exceptions) and the 1,116-byte
+//!   realtime package, encoded and decoded.
+//! - [`script`]: a sandboxed URScript subset, parsed before it runs.
 //! - [`server`]: `SimServer`, the dashboard and RTDE on `std::net` threads: several clients at
 //!   once, inputs accepted before `S`, streaming at the requested rate without ever blocking,
 //!   bad packages closing only their own connection.
@@ -29,11 +33,14 @@
 //!
 //! ## Limitations
 //!
-//! - Not yet: the primary/secondary (30001/30002) and realtime (30003) interfaces, the URScript
-//!   interpreter, motion, and protective stops from safety checks (issue 6 continues).
+//! - Motion is kinematic: `movej` moves linearly in joint space at the requested speed (no
+//!   acceleration ramps), `servoj` reaches its target in `t`, `movel` follows the line by IK.
 //! - RTDE protocol version 1 is refused (every current client speaks 2).
 
 pub mod client;
 pub mod controller;
+pub mod primary;
+pub mod program;
 pub mod rtde;
+pub mod script;
 pub mod server;

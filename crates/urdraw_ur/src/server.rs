@@ -29,8 +29,36 @@ pub struct ServerConfig {
     pub host: IpAddr,
     /// CB3 timing: 125 Hz control rate (otherwise e-Series, 500 Hz).
     pub cb3: bool,
-    /// Ports: dashboard, RTDE (UR's 29999 and 30004 by default).
-    pub ports: [u16; 2],
+    /// The ports.
+    pub ports: Ports,
+}
+
+/// Where each interface listens.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Ports {
+    /// Dashboard (29999).
+    pub dashboard: u16,
+    /// Primary (30001).
+    pub primary: u16,
+    /// Secondary (30002).
+    pub secondary: u16,
+    /// Realtime (30003).
+    pub realtime: u16,
+    /// RTDE (30004).
+    pub rtde: u16,
+}
+
+impl Default for Ports {
+    /// UR's ports.
+    fn default() -> Self {
+        Self {
+            dashboard: 29999,
+            primary: 30001,
+            secondary: 30002,
+            realtime: 30003,
+            rtde: 30004,
+        }
+    }
 }
 
 impl ServerConfig {
@@ -40,19 +68,23 @@ impl ServerConfig {
     }
 }
 
-struct Shared {
-    state: Mutex<ControllerState>,
-    stop: AtomicBool,
-    config: ServerConfig,
+pub(crate) struct Shared {
+    pub(crate) state: Mutex<ControllerState>,
+    /// Messages for every primary/secondary client (KEY, text, runtime exceptions), in order.
+    pub(crate) messages: Mutex<Vec<Vec<u8>>>,
+    /// The running `def` program: its stop flag and thread.
+    pub(crate) program: Mutex<Option<(Arc<AtomicBool>, JoinHandle<()>)>>,
+    pub(crate) stop: AtomicBool,
+    pub(crate) config: ServerConfig,
     /// Input variables owned by a connection (`IN_USE` for the others).
     input_owners: Mutex<HashMap<String, u64>>,
     next_connection: AtomicU64,
 }
 
 /// A connection handler.
-type Serve = fn(TcpStream, Arc<Shared>);
+pub(crate) type Serve = fn(TcpStream, Arc<Shared>);
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
@@ -71,6 +103,8 @@ impl SimServer {
         state.boot = Instant::now();
         let shared = Arc::new(Shared {
             state: Mutex::new(state),
+            messages: Mutex::new(Vec::new()),
+            program: Mutex::new(None),
             stop: AtomicBool::new(false),
             config: config.clone(),
             input_owners: Mutex::new(HashMap::new()),
@@ -78,9 +112,15 @@ impl SimServer {
         });
         let mut threads = Vec::new();
         let mut addresses = Vec::new();
-        let kinds: [(&'static str, Serve); 2] =
-            [("dashboard", serve_dashboard), ("rtde", serve_rtde)];
-        for ((name, serve), port) in kinds.into_iter().zip(config.ports) {
+        let p = config.ports;
+        let kinds: [(&'static str, Serve, u16); 5] = [
+            ("dashboard", serve_dashboard, p.dashboard),
+            ("primary", crate::program::serve_primary, p.primary),
+            ("secondary", crate::program::serve_primary, p.secondary),
+            ("realtime", crate::program::serve_realtime, p.realtime),
+            ("rtde", serve_rtde, p.rtde),
+        ];
+        for (name, serve, port) in kinds {
             let listener = TcpListener::bind((config.host, port))?;
             listener.set_nonblocking(true)?;
             addresses.push((name, listener.local_addr()?));
@@ -109,6 +149,10 @@ impl SimServer {
     /// Stops every thread and closes the ports.
     pub fn shutdown(self) {
         self.shared.stop.store(true, Ordering::Relaxed);
+        if let Some((stop, thread)) = lock(&self.shared.program).take() {
+            stop.store(true, Ordering::Relaxed);
+            let _ = thread.join();
+        }
         for t in self.threads {
             let _ = t.join();
         }
@@ -133,7 +177,7 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: Serve) {
     }
 }
 
-fn peer(stream: &TcpStream) -> String {
+pub(crate) fn peer(stream: &TcpStream) -> String {
     stream
         .peer_addr()
         .map(|a| a.to_string())

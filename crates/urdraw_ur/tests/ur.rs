@@ -7,7 +7,7 @@ use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector};
 use urdraw_ur::controller::ControllerState;
 use urdraw_ur::rtde::{self, DataType, Direction, Package, Value};
-use urdraw_ur::server::{ServerConfig, SimServer};
+use urdraw_ur::server::{Ports, ServerConfig, SimServer};
 
 const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
 
@@ -25,7 +25,7 @@ fn server(last_octet: u8, cb3: bool) -> SimServer {
     let config = ServerConfig {
         host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, last_octet)),
         cb3,
-        ports: [29999, 30004],
+        ports: Ports::default(),
     };
     SimServer::start(state, config).expect("bind on loopback")
 }

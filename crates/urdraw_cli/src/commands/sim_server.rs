@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use urdraw_kin::JointVector;
 use urdraw_ur::controller::ControllerState;
-use urdraw_ur::server::{ServerConfig, SimServer};
+use urdraw_ur::server::{Ports, ServerConfig, SimServer};
 
 use super::draw::{RobotArgs, joints_arg, robot_setup, to_rad};
 
@@ -25,12 +25,6 @@ pub struct SimServerArgs {
     /// A CB3 controller: 125 Hz control rate (default e-Series, 500 Hz).
     #[arg(long)]
     pub cb3: bool,
-    /// Dashboard port.
-    #[arg(long, default_value_t = 29999)]
-    pub dashboard_port: u16,
-    /// RTDE port.
-    #[arg(long, default_value_t = 30004)]
-    pub rtde_port: u16,
     #[command(flatten)]
     pub robot: RobotArgs,
 }
@@ -62,7 +56,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     let config = ServerConfig {
         host: args.host,
         cb3: args.cb3,
-        ports: [args.dashboard_port, args.rtde_port],
+        ports: Ports::default(),
     };
     let server = SimServer::start(state, config)
         .with_context(|| format!("cannot listen on {}", args.host))?;

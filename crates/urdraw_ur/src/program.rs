@@ -1,0 +1,621 @@
+//! URScript programs on the virtual controller: the primary/secondary (30001/30002) and
+//! realtime (30003) connections that receive them and stream state, and the runner that
+//! executes them in real time against the controller state — joint speed limits and the
+//! safety checks of SPEC §5 on every control tick, a violation being a protective stop.
+
+use std::collections::HashMap;
+use std::io::{ErrorKind, Read, Write};
+use std::net::TcpStream;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use nalgebra::{Rotation3, Vector3};
+use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_kin::se3::rotation_log;
+use urdraw_kin::{JointVector, Pose, fk, ik};
+
+use crate::controller::{ProgramState, RobotMode, SafetyMode};
+use crate::primary::{self, RobotStateData};
+use crate::script::{self, Host, Value};
+use crate::server::{Shared, lock, peer};
+
+/// The longest script a client may send, bytes.
+pub const MAX_SCRIPT: usize = 1 << 20;
+
+fn now_ms(shared: &Shared) -> u64 {
+    (lock(&shared.state).timestamp_secs() * 1e3) as u64
+}
+
+fn broadcast(shared: &Shared, bytes: Vec<u8>) {
+    let mut m = lock(&shared.messages);
+    m.push(bytes);
+    // Keep the log bounded: late clients get the newest messages.
+    if m.len() > 4096 {
+        m.drain(..2048);
+    }
+}
+
+fn robot_state(shared: &Shared) -> Vec<u8> {
+    let s = lock(&shared.state);
+    let m = &s.model;
+    let pose = fk::base_from_tcp(m, &s.tool0_from_tcp, &s.q);
+    let rv = rotation_log(pose.rotation());
+    let p = pose.translation();
+    let off = s.tool0_from_tcp.translation();
+    let off_r = rotation_log(s.tool0_from_tcp.rotation());
+    let six = |v: &JointVector| std::array::from_fn(|i| v[i]);
+    primary::encode_robot_state(&RobotStateData {
+        timestamp_ms: (s.timestamp_secs() * 1e3) as u64,
+        power_on: s.robot_mode != RobotMode::PowerOff,
+        protective_stopped: s.safety_mode == SafetyMode::ProtectiveStop,
+        program_running: s.program == ProgramState::Playing,
+        program_paused: s.program == ProgramState::Paused,
+        robot_mode: s.robot_mode.code() as i8,
+        speed_scaling: 1.0,
+        q_actual: six(&s.q),
+        q_target: six(&s.q),
+        qd_actual: six(&s.qd),
+        tcp_pose: [p.x, p.y, p.z, rv.x, rv.y, rv.z],
+        tcp_offset: [off.x, off.y, off.z, off_r.x, off_r.y, off_r.z],
+        dh: [*m.theta_offset_rad(), *m.a_m(), *m.d_m(), *m.alpha_rad()],
+    })
+}
+
+/// Splits received text into programs: a `def`/`sec` block up to its `end` in column 1, or a
+/// single line. Returns what is complete; the rest stays in `pending`.
+fn take_scripts(pending: &mut String) -> Vec<String> {
+    let mut out = Vec::new();
+    loop {
+        let Some(first_end) = pending.find('\n') else {
+            break;
+        };
+        let first = &pending[..first_end];
+        if first.trim().is_empty() {
+            pending.drain(..=first_end);
+            continue;
+        }
+        if first.starts_with("def ") || first.starts_with("sec ") {
+            // Find a line that is exactly `end` (column 1).
+            let mut at = first_end + 1;
+            let mut found = None;
+            while let Some(rel) = pending[at..].find('\n') {
+                let line = &pending[at..at + rel];
+                if line.trim_end() == "end" {
+                    found = Some(at + rel + 1);
+                    break;
+                }
+                at += rel + 1;
+            }
+            match found {
+                Some(end) => out.push(pending.drain(..end).collect()),
+                None => break,
+            }
+        } else {
+            out.push(pending.drain(..=first_end).collect());
+        }
+    }
+    out
+}
+
+/// Runs or rejects a received script (or a primary interface command).
+pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
+    let command = text.trim();
+    let interface = match command {
+        "power on" => Some("power on"),
+        "power off" => Some("power off"),
+        "set robotmode run" => Some("brake release"),
+        _ => None,
+    };
+    if let Some(c) = interface {
+        lock(&shared.state).dashboard(c);
+        return;
+    }
+    let program = match script::parse(text) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("sim-server: script rejected: {e}");
+            let t = now_ms(shared);
+            broadcast(
+                shared,
+                primary::encode_runtime_exception(t, e.line as i32, e.column as i32, &e.message),
+            );
+            return;
+        }
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    if !program.secondary {
+        // A new `def` program replaces the running one.
+        if let Some((old, thread)) = lock(&shared.program).take() {
+            old.store(true, Ordering::Relaxed);
+            let _ = thread.join();
+        }
+    }
+    let runner_shared = Arc::clone(shared);
+    let runner_stop = Arc::clone(&stop);
+    let secondary = program.secondary;
+    let thread = std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
+    if !secondary {
+        *lock(&shared.program) = Some((stop, thread));
+    }
+}
+
+fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBool>) {
+    let t = now_ms(&shared);
+    broadcast(
+        &shared,
+        primary::encode_key(t, "PROGRAM_XXX_STARTED", &program.name),
+    );
+    if !program.secondary {
+        lock(&shared.state).program = ProgramState::Playing;
+    }
+    let model = lock(&shared.state).model.clone();
+    let mut runner = Runner {
+        safety: Safety::new(SafetyConfig::default_for(&model)),
+        shared: Arc::clone(&shared),
+        stop: Arc::clone(&stop),
+        secondary: program.secondary,
+    };
+    if let Err(e) = script::run(&program, &mut runner) {
+        let t = now_ms(&shared);
+        eprintln!("sim-server: program {} stopped: {e}", program.name);
+        broadcast(
+            &shared,
+            primary::encode_runtime_exception(t, e.line as i32, e.column as i32, &e.message),
+        );
+    }
+    if !program.secondary && !stop.load(Ordering::Relaxed) {
+        let mut s = lock(&shared.state);
+        s.program = ProgramState::Stopped;
+        s.qd = JointVector::zeros();
+    }
+    let t = now_ms(&shared);
+    broadcast(
+        &shared,
+        primary::encode_key(t, "PROGRAM_XXX_STOPPED", &program.name),
+    );
+}
+
+struct Runner {
+    shared: Arc<Shared>,
+    stop: Arc<AtomicBool>,
+    safety: Safety,
+    secondary: bool,
+}
+
+fn number(
+    args: &[Value],
+    kwargs: &HashMap<String, Value>,
+    index: usize,
+    name: &str,
+    default: f64,
+) -> Result<f64, String> {
+    match kwargs.get(name).or_else(|| args.get(index)) {
+        Some(v) => v
+            .number()
+            .ok_or_else(|| format!("`{name}` must be a number, got {v}")),
+        None => Ok(default),
+    }
+}
+
+fn six(args: &[Value], index: usize, name: &str) -> Result<[f64; 6], String> {
+    let v = args
+        .get(index)
+        .ok_or_else(|| format!("`{name}` is missing"))?;
+    v.six()
+        .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))
+}
+
+fn pose_of(p: &[f64; 6]) -> Pose<urdraw_kin::Base, urdraw_kin::Tcp> {
+    Pose::from_parts(
+        Vector3::new(p[0], p[1], p[2]),
+        Rotation3::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
+    )
+}
+
+impl Runner {
+    fn period(&self) -> f64 {
+        self.shared.config.period_secs()
+    }
+
+    fn ready_to_move(&self) -> Result<(), String> {
+        if self.secondary {
+            return Err("a secondary program cannot move the robot".into());
+        }
+        let s = lock(&self.shared.state);
+        if s.robot_mode != RobotMode::Running {
+            return Err(format!(
+                "the robot is not running (robot mode {})",
+                s.robot_mode.name()
+            ));
+        }
+        if s.safety_mode != SafetyMode::Normal {
+            return Err(format!("the robot is in {}", s.safety_mode.name()));
+        }
+        Ok(())
+    }
+
+    fn protective_stop(&self, reason: String) -> String {
+        {
+            let mut s = lock(&self.shared.state);
+            s.safety_mode = SafetyMode::ProtectiveStop;
+            s.program = ProgramState::Stopped;
+            s.qd = JointVector::zeros();
+        }
+        let t = now_ms(&self.shared);
+        broadcast(
+            &self.shared,
+            primary::encode_text(t, &format!("protective stop: {reason}")),
+        );
+        eprintln!("sim-server: protective stop: {reason}");
+        format!("protective stop: {reason}")
+    }
+
+    /// Waits out a pause; false when the program must end.
+    fn hold_while_paused(&self) -> bool {
+        loop {
+            if self.should_stop() {
+                return false;
+            }
+            if lock(&self.shared.state).program != ProgramState::Paused {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// Moves linearly in joint space to `target` over `duration_secs`, checking limits and the
+    /// safety cell at every control tick.
+    fn move_to(&self, target: [f64; 6], duration_secs: f64) -> Result<(), String> {
+        self.ready_to_move()?;
+        let target = JointVector::from(target);
+        let (q0, limits) = {
+            let s = lock(&self.shared.state);
+            (s.q, *s.model.limits())
+        };
+        if let Some((i, v)) = limits.first_violation(&target) {
+            return Err(self.protective_stop(format!(
+                "joint {} target {v:.4} rad is outside its limits",
+                i + 1
+            )));
+        }
+        let period = self.period();
+        let duration = duration_secs.max(period);
+        let dq = target - q0;
+        for i in 0..6 {
+            let speed = dq[i].abs() / duration;
+            if speed > limits.speed_max_rad_per_s[i] * 1.001 {
+                return Err(self.protective_stop(format!(
+                    "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
+                    i + 1,
+                    limits.speed_max_rad_per_s[i]
+                )));
+            }
+        }
+        let steps = (duration / period).round().max(1.0) as u64;
+        let start = Instant::now();
+        for k in 1..=steps {
+            if !self.hold_while_paused() {
+                return Ok(());
+            }
+            let due = start + Duration::from_secs_f64(period * k as f64);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            let q = q0 + dq * (k as f64 / steps as f64);
+            let (model, tcp) = {
+                let s = lock(&self.shared.state);
+                (s.model.clone(), s.tool0_from_tcp)
+            };
+            if let Some(v) = self.safety.check_configuration(&model, &tcp, &q).first() {
+                return Err(self.protective_stop(v.to_string()));
+            }
+            let mut s = lock(&self.shared.state);
+            s.q = q;
+            s.qd = dq / duration;
+        }
+        lock(&self.shared.state).qd = JointVector::zeros();
+        Ok(())
+    }
+
+    fn sleep(&self, secs: f64) {
+        let end = Instant::now() + Duration::from_secs_f64(secs.max(0.0));
+        while Instant::now() < end && !self.should_stop() {
+            std::thread::sleep(
+                Duration::from_millis(2).min(end.saturating_duration_since(Instant::now())),
+            );
+        }
+    }
+}
+
+impl Host for Runner {
+    fn should_stop(&self) -> bool {
+        if self.stop.load(Ordering::Relaxed) || self.shared.stop.load(Ordering::Relaxed) {
+            return true;
+        }
+        let s = lock(&self.shared.state);
+        !self.secondary
+            && (s.program == ProgramState::Stopped || s.safety_mode != SafetyMode::Normal)
+    }
+
+    fn call(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        kw: &HashMap<String, Value>,
+    ) -> Result<Value, String> {
+        let period = self.period();
+        match name {
+            "movej" => {
+                let q = six(args, 0, "q")?;
+                let (v, t) = (
+                    number(args, kw, 2, "v", 1.05)?,
+                    number(args, kw, 3, "t", 0.0)?,
+                );
+                let q0 = lock(&self.shared.state).q;
+                let travel = (0..6).map(|i| (q[i] - q0[i]).abs()).fold(0.0, f64::max);
+                let duration = if t > 0.0 { t } else { travel / v.max(1e-6) };
+                self.move_to(q, duration)?;
+            }
+            "movel" => {
+                let goal = pose_of(&six(args, 0, "pose")?);
+                let (v, t) = (
+                    number(args, kw, 2, "v", 0.25)?,
+                    number(args, kw, 3, "t", 0.0)?,
+                );
+                let (model, tcp, q0) = {
+                    let s = lock(&self.shared.state);
+                    (s.model.clone(), s.tool0_from_tcp, s.q)
+                };
+                let start = fk::base_from_tcp(&model, &tcp, &q0);
+                let distance = (goal.translation() - start.translation()).norm();
+                let duration = if t > 0.0 { t } else { distance / v.max(1e-6) };
+                let steps = (duration / period).ceil().max(1.0) as usize;
+                let (r0, r1) = (
+                    nalgebra::UnitQuaternion::from_rotation_matrix(start.rotation()),
+                    nalgebra::UnitQuaternion::from_rotation_matrix(goal.rotation()),
+                );
+                let mut q = q0;
+                for k in 1..=steps {
+                    let s = k as f64 / steps as f64;
+                    let p = start.translation() + (goal.translation() - start.translation()) * s;
+                    let target = Pose::from_parts(p, r0.slerp(&r1, s).to_rotation_matrix());
+                    let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
+                    let (next, _) = ik::select_nearest(&solutions, &q, model.limits(), |_| true)
+                        .ok_or_else(|| {
+                            self.protective_stop(
+                                "movel: the line leaves the reachable workspace".into(),
+                            )
+                        })?;
+                    self.move_to(std::array::from_fn(|i| next[i]), duration / steps as f64)?;
+                    q = next;
+                    if self.should_stop() {
+                        break;
+                    }
+                }
+            }
+            "servoj" => {
+                let q = six(args, 0, "q")?;
+                let t = number(args, kw, 3, "t", 0.002)?;
+                self.move_to(q, t)?;
+            }
+            "speedj" => {
+                let qd = six(args, 0, "qd")?;
+                let t = number(args, kw, 2, "t", 0.0)?;
+                let duration = if t > 0.0 { t } else { period };
+                let q0 = lock(&self.shared.state).q;
+                self.move_to(std::array::from_fn(|i| q0[i] + qd[i] * duration), duration)?;
+            }
+            "stopj" | "stopl" => lock(&self.shared.state).qd = JointVector::zeros(),
+            "sleep" => self.sleep(number(args, kw, 0, "t", 0.0)?),
+            "sync" => self.sleep(period),
+            "textmsg" | "popup" => {
+                let text: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+                let t = now_ms(&self.shared);
+                broadcast(&self.shared, primary::encode_text(t, &text.join("")));
+            }
+            "teach_mode" | "freedrive_mode" => {
+                let mut s = lock(&self.shared.state);
+                s.free_drive = true;
+            }
+            "end_teach_mode" | "end_freedrive_mode" => lock(&self.shared.state).free_drive = false,
+            "set_tcp" => {
+                let p = six(args, 0, "pose")?;
+                let pose = Pose::from_parts(
+                    Vector3::new(p[0], p[1], p[2]),
+                    Rotation3::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
+                );
+                lock(&self.shared.state).tool0_from_tcp = pose;
+            }
+            "get_actual_joint_positions" => {
+                let q = lock(&self.shared.state).q;
+                return Ok(Value::List(q.iter().map(|v| Value::Number(*v)).collect()));
+            }
+            "get_actual_tcp_pose" => {
+                let s = lock(&self.shared.state);
+                let pose = fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q);
+                let (p, r) = (pose.translation(), rotation_log(pose.rotation()));
+                return Ok(Value::Pose([p.x, p.y, p.z, r.x, r.y, r.z]));
+            }
+            "read_input_float_register"
+            | "read_input_integer_register"
+            | "read_input_boolean_register" => {
+                let i = number(args, kw, 0, "address", 0.0)? as usize;
+                let s = lock(&self.shared.state);
+                return match name {
+                    "read_input_float_register" => s.input_double.get(i).map(|v| Value::Number(*v)),
+                    "read_input_integer_register" => {
+                        s.input_int.get(i).map(|v| Value::Number(f64::from(*v)))
+                    }
+                    _ => (i < 128).then(|| Value::Bool(s.input_bits >> i & 1 == 1)),
+                }
+                .ok_or_else(|| format!("register {i} does not exist"));
+            }
+            "write_output_float_register"
+            | "write_output_integer_register"
+            | "write_output_boolean_register" => {
+                let i = number(args, kw, 0, "address", 0.0)? as usize;
+                let v = number(args, kw, 1, "value", 0.0)?;
+                let mut s = lock(&self.shared.state);
+                match name {
+                    "write_output_float_register" if i < 48 => s.output_double[i] = v,
+                    "write_output_integer_register" if i < 48 => s.output_int[i] = v as i32,
+                    "write_output_boolean_register" if i < 128 => {}
+                    _ => return Err(format!("register {i} does not exist")),
+                }
+            }
+            other => return Err(format!("`{other}` is not available")),
+        }
+        Ok(Value::None)
+    }
+}
+
+/// A primary (30001) or secondary (30002) client: VERSION first, ROBOT_STATE at 10 Hz,
+/// broadcast messages, scripts in.
+pub(crate) fn serve_primary(mut stream: TcpStream, shared: Arc<Shared>) {
+    let who = peer(&stream);
+    let _ = stream.set_nodelay(true);
+    if stream.set_nonblocking(true).is_err() {
+        return;
+    }
+    let mut sent = lock(&shared.messages).len();
+    if write_all(
+        &mut stream,
+        &primary::encode_version(now_ms(&shared), lock(&shared.state).version),
+    )
+    .is_err()
+    {
+        return;
+    }
+    let mut pending = String::new();
+    let mut next_state = Instant::now();
+    while !shared.stop.load(Ordering::Relaxed) {
+        if !read_scripts(&mut stream, &mut pending, &shared, &who) {
+            return;
+        }
+        let new: Vec<Vec<u8>> = {
+            let m = lock(&shared.messages);
+            let from = sent.min(m.len());
+            sent = m.len();
+            m[from..].to_vec()
+        };
+        for msg in new {
+            if write_all(&mut stream, &msg).is_err() {
+                return;
+            }
+        }
+        if Instant::now() >= next_state {
+            next_state += Duration::from_millis(100);
+            if write_all(&mut stream, &robot_state(&shared)).is_err() {
+                return;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The realtime client (30003): the 1,116-byte package every control period (dropped when
+/// the client does not read), scripts in.
+pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
+    let who = peer(&stream);
+    let _ = stream.set_nodelay(true);
+    if stream.set_nonblocking(true).is_err() {
+        return;
+    }
+    let period = Duration::from_secs_f64(shared.config.period_secs());
+    let mut pending = String::new();
+    let mut next = Instant::now();
+    while !shared.stop.load(Ordering::Relaxed) {
+        if !read_scripts(&mut stream, &mut pending, &shared, &who) {
+            return;
+        }
+        let bytes = {
+            let s = lock(&shared.state);
+            let pose = fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q);
+            let (p, r) = (pose.translation(), rotation_log(pose.rotation()));
+            let program = match s.program {
+                ProgramState::Playing => 2.0,
+                ProgramState::Paused => 4.0,
+                ProgramState::Stopped => 1.0,
+            };
+            primary::encode_realtime(
+                s.timestamp_secs(),
+                &std::array::from_fn(|i| s.q[i]),
+                &std::array::from_fn(|i| s.qd[i]),
+                &[p.x, p.y, p.z, r.x, r.y, r.z],
+                f64::from(s.robot_mode.code()),
+                f64::from(s.safety_mode.code()),
+                program,
+            )
+        };
+        match stream.write(&bytes) {
+            Ok(n) if n < bytes.len() => {
+                if write_all(&mut stream, &bytes[n..]).is_err() {
+                    return;
+                }
+            }
+            Ok(_) => {}
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+            Err(_) => return,
+        }
+        next += period;
+        let now = Instant::now();
+        if next < now {
+            next = now + period;
+        }
+        std::thread::sleep(next - now);
+    }
+}
+
+fn write_all(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
+    let mut at = 0;
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while at < bytes.len() {
+        match stream.write(&bytes[at..]) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => at += n,
+            Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_micros(500))
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+/// Reads what arrived; submits complete scripts. False when the connection is over.
+fn read_scripts(
+    stream: &mut TcpStream,
+    pending: &mut String,
+    shared: &Arc<Shared>,
+    who: &str,
+) -> bool {
+    let mut chunk = [0u8; 8192];
+    match stream.read(&mut chunk) {
+        Ok(0) => {
+            // The client closed: run what it sent last, even without a final newline.
+            if !pending.trim().is_empty() {
+                pending.push('\n');
+                for s in take_scripts(pending) {
+                    submit(shared, &s);
+                }
+            }
+            false
+        }
+        Ok(n) => {
+            pending.push_str(&String::from_utf8_lossy(&chunk[..n]));
+            if pending.len() > MAX_SCRIPT {
+                eprintln!(
+                    "sim-server: script client {who}: closing: over {MAX_SCRIPT} bytes without a complete program"
+                );
+                return false;
+            }
+            for s in take_scripts(pending) {
+                submit(shared, &s);
+            }
+            true
+        }
+        Err(e) if e.kind() == ErrorKind::WouldBlock => true,
+        Err(_) => false,
+    }
+}
