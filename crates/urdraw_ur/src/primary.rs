@@ -195,7 +195,7 @@ pub enum Primary {
         /// Actual joints, when JointData was present.
         q_actual: Option<[f64; 6]>,
         /// D-H (theta, a, d, alpha), when KinematicsInfo was present.
-        dh: Option<[[f64; 6]; 4]>,
+        dh: Option<Box<[[f64; 6]; 4]>>,
     },
     /// KEY: title and text.
     Key(String, String),
@@ -218,7 +218,7 @@ fn be_i32(b: &[u8], at: usize) -> Option<i32> {
 /// The length of the primary package at the front of `bytes`, once its header has arrived.
 pub fn frame_size(bytes: &[u8]) -> Option<Result<usize, String>> {
     let n = be_i32(bytes, 0)?;
-    Some(if n < 5 || n > 1 << 20 {
+    Some(if !(5..=1 << 20).contains(&n) {
         Err(format!("primary package length {n} is out of range"))
     } else {
         Ok(n as usize)
@@ -245,11 +245,11 @@ pub fn decode(bytes: &[u8]) -> Option<Primary> {
                         }))
                     }
                     sub::KINEMATICS_INFO if data.len() >= 24 + 192 => {
-                        dh = Some(std::array::from_fn(|r| {
+                        dh = Some(Box::new(std::array::from_fn(|r| {
                             std::array::from_fn(|c| {
                                 be_f64(data, 24 + 48 * r + 8 * c).unwrap_or(f64::NAN)
                             })
-                        }))
+                        })))
                     }
                     _ => {}
                 }

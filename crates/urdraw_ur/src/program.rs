@@ -66,10 +66,7 @@ fn robot_state(shared: &Shared) -> Vec<u8> {
 /// single line. Returns what is complete; the rest stays in `pending`.
 fn take_scripts(pending: &mut String) -> Vec<String> {
     let mut out = Vec::new();
-    loop {
-        let Some(first_end) = pending.find('\n') else {
-            break;
-        };
+    while let Some(first_end) = pending.find('\n') {
         let first = &pending[..first_end];
         if first.trim().is_empty() {
             pending.drain(..=first_end);

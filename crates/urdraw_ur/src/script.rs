@@ -683,7 +683,7 @@ fn exec(
                 let mut spins: u64 = 0;
                 while eval(cond, host, vars)?.truthy() {
                     spins += 1;
-                    if spins % 1000 == 0 && host.should_stop() {
+                    if spins.is_multiple_of(1000) && host.should_stop() {
                         return Ok(Flow::Halt);
                     }
                     match exec(body, host, vars)? {

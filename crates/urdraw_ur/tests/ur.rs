@@ -402,3 +402,232 @@ fn dashboard_commands_change_the_state() {
     assert_eq!(ask("quit"), "Disconnected");
     s.shutdown();
 }
+
+/// A primary/secondary client: collects decoded packages.
+struct PrimaryClient {
+    stream: TcpStream,
+    buffer: Vec<u8>,
+}
+
+impl PrimaryClient {
+    fn connect(s: &SimServer, port: &str) -> PrimaryClient {
+        let stream = TcpStream::connect(addr(s, port)).unwrap();
+        stream
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .unwrap();
+        PrimaryClient {
+            stream,
+            buffer: Vec::new(),
+        }
+    }
+    fn next(&mut self) -> urdraw_ur::primary::Primary {
+        loop {
+            if let Some(Ok(size)) = urdraw_ur::primary::frame_size(&self.buffer)
+                && self.buffer.len() >= size
+            {
+                let p: Vec<u8> = self.buffer.drain(..size).collect();
+                return urdraw_ur::primary::decode(&p).expect("a well-formed package");
+            }
+            let mut chunk = [0u8; 4096];
+            let n = self.stream.read(&mut chunk).expect("a package within 2 s");
+            assert!(n > 0, "closed");
+            self.buffer.extend_from_slice(&chunk[..n]);
+        }
+    }
+    fn send(&mut self, script: &str) {
+        self.stream.write_all(script.as_bytes()).unwrap();
+    }
+    /// Waits for a message matching `want` (skipping robot state), bounded.
+    fn wait_for(
+        &mut self,
+        want: impl Fn(&urdraw_ur::primary::Primary) -> bool,
+    ) -> urdraw_ur::primary::Primary {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            assert!(Instant::now() < deadline, "no such message within 5 s");
+            let p = self.next();
+            if want(&p) {
+                return p;
+            }
+        }
+    }
+}
+
+fn power_up(s: &SimServer) {
+    s.with_state(|st| {
+        st.dashboard("power on");
+        st.dashboard("brake release");
+    });
+}
+
+#[test]
+fn primary_streams_version_state_and_kinematics_and_runs_programs() {
+    use urdraw_ur::primary::Primary;
+    // Start inside the default safety cell.
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(q0),
+        [5, 11, 1, 108_318],
+    );
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, 10)),
+        cb3: false,
+        ports: Ports::default(),
+    };
+    let s = SimServer::start(state, config).unwrap();
+    let mut c = PrimaryClient::connect(&s, "secondary");
+    assert_eq!(
+        c.next(),
+        Primary::Version([5, 11, 1, 108_318]),
+        "VERSION comes first"
+    );
+    let Primary::RobotState {
+        robot_mode,
+        q_actual,
+        dh,
+    } = c.wait_for(|p| matches!(p, Primary::RobotState { .. }))
+    else {
+        panic!()
+    };
+    assert_eq!(robot_mode, Some(3));
+    assert_eq!(q_actual, Some(q0));
+    let dh = dh.expect("kinematics info");
+    assert_eq!(
+        dh[1],
+        *DhModel::ur5().a_m(),
+        "KinematicsInfo carries the model's D-H a"
+    );
+    assert_eq!(dh[2], *DhModel::ur5().d_m());
+    // The realtime package: 1,116 bytes with q_actual.
+    let mut rt = TcpStream::connect(addr(&s, "realtime")).unwrap();
+    rt.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let mut pkg = vec![0u8; urdraw_ur::primary::REALTIME_SIZE];
+    rt.read_exact(&mut pkg).unwrap();
+    assert_eq!(urdraw_ur::primary::decode_realtime_q(&pkg), Some(q0));
+
+    // A program with an unknown function is rejected with line and column, and nothing runs.
+    c.send("def bad():\n  movej([0,0,0,0,0,0])\n  launch_rocket()\nend\n");
+    let e = c.wait_for(|p| matches!(p, Primary::RuntimeException(..)));
+    assert_eq!(
+        e,
+        Primary::RuntimeException(3, 3, "unknown function `launch_rocket`".into())
+    );
+    assert_eq!(s.state().q, JointVector::from(q0));
+    // A powered-off robot does not move: a runtime error.
+    c.send("movej([2.75,-1.1,1.67,1.0,1.5708,-1.96], v=0.5)\n");
+    let Primary::RuntimeException(_, _, text) =
+        c.wait_for(|p| matches!(p, Primary::RuntimeException(..)))
+    else {
+        panic!()
+    };
+    assert!(text.contains("not running"), "{text}");
+
+    // Powered: a program with variables, a loop and registers moves the robot, between KEY
+    // messages, and reports through textmsg.
+    power_up(&s);
+    s.with_state(|st| st.input_double[5] = 0.02);
+    c.send(concat!(
+        "def walk():\n",
+        "  q = get_actual_joint_positions()\n",
+        "  step = read_input_float_register(5)\n",
+        "  i = 0\n",
+        "  while i < 3:\n",
+        "    q = [q[0] + step, q[1], q[2], q[3], q[4], q[5]]\n",
+        "    servoj(q, t=0.1)\n",
+        "    i = i + 1\n",
+        "  end\n",
+        "  if i == 3:\n",
+        "    write_output_integer_register(24, i)\n",
+        "  else:\n",
+        "    textmsg(\"wrong\")\n",
+        "  end\n",
+        "  textmsg(\"walked \", i)\n",
+        "end\n"
+    ));
+    c.wait_for(|p| *p == Primary::Key("PROGRAM_XXX_STARTED".into(), "walk".into()));
+    assert_eq!(
+        c.wait_for(|p| matches!(p, Primary::Text(..))),
+        Primary::Text("walked 3".into())
+    );
+    c.wait_for(|p| *p == Primary::Key("PROGRAM_XXX_STOPPED".into(), "walk".into()));
+    let q = s.state().q;
+    assert!((q[0] - (q0[0] + 0.06)).abs() < 1e-12, "{q:?}");
+    assert_eq!(s.state().output_int[24], 3);
+
+    // A new def program replaces the running one.
+    c.send("def slow():\n  sleep(30)\nend\n");
+    c.wait_for(|p| *p == Primary::Key("PROGRAM_XXX_STARTED".into(), "slow".into()));
+    c.send("def fast():\n  textmsg(\"fast\")\nend\n");
+    c.wait_for(|p| *p == Primary::Key("PROGRAM_XXX_STOPPED".into(), "slow".into()));
+    assert_eq!(
+        c.wait_for(|p| matches!(p, Primary::Text(..))),
+        Primary::Text("fast".into())
+    );
+
+    // A move that takes the arm out of the safety box is a protective stop, and the dashboard
+    // sees it until it is unlocked.
+    c.send("movej([2.7498,-0.2,1.668,0.9983,1.5708,-1.9626], v=0.5)\n");
+    let Primary::Text(t) =
+        c.wait_for(|p| matches!(p, Primary::Text(t) if t.starts_with("protective stop")))
+    else {
+        panic!()
+    };
+    assert!(t.contains("safety box"), "{t}");
+    assert_eq!(
+        s.with_state(|st| st.dashboard("safetymode").0),
+        "Safetymode: PROTECTIVE_STOP"
+    );
+    let stopped_at = s.state().q;
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(s.state().q, stopped_at, "the robot stays where it stopped");
+    assert_eq!(
+        s.with_state(|st| st.dashboard("unlock protective stop").0),
+        "Protective stop releasing"
+    );
+    assert_eq!(
+        s.with_state(|st| st.dashboard("safetymode").0),
+        "Safetymode: NORMAL"
+    );
+    // Too fast for the joint's speed limit: a protective stop too.
+    c.send("movej([2.7498,-1.0955,1.668,0.9983,1.5708,-1.0], t=0.05)\n");
+    let Primary::Text(t) =
+        c.wait_for(|p| matches!(p, Primary::Text(t) if t.starts_with("protective stop")))
+    else {
+        panic!()
+    };
+    assert!(t.contains("rad/s"), "{t}");
+    s.shutdown();
+}
+
+#[test]
+fn script_parser_reports_line_and_column() {
+    use urdraw_ur::script::parse;
+    assert!(
+        parse("def ok():\n  x = 1 + 2 * 3\n  while x > 0:\n    x = x - 1\n  end\nend\n").is_ok()
+    );
+    let e = parse("def f():\n  x = (1 + \nend\n").unwrap_err();
+    assert_eq!(e.line, 2);
+    let e = parse("def f():\n  if x:\n    sleep(1)\nend\n").unwrap_err();
+    assert!(e.message.contains("no `end`"), "{e}");
+    let e = parse("def f():\n  system(\"rm -rf /\")\nend\n").unwrap_err();
+    assert_eq!((e.line, e.column), (2, 3));
+    assert!(e.message.contains("unknown function `system`"));
+    assert!(parse("def f():\n  sleep(1)\n").is_err(), "no closing end");
+    // Random bytes never panic the parser.
+    let mut rng = SmallRng::seed_from_u64(5);
+    for _ in 0..20_000 {
+        let text: String = (0..rng.random_range(0..80))
+            .map(|_| {
+                *b"def end():=+-*/[]p,0123456789 \nwhileif\"'#abc"
+                    .get(rng.random_range(0..47))
+                    .unwrap_or(&b' ') as char
+            })
+            .collect();
+        let _ = parse(&text);
+        let bytes: Vec<u8> = (0..rng.random_range(0..64)).map(|_| rng.random()).collect();
+        let _ = urdraw_ur::primary::decode(&bytes);
+        let _ = urdraw_ur::primary::decode_realtime_q(&bytes);
+    }
+}
