@@ -314,14 +314,18 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
         [Value::Int32(7), Value::Double(2.5)]
     );
 
-    // Garbage and half packages on other connections while `c` streams: no gap over 10 ms.
-    let target = addr(&s, "rtde");
+    // Garbage and half packages on every port while `c` streams: no gap over 10 ms.
+    let targets: Vec<std::net::SocketAddr> =
+        ["rtde", "dashboard", "primary", "secondary", "realtime"]
+            .iter()
+            .map(|n| addr(&s, n))
+            .collect();
     let vandal = std::thread::spawn(move || {
         let mut rng = SmallRng::seed_from_u64(7);
-        for k in 0..40 {
-            if let Ok(mut g) = TcpStream::connect(target) {
+        for k in 0..60 {
+            if let Ok(mut g) = TcpStream::connect(targets[k % targets.len()]) {
                 let junk: Vec<u8> = match k % 3 {
-                    0 => (0..rng.random_range(1..200))
+                    0 => (0..rng.random_range(1..2000))
                         .map(|_| rng.random())
                         .collect(),
                     1 => vec![0x00, 0x10, b'O', 0x40], // a half package, then close
@@ -329,7 +333,7 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
                 };
                 let _ = g.write_all(&junk);
             }
-            std::thread::sleep(Duration::from_millis(10));
+            std::thread::sleep(Duration::from_millis(8));
         }
     });
     let mut last = Instant::now();
