@@ -116,6 +116,32 @@ impl RtdeClient {
         }
     }
 
+    /// Sets up an input recipe; returns its id (every name must be a free input).
+    pub fn setup_inputs(&mut self, names: &[&str]) -> Result<(u8, Vec<DataType>), ClientError> {
+        self.send(&Package::SetupInputs(
+            names.iter().map(|s| s.to_string()).collect(),
+        ))?;
+        match rtde::decode(&self.recv_raw()?, false)? {
+            Package::InputsReply { recipe, types } if recipe > 0 => {
+                let parsed: Option<Vec<DataType>> =
+                    types.iter().map(|t| DataType::parse(t)).collect();
+                parsed
+                    .map(|p| (recipe, p))
+                    .ok_or_else(|| ClientError::Refused(format!("input types {types:?}")))
+            }
+            other => Err(ClientError::Refused(format!("inputs refused: {other:?}"))),
+        }
+    }
+
+    /// Writes an input recipe's values.
+    pub fn send_inputs(&mut self, recipe: u8, values: &[Value]) -> Result<(), ClientError> {
+        let mut payload = Vec::new();
+        for v in values {
+            v.encode(&mut payload);
+        }
+        self.send(&Package::Data { recipe, payload })
+    }
+
     /// Starts streaming.
     pub fn start(&mut self) -> Result<(), ClientError> {
         self.send(&Package::Start)?;

@@ -7,6 +7,8 @@
 //!   types, and UR's type for every variable name (`NOT_FOUND` otherwise). No network code.
 //! - [`controller`]: the controller state a client sees (joints, modes, registers, I/O) and the
 //!   dashboard's line protocol (port 29999) over it, with its state changes.
+//! - [`backend`]: the `ur://HOST` robot backend (RTDE state, motion through registers and a
+//!   small uploaded program, dashboard power-on, D-H read from the controller).
 //! - [`client`]: a small blocking RTDE client with the official client's strict checks.
 //! - [`primary`]: the primary/secondary packages (VERSION, ROBOT_STATE with robot mode,
 //!   joint, cartesian and kinematics data, KEY, runtime exceptions) and the 1,116-byte
@@ -37,6 +39,7 @@
 //!   acceleration ramps), `servoj` reaches its target in `t`, `movel` follows the line by IK.
 //! - RTDE protocol version 1 is refused (every current client speaks 2).
 
+pub mod backend;
 pub mod client;
 pub mod controller;
 pub mod primary;

@@ -84,7 +84,8 @@ pub(crate) struct Shared {
 /// A connection handler.
 pub(crate) type Serve = fn(TcpStream, Arc<Shared>);
 
-pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+/// Locks, recovering from a poisoned lock (a panicked thread must not take the server down).
+pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 

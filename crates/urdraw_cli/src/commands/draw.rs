@@ -147,6 +147,16 @@ pub struct RunArgs {
     /// Pace the simulator in wall time.
     #[arg(long)]
     pub realtime: bool,
+    /// The robot: `sim` (the built-in simulator) or `ur://HOST` (a UR controller, URSim or
+    /// `urdraw sim-server`).
+    #[arg(long = "robot", default_value = "sim", value_parser = parse_robot_target)]
+    pub robot_target: RobotTarget,
+    /// Power the robot on and release its brakes through the dashboard (never done without it).
+    #[arg(long)]
+    pub power_on: bool,
+    /// Use the controller's calibrated D-H numbers when they differ from the model's.
+    #[arg(long)]
+    pub use_controller_dh: bool,
     /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
     #[arg(long, value_name = "MM")]
     pub eps_v_mm: Option<f64>,
@@ -177,6 +187,129 @@ pub struct RunArgs {
     /// Largest spacing of the straight-line targets the controllers follow, mm (default 5 for IK, 1 for RR and JT).
     #[arg(long, value_name = "MM")]
     pub target_spacing_mm: Option<f64>,
+}
+
+/// Which robot a run drives.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RobotTarget {
+    /// The built-in simulator.
+    Sim,
+    /// A UR controller at this address.
+    Ur(std::net::IpAddr),
+}
+
+fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
+    if text == "sim" {
+        return Ok(RobotTarget::Sim);
+    }
+    let host = text
+        .strip_prefix("ur://")
+        .ok_or_else(|| format!("`{text}` is not `sim` or `ur://HOST`"))?
+        .trim_end_matches('/');
+    let ip: std::net::IpAddr = match host {
+        "localhost" => std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
+        _ => host
+            .parse()
+            .map_err(|_| format!("`{host}` is not an IP address (ur://192.168.1.10)"))?,
+    };
+    Ok(RobotTarget::Ur(ip))
+}
+
+/// Ink from recorded states: pen-tip points within 0.5 mm of the board, in board metres.
+pub struct InkTracker {
+    model: urdraw_kin::DhModel,
+    tcp: Pose<urdraw_kin::Tool0, Tcp>,
+    board: urdraw_robot::Board,
+    down: bool,
+    lines: Vec<Vec<[f64; 2]>>,
+}
+
+impl InkTracker {
+    fn new(job: &Job<'_>) -> Self {
+        Self {
+            model: job.robot.model.clone(),
+            tcp: job.robot.tool0_from_tcp,
+            board: job.plan.board,
+            down: false,
+            lines: Vec::new(),
+        }
+    }
+    fn add(&mut self, q: &JointVector) {
+        let pen = fk::base_from_tcp(&self.model, &self.tcp, q).origin();
+        let p = self.board.to_board(&pen).coords;
+        let now = p.z.abs() <= 0.0005;
+        if now {
+            if !self.down {
+                self.lines.push(Vec::new());
+            }
+            if let Some(l) = self.lines.last_mut() {
+                l.push([p.x, p.y]);
+            }
+        }
+        self.down = now;
+    }
+}
+
+fn connect_ur(
+    host: std::net::IpAddr,
+    run: &RunArgs,
+    job: &Job<'_>,
+) -> Result<urdraw_ur::backend::UrBackend> {
+    let backend = urdraw_ur::backend::UrBackend::connect(host, run.power_on)
+        .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
+    if let Some(dh) = backend.info.dh {
+        let m = &job.robot.model;
+        let mut worst_m: f64 = 0.0;
+        let mut worst_rad: f64 = 0.0;
+        for i in 0..6 {
+            worst_m = worst_m
+                .max((dh[1][i] - m.a_m()[i]).abs())
+                .max((dh[2][i] - m.d_m()[i]).abs());
+            worst_rad = worst_rad
+                .max((dh[0][i] - m.theta_offset_rad()[i]).abs())
+                .max((dh[3][i] - m.alpha_rad()[i]).abs());
+        }
+        if (worst_m > 1e-4 || worst_rad > 1e-4) && !run.use_controller_dh {
+            return Err(super::TaskFailure(format!(
+                "ur://{host}: the controller's D-H table differs from the {} model by {:.2} mm and {:.2e} rad: pass --use-controller-dh to use the controller's, or --model-file with yours",
+                m.name(),
+                worst_m * 1e3,
+                worst_rad
+            ))
+            .into());
+        }
+    }
+    Ok(backend)
+}
+
+fn move_to_start(
+    backend: &mut urdraw_ur::backend::UrBackend,
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    q_start: &JointVector,
+) -> Result<()> {
+    use urdraw_robot::RobotBackend;
+    let q = backend
+        .read_joints()
+        .map_err(|e| super::TaskFailure(e.to_string()))?;
+    if (q - q_start).amax() < 1e-6 {
+        return Ok(());
+    }
+    let duration = driver::move_duration_secs(ctx, options, &q, q_start);
+    ctx.safety
+        .check_move(ctx.model, ctx.tool0_from_tcp, &q, q_start, duration)
+        .map_err(|(_, v)| {
+            let text: Vec<String> = v.iter().map(|v| v.to_string()).collect();
+            super::TaskFailure(format!(
+                "the move to the start configuration is unsafe: {}",
+                text.join("; ")
+            ))
+        })?;
+    backend
+        .move_joints(q_start, duration)
+        .map_err(|e| super::TaskFailure(format!("moving to the start configuration: {e}")))?;
+    let _ = backend.drain_states();
+    Ok(())
 }
 
 /// `urdraw draw t`.
@@ -522,6 +655,8 @@ struct JsonlSink {
     error: Option<std::io::Error>,
     kept: Option<Vec<Value>>,
     progress: Option<indicatif::ProgressBar>,
+    /// Ink from the recorded states (a network robot has no simulator to ask).
+    ink: Option<InkTracker>,
 }
 
 impl JsonlSink {
@@ -571,6 +706,9 @@ impl EventSink for JsonlSink {
                 json!({"t": t_secs, "event": "error", "message": message})
             }
         };
+        if let (Some(ink), Event::State(state)) = (&mut self.ink, event) {
+            ink.add(&state.q);
+        }
         if let (Some(bar), Event::Waypoint { report, .. }) = (&self.progress, event) {
             bar.inc(1);
             bar.set_message(report.name.clone());
@@ -596,6 +734,7 @@ fn open_sink(out: Option<&Path>, method: Method, keep: bool) -> Result<JsonlSink
         error: None,
         kept: keep.then(Vec::new),
         progress: None,
+        ink: None,
     })
 }
 
@@ -798,7 +937,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     let base_summary = |runs: Value, preflight: Value| {
         let mut s = json!({
             "task": job.task,
-            "robot": "sim",
+            "robot": match &run.robot_target { RobotTarget::Sim => "sim".to_string(), RobotTarget::Ur(h) => format!("ur://{h}") },
             "model": job.robot.model.name(),
             "tcp": job.robot.tcp_name,
             "preset": match run.preset { PresetArg::Urdraw => "urdraw", PresetArg::Matlab => "matlab" },
@@ -887,32 +1026,52 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     let mut kept_events = Vec::new();
     let mut reports = Vec::new();
     let mut runs_json = Vec::new();
+    let mut ur = match &run.robot_target {
+        RobotTarget::Sim => None,
+        RobotTarget::Ur(host) => Some(connect_ur(*host, run, job)?),
+    };
     for o in options {
-        let config = SimConfig {
-            speed_limit_rad_per_s: o.speed_limit_rad_per_s,
-            tick_secs: o.tick_secs,
-            realtime: run.realtime,
-            board: Some(job.plan.board),
-            ..SimConfig::default()
-        };
-        let mut sim = SimRobot::new(
-            job.robot.model.clone(),
-            job.robot.tool0_from_tcp,
-            job.q_start,
-            config,
-        )?;
         let mut sink = open_sink(out, o.method, report_path.is_some())?;
         sink.progress = progress_bar(run, o.method, job.plan.waypoints.len());
-        let report = driver::run(&mut sim, &ctx, job.plan, o, &mut sink);
+        let (report, ink) = match &mut ur {
+            None => {
+                let config = SimConfig {
+                    speed_limit_rad_per_s: o.speed_limit_rad_per_s,
+                    tick_secs: o.tick_secs,
+                    realtime: run.realtime,
+                    board: Some(job.plan.board),
+                    ..SimConfig::default()
+                };
+                let mut sim = SimRobot::new(
+                    job.robot.model.clone(),
+                    job.robot.tool0_from_tcp,
+                    job.q_start,
+                    config,
+                )?;
+                let report = driver::run(&mut sim, &ctx, job.plan, o, &mut sink);
+                (report, sim.ink().to_vec())
+            }
+            Some(backend) => {
+                // Each method from the start configuration: a checked joint move there first.
+                move_to_start(backend, &ctx, o, &job.q_start)?;
+                sink.ink = Some(InkTracker::new(job));
+                let report = driver::run(backend, &ctx, job.plan, o, &mut sink);
+                let ink = sink.ink.take().map(|t| t.lines).unwrap_or_default();
+                (report, ink)
+            }
+        };
         kept_events.push((o.method.name().to_string(), close_sink(sink)?));
-        let ink = sim.ink().to_vec();
         if let Some(dir) = out {
             let path = dir.join(o.method.name()).join("drawing.svg");
             fs::write(&path, drawing_svg(job.plan, &ink))
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
         runs_json.push(run_json(&report, &ink));
+        let failed = report.status != RunStatus::Ok;
         reports.push((report, ink.len()));
+        if failed && ur.is_some() {
+            break; // a real robot that failed is not driven on by the next method
+        }
     }
     let summary = base_summary(json!(runs_json), preflight_json);
     if let Some(dir) = out {

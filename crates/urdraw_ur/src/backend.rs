@@ -1,0 +1,466 @@
+//! The `ur://HOST` backend: a real UR controller (or URSim, or `urdraw sim-server`) behind
+//! [`urdraw_robot::RobotBackend`].
+//!
+//! - **State** from RTDE (30004) at the controller's rate: `timestamp, actual_q, actual_qd,
+//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24`, read by a
+//!   thread that keeps the newest package and every state for the run log.
+//! - **Motion** through a small program uploaded on the secondary interface (30002), which
+//!   takes its targets from RTDE input registers: `input_int_register_24` a sequence number,
+//!   `input_int_register_25` the kind (0 `servoj`, 1 `movej`), `input_double_register_24..29`
+//!   the joints and `_30` the duration. It acknowledges each move in `output_int_register_24`
+//!   once done. Registers rather than streamed script lines, because a new script line
+//!   replaces the running program (stopping the arm between steps) and costs a parse per step;
+//!   registers are the channel UR reserves (24–47) for external RTDE clients.
+//! - **Checks** before every move: a fresh state (at most 100 ms old), robot mode RUNNING,
+//!   safety mode NORMAL. A stalled stream, a dropped connection, a protective stop or an
+//!   emergency stop during a move ends it with an error naming what happened; the driver then
+//!   stops the robot (`stopj`) and reports the waypoint.
+//! - **Free-drive** by `teach_mode()` in a program of its own; leaving it re-uploads the
+//!   motion program.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use urdraw_kin::JointVector;
+use urdraw_robot::{Mode, RobotBackend, RobotState};
+
+use crate::client::{ClientError, RtdeClient};
+use crate::primary::{self, Primary};
+use crate::rtde::Value;
+use crate::server::lock;
+
+/// The motion program the backend uploads.
+pub const SERVO_PROGRAM: &str = "def urdraw_servo():
+  write_output_integer_register(24, read_input_integer_register(24))
+  done = read_input_integer_register(24)
+  while True:
+    seq = read_input_integer_register(24)
+    if seq != done:
+      q = [read_input_float_register(24), read_input_float_register(25), read_input_float_register(26), read_input_float_register(27), read_input_float_register(28), read_input_float_register(29)]
+      t = read_input_float_register(30)
+      if read_input_integer_register(25) == 1:
+        movej(q, t=t)
+      else:
+        servoj(q, t=t)
+      end
+      done = seq
+      write_output_integer_register(24, done)
+    else:
+      sync()
+    end
+  end
+end
+";
+
+const TEACH_PROGRAM: &str =
+    "def urdraw_teach():\n  teach_mode()\n  while True:\n    sync()\n  end\nend\n";
+
+/// Why the UR backend failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum UrError {
+    /// A connection failed.
+    #[error("{interface} at {addr}: {source}")]
+    Connect {
+        /// Which interface.
+        interface: &'static str,
+        /// Where.
+        addr: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// RTDE failed.
+    #[error(transparent)]
+    Rtde(#[from] ClientError),
+    /// The controller is not ready or stopped the motion.
+    #[error("{0}")]
+    Robot(String),
+    /// The state stream stopped.
+    #[error("the controller's state stream stopped: no RTDE package for {ms} ms")]
+    Stalled {
+        /// How long it has been silent.
+        ms: u128,
+    },
+}
+
+/// The newest state, and the states recorded since the last drain.
+#[derive(Default)]
+struct Latest {
+    values: Option<(Instant, f64, JointVector, i32, i32, u32, i32)>,
+    recorded: Vec<RobotState>,
+    closed: Option<String>,
+}
+
+/// What the controller reported on connect.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerInfo {
+    /// major, minor, bugfix, build.
+    pub version: [u32; 4],
+    /// The controller's D-H table: theta offsets, a, d, alpha.
+    pub dh: Option<[[f64; 6]; 4]>,
+}
+
+/// A connected UR controller.
+pub struct UrBackend {
+    host: std::net::IpAddr,
+    latest: Arc<Mutex<Latest>>,
+    stop_reader: Arc<AtomicBool>,
+    reader: Option<JoinHandle<()>>,
+    inputs: RtdeClient,
+    recipe: u8,
+    secondary: TcpStream,
+    seq: i32,
+    t0: f64,
+    /// What the controller said about itself.
+    pub info: ControllerInfo,
+}
+
+fn connect(addr: SocketAddr, interface: &'static str) -> Result<TcpStream, UrError> {
+    let s = TcpStream::connect_timeout(&addr, Duration::from_secs(2)).map_err(|source| {
+        UrError::Connect {
+            interface,
+            addr,
+            source,
+        }
+    })?;
+    s.set_read_timeout(Some(Duration::from_secs(2)))
+        .map_err(|source| UrError::Connect {
+            interface,
+            addr,
+            source,
+        })?;
+    Ok(s)
+}
+
+/// Sends one dashboard command, returns the reply line.
+fn dashboard(stream: &mut BufReader<TcpStream>, command: &str) -> Result<String, UrError> {
+    stream
+        .get_mut()
+        .write_all(format!("{command}\n").as_bytes())
+        .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+    let mut line = String::new();
+    stream
+        .read_line(&mut line)
+        .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+    Ok(line.trim().to_string())
+}
+
+impl UrBackend {
+    /// Connects to the controller at `host` on UR's ports. With `power_on`, powers on and
+    /// releases the brakes through the dashboard; without it the robot must already be
+    /// RUNNING (urdraw never powers a robot on by itself).
+    pub fn connect(host: std::net::IpAddr, power_on: bool) -> Result<UrBackend, UrError> {
+        let at = |port: u16| SocketAddr::new(host, port);
+        // Dashboard: the robot must be running.
+        let mut dash = BufReader::new(connect(at(29999), "dashboard")?);
+        let mut welcome = String::new();
+        dash.read_line(&mut welcome)
+            .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+        let mode = dashboard(&mut dash, "robotmode")?;
+        if !mode.ends_with("RUNNING") {
+            if !power_on {
+                return Err(UrError::Robot(format!(
+                    "the robot is not running ({mode}): power it on and release the brakes on the pendant, or pass --power-on"
+                )));
+            }
+            dashboard(&mut dash, "power on")?;
+            dashboard(&mut dash, "brake release")?;
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while !dashboard(&mut dash, "robotmode")?.ends_with("RUNNING") {
+                if Instant::now() > deadline {
+                    return Err(UrError::Robot(
+                        "the robot did not reach RUNNING within 10 s".into(),
+                    ));
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+        // Secondary: version and kinematics.
+        let mut secondary = connect(at(30002), "secondary")?;
+        let info = read_info(&mut secondary)?;
+        // RTDE: the state stream, and a second connection for the inputs.
+        let mut outputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
+        let hz = if info.version[0] <= 3 { 125.0 } else { 500.0 };
+        outputs.setup_outputs(
+            hz,
+            &[
+                "timestamp",
+                "actual_q",
+                "actual_qd",
+                "robot_mode",
+                "safety_mode",
+                "runtime_state",
+                "speed_scaling",
+                "output_int_register_24",
+            ],
+        )?;
+        outputs.start()?;
+        let mut inputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
+        let (recipe, _) = inputs.setup_inputs(&[
+            "input_int_register_24",
+            "input_int_register_25",
+            "input_double_register_24",
+            "input_double_register_25",
+            "input_double_register_26",
+            "input_double_register_27",
+            "input_double_register_28",
+            "input_double_register_29",
+            "input_double_register_30",
+        ])?;
+        let latest = Arc::new(Mutex::new(Latest::default()));
+        let stop_reader = Arc::new(AtomicBool::new(false));
+        let reader = {
+            let latest = Arc::clone(&latest);
+            let stop = Arc::clone(&stop_reader);
+            std::thread::spawn(move || read_states(outputs, latest, stop))
+        };
+        let mut backend = UrBackend {
+            host,
+            latest,
+            stop_reader,
+            reader: Some(reader),
+            inputs,
+            recipe,
+            secondary,
+            seq: 0,
+            t0: 0.0,
+            info,
+        };
+        let first = backend.wait_state(Duration::from_secs(2))?;
+        backend.t0 = first.1;
+        backend.seq = 0;
+        backend.upload(SERVO_PROGRAM)?;
+        backend.wait_playing()?;
+        Ok(backend)
+    }
+
+    fn upload(&mut self, program: &str) -> Result<(), UrError> {
+        self.secondary
+            .write_all(program.as_bytes())
+            .map_err(|e| UrError::Robot(format!("cannot send the program: {e}")))
+    }
+
+    fn wait_playing(&self) -> Result<(), UrError> {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let (_, _, _, _, _, runtime, _) = self.fresh()?;
+            if runtime == 2 {
+                return Ok(());
+            }
+            if Instant::now() > deadline {
+                return Err(UrError::Robot(
+                    "the motion program did not start within 5 s".into(),
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn wait_state(
+        &self,
+        timeout: Duration,
+    ) -> Result<(Instant, f64, JointVector, i32, i32, u32, i32), UrError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(v) = lock(&self.latest).values {
+                return Ok(v);
+            }
+            if Instant::now() > deadline {
+                return Err(UrError::Stalled {
+                    ms: timeout.as_millis(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The newest state, checked: fresh, connected.
+    fn fresh(&self) -> Result<(Instant, f64, JointVector, i32, i32, u32, i32), UrError> {
+        let l = lock(&self.latest);
+        if let Some(why) = &l.closed {
+            return Err(UrError::Robot(format!(
+                "the RTDE connection was lost: {why}"
+            )));
+        }
+        let v = l.values.ok_or(UrError::Stalled { ms: 0 })?;
+        let age = v.0.elapsed();
+        if age > Duration::from_millis(100) {
+            return Err(UrError::Stalled {
+                ms: age.as_millis(),
+            });
+        }
+        Ok(v)
+    }
+
+    fn ready(&self) -> Result<(), UrError> {
+        let (_, _, _, robot_mode, safety_mode, _, _) = self.fresh()?;
+        if safety_mode != 1 {
+            let what = match safety_mode {
+                3 => "a protective stop".to_string(),
+                6 | 7 => "an emergency stop".to_string(),
+                other => format!("safety mode {other}"),
+            };
+            return Err(UrError::Robot(format!("the controller reports {what}")));
+        }
+        if robot_mode != 7 {
+            return Err(UrError::Robot(format!(
+                "the robot is not running (robot mode {robot_mode})"
+            )));
+        }
+        Ok(())
+    }
+}
+
+fn read_info(secondary: &mut TcpStream) -> Result<ControllerInfo, UrError> {
+    let mut buffer = Vec::new();
+    let mut version = None;
+    let mut dh = None;
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while version.is_none() || dh.is_none() {
+        if Instant::now() > deadline {
+            break;
+        }
+        let mut chunk = [0u8; 4096];
+        let n = secondary
+            .read(&mut chunk)
+            .map_err(|e| UrError::Robot(format!("secondary: {e}")))?;
+        if n == 0 {
+            return Err(UrError::Robot(
+                "secondary: the controller closed the connection".into(),
+            ));
+        }
+        buffer.extend_from_slice(&chunk[..n]);
+        while let Some(Ok(size)) = primary::frame_size(&buffer) {
+            if buffer.len() < size {
+                break;
+            }
+            let p: Vec<u8> = buffer.drain(..size).collect();
+            match primary::decode(&p) {
+                Some(Primary::Version(v)) => version = Some(v),
+                Some(Primary::RobotState { dh: Some(d), .. }) => dh = Some(*d),
+                _ => {}
+            }
+        }
+    }
+    // Later messages are not read: keep the socket from filling.
+    let _ = secondary.set_nonblocking(true);
+    Ok(ControllerInfo {
+        version: version
+            .ok_or_else(|| UrError::Robot("the controller sent no VERSION message".into()))?,
+        dh,
+    })
+}
+
+fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<AtomicBool>) {
+    while !stop.load(Ordering::Relaxed) {
+        match client.receive() {
+            Ok(values) => {
+                let (
+                    Some(Value::Double(t)),
+                    Some(Value::Vector6d(q)),
+                    Some(Value::Int32(rm)),
+                    Some(Value::Int32(sm)),
+                    Some(Value::Uint32(rs)),
+                    Some(Value::Int32(ack)),
+                ) = (
+                    values.first(),
+                    values.get(1),
+                    values.get(3),
+                    values.get(4),
+                    values.get(5),
+                    values.get(7),
+                )
+                else {
+                    lock(&latest).closed = Some("unexpected data package".into());
+                    return;
+                };
+                let q = JointVector::from(*q);
+                let mut l = lock(&latest);
+                l.values = Some((Instant::now(), *t, q, *rm, *sm, *rs, *ack));
+                l.recorded.push(RobotState { t_secs: *t, q });
+            }
+            Err(e) => {
+                lock(&latest).closed = Some(e.to_string());
+                return;
+            }
+        }
+    }
+}
+
+impl RobotBackend for UrBackend {
+    type Error = UrError;
+
+    fn read_joints(&mut self) -> Result<JointVector, UrError> {
+        Ok(self.fresh()?.2)
+    }
+
+    fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
+        self.ready()?;
+        self.seq = self.seq.wrapping_add(1);
+        let kind = i32::from(duration_secs > 0.05);
+        let mut values = vec![Value::Int32(self.seq), Value::Int32(kind)];
+        values.extend(q.iter().map(|v| Value::Double(*v)));
+        values.push(Value::Double(duration_secs));
+        self.inputs.send_inputs(self.recipe, &values)?;
+        let start = Instant::now();
+        let limit = Duration::from_secs_f64(duration_secs * 3.0 + 1.0);
+        loop {
+            let (_, _, _, _, _, _, ack) = self.fresh()?;
+            if ack == self.seq {
+                return Ok(());
+            }
+            self.ready()?;
+            if start.elapsed() > limit {
+                return Err(UrError::Robot(format!(
+                    "the controller did not finish a {duration_secs:.3} s move within {:.1} s",
+                    limit.as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+
+    fn set_mode(&mut self, mode: Mode) -> Result<(), UrError> {
+        match mode {
+            Mode::FreeDrive => self.upload(TEACH_PROGRAM),
+            Mode::Program => {
+                self.upload(SERVO_PROGRAM)?;
+                self.wait_playing()
+            }
+        }
+    }
+
+    fn stop(&mut self) -> Result<(), UrError> {
+        // A new program replaces the motion program: the arm stops where it is.
+        self.upload("stopj(2.0)\n")
+    }
+
+    fn time_secs(&self) -> f64 {
+        lock(&self.latest).values.map_or(0.0, |v| v.1 - self.t0)
+    }
+
+    fn drain_states(&mut self) -> Vec<RobotState> {
+        let t0 = self.t0;
+        std::mem::take(&mut lock(&self.latest).recorded)
+            .into_iter()
+            .map(|s| RobotState {
+                t_secs: s.t_secs - t0,
+                q: s.q,
+            })
+            .collect()
+    }
+}
+
+impl Drop for UrBackend {
+    fn drop(&mut self) {
+        self.stop_reader.store(true, Ordering::Relaxed);
+        let _ = self.host;
+        if let Some(r) = self.reader.take() {
+            let _ = r.join();
+        }
+    }
+}
