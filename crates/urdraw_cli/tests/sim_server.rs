@@ -11,6 +11,8 @@ use serde_json::Value;
 use urdraw_ur::client::RtdeClient;
 use urdraw_ur::rtde;
 
+use crate::kin::urdraw;
+
 fn python() -> PathBuf {
     let venv = std::env::var("URDRAW_UR_PYTHON")
         .map(PathBuf::from)
@@ -187,4 +189,141 @@ fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
     for (a, b) in nums("rt_after").iter().zip(target) {
         assert!((a - b).abs() < 1e-9);
     }
+}
+
+fn run_json_lines(path: &std::path::Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn draw_t_over_the_network_with_each_method() {
+    let host = "127.0.0.13";
+    let _server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let robot = format!("ur://{host}");
+    // Without --power-on urdraw never powers a robot on.
+    let out = urdraw(&["draw", "t", "--robot", &robot, "--method", "ik"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--power-on"));
+    let dir = std::env::temp_dir().join(format!("urdraw-net-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // IK and RR with urdraw's tolerances; JT with the original's (urdraw's takes ~27,000
+    // servo steps, a minute and a half of real time).
+    for (method, extra) in [
+        ("ik", vec![]),
+        ("rr", vec![]),
+        ("jt", vec!["--preset", "matlab"]),
+    ] {
+        let out_dir = dir.join(method);
+        let mut args = vec![
+            "draw",
+            "t",
+            "--robot",
+            &robot,
+            "--power-on",
+            "--method",
+            method,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        args.extend(extra.iter().copied());
+        let out = urdraw(&args);
+        assert!(
+            out.status.success(),
+            "{method}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["robot"], robot);
+        let run = &summary["runs"][0];
+        assert_eq!(run["status"], "ok", "{method}");
+        let bound = match method {
+            "ik" => 1e-9,
+            "rr" => 1e-4,
+            _ => 5e-3,
+        };
+        for w in run["waypoints"].as_array().unwrap() {
+            assert!(
+                w["d_r3_m"].as_f64().unwrap() <= bound,
+                "{method} {}: {}",
+                w["name"],
+                w["d_r3_m"]
+            );
+        }
+        // The ink, from the controller's recorded states, is the T's two strokes.
+        if method != "jt" {
+            assert_eq!(run["ink_strokes"], 2, "{method}");
+            assert!(
+                run["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005,
+                "{method}"
+            );
+        }
+        let events = run_json_lines(&out_dir.join(method).join("run.jsonl"));
+        assert!(events.iter().any(|e| e["event"] == "state"));
+        assert!(events.iter().all(|e| e["event"] != "error"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
+    let host = "127.0.0.14";
+    let mut server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let robot = format!("ur://{host}");
+    let dir = std::env::temp_dir().join(format!("urdraw-kill-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "draw",
+            "t",
+            "--robot",
+            &robot,
+            "--power-on",
+            "--method",
+            "rr",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // RR draws the bar for about 2 s: kill the controller during it.
+    std::thread::sleep(Duration::from_millis(1500));
+    let _ = server.0.kill();
+    let killed = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "urdraw did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let exit_after = killed.elapsed();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(!status.success());
+    assert!(
+        exit_after < Duration::from_secs(1),
+        "exited {exit_after:?} after the controller died"
+    );
+    assert!(
+        stderr.contains("waypoint end") || stderr.contains("waypoint middle"),
+        "{stderr}"
+    );
+    let events = run_json_lines(&dir.join("rr").join("run.jsonl"));
+    assert_eq!(
+        events.last().unwrap()["event"],
+        "error",
+        "run.jsonl ends with the error"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

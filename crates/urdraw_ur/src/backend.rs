@@ -87,10 +87,22 @@ pub enum UrError {
     },
 }
 
+/// One RTDE state package, as the backend uses it.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    received: Instant,
+    t: f64,
+    q: JointVector,
+    robot_mode: i32,
+    safety_mode: i32,
+    runtime_state: u32,
+    ack: i32,
+}
+
 /// The newest state, and the states recorded since the last drain.
 #[derive(Default)]
 struct Latest {
-    values: Option<(Instant, f64, JointVector, i32, i32, u32, i32)>,
+    values: Option<Sample>,
     recorded: Vec<RobotState>,
     closed: Option<String>,
 }
@@ -231,7 +243,7 @@ impl UrBackend {
             info,
         };
         let first = backend.wait_state(Duration::from_secs(2))?;
-        backend.t0 = first.1;
+        backend.t0 = first.t;
         backend.seq = 0;
         backend.upload(SERVO_PROGRAM)?;
         backend.wait_playing()?;
@@ -247,8 +259,7 @@ impl UrBackend {
     fn wait_playing(&self) -> Result<(), UrError> {
         let deadline = Instant::now() + Duration::from_secs(5);
         loop {
-            let (_, _, _, _, _, runtime, _) = self.fresh()?;
-            if runtime == 2 {
+            if self.fresh()?.runtime_state == 2 {
                 return Ok(());
             }
             if Instant::now() > deadline {
@@ -260,10 +271,7 @@ impl UrBackend {
         }
     }
 
-    fn wait_state(
-        &self,
-        timeout: Duration,
-    ) -> Result<(Instant, f64, JointVector, i32, i32, u32, i32), UrError> {
+    fn wait_state(&self, timeout: Duration) -> Result<Sample, UrError> {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(v) = lock(&self.latest).values {
@@ -279,7 +287,7 @@ impl UrBackend {
     }
 
     /// The newest state, checked: fresh, connected.
-    fn fresh(&self) -> Result<(Instant, f64, JointVector, i32, i32, u32, i32), UrError> {
+    fn fresh(&self) -> Result<Sample, UrError> {
         let l = lock(&self.latest);
         if let Some(why) = &l.closed {
             return Err(UrError::Robot(format!(
@@ -287,7 +295,7 @@ impl UrBackend {
             )));
         }
         let v = l.values.ok_or(UrError::Stalled { ms: 0 })?;
-        let age = v.0.elapsed();
+        let age = v.received.elapsed();
         if age > Duration::from_millis(100) {
             return Err(UrError::Stalled {
                 ms: age.as_millis(),
@@ -297,7 +305,11 @@ impl UrBackend {
     }
 
     fn ready(&self) -> Result<(), UrError> {
-        let (_, _, _, robot_mode, safety_mode, _, _) = self.fresh()?;
+        let Sample {
+            robot_mode,
+            safety_mode,
+            ..
+        } = self.fresh()?;
         if safety_mode != 1 {
             let what = match safety_mode {
                 3 => "a protective stop".to_string(),
@@ -380,7 +392,15 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                 };
                 let q = JointVector::from(*q);
                 let mut l = lock(&latest);
-                l.values = Some((Instant::now(), *t, q, *rm, *sm, *rs, *ack));
+                l.values = Some(Sample {
+                    received: Instant::now(),
+                    t: *t,
+                    q,
+                    robot_mode: *rm,
+                    safety_mode: *sm,
+                    runtime_state: *rs,
+                    ack: *ack,
+                });
                 l.recorded.push(RobotState { t_secs: *t, q });
             }
             Err(e) => {
@@ -395,7 +415,7 @@ impl RobotBackend for UrBackend {
     type Error = UrError;
 
     fn read_joints(&mut self) -> Result<JointVector, UrError> {
-        Ok(self.fresh()?.2)
+        Ok(self.fresh()?.q)
     }
 
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
@@ -409,8 +429,7 @@ impl RobotBackend for UrBackend {
         let start = Instant::now();
         let limit = Duration::from_secs_f64(duration_secs * 3.0 + 1.0);
         loop {
-            let (_, _, _, _, _, _, ack) = self.fresh()?;
-            if ack == self.seq {
+            if self.fresh()?.ack == self.seq {
                 return Ok(());
             }
             self.ready()?;
@@ -440,7 +459,7 @@ impl RobotBackend for UrBackend {
     }
 
     fn time_secs(&self) -> f64 {
-        lock(&self.latest).values.map_or(0.0, |v| v.1 - self.t0)
+        lock(&self.latest).values.map_or(0.0, |v| v.t - self.t0)
     }
 
     fn drain_states(&mut self) -> Vec<RobotState> {

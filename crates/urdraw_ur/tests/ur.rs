@@ -635,3 +635,71 @@ fn script_parser_reports_line_and_column() {
         let _ = urdraw_ur::primary::decode_realtime_q(&bytes);
     }
 }
+
+#[test]
+fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
+    use urdraw_control::controller::{Method, StepContext};
+    use urdraw_control::driver::{self, DriveOptions, NullSink, RunStatus};
+    use urdraw_control::safety::{Safety, SafetyConfig};
+    use urdraw_control::task_t;
+    use urdraw_kin::fk;
+    let q0 = task_t::default_start_joints();
+    let state = ControllerState::new(DhModel::ur5(), tool0_from_pen(), q0, [5, 11, 1, 108_318]);
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, 15)),
+        cb3: false,
+        ports: Ports::default(),
+    };
+    let s = SimServer::start(state, config).unwrap();
+    let mut backend =
+        urdraw_ur::backend::UrBackend::connect(IpAddr::V4(Ipv4Addr::new(127, 0, 0, 15)), true)
+            .unwrap();
+    assert_eq!(backend.info.version, [5, 11, 1, 108_318]);
+    let dh = backend.info.dh.unwrap();
+    assert_eq!(
+        dh[1],
+        *DhModel::ur5().a_m(),
+        "the backend read the controller's D-H"
+    );
+    let model = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let plan = task_t::plan_t(
+        &fk::base_from_tcp(&model, &pen, &q0),
+        &fk::base_from_tcp(&model, &pen, &task_t::default_end_joints()),
+        0.02,
+    )
+    .unwrap();
+    let safety = Safety::new(SafetyConfig::default_for(&model));
+    let ctx = StepContext {
+        model: &model,
+        tool0_from_tcp: &pen,
+        safety: &safety,
+    };
+    let injector = {
+        let deadline = Instant::now() + Duration::from_millis(800);
+        std::thread::spawn(move || {
+            std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
+        })
+    };
+    // Run the drawing on another thread; inject the stop from this one.
+    let handle = std::thread::scope(|scope| {
+        let run = scope.spawn(|| {
+            driver::run(
+                &mut backend,
+                &ctx,
+                &plan,
+                &DriveOptions::new(Method::Rr),
+                &mut NullSink,
+            )
+        });
+        injector.join().unwrap();
+        s.with_state(|st| st.safety_mode = urdraw_ur::controller::SafetyMode::ProtectiveStop);
+        run.join().unwrap()
+    });
+    let RunStatus::Failed(message) = &handle.status else {
+        panic!("the run should stop")
+    };
+    assert!(message.contains("protective stop"), "{message}");
+    assert!(message.contains("waypoint end"), "{message}");
+    s.shutdown();
+}

@@ -225,9 +225,9 @@ pub struct InkTracker {
 }
 
 impl InkTracker {
-    fn new(job: &Job<'_>) -> Self {
+    fn new(job: &Job<'_>, model: &urdraw_kin::DhModel) -> Self {
         Self {
-            model: job.robot.model.clone(),
+            model: model.clone(),
             tcp: job.robot.tool0_from_tcp,
             board: job.plan.board,
             down: false,
@@ -250,36 +250,54 @@ impl InkTracker {
     }
 }
 
+/// Connects to the controller and compares its D-H table with the model's. Returns the
+/// backend and, with `--use-controller-dh` and a difference, the controller's model to use.
 fn connect_ur(
     host: std::net::IpAddr,
     run: &RunArgs,
     job: &Job<'_>,
-) -> Result<urdraw_ur::backend::UrBackend> {
+) -> Result<(urdraw_ur::backend::UrBackend, Option<urdraw_kin::DhModel>)> {
     let backend = urdraw_ur::backend::UrBackend::connect(host, run.power_on)
         .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
-    if let Some(dh) = backend.info.dh {
-        let m = &job.robot.model;
-        let mut worst_m: f64 = 0.0;
-        let mut worst_rad: f64 = 0.0;
-        for i in 0..6 {
-            worst_m = worst_m
-                .max((dh[1][i] - m.a_m()[i]).abs())
-                .max((dh[2][i] - m.d_m()[i]).abs());
-            worst_rad = worst_rad
-                .max((dh[0][i] - m.theta_offset_rad()[i]).abs())
-                .max((dh[3][i] - m.alpha_rad()[i]).abs());
-        }
-        if (worst_m > 1e-4 || worst_rad > 1e-4) && !run.use_controller_dh {
-            return Err(super::TaskFailure(format!(
-                "ur://{host}: the controller's D-H table differs from the {} model by {:.2} mm and {:.2e} rad: pass --use-controller-dh to use the controller's, or --model-file with yours",
-                m.name(),
-                worst_m * 1e3,
-                worst_rad
-            ))
-            .into());
-        }
+    let Some(dh) = backend.info.dh else {
+        return Ok((backend, None));
+    };
+    let m = &job.robot.model;
+    let differs = |a: &[f64; 6], b: &[f64; 6]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let worst_m = differs(&dh[1], m.a_m()).max(differs(&dh[2], m.d_m()));
+    let worst_rad = differs(&dh[0], m.theta_offset_rad()).max(differs(&dh[3], m.alpha_rad()));
+    if worst_m <= 1e-4 && worst_rad <= 1e-4 {
+        return Ok((backend, None));
     }
-    Ok(backend)
+    if !run.use_controller_dh {
+        return Err(super::TaskFailure(format!(
+            "ur://{host}: the controller's D-H table differs from the {} model by {:.2} mm and {:.2e} rad: pass --use-controller-dh to use the controller's, or --model-file with yours",
+            m.name(),
+            worst_m * 1e3,
+            worst_rad
+        ))
+        .into());
+    }
+    let controller = urdraw_kin::DhModel::new(
+        format!("{}-controller", m.name()),
+        dh[1],
+        dh[2],
+        dh[3],
+        dh[0],
+        *m.limits(),
+    )?;
+    eprintln!(
+        "urdraw: using the controller's D-H table ({:.2} mm, {:.2e} rad from the {} model)",
+        worst_m * 1e3,
+        worst_rad,
+        m.name()
+    );
+    Ok((backend, Some(controller)))
 }
 
 fn move_to_start(
@@ -925,8 +943,16 @@ fn print_totals(reports: &[(RunReport, usize)]) {
 /// Preflight, then every method on a fresh simulator; writes the outputs; `Ok(false)` when a
 /// run failed.
 pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result<bool> {
+    let (mut ur, controller_model) = match &run.robot_target {
+        RobotTarget::Sim => (None, None),
+        RobotTarget::Ur(host) => {
+            let (backend, model) = connect_ur(*host, run, job)?;
+            (Some(backend), model)
+        }
+    };
+    let model = controller_model.as_ref().unwrap_or(&job.robot.model);
     let ctx = StepContext {
-        model: &job.robot.model,
+        model,
         tool0_from_tcp: &job.robot.tool0_from_tcp,
         safety: job.safety,
     };
@@ -1026,10 +1052,6 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     let mut kept_events = Vec::new();
     let mut reports = Vec::new();
     let mut runs_json = Vec::new();
-    let mut ur = match &run.robot_target {
-        RobotTarget::Sim => None,
-        RobotTarget::Ur(host) => Some(connect_ur(*host, run, job)?),
-    };
     for o in options {
         let mut sink = open_sink(out, o.method, report_path.is_some())?;
         sink.progress = progress_bar(run, o.method, job.plan.waypoints.len());
@@ -1054,7 +1076,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             Some(backend) => {
                 // Each method from the start configuration: a checked joint move there first.
                 move_to_start(backend, &ctx, o, &job.q_start)?;
-                sink.ink = Some(InkTracker::new(job));
+                sink.ink = Some(InkTracker::new(job, model));
                 let report = driver::run(backend, &ctx, job.plan, o, &mut sink);
                 let ink = sink.ink.take().map(|t| t.lines).unwrap_or_default();
                 (report, ink)
