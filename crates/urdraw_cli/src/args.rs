@@ -33,8 +33,10 @@ pub enum Command {
     Paths(crate::commands::sources::PathsArgs),
     /// Rebuild the HTML report of a saved run (summary.json + run.jsonl).
     Report(crate::commands::report::ReportArgs),
-    /// A virtual UR controller (dashboard, RTDE) over the simulator.
+    /// A virtual UR controller over the simulator (dashboard, primary, secondary, realtime, RTDE).
     SimServer(crate::commands::sim_server::SimServerArgs),
+    /// Record named points: free-drive, move the arm, press Enter (or type joints in the simulator).
+    Teach(crate::commands::teach::TeachArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).

@@ -19,6 +19,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Paths(args) => commands::sources::paths(args).map(|()| true),
         Command::Report(args) => commands::report::report(args).map(|()| true),
         Command::SimServer(args) => commands::sim_server::sim_server(args).map(|()| true),
+        Command::Teach(args) => commands::teach::teach(args).map(|()| true),
     }
 }
 

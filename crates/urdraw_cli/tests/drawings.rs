@@ -11,7 +11,7 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
+pub fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
     let tag = format!("class=\"{class}\"");
     svg.lines()
         .filter(|l| l.contains(&tag))
@@ -44,7 +44,7 @@ fn seg(p: &[f64; 2], a: &[f64; 2], b: &[f64; 2]) -> f64 {
     ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
 }
 
-fn dist_to(p: &[f64; 2], lines: &[Vec<[f64; 2]>]) -> f64 {
+pub fn dist_to(p: &[f64; 2], lines: &[Vec<[f64; 2]>]) -> f64 {
     lines
         .iter()
         .flat_map(|l| {

@@ -266,6 +266,38 @@ fn draw_t_over_the_network_with_each_method() {
         let events = run_json_lines(&out_dir.join(method).join("run.jsonl"));
         assert!(events.iter().any(|e| e["event"] == "state"));
         assert!(events.iter().all(|e| e["event"] != "error"));
+        // The ink from the controller's states matches the in-process simulator's within 1 mm.
+        if method != "jt" {
+            let sim_dir = dir.join(format!("{method}-sim"));
+            let out = urdraw(&[
+                "draw",
+                "t",
+                "--method",
+                method,
+                "--out",
+                sim_dir.to_str().unwrap(),
+            ]);
+            assert!(out.status.success());
+            let read = |d: &std::path::Path| {
+                crate::drawings::polylines(
+                    &std::fs::read_to_string(d.join(method).join("drawing.svg")).unwrap(),
+                    "ink",
+                )
+            };
+            let (net, sim) = (read(&out_dir), read(&sim_dir));
+            for p in net.iter().flatten() {
+                assert!(
+                    crate::drawings::dist_to(p, &sim) <= 1.0,
+                    "{method}: network ink {p:?} is off the simulator's"
+                );
+            }
+            for p in sim.iter().flatten() {
+                assert!(
+                    crate::drawings::dist_to(p, &net) <= 1.0,
+                    "{method}: simulator ink {p:?} is missing over the network"
+                );
+            }
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -324,6 +356,90 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
         events.last().unwrap()["event"],
         "error",
         "run.jsonl ends with the error"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn teach_records_points_in_the_simulator_and_through_free_drive() {
+    use std::io::Write;
+    let dir = std::env::temp_dir().join(format!("urdraw-teach-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Simulator: joints typed in.
+    let file = dir.join("taught.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "teach",
+            "--points",
+            "start,end",
+            "--out",
+            file.to_str().unwrap(),
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"2.7498,-1.0955,1.6680,0.9983,1.5708,-1.9626\n2.9779,-1.0733,1.6324,1.0117,1.5708,-1.7345\n")
+        .unwrap();
+    assert!(child.wait().unwrap().success());
+    let out = urdraw(&[
+        "draw",
+        "t",
+        "--taught",
+        file.to_str().unwrap(),
+        "--method",
+        "ik",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(s["start_joints"][0], 2.7498);
+    // A controller: free-drive, Enter twice through a pseudo-terminal, the server's joints.
+    let host = "127.0.0.16";
+    let joints = "2.7,-1.1,1.6,1.0,1.5708,-1.9";
+    let _server = start_at(host, joints, &[]);
+    let file = dir.join("robot.toml");
+    let command = format!(
+        "{} teach --robot ur://{host} --power-on --points start,end --out {}",
+        env!("CARGO_BIN_EXE_urdraw"),
+        file.display()
+    );
+    let mut child = Command::new("script")
+        .args(["-qec", &command, "/dev/null"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("script(1) from util-linux");
+    let mut stdin = child.stdin.take().unwrap();
+    for _ in 0..2 {
+        std::thread::sleep(Duration::from_millis(700));
+        stdin.write_all(b"\n").unwrap();
+    }
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("free-drive is on"), "{text}");
+    let taught = std::fs::read_to_string(&file).unwrap();
+    let expected: Vec<String> = joints
+        .split(',')
+        .map(|v| v.parse::<f64>().unwrap().to_string())
+        .collect();
+    assert!(
+        taught.contains(&format!("start = [{}]", expected.join(", "))),
+        "{taught}"
+    );
+    assert!(
+        taught.contains(&format!("end = [{}]", expected.join(", "))),
+        "{taught}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -198,7 +198,8 @@ pub enum RobotTarget {
     Ur(std::net::IpAddr),
 }
 
-fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
+/// Parses `sim` or `ur://HOST`.
+pub fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
     if text == "sim" {
         return Ok(RobotTarget::Sim);
     }
@@ -300,11 +301,14 @@ fn connect_ur(
     Ok((backend, Some(controller)))
 }
 
+/// Brings a network robot to the start configuration without touching the board: lift 20 mm
+/// along the board normal, travel above the start, lower onto it — each a checked joint move.
 fn move_to_start(
     backend: &mut urdraw_ur::backend::UrBackend,
     ctx: &StepContext<'_>,
     options: &DriveOptions,
     q_start: &JointVector,
+    board: &urdraw_robot::Board,
 ) -> Result<()> {
     use urdraw_robot::RobotBackend;
     let q = backend
@@ -313,19 +317,44 @@ fn move_to_start(
     if (q - q_start).amax() < 1e-6 {
         return Ok(());
     }
-    let duration = driver::move_duration_secs(ctx, options, &q, q_start);
-    ctx.safety
-        .check_move(ctx.model, ctx.tool0_from_tcp, &q, q_start, duration)
-        .map_err(|(_, v)| {
-            let text: Vec<String> = v.iter().map(|v| v.to_string()).collect();
-            super::TaskFailure(format!(
-                "the move to the start configuration is unsafe: {}",
-                text.join("; ")
-            ))
-        })?;
-    backend
-        .move_joints(q_start, duration)
-        .map_err(|e| super::TaskFailure(format!("moving to the start configuration: {e}")))?;
+    let lift = board
+        .base_from_board
+        .rotation_matrix()
+        .column(2)
+        .into_owned()
+        * 0.02;
+    let above = |q: &JointVector| -> Result<JointVector> {
+        let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
+        let up = Pose::from_parts(pose.translation() + lift, *pose.rotation());
+        let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &up, q);
+        ik::select_nearest(&solutions, q, ctx.model.limits(), |c| {
+            ctx.safety.is_safe(ctx.model, ctx.tool0_from_tcp, c)
+        })
+        .map(|(q, _)| q)
+        .ok_or_else(|| {
+            super::TaskFailure("no safe configuration 20 mm above the pen".into()).into()
+        })
+    };
+    let path = [above(&q)?, above(q_start)?, *q_start];
+    let mut from = q;
+    for to in path {
+        let duration = driver::move_duration_secs(ctx, options, &from, &to);
+        ctx.safety
+            .check_move(ctx.model, ctx.tool0_from_tcp, &from, &to, duration)
+            .map_err(|(_, v)| {
+                let text: Vec<String> = v.iter().map(|v| v.to_string()).collect();
+                super::TaskFailure(format!(
+                    "the move to the start configuration is unsafe: {}",
+                    text.join("; ")
+                ))
+            })?;
+        backend
+            .move_joints(&to, duration)
+            .map_err(|e| super::TaskFailure(format!("moving to the start configuration: {e}")))?;
+        from = to;
+    }
+    // Let the last states of the approach arrive before they are dropped from the run's log.
+    std::thread::sleep(std::time::Duration::from_millis(20));
     let _ = backend.drain_states();
     Ok(())
 }
@@ -360,6 +389,9 @@ pub struct DrawTArgs {
     /// Pen lift between strokes, mm.
     #[arg(long, default_value_t = 20.0, value_name = "MM")]
     pub lift_mm: f64,
+    /// Taught points from `urdraw teach` (its `start` and `end`).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["start_joints", "end_joints", "start_pose", "end_pose"])]
+    pub taught: Option<PathBuf>,
 }
 
 /// `urdraw draw ...`; returns whether every run succeeded.
@@ -540,6 +572,17 @@ fn draw_t(args: DrawTArgs) -> Result<bool> {
     let (robot, safety) = robot_setup(&args.run.robot)?;
     let to_rad = to_rad(args.run.robot.deg);
     let default_start = task_t::default_start_joints();
+    let mut args = args;
+    if let Some(path) = &args.taught {
+        let fmt = |q: JointVector| {
+            q.iter()
+                .map(|v| (v / to_rad).to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        args.start_joints = Some(fmt(super::teach::read_taught(path, "start")?));
+        args.end_joints = Some(fmt(super::teach::read_taught(path, "end")?));
+    }
     let (q_start, g_start) = match (&args.start_joints, &args.start_pose) {
         (Some(text), _) => {
             let q = joints_arg(text, "--start-joints", to_rad, &robot)?;
@@ -1075,7 +1118,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             }
             Some(backend) => {
                 // Each method from the start configuration: a checked joint move there first.
-                move_to_start(backend, &ctx, o, &job.q_start)?;
+                move_to_start(backend, &ctx, o, &job.q_start, &job.plan.board)?;
                 sink.ink = Some(InkTracker::new(job, model));
                 let report = driver::run(backend, &ctx, job.plan, o, &mut sink);
                 let ink = sink.ink.take().map(|t| t.lines).unwrap_or_default();

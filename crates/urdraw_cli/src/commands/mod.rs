@@ -4,6 +4,7 @@ pub mod kin;
 pub mod report;
 pub mod sim_server;
 pub mod sources;
+pub mod teach;
 
 /// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight), as
 /// opposed to malformed input: the CLI exits with status 1 for it, 2 for the rest.
