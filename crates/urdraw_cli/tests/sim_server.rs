@@ -443,3 +443,123 @@ fn teach_records_points_in_the_simulator_and_through_free_drive() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ink polylines of a run's drawing.svg longer than 1 mm (a pen standing still leaves a dot).
+fn ink_strokes(dir: &std::path::Path, method: &str) -> Vec<Vec<[f64; 2]>> {
+    let svg = std::fs::read_to_string(dir.join(method).join("drawing.svg")).unwrap();
+    crate::drawings::polylines(&svg, "ink")
+        .into_iter()
+        .filter(|l| {
+            let len: f64 = l
+                .windows(2)
+                .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+                .sum();
+            len > 1.0
+        })
+        .collect()
+}
+
+#[test]
+fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
+    let host = "127.0.0.17";
+    let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
+    let mut server = start_at(host, start, &[]);
+    let robot = format!("ur://{host}");
+    let base = std::env::temp_dir().join(format!("urdraw-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (first, second) = (base.join("first"), base.join("second"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "draw",
+            "t",
+            "--robot",
+            &robot,
+            "--power-on",
+            "--method",
+            "rr",
+            "--out",
+            first.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait for the bar to be finished (the `end` waypoint in run.jsonl), then pull the plug.
+    let log = first.join("rr").join("run.jsonl");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("\"name\":\"end\"")
+    {
+        assert!(
+            Instant::now() < deadline,
+            "the bar was not finished in time"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = server.0.kill();
+    let _ = server.0.wait();
+    assert!(!child.wait().unwrap().success());
+    // The robot stays where it stopped: restart the controller there.
+    let events = run_json_lines(&log);
+    let last = events.iter().rev().find(|e| e["event"] == "state").unwrap();
+    let q: Vec<String> = last["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap().to_string())
+        .collect();
+    let _server = start_at(host, &q.join(","), &[]);
+    let out = urdraw(&[
+        "draw",
+        "t",
+        "--robot",
+        &robot,
+        "--power-on",
+        "--method",
+        "rr",
+        "--resume",
+        first.to_str().unwrap(),
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("summary.json")).unwrap())
+            .unwrap();
+    let names: Vec<&str> = summary["runs"][0]["waypoints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "resume",
+            "resume lift",
+            "middle_up",
+            "middle",
+            "vertical_end",
+            "vertical_end_up"
+        ]
+    );
+    // The first run drew the bar, the resumed one the stem only: no stroke twice.
+    let (a, b) = (ink_strokes(&first, "rr"), ink_strokes(&second, "rr"));
+    assert_eq!(a.len(), 1, "the first run's bar");
+    assert_eq!(b.len(), 1, "the resumed run's stem");
+    let stem_far_from_bar = b[0]
+        .iter()
+        .filter(|p| crate::drawings::dist_to(p, &a) > 1.0)
+        .count();
+    assert!(
+        stem_far_from_bar as f64 > 0.9 * b[0].len() as f64,
+        "the resumed ink redraws the bar"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -157,6 +157,10 @@ pub struct RunArgs {
     /// Use the controller's calibrated D-H numbers when they differ from the model's.
     #[arg(long)]
     pub use_controller_dh: bool,
+    /// Continue an interrupted run saved in RUN_DIR (same command otherwise) from its last
+    /// completed stroke, lifting the pen first. One method at a time.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub resume: Option<PathBuf>,
     /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
     #[arg(long, value_name = "MM")]
     pub eps_v_mm: Option<f64>,
@@ -299,6 +303,107 @@ fn connect_ur(
         m.name()
     );
     Ok((backend, Some(controller)))
+}
+
+/// The plan that finishes an interrupted run: from where the robot stands, lift, then every
+/// waypoint after the last completed stroke (a stroke is completed when the waypoint after its
+/// last point was reached, or its last point was). Returns it with the joints it starts from.
+fn resume_plan(
+    dir: &Path,
+    job: &Job<'_>,
+    options: &[DriveOptions],
+    ctx: &StepContext<'_>,
+    ur: Option<&mut urdraw_ur::backend::UrBackend>,
+) -> Result<(Plan, JointVector)> {
+    use urdraw_robot::RobotBackend;
+    let [o] = options else {
+        bail!("--resume continues one method at a time: pass --method ik, rr or jt");
+    };
+    let path = dir.join(o.method.name()).join("run.jsonl");
+    let text = fs::read_to_string(&path)
+        .with_context(|| format!("--resume: cannot read {}", path.display()))?;
+    let events: Vec<Value> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let reached: Vec<&str> = events
+        .iter()
+        .filter(|e| e["event"] == "waypoint")
+        .filter_map(|e| e["name"].as_str())
+        .collect();
+    let names: Vec<&str> = job.plan.waypoints.iter().map(|w| w.name.as_str()).collect();
+    // The last reached waypoint, by plan order.
+    let last = reached
+        .iter()
+        .filter_map(|r| names.iter().position(|n| n == r))
+        .max();
+    let waypoints = &job.plan.waypoints;
+    // The end of the last completed stroke at or before it.
+    let resume_from = match last {
+        None => 0,
+        Some(i) => (0..=i)
+            .rev()
+            .find(|&k| waypoints[k].on_board && waypoints.get(k + 1).is_none_or(|n| !n.on_board))
+            .map_or(0, |k| k + 1),
+    };
+    if resume_from >= waypoints.len() {
+        bail!(
+            "--resume: {} finished the whole drawing already",
+            path.display()
+        );
+    }
+    let q_now = match ur {
+        Some(backend) => backend
+            .read_joints()
+            .map_err(|e| anyhow!("--resume: {e}"))?,
+        None => events
+            .iter()
+            .rev()
+            .find(|e| e["event"] == "state")
+            .and_then(|e| {
+                let v: Vec<f64> = e["q"]
+                    .as_array()?
+                    .iter()
+                    .filter_map(Value::as_f64)
+                    .collect();
+                (v.len() == 6).then(|| JointVector::from_column_slice(&v))
+            })
+            .ok_or_else(|| anyhow!("--resume: {} has no recorded state", path.display()))?,
+    };
+    let here = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_now);
+    let normal = job
+        .plan
+        .board
+        .base_from_board
+        .rotation_matrix()
+        .column(2)
+        .into_owned();
+    let lifted = Pose::from_parts(here.translation() + normal * 0.02, *here.rotation());
+    let mut resumed = vec![
+        urdraw_control::plan::Waypoint {
+            name: "resume".into(),
+            base_from_tcp: here,
+            on_board: false,
+        },
+        urdraw_control::plan::Waypoint {
+            name: "resume lift".into(),
+            base_from_tcp: lifted,
+            on_board: false,
+        },
+    ];
+    resumed.extend(waypoints[resume_from..].iter().cloned());
+    eprintln!(
+        "urdraw: resuming after {} from waypoint {}",
+        last.map_or("nothing", |i| names[i]),
+        names[resume_from]
+    );
+    Ok((
+        Plan {
+            waypoints: resumed,
+            board: job.plan.board,
+        },
+        q_now,
+    ))
 }
 
 /// Brings a network robot to the start configuration without touching the board: lift 20 mm
@@ -999,6 +1104,14 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         tool0_from_tcp: &job.robot.tool0_from_tcp,
         safety: job.safety,
     };
+    let resumed = match &run.resume {
+        None => None,
+        Some(dir) => Some(resume_plan(dir, job, options, &ctx, ur.as_mut())?),
+    };
+    let (plan, q_start) = match &resumed {
+        Some((p, q)) => (p, *q),
+        None => (job.plan, job.q_start),
+    };
     let out = run.out.as_deref();
     if let Some(dir) = out {
         fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -1010,7 +1123,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             "model": job.robot.model.name(),
             "tcp": job.robot.tcp_name,
             "preset": match run.preset { PresetArg::Urdraw => "urdraw", PresetArg::Matlab => "matlab" },
-            "start_joints": q_json(&job.q_start),
+            "start_joints": q_json(&q_start),
             "preflight": preflight,
             "runs": runs,
         });
@@ -1020,8 +1133,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             }
         }
         let plan_json = json!(
-            job.plan
-                .waypoints
+            plan.waypoints
                 .iter()
                 .map(|w| json!({
                     "name": w.name,
@@ -1042,7 +1154,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     };
     // Preflight, once for the plan: if it fails nothing moves and every run.jsonl says why.
     let first = options.first().ok_or_else(|| anyhow!("no method to run"))?;
-    let preflight = match driver::preflight(&ctx, job.plan, first, &job.q_start) {
+    let preflight = match driver::preflight(&ctx, plan, first, &q_start) {
         Ok(report) => report,
         Err(e) => {
             for o in options {
@@ -1079,7 +1191,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         } else {
             println!(
                 "preflight ok: {} waypoints, {} targets checked (IK, safety along every move, |det J_b| >= {:.1e}, no branch change with the pen down); min |det J_b| {:.3e}; estimated drawing time {:.1} s",
-                job.plan.waypoints.len(),
+                plan.waypoints.len(),
                 preflight.targets,
                 first.det_margin,
                 preflight.min_abs_det_jb,
@@ -1097,30 +1209,30 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     let mut runs_json = Vec::new();
     for o in options {
         let mut sink = open_sink(out, o.method, report_path.is_some())?;
-        sink.progress = progress_bar(run, o.method, job.plan.waypoints.len());
+        sink.progress = progress_bar(run, o.method, plan.waypoints.len());
         let (report, ink) = match &mut ur {
             None => {
                 let config = SimConfig {
                     speed_limit_rad_per_s: o.speed_limit_rad_per_s,
                     tick_secs: o.tick_secs,
                     realtime: run.realtime,
-                    board: Some(job.plan.board),
+                    board: Some(plan.board),
                     ..SimConfig::default()
                 };
                 let mut sim = SimRobot::new(
                     job.robot.model.clone(),
                     job.robot.tool0_from_tcp,
-                    job.q_start,
+                    q_start,
                     config,
                 )?;
-                let report = driver::run(&mut sim, &ctx, job.plan, o, &mut sink);
+                let report = driver::run(&mut sim, &ctx, plan, o, &mut sink);
                 (report, sim.ink().to_vec())
             }
             Some(backend) => {
                 // Each method from the start configuration: a checked joint move there first.
-                move_to_start(backend, &ctx, o, &job.q_start, &job.plan.board)?;
+                move_to_start(backend, &ctx, o, &q_start, &plan.board)?;
                 sink.ink = Some(InkTracker::new(job, model));
-                let report = driver::run(backend, &ctx, job.plan, o, &mut sink);
+                let report = driver::run(backend, &ctx, plan, o, &mut sink);
                 let ink = sink.ink.take().map(|t| t.lines).unwrap_or_default();
                 (report, ink)
             }
@@ -1128,7 +1240,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         kept_events.push((o.method.name().to_string(), close_sink(sink)?));
         if let Some(dir) = out {
             let path = dir.join(o.method.name()).join("drawing.svg");
-            fs::write(&path, drawing_svg(job.plan, &ink))
+            fs::write(&path, drawing_svg(plan, &ink))
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
         runs_json.push(run_json(&report, &ink));
@@ -1154,16 +1266,21 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         println!("{summary:#}");
     } else {
         if job.planned.is_some() {
-            print_drawing_table(&reports, job.plan);
+            print_drawing_table(&reports, plan);
         } else {
-            print_t_tables(&reports, job.plan);
+            print_t_tables(&reports, plan);
         }
         print_totals(&reports);
     }
     let ok = reports.iter().all(|(r, _)| r.status == RunStatus::Ok);
     for (r, _) in &reports {
         if let RunStatus::Failed(m) = &r.status {
-            eprintln!("urdraw: error: {}: {m}", r.method.name());
+            let method = r.method.name();
+            if m.starts_with(method) {
+                eprintln!("urdraw: error: {m}");
+            } else {
+                eprintln!("urdraw: error: {method}: {m}");
+            }
         }
     }
     Ok(ok)
