@@ -563,3 +563,72 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     );
     let _ = std::fs::remove_dir_all(&base);
 }
+
+#[test]
+fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
+    let host = "127.0.0.18";
+    let _server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let robot = format!("ur://{host}");
+    let run = |args: &[&str]| -> Value {
+        let mut all = vec!["draw"];
+        all.extend(args);
+        all.extend(["--robot", &robot, "--power-on", "--json"]);
+        let out = urdraw(&all);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let full = run(&["t", "--method", "ik"]);
+    // The speed slider at 50%: the same drawing, every point, twice the controller time.
+    let mut c = RtdeClient::connect(
+        format!("{host}:30004").parse().unwrap(),
+        Duration::from_secs(2),
+    )
+    .unwrap();
+    let (recipe, _) = c
+        .setup_inputs(&["speed_slider_mask", "speed_slider_fraction"])
+        .unwrap();
+    c.send_inputs(recipe, &[rtde::Value::Uint32(1), rtde::Value::Double(0.5)])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    let half = run(&["t", "--method", "ik"]);
+    let (a, b) = (&full["runs"][0], &half["runs"][0]);
+    assert_eq!(b["status"], "ok");
+    assert_eq!(
+        a["waypoints"].as_array().unwrap().len(),
+        b["waypoints"].as_array().unwrap().len()
+    );
+    assert_eq!(
+        a["iterations"], b["iterations"],
+        "no skipped or doubled points"
+    );
+    let ratio = b["duration_s"].as_f64().unwrap() / a["duration_s"].as_f64().unwrap();
+    assert!(
+        (1.7..2.3).contains(&ratio),
+        "50% speed took {ratio:.2}× as long"
+    );
+    assert_eq!(b["ink_strokes"], 2);
+    c.send_inputs(recipe, &[rtde::Value::Uint32(1), rtde::Value::Double(1.0)])
+        .unwrap();
+    // A picture over the network.
+    let dir = std::env::temp_dir().join(format!("urdraw-net-pic-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("square.png");
+    image::GrayImage::from_fn(120, 120, |x, y| {
+        image::Luma([if (30..90).contains(&x) && (30..90).contains(&y) {
+            20
+        } else {
+            230
+        }])
+    })
+    .save(&png)
+    .unwrap();
+    let pic = run(&["image", png.to_str().unwrap(), "--method", "ik"]);
+    assert_eq!(pic["runs"][0]["status"], "ok");
+    assert_eq!(pic["runs"][0]["ink_strokes"], 1, "one closed outline");
+    assert!(pic["runs"][0]["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005);
+    let _ = std::fs::remove_dir_all(&dir);
+}

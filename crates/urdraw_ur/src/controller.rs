@@ -482,8 +482,7 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         "actual_tool_accelerometer" => Accelerometer,
         "payload_cog" | "elbow_velocity" => Zeros3,
         "elbow_position" => Elbow,
-        "speed_scaling" => Constant(1.0),
-        "target_speed_fraction" | "speed_slider_fraction" => SpeedFraction,
+        "speed_scaling" | "target_speed_fraction" | "speed_slider_fraction" => SpeedFraction,
         "actual_momentum"
         | "actual_robot_current"
         | "payload"

@@ -277,6 +277,9 @@ impl Runner {
             )));
         }
         let period = self.period();
+        // The speed slider scales time, as on a real controller: a move at 50% takes twice
+        // as long (the speed limits are checked on the commanded, unscaled duration).
+        let scaling = lock(&self.shared.state).speed_slider.clamp(0.01, 1.0);
         let duration = duration_secs.max(period);
         let dq = target - q0;
         for i in 0..6 {
@@ -289,7 +292,8 @@ impl Runner {
                 )));
             }
         }
-        let steps = (duration / period).round().max(1.0) as u64;
+        let scaled = duration / scaling;
+        let steps = (scaled / period).round().max(1.0) as u64;
         let start = Instant::now();
         for k in 1..=steps {
             if !self.hold_while_paused() {
@@ -309,7 +313,7 @@ impl Runner {
             }
             let mut s = lock(&self.shared.state);
             s.q = q;
-            s.qd = dq / duration;
+            s.qd = dq / scaled;
         }
         lock(&self.shared.state).qd = JointVector::zeros();
         Ok(())
