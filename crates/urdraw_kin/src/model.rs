@@ -508,7 +508,7 @@ mod tests {
                 [0.0; 6],
                 *model.limits(),
             )
-            .unwrap();
+            .expect("a built-in model's numbers are valid");
             assert_eq!(rebuilt, model);
         }
         assert_eq!("UR5e".parse::<UrModel>().ok(), Some(UrModel::Ur5e));
@@ -522,10 +522,13 @@ mod tests {
                     d = [0.089159, 0, 0, 0.10915, 0.09465, 0.0823]\n\
                     alpha = [1.5707963267948966, 0, 0, 1.5707963267948966, -1.5707963267948966, 0]\n\
                     [tcp]\nxyz = [0, -0.049, 0.12228]\n";
-        let (model, tcp) = DhModel::from_toml_str(text, "cal.toml").unwrap();
+        let (model, tcp) = DhModel::from_toml_str(text, "cal.toml").expect("valid file");
         assert_eq!(model.structure(), Structure::Ur);
         assert_eq!(model.a_m(), DhModel::ur5().a_m());
-        assert_eq!(tcp.unwrap().translation(), tool0_from_pen().translation());
+        assert_eq!(
+            tcp.expect("[tcp]").translation(),
+            tool0_from_pen().translation()
+        );
 
         let bad = text.replace("d = [0.089159, 0, 0,", "d = [0.089159, 0,");
         let err = DhModel::from_toml_str(&bad, "cal.toml")

@@ -18,7 +18,7 @@ use urdraw_kin::{JointVector, Pose, fk, ik};
 use crate::controller::{ProgramState, RobotMode, SafetyMode};
 use crate::primary::{self, RobotStateData};
 use crate::script::{self, Host, Value};
-use crate::server::{Shared, lock, peer};
+use crate::server::{Shared, lock, peer, send};
 
 /// The longest script a client may send, bytes.
 pub const MAX_SCRIPT: usize = 1 << 20;
@@ -501,13 +501,13 @@ pub(crate) fn serve_primary(mut stream: TcpStream, shared: Arc<Shared>) {
             m[from..].to_vec()
         };
         for msg in new {
-            if write_all(&mut stream, &msg).is_err() {
+            if send(&mut stream, &msg).is_err() {
                 return;
             }
         }
         if Instant::now() >= next_state {
             next_state += Duration::from_millis(100);
-            if write_all(&mut stream, &robot_state(&shared)).is_err() {
+            if send(&mut stream, &robot_state(&shared)).is_err() {
                 return;
             }
         }
@@ -551,7 +551,7 @@ pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
         };
         match stream.write(&bytes) {
             Ok(n) if n < bytes.len() => {
-                if write_all(&mut stream, &bytes[n..]).is_err() {
+                if send(&mut stream, &bytes[n..]).is_err() {
                     return;
                 }
             }
@@ -566,22 +566,6 @@ pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
         }
         std::thread::sleep(next - now);
     }
-}
-
-fn write_all(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
-    let mut at = 0;
-    let deadline = Instant::now() + Duration::from_secs(2);
-    while at < bytes.len() {
-        match stream.write(&bytes[at..]) {
-            Ok(0) => return Err(ErrorKind::WriteZero.into()),
-            Ok(n) => at += n,
-            Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
-                std::thread::sleep(Duration::from_micros(500))
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
 }
 
 /// Reads what arrived; submits complete scripts. False when the connection is over.

@@ -241,7 +241,8 @@ struct RtdeConnection {
     started: bool,
 }
 
-fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
+/// Writes all of `bytes` to a non-blocking socket, retrying a full send buffer for up to 2 s.
+pub(crate) fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
     // Replies must arrive whole: retry a full send buffer for a while.
     let mut at = 0;
     let deadline = Instant::now() + Duration::from_secs(2);
