@@ -480,7 +480,7 @@ pub(crate) fn serve_primary(mut stream: TcpStream, shared: Arc<Shared>) {
         return;
     }
     let mut sent = lock(&shared.messages).len();
-    if write_all(
+    if send(
         &mut stream,
         &primary::encode_version(now_ms(&shared), lock(&shared.state).version),
     )
