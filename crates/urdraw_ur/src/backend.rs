@@ -118,7 +118,6 @@ pub struct ControllerInfo {
 
 /// A connected UR controller.
 pub struct UrBackend {
-    host: std::net::IpAddr,
     latest: Arc<Mutex<Latest>>,
     stop_reader: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
@@ -231,7 +230,6 @@ impl UrBackend {
             std::thread::spawn(move || read_states(outputs, latest, stop))
         };
         let mut backend = UrBackend {
-            host,
             latest,
             stop_reader,
             reader: Some(reader),
@@ -477,7 +475,6 @@ impl RobotBackend for UrBackend {
 impl Drop for UrBackend {
     fn drop(&mut self) {
         self.stop_reader.store(true, Ordering::Relaxed);
-        let _ = self.host;
         if let Some(r) = self.reader.take() {
             let _ = r.join();
         }
