@@ -434,6 +434,19 @@ pub fn run<B: RobotBackend>(
                 break;
             }
         }
+        // Every state of this leg is in before the next leg starts (a pipelining backend
+        // finishes its queued steps here), so that stroke straightness is measured on the
+        // right segment.
+        if outcome.is_ok() {
+            if let Err(e) = runner.backend.settle() {
+                outcome = Err(format!("robot failed at waypoint {}: {e}", waypoint.name));
+            } else {
+                runner.drain(&leg);
+                if let Ok(measured) = runner.backend.read_joints() {
+                    q = measured;
+                }
+            }
+        }
         let reached_pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q);
         let (d_so3, d_r3_m) = pose_errors(&reached_pose, &waypoint.base_from_tcp);
         let report = WaypointReport {

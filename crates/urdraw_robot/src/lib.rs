@@ -85,6 +85,12 @@ pub trait RobotBackend {
         Vec::new()
     }
 
+    /// Returns once every commanded move has finished (a backend that pipelines moves waits
+    /// here; the default, for one that completes each move in `move_joints`, returns at once).
+    fn settle(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+
     /// Holds still for `duration_secs` (a settle pause).
     fn hold(&mut self, duration_secs: f64) -> Result<(), Self::Error> {
         let q = self.read_joints()?;

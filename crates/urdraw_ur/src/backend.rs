@@ -5,12 +5,16 @@
 //!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24`, read by a
 //!   thread that keeps the newest package and every state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
-//!   takes its targets from RTDE input registers: `input_int_register_24` a sequence number,
-//!   `input_int_register_25` the kind (0 `servoj`, 1 `movej`), `input_double_register_24..29`
-//!   the joints and `_30` the duration. It acknowledges each move in `output_int_register_24`
-//!   once done. Registers rather than streamed script lines, because a new script line
-//!   replaces the running program (stopping the arm between steps) and costs a parse per step;
-//!   registers are the channel UR reserves (24–47) for external RTDE clients.
+//!   takes its targets from RTDE input registers in two alternating slots — slot `n % 2`
+//!   holds target `n`: `input_int_register_24 + 2·slot` its sequence number, `25 + 2·slot` its
+//!   kind (0 `servoj`, 1 `movej`), `input_double_register_24 + 7·slot` … `+ 6` the joints
+//!   and the duration — and reports in `output_int_register_25` the target it took and in
+//!   `_24` the one it finished. Servo steps are pipelined two deep (the next target is
+//!   written while the current one runs), so `servoj` runs back to back at the control rate;
+//!   `movej` drains the pipeline and waits; [`RobotBackend::settle`] waits for the queue at
+//!   every waypoint. Registers rather than streamed script lines, because a new script line
+//!   replaces the running program (stopping the arm between steps) and costs a parse per
+//!   step; registers 24–47 are the ones UR reserves for external RTDE clients.
 //! - **Checks** before every move: a fresh state (at most 100 ms old), robot mode RUNNING,
 //!   safety mode NORMAL. A stalled stream, a dropped connection, a protective stop or an
 //!   emergency stop during a move ends it with an error naming what happened; the driver then
@@ -35,19 +39,24 @@ use crate::server::lock;
 
 /// The motion program the backend uploads.
 pub const SERVO_PROGRAM: &str = "def urdraw_servo():
-  write_output_integer_register(24, read_input_integer_register(24))
-  done = read_input_integer_register(24)
+  write_output_integer_register(24, 0)
+  write_output_integer_register(25, 0)
+  done = 0
   while True:
-    seq = read_input_integer_register(24)
-    if seq != done:
-      q = [read_input_float_register(24), read_input_float_register(25), read_input_float_register(26), read_input_float_register(27), read_input_float_register(28), read_input_float_register(29)]
-      t = read_input_float_register(30)
-      if read_input_integer_register(25) == 1:
+    next = done + 1
+    slot = next % 2
+    if read_input_integer_register(24 + 2 * slot) == next:
+      b = 24 + 7 * slot
+      q = [read_input_float_register(b), read_input_float_register(b + 1), read_input_float_register(b + 2), read_input_float_register(b + 3), read_input_float_register(b + 4), read_input_float_register(b + 5)]
+      t = read_input_float_register(b + 6)
+      kind = read_input_integer_register(25 + 2 * slot)
+      write_output_integer_register(25, next)
+      if kind == 1:
         movej(q, t=t)
       else:
         servoj(q, t=t)
       end
-      done = seq
+      done = next
       write_output_integer_register(24, done)
     else:
       sync()
@@ -96,7 +105,10 @@ struct Sample {
     robot_mode: i32,
     safety_mode: i32,
     runtime_state: u32,
+    /// The last target the program finished.
     ack: i32,
+    /// The last target the program took from the registers (they are free again).
+    picked: i32,
 }
 
 /// The newest state, and the states recorded since the last drain.
@@ -122,9 +134,12 @@ pub struct UrBackend {
     stop_reader: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
     inputs: RtdeClient,
-    recipe: u8,
+    /// The input recipes of the two target slots (sequence numbers alternate between them).
+    recipes: [u8; 2],
     secondary: TcpStream,
     seq: i32,
+    /// The target of a servo step the controller has not finished yet.
+    commanded: Option<JointVector>,
     t0: f64,
     /// What the controller said about itself.
     pub info: ControllerInfo,
@@ -207,21 +222,21 @@ impl UrBackend {
                 "runtime_state",
                 "speed_scaling",
                 "output_int_register_24",
+                "output_int_register_25",
             ],
         )?;
         outputs.start()?;
         let mut inputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
-        let (recipe, _) = inputs.setup_inputs(&[
-            "input_int_register_24",
-            "input_int_register_25",
-            "input_double_register_24",
-            "input_double_register_25",
-            "input_double_register_26",
-            "input_double_register_27",
-            "input_double_register_28",
-            "input_double_register_29",
-            "input_double_register_30",
-        ])?;
+        let mut recipes = [0u8; 2];
+        for (slot, recipe) in recipes.iter_mut().enumerate() {
+            let names: Vec<String> = [24 + 2 * slot, 25 + 2 * slot]
+                .iter()
+                .map(|i| format!("input_int_register_{i}"))
+                .chain((0..7).map(|k| format!("input_double_register_{}", 24 + 7 * slot + k)))
+                .collect();
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            *recipe = inputs.setup_inputs(&names)?.0;
+        }
         let latest = Arc::new(Mutex::new(Latest::default()));
         let stop_reader = Arc::new(AtomicBool::new(false));
         let reader = {
@@ -234,18 +249,45 @@ impl UrBackend {
             stop_reader,
             reader: Some(reader),
             inputs,
-            recipe,
+            recipes,
             secondary,
             seq: 0,
+            commanded: None,
             t0: 0.0,
             info,
         };
         let first = backend.wait_state(Duration::from_secs(2))?;
         backend.t0 = first.t;
-        backend.seq = 0;
-        backend.upload(SERVO_PROGRAM)?;
-        backend.wait_playing()?;
+        backend.start_program()?;
         Ok(backend)
+    }
+
+    /// Clears both target slots, then (re)starts the motion program; sequence numbers restart.
+    fn start_program(&mut self) -> Result<(), UrError> {
+        for slot in 0..2 {
+            self.write_slot(slot, -1, false, &JointVector::zeros(), 0.0)?;
+        }
+        self.seq = 0;
+        self.commanded = None;
+        std::thread::sleep(Duration::from_millis(20));
+        self.upload(SERVO_PROGRAM)?;
+        self.wait_playing()?;
+        // The program has reset its acknowledgements to 0.
+        self.wait_for(|s| s.ack == 0 && s.picked == 0, Duration::from_secs(2), 0.0)
+    }
+
+    fn write_slot(
+        &mut self,
+        slot: usize,
+        seq: i32,
+        movej: bool,
+        q: &JointVector,
+        duration_secs: f64,
+    ) -> Result<(), UrError> {
+        let mut values = vec![Value::Int32(seq), Value::Int32(i32::from(movej))];
+        values.extend(q.iter().map(|v| Value::Double(*v)));
+        values.push(Value::Double(duration_secs));
+        Ok(self.inputs.send_inputs(self.recipes[slot], &values)?)
     }
 
     fn upload(&mut self, program: &str) -> Result<(), UrError> {
@@ -300,6 +342,30 @@ impl UrBackend {
             });
         }
         Ok(v)
+    }
+
+    /// Waits (checking freshness and the robot's state) until `done` holds for the newest
+    /// sample, at most `limit`.
+    fn wait_for(
+        &self,
+        done: impl Fn(&Sample) -> bool,
+        limit: Duration,
+        duration_secs: f64,
+    ) -> Result<(), UrError> {
+        let start = Instant::now();
+        loop {
+            if done(&self.fresh()?) {
+                return Ok(());
+            }
+            self.ready()?;
+            if start.elapsed() > limit {
+                return Err(UrError::Robot(format!(
+                    "the controller did not finish a {duration_secs:.3} s move within {:.1} s",
+                    limit.as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
     }
 
     fn ready(&self) -> Result<(), UrError> {
@@ -376,6 +442,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     Some(Value::Int32(sm)),
                     Some(Value::Uint32(rs)),
                     Some(Value::Int32(ack)),
+                    Some(Value::Int32(picked)),
                 ) = (
                     values.first(),
                     values.get(1),
@@ -383,6 +450,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     values.get(4),
                     values.get(5),
                     values.get(7),
+                    values.get(8),
                 )
                 else {
                     lock(&latest).closed = Some("unexpected data package".into());
@@ -398,6 +466,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     safety_mode: *sm,
                     runtime_state: *rs,
                     ack: *ack,
+                    picked: *picked,
                 });
                 l.recorded.push(RobotState { t_secs: *t, q });
             }
@@ -412,42 +481,55 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
 impl RobotBackend for UrBackend {
     type Error = UrError;
 
+    /// The measured joints, or, while a servo step is still under way, its target: the
+    /// control loop computes its next step from where the arm is being sent, as the
+    /// simulator's does; the measured states are still recorded and checked.
     fn read_joints(&mut self) -> Result<JointVector, UrError> {
-        Ok(self.fresh()?.q)
+        let sample = self.fresh()?;
+        match self.commanded {
+            Some(q) if sample.ack != self.seq => Ok(q),
+            _ => {
+                self.commanded = None;
+                Ok(sample.q)
+            }
+        }
     }
 
+    /// Servo steps (≤ 50 ms) are pipelined two deep: target `n` goes to slot `n % 2` as soon
+    /// as the controller has taken target `n − 2` from it, so that `servoj` runs back to back
+    /// at the control rate. Longer moves (`movej`) drain the pipeline and wait until done.
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
         self.ready()?;
-        self.seq = self.seq.wrapping_add(1);
-        let kind = i32::from(duration_secs > 0.05);
-        let mut values = vec![Value::Int32(self.seq), Value::Int32(kind)];
-        values.extend(q.iter().map(|v| Value::Double(*v)));
-        values.push(Value::Double(duration_secs));
-        self.inputs.send_inputs(self.recipe, &values)?;
-        let start = Instant::now();
+        let servo = duration_secs <= 0.05;
+        let previous = self.seq;
         let limit = Duration::from_secs_f64(duration_secs * 3.0 + 1.0);
-        loop {
-            if self.fresh()?.ack == self.seq {
-                return Ok(());
-            }
-            self.ready()?;
-            if start.elapsed() > limit {
-                return Err(UrError::Robot(format!(
-                    "the controller did not finish a {duration_secs:.3} s move within {:.1} s",
-                    limit.as_secs_f64()
-                )));
-            }
-            std::thread::sleep(Duration::from_micros(500));
+        if servo {
+            self.wait_for(|s| s.picked >= previous - 1, limit, duration_secs)?;
+        } else {
+            self.wait_for(|s| s.ack == previous, limit, duration_secs)?;
         }
+        self.seq += 1;
+        let seq = self.seq;
+        self.write_slot((seq % 2) as usize, seq, !servo, q, duration_secs)?;
+        if servo {
+            self.commanded = Some(*q);
+            return Ok(());
+        }
+        self.commanded = None;
+        self.wait_for(|s| s.ack == seq, limit, duration_secs)
+    }
+
+    fn settle(&mut self) -> Result<(), UrError> {
+        let seq = self.seq;
+        self.wait_for(|s| s.ack == seq, Duration::from_secs(2), 0.0)?;
+        self.commanded = None;
+        Ok(())
     }
 
     fn set_mode(&mut self, mode: Mode) -> Result<(), UrError> {
         match mode {
             Mode::FreeDrive => self.upload(TEACH_PROGRAM),
-            Mode::Program => {
-                self.upload(SERVO_PROGRAM)?;
-                self.wait_playing()
-            }
+            Mode::Program => self.start_program(),
         }
     }
 
