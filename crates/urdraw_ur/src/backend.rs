@@ -5,12 +5,12 @@
 //!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24`, read by a
 //!   thread that keeps the newest package and every state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
-//!   takes its targets from RTDE input registers in two alternating slots — slot `n % 2`
+//!   takes its targets from RTDE input registers in three rotating slots — slot `n % 3`
 //!   holds target `n`: `input_int_register_24 + 2·slot` its sequence number, `25 + 2·slot` its
 //!   kind (0 `servoj`, 1 `movej`), `input_double_register_24 + 7·slot` … `+ 6` the joints
 //!   and the duration — and reports in `output_int_register_25` the target it took and in
-//!   `_24` the one it finished. Servo steps are pipelined two deep (the next target is
-//!   written while the current one runs), so `servoj` runs back to back at the control rate;
+//!   `_24` the one it finished. Servo steps are pipelined three deep (the next two targets
+//!   are written while the current one runs), so `servoj` runs back to back at the control rate;
 //!   `movej` drains the pipeline and waits; [`RobotBackend::settle`] waits for the queue at
 //!   every waypoint. Registers rather than streamed script lines, because a new script line
 //!   replaces the running program (stopping the arm between steps) and costs a parse per
@@ -37,6 +37,9 @@ use crate::primary::{self, Primary};
 use crate::rtde::Value;
 use crate::server::lock;
 
+/// Target slots: servo steps are queued up to this deep.
+const SLOTS: usize = 3;
+
 /// The motion program the backend uploads.
 pub const SERVO_PROGRAM: &str = "def urdraw_servo():
   write_output_integer_register(24, 0)
@@ -44,7 +47,7 @@ pub const SERVO_PROGRAM: &str = "def urdraw_servo():
   done = 0
   while True:
     next = done + 1
-    slot = next % 2
+    slot = next % 3
     if read_input_integer_register(24 + 2 * slot) == next:
       b = 24 + 7 * slot
       q = [read_input_float_register(b), read_input_float_register(b + 1), read_input_float_register(b + 2), read_input_float_register(b + 3), read_input_float_register(b + 4), read_input_float_register(b + 5)]
@@ -134,8 +137,8 @@ pub struct UrBackend {
     stop_reader: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
     inputs: RtdeClient,
-    /// The input recipes of the two target slots (sequence numbers alternate between them).
-    recipes: [u8; 2],
+    /// The input recipes of the target slots (sequence numbers rotate through them).
+    recipes: [u8; SLOTS],
     secondary: TcpStream,
     seq: i32,
     /// The target of a servo step the controller has not finished yet.
@@ -227,7 +230,7 @@ impl UrBackend {
         )?;
         outputs.start()?;
         let mut inputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
-        let mut recipes = [0u8; 2];
+        let mut recipes = [0u8; SLOTS];
         for (slot, recipe) in recipes.iter_mut().enumerate() {
             let names: Vec<String> = [24 + 2 * slot, 25 + 2 * slot]
                 .iter()
@@ -264,7 +267,7 @@ impl UrBackend {
 
     /// Clears both target slots, then (re)starts the motion program; sequence numbers restart.
     fn start_program(&mut self) -> Result<(), UrError> {
-        for slot in 0..2 {
+        for slot in 0..SLOTS {
             self.write_slot(slot, -1, false, &JointVector::zeros(), 0.0)?;
         }
         self.seq = 0;
@@ -495,8 +498,8 @@ impl RobotBackend for UrBackend {
         }
     }
 
-    /// Servo steps (≤ 50 ms) are pipelined two deep: target `n` goes to slot `n % 2` as soon
-    /// as the controller has taken target `n − 2` from it, so that `servoj` runs back to back
+    /// Servo steps (≤ 50 ms) are pipelined three deep: target `n` goes to slot `n % 3` as
+    /// soon as the controller has taken target `n − 3` from it, so that `servoj` runs back to back
     /// at the control rate. Longer moves (`movej`) drain the pipeline and wait until done.
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
         self.ready()?;
@@ -504,13 +507,17 @@ impl RobotBackend for UrBackend {
         let previous = self.seq;
         let limit = Duration::from_secs_f64(duration_secs * 3.0 + 1.0);
         if servo {
-            self.wait_for(|s| s.picked >= previous - 1, limit, duration_secs)?;
+            self.wait_for(
+                |s| s.picked >= previous - (SLOTS as i32 - 1),
+                limit,
+                duration_secs,
+            )?;
         } else {
             self.wait_for(|s| s.ack == previous, limit, duration_secs)?;
         }
         self.seq += 1;
         let seq = self.seq;
-        self.write_slot((seq % 2) as usize, seq, !servo, q, duration_secs)?;
+        self.write_slot((seq % SLOTS as i32) as usize, seq, !servo, q, duration_secs)?;
         if servo {
             self.commanded = Some(*q);
             return Ok(());

@@ -294,12 +294,15 @@ impl Runner {
         }
         let scaled = duration / scaling;
         let steps = (scaled / period).round().max(1.0) as u64;
-        let start = Instant::now();
+        // Steps land on the controller's tick grid (boot + n·period), so back-to-back servoj
+        // calls run one per control cycle with no drift.
+        let boot = lock(&self.shared.state).boot;
+        let first_tick = (boot.elapsed().as_secs_f64() / period).floor() + 1.0;
         for k in 1..=steps {
             if !self.hold_while_paused() {
                 return Ok(());
             }
-            let due = start + Duration::from_secs_f64(period * k as f64);
+            let due = boot + Duration::from_secs_f64(period * (first_tick + (k - 1) as f64));
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }

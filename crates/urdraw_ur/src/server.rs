@@ -445,7 +445,15 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
             {
                 Ok(()) => {
                     if connection.started && !was_started {
-                        next_due = Instant::now();
+                        // Publish half-way through a control cycle, as a controller publishes
+                        // after its update: every package shows the cycle's finished motion.
+                        let boot = lock(&shared.state).boot;
+                        let period = shared.config.period_secs();
+                        let tick = (boot.elapsed().as_secs_f64() / period).floor() + 1.0;
+                        // Connections are staggered within the middle of the cycle so that
+                        // they do not all wake at once.
+                        let phase = 0.3 + 0.4 * ((connection.id as f64 * 0.618_034) % 1.0);
+                        next_due = boot + Duration::from_secs_f64((tick + phase) * period);
                     }
                 }
                 Err(e) => {
