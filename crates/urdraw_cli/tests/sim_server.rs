@@ -632,3 +632,77 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
     assert!(pic["runs"][0]["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint() {
+    // The controller's own safety box is stricter than urdraw's cell: the wrist crosses its
+    // x_min face part-way along the bar (at about table x = -0.44 m), so the controller
+    // protective-stops mid-stroke while urdraw's own checks still pass.
+    let host = "127.0.0.20";
+    let _server = start_at(
+        host,
+        "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626",
+        &["--safety-box=-0.42,-0.2,0,0.14,0.8,1.0"],
+    );
+    let robot = format!("ur://{host}");
+    let dir = std::env::temp_dir().join(format!("urdraw-pstop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "draw",
+            "t",
+            "--robot",
+            &robot,
+            "--power-on",
+            "--method",
+            "ik",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("waypoint end"), "{stderr}");
+    assert!(stderr.contains("protective stop"), "{stderr}");
+    // The controller's reason, from its secondary-interface message.
+    assert!(stderr.contains("face x_min"), "{stderr}");
+    let events = run_json_lines(&dir.join("ik").join("run.jsonl"));
+    let last = events.last().unwrap();
+    assert_eq!(last["event"], "error", "run.jsonl ends with the error");
+    assert!(
+        last["message"]
+            .as_str()
+            .unwrap()
+            .contains("protective stop"),
+        "{last}"
+    );
+    // The arm moved part of the way along the bar before the stop, and no waypoint after
+    // `start` was recorded as reached.
+    let moved = events.iter().filter(|e| e["event"] == "state").count();
+    assert!(moved > 10, "only {moved} states before the stop");
+    let reached: Vec<&str> = events
+        .iter()
+        .filter(|e| e["event"] == "waypoint")
+        .filter_map(|e| e["name"].as_str())
+        .collect();
+    assert_eq!(reached, ["start"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sim_server_rejects_an_inverted_safety_box() {
+    let out = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args([
+            "sim-server",
+            "--host",
+            "127.0.0.21",
+            "--safety-box=0.1,-0.2,0,-0.1,0.8,1.0",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("--safety-box"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+}

@@ -120,6 +120,9 @@ struct Latest {
     values: Option<Sample>,
     recorded: Vec<RobotState>,
     closed: Option<String>,
+    /// The controller's newest text or runtime-exception message on the secondary interface
+    /// (a simulated controller says there why it protective-stopped).
+    controller_message: Option<String>,
 }
 
 /// What the controller reported on connect.
@@ -136,6 +139,7 @@ pub struct UrBackend {
     latest: Arc<Mutex<Latest>>,
     stop_reader: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
+    messages: Option<JoinHandle<()>>,
     inputs: RtdeClient,
     /// The input recipes of the target slots (sequence numbers rotate through them).
     recipes: [u8; SLOTS],
@@ -210,7 +214,7 @@ impl UrBackend {
         }
         // Secondary: version and kinematics.
         let mut secondary = connect(at(30002), "secondary")?;
-        let info = read_info(&mut secondary)?;
+        let (info, unread) = read_info(&mut secondary)?;
         // RTDE: the state stream, and a second connection for the inputs.
         let mut outputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
         let hz = if info.version[0] <= 3 { 125.0 } else { 500.0 };
@@ -247,10 +251,19 @@ impl UrBackend {
             let stop = Arc::clone(&stop_reader);
             std::thread::spawn(move || read_states(outputs, latest, stop))
         };
+        let messages = {
+            let latest = Arc::clone(&latest);
+            let stop = Arc::clone(&stop_reader);
+            let stream = secondary
+                .try_clone()
+                .map_err(|e| UrError::Robot(format!("secondary: {e}")))?;
+            std::thread::spawn(move || read_messages(stream, unread, latest, stop))
+        };
         let mut backend = UrBackend {
             latest,
             stop_reader,
             reader: Some(reader),
+            messages: Some(messages),
             inputs,
             recipes,
             secondary,
@@ -383,7 +396,22 @@ impl UrBackend {
                 6 | 7 => "an emergency stop".to_string(),
                 other => format!("safety mode {other}"),
             };
-            return Err(UrError::Robot(format!("the controller reports {what}")));
+            // The controller says why on the secondary interface, maybe just after the state
+            // changed: give the message 100 ms to arrive.
+            let deadline = Instant::now() + Duration::from_millis(100);
+            let said = loop {
+                let m = lock(&self.latest).controller_message.clone();
+                if m.is_some() || Instant::now() > deadline {
+                    break m;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            };
+            let said = said
+                .map(|m| format!(" (its last message: {m})"))
+                .unwrap_or_default();
+            return Err(UrError::Robot(format!(
+                "the controller reports {what}{said}"
+            )));
         }
         if robot_mode != 7 {
             return Err(UrError::Robot(format!(
@@ -394,7 +422,9 @@ impl UrBackend {
     }
 }
 
-fn read_info(secondary: &mut TcpStream) -> Result<ControllerInfo, UrError> {
+/// The VERSION and kinematics messages, and the bytes read past them (the start of the next
+/// package, for [`read_messages`]).
+fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrError> {
     let mut buffer = Vec::new();
     let mut version = None;
     let mut dh = None;
@@ -425,13 +455,56 @@ fn read_info(secondary: &mut TcpStream) -> Result<ControllerInfo, UrError> {
             }
         }
     }
-    // Later messages are not read: keep the socket from filling.
-    let _ = secondary.set_nonblocking(true);
-    Ok(ControllerInfo {
+    let info = ControllerInfo {
         version: version
             .ok_or_else(|| UrError::Robot("the controller sent no VERSION message".into()))?,
         dh,
-    })
+    };
+    Ok((info, buffer))
+}
+
+/// Reads the secondary interface until `stop` or the connection closes, so its socket never
+/// fills, keeping the newest text or runtime-exception message.
+fn read_messages(
+    mut secondary: TcpStream,
+    mut buffer: Vec<u8>,
+    latest: Arc<Mutex<Latest>>,
+    stop: Arc<AtomicBool>,
+) {
+    let _ = secondary.set_read_timeout(Some(Duration::from_millis(100)));
+    let mut chunk = [0u8; 8192];
+    while !stop.load(Ordering::Relaxed) {
+        let n = match secondary.read(&mut chunk) {
+            Ok(0) => return,
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                continue;
+            }
+            Err(_) => return,
+        };
+        buffer.extend_from_slice(&chunk[..n]);
+        loop {
+            match primary::frame_size(&buffer) {
+                Some(Ok(size)) if buffer.len() >= size => {
+                    let p: Vec<u8> = buffer.drain(..size).collect();
+                    match primary::decode(&p) {
+                        Some(Primary::Text(m)) | Some(Primary::RuntimeException(_, _, m)) => {
+                            lock(&latest).controller_message = Some(m);
+                        }
+                        _ => {}
+                    }
+                }
+                Some(Ok(_)) | None => break,
+                // A malformed frame: nothing after it can be trusted.
+                Some(Err(_)) => return,
+            }
+        }
+    }
 }
 
 fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<AtomicBool>) {
@@ -565,6 +638,9 @@ impl Drop for UrBackend {
     fn drop(&mut self) {
         self.stop_reader.store(true, Ordering::Relaxed);
         if let Some(r) = self.reader.take() {
+            let _ = r.join();
+        }
+        if let Some(r) = self.messages.take() {
             let _ = r.join();
         }
     }

@@ -133,6 +133,9 @@ pub struct ControllerState {
     pub version: [u32; 4],
     /// Free-drive / teach mode is on.
     pub free_drive: bool,
+    /// The controller's own safety box in `table` (min, max), m; `None` is SPEC §5's default
+    /// cell. A controller may be configured stricter than urdraw's cell.
+    pub safety_box_in_table_m: Option<([f64; 3], [f64; 3])>,
 }
 
 impl ControllerState {
@@ -164,6 +167,7 @@ impl ControllerState {
             output_double: [0.0; 48],
             version,
             free_drive: false,
+            safety_box_in_table_m: None,
         }
     }
 

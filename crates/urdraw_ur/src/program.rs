@@ -146,9 +146,17 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
     if !program.secondary {
         lock(&shared.state).program = ProgramState::Playing;
     }
-    let model = lock(&shared.state).model.clone();
+    let (model, safety_box) = {
+        let s = lock(&shared.state);
+        (s.model.clone(), s.safety_box_in_table_m)
+    };
+    let mut config = SafetyConfig::default_for(&model);
+    if let Some((lo, hi)) = safety_box {
+        config.box_min_in_table_m = lo.into();
+        config.box_max_in_table_m = hi.into();
+    }
     let mut runner = Runner {
-        safety: Safety::new(SafetyConfig::default_for(&model)),
+        safety: Safety::new(config),
         shared: Arc::clone(&shared),
         stop: Arc::clone(&stop),
         secondary: program.secondary,

@@ -25,6 +25,13 @@ pub struct SimServerArgs {
     /// A CB3 controller: 125 Hz control rate (default e-Series, 500 Hz).
     #[arg(long)]
     pub cb3: bool,
+    /// The controller's safety box in table coordinates, m (default SPEC §5's cell).
+    #[arg(
+        long,
+        value_name = "MINX,MINY,MINZ,MAXX,MAXY,MAXZ",
+        allow_hyphen_values = true
+    )]
+    pub safety_box: Option<String>,
     #[command(flatten)]
     pub robot: RobotArgs,
 }
@@ -52,7 +59,14 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         None => urdraw_control::task_t::default_start_joints(),
     };
     let version = parse_version(&args.controller_version)?;
-    let state = ControllerState::new(robot.model.clone(), robot.tool0_from_tcp, q, version);
+    let mut state = ControllerState::new(robot.model.clone(), robot.tool0_from_tcp, q, version);
+    if let Some(text) = &args.safety_box {
+        let v = crate::args::parse_exact::<6>(text, "--safety-box")?;
+        if !(v[0] < v[3] && v[1] < v[4] && v[2] < v[5]) {
+            bail!("--safety-box: each minimum must be below its maximum, got {text}");
+        }
+        state.safety_box_in_table_m = Some(([v[0], v[1], v[2]], [v[3], v[4], v[5]]));
+    }
     let config = ServerConfig {
         host: args.host,
         cb3: args.cb3,
