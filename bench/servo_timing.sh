@@ -23,4 +23,20 @@ def dist(name, times):
 states = [(e["t"], e["q"]) for e in ev if e["event"] == "state"]
 dist("executed", [states[i][0] for i in range(1, len(states)) if states[i][1] != states[i - 1][1]])
 dist("sent", [e["t"] for e in ev if e["event"] == "command"])
+# Within legs: drop the intervals that contain a waypoint (the settle between strokes), and
+# count catch-ups (a 4 ms interval followed by a 0 ms one: the server's tick ran late and then
+# executed two steps at once, a scheduling delay in the server rather than a starved stream).
+import bisect
+waypoints = sorted(e["t"] for e in ev if e["event"] == "waypoint")
+changed = [states[i][0] for i in range(1, len(states)) if states[i][1] != states[i - 1][1]]
+inside = [(a, b) for a, b in zip(changed, changed[1:])
+          if bisect.bisect_left(waypoints, a - 1e-9) == bisect.bisect_left(waypoints, b + 1e-9)]
+d = [round(b - a, 4) for a, b in inside]
+n = len(d)
+late = sum(1 for x in d if x > 0.0021)
+catch_up = sum(1 for x, y in zip(d, d[1:]) if x > 0.0021 and y < 0.0019)
+ds = sorted(d)
+print(f"executed within legs: {n} intervals, p99 {ds[int(n*.99)]*1e3:.1f} ms; "
+      f"exactly one period: {sum(1 for x in d if abs(x - 0.002) < 1e-6) / n:.1%}; "
+      f"{late} late, of which {catch_up} caught up by the server in the next tick")
 PY
