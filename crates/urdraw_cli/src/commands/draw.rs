@@ -996,47 +996,38 @@ fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
 }
 
 fn print_t_tables(reports: &[(RunReport, usize)], plan: &Plan) {
+    print_waypoint_table(reports, plan, ["d_SO3", "d_R3 m"], |wr| match wr {
+        Some(wr) if wr.reached => format!(" {:>11.2e} {:>11.2e}", wr.d_so3, wr.d_r3_m),
+        Some(_) => format!(" {:>11} {:>11}", "failed", ""),
+        None => format!(" {:>11} {:>11}", "-", "-"),
+    });
+    print_waypoint_table(reports, plan, ["iter", "time s"], |wr| match wr {
+        Some(wr) => format!(" {:>11} {:>11.3}", wr.iterations, wr.time_secs),
+        None => format!(" {:>11} {:>11}", "-", "-"),
+    });
+}
+
+/// One row per waypoint, two columns per method (`columns`, each prefixed with the method).
+fn print_waypoint_table(
+    reports: &[(RunReport, usize)],
+    plan: &Plan,
+    columns: [&str; 2],
+    cells: impl Fn(Option<&driver::WaypointReport>) -> String,
+) {
     let mut header = format!("{:<16}", "waypoint");
     for (r, _) in reports {
         let m = r.method.name().to_uppercase();
         header.push_str(&format!(
             " {:>11} {:>11}",
-            format!("{m} d_SO3"),
-            format!("{m} d_R3 m")
+            format!("{m} {}", columns[0]),
+            format!("{m} {}", columns[1])
         ));
     }
     println!("{header}");
     for (i, w) in plan.waypoints.iter().enumerate() {
         let mut row = format!("{:<16}", w.name);
         for (r, _) in reports {
-            match r.waypoints.get(i) {
-                Some(wr) if wr.reached => {
-                    row.push_str(&format!(" {:>11.2e} {:>11.2e}", wr.d_so3, wr.d_r3_m))
-                }
-                Some(_) => row.push_str(&format!(" {:>11} {:>11}", "failed", "")),
-                None => row.push_str(&format!(" {:>11} {:>11}", "-", "-")),
-            }
-        }
-        println!("{row}");
-    }
-    println!();
-    let mut header = format!("{:<16}", "waypoint");
-    for (r, _) in reports {
-        let m = r.method.name().to_uppercase();
-        header.push_str(&format!(
-            " {:>11} {:>11}",
-            format!("{m} iter"),
-            format!("{m} time s")
-        ));
-    }
-    println!("{header}");
-    for (i, w) in plan.waypoints.iter().enumerate() {
-        let mut row = format!("{:<16}", w.name);
-        for (r, _) in reports {
-            match r.waypoints.get(i) {
-                Some(wr) => row.push_str(&format!(" {:>11} {:>11.3}", wr.iterations, wr.time_secs)),
-                None => row.push_str(&format!(" {:>11} {:>11}", "-", "-")),
-            }
+            row.push_str(&cells(r.waypoints.get(i)));
         }
         println!("{row}");
     }
