@@ -1,8 +1,11 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
+use urdraw_control::plan::distance_to_segment_m;
+use urdraw_control::task_t::WAYPOINT_NAMES;
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, Vec3, fk};
+use urdraw_path::drawing::segment_distance;
 
 use crate::kin::urdraw;
 
@@ -12,7 +15,7 @@ fn out_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn read_jsonl(path: &Path) -> Vec<Value> {
+pub fn read_jsonl(path: &Path) -> Vec<Value> {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .lines()
@@ -28,35 +31,6 @@ fn xyz(v: &Value) -> Vec3 {
         .map(|x| x.as_f64().unwrap())
         .collect();
     Vec3::new(a[0], a[1], a[2])
-}
-
-fn distance_to_segment(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
-    let ab = b - a;
-    let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-    (p - (a + ab * s)).norm()
-}
-
-/// Polylines of `class="ink"` in a drawing.svg, board millimetres.
-fn ink_polylines(svg: &str) -> Vec<Vec<[f64; 2]>> {
-    svg.lines()
-        .filter(|l| l.contains("class=\"ink\""))
-        .map(|l| {
-            let points = l
-                .split("points=\"")
-                .nth(1)
-                .unwrap()
-                .split('"')
-                .next()
-                .unwrap();
-            points
-                .split(' ')
-                .map(|p| {
-                    let mut it = p.split(',').map(|x| x.parse::<f64>().unwrap());
-                    [it.next().unwrap(), it.next().unwrap()]
-                })
-                .collect()
-        })
-        .collect()
 }
 
 #[test]
@@ -76,14 +50,7 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for name in [
-        "start",
-        "end",
-        "middle_up",
-        "middle",
-        "vertical_end",
-        "vertical_end_up",
-    ] {
+    for name in WAYPOINT_NAMES {
         assert!(stdout.contains(name), "table lacks {name}:\n{stdout}");
     }
     assert!(
@@ -159,7 +126,7 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
                         let p =
                             fk::base_from_tcp(&model, &pen, &JointVector::from_column_slice(&q))
                                 .translation();
-                        worst = worst.max(distance_to_segment(&p, &a, &b));
+                        worst = worst.max(distance_to_segment_m(&p, &a, &b));
                     }
                 }
                 "command" => {
@@ -182,16 +149,10 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
 
         // The ink: the two strokes of a T and nothing else.
         let svg = std::fs::read_to_string(dir.join(method).join("drawing.svg")).unwrap();
-        let ink = ink_polylines(&svg);
+        let ink = crate::drawings::polylines(&svg, "ink");
         assert_eq!(ink.len(), 2, "{method}: {} ink strokes", ink.len());
         let mm = |v: Vec3| [v.x * 1e3, v.y * 1e3];
-        let on = |p: &[f64; 2], (a, b): (Vec3, Vec3)| {
-            distance_to_segment(
-                &Vec3::new(p[0], p[1], 0.0),
-                &Vec3::new(mm(a)[0], mm(a)[1], 0.0),
-                &Vec3::new(mm(b)[0], mm(b)[1], 0.0),
-            )
-        };
+        let on = |p: &[f64; 2], (a, b): (Vec3, Vec3)| segment_distance(p, &mm(a), &mm(b));
         for (stroke, expected) in ink.iter().zip([bar, stem]) {
             for p in stroke {
                 assert!(

@@ -2,6 +2,8 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
+use urdraw_path::drawing::segment_distance;
+
 use crate::kin::urdraw;
 
 fn dir(name: &str) -> PathBuf {
@@ -33,26 +35,15 @@ pub fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
         .collect()
 }
 
-fn seg(p: &[f64; 2], a: &[f64; 2], b: &[f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
-}
-
 pub fn dist_to(p: &[f64; 2], lines: &[Vec<[f64; 2]>]) -> f64 {
     lines
         .iter()
         .flat_map(|l| {
             if l.len() == 1 {
-                vec![seg(p, &l[0], &l[0])]
+                vec![segment_distance(p, &l[0], &l[0])]
             } else {
                 l.windows(2)
-                    .map(|w| seg(p, &w[0], &w[1]))
+                    .map(|w| segment_distance(p, &w[0], &w[1]))
                     .collect::<Vec<_>>()
             }
         })

@@ -11,6 +11,7 @@ use serde_json::Value;
 use urdraw_ur::client::RtdeClient;
 use urdraw_ur::rtde;
 
+use crate::draw::read_jsonl;
 use crate::kin::urdraw;
 
 fn python() -> PathBuf {
@@ -59,6 +60,20 @@ fn start_at(host: &str, joints: &str, extra: &[&str]) -> Server {
         std::thread::sleep(Duration::from_millis(50));
     }
     Server(child)
+}
+
+/// `urdraw draw t` on the controller at `host`, powering it on, with `method`, into `out`.
+fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_urdraw"));
+    command.args([
+        "draw",
+        "t",
+        "--robot",
+        &format!("ur://{host}"),
+        "--power-on",
+    ]);
+    command.args(["--method", method, "--out", out.to_str().unwrap()]);
+    command
 }
 
 fn run_clients(host: &str) -> Value {
@@ -191,14 +206,6 @@ fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
     }
 }
 
-fn run_json_lines(path: &std::path::Path) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 #[test]
 fn draw_t_over_the_network_with_each_method() {
     let host = "127.0.0.13";
@@ -218,19 +225,10 @@ fn draw_t_over_the_network_with_each_method() {
         ("jt", vec!["--preset", "matlab"]),
     ] {
         let out_dir = dir.join(method);
-        let mut args = vec![
-            "draw",
-            "t",
-            "--robot",
-            &robot,
-            "--power-on",
-            "--method",
-            method,
-            "--out",
-            out_dir.to_str().unwrap(),
-        ];
-        args.extend(extra.iter().copied());
-        let out = urdraw(&args);
+        let out = draw_t_over(host, method, &out_dir)
+            .args(&extra)
+            .output()
+            .unwrap();
         assert!(
             out.status.success(),
             "{method}: {}",
@@ -263,7 +261,7 @@ fn draw_t_over_the_network_with_each_method() {
                 "{method}"
             );
         }
-        let events = run_json_lines(&out_dir.join(method).join("run.jsonl"));
+        let events = read_jsonl(&out_dir.join(method).join("run.jsonl"));
         assert!(events.iter().any(|e| e["event"] == "state"));
         assert!(events.iter().all(|e| e["event"] != "error"));
         // The ink from the controller's states matches the in-process simulator's within 1 mm.
@@ -306,21 +304,9 @@ fn draw_t_over_the_network_with_each_method() {
 fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
     let host = "127.0.0.14";
     let mut server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
-    let robot = format!("ur://{host}");
     let dir = std::env::temp_dir().join(format!("urdraw-kill-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .args([
-            "draw",
-            "t",
-            "--robot",
-            &robot,
-            "--power-on",
-            "--method",
-            "rr",
-            "--out",
-            dir.to_str().unwrap(),
-        ])
+    let mut child = draw_t_over(host, "rr", &dir)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -351,7 +337,7 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
         stderr.contains("waypoint end") || stderr.contains("waypoint middle"),
         "{stderr}"
     );
-    let events = run_json_lines(&dir.join("rr").join("run.jsonl"));
+    let events = read_jsonl(&dir.join("rr").join("run.jsonl"));
     assert_eq!(
         events.last().unwrap()["event"],
         "error",
@@ -464,22 +450,10 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     let host = "127.0.0.17";
     let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
     let mut server = start_at(host, start, &[]);
-    let robot = format!("ur://{host}");
     let base = std::env::temp_dir().join(format!("urdraw-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let (first, second) = (base.join("first"), base.join("second"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .args([
-            "draw",
-            "t",
-            "--robot",
-            &robot,
-            "--power-on",
-            "--method",
-            "rr",
-            "--out",
-            first.to_str().unwrap(),
-        ])
+    let mut child = draw_t_over(host, "rr", &first)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -502,7 +476,7 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     let _ = server.0.wait();
     assert!(!child.wait().unwrap().success());
     // The robot stays where it stopped: restart the controller there.
-    let events = run_json_lines(&log);
+    let events = read_jsonl(&log);
     let last = events.iter().rev().find(|e| e["event"] == "state").unwrap();
     let q: Vec<String> = last["q"]
         .as_array()
@@ -511,19 +485,10 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
         .map(|v| v.as_f64().unwrap().to_string())
         .collect();
     let _server = start_at(host, &q.join(","), &[]);
-    let out = urdraw(&[
-        "draw",
-        "t",
-        "--robot",
-        &robot,
-        "--power-on",
-        "--method",
-        "rr",
-        "--resume",
-        first.to_str().unwrap(),
-        "--out",
-        second.to_str().unwrap(),
-    ]);
+    let out = draw_t_over(host, "rr", &second)
+        .args(["--resume", first.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -644,30 +609,16 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
         "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626",
         &["--safety-box=-0.42,-0.2,0,0.14,0.8,1.0"],
     );
-    let robot = format!("ur://{host}");
     let dir = std::env::temp_dir().join(format!("urdraw-pstop-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .args([
-            "draw",
-            "t",
-            "--robot",
-            &robot,
-            "--power-on",
-            "--method",
-            "ik",
-            "--out",
-            dir.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = draw_t_over(host, "ik", &dir).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("waypoint end"), "{stderr}");
     assert!(stderr.contains("protective stop"), "{stderr}");
     // The controller's reason, from its secondary-interface message.
     assert!(stderr.contains("face x_min"), "{stderr}");
-    let events = run_json_lines(&dir.join("ik").join("run.jsonl"));
+    let events = read_jsonl(&dir.join("ik").join("run.jsonl"));
     let last = events.last().unwrap();
     assert_eq!(last["event"], "error", "run.jsonl ends with the error");
     assert!(
