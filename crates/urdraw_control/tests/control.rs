@@ -298,6 +298,7 @@ fn rr_near_a_singularity_damps_by_default_and_aborts_on_request() {
     ));
 }
 
+#[derive(Default)]
 struct Recorder {
     commands: usize,
     errors: Vec<String>,
@@ -355,11 +356,7 @@ fn the_default_t_is_drawn_straight_by_every_method() {
         let options = DriveOptions::new(method);
         driver::preflight(&ctx, &plan, &options, &task_t::default_start_joints()).unwrap();
         let mut robot = sim(&model, &plan);
-        let mut sink = Recorder {
-            commands: 0,
-            errors: vec![],
-            after_error_commands: 0,
-        };
+        let mut sink = Recorder::default();
         let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
         assert_eq!(report.status, RunStatus::Ok, "{method:?}");
         assert_eq!(report.waypoints.len(), 6);
@@ -393,11 +390,7 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
         ..DriveOptions::new(Method::Jt)
     };
     let mut robot = sim(&model, &plan);
-    let mut sink = Recorder {
-        commands: 0,
-        errors: vec![],
-        after_error_commands: 0,
-    };
+    let mut sink = Recorder::default();
     let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
     let RunStatus::Failed(message) = &report.status else {
         panic!("should fail")

@@ -443,11 +443,7 @@ fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrE
             ));
         }
         buffer.extend_from_slice(&chunk[..n]);
-        while let Some(Ok(size)) = primary::frame_size(&buffer) {
-            if buffer.len() < size {
-                break;
-            }
-            let p: Vec<u8> = buffer.drain(..size).collect();
+        while let Ok(Some(p)) = primary::take_package(&mut buffer) {
             match primary::decode(&p) {
                 Some(Primary::Version(v)) => version = Some(v),
                 Some(Primary::RobotState { dh: Some(d), .. }) => dh = Some(*d),
@@ -489,19 +485,16 @@ fn read_messages(
         };
         buffer.extend_from_slice(&chunk[..n]);
         loop {
-            match primary::frame_size(&buffer) {
-                Some(Ok(size)) if buffer.len() >= size => {
-                    let p: Vec<u8> = buffer.drain(..size).collect();
-                    match primary::decode(&p) {
-                        Some(Primary::Text(m)) | Some(Primary::RuntimeException(_, _, m)) => {
-                            lock(&latest).controller_message = Some(m);
-                        }
-                        _ => {}
+            match primary::take_package(&mut buffer) {
+                Ok(Some(p)) => {
+                    if let Some(Primary::Text(m) | Primary::RuntimeException(_, _, m)) =
+                        primary::decode(&p)
+                    {
+                        lock(&latest).controller_message = Some(m);
                     }
                 }
-                Some(Ok(_)) | None => break,
-                // A malformed frame: nothing after it can be trusted.
-                Some(Err(_)) => return,
+                Ok(None) => break,
+                Err(_) => return,
             }
         }
     }

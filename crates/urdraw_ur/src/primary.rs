@@ -225,6 +225,16 @@ pub fn frame_size(bytes: &[u8]) -> Option<Result<usize, String>> {
     })
 }
 
+/// Removes the first complete package from a receive buffer: `Ok(None)` until one has fully
+/// arrived, an error when its length is out of range (nothing after it can be trusted).
+pub fn take_package(buffer: &mut Vec<u8>) -> Result<Option<Vec<u8>>, String> {
+    match frame_size(buffer) {
+        Some(Ok(size)) if buffer.len() >= size => Ok(Some(buffer.drain(..size).collect())),
+        Some(Err(e)) => Err(e),
+        _ => Ok(None),
+    }
+}
+
 /// Decodes one complete primary package; `None` for malformed bytes.
 pub fn decode(bytes: &[u8]) -> Option<Primary> {
     let size = frame_size(bytes)?.ok()?;

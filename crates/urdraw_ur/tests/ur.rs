@@ -454,10 +454,7 @@ impl PrimaryClient {
     }
     fn next(&mut self) -> urdraw_ur::primary::Primary {
         loop {
-            if let Some(Ok(size)) = urdraw_ur::primary::frame_size(&self.buffer)
-                && self.buffer.len() >= size
-            {
-                let p: Vec<u8> = self.buffer.drain(..size).collect();
+            if let Some(p) = urdraw_ur::primary::take_package(&mut self.buffer).unwrap() {
                 return urdraw_ur::primary::decode(&p).expect("a well-formed package");
             }
             let mut chunk = [0u8; 4096];
