@@ -208,23 +208,18 @@ fn board_mm(board: &Pose<Base, Board>, p: &Vec3) -> [f64; 2] {
 /// The ink the pen left: board points (mm) of states within 0.5 mm of the board, split where
 /// the pen is lifted.
 fn ink(setup: &Setup, states: &[State]) -> svg::Lines {
-    let mut out: svg::Lines = Vec::new();
-    let mut down = false;
+    let board = urdraw_robot::Board {
+        base_from_board: setup.base_from_board,
+    };
+    let mut trace = urdraw_robot::InkTrace::new(board, urdraw_robot::DEFAULT_INK_DISTANCE_M);
     for s in states {
-        let p = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation();
-        let b = (setup.base_from_board.inverse() * Point::<Base>::new(p)).coords;
-        let now = b.z.abs() <= 0.0005;
-        if now {
-            if !down {
-                out.push(Vec::new());
-            }
-            if let Some(line) = out.last_mut() {
-                line.push([b.x * 1e3, b.y * 1e3]);
-            }
-        }
-        down = now;
+        trace.add(&fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin());
     }
-    out
+    trace
+        .into_lines()
+        .into_iter()
+        .map(|line| line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect())
+        .collect()
 }
 
 fn plan_points(summary: &Value) -> Vec<(Vec3, bool)> {

@@ -122,3 +122,54 @@ impl Board {
         self.base_from_board.inverse() * *p_in_base
     }
 }
+
+/// How close to the board the pen tip must be to leave ink, m.
+pub const DEFAULT_INK_DISTANCE_M: f64 = 0.0005;
+
+/// The ink a pen leaves on a board: the pen tip's successive positions within `distance_m`
+/// of it, as polylines in board coordinates (x, y), metres. A new polyline starts each time
+/// the pen comes down.
+#[derive(Clone, Debug)]
+pub struct InkTrace {
+    board: Board,
+    distance_m: f64,
+    down: bool,
+    lines: Vec<Vec<[f64; 2]>>,
+}
+
+impl InkTrace {
+    /// No ink yet on `board`.
+    pub fn new(board: Board, distance_m: f64) -> Self {
+        Self {
+            board,
+            distance_m,
+            down: false,
+            lines: Vec::new(),
+        }
+    }
+
+    /// The pen tip is now at `pen_in_base`.
+    pub fn add(&mut self, pen_in_base: &Point<Base>) {
+        let p = self.board.to_board(pen_in_base).coords;
+        let down = p.z.abs() <= self.distance_m;
+        if down {
+            if !self.down {
+                self.lines.push(Vec::new());
+            }
+            if let Some(line) = self.lines.last_mut() {
+                line.push([p.x, p.y]);
+            }
+        }
+        self.down = down;
+    }
+
+    /// The polylines so far.
+    pub fn lines(&self) -> &[Vec<[f64; 2]>] {
+        &self.lines
+    }
+
+    /// The polylines, taken.
+    pub fn into_lines(self) -> Vec<Vec<[f64; 2]>> {
+        self.lines
+    }
+}

@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
 
-use crate::{Board, Mode, RobotBackend, RobotState};
+use crate::{Board, DEFAULT_INK_DISTANCE_M, InkTrace, Mode, RobotBackend, RobotState};
 
 /// How the simulator behaves.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,7 +31,7 @@ impl Default for SimConfig {
             tick_secs: 0.002,
             realtime: false,
             board: None,
-            ink_distance_m: 0.0005,
+            ink_distance_m: DEFAULT_INK_DISTANCE_M,
         }
     }
 }
@@ -95,8 +95,8 @@ pub struct SimRobot {
     /// Time of the last move's end, s (may fall between ticks).
     t_secs: f64,
     states: Vec<RobotState>,
-    ink: Vec<Vec<[f64; 2]>>,
-    pen_down: bool,
+    /// The ink, when there is a board.
+    ink: Option<InkTrace>,
     wall_start: Instant,
 }
 
@@ -135,6 +135,9 @@ impl SimRobot {
             });
         }
         check_position(&model, &q0)?;
+        let ink = config
+            .board
+            .map(|board| InkTrace::new(board, config.ink_distance_m));
         let mut robot = Self {
             model,
             tool0_from_tcp,
@@ -144,8 +147,7 @@ impl SimRobot {
             tick: 0,
             t_secs: 0.0,
             states: Vec::new(),
-            ink: Vec::new(),
-            pen_down: false,
+            ink,
             wall_start: Instant::now(),
         };
         robot.record(0.0, q0);
@@ -159,24 +161,13 @@ impl SimRobot {
 
     /// The ink left on the board so far: polylines in board coordinates (x, y), metres.
     pub fn ink(&self) -> &[Vec<[f64; 2]>] {
-        &self.ink
+        self.ink.as_ref().map_or(&[], InkTrace::lines)
     }
 
     fn record(&mut self, t_secs: f64, q: JointVector) {
         self.states.push(RobotState { t_secs, q });
-        if let Some(board) = &self.config.board {
-            let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &q).origin();
-            let p = board.to_board(&pen).coords;
-            let down = p.z.abs() <= self.config.ink_distance_m;
-            if down {
-                if !self.pen_down {
-                    self.ink.push(Vec::new());
-                }
-                if let Some(line) = self.ink.last_mut() {
-                    line.push([p.x, p.y]);
-                }
-            }
-            self.pen_down = down;
+        if let Some(ink) = &mut self.ink {
+            ink.add(&fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &q).origin());
         }
     }
 }

@@ -224,9 +224,7 @@ pub fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
 pub struct InkTracker {
     model: urdraw_kin::DhModel,
     tcp: Pose<urdraw_kin::Tool0, Tcp>,
-    board: urdraw_robot::Board,
-    down: bool,
-    lines: Vec<Vec<[f64; 2]>>,
+    trace: urdraw_robot::InkTrace,
 }
 
 impl InkTracker {
@@ -234,24 +232,15 @@ impl InkTracker {
         Self {
             model: model.clone(),
             tcp: job.robot.tool0_from_tcp,
-            board: job.plan.board,
-            down: false,
-            lines: Vec::new(),
+            trace: urdraw_robot::InkTrace::new(
+                job.plan.board,
+                urdraw_robot::DEFAULT_INK_DISTANCE_M,
+            ),
         }
     }
     fn add(&mut self, q: &JointVector) {
-        let pen = fk::base_from_tcp(&self.model, &self.tcp, q).origin();
-        let p = self.board.to_board(&pen).coords;
-        let now = p.z.abs() <= 0.0005;
-        if now {
-            if !self.down {
-                self.lines.push(Vec::new());
-            }
-            if let Some(l) = self.lines.last_mut() {
-                l.push([p.x, p.y]);
-            }
-        }
-        self.down = now;
+        self.trace
+            .add(&fk::base_from_tcp(&self.model, &self.tcp, q).origin());
     }
 }
 
@@ -1224,7 +1213,11 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
                 move_to_start(backend, &ctx, o, &q_start, &plan.board)?;
                 sink.ink = Some(InkTracker::new(job, model));
                 let report = driver::run(backend, &ctx, plan, o, &mut sink);
-                let ink = sink.ink.take().map(|t| t.lines).unwrap_or_default();
+                let ink = sink
+                    .ink
+                    .take()
+                    .map(|t| t.trace.into_lines())
+                    .unwrap_or_default();
                 (report, ink)
             }
         };
