@@ -94,3 +94,20 @@ fn ink_is_left_only_near_the_board() {
     let p0 = fk::base_from_tcp(&ur5, &tool0_from_pen(), &start()).translation();
     assert!((first[0] - p0.x).abs() < 1e-12 && (first[1] - p0.y).abs() < 1e-12);
 }
+
+#[test]
+fn ink_trace_starts_a_line_each_time_the_pen_comes_down() {
+    use urdraw_kin::{Base, Point};
+    use urdraw_robot::{DEFAULT_INK_DISTANCE_M, InkTrace};
+    // A board 0.1 m up; the pen at heights 0.1004 (on), 0.1 (on), 0.12 (off), 0.0996 (on).
+    let mut trace = InkTrace::new(Board::horizontal(0.1), DEFAULT_INK_DISTANCE_M);
+    for (x, z) in [(0.0, 0.1004), (0.01, 0.1), (0.02, 0.12), (0.03, 0.0996)] {
+        trace.add(&Point::<Base>::xyz(x, 0.5, z));
+    }
+    let lines = trace.into_lines();
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert_eq!(lines[0].len(), 2);
+    assert!((lines[0][1][0] - 0.01).abs() < 1e-12 && (lines[0][1][1] - 0.5).abs() < 1e-12);
+    assert_eq!(lines[1].len(), 1);
+    assert!((lines[1][0][0] - 0.03).abs() < 1e-12);
+}
