@@ -100,9 +100,10 @@ pub struct ControllerState {
     pub q: JointVector,
     /// Joint speeds, rad/s.
     pub qd: JointVector,
-    /// When the controller "booted": the clock reads 50 s then (clients expect a booted
-    /// controller above 40 s) and advances in whole control periods.
-    pub boot: std::time::Instant,
+    /// Control ticks since the controller "booted". The controller clock reads 50 s at
+    /// boot (clients expect a booted controller above 40 s) and advances one period per
+    /// tick of the control loop ([`crate::clock`]).
+    pub ticks: u64,
     /// The control period, s (0.002 e-Series, 0.008 CB3).
     pub period_secs: f64,
     /// Robot mode.
@@ -151,7 +152,7 @@ impl ControllerState {
             tool0_from_tcp,
             q,
             qd: JointVector::zeros(),
-            boot: std::time::Instant::now(),
+            ticks: 0,
             period_secs: 0.002,
             robot_mode: RobotMode::PowerOff,
             safety_mode: SafetyMode::Normal,
@@ -171,10 +172,9 @@ impl ControllerState {
         }
     }
 
-    /// The controller clock, s: 50 s at boot, advancing in whole control periods.
+    /// The controller clock, s: 50 s at boot, advancing one period per control tick.
     pub fn timestamp_secs(&self) -> f64 {
-        let ticks = (self.boot.elapsed().as_secs_f64() / self.period_secs).floor();
-        50.0 + ticks * self.period_secs
+        50.0 + self.ticks as f64 * self.period_secs
     }
 
     fn tcp_pose(&self) -> [f64; 6] {

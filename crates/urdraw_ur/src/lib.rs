@@ -10,6 +10,8 @@
 //! - [`backend`]: the `ur://HOST` robot backend (RTDE state, motion through registers and a
 //!   small uploaded program, dashboard power-on, D-H read from the controller).
 //! - [`client`]: a small blocking RTDE client with the official client's strict checks.
+//! - [`clock`]: the virtual controller's control loop, which owns controller time: each tick
+//!   the running program takes its step, then the tick's state is published to RTDE.
 //! - [`primary`]: the primary/secondary packages (VERSION, ROBOT_STATE with robot mode,
 //!   joint, cartesian and kinematics data, KEY, runtime exceptions) and the 1,116-byte
 //!   realtime package, encoded and decoded.
@@ -41,6 +43,7 @@
 
 pub mod backend;
 pub mod client;
+pub mod clock;
 pub mod controller;
 pub mod primary;
 pub mod program;

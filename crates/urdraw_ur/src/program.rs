@@ -161,7 +161,11 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
         stop: Arc::clone(&stop),
         secondary: program.secondary,
     };
-    if let Err(e) = script::run(&program, &mut runner) {
+    // A `def` program moves with the control loop: it runs in the loop's ticks.
+    let slot = (!program.secondary).then(|| shared.clock.enter_program());
+    let outcome = script::run(&program, &mut runner);
+    drop(slot);
+    if let Err(e) = outcome {
         let t = now_ms(&shared);
         eprintln!("sim-server: program {} stopped: {e}", program.name);
         broadcast(
@@ -256,7 +260,18 @@ impl Runner {
         format!("protective stop: {reason}")
     }
 
-    /// Waits out a pause; false when the program must end.
+    /// Uses up one control tick: a `def` program ends its slice of the control loop's tick
+    /// and waits for the next one; a `sec` program (which cannot move) sleeps one period.
+    /// False when the program must end.
+    fn tick(&self) -> bool {
+        if self.secondary {
+            std::thread::sleep(Duration::from_secs_f64(self.period()));
+            return !self.should_stop();
+        }
+        self.shared.clock.next_tick(&|| self.should_stop()) && !self.should_stop()
+    }
+
+    /// Waits out a pause, tick by tick; false when the program must end.
     fn hold_while_paused(&self) -> bool {
         loop {
             if self.should_stop() {
@@ -265,7 +280,9 @@ impl Runner {
             if lock(&self.shared.state).program != ProgramState::Paused {
                 return true;
             }
-            std::thread::sleep(Duration::from_millis(2));
+            if !self.tick() {
+                return false;
+            }
         }
     }
 
@@ -302,17 +319,10 @@ impl Runner {
         }
         let scaled = duration / scaling;
         let steps = (scaled / period).round().max(1.0) as u64;
-        // Steps land on the controller's tick grid (boot + n·period), so back-to-back servoj
-        // calls run one per control cycle with no drift.
-        let boot = lock(&self.shared.state).boot;
-        let first_tick = (boot.elapsed().as_secs_f64() / period).floor() + 1.0;
+        // One step per control tick, so back-to-back servoj calls run one per cycle.
         for k in 1..=steps {
-            if !self.hold_while_paused() {
+            if !self.tick() || !self.hold_while_paused() {
                 return Ok(());
-            }
-            let due = boot + Duration::from_secs_f64(period * (first_tick + (k - 1) as f64));
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
             }
             let q = q0 + dq * (k as f64 / steps as f64);
             let (model, tcp) = {
@@ -330,7 +340,18 @@ impl Runner {
         Ok(())
     }
 
+    /// Sleeps `secs`: whole control ticks (at least one) in a `def` program, the host's clock
+    /// in a `sec` program.
     fn sleep(&self, secs: f64) {
+        if !self.secondary {
+            let ticks = (secs.max(0.0) / self.period() - 1e-9).ceil().max(1.0) as u64;
+            for _ in 0..ticks {
+                if !self.tick() {
+                    return;
+                }
+            }
+            return;
+        }
         let end = Instant::now() + Duration::from_secs_f64(secs.max(0.0));
         while Instant::now() < end && !self.should_stop() {
             std::thread::sleep(
@@ -420,7 +441,9 @@ impl Host for Runner {
             }
             "stopj" | "stopl" => lock(&self.shared.state).qd = JointVector::zeros(),
             "sleep" => self.sleep(number(args, kw, 0, "t", 0.0)?),
-            "sync" => self.sleep(period),
+            "sync" => {
+                self.tick();
+            }
             "textmsg" | "popup" => {
                 let text: Vec<String> = args.iter().map(|a| a.to_string()).collect();
                 let t = now_ms(&self.shared);

@@ -2,9 +2,10 @@
 //! [`ControllerState`], one thread per connection, `std::net` only.
 //!
 //! A malformed, truncated or oversized package closes that one connection with a log line on
-//! stderr; every other client keeps being served. Streaming never blocks the controller: a
-//! client that does not read loses packages (the newest is always sent), as on a real
-//! controller.
+//! stderr; every other client keeps being served. Streaming follows the control loop
+//! ([`crate::clock`]): each streaming connection sends the state of every tick its frequency
+//! selects, in order. It never blocks the controller: a client that does not read loses
+//! packages, as on a real controller.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
@@ -14,6 +15,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use crate::clock::{Clock, ClockStats};
 use crate::controller::{ControllerState, OutputVar, resolve};
 use crate::rtde::{self, DataType, Direction, Package};
 
@@ -76,6 +78,8 @@ pub(crate) struct Shared {
     pub(crate) program: Mutex<Option<(Arc<AtomicBool>, JoinHandle<()>)>>,
     pub(crate) stop: AtomicBool,
     pub(crate) config: ServerConfig,
+    /// The control loop's program hand-offs and published states.
+    pub(crate) clock: Clock,
     /// Input variables owned by a connection (`IN_USE` for the others).
     input_owners: Mutex<HashMap<String, u64>>,
     next_connection: AtomicU64,
@@ -101,18 +105,22 @@ impl SimServer {
     /// Binds the ports and starts serving `state`.
     pub fn start(mut state: ControllerState, config: ServerConfig) -> std::io::Result<SimServer> {
         state.period_secs = config.period_secs();
-        state.boot = Instant::now();
         let shared = Arc::new(Shared {
             state: Mutex::new(state),
             messages: Mutex::new(Vec::new()),
             program: Mutex::new(None),
             stop: AtomicBool::new(false),
             config: config.clone(),
+            clock: Clock::default(),
             input_owners: Mutex::new(HashMap::new()),
             next_connection: AtomicU64::new(1),
         });
         let mut threads = Vec::new();
         let mut addresses = Vec::new();
+        {
+            let shared = Arc::clone(&shared);
+            threads.push(std::thread::spawn(move || crate::clock::run(shared)));
+        }
         let p = config.ports;
         let kinds: [(&'static str, Serve, u16); 5] = [
             ("dashboard", serve_dashboard, p.dashboard),
@@ -140,6 +148,11 @@ impl SimServer {
     /// A copy of the controller's state now.
     pub fn state(&self) -> ControllerState {
         lock(&self.shared.state).clone()
+    }
+
+    /// What the control loop counted: late ticks it caught up, resyncs, program overruns.
+    pub fn clock_stats(&self) -> ClockStats {
+        self.shared.clock.stats()
     }
 
     /// Changes the state (tests inject faults this way).
@@ -230,7 +243,16 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
 
 struct Output {
     vars: Vec<OutputVar>,
-    period: Duration,
+    /// Published packages per control tick (1 at the full rate, 0.5 every other tick).
+    per_tick: f64,
+}
+
+impl Output {
+    /// Whether the package of control tick `tick` goes out.
+    fn selects(&self, tick: u64) -> bool {
+        let count = |n: u64| (n as f64 * self.per_tick + 1e-9).floor();
+        count(tick) > count(tick.saturating_sub(1))
+    }
 }
 
 struct RtdeConnection {
@@ -239,6 +261,8 @@ struct RtdeConnection {
     output: Option<Output>,
     inputs: Vec<Vec<(String, DataType)>>,
     started: bool,
+    /// The newest control tick this connection has dealt with.
+    sent_tick: u64,
 }
 
 /// Writes all of `bytes` to a non-blocking socket, retrying a full send buffer for up to 2 s.
@@ -289,14 +313,16 @@ impl RtdeConnection {
                 } else {
                     max
                 };
-                let period = if shared.config.cb3 {
-                    Duration::from_secs_f64((125.0 / f).floor().max(1.0) / 125.0)
+                // CB3 decimates its 125 Hz loop by whole ticks; e-Series publishes at the
+                // requested rate on its 500 Hz grid.
+                let per_tick = if shared.config.cb3 {
+                    1.0 / (125.0 / f).floor().max(1.0)
                 } else {
-                    Duration::from_secs_f64(1.0 / f)
+                    f / 500.0
                 };
                 let vars: Option<Vec<OutputVar>> = names.iter().map(|n| resolve(n)).collect();
                 let valid = !names.is_empty() && types.iter().all(|t| t != "NOT_FOUND");
-                self.output = vars.filter(|_| valid).map(|vars| Output { vars, period });
+                self.output = vars.filter(|_| valid).map(|vars| Output { vars, per_tick });
                 Some(Package::OutputsReply { recipe: 1, types })
             }
             Package::SetupInputs(names) => {
@@ -332,6 +358,9 @@ impl RtdeConnection {
                 Some(Package::InputsReply { recipe, types })
             }
             Package::Start => {
+                if !self.started {
+                    self.sent_tick = shared.clock.published();
+                }
                 self.started = true;
                 Some(Package::StartReply(true))
             }
@@ -375,9 +404,9 @@ impl RtdeConnection {
         Ok(())
     }
 
-    fn data_package(&self, shared: &Shared) -> Option<Vec<u8>> {
+    fn data_package(&self, state: &ControllerState) -> Option<Vec<u8>> {
         let output = self.output.as_ref()?;
-        let values = lock(&shared.state).values(&output.vars);
+        let values = state.values(&output.vars);
         let mut payload = Vec::with_capacity(1200);
         for v in &values {
             v.encode(&mut payload);
@@ -390,25 +419,35 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
     let who = peer(&stream);
     let id = shared.next_connection.fetch_add(1, Ordering::Relaxed);
     let _ = stream.set_nodelay(true);
-    // Non-blocking reads, and a precise sleep to the next output (socket read timeouts are
-    // rounded to the kernel's tick, 4 ms here): a streaming connection wakes once per output
-    // and handles what arrived meanwhile, within one control period.
-    if stream.set_nonblocking(true).is_err() {
-        return;
-    }
+    // A streaming connection reads without blocking and waits for the control loop's next
+    // published tick (at most 500 µs when it has input recipes, to take inputs promptly): it
+    // wakes once per tick and sends the packages of every tick it selects, in order, even
+    // after waking late. Other connections block in `read` (up to 5 ms, to notice a
+    // shutdown), so their packages are handled as they arrive.
+    let mut streaming = None;
     let mut connection = RtdeConnection {
         id,
         who: who.clone(),
         output: None,
         inputs: Vec::new(),
         started: false,
+        sent_tick: 0,
     };
     let mut buffer: Vec<u8> = Vec::new();
     let mut chunk = [0u8; 4096];
-    let mut next_due = Instant::now();
-    let outcome: Result<(), String> = loop {
+    let outcome: Result<(), String> = 'serve: loop {
         if shared.stop.load(Ordering::Relaxed) {
             break Ok(());
+        }
+        let stream_now = connection.started && connection.output.is_some();
+        if streaming != Some(stream_now) {
+            let set = stream.set_nonblocking(stream_now).and_then(|()| {
+                stream.set_read_timeout((!stream_now).then(|| Duration::from_millis(5)))
+            });
+            if let Err(e) = set {
+                break Err(format!("cannot configure the socket: {e}"));
+            }
+            streaming = Some(stream_now);
         }
         match stream.read(&mut chunk) {
             Ok(0) => break Ok(()),
@@ -438,24 +477,11 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
             }
             let package = rtde::decode(&buffer[..size], true);
             buffer.drain(..size);
-            let was_started = connection.started;
             match package
                 .map_err(|e| e.to_string())
                 .and_then(|p| connection.handle(p, &shared, &mut stream))
             {
-                Ok(()) => {
-                    if connection.started && !was_started {
-                        // Publish half-way through a control cycle, as a controller publishes
-                        // after its update: every package shows the cycle's finished motion.
-                        let boot = lock(&shared.state).boot;
-                        let period = shared.config.period_secs();
-                        let tick = (boot.elapsed().as_secs_f64() / period).floor() + 1.0;
-                        // Connections are staggered within the middle of the cycle so that
-                        // they do not all wake at once.
-                        let phase = 0.3 + 0.4 * ((connection.id as f64 * 0.618_034) % 1.0);
-                        next_due = boot + Duration::from_secs_f64((tick + phase) * period);
-                    }
-                }
+                Ok(()) => {}
                 Err(e) => {
                     failed = Some(e);
                     break;
@@ -465,20 +491,24 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
         if let Some(e) = failed {
             break Err(e);
         }
-        let now = Instant::now();
         if connection.started
-            && now >= next_due
             && let Some(output) = &connection.output
         {
-            let period = output.period;
-            if let Some(bytes) = connection.data_package(&shared) {
+            for (tick, state) in shared.clock.snapshots_after(connection.sent_tick) {
+                connection.sent_tick = tick;
+                if !output.selects(tick) {
+                    continue;
+                }
+                let Some(bytes) = connection.data_package(&state) else {
+                    continue;
+                };
                 // Back-pressure: a client that does not read loses this package.
                 match stream.write(&bytes) {
                     Ok(n) if n == bytes.len() => {}
                     Ok(n) => {
                         // A partial write would break the framing: finish it.
                         if let Err(e) = send(&mut stream, &bytes[n..]) {
-                            break Err(format!("write failed: {e}"));
+                            break 'serve Err(format!("write failed: {e}"));
                         }
                     }
                     Err(e) if e.kind() == ErrorKind::WouldBlock => {}
@@ -488,30 +518,20 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
                             ErrorKind::BrokenPipe | ErrorKind::ConnectionReset
                         ) =>
                     {
-                        break Ok(());
+                        break 'serve Ok(());
                     }
-                    Err(e) => break Err(format!("write failed: {e}")),
+                    Err(e) => break 'serve Err(format!("write failed: {e}")),
                 }
             }
-            next_due += period;
-            if next_due + period < now {
-                next_due = now + period; // fell behind: skip, never burst
-            }
+            let wait = if connection.inputs.is_empty() {
+                Duration::from_millis(20)
+            } else {
+                Duration::from_micros(500)
+            };
+            shared
+                .clock
+                .wait_published_after(connection.sent_tick, wait);
         }
-        let wait = if connection.started && connection.output.is_some() {
-            next_due
-                .saturating_duration_since(Instant::now())
-                .min(Duration::from_micros(500))
-        } else {
-            Duration::from_millis(1)
-        };
-        std::thread::sleep(wait);
-        let wait = if connection.started && connection.output.is_some() {
-            next_due.saturating_duration_since(Instant::now())
-        } else {
-            Duration::from_millis(1)
-        };
-        std::thread::sleep(wait);
     };
     lock(&shared.input_owners).retain(|_, owner| *owner != id);
     if let Err(e) = outcome {

@@ -23,10 +23,14 @@ const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
 const UR_RTDE_NAMES: &str = "timestamp,target_q,target_qd,target_qdd,target_current,target_moment,actual_q,actual_qd,actual_current,joint_control_output,actual_TCP_pose,actual_TCP_speed,actual_TCP_force,target_TCP_pose,target_TCP_speed,actual_digital_input_bits,joint_temperatures,actual_execution_time,robot_mode,joint_mode,safety_mode,actual_tool_accelerometer,speed_scaling,target_speed_fraction,actual_momentum,actual_main_voltage,actual_robot_voltage,actual_robot_current,actual_joint_voltage,actual_digital_output_bits,runtime_state,standard_analog_input0,standard_analog_input1,standard_analog_output0,standard_analog_output1,robot_status_bits,safety_status_bits,ft_raw_wrench,payload,payload_cog,payload_inertia,output_int_register_2,output_int_register_12,output_int_register_13,output_int_register_14,output_int_register_15,output_int_register_16,output_int_register_17,output_int_register_18,output_int_register_19,output_double_register_12,output_double_register_13,output_double_register_14,output_double_register_15,output_double_register_16,output_double_register_17,output_double_register_18,output_double_register_19,";
 
 fn server(last_octet: u8, cb3: bool) -> SimServer {
+    server_at(last_octet, cb3, Q0)
+}
+
+fn server_at(last_octet: u8, cb3: bool, q: [f64; 6]) -> SimServer {
     let state = ControllerState::new(
         DhModel::ur5(),
         tool0_from_pen(),
-        JointVector::from(Q0),
+        JointVector::from(q),
         [5, 11, 1, 108_318],
     );
     let config = ServerConfig {
@@ -264,16 +268,28 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
     assert!(t0 > 40.0, "timestamp as of a booted controller");
     assert_eq!(first[18], Value::Int32(3), "robot_mode POWER_OFF");
     assert_eq!(first[20], Value::Int32(1), "safety_mode NORMAL");
-    // Rate: 250 packages in about half a second.
+    // Rate: 250 packages in about half a second, one per control tick, none skipped.
     let start = Instant::now();
+    let mut stamps = Vec::new();
     for _ in 0..250 {
-        c.data(&dt);
+        let Value::Double(t) = c.data(&dt)[0] else {
+            panic!("timestamp")
+        };
+        stamps.push(t);
     }
     let elapsed = start.elapsed().as_secs_f64();
     assert!(
         (0.4..0.65).contains(&elapsed),
         "250 packages at 500 Hz took {elapsed} s"
     );
+    for w in stamps.windows(2) {
+        assert!(
+            (w[1] - w[0] - 0.002).abs() < 1e-9,
+            "consecutive packages stamped {} and {}",
+            w[0],
+            w[1]
+        );
+    }
 
     // Unknown names: NOT_FOUND and no stream.
     let mut bad = Client::connect(&s);
@@ -346,9 +362,9 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
             std::thread::sleep(Duration::from_millis(20));
         }
     });
-    // The stream's own clock: consecutive packages stamped at most 10 ms apart (none dropped
-    // for longer); arrival times include this test thread's scheduling on two busy cores, so
-    // they get a looser sanity bound.
+    // The stream's own clock: consecutive packages stamped one period apart (none dropped);
+    // arrival times include this test thread's scheduling on two busy cores, so they get a
+    // loose sanity bound.
     let mut last_stamp: Option<f64> = None;
     let mut worst_stamp: f64 = 0.0;
     let mut last = Instant::now();
@@ -369,7 +385,7 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
     }
     vandal.join().unwrap();
     assert!(
-        worst_stamp < 0.010,
+        worst_stamp < 0.0021,
         "the good client's stream has a {:.1} ms gap",
         worst_stamp * 1e3
     );
@@ -628,6 +644,68 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
         panic!()
     };
     assert!(t.contains("rad/s"), "{t}");
+    s.shutdown();
+}
+
+#[test]
+fn a_servoj_stream_moves_one_step_per_control_tick() {
+    let _serial = serial();
+    // Start inside the default safety cell.
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let s = server_at(22, false, q0);
+    power_up(&s);
+    let mut c = Client::connect(&s);
+    c.handshake();
+    let dt = types_of(&c.outputs(500.0, "timestamp,actual_q"));
+    c.start();
+    let steps = 300;
+    let mut program = PrimaryClient::connect(&s, "secondary");
+    program.send(&format!(
+        concat!(
+            "def stream():\n",
+            "  q = get_actual_joint_positions()\n",
+            "  i = 0\n",
+            "  while i < {steps}:\n",
+            "    i = i + 1\n",
+            "    servoj([q[0] + 0.0001 * i, q[1], q[2], q[3], q[4], q[5]], t=0.002)\n",
+            "  end\n",
+            "end\n"
+        ),
+        steps = steps
+    ));
+    // Every tick's state, from before the first step to after the last.
+    let mut states = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let v = c.data(&dt);
+        let (Value::Double(t), Value::Vector6d(q)) = (&v[0], &v[1]) else {
+            panic!("{v:?}")
+        };
+        states.push((*t, q[0] - q0[0]));
+        if q[0] - q0[0] > 0.0001 * (steps as f64 - 0.5) {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the stream did not finish in 5 s"
+        );
+    }
+    let first = states
+        .iter()
+        .position(|(_, dq)| *dq > 0.00005)
+        .expect("the arm moved");
+    let moving = &states[first..];
+    assert_eq!(moving.len(), steps, "one state per step");
+    for (k, w) in moving.windows(2).enumerate() {
+        assert!(
+            (w[1].0 - w[0].0 - 0.002).abs() < 1e-9 && (w[1].1 - w[0].1 - 0.0001).abs() < 1e-9,
+            "tick {k} of the stream: from (t {}, dq {}) to (t {}, dq {}), not one step in one period",
+            w[0].0,
+            w[0].1,
+            w[1].0,
+            w[1].1
+        );
+    }
     s.shutdown();
 }
 

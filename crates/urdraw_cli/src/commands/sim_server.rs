@@ -1,10 +1,12 @@
 //! `urdraw sim-server`: a virtual UR controller on the built-in simulator.
 
 use std::net::IpAddr;
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use urdraw_kin::JointVector;
+use urdraw_ur::clock::ClockStats;
 use urdraw_ur::controller::ControllerState;
 use urdraw_ur::server::{Ports, ServerConfig, SimServer};
 
@@ -32,6 +34,11 @@ pub struct SimServerArgs {
         allow_hyphen_values = true
     )]
     pub safety_box: Option<String>,
+    /// Print on stderr, at most once a second, what the control loop had to absorb: ticks
+    /// the host started late (caught up), delays over 50 ms (not caught up), and ticks the
+    /// program overran.
+    #[arg(long)]
+    pub clock_stats: bool,
     #[command(flatten)]
     pub robot: RobotArgs,
 }
@@ -83,7 +90,16 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         if args.cb3 { 125 } else { 500 },
         args.controller_version
     );
+    let mut reported = ClockStats::default();
     loop {
-        std::thread::park();
+        std::thread::sleep(Duration::from_secs(1));
+        let stats = server.clock_stats();
+        if args.clock_stats && stats != reported {
+            eprintln!(
+                "sim-server: control loop so far: {} late ticks caught up, {} delays over 50 ms, {} program overruns",
+                stats.late_ticks, stats.resyncs, stats.program_overruns
+            );
+            reported = stats;
+        }
     }
 }
