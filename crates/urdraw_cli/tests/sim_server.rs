@@ -45,6 +45,7 @@ fn start_at(host: &str, joints: &str, extra: &[&str]) -> Server {
     let child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
         .args(["sim-server", "--host", host, "--initial-joints", joints])
         .args(extra)
+        .stdin(Stdio::piped())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -638,6 +639,41 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
         .filter_map(|e| e["name"].as_str())
         .collect();
     assert_eq!(reached, ["start"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
+    let host = "127.0.0.23";
+    let mut server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let dir = std::env::temp_dir().join(format!("urdraw-estop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let child = draw_t_over(host, "rr", &dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // RR draws the bar for about 2 s: press the button (the sim-server's console) during it.
+    std::thread::sleep(Duration::from_millis(1500));
+    let console = server.0.stdin.as_mut().unwrap();
+    std::io::Write::write_all(console, b"estop\n").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("an emergency stop"), "{stderr}");
+    assert!(
+        stderr.contains("waypoint end") || stderr.contains("waypoint middle"),
+        "{stderr}"
+    );
+    // The controller's message, from the secondary interface.
+    assert!(stderr.contains("button was pressed"), "{stderr}");
+    let events = read_jsonl(&dir.join("rr").join("run.jsonl"));
+    let last = events.last().unwrap();
+    assert_eq!(last["event"], "error", "run.jsonl ends with the error");
+    assert!(
+        last["message"].as_str().unwrap().contains("emergency stop"),
+        "{last}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -19,8 +19,8 @@
 //!   safety mode NORMAL. A stalled stream, a dropped connection, a protective stop or an
 //!   emergency stop during a move ends it with an error naming what happened; the driver then
 //!   stops the robot (`stopj`) and reports the waypoint.
-//! - **Free-drive** by `teach_mode()` in a program of its own; leaving it re-uploads the
-//!   motion program.
+//! - **Free-drive** by `freedrive_mode()` (5.10 and later) or `teach_mode()` in a program of
+//!   its own; leaving it re-uploads the motion program.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -68,8 +68,15 @@ pub const SERVO_PROGRAM: &str = "def urdraw_servo():
 end
 ";
 
-const TEACH_PROGRAM: &str =
-    "def urdraw_teach():\n  teach_mode()\n  while True:\n    sync()\n  end\nend\n";
+/// The free-drive program for a controller of `version`: `freedrive_mode()` from 5.10 on (as
+/// ur_rtde does), `teach_mode()` before (CB3 and early e-Series).
+pub fn free_drive_program(version: [u32; 4]) -> &'static str {
+    if (version[0], version[1]) >= (5, 10) {
+        "def urdraw_teach():\n  freedrive_mode()\n  while True:\n    sync()\n  end\nend\n"
+    } else {
+        "def urdraw_teach():\n  teach_mode()\n  while True:\n    sync()\n  end\nend\n"
+    }
+}
 
 /// Why the UR backend failed.
 #[derive(Debug, thiserror::Error)]
@@ -601,7 +608,7 @@ impl RobotBackend for UrBackend {
 
     fn set_mode(&mut self, mode: Mode) -> Result<(), UrError> {
         match mode {
-            Mode::FreeDrive => self.upload(TEACH_PROGRAM),
+            Mode::FreeDrive => self.upload(free_drive_program(self.info.version)),
             Mode::Program => self.start_program(),
         }
     }

@@ -42,6 +42,8 @@ pub enum SafetyMode {
     Normal,
     /// 3.
     ProtectiveStop,
+    /// 7: the emergency-stop button was pressed (on the sim-server, `estop` on its console).
+    RobotEmergencyStop,
 }
 
 impl SafetyMode {
@@ -50,6 +52,7 @@ impl SafetyMode {
         match self {
             SafetyMode::Normal => 1,
             SafetyMode::ProtectiveStop => 3,
+            SafetyMode::RobotEmergencyStop => 7,
         }
     }
     /// The dashboard's spelling.
@@ -57,6 +60,7 @@ impl SafetyMode {
         match self {
             SafetyMode::Normal => "NORMAL",
             SafetyMode::ProtectiveStop => "PROTECTIVE_STOP",
+            SafetyMode::RobotEmergencyStop => "ROBOT_EMERGENCY_STOP",
         }
     }
 }
@@ -225,6 +229,8 @@ impl ControllerState {
                 OutputVar::SafetyStatusBits => Value::Uint32(match self.safety_mode {
                     SafetyMode::Normal => 1,
                     SafetyMode::ProtectiveStop => 1 << 2,
+                    // Robot emergency stop, and "emergency stopped".
+                    SafetyMode::RobotEmergencyStop => 1 << 6 | 1 << 7,
                 }),
                 OutputVar::ZeroWord => Value::Uint32(0),
                 OutputVar::InputBitsLow => Value::Uint32(self.input_bits as u32),
@@ -361,10 +367,17 @@ impl ControllerState {
             "get serial number" => "20235500001".to_string(),
             "get robot model" => self.model.name().trim_end_matches('e').to_ascii_uppercase(),
             "unlock protective stop" => {
-                self.safety_mode = SafetyMode::Normal;
-                "Protective stop releasing".to_string()
+                if self.safety_mode == SafetyMode::RobotEmergencyStop {
+                    "Cannot unlock protective stop: the robot is in emergency stop".to_string()
+                } else {
+                    self.safety_mode = SafetyMode::Normal;
+                    "Protective stop releasing".to_string()
+                }
             }
             "close safety popup" => "closing safety popup".to_string(),
+            "restart safety" if self.safety_mode == SafetyMode::RobotEmergencyStop => {
+                "Cannot restart safety: release the emergency stop first".to_string()
+            }
             "restart safety" => {
                 self.safety_mode = SafetyMode::Normal;
                 self.robot_mode = RobotMode::PowerOff;

@@ -43,6 +43,8 @@ pub struct RobotStateData {
     pub power_on: bool,
     /// Protective stop active.
     pub protective_stopped: bool,
+    /// Emergency stop active.
+    pub emergency_stopped: bool,
     /// A program is running.
     pub program_running: bool,
     /// A program is paused.
@@ -97,7 +99,7 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
         true,
         true,
         s.power_on,
-        false,
+        s.emergency_stopped,
         s.protective_stopped,
         s.program_running,
         s.program_paused,

@@ -49,6 +49,7 @@ fn robot_state(shared: &Shared) -> Vec<u8> {
         timestamp_ms: (s.timestamp_secs() * 1e3) as u64,
         power_on: s.robot_mode != RobotMode::PowerOff,
         protective_stopped: s.safety_mode == SafetyMode::ProtectiveStop,
+        emergency_stopped: s.safety_mode == SafetyMode::RobotEmergencyStop,
         program_running: s.program == ProgramState::Playing,
         program_paused: s.program == ProgramState::Paused,
         robot_mode: s.robot_mode.code() as i8,
@@ -93,6 +94,42 @@ fn take_scripts(pending: &mut String) -> Vec<String> {
         }
     }
     out
+}
+
+/// The emergency-stop button: the program stops, the arm stays where it is, and the safety
+/// mode is ROBOT_EMERGENCY_STOP until [`release_emergency_stop`].
+pub(crate) fn emergency_stop(shared: &Shared) {
+    {
+        let mut s = lock(&shared.state);
+        s.safety_mode = SafetyMode::RobotEmergencyStop;
+        s.program = ProgramState::Stopped;
+        s.qd = JointVector::zeros();
+    }
+    let t = now_ms(shared);
+    broadcast(
+        shared,
+        primary::encode_text(t, "emergency stop: the emergency stop button was pressed"),
+    );
+    eprintln!("sim-server: emergency stop");
+}
+
+/// Releases the emergency-stop button. As on a UR, the e-stop cut the arm's power: it must
+/// be powered on and its brakes released again.
+pub(crate) fn release_emergency_stop(shared: &Shared) {
+    {
+        let mut s = lock(&shared.state);
+        if s.safety_mode != SafetyMode::RobotEmergencyStop {
+            return;
+        }
+        s.safety_mode = SafetyMode::Normal;
+        s.robot_mode = RobotMode::PowerOff;
+    }
+    let t = now_ms(shared);
+    broadcast(
+        shared,
+        primary::encode_text(t, "emergency stop released: power on to continue"),
+    );
+    eprintln!("sim-server: emergency stop released; the robot is powered off");
 }
 
 /// Runs or rejects a received script (or a primary interface command).

@@ -155,6 +155,17 @@ impl SimServer {
         self.shared.clock.stats()
     }
 
+    /// Presses the emergency-stop button: the program stops and the safety mode is
+    /// ROBOT_EMERGENCY_STOP, with a text message on the primary interfaces.
+    pub fn emergency_stop(&self) {
+        crate::program::emergency_stop(&self.shared);
+    }
+
+    /// Releases the emergency stop; the robot is then powered off, as after a real one.
+    pub fn release_emergency_stop(&self) {
+        crate::program::release_emergency_stop(&self.shared);
+    }
+
     /// Changes the state (tests inject faults this way).
     pub fn with_state<R>(&self, f: impl FnOnce(&mut ControllerState) -> R) -> R {
         f(&mut lock(&self.shared.state))

@@ -443,6 +443,19 @@ fn dashboard_commands_change_the_state() {
     assert_eq!(ask("safetymode"), "Safetymode: PROTECTIVE_STOP");
     assert_eq!(ask("unlock protective stop"), "Protective stop releasing");
     assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
+    // The emergency stop: the dashboard cannot clear it; releasing it leaves the arm
+    // powered off.
+    s.emergency_stop();
+    assert_eq!(ask("safetymode"), "Safetymode: ROBOT_EMERGENCY_STOP");
+    assert_eq!(ask("running"), "Program running: false");
+    assert!(ask("unlock protective stop").starts_with("Cannot unlock"));
+    assert!(ask("restart safety").starts_with("Cannot restart safety"));
+    assert_eq!(ask("safetymode"), "Safetymode: ROBOT_EMERGENCY_STOP");
+    s.release_emergency_stop();
+    assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
+    assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
+    assert_eq!(ask("power on"), "Powering on");
+    assert_eq!(ask("brake release"), "Brake releasing");
     assert_eq!(ask("close safety popup"), "closing safety popup");
     assert_eq!(ask("power off"), "Powering off");
     assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
@@ -707,6 +720,23 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
         );
     }
     s.shutdown();
+}
+
+#[test]
+fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
+    use urdraw_ur::backend::free_drive_program;
+    for (version, builtin) in [
+        ([5, 11, 1, 0], "freedrive_mode()"),
+        ([5, 10, 0, 0], "freedrive_mode()"),
+        ([6, 0, 0, 0], "freedrive_mode()"),
+        ([5, 9, 4, 0], "teach_mode()"),
+        ([3, 15, 7, 0], "teach_mode()"),
+    ] {
+        let program = free_drive_program(version);
+        assert!(program.contains(builtin), "{version:?}: {program}");
+        // The virtual controller accepts it (it is parsed before it runs).
+        assert!(urdraw_ur::script::parse(program).is_ok(), "{program}");
+    }
 }
 
 #[test]

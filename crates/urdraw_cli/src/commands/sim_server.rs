@@ -90,6 +90,27 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         if args.cb3 { 125 } else { 500 },
         args.controller_version
     );
+    println!(
+        "sim-server: type `estop` and Enter to press the emergency stop, `release` to release it"
+    );
+    // The console stands in for the pendant's emergency-stop button.
+    let server = std::sync::Arc::new(server);
+    {
+        let server = std::sync::Arc::clone(&server);
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines() {
+                let Ok(line) = line else { break };
+                match line.trim() {
+                    "estop" => server.emergency_stop(),
+                    "release" => server.release_emergency_stop(),
+                    "" => {}
+                    other => eprintln!(
+                        "sim-server: console: `{other}` is not a command (estop, release)"
+                    ),
+                }
+            }
+        });
+    }
     let mut reported = ClockStats::default();
     loop {
         std::thread::sleep(Duration::from_secs(1));
