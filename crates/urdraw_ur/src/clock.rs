@@ -8,8 +8,10 @@
 //! 1. controller time advances one period (`ControllerState::ticks`);
 //! 2. the running `def` program gets its slice of the tick, and the loop waits until it has
 //!    used it (at most [`PROGRAM_BUDGET`]);
-//! 3. a snapshot of the state is published, and every RTDE connection sends the snapshots of
-//!    the ticks its frequency selects — every one of them, in order.
+//! 3. a snapshot of the state is published, and every RTDE stream gets the packages of the
+//!    ticks its frequency selects — every one of them, in order. The loop writes output-only
+//!    streams itself, right after the tick ([`Sink`]); a connection that also takes inputs
+//!    writes its own from the published snapshots.
 //!
 //! Controller time is the tick count, as on a controller, not the host's clock. The host is
 //! not real-time: this 2-core VM wakes a sleeping thread more than 1 ms late about once in
@@ -21,12 +23,15 @@
 //! clock resumes from the present. Both are counted in [`ClockStats`].
 
 use std::collections::VecDeque;
+use std::io::{ErrorKind, Write};
+use std::net::TcpStream;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::controller::ControllerState;
-use crate::server::{Shared, lock};
+use crate::rtde::Package;
+use crate::server::{Output, Shared, lock, send};
 
 /// How long the loop waits for the program to finish its slice of a tick before it goes on
 /// without it (the program's next step then lands in a later tick).
@@ -69,10 +74,94 @@ struct Ticks {
     stats: ClockStats,
 }
 
-/// The loop's shared side: program hand-offs and published snapshots.
+/// An RTDE output stream: the packages of the ticks its recipe selects, written without
+/// blocking to a connection's socket. A client that does not read loses packages; a package
+/// written in part is finished before the next one.
+pub(crate) struct Sink {
+    id: u64,
+    stream: TcpStream,
+    output: Output,
+    /// The newest tick offered.
+    pub(crate) last_tick: u64,
+    pending: Vec<u8>,
+    /// How the stream ended: the client closed it (`Ok`), or writing failed.
+    pub(crate) ended: Option<Result<(), String>>,
+}
+
+impl Sink {
+    /// A stream of `output` on (a clone of) a connection's non-blocking socket, from the tick
+    /// after `last_tick`.
+    pub(crate) fn new(id: u64, stream: TcpStream, output: &Output, last_tick: u64) -> Sink {
+        Sink {
+            id,
+            stream,
+            output: output.clone(),
+            last_tick,
+            pending: Vec::new(),
+            ended: None,
+        }
+    }
+
+    /// Writes the package of `tick` if the recipe selects it (once per tick, in order).
+    pub(crate) fn offer(&mut self, tick: u64, state: &ControllerState) {
+        if tick <= self.last_tick || self.ended.is_some() {
+            return;
+        }
+        self.last_tick = tick;
+        if !self.output.selects(tick) {
+            return;
+        }
+        if !self.pending.is_empty() {
+            let mut pending = std::mem::take(&mut self.pending);
+            let n = self.write_some(&pending);
+            pending.drain(..n);
+            self.pending = pending;
+            if !self.pending.is_empty() || self.ended.is_some() {
+                return; // still full: this package is lost
+            }
+        }
+        let mut payload = Vec::with_capacity(1200);
+        for v in &state.values(&self.output.vars) {
+            v.encode(&mut payload);
+        }
+        let bytes = Package::Data { recipe: 1, payload }.encode();
+        // Nothing written: the package is lost whole, and the framing stays intact; part of
+        // it: the rest goes first next time.
+        let n = self.write_some(&bytes);
+        if n > 0 {
+            self.pending = bytes[n..].to_vec();
+        }
+    }
+
+    /// Writes what the socket takes of `bytes` without blocking; how many bytes went out.
+    fn write_some(&mut self, bytes: &[u8]) -> usize {
+        match self.stream.write(bytes) {
+            Ok(n) => n,
+            Err(e) if e.kind() == ErrorKind::WouldBlock => 0,
+            Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe | ErrorKind::ConnectionReset) => {
+                self.ended = Some(Ok(()));
+                0
+            }
+            Err(e) => {
+                self.ended = Some(Err(format!("write failed: {e}")));
+                0
+            }
+        }
+    }
+
+    /// Finishes a package written in part (before a reply goes out on the same socket).
+    pub(crate) fn flush(&mut self) -> std::io::Result<()> {
+        let pending = std::mem::take(&mut self.pending);
+        send(&mut self.stream, &pending)
+    }
+}
+
+/// The loop's shared side: program hand-offs, published snapshots, output streams.
 #[derive(Default)]
 pub(crate) struct Clock {
     ticks: Mutex<Ticks>,
+    /// Output-only RTDE streams, written by the loop right after each tick.
+    sinks: Mutex<Vec<Sink>>,
     /// A tick began (for the program), or the program parked or left (for the loop).
     handoff: Condvar,
     /// A tick was published (for the RTDE connections).
@@ -155,6 +244,30 @@ impl Clock {
         let _ = self.published.wait_timeout(t, timeout);
     }
 
+    /// Hands an output stream to the loop, after catching it up with the published ticks.
+    pub(crate) fn register(&self, mut sink: Sink) {
+        let mut sinks = lock(&self.sinks);
+        for (tick, state) in self.snapshots_after(sink.last_tick) {
+            sink.offer(tick, &state);
+        }
+        sinks.push(sink);
+    }
+
+    /// Takes stream `id` back from the loop.
+    pub(crate) fn unregister(&self, id: u64) -> Option<Sink> {
+        let mut sinks = lock(&self.sinks);
+        let at = sinks.iter().position(|s| s.id == id)?;
+        Some(sinks.swap_remove(at))
+    }
+
+    /// How stream `id` ended, if it has.
+    pub(crate) fn sink_ended(&self, id: u64) -> Option<Result<(), String>> {
+        lock(&self.sinks)
+            .iter()
+            .find(|s| s.id == id)
+            .and_then(|s| s.ended.clone())
+    }
+
     /// What the loop counted so far.
     pub(crate) fn stats(&self) -> ClockStats {
         lock(&self.ticks).stats
@@ -188,13 +301,17 @@ impl Clock {
     }
 
     fn publish(&self, tick: u64, snapshot: ControllerState) {
+        let snapshot = Arc::new(snapshot);
         let mut t = lock(&self.ticks);
         t.published = tick;
-        t.history.push_back((tick, Arc::new(snapshot)));
+        t.history.push_back((tick, Arc::clone(&snapshot)));
         if t.history.len() > HISTORY {
             t.history.pop_front();
         }
         drop(t);
+        for sink in lock(&self.sinks).iter_mut() {
+            sink.offer(tick, &snapshot);
+        }
         self.published.notify_all();
     }
 }
@@ -228,5 +345,102 @@ pub(crate) fn run(shared: Arc<Shared>) {
         clock.wait_for_program(tick);
         let snapshot = lock(&shared.state).clone();
         clock.publish(tick, snapshot);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Read;
+    use std::net::{TcpListener, TcpStream};
+
+    use urdraw_kin::model::tool0_from_pen;
+    use urdraw_kin::{DhModel, JointVector};
+
+    use super::Sink;
+    use crate::controller::{ControllerState, resolve};
+    use crate::rtde::{self, DataType, Package, Value};
+    use crate::server::Output;
+
+    /// A client that reads in bursts and stops reading for long stretches: the sink drops
+    /// packages and finishes partial writes, and the client still decodes every package,
+    /// with time moving forward only.
+    #[test]
+    fn a_sink_drops_whole_packages_and_keeps_the_framing() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let mut client = TcpStream::connect(listener.local_addr().unwrap()).unwrap();
+        let (server, _) = listener.accept().unwrap();
+        server.set_nonblocking(true).unwrap();
+        client.set_nonblocking(true).unwrap();
+        let names = [
+            "timestamp",
+            "actual_q",
+            "actual_qd",
+            "target_q",
+            "actual_TCP_pose",
+        ];
+        let output = Output {
+            vars: names.iter().map(|n| resolve(n).unwrap()).collect(),
+            per_tick: 1.0,
+        };
+        let types = [
+            DataType::Double,
+            DataType::Vector6d,
+            DataType::Vector6d,
+            DataType::Vector6d,
+            DataType::Vector6d,
+        ];
+        let mut sink = Sink::new(1, server, &output, 0);
+        let mut state = ControllerState::new(
+            DhModel::ur5(),
+            tool0_from_pen(),
+            JointVector::zeros(),
+            [5, 11, 1, 0],
+        );
+        let mut received = Vec::new();
+        let mut chunk = vec![0u8; 1 << 16];
+        let mut tick = 0;
+        for round in 0..40 {
+            for _ in 0..5000 {
+                tick += 1;
+                state.ticks = tick;
+                sink.offer(tick, &state);
+            }
+            // Read a little in odd rounds, nothing in even ones.
+            let mut budget: usize = if round % 2 == 1 { 300_000 } else { 0 };
+            while budget > 0 {
+                match client.read(&mut chunk) {
+                    Ok(n) if n > 0 => {
+                        received.extend_from_slice(&chunk[..n]);
+                        budget = budget.saturating_sub(n);
+                    }
+                    _ => break,
+                }
+            }
+        }
+        assert!(sink.ended.is_none(), "{:?}", sink.ended);
+        sink.flush().unwrap();
+        drop(sink);
+        client.set_nonblocking(false).unwrap();
+        client.read_to_end(&mut received).unwrap();
+        let (mut at, mut previous, mut packages) = (0, 0.0, 0);
+        while at < received.len() {
+            let size = rtde::frame_size(&received[at..]).unwrap().unwrap();
+            let Package::Data { payload, .. } =
+                rtde::decode(&received[at..at + size], false).unwrap()
+            else {
+                panic!("not a data package at byte {at}")
+            };
+            let Value::Double(t) = rtde::decode_fields(&types, &payload).unwrap()[0] else {
+                panic!("timestamp")
+            };
+            assert!(t > previous, "{t} after {previous}");
+            previous = t;
+            at += size;
+            packages += 1;
+        }
+        assert!(
+            packages > 1000 && packages < tick,
+            "{packages} of {tick} packages arrived: the test should make the sink drop some"
+        );
     }
 }

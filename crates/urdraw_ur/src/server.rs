@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::clock::{Clock, ClockStats};
+use crate::clock::{Clock, ClockStats, Sink};
 use crate::controller::{ControllerState, OutputVar, resolve};
 use crate::rtde::{self, DataType, Direction, Package};
 
@@ -252,15 +252,16 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
     }
 }
 
-struct Output {
-    vars: Vec<OutputVar>,
+#[derive(Clone, Debug)]
+pub(crate) struct Output {
+    pub(crate) vars: Vec<OutputVar>,
     /// Published packages per control tick (1 at the full rate, 0.5 every other tick).
-    per_tick: f64,
+    pub(crate) per_tick: f64,
 }
 
 impl Output {
     /// Whether the package of control tick `tick` goes out.
-    fn selects(&self, tick: u64) -> bool {
+    pub(crate) fn selects(&self, tick: u64) -> bool {
         let count = |n: u64| (n as f64 * self.per_tick + 1e-9).floor();
         count(tick) > count(tick.saturating_sub(1))
     }
@@ -414,27 +415,22 @@ impl RtdeConnection {
         }
         Ok(())
     }
-
-    fn data_package(&self, state: &ControllerState) -> Option<Vec<u8>> {
-        let output = self.output.as_ref()?;
-        let values = state.values(&output.vars);
-        let mut payload = Vec::with_capacity(1200);
-        for v in &values {
-            v.encode(&mut payload);
-        }
-        Some(Package::Data { recipe: 1, payload }.encode())
-    }
 }
 
 fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
     let who = peer(&stream);
     let id = shared.next_connection.fetch_add(1, Ordering::Relaxed);
     let _ = stream.set_nodelay(true);
-    // A streaming connection reads without blocking and waits for the control loop's next
-    // published tick (at most 500 µs when it has input recipes, to take inputs promptly): it
-    // wakes once per tick and sends the packages of every tick it selects, in order, even
-    // after waking late. Other connections block in `read` (up to 5 ms, to notice a
-    // shutdown), so their packages are handled as they arrive.
+    // While a connection streams, its socket is non-blocking. An output-only stream is
+    // handed to the control loop, which writes each tick's package right after the tick
+    // (one wake-up per tick for the whole server); this thread then only polls for control
+    // packages every 5 ms, and takes the stream back before it replies on the socket. A
+    // stream that also takes inputs is written here: the thread waits for each published
+    // tick, at most 500 µs, to take inputs promptly. Either way every tick the frequency
+    // selects is sent, in order, even after a late wake-up. A connection that does not
+    // stream blocks in `read` (up to 5 ms, to notice a shutdown), so its packages are handled
+    // as they arrive; socket read timeouts are rounded to the kernel's tick, so they could
+    // not pace 500 Hz.
     let mut streaming = None;
     let mut connection = RtdeConnection {
         id,
@@ -444,6 +440,9 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
         started: false,
         sent_tick: 0,
     };
+    // The stream, when this thread writes it; `lent` when the control loop does.
+    let mut sink: Option<Sink> = None;
+    let mut lent = false;
     let mut buffer: Vec<u8> = Vec::new();
     let mut chunk = [0u8; 4096];
     let outcome: Result<(), String> = 'serve: loop {
@@ -488,62 +487,69 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
             }
             let package = rtde::decode(&buffer[..size], true);
             buffer.drain(..size);
-            match package
+            if !matches!(package, Ok(Package::Data { .. })) {
+                // It may be answered, and may change the stream: take the stream back and
+                // finish its last package first; it restarts from the tick it reached.
+                if lent {
+                    sink = shared.clock.unregister(id);
+                    lent = false;
+                }
+                if let Some(mut s) = sink.take() {
+                    connection.sent_tick = s.last_tick;
+                    if let Err(e) = s.flush() {
+                        failed = Some(format!("write failed: {e}"));
+                        break;
+                    }
+                }
+            }
+            if let Err(e) = package
                 .map_err(|e| e.to_string())
                 .and_then(|p| connection.handle(p, &shared, &mut stream))
             {
-                Ok(()) => {}
-                Err(e) => {
-                    failed = Some(e);
-                    break;
-                }
+                failed = Some(e);
+                break;
             }
         }
         if let Some(e) = failed {
             break Err(e);
         }
-        if connection.started
-            && let Some(output) = &connection.output
-        {
-            for (tick, state) in shared.clock.snapshots_after(connection.sent_tick) {
-                connection.sent_tick = tick;
-                if !output.selects(tick) {
-                    continue;
-                }
-                let Some(bytes) = connection.data_package(&state) else {
-                    continue;
-                };
-                // Back-pressure: a client that does not read loses this package.
-                match stream.write(&bytes) {
-                    Ok(n) if n == bytes.len() => {}
-                    Ok(n) => {
-                        // A partial write would break the framing: finish it.
-                        if let Err(e) = send(&mut stream, &bytes[n..]) {
-                            break 'serve Err(format!("write failed: {e}"));
-                        }
-                    }
-                    Err(e) if e.kind() == ErrorKind::WouldBlock => {}
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            ErrorKind::BrokenPipe | ErrorKind::ConnectionReset
-                        ) =>
-                    {
-                        break 'serve Ok(());
-                    }
-                    Err(e) => break 'serve Err(format!("write failed: {e}")),
-                }
+        let Some(output) = connection.output.as_ref().filter(|_| connection.started) else {
+            continue;
+        };
+        if lent {
+            if let Some(end) = shared.clock.sink_ended(id) {
+                break 'serve end;
             }
-            let wait = if connection.inputs.is_empty() {
-                Duration::from_millis(20)
-            } else {
-                Duration::from_micros(500)
-            };
-            shared
-                .clock
-                .wait_published_after(connection.sent_tick, wait);
+            std::thread::sleep(Duration::from_millis(5));
+            continue;
         }
+        let s = match sink.as_mut() {
+            Some(s) => s,
+            None => match stream.try_clone() {
+                Ok(clone) => sink.insert(Sink::new(id, clone, output, connection.sent_tick)),
+                Err(e) => break Err(format!("cannot stream: {e}")),
+            },
+        };
+        if connection.inputs.is_empty() {
+            if let Some(s) = sink.take() {
+                shared.clock.register(s);
+                lent = true;
+            }
+            continue;
+        }
+        for (tick, state) in shared.clock.snapshots_after(s.last_tick) {
+            s.offer(tick, &state);
+        }
+        if let Some(end) = s.ended.take() {
+            break 'serve end;
+        }
+        shared
+            .clock
+            .wait_published_after(s.last_tick, Duration::from_micros(500));
     };
+    if lent {
+        shared.clock.unregister(id);
+    }
     lock(&shared.input_owners).retain(|_, owner| *owner != id);
     if let Err(e) = outcome {
         eprintln!("sim-server: rtde {who}: closing the connection: {e}");

@@ -393,6 +393,56 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
         worst < Duration::from_millis(50),
         "the good client waited {worst:?} for a package"
     );
+
+    // Pause and start again: the reply comes whole after the last data package, nothing
+    // follows it, and the stream resumes one period apart.
+    c.send(&Package::Pause);
+    loop {
+        match c.recv() {
+            Package::Data { .. } => {}
+            Package::PauseReply(true) => break,
+            other => panic!("{other:?}"),
+        }
+    }
+    c.stream
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    assert!(
+        c.buffer.is_empty() && c.stream.read(&mut [0u8; 1]).is_err(),
+        "data after the pause reply"
+    );
+    c.stream
+        .set_read_timeout(Some(Duration::from_secs(1)))
+        .unwrap();
+    c.start();
+    let stamps: Vec<f64> = (0..50)
+        .map(|_| match c.data(&dt)[0] {
+            Value::Double(t) => t,
+            _ => panic!("timestamp"),
+        })
+        .collect();
+    assert!(
+        stamps
+            .windows(2)
+            .all(|w| (w[1] - w[0] - 0.002).abs() < 1e-9),
+        "{stamps:?}"
+    );
+
+    // A client that stops reading for a while loses packages, never the framing: once it
+    // reads again, every package decodes and time only moves forward.
+    let mut slow = Client::connect(&s);
+    slow.handshake();
+    let slow_types = types_of(&slow.outputs(500.0, UR_RTDE_NAMES));
+    slow.start();
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut previous = 0.0;
+    for _ in 0..1000 {
+        let Value::Double(t) = slow.data(&slow_types)[0] else {
+            panic!("timestamp")
+        };
+        assert!(t > previous, "{t} after {previous}");
+        previous = t;
+    }
     s.shutdown();
 }
 
