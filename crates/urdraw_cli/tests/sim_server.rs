@@ -486,6 +486,16 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
         .map(|v| v.as_f64().unwrap().to_string())
         .collect();
     let _server = start_at(host, &q.join(","), &[]);
+    // Resuming every method at once is refused, naming the one that did not finish; nothing
+    // moves.
+    let out = draw_t_over(host, "all", &second)
+        .args(["--resume", first.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("pass --method rr"), "{stderr}");
+    assert!(!second.join("rr").exists(), "nothing ran");
     let out = draw_t_over(host, "rr", &second)
         .args(["--resume", first.to_str().unwrap()])
         .output()

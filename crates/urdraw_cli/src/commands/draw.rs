@@ -306,7 +306,26 @@ fn resume_plan(
 ) -> Result<(Plan, JointVector)> {
     use urdraw_robot::RobotBackend;
     let [o] = options else {
-        bail!("--resume continues one method at a time: pass --method ik, rr or jt");
+        // Name the run that was interrupted: a robot that fails is not driven on by the next
+        // method, so it is the one whose log does not reach the last waypoint.
+        let last = job.plan.waypoints.last().map(|w| w.name.as_str());
+        let interrupted = options.iter().find(|o| {
+            fs::read_to_string(dir.join(o.method.name()).join("run.jsonl")).is_ok_and(|text| {
+                !text
+                    .lines()
+                    .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+                    .any(|e| e["event"] == "waypoint" && e["name"].as_str() == last)
+            })
+        });
+        match interrupted {
+            Some(o) => bail!(
+                "--resume continues one method at a time: in {} the {} run did not finish, so pass --method {}",
+                dir.display(),
+                o.method.name(),
+                o.method.name()
+            ),
+            None => bail!("--resume continues one method at a time: pass --method ik, rr or jt"),
+        }
     };
     let path = dir.join(o.method.name()).join("run.jsonl");
     let text = fs::read_to_string(&path)
