@@ -40,7 +40,7 @@ use std::fmt;
 
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::jacobian::fk_with_body_jacobian;
-use crate::math::{JointVector, TAU, Vec3, atan2, sin_cos, wrap_to_pi};
+use crate::math::{JointVector, TAU, Vec3, atan2_lanes, sin_cos, wrap_to_pi};
 
 const PI: f64 = std::f64::consts::PI;
 use crate::model::{DhModel, JointLimits, Structure};
@@ -250,10 +250,19 @@ fn closed_form(
         return out; // the wrist centre is closer to the base axis than the shoulder offset
     }
     let root = radicand.max(0.0).sqrt();
-    for (shoulder, sign1) in [(Shoulder::Right, 1.0), (Shoulder::Left, -1.0)] {
-        if sign1 < 0.0 && root == 0.0 {
-            break; // shoulder singularity: both branches coincide
-        }
+    // The solution is computed in three stages of independent angles, each stage's atan2s in
+    // one lane-wise call (vectorised): per shoulder θ1, θ5, θ6, θ234 (8 lanes); per shoulder
+    // and wrist θ3 (4 lanes); per shoulder, wrist and elbow θ2 (8 lanes). Branches that
+    // coincide or cannot reach are computed too, and dropped when the solutions are assembled.
+    const SHOULDERS: [(Shoulder, f64); 2] = [(Shoulder::Right, 1.0), (Shoulder::Left, -1.0)];
+    const WRISTS: [(Wrist, f64); 2] = [(Wrist::Up, 1.0), (Wrist::Down, -1.0)];
+    const ELBOW_SIGNS: [f64; 2] = [1.0, -1.0];
+
+    // Stage 1, lane k per shoulder: θ1 in lane k, θ5 in 2 + k, θ6 in 4 + k, θ234 in 6 + k,
+    // all of the wrist-up branch (wrist down is θ5 → −θ5, θ6 → θ6 + π, θ234 → θ234 + π).
+    let mut shoulder_geometry = [ShoulderGeometry::default(); 2];
+    let (mut sines, mut cosines) = ([0.0; 8], [0.0; 8]);
+    for (k, &(_, sign1)) in SHOULDERS.iter().enumerate() {
         // θ1 = atan2(o5y, o5x) + atan2(d4, ±root), its sine and cosine by the addition
         // formulas (|o5_xy| = ρ, so the pair is already unit length up to rounding).
         let (s1, c1) = if rho_sq < 1e-24 {
@@ -266,26 +275,18 @@ fn closed_form(
             let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
             (sr * inv_n, cr * inv_n)
         };
-        let theta1 = atan2(s1, c1);
         let y4 = Vec3::new(s1, -c1, 0.0);
         let radial = Vec3::new(c1, s1, 0.0);
         let c5 = z6.dot(&y4).clamp(-1.0, 1.0);
         let s5_abs = z6.cross(&y4).norm();
         let wrist_singular = s5_abs < WRIST_SINGULAR_SIN;
-        // Wrist up (s5 ≥ 0); wrist down is θ5 → −θ5, θ6 → θ6 + π, θ234 → θ234 + π.
         let s5_up = if wrist_singular { 0.0 } else { s5_abs };
-        let theta5_up = atan2(s5_up, c5);
         let (s6, c6) = if wrist_singular {
             sin_cos(hint[5])
         } else {
             let (sr, cr) = (-y6.dot(&y4), x6.dot(&y4));
             let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
             (sr * inv_n, cr * inv_n)
-        };
-        let theta6_up = if wrist_singular {
-            hint[5]
-        } else {
-            atan2(s6, c6)
         };
         let x4 = (x6 * c6 - y6 * s6) * c5 - z6 * s5_up;
         let (s234, c234) = {
@@ -297,39 +298,99 @@ fn closed_form(
                 (0.0, 1.0)
             }
         };
-        let theta234_up = atan2(s234, c234);
-        for (wrist, sign5) in [(Wrist::Up, 1.0), (Wrist::Down, -1.0)] {
-            if sign5 < 0.0 && wrist_singular {
+        for (lane, (s, c)) in [(s1, c1), (s5_up, c5), (s6, c6), (s234, c234)]
+            .into_iter()
+            .enumerate()
+        {
+            (sines[2 * lane + k], cosines[2 * lane + k]) = (s, c);
+        }
+        shoulder_geometry[k] = ShoulderGeometry {
+            s1,
+            c1,
+            s234,
+            c234,
+            wrist_singular,
+        };
+    }
+    let stage1 = atan2_lanes(&sines, &cosines);
+
+    // Stage 2, lane 2k + w per shoulder and wrist: the planar two-link problem for the
+    // origin of frame 4.
+    let mut arm = [ArmGeometry::default(); 4];
+    let (mut s3s, mut c3s) = ([0.0; 4], [0.0; 4]);
+    for (k, g) in shoulder_geometry.iter().enumerate() {
+        for (w, &(_, sign5)) in WRISTS.iter().enumerate() {
+            let z4 = Vec3::new(g.c1 * g.s234, g.s1 * g.s234, -g.c234) * sign5;
+            let o4 = o5 - z4 * d5;
+            let x = o4.dot(&Vec3::new(g.c1, g.s1, 0.0));
+            let y = o4.z - d1;
+            let c3 = (x * x + y * y - a2 * a2 - a3 * a3) * inv_2a2a3;
+            let reachable = c3.abs() <= 1.0 + 1e-12 || reach == Reach::Clamped;
+            let c3 = c3.clamp(-1.0, 1.0);
+            let s3_abs = ((1.0 - c3) * (1.0 + c3)).max(0.0).sqrt();
+            let lane = 2 * k + w;
+            (s3s[lane], c3s[lane]) = (s3_abs, c3);
+            arm[lane] = ArmGeometry {
+                x,
+                y,
+                c3,
+                s3_abs,
+                reachable,
+            };
+        }
+    }
+    let theta3_up = atan2_lanes(&s3s, &c3s);
+
+    // Stage 3, lane 2·(2k + w) + e per shoulder, wrist and elbow:
+    // θ2 = atan2(y, x) − atan2(k2, k1), as one atan2 of the quotient.
+    let (mut num, mut den) = ([0.0; 8], [0.0; 8]);
+    for (l, g) in arm.iter().enumerate() {
+        for (e, sign3) in ELBOW_SIGNS.iter().enumerate() {
+            let (k1, k2) = (a2 + a3 * g.c3, a3 * sign3 * g.s3_abs);
+            (num[2 * l + e], den[2 * l + e]) = (g.y * k1 - g.x * k2, g.x * k1 + g.y * k2);
+        }
+    }
+    let theta2_lanes = atan2_lanes(&num, &den);
+
+    // The solutions, in branch order.
+    for (k, &(shoulder, sign1)) in SHOULDERS.iter().enumerate() {
+        if sign1 < 0.0 && root == 0.0 {
+            break; // shoulder singularity: both branches coincide
+        }
+        let g = &shoulder_geometry[k];
+        let theta1 = stage1[k];
+        let theta5_up = stage1[2 + k];
+        let theta6_up = if g.wrist_singular {
+            hint[5]
+        } else {
+            stage1[4 + k]
+        };
+        let theta234_up = stage1[6 + k];
+        for (w, &(wrist, sign5)) in WRISTS.iter().enumerate() {
+            if sign5 < 0.0 && g.wrist_singular {
                 break;
+            }
+            let lane = 2 * k + w;
+            let p = &arm[lane];
+            if !p.reachable {
+                continue; // this shoulder/wrist pair cannot reach: the arm is too short
             }
             let (theta5, theta6, theta234) = if sign5 > 0.0 {
                 (theta5_up, theta6_up, theta234_up)
             } else {
                 (-theta5_up, wrap_to_pi(theta6_up + PI), theta234_up + PI)
             };
-            let z4 = Vec3::new(c1 * s234, s1 * s234, -c234) * sign5;
-            let o4 = o5 - z4 * d5;
-            let x = o4.dot(&radial);
-            let y = o4.z - d1;
-            let c3 = (x * x + y * y - a2 * a2 - a3 * a3) * inv_2a2a3;
-            if c3.abs() > 1.0 + 1e-12 && reach == Reach::Exact {
-                continue; // this shoulder/wrist pair cannot reach: the arm is too short
-            }
-            let c3 = c3.clamp(-1.0, 1.0);
-            let s3_abs = ((1.0 - c3) * (1.0 + c3)).max(0.0).sqrt();
-            let theta3_up = atan2(s3_abs, c3);
-            let x_sign = if x < 0.0 { -1.0 } else { 1.0 };
-            for sign3 in [1.0, -1.0] {
-                if sign3 < 0.0 && s3_abs == 0.0 {
+            let x_sign = if p.x < 0.0 { -1.0 } else { 1.0 };
+            for (e, &sign3) in ELBOW_SIGNS.iter().enumerate() {
+                if sign3 < 0.0 && p.s3_abs == 0.0 {
                     break; // elbow singularity: both branches coincide
                 }
-                let theta3 = sign3 * theta3_up;
-                // θ2 = atan2(y, x) − atan2(k2, k1), as one atan2 of the quotient.
-                let (k1, k2) = (a2 + a3 * c3, a3 * sign3 * s3_abs);
-                let theta2 = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
+                let theta3 = sign3 * theta3_up[lane];
+                let (k1, k2) = (a2 + a3 * p.c3, a3 * sign3 * p.s3_abs);
+                let theta2 = if p.x.abs() + p.y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
                     hint[1]
                 } else {
-                    atan2(y * k1 - x * k2, x * k1 + y * k2)
+                    theta2_lanes[2 * lane + e]
                 };
                 let theta4 = wrap_to_pi(theta234 - theta2 - theta3);
                 let q = JointVector::from([theta1, theta2, theta3, theta4, theta5, theta6]);
@@ -352,6 +413,27 @@ fn closed_form(
         }
     }
     out
+}
+
+/// Stage 1 of the closed form, per shoulder branch.
+#[derive(Clone, Copy, Default)]
+struct ShoulderGeometry {
+    s1: f64,
+    c1: f64,
+    s234: f64,
+    c234: f64,
+    wrist_singular: bool,
+}
+
+/// Stage 2 of the closed form, per shoulder and wrist branch: the frame-4 origin in the arm's
+/// plane (`x` radial, `y` up from the shoulder) and the elbow angle's cosine and |sine|.
+#[derive(Clone, Copy, Default)]
+struct ArmGeometry {
+    x: f64,
+    y: f64,
+    c3: f64,
+    s3_abs: f64,
+    reachable: bool,
 }
 
 fn refine(model: &DhModel, goal: &Pose<Base, Tool0>, q0: &JointVector) -> Option<JointVector> {

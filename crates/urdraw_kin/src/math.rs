@@ -97,6 +97,41 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// infinities, NaN and extreme ratios go to the standard library.
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
+    if needs_std_atan2(y, x) {
+        return y.atan2(x);
+    }
+    atan2_core(y, x)
+}
+
+/// [`atan2`] of `N` pairs at once, lane by lane with the same arithmetic (so the results are
+/// bit-identical), written without branches so that the compiler can vectorise it; the rare
+/// lanes outside the fast path are redone with the standard library afterwards.
+#[inline]
+pub fn atan2_lanes<const N: usize>(y: &[f64; N], x: &[f64; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = atan2_core(y[i], x[i]);
+    }
+    for i in 0..N {
+        if needs_std_atan2(y[i], x[i]) {
+            out[i] = y[i].atan2(x[i]);
+        }
+    }
+    out
+}
+
+/// Zeros, infinities, NaN and extreme ratios: outside [`atan2_core`]'s range.
+#[inline(always)]
+fn needs_std_atan2(y: f64, x: f64) -> bool {
+    let (ay, ax) = (y.abs(), x.abs());
+    !(ax > 0.0 && ay > 0.0 && ax < f64::INFINITY && ay < f64::INFINITY)
+        || ay > ax * 1e300
+        || ax > ay * 1e300
+}
+
+/// The fast path of [`atan2`], for finite non-zero `x`, `y` of comparable size.
+#[inline(always)]
+fn atan2_core(y: f64, x: f64) -> f64 {
     const PI_HI: f64 = std::f64::consts::PI;
     const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
     const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
@@ -118,12 +153,6 @@ pub fn atan2(y: f64, x: f64) -> f64 {
         1.628_582_011_536_578_236_23e-02,
     ];
     let (ay, ax) = (y.abs(), x.abs());
-    if !(ax > 0.0 && ay > 0.0 && ax < f64::INFINITY && ay < f64::INFINITY)
-        || ay > ax * 1e300
-        || ax > ay * 1e300
-    {
-        return y.atan2(x);
-    }
     let swap = ay > ax;
     let (n, d) = if swap { (ax, ay) } else { (ay, ax) };
     // atan(n/d) = π/4 + atan((n − d)/(n + d)) when n/d > tan(π/8).
@@ -219,6 +248,42 @@ mod tests {
         }
         assert!(atan2(f64::NAN, 1.0).is_nan());
         assert_eq!(atan2(1.0, -1.0), 3.0 * std::f64::consts::FRAC_PI_4);
+    }
+
+    #[test]
+    fn atan2_lanes_is_bit_identical_to_atan2_including_special_lanes() {
+        let mut rng = SmallRng::seed_from_u64(99);
+        let specials = [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e-310,
+            1e300,
+        ];
+        for i in 0..20_000 {
+            let mut pick = |k: usize| -> f64 {
+                if (i + k) % 5 == 0 {
+                    specials[(i / 5 + k) % specials.len()]
+                } else {
+                    rng.random_range(-2.0..2.0)
+                }
+            };
+            let y: [f64; 8] = std::array::from_fn(&mut pick);
+            let x: [f64; 8] = std::array::from_fn(|k| pick(k + 3));
+            let got = atan2_lanes(&y, &x);
+            for k in 0..8 {
+                let want = atan2(y[k], x[k]);
+                assert!(
+                    got[k].to_bits() == want.to_bits() || (got[k].is_nan() && want.is_nan()),
+                    "lane {k}: atan2({}, {}) = {} in lanes, {want} alone",
+                    y[k],
+                    x[k],
+                    got[k]
+                );
+            }
+        }
     }
 
     #[test]
