@@ -264,7 +264,7 @@ mod tests {
         ];
         for i in 0..20_000 {
             let mut pick = |k: usize| -> f64 {
-                if (i + k) % 5 == 0 {
+                if (i + k).is_multiple_of(5) {
                     specials[(i / 5 + k) % specials.len()]
                 } else {
                     rng.random_range(-2.0..2.0)
