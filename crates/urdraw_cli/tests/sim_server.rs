@@ -684,6 +684,39 @@ fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
         last["message"].as_str().unwrap().contains("emergency stop"),
         "{last}"
     );
+    // While the button is pressed, a new run is refused at once, naming it, even with
+    // --power-on; released, the arm is off until someone powers it on.
+    let again = dir.join("again");
+    let started = Instant::now();
+    let out = draw_t_over(host, "ik", &again).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("emergency stop"), "{stderr}");
+    assert!(started.elapsed() < Duration::from_secs(3), "{stderr}");
+    assert!(!again.join("ik").join("run.jsonl").exists(), "nothing ran");
+    let console = server.0.stdin.as_mut().unwrap();
+    std::io::Write::write_all(console, b"release\n").unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let stderr = loop {
+        let out = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+            .args([
+                "draw",
+                "t",
+                "--robot",
+                &format!("ur://{host}"),
+                "--method",
+                "ik",
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!out.status.success(), "{stderr}");
+        if !stderr.contains("emergency stop") || Instant::now() > deadline {
+            break stderr;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(stderr.contains("pass --power-on"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -200,6 +200,22 @@ impl UrBackend {
         let mut welcome = String::new();
         dash.read_line(&mut welcome)
             .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+        // A stopped robot is the user's to recover (urdraw never unlocks or re-enables one).
+        let safety = dashboard(&mut dash, "safetymode")?;
+        if let Some(mode) = safety.strip_prefix("Safetymode: ")
+            && mode != "NORMAL"
+        {
+            let what = match mode {
+                "PROTECTIVE_STOP" => {
+                    "a protective stop: find its cause, then unlock it on the pendant".to_string()
+                }
+                "ROBOT_EMERGENCY_STOP" | "SYSTEM_EMERGENCY_STOP" => {
+                    "an emergency stop: release the button, then power the robot on".to_string()
+                }
+                other => format!("safety mode {other}: clear it on the pendant"),
+            };
+            return Err(UrError::Robot(format!("the robot is in {what}")));
+        }
         let mode = dashboard(&mut dash, "robotmode")?;
         if !mode.ends_with("RUNNING") {
             if !power_on {
@@ -325,6 +341,8 @@ impl UrBackend {
             if self.fresh()?.runtime_state == 2 {
                 return Ok(());
             }
+            // A controller that stops or powers off meanwhile says why.
+            self.ready()?;
             if Instant::now() > deadline {
                 return Err(UrError::Robot(
                     "the motion program did not start within 5 s".into(),

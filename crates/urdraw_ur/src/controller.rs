@@ -316,6 +316,9 @@ impl ControllerState {
         let command = line.trim();
         let lower = command.to_ascii_lowercase();
         let reply = match lower.as_str() {
+            "power on" | "brake release" if self.safety_mode == SafetyMode::RobotEmergencyStop => {
+                format!("Failed to execute: {lower}: the robot is in emergency stop")
+            }
             "power on" => {
                 if self.robot_mode == RobotMode::PowerOff {
                     self.robot_mode = RobotMode::Idle;

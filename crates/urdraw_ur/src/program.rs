@@ -96,12 +96,14 @@ fn take_scripts(pending: &mut String) -> Vec<String> {
     out
 }
 
-/// The emergency-stop button: the program stops, the arm stays where it is, and the safety
-/// mode is ROBOT_EMERGENCY_STOP until [`release_emergency_stop`].
+/// The emergency-stop button: the program stops, the arm stays where it is and loses power
+/// (UR's e-stop is a stop category 1), and the safety mode is ROBOT_EMERGENCY_STOP until
+/// [`release_emergency_stop`]; the dashboard cannot power it on meanwhile.
 pub(crate) fn emergency_stop(shared: &Shared) {
     {
         let mut s = lock(&shared.state);
         s.safety_mode = SafetyMode::RobotEmergencyStop;
+        s.robot_mode = RobotMode::PowerOff;
         s.program = ProgramState::Stopped;
         s.qd = JointVector::zeros();
     }
@@ -122,7 +124,6 @@ pub(crate) fn release_emergency_stop(shared: &Shared) {
             return;
         }
         s.safety_mode = SafetyMode::Normal;
-        s.robot_mode = RobotMode::PowerOff;
     }
     let t = now_ms(shared);
     broadcast(

@@ -493,19 +493,25 @@ fn dashboard_commands_change_the_state() {
     assert_eq!(ask("safetymode"), "Safetymode: PROTECTIVE_STOP");
     assert_eq!(ask("unlock protective stop"), "Protective stop releasing");
     assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
-    // The emergency stop: the dashboard cannot clear it; releasing it leaves the arm
-    // powered off.
+    // The emergency stop cuts the arm's power; the dashboard can neither clear it nor power
+    // the arm on until it is released, and then the arm is still off.
+    assert_eq!(ask("robotmode"), "Robotmode: RUNNING");
     s.emergency_stop();
     assert_eq!(ask("safetymode"), "Safetymode: ROBOT_EMERGENCY_STOP");
+    assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
     assert_eq!(ask("running"), "Program running: false");
     assert!(ask("unlock protective stop").starts_with("Cannot unlock"));
     assert!(ask("restart safety").starts_with("Cannot restart safety"));
+    assert!(ask("power on").starts_with("Failed to execute: power on"));
+    assert!(ask("brake release").starts_with("Failed to execute: brake release"));
+    assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
     assert_eq!(ask("safetymode"), "Safetymode: ROBOT_EMERGENCY_STOP");
     s.release_emergency_stop();
     assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
     assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
     assert_eq!(ask("power on"), "Powering on");
     assert_eq!(ask("brake release"), "Brake releasing");
+    assert_eq!(ask("robotmode"), "Robotmode: RUNNING");
     assert_eq!(ask("close safety popup"), "closing safety popup");
     assert_eq!(ask("power off"), "Powering off");
     assert_eq!(ask("robotmode"), "Robotmode: POWER_OFF");
