@@ -27,7 +27,8 @@ pub enum Command {
     Ik(IkArgs),
     /// The body (default) or spatial Jacobian of six joint angles.
     Jacobian(JacobianArgs),
-    /// Draw on the built-in simulator: the letter T, splines, pictures, SVG files, text.
+    /// Draw the letter T, splines, pictures, SVG files or text, on the built-in simulator or a
+    /// UR controller (`--robot ur://HOST`).
     Draw(crate::commands::draw::DrawArgs),
     /// Plan a drawing without a robot: strokes, statistics, SVG and JSON.
     Paths(crate::commands::sources::PathsArgs),
@@ -189,7 +190,9 @@ pub fn parse_tcp(spec: &str, to_rad: f64) -> Result<(Pose<Tool0, Tcp>, String)> 
         "tool0" => Ok((Pose::identity(), "tool0".into())),
         "pen" => Ok((tool0_from_pen(), "pen".into())),
         _ => {
-            let v = parse_numbers(spec, "--tcp")?;
+            let v = parse_numbers(spec, "--tcp").map_err(|e| {
+                anyhow!("{e}; --tcp takes tool0, pen, or X,Y,Z[,RX,RY,RZ] (m, rotation vector)")
+            })?;
             let (xyz, rv) = match v.as_slice() {
                 [x, y, z] => ([*x, *y, *z], [0.0; 3]),
                 [x, y, z, rx, ry, rz] => ([*x, *y, *z], [*rx, *ry, *rz]),

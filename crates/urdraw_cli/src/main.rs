@@ -39,7 +39,15 @@ fn parse_args() -> Result<Cli, ExitCode> {
                 .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
                 .map(|l| l.strip_prefix("error: ").unwrap_or(l))
                 .collect();
-            eprintln!("urdraw: error: {}", message.join("; "));
+            // "… were not provided:" introduces the next line rather than ending a clause.
+            let mut line = String::new();
+            for part in message {
+                if !line.is_empty() {
+                    line.push_str(if line.ends_with(':') { " " } else { "; " });
+                }
+                line.push_str(part);
+            }
+            eprintln!("urdraw: error: {line}");
             Err(ExitCode::from(2))
         }
     }
@@ -54,8 +62,17 @@ fn main() -> ExitCode {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {
-            // One line: the error and its causes, joined.
-            let message = format!("{e:#}").replace('\n', " ");
+            // One line: the error and its causes, joined, skipping a cause the message above
+            // it already quotes (many errors name their source in their own text).
+            let mut message = e.to_string();
+            for cause in e.chain().skip(1) {
+                let cause = cause.to_string();
+                if !message.contains(&cause) {
+                    message.push_str(": ");
+                    message.push_str(&cause);
+                }
+            }
+            let message = message.replace('\n', " ");
             eprintln!("urdraw: error: {message}");
             if e.downcast_ref::<commands::TaskFailure>().is_some() {
                 ExitCode::from(1)

@@ -220,6 +220,23 @@ fn bad_input_is_one_line_and_exit_2() {
         ],
         "x.toml",
     );
+    // A negative number is read as the option's value, and refused by name.
+    assert_fails(
+        &["draw", "t", "--speed-limit", "-1", "--dry-run"],
+        "--speed-limit must be a positive number, got -1",
+    );
+    // A typo'd TCP name says what --tcp takes.
+    assert_fails(
+        &["fk", "--tcp", "pem", "--", "0", "0", "0", "0", "0", "0"],
+        "--tcp takes tool0, pen, or X,Y,Z",
+    );
+    // A missing file: its path and the system's reason, once.
+    assert_fails(&["draw", "svg", "/nonexistent/x.svg", "--dry-run"], "x.svg");
+    let out = urdraw(&["draw", "svg", "/nonexistent/x.svg", "--dry-run"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.matches("os error 2").count(), 1, "{stderr}");
+    // clap's "not provided:" line runs into the names it lists.
+    assert_fails(&["ik", "--xyz", "0.3,0.1,0.4"], "not provided: --rpy");
 }
 
 #[test]

@@ -537,6 +537,16 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
         stem_far_from_bar as f64 > 0.9 * b[0].len() as f64,
         "the resumed ink redraws the bar"
     );
+    // Resuming the finished run has nothing left to draw, and says so without moving.
+    let third = base.join("third");
+    let out = draw_t_over(host, "rr", &third)
+        .args(["--resume", second.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("nothing to resume"), "{stderr}");
+    assert!(!third.join("rr").exists(), "nothing ran");
     let _ = std::fs::remove_dir_all(&base);
 }
 

@@ -281,9 +281,8 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
                 });
                 self.report.messages.push(text);
             }
-            *iterations += 1;
-            self.report.iterations += 1;
-            if *iterations > options.max_iterations {
+            // The cap counts the steps sent: the one over it is not sent, nor counted.
+            if *iterations >= options.max_iterations {
                 return Err(format!(
                     "{}: iteration cap {} reached on the way to waypoint {waypoint} (error {:.3e} m, {:.3e} rad); robot stopped",
                     options.method.name(),
@@ -292,6 +291,8 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
                     err.w_rad
                 ));
             }
+            *iterations += 1;
+            self.report.iterations += 1;
             let duration = self.duration_secs(q, &q_next);
             if let Err((at, violations)) = self.ctx.safety.check_move(
                 self.ctx.model,

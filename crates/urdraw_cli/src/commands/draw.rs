@@ -111,10 +111,20 @@ pub struct RobotArgs {
     #[arg(long)]
     pub deg: bool,
     /// Joint speed limit, rad/s (at most the model's hardware limit, π on a UR5).
-    #[arg(long, default_value_t = 1.0, value_name = "RAD_PER_S")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.0,
+        value_name = "RAD_PER_S"
+    )]
     pub speed_limit: f64,
     /// Pen speed limit, m/s.
-    #[arg(long, default_value_t = 0.25, value_name = "M_PER_S")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.25,
+        value_name = "M_PER_S"
+    )]
     pub tcp_speed_limit: f64,
 }
 
@@ -162,34 +172,39 @@ pub struct RunArgs {
     #[arg(long, value_name = "RUN_DIR")]
     pub resume: Option<PathBuf>,
     /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub eps_v_mm: Option<f64>,
     /// Stop tolerance on orientation, degrees (preset default: 0.1, matlab 3).
-    #[arg(long, value_name = "DEG")]
+    #[arg(long, allow_negative_numbers = true, value_name = "DEG")]
     pub eps_w_deg: Option<f64>,
     /// RR gain K.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
     pub gain_rr: f64,
     /// JT gain K.
-    #[arg(long, default_value_t = 0.4)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.4)]
     pub gain_jt: f64,
     /// Near singularities (preset default: damped; matlab: abort).
     #[arg(long, value_enum)]
     pub singularity: Option<SingularityArg>,
     /// |det J_b| below this is singular.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1e-6)]
     pub det_threshold: f64,
     /// Preflight: every target must keep |det J_b| at least this.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1e-4)]
     pub det_margin: f64,
     /// Controller steps allowed per waypoint.
     #[arg(long, default_value_t = 100_000)]
     pub max_iterations: usize,
     /// Pause after each waypoint, s.
-    #[arg(long, default_value_t = 0.0, value_name = "SECS")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.0,
+        value_name = "SECS"
+    )]
     pub settle: f64,
     /// Largest spacing of the straight-line targets the controllers follow, mm (default 5 for IK, 1 for RR and JT).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub target_spacing_mm: Option<f64>,
 }
 
@@ -354,9 +369,13 @@ fn resume_plan(
             .find(|&k| waypoints[k].on_board && waypoints.get(k + 1).is_none_or(|n| !n.on_board))
             .map_or(0, |k| k + 1),
     };
-    if resume_from >= waypoints.len() {
+    // Nothing left to draw: every stroke was completed (what remains is pen-up travel).
+    if waypoints[resume_from.min(waypoints.len())..]
+        .iter()
+        .all(|w| !w.on_board)
+    {
         bail!(
-            "--resume: {} finished the whole drawing already",
+            "--resume: {} finished every stroke already; nothing to resume",
             path.display()
         );
     }
@@ -500,7 +519,12 @@ pub struct DrawTArgs {
     #[arg(long, value_name = "X,Y,Z[,R,P,Y]", allow_hyphen_values = true)]
     pub end_pose: Option<String>,
     /// Pen lift between strokes, mm.
-    #[arg(long, default_value_t = 20.0, value_name = "MM")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 20.0,
+        value_name = "MM"
+    )]
     pub lift_mm: f64,
     /// Taught points from `urdraw teach` (its `start` and `end`).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["start_joints", "end_joints", "start_pose", "end_pose"])]
@@ -1065,6 +1089,15 @@ fn print_drawing_table(reports: &[(RunReport, usize)], plan: &Plan) {
     println!();
 }
 
+/// "1 ink stroke", "2 ink strokes".
+fn counted(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 fn print_totals(reports: &[(RunReport, usize)]) {
     for (r, ink) in reports {
         let status = match &r.status {
@@ -1072,14 +1105,14 @@ fn print_totals(reports: &[(RunReport, usize)]) {
             RunStatus::Failed(m) => format!("FAILED: {m}"),
         };
         println!(
-            "{}: {status}; max stroke deviation {:.4} mm; drawing time {:.3} s; {} iterations; min |det J_b| {:.3e}; {} ink strokes; {} safety violations",
+            "{}: {status}; max stroke deviation {:.4} mm; drawing time {:.3} s; {}; min |det J_b| {:.3e}; {}; {}",
             r.method.name().to_uppercase(),
             r.max_stroke_deviation_m * 1e3,
             r.duration_secs,
-            r.iterations,
+            counted(r.iterations, "iteration"),
             r.min_abs_det_jb,
-            ink,
-            r.safety_violations.len()
+            counted(*ink, "ink stroke"),
+            counted(r.safety_violations.len(), "safety violation")
         );
         for m in &r.messages {
             println!("  note: {m}");

@@ -40,16 +40,31 @@ pub struct BoardArgs {
     #[arg(long, default_value = "100,100", value_name = "W,H")]
     pub size_mm: String,
     /// Margin inside the rectangle, mm.
-    #[arg(long, default_value_t = 5.0, value_name = "MM")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 5.0,
+        value_name = "MM"
+    )]
     pub margin_mm: f64,
     /// Pen lift between strokes, mm (default 20; 50 for pictures, as the original).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub pen_up_mm: Option<f64>,
     /// Ramer–Douglas–Peucker tolerance on the board, mm (0 turns it off).
-    #[arg(long, default_value_t = 0.2, value_name = "MM")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.2,
+        value_name = "MM"
+    )]
     pub simplify_mm: f64,
     /// Join strokes whose ends are closer than this on the board, mm (0 turns it off).
-    #[arg(long, default_value_t = 0.5, value_name = "MM")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.5,
+        value_name = "MM"
+    )]
     pub merge_mm: f64,
     /// Keep every N-th point of each stroke (the original used 5).
     #[arg(long, default_value_t = 1, value_name = "N")]
@@ -125,7 +140,12 @@ pub struct SplineSource {
     #[arg(long, value_name = "MM")]
     pub spacing: Option<f64>,
     /// Pen lift before and after the curve, mm.
-    #[arg(long, default_value_t = 20.0, value_name = "MM")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 20.0,
+        value_name = "MM"
+    )]
     pub pen_up_mm: f64,
     /// Where the robot starts (default: above the first sample).
     #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
@@ -559,7 +579,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         drawing["pen_down_length_m"].as_f64().unwrap_or(0.0)
     );
     println!(
-        "pen-up length:      {:.4} m (on the board, between strokes)",
+        "pen-up length:      {:.4} m (on the board, from the start point and between strokes)",
         drawing["pen_up_length_m"].as_f64().unwrap_or(0.0)
     );
     println!(
