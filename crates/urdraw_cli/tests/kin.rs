@@ -225,6 +225,11 @@ fn bad_input_is_one_line_and_exit_2() {
         &["draw", "t", "--speed-limit", "-1", "--dry-run"],
         "--speed-limit must be a positive number, got -1",
     );
+    // servoj's parameters are checked against UR's ranges before anything connects.
+    assert_fails(
+        &["draw", "t", "--servo-gain", "5", "--dry-run"],
+        "--servo-gain must be within 100–2000, got 5",
+    );
     // A typo'd TCP name says what --tcp takes.
     assert_fails(
         &["fk", "--tcp", "pem", "--", "0", "0", "0", "0", "0", "0"],

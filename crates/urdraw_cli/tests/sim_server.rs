@@ -218,11 +218,15 @@ fn draw_t_over_the_network_with_each_method() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--power-on"));
     let dir = std::env::temp_dir().join(format!("urdraw-net-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    // IK and RR with urdraw's tolerances; JT with the original's (urdraw's takes ~27,000
-    // servo steps, a minute and a half of real time).
+    // IK and RR with urdraw's tolerances (RR with servoj tuned tighter than UR's defaults);
+    // JT with the original's (urdraw's takes ~27,000 servo steps, a minute and a half of
+    // real time).
     for (method, extra) in [
         ("ik", vec![]),
-        ("rr", vec![]),
+        (
+            "rr",
+            vec!["--servo-lookahead", "0.05", "--servo-gain", "1000"],
+        ),
         ("jt", vec!["--preset", "matlab"]),
     ] {
         let out_dir = dir.join(method);

@@ -40,8 +40,54 @@ use crate::server::lock;
 /// Target slots: servo steps are queued up to this deep.
 const SLOTS: usize = 3;
 
-/// The motion program the backend uploads.
-pub const SERVO_PROGRAM: &str = "def urdraw_servo():
+/// UR's range for `servoj`'s `lookahead_time`, s.
+pub const SERVO_LOOKAHEAD_RANGE_S: std::ops::RangeInclusive<f64> = 0.03..=0.2;
+/// UR's range for `servoj`'s `gain`.
+pub const SERVO_GAIN_RANGE: std::ops::RangeInclusive<f64> = 100.0..=2000.0;
+
+/// How `servoj` follows the streamed targets on the controller: UR's two filter parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoSettings {
+    /// `lookahead_time`, s, 0.03–0.2: how far ahead the controller smooths the stream; less
+    /// follows tighter and lags less, more is smoother.
+    pub lookahead_time_s: f64,
+    /// `gain`, 100–2000: the proportional gain towards each target; more follows tighter.
+    pub gain: f64,
+}
+
+impl Default for ServoSettings {
+    /// UR's (and ur_rtde's) defaults: 0.1 s and 300.
+    fn default() -> Self {
+        Self {
+            lookahead_time_s: 0.1,
+            gain: 300.0,
+        }
+    }
+}
+
+impl ServoSettings {
+    /// UR's ranges, as a one-line error naming the value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !SERVO_LOOKAHEAD_RANGE_S.contains(&self.lookahead_time_s) {
+            return Err(format!(
+                "the servo lookahead time must be within 0.03–0.2 s, got {}",
+                self.lookahead_time_s
+            ));
+        }
+        if !SERVO_GAIN_RANGE.contains(&self.gain) {
+            return Err(format!(
+                "the servo gain must be within 100–2000, got {}",
+                self.gain
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The motion program the backend uploads, with `servo`'s parameters in its `servoj`.
+pub fn servo_program(servo: &ServoSettings) -> String {
+    format!(
+        "def urdraw_servo():
   write_output_integer_register(24, 0)
   write_output_integer_register(25, 0)
   done = 0
@@ -57,7 +103,7 @@ pub const SERVO_PROGRAM: &str = "def urdraw_servo():
       if kind == 1:
         movej(q, t=t)
       else:
-        servoj(q, t=t)
+        servoj(q, t=t, lookahead_time={:?}, gain={:?})
       end
       done = next
       write_output_integer_register(24, done)
@@ -66,7 +112,10 @@ pub const SERVO_PROGRAM: &str = "def urdraw_servo():
     end
   end
 end
-";
+",
+        servo.lookahead_time_s, servo.gain
+    )
+}
 
 /// The free-drive program for a controller of `version`: `freedrive_mode()` from 5.10 on (as
 /// ur_rtde does), `teach_mode()` before (CB3 and early e-Series).
@@ -157,6 +206,8 @@ pub struct UrBackend {
     t0: f64,
     /// What the controller said about itself.
     pub info: ControllerInfo,
+    /// The motion program (with the servo settings).
+    program: String,
 }
 
 fn connect(addr: SocketAddr, interface: &'static str) -> Result<TcpStream, UrError> {
@@ -194,6 +245,16 @@ impl UrBackend {
     /// releases the brakes through the dashboard; without it the robot must already be
     /// RUNNING (urdraw never powers a robot on by itself).
     pub fn connect(host: std::net::IpAddr, power_on: bool) -> Result<UrBackend, UrError> {
+        Self::connect_with(host, power_on, ServoSettings::default())
+    }
+
+    /// [`UrBackend::connect`], streaming servo steps with `servo`'s parameters.
+    pub fn connect_with(
+        host: std::net::IpAddr,
+        power_on: bool,
+        servo: ServoSettings,
+    ) -> Result<UrBackend, UrError> {
+        servo.validate().map_err(UrError::Robot)?;
         let at = |port: u16| SocketAddr::new(host, port);
         // Dashboard: the robot must be running.
         let mut dash = BufReader::new(connect(at(29999), "dashboard")?);
@@ -294,6 +355,7 @@ impl UrBackend {
             commanded: None,
             t0: 0.0,
             info,
+            program: servo_program(&servo),
         };
         let first = backend.wait_state(Duration::from_secs(2))?;
         backend.t0 = first.t;
@@ -309,7 +371,8 @@ impl UrBackend {
         self.seq = 0;
         self.commanded = None;
         std::thread::sleep(Duration::from_millis(20));
-        self.upload(SERVO_PROGRAM)?;
+        let program = self.program.clone();
+        self.upload(&program)?;
         self.wait_playing()?;
         // The program has reset its acknowledgements to 0.
         self.wait_for(|s| s.ack == 0 && s.picked == 0, Duration::from_secs(2), 0.0)

@@ -468,6 +468,17 @@ impl Host for Runner {
             "servoj" => {
                 let q = six(args, 0, "q")?;
                 let t = number(args, kw, 3, "t", 0.002)?;
+                // The filter parameters a kinematic arm does not need, range-checked as UR does.
+                let lookahead = number(args, kw, 4, "lookahead_time", 0.1)?;
+                let gain = number(args, kw, 5, "gain", 300.0)?;
+                if !crate::backend::SERVO_LOOKAHEAD_RANGE_S.contains(&lookahead) {
+                    return Err(format!(
+                        "servoj: lookahead_time {lookahead} is outside 0.03–0.2"
+                    ));
+                }
+                if !crate::backend::SERVO_GAIN_RANGE.contains(&gain) {
+                    return Err(format!("servoj: gain {gain} is outside 100–2000"));
+                }
                 self.move_to(q, t)?;
             }
             "speedj" => {

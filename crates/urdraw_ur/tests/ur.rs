@@ -719,6 +719,7 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
 #[test]
 fn a_servoj_stream_moves_one_step_per_control_tick() {
     let _serial = serial();
+    use urdraw_ur::primary::Primary;
     // Start inside the default safety cell.
     let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
     let s = server_at(22, false, q0);
@@ -765,6 +766,14 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
         .expect("the arm moved");
     let moving = &states[first..];
     assert_eq!(moving.len(), steps, "one state per step");
+    // servoj's filter parameters are range-checked, as on a UR.
+    program.send("servoj(get_actual_joint_positions(), t=0.002, lookahead_time=0.5)\n");
+    let Primary::RuntimeException(_, _, text) =
+        program.wait_for(|p| matches!(p, Primary::RuntimeException(..)))
+    else {
+        panic!()
+    };
+    assert!(text.contains("lookahead_time 0.5"), "{text}");
     for (k, w) in moving.windows(2).enumerate() {
         assert!(
             (w[1].0 - w[0].0 - 0.002).abs() < 1e-9 && (w[1].1 - w[0].1 - 0.0001).abs() < 1e-9,
@@ -793,6 +802,25 @@ fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
         // The virtual controller accepts it (it is parsed before it runs).
         assert!(urdraw_ur::script::parse(program).is_ok(), "{program}");
     }
+    // The motion program carries servoj's parameters.
+    use urdraw_ur::backend::{ServoSettings, servo_program};
+    let program = servo_program(&ServoSettings {
+        lookahead_time_s: 0.05,
+        gain: 1000.0,
+    });
+    assert!(
+        program.contains("servoj(q, t=t, lookahead_time=0.05, gain=1000.0)"),
+        "{program}"
+    );
+    assert!(urdraw_ur::script::parse(&program).is_ok(), "{program}");
+    assert!(
+        ServoSettings {
+            lookahead_time_s: 0.5,
+            gain: 300.0
+        }
+        .validate()
+        .is_err()
+    );
 }
 
 #[test]

@@ -164,6 +164,13 @@ pub struct RunArgs {
     /// Power the robot on and release its brakes through the dashboard (never done without it).
     #[arg(long)]
     pub power_on: bool,
+    /// ur://: servoj's lookahead time, s (0.03–0.2, UR's default 0.1): less follows the
+    /// streamed targets tighter, more smooths them.
+    #[arg(long, default_value_t = 0.1, value_name = "SECS")]
+    pub servo_lookahead: f64,
+    /// ur://: servoj's gain (100–2000, UR's default 300): more follows tighter.
+    #[arg(long, default_value_t = 300.0)]
+    pub servo_gain: f64,
     /// Use the controller's calibrated D-H numbers when they differ from the model's.
     #[arg(long)]
     pub use_controller_dh: bool,
@@ -266,8 +273,9 @@ fn connect_ur(
     run: &RunArgs,
     job: &Job<'_>,
 ) -> Result<(urdraw_ur::backend::UrBackend, Option<urdraw_kin::DhModel>)> {
-    let backend = urdraw_ur::backend::UrBackend::connect(host, run.power_on)
-        .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
+    let backend =
+        urdraw_ur::backend::UrBackend::connect_with(host, run.power_on, servo_settings(run)?)
+            .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
     let Some(dh) = backend.info.dh else {
         return Ok((backend, None));
     };
@@ -654,6 +662,27 @@ pub fn robot_setup(args: &RobotArgs) -> Result<(Robot, Safety)> {
     Ok((robot, Safety::new(safety_config)))
 }
 
+/// servoj's parameters for a ur:// robot, within UR's ranges.
+fn servo_settings(run: &RunArgs) -> Result<urdraw_ur::backend::ServoSettings> {
+    use urdraw_ur::backend::{SERVO_GAIN_RANGE, SERVO_LOOKAHEAD_RANGE_S, ServoSettings};
+    if !SERVO_LOOKAHEAD_RANGE_S.contains(&run.servo_lookahead) {
+        bail!(
+            "--servo-lookahead must be within 0.03–0.2 s, got {}",
+            run.servo_lookahead
+        );
+    }
+    if !SERVO_GAIN_RANGE.contains(&run.servo_gain) {
+        bail!(
+            "--servo-gain must be within 100–2000, got {}",
+            run.servo_gain
+        );
+    }
+    Ok(ServoSettings {
+        lookahead_time_s: run.servo_lookahead,
+        gain: run.servo_gain,
+    })
+}
+
 /// The drive options of each method asked for.
 pub fn drive_options(run: &RunArgs) -> Result<Vec<DriveOptions>> {
     let methods: Vec<Method> = match run.method {
@@ -665,6 +694,7 @@ pub fn drive_options(run: &RunArgs) -> Result<Vec<DriveOptions>> {
     if run.max_iterations == 0 {
         bail!("--max-iterations must be at least 1");
     }
+    servo_settings(run)?;
     if !(run.settle.is_finite() && run.settle >= 0.0) {
         bail!(
             "--settle must be a non-negative number of seconds, got {}",
