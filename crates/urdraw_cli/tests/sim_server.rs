@@ -269,17 +269,22 @@ fn draw_t_over_the_network_with_each_method() {
         let events = read_jsonl(&out_dir.join(method).join("run.jsonl"));
         assert!(events.iter().any(|e| e["event"] == "state"));
         assert!(events.iter().all(|e| e["event"] != "error"));
-        // The ink from the controller's states matches the in-process simulator's within 1 mm.
-        if method != "jt" {
+        // The ink from the controller's states matches the in-process simulator's within 1 mm
+        // (the same options; servoj's filter parameters only matter on a real arm).
+        {
             let sim_dir = dir.join(format!("{method}-sim"));
-            let out = urdraw(&[
+            let mut args = vec![
                 "draw",
                 "t",
                 "--method",
                 method,
                 "--out",
                 sim_dir.to_str().unwrap(),
-            ]);
+            ];
+            if method == "jt" {
+                args.extend(["--preset", "matlab"]);
+            }
+            let out = urdraw(&args);
             assert!(out.status.success());
             let read = |d: &std::path::Path| {
                 crate::drawings::polylines(
@@ -288,6 +293,10 @@ fn draw_t_over_the_network_with_each_method() {
                 )
             };
             let (net, sim) = (read(&out_dir), read(&sim_dir));
+            assert!(
+                net.iter().map(Vec::len).sum::<usize>() > 10 && !sim.is_empty(),
+                "{method}: no ink to compare"
+            );
             for p in net.iter().flatten() {
                 assert!(
                     crate::drawings::dist_to(p, &sim) <= 1.0,
