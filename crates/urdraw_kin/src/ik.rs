@@ -12,7 +12,7 @@
 //! 5. `θ2`, `θ3`: the planar two-link problem for the origin of frame 4 (elbow branch).
 //!
 //! All square roots and inverse cosines are taken of clamped arguments, so no branch produces
-//! NaN. At the wrist singularity (`|sin θ5| < 1e-12`) `θ6` is not determined by the pose and is
+//! NaN. At the wrist singularity (`|sin θ5| < 1e-10`) `θ6` is not determined by the pose and is
 //! taken from the caller's hint; the two wrist branches then coincide and one is returned.
 //! At the shoulder singularity (`ρ = |d4|`) and the elbow singularity (`θ3 = 0, π`) the two
 //! branches coincide and one is returned. An unreachable pose gives an empty set.
@@ -167,7 +167,14 @@ impl<'a> IntoIterator for &'a IkSolutions {
 }
 
 /// Below this `|sin θ5|` the wrist is singular and `θ6` comes from the hint.
-pub const WRIST_SINGULAR_SIN: f64 = 1e-12;
+///
+/// Near the shoulder singularity `θ1` carries rounding error of order 1e-12 rad (the root of a
+/// difference of nearly equal squares), which puts noise of that size into `sin θ5`: below
+/// 1e-10 the pose's own `θ6` is noise, and the hint is the better answer.
+pub const WRIST_SINGULAR_SIN: f64 = 1e-10;
+/// How far `cos θ3` may exceed 1 and still count as reachable (the arm fully stretched): the
+/// pose is then reproduced to about 2e-11 m.
+const ELBOW_REACH_SLACK: f64 = 1e-10;
 
 /// Every real solution for the flange pose `base_from_tool0`.
 ///
@@ -325,7 +332,7 @@ fn closed_form(
             let x = o4.dot(&Vec3::new(g.c1, g.s1, 0.0));
             let y = o4.z - d1;
             let c3 = (x * x + y * y - a2 * a2 - a3 * a3) * inv_2a2a3;
-            let reachable = c3.abs() <= 1.0 + 1e-12 || reach == Reach::Clamped;
+            let reachable = c3.abs() <= 1.0 + ELBOW_REACH_SLACK || reach == Reach::Clamped;
             let c3 = c3.clamp(-1.0, 1.0);
             let s3_abs = ((1.0 - c3) * (1.0 + c3)).max(0.0).sqrt();
             let lane = 2 * k + w;

@@ -206,6 +206,16 @@ fn det_jb_matches_the_closed_form() {
 }
 
 fn check_ik_reproduces(model: &DhModel, q: &JointVector, tcp: &Pose<Tool0, Tcp>, what: &str) {
+    check_ik_reproduces_within(model, q, tcp, what, 1e-12);
+}
+
+fn check_ik_reproduces_within(
+    model: &DhModel,
+    q: &JointVector,
+    tcp: &Pose<Tool0, Tcp>,
+    what: &str,
+    tolerance: f64,
+) {
     let goal = fk::base_from_tcp(model, tcp, q);
     let solutions = ik::ik_tcp(model, tcp, &goal, q);
     assert!(
@@ -222,7 +232,7 @@ fn check_ik_reproduces(model: &DhModel, q: &JointVector, tcp: &Pose<Tool0, Tcp>,
         let back = fk::base_from_tcp(model, tcp, &s.q);
         let err = pose_distance(&back, &goal);
         assert!(
-            err <= 1e-12,
+            err <= tolerance,
             "{}: {what}: branch {} misses the pose by {err:e} at q = {q:?}",
             model.name(),
             s.branch
@@ -347,6 +357,24 @@ fn ik_at_singular_configurations_reproduces_the_pose() {
             contains_mod_2pi(&solutions, &q, 1e-6),
             "{what}: q not among solutions"
         );
+    }
+    // The home pose as a user types it (1.5708 for π/2: the arm 7e-6 rad off straight up) is
+    // singular at the shoulder, elbow and wrist at once, and fully stretched: its IK must
+    // still hold the joints it came from, on every model.
+    for name in ["ur3e", "ur5", "ur10e", "ur30"] {
+        let model = DhModel::ur(name.parse::<urdraw_kin::model::UrModel>().unwrap());
+        for q1 in [0.0, 0.3] {
+            let q = JointVector::from([q1, -1.5708, 0.0, -1.5708, 0.0, 0.0]);
+            let goal = fk::base_from_tool0(&model, &q);
+            let solutions = ik::ik_tool0(&model, &goal, &q);
+            assert!(
+                contains_mod_2pi(&solutions, &q, 1e-6),
+                "{name}, q1 = {q1}: typed home not among {} solutions",
+                solutions.len()
+            );
+            // Every branch found reproduces it, to the stretched arm's 1e-10 slack.
+            check_ik_reproduces_within(&model, &q, &Pose::identity(), name, 1e-10);
+        }
     }
     // At the wrist singularity θ6 follows the hint and the pose is still reproduced.
     let q = JointVector::from([0.3, -1.0, 1.2, -0.5, 0.0, 0.4]);
