@@ -190,6 +190,26 @@ fn svg_and_text_are_drawn_by_rr() {
     assert_eq!(s["runs"][0]["status"], "ok");
     assert_eq!(s["runs"][0]["ink_strokes"], 4);
     assert_ink_matches(&out, "ik", 0.5);
+    // The board's +y points toward the taught Y point...
+    let rows = s["setup"]["base_from_board"].as_array().unwrap();
+    let y_axis: Vec<f64> = (0..3).map(|i| rows[i][1].as_f64().unwrap()).collect();
+    let toward_y = [-0.04, 0.01, 0.03];
+    assert!(
+        (0..3).map(|i| y_axis[i] * toward_y[i]).sum::<f64>() > 0.0,
+        "board y {y_axis:?}"
+    );
+    // ...and a Y point on the right of the X direction (seen from above) would turn the
+    // board face down: refused, not silently turned over.
+    crate::kin::assert_fails(
+        &[
+            "paths",
+            "text",
+            "HI",
+            "--board",
+            "0.44,-0.11,0.05;0.45,-0.01,0.05;0.48,-0.12,0.08",
+        ],
+        "would face down",
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -162,12 +162,19 @@ pub enum PlacementError {
     /// The taught points do not span a direction or a plane.
     #[error("the taught board points are degenerate: {0}")]
     Degenerate(String),
+    /// The third point makes a board seen from below.
+    #[error(
+        "the taught board would face down: seen from above, the Y point lies to the right of the X direction; teach it on the left (the board's +y side)"
+    )]
+    FacesDown,
 }
 
 /// A board from taught points in `base` (m): `origin`, a point along its x axis, and
 /// optionally a third point on its +y side (a tilted board). With two points the normal
-/// is base z (the x direction is projected onto the horizontal). The normal always has a
-/// non-negative base-z component: the pen comes from above.
+/// is base z (the x direction is projected onto the horizontal). With three, the normal is
+/// `x × y` as taught, so the drawing's +y points toward the third point; a board whose normal
+/// would point down (seen from above, the third point lies to the right of the x direction)
+/// is refused rather than turned over, since the pen comes from above.
 pub fn board_from_points(
     origin: &Vec3,
     x_point: &Vec3,
@@ -189,7 +196,10 @@ pub fn board_from_points(
             let n = nalgebra::Unit::try_new(x.cross(&(p2 - origin)), 1e-6)
                 .ok_or_else(|| degenerate("the three points are (almost) on one line"))?
                 .into_inner();
-            (x, if n.z < 0.0 { -n } else { n })
+            if n.z < -1e-6 {
+                return Err(PlacementError::FacesDown);
+            }
+            (x, n)
         }
     };
     let y = z.cross(&x);
