@@ -40,8 +40,8 @@ pub enum PictureError {
         /// The decoder's error.
         source: image::ImageError,
     },
-    /// Canny thresholds out of order or not finite.
-    #[error("Canny thresholds must satisfy 0 <= low <= high, got low {low}, high {high}")]
+    /// Canny thresholds out of order, not positive or not finite.
+    #[error("Canny thresholds must satisfy 0 < low <= high, got low {low}, high {high}")]
     Thresholds {
         /// Low.
         low: f32,
@@ -74,7 +74,9 @@ pub fn strokes(
     options: &PictureOptions,
 ) -> Result<Vec<Vec<Point2>>, PictureError> {
     let (low, high) = (options.canny_low, options.canny_high);
-    if !(low.is_finite() && high.is_finite() && 0.0 <= low && low <= high) {
+    // A low threshold of 0 marks every pixel as a weak edge, which imageproc 0.26's hysteresis
+    // follows off the image border (a panic): it must be above 0.
+    if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high) {
         return Err(PictureError::Thresholds { low, high });
     }
     let (binary, _) = binarize(gray, options.threshold);

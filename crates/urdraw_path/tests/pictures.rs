@@ -266,3 +266,33 @@ fn traced_pictures_match_their_true_edges() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn canny_thresholds_are_checked_before_imageproc_sees_them() {
+    // A circle, so that edges exist; a low threshold of 0 once panicked inside imageproc.
+    let gray = render(&shapes()[0]);
+    for (low, high) in [
+        (0.0, 0.0),
+        (0.0, 10.0),
+        (-5.0, 10.0),
+        (20.0, 10.0),
+        (f32::NAN, 10.0),
+    ] {
+        let options = PictureOptions {
+            canny_low: low,
+            canny_high: high,
+            ..PictureOptions::default()
+        };
+        let e = picture::strokes(&gray, &options).unwrap_err();
+        assert!(
+            e.to_string().contains("0 < low <= high"),
+            "{low}, {high}: {e}"
+        );
+    }
+    let options = PictureOptions {
+        canny_low: 0.5,
+        canny_high: 0.5,
+        ..PictureOptions::default()
+    };
+    assert!(!picture::strokes(&gray, &options).unwrap().is_empty());
+}

@@ -85,7 +85,7 @@ pub struct ImageSource {
     /// Binary threshold 0-255 (default: Otsu's).
     #[arg(long, value_name = "0-255")]
     pub threshold: Option<u8>,
-    /// Canny hysteresis thresholds on the gradient magnitude.
+    /// Canny hysteresis thresholds on the gradient magnitude, 0 < LOW <= HIGH.
     #[arg(long, default_value = "50,100", value_name = "LOW,HIGH")]
     pub canny: String,
     #[command(flatten)]
