@@ -53,7 +53,28 @@ fn parse_args() -> Result<Cli, ExitCode> {
     }
 }
 
+/// A reader that went away (`urdraw … | head`) ends urdraw quietly, as SIGPIPE ends C tools,
+/// rather than with a panic and a backtrace. SIGPIPE itself stays ignored, so that a robot
+/// connection that drops is an error the backend handles, never a silent death.
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            // 128 + SIGPIPE, the status a shell shows for a pipe's writer that was cut off.
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_stdout();
     let cli = match parse_args() {
         Ok(cli) => cli,
         Err(code) => return code,

@@ -387,3 +387,22 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
     assert_eq!(summary(&out)["preflight"]["ok"], true);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_reader_that_goes_away_ends_urdraw_quietly() {
+    // `urdraw draw text … --json | head -c 10`: 100 kB of JSON into a pipe closed after 10
+    // bytes ends with the status of a cut-off pipe writer, not a panic.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args(["draw", "text", "HELLO WORLD", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 10];
+    std::io::Read::read_exact(child.stdout.as_mut().unwrap(), &mut first).unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+}

@@ -310,6 +310,9 @@ fn batch_answers_one_line_per_query() {
     input.push_str("{\"cmd\":\"ik\",\"xyz\":[0.1,-0.45,0.05],\"rpy\":[3.14159,0,0]}\n");
     input.push_str("{\"cmd\":\"jacobian\",\"q\":[0,-1,1,-1,1,1],\"spatial\":true}\n");
     input.push_str("{\"cmd\":\"fk\",\"q\":[1,2]}\n");
+    // A blank line gets a blank answer; a misspelt key is an error, not a silent default.
+    input.push('\n');
+    input.push_str("{\"cmd\":\"jacobian\",\"q\":[0,-1,1,-1,1,1],\"spatail\":true}\n");
     child
         .stdin
         .take()
@@ -317,15 +320,23 @@ fn batch_answers_one_line_per_query() {
         .write_all(input.as_bytes())
         .unwrap();
     let out = child.wait_with_output().unwrap();
-    let lines: Vec<Value> = String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+    let text = String::from_utf8(out.stdout).unwrap();
+    let raw: Vec<&str> = text.lines().collect();
+    assert_eq!(raw.len(), 1005, "one answer line per input line");
+    assert_eq!(raw[1003], "");
+    let lines: Vec<Value> = raw
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap_or(Value::Null))
         .collect();
-    assert_eq!(lines.len(), 1003);
     assert_eq!(numbers(&lines[0]["pose"]).len(), 16);
     assert_eq!(lines[1000]["solutions"].as_array().unwrap().len(), 8);
     assert_eq!(lines[1001]["kind"], "spatial");
     assert!(lines[1002]["error"].as_str().unwrap().contains("line 1003"));
+    assert!(
+        lines[1004]["error"]
+            .as_str()
+            .unwrap()
+            .contains("unknown key `spatail`")
+    );
     assert_eq!(out.status.code(), Some(2));
 }

@@ -324,6 +324,22 @@ fn numbers<const N: usize>(v: &Value, key: &str) -> Result<[f64; N]> {
 fn parse_query(line: &str, default_cmd: &str, to_rad: f64, frame: FrameArg) -> Result<Query> {
     let v: Value = serde_json::from_str(line).context("not a JSON object")?;
     let cmd = v.get("cmd").and_then(Value::as_str).unwrap_or(default_cmd);
+    // A misspelt key would silently change the answer (a body Jacobian for "spatail"):
+    // every key must be one the command reads.
+    let known: &[&str] = match cmd {
+        "fk" => &["cmd", "q"],
+        "jacobian" => &["cmd", "q", "spatial"],
+        "ik" => &["cmd", "pose", "xyz", "rpy", "near"],
+        _ => &["cmd"],
+    };
+    if let Some(map) = v.as_object()
+        && let Some(key) = map.keys().find(|k| !known.contains(&k.as_str()))
+    {
+        bail!(
+            "unknown key `{key}` for {cmd} (it reads {}; angle units come from --deg)",
+            known[1..].join(", ")
+        );
+    }
     let joints = |key: &str| -> Result<JointVector> {
         Ok(JointVector::from(numbers::<6>(&v, key)?) * to_rad)
     };
@@ -364,27 +380,32 @@ fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
     let mut first_failure = String::new();
     for (index, line) in stdin.lines().enumerate() {
         let line = line.context("cannot read stdin")?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let answer = parse_query(&line, default_cmd, opts.to_rad(), opts.frame)
-            .and_then(|q| evaluate(&q, &robot, opts));
-        match answer {
-            Ok(v) => writeln!(out, "{v}")?,
-            Err(e) => {
-                failures += 1;
-                if first_failure.is_empty() {
-                    first_failure = format!("line {}: {e:#}", index + 1);
+        // Answer line N on line N: a blank query gets a blank answer.
+        let text = if line.trim().is_empty() {
+            String::new()
+        } else {
+            let answer = parse_query(&line, default_cmd, opts.to_rad(), opts.frame)
+                .and_then(|q| evaluate(&q, &robot, opts));
+            match answer {
+                Ok(v) => v.to_string(),
+                Err(e) => {
+                    failures += 1;
+                    if first_failure.is_empty() {
+                        first_failure = format!("line {}: {e:#}", index + 1);
+                    }
+                    json!({ "error": format!("line {}: {e:#}", index + 1) }).to_string()
                 }
-                writeln!(
-                    out,
-                    "{}",
-                    json!({ "error": format!("line {}: {e:#}", index + 1) })
-                )?
             }
+        };
+        match writeln!(out, "{text}") {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()), // reader gone
+            other => other?,
         }
     }
-    out.flush()?;
+    match out.flush() {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()),
+        other => other?,
+    }
     if failures > 0 {
         bail!("--batch: {failures} queries failed, the first at {first_failure}");
     }
