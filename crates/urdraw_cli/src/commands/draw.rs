@@ -1244,6 +1244,12 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
         "min_abs_det_jb": preflight.min_abs_det_jb,
     });
     if run.dry_run {
+        if let Some(path) = &run.report {
+            eprintln!(
+                "urdraw: note: --dry-run moves nothing, so there is no run to report: {} not written",
+                path.display()
+            );
+        }
         let summary = base_summary(json!([]), preflight_json);
         if let Some(dir) = out {
             fs::write(dir.join("summary.json"), format!("{summary:#}\n"))?;

@@ -120,12 +120,7 @@ pub struct TextSource {
 #[derive(Args, Debug, Clone)]
 pub struct SplineSource {
     /// Control points in base, m: a file with one `X,Y,Z` per line.
-    #[arg(
-        long,
-        value_name = "FILE",
-        conflicts_with = "joints",
-        required_unless_present = "joints"
-    )]
+    #[arg(long, value_name = "FILE", conflicts_with = "joints")]
     pub points: Option<PathBuf>,
     /// Control points as taught joints: a file with one `Q1,...,Q6` per line (the pen tip at each).
     #[arg(long, value_name = "FILE")]
