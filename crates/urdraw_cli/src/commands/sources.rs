@@ -417,6 +417,20 @@ fn build_spline(s: &SplineSource, robot: &Robot, safety: &Safety, to_rad: f64) -
             }
             (None, None) => bail!("spline needs --points FILE or --joints FILE"),
         };
+    // SPEC §7's spline is a 3-D curve through the taught points; on a flat board that means
+    // they should lie in one horizontal plane. Say so when they do not.
+    if let Some(first) = control.first() {
+        let off_mm = control
+            .iter()
+            .map(|p| (p[2] - first[2]).abs())
+            .fold(0.0, f64::max)
+            * 1e3;
+        if off_mm > 1.0 {
+            eprintln!(
+                "urdraw: warning: the taught points are up to {off_mm:.1} mm above or below the first one; the spline follows them in 3-D, so on a flat board the pen would lift off or press in"
+            );
+        }
+    }
     let curve: Box<dyn spline::Curve> = if s.through {
         Box::new(spline::interpolating(&control)?)
     } else {
