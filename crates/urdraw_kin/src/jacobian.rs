@@ -34,10 +34,12 @@ macro_rules! jacobian_measures {
             pub fn det(&self) -> f64 {
                 self.0.determinant()
             }
-            /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))` (= `|det J|` for this square
-            /// Jacobian). Mixed units: rows are in m and rad.
+            /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))`, computed as `|det J|`, which it
+            /// equals for this square Jacobian: the square root of the product would turn
+            /// rounding near a singularity (det ~1e-19) into a spurious ~1e-10. Mixed units:
+            /// rows are in m and rad.
             pub fn manipulability(&self) -> f64 {
-                (self.0 * self.0.transpose()).determinant().max(0.0).sqrt()
+                self.det().abs()
             }
             /// The smallest singular value (mixed units, as above).
             pub fn sigma_min(&self) -> f64 {

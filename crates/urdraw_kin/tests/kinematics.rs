@@ -183,7 +183,14 @@ fn jacobians_match_finite_differences_and_each_other() {
             let det_tool0 = jacobian::body_jacobian(model, &Pose::identity(), &q).det();
             assert!((jb.det() - js.det()).abs() < 1e-13);
             assert!((jb.det() - det_tool0).abs() < 1e-13);
-            assert!((jb.manipulability() - jb.det().abs()).abs() < 1e-12);
+            // Yoshikawa's definition, sqrt(det(J Jᵀ)), which |det J| equals for a square J.
+            let yoshikawa = (jb.0 * jb.0.transpose()).determinant().max(0.0).sqrt();
+            assert!(
+                (jb.manipulability() - yoshikawa).abs() <= 1e-9 * yoshikawa.max(1e-3),
+                "{}: manipulability {} vs {yoshikawa}",
+                model.name(),
+                jb.manipulability()
+            );
         }
     }
 }
@@ -323,6 +330,10 @@ fn ik_at_singular_configurations_reproduces_the_pose() {
     let t234 = ((l1 * t2.cos() + l2 * (t2 + t3).cos()) / l4).asin();
     let shoulder = JointVector::from([0.4, t2, t3, t234 - t2 - t3, 0.8, -0.3]);
     assert!(jacobian::det_body_jacobian(&model, &shoulder).abs() < 1e-15);
+    // At the wrist singularity manipulability is 0 up to rounding, not sqrt(rounding).
+    let wrist = JointVector::from([0.3, -1.0, 1.2, -0.5, 0.0, 0.4]);
+    let m = jacobian::body_jacobian(&model, &Pose::identity(), &wrist).manipulability();
+    assert!(m < 1e-15, "manipulability {m} at q5 = 0");
     let cases = [
         (
             "elbow theta3 = 0",
