@@ -340,7 +340,12 @@ pub(crate) fn run(shared: Arc<Shared>) {
                 }
             }
         }
-        lock(&shared.state).ticks = tick;
+        {
+            // The arm is still unless the program moves it in this tick's slice.
+            let mut s = lock(&shared.state);
+            s.ticks = tick;
+            s.qd = urdraw_kin::JointVector::zeros();
+        }
         clock.begin(tick);
         clock.wait_for_program(tick);
         let snapshot = lock(&shared.state).clone();

@@ -159,20 +159,23 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
         }
     };
     let stop = Arc::new(AtomicBool::new(false));
-    if !program.secondary {
-        // A new `def` program replaces the running one.
-        if let Some((old, thread)) = lock(&shared.program).take() {
-            old.store(true, Ordering::Relaxed);
-            let _ = thread.join();
-        }
-    }
     let runner_shared = Arc::clone(shared);
     let runner_stop = Arc::clone(&stop);
-    let secondary = program.secondary;
-    let thread = std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
-    if !secondary {
-        *lock(&shared.program) = Some((stop, thread));
+    if program.secondary {
+        std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
+        return;
     }
+    // A new `def` program replaces the running one. The slot stays locked from the old
+    // program's stop to the new one's start, so that two programs submitted at once (on two
+    // script ports) run one after the other, never together. Program threads never take this
+    // lock, so joining under it cannot deadlock.
+    let mut slot = lock(&shared.program);
+    if let Some((old, thread)) = slot.take() {
+        old.store(true, Ordering::Relaxed);
+        let _ = thread.join();
+    }
+    let thread = std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
+    *slot = Some((stop, thread));
 }
 
 fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBool>) {
@@ -374,17 +377,19 @@ impl Runner {
             s.q = q;
             s.qd = dq / scaled;
         }
-        lock(&self.shared.state).qd = JointVector::zeros();
+        // qd stays at the last step's speed for this tick (the loop zeroes it in a tick that
+        // moves nothing), so a servoj stream publishes its speed.
         Ok(())
     }
 
-    /// Sleeps `secs`: whole control ticks (at least one) in a `def` program, the host's clock
-    /// in a `sec` program.
+    /// Sleeps `secs`: whole control ticks (at least one, not counting paused ones) in a `def`
+    /// program, the host's clock in a `sec` program.
     fn sleep(&self, secs: f64) {
         if !self.secondary {
+            // A pause stops the count, as it stops motion.
             let ticks = (secs.max(0.0) / self.period() - 1e-9).ceil().max(1.0) as u64;
             for _ in 0..ticks {
-                if !self.tick() {
+                if !self.tick() || !self.hold_while_paused() {
                     return;
                 }
             }

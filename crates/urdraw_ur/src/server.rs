@@ -417,6 +417,27 @@ impl RtdeConnection {
     }
 }
 
+/// A streaming connection's socket does not block; any other blocks in `read` for up to 5 ms
+/// (to notice a shutdown) and in `write` for up to 2 s (a client that never reads its replies
+/// cannot hold the thread forever).
+fn socket_mode(
+    stream: &TcpStream,
+    connection: &RtdeConnection,
+    streaming: &mut Option<bool>,
+) -> Result<(), String> {
+    let stream_now = connection.started && connection.output.is_some();
+    if *streaming == Some(stream_now) {
+        return Ok(());
+    }
+    stream
+        .set_nonblocking(stream_now)
+        .and_then(|()| stream.set_read_timeout((!stream_now).then(|| Duration::from_millis(5))))
+        .and_then(|()| stream.set_write_timeout((!stream_now).then(|| Duration::from_secs(2))))
+        .map_err(|e| format!("cannot configure the socket: {e}"))?;
+    *streaming = Some(stream_now);
+    Ok(())
+}
+
 fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
     let who = peer(&stream);
     let id = shared.next_connection.fetch_add(1, Ordering::Relaxed);
@@ -449,15 +470,8 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
         if shared.stop.load(Ordering::Relaxed) {
             break Ok(());
         }
-        let stream_now = connection.started && connection.output.is_some();
-        if streaming != Some(stream_now) {
-            let set = stream.set_nonblocking(stream_now).and_then(|()| {
-                stream.set_read_timeout((!stream_now).then(|| Duration::from_millis(5)))
-            });
-            if let Err(e) = set {
-                break Err(format!("cannot configure the socket: {e}"));
-            }
-            streaming = Some(stream_now);
+        if let Err(e) = socket_mode(&stream, &connection, &mut streaming) {
+            break Err(e);
         }
         match stream.read(&mut chunk) {
             Ok(0) => break Ok(()),
@@ -511,6 +525,11 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
             }
         }
         if let Some(e) = failed {
+            break Err(e);
+        }
+        // The packages may have started the stream: its socket must not block before a Sink
+        // (the control loop's writer) holds it.
+        if let Err(e) = socket_mode(&stream, &connection, &mut streaming) {
             break Err(e);
         }
         let Some(output) = connection.output.as_ref().filter(|_| connection.started) else {

@@ -726,7 +726,7 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
     power_up(&s);
     let mut c = Client::connect(&s);
     c.handshake();
-    let dt = types_of(&c.outputs(500.0, "timestamp,actual_q"));
+    let dt = types_of(&c.outputs(500.0, "timestamp,actual_q,actual_qd"));
     c.start();
     let steps = 300;
     let mut program = PrimaryClient::connect(&s, "secondary");
@@ -748,10 +748,11 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
     let deadline = Instant::now() + Duration::from_secs(5);
     loop {
         let v = c.data(&dt);
-        let (Value::Double(t), Value::Vector6d(q)) = (&v[0], &v[1]) else {
+        let (Value::Double(t), Value::Vector6d(q), Value::Vector6d(qd)) = (&v[0], &v[1], &v[2])
+        else {
             panic!("{v:?}")
         };
-        states.push((*t, q[0] - q0[0]));
+        states.push((*t, q[0] - q0[0], qd[0]));
         if q[0] - q0[0] > 0.0001 * (steps as f64 - 0.5) {
             break;
         }
@@ -762,10 +763,21 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
     }
     let first = states
         .iter()
-        .position(|(_, dq)| *dq > 0.00005)
+        .position(|(_, dq, _)| *dq > 0.00005)
         .expect("the arm moved");
     let moving = &states[first..];
     assert_eq!(moving.len(), steps, "one state per step");
+    // Each state of the stream reports its step's speed, 0.1 mrad per 2 ms (the last one's
+    // tick also ends the program, which stops the arm).
+    for (t, _, qd) in &moving[..moving.len() - 1] {
+        assert!((qd - 0.05).abs() < 1e-9, "actual_qd {qd} rad/s at t {t}");
+    }
+    let still = c.data(&dt);
+    assert_eq!(
+        still[2],
+        Value::Vector6d([0.0; 6]),
+        "still after the stream"
+    );
     // servoj's filter parameters are range-checked, as on a UR.
     program.send("servoj(get_actual_joint_positions(), t=0.002, lookahead_time=0.5)\n");
     let Primary::RuntimeException(_, _, text) =
