@@ -406,3 +406,34 @@ fn a_reader_that_goes_away_ends_urdraw_quietly() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(out.status.code(), Some(141), "{stderr}");
 }
+
+#[test]
+fn text_height_sets_the_capital_height_and_is_refused_when_it_does_not_fit() {
+    let d = dir("text-height");
+    let json = d.join("hi.json");
+    ok(&[
+        "paths",
+        "text",
+        "HI",
+        "--height-mm",
+        "10",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let ys: Vec<f64> = v["strokes_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s.as_array().unwrap().iter())
+        .map(|p| p[1].as_f64().unwrap())
+        .collect();
+    let height = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - ys.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!((height - 0.010).abs() < 1e-9, "H and I are {height} m tall");
+    crate::kin::assert_fails(
+        &["paths", "text", "HELLO WORLD", "--height-mm", "30"],
+        "--height-mm 30: the text is",
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -128,6 +128,12 @@ impl Drawing {
         ))
     }
 
+    /// Width and height of the bounding box at `scale`, or `None` for an empty drawing.
+    pub fn scaled_size(&self, scale: f64) -> Option<(f64, f64)> {
+        let (lo, hi) = self.bounds()?;
+        Some(((hi[0] - lo[0]) * scale, (hi[1] - lo[1]) * scale))
+    }
+
     /// This drawing fitted into the rectangle (see [`Drawing::fit_transform`]).
     pub fn fit_into(&self, width: f64, height: f64, margin: f64, flip_y: bool) -> Option<Drawing> {
         let (scale, offset) = self.fit_transform(width, height, margin, flip_y)?;
@@ -445,6 +451,9 @@ pub struct Pipeline {
     pub two_opt_passes: usize,
     /// Where the pen starts, board coordinates, m (ordering starts from here).
     pub origin_m: Point2,
+    /// A fixed scale, board m per source unit, the drawing centred in the rectangle; `None`
+    /// scales it to fill the rectangle inside the margin.
+    pub scale: Option<f64>,
 }
 
 impl Default for Pipeline {
@@ -458,14 +467,31 @@ impl Default for Pipeline {
             every: 1,
             two_opt_passes: 20,
             origin_m: [0.0, 0.0],
+            scale: None,
         }
     }
 }
 
 impl Pipeline {
-    /// Runs the pipeline; `None` when the drawing is empty or the rectangle has no room.
+    /// Runs the pipeline; `None` when the drawing is empty, the rectangle has no room, or at
+    /// a fixed scale the drawing is larger than the rectangle inside the margin.
     pub fn run(&self, source: &Drawing) -> Option<Drawing> {
-        let fitted = source.fit_into(self.size_m[0], self.size_m[1], self.margin_m, self.flip_y)?;
+        let (width, height) = (self.size_m[0], self.size_m[1]);
+        let fitted = match self.scale {
+            None => source.fit_into(width, height, self.margin_m, self.flip_y)?,
+            Some(scale) => {
+                let (w, h) = source.scaled_size(scale)?;
+                let room = (width - 2.0 * self.margin_m, height - 2.0 * self.margin_m);
+                if !(scale > 0.0 && w <= room.0 + 1e-12 && h <= room.1 + 1e-12) {
+                    return None;
+                }
+                let (lo, hi) = source.bounds()?;
+                let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+                let sy = if self.flip_y { -1.0 } else { 1.0 };
+                let offset = [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy];
+                source.transformed(scale, offset, self.flip_y)
+            }
+        };
         let mut d = fitted;
         if self.simplify_m > 0.0 {
             d = d.simplified(self.simplify_m);

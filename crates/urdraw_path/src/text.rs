@@ -142,6 +142,20 @@ impl Font {
             .ok_or(TextError::NoGlyph { ch, last })
     }
 
+    /// The height of a capital letter (`H`), font units: what a text height means.
+    pub fn cap_height(&self) -> Result<f64, TextError> {
+        let ys = self
+            .glyph('H')?
+            .strokes
+            .iter()
+            .flatten()
+            .map(|p| f64::from(p[1]));
+        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(y), hi.max(y))
+        });
+        Ok(if hi > lo { hi - lo } else { 1.0 })
+    }
+
     /// The strokes of `text` in font units (y down), lines separated by `\n` 32 units apart.
     pub fn layout(&self, text: &str) -> Result<Vec<Vec<Point2>>, TextError> {
         let mut out = Vec::new();

@@ -112,6 +112,10 @@ pub struct TextSource {
     /// A Hershey font file (.jhf).
     #[arg(long, value_name = "FILE.jhf", default_value = urdraw_path::text::DEFAULT_FONT)]
     pub font: PathBuf,
+    /// Capital-letter height, mm, the text centred on the board (default: as large as the
+    /// board allows).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub height_mm: Option<f64>,
     #[command(flatten)]
     pub board: BoardArgs,
 }
@@ -337,7 +341,29 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
     let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
     let mut pipe = pipeline(board_args, flip_y)?;
     pipe.origin_m = [start_on_board.x, start_on_board.y];
-    let drawing = pipe.run(&Drawing::new(strokes_src)).ok_or_else(|| {
+    let source_drawing = Drawing::new(strokes_src);
+    if let Source::Text(s) = source
+        && let Some(mm) = s.height_mm
+    {
+        let font = urdraw_path::text::Font::load(&s.font)?;
+        let scale = positive(mm, "--height-mm")? * 1e-3 / font.cap_height()?;
+        let (w, h) = source_drawing.scaled_size(scale).unwrap_or((0.0, 0.0));
+        let room = [
+            pipe.size_m[0] - 2.0 * pipe.margin_m,
+            pipe.size_m[1] - 2.0 * pipe.margin_m,
+        ];
+        if w > room[0] + 1e-12 || h > room[1] + 1e-12 {
+            bail!(
+                "--height-mm {mm}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
+                w * 1e3,
+                h * 1e3,
+                room[0] * 1e3,
+                room[1] * 1e3
+            );
+        }
+        pipe.scale = Some(scale);
+    }
+    let drawing = pipe.run(&source_drawing).ok_or_else(|| {
         anyhow!(
             "the drawing does not fit: --size-mm {} leaves no room inside --margin-mm {}",
             board_args.size_mm,
