@@ -788,6 +788,19 @@ fn draw_t(args: DrawTArgs) -> Result<bool> {
     };
     let lift_m = positive(args.lift_mm, "--lift-mm")? * 1e-3;
     let plan = task_t::plan_t(&g_start, &g_end, lift_m)?;
+    // The board is the horizontal plane through the start (SPEC §6): an end taught above or
+    // below it tilts the bar off the board.
+    let off_mm = (g_end.translation().z - g_start.translation().z).abs() * 1e3;
+    if off_mm > 1.0 {
+        eprintln!(
+            "urdraw: warning: the end pose is {off_mm:.1} mm {} the start's, whose horizontal plane is the board: the bar will leave the board by that much",
+            if g_end.translation().z > g_start.translation().z {
+                "above"
+            } else {
+                "below"
+            }
+        );
+    }
     let options = drive_options(&args.run)?;
     execute(
         &Job {
