@@ -355,3 +355,23 @@ fn iteration_cap_stops_the_robot_and_says_so() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_end_taught_off_the_board_plane_is_warned_about() {
+    // The default end, 1.6 mm higher: the T still plans, with a warning.
+    let out = urdraw(&[
+        "draw",
+        "t",
+        "--end-pose=0.452591,-0.013126,0.051602",
+        "--dry-run",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("the end pose is 1.6 mm above the start's"),
+        "{stderr}"
+    );
+    // The default T has none.
+    let out = urdraw(&["draw", "t", "--dry-run"]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+}

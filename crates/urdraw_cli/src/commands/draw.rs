@@ -791,15 +791,16 @@ fn draw_t(args: DrawTArgs) -> Result<bool> {
     // The board is the horizontal plane through the start (SPEC §6): an end taught above or
     // below it tilts the bar off the board.
     let off_mm = (g_end.translation().z - g_start.translation().z).abs() * 1e3;
+    let mut warnings = Vec::new();
     if off_mm > 1.0 {
-        eprintln!(
-            "urdraw: warning: the end pose is {off_mm:.1} mm {} the start's, whose horizontal plane is the board: the bar will leave the board by that much",
+        warnings.push(format!(
+            "the end pose is {off_mm:.1} mm {} the start's, whose horizontal plane is the board: the bar will leave the board by that much",
             if g_end.translation().z > g_start.translation().z {
                 "above"
             } else {
                 "below"
             }
-        );
+        ));
     }
     let options = drive_options(&args.run)?;
     execute(
@@ -811,6 +812,7 @@ fn draw_t(args: DrawTArgs) -> Result<bool> {
             q_start,
             planned: None,
             extra: json!({}),
+            warnings,
         },
         &args.run,
         &options,
@@ -830,6 +832,7 @@ fn draw_source(source: sources::Source, run: RunArgs) -> Result<bool> {
             q_start: built.q_start,
             planned: Some(&built.strokes_on_board),
             extra: built.stats_json.clone(),
+            warnings: built.warnings.clone(),
         },
         &run,
         &options,
@@ -852,6 +855,9 @@ pub struct Job<'a> {
     pub planned: Option<&'a [Vec<[f64; 2]>]>,
     /// More summary fields (drawing statistics).
     pub extra: Value,
+    /// Warnings about the input, printed once the preflight passes (a run that cannot start
+    /// gets its one-line error alone).
+    pub warnings: Vec<String>,
 }
 
 fn matrix_rows(m: &nalgebra::Matrix4<f64>) -> Value {
@@ -1250,6 +1256,9 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
             return Err(super::TaskFailure(e.to_string()).into());
         }
     };
+    for w in &job.warnings {
+        eprintln!("urdraw: warning: {w}");
+    }
     let preflight_json = json!({
         "ok": true,
         "targets": preflight.targets,

@@ -183,6 +183,8 @@ pub struct Built {
     pub q_start: JointVector,
     /// The strokes in board coordinates, m.
     pub strokes_on_board: Vec<Vec<[f64; 2]>>,
+    /// Warnings about the input (printed once the preflight passes).
+    pub warnings: Vec<String>,
     /// `{"drawing": {...stats}}` for summary.json.
     pub stats_json: Value,
 }
@@ -377,6 +379,7 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
         q_start,
         stats_json: json!({"drawing": stats_json(&stats)}),
         strokes_on_board: drawing.strokes,
+        warnings: Vec::new(),
     })
 }
 
@@ -445,6 +448,7 @@ fn build_spline(s: &SplineSource, robot: &Robot, safety: &Safety, to_rad: f64) -
         };
     // SPEC §7's spline is a 3-D curve through the taught points; on a flat board that means
     // they should lie in one horizontal plane. Say so when they do not.
+    let mut warnings = Vec::new();
     if let Some(first) = control.first() {
         let off_mm = control
             .iter()
@@ -452,9 +456,9 @@ fn build_spline(s: &SplineSource, robot: &Robot, safety: &Safety, to_rad: f64) -
             .fold(0.0, f64::max)
             * 1e3;
         if off_mm > 1.0 {
-            eprintln!(
-                "urdraw: warning: the taught points are up to {off_mm:.1} mm above or below the first one; the spline follows them in 3-D, so on a flat board the pen would lift off or press in"
-            );
+            warnings.push(format!(
+                "the taught points are up to {off_mm:.1} mm above or below the first one; the spline follows them in 3-D, so on a flat board the pen would lift off or press in"
+            ));
         }
     }
     let curve: Box<dyn spline::Curve> = if s.through {
@@ -520,6 +524,7 @@ fn build_spline(s: &SplineSource, robot: &Robot, safety: &Safety, to_rad: f64) -
         plan: Plan { waypoints, board },
         q_start,
         strokes_on_board: vec![on_board],
+        warnings,
         stats_json: json!({
             "drawing": stats_json(&stats),
             "spline": {
@@ -596,6 +601,9 @@ pub fn paths(args: PathsArgs) -> Result<()> {
     };
     let (robot, safety) = robot_setup(&out.robot)?;
     let built = build(&source, &robot, &safety, to_rad(out.robot.deg))?;
+    for w in &built.warnings {
+        eprintln!("urdraw: warning: {w}");
+    }
     let ctx = StepContext {
         model: &robot.model,
         tool0_from_tcp: &robot.tool0_from_tcp,
