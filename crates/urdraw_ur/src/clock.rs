@@ -370,12 +370,13 @@ mod tests {
     /// packages and finishes partial writes, and the client still decodes every package,
     /// with time moving forward only.
     #[test]
-    fn a_sink_drops_whole_packages_and_keeps_the_framing() {
-        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-        let mut client = TcpStream::connect(listener.local_addr().unwrap()).unwrap();
-        let (server, _) = listener.accept().unwrap();
-        server.set_nonblocking(true).unwrap();
-        client.set_nonblocking(true).unwrap();
+    fn a_sink_drops_whole_packages_and_keeps_the_framing() -> Result<(), Box<dyn std::error::Error>>
+    {
+        let listener = TcpListener::bind("127.0.0.1:0")?;
+        let mut client = TcpStream::connect(listener.local_addr()?)?;
+        let (server, _) = listener.accept()?;
+        server.set_nonblocking(true)?;
+        client.set_nonblocking(true)?;
         let names = [
             "timestamp",
             "actual_q",
@@ -384,7 +385,10 @@ mod tests {
             "actual_TCP_pose",
         ];
         let output = Output {
-            vars: names.iter().map(|n| resolve(n).unwrap()).collect(),
+            vars: names
+                .iter()
+                .map(|n| resolve(n).ok_or("unknown variable"))
+                .collect::<Result<_, _>>()?,
             per_tick: 1.0,
         };
         let types = [
@@ -423,19 +427,18 @@ mod tests {
             }
         }
         assert!(sink.ended.is_none(), "{:?}", sink.ended);
-        sink.flush().unwrap();
+        sink.flush()?;
         drop(sink);
-        client.set_nonblocking(false).unwrap();
-        client.read_to_end(&mut received).unwrap();
+        client.set_nonblocking(false)?;
+        client.read_to_end(&mut received)?;
         let (mut at, mut previous, mut packages) = (0, 0.0, 0);
         while at < received.len() {
-            let size = rtde::frame_size(&received[at..]).unwrap().unwrap();
-            let Package::Data { payload, .. } =
-                rtde::decode(&received[at..at + size], false).unwrap()
+            let size = rtde::frame_size(&received[at..])?.ok_or("a truncated package")?;
+            let Package::Data { payload, .. } = rtde::decode(&received[at..at + size], false)?
             else {
                 panic!("not a data package at byte {at}")
             };
-            let Value::Double(t) = rtde::decode_fields(&types, &payload).unwrap()[0] else {
+            let Value::Double(t) = rtde::decode_fields(&types, &payload)?[0] else {
                 panic!("timestamp")
             };
             assert!(t > previous, "{t} after {previous}");
@@ -447,5 +450,6 @@ mod tests {
             packages > 1000 && packages < tick,
             "{packages} of {tick} packages arrived: the test should make the sink drop some"
         );
+        Ok(())
     }
 }
