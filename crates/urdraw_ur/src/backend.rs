@@ -401,11 +401,12 @@ impl UrBackend {
     fn wait_playing(&self) -> Result<(), UrError> {
         let deadline = Instant::now() + Duration::from_secs(5);
         loop {
-            if self.fresh()?.runtime_state == 2 {
+            let sample = self.fresh()?;
+            if sample.runtime_state == 2 {
                 return Ok(());
             }
             // A controller that stops or powers off meanwhile says why.
-            self.ready()?;
+            self.check_ready(&sample)?;
             if Instant::now() > deadline {
                 return Err(UrError::Robot(
                     "the motion program did not start within 5 s".into(),
@@ -458,10 +459,11 @@ impl UrBackend {
     ) -> Result<(), UrError> {
         let start = Instant::now();
         loop {
-            if done(&self.fresh()?) {
+            let sample = self.fresh()?;
+            if done(&sample) {
                 return Ok(());
             }
-            self.ready()?;
+            self.check_ready(&sample)?;
             if start.elapsed() > limit {
                 return Err(UrError::Robot(format!(
                     "the controller did not finish a {duration_secs:.3} s move within {:.1} s",
@@ -473,11 +475,16 @@ impl UrBackend {
     }
 
     fn ready(&self) -> Result<(), UrError> {
+        self.check_ready(&self.fresh()?)
+    }
+
+    /// Robot mode RUNNING and safety mode NORMAL in `sample`, or the error naming the state.
+    fn check_ready(&self, sample: &Sample) -> Result<(), UrError> {
         let Sample {
             robot_mode,
             safety_mode,
             ..
-        } = self.fresh()?;
+        } = *sample;
         if safety_mode != 1 {
             let what = match safety_mode {
                 3 => "a protective stop".to_string(),

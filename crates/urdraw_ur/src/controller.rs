@@ -35,6 +35,13 @@ impl RobotMode {
     }
 }
 
+/// A pose as UR writes it, `[x, y, z, rx, ry, rz]` (m, rotation vector).
+pub(crate) fn ur_pose<In, Of>(pose: &urdraw_kin::Pose<In, Of>) -> [f64; 6] {
+    let p = pose.translation();
+    let r = rotation_log(pose.rotation());
+    [p.x, p.y, p.z, r.x, r.y, r.z]
+}
+
 /// UR safety modes (RTDE `safety_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SafetyMode {
@@ -77,7 +84,7 @@ pub enum ProgramState {
 }
 
 impl ProgramState {
-    fn runtime_state(self) -> u32 {
+    pub(crate) fn runtime_state(self) -> u32 {
         match self {
             ProgramState::Stopped => 1,
             ProgramState::Playing => 2,
@@ -181,11 +188,13 @@ impl ControllerState {
         50.0 + self.ticks as f64 * self.period_secs
     }
 
-    fn tcp_pose(&self) -> [f64; 6] {
-        let pose = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &self.q);
-        let p = pose.translation();
-        let r = rotation_log(pose.rotation());
-        [p.x, p.y, p.z, r.x, r.y, r.z]
+    /// The TCP pose in base as UR writes it: x, y, z and a rotation vector.
+    pub(crate) fn tcp_pose(&self) -> [f64; 6] {
+        ur_pose(&fk::base_from_tcp(
+            &self.model,
+            &self.tool0_from_tcp,
+            &self.q,
+        ))
     }
 
     /// The value of output variable `name` (UR's type), `None` for a name it does not have.

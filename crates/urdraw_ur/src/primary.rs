@@ -73,17 +73,11 @@ fn push_f64s(out: &mut Vec<u8>, values: &[f64]) {
     }
 }
 
-fn sub_package(kind: u8, body: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(body.len() + 5);
-    out.extend(((body.len() + 5) as u32).to_be_bytes());
-    out.push(kind);
-    out.extend(body);
-    out
-}
-
+/// A package or sub-package: its 4-byte big-endian length (header included), its kind, its
+/// body. Packages and sub-packages frame the same way.
 fn package(kind: u8, body: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(body.len() + 5);
-    out.extend(((body.len() + 5) as i32).to_be_bytes());
+    out.extend(((body.len() + 5) as u32).to_be_bytes());
     out.push(kind);
     out.extend(body);
     out
@@ -110,7 +104,7 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
     mode.push(0); // control mode: position
     push_f64s(&mut mode, &[1.0, s.speed_scaling, 1.0]);
     mode.push(0);
-    body.extend(sub_package(sub::ROBOT_MODE_DATA, &mode));
+    body.extend(package(sub::ROBOT_MODE_DATA, &mode));
     let mut joints = Vec::new();
     for i in 0..6 {
         push_f64s(&mut joints, &[s.q_actual[i], s.q_target[i], s.qd_actual[i]]);
@@ -119,11 +113,11 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
         }
         joints.push(253); // running
     }
-    body.extend(sub_package(sub::JOINT_DATA, &joints));
+    body.extend(package(sub::JOINT_DATA, &joints));
     let mut cart = Vec::new();
     push_f64s(&mut cart, &s.tcp_pose);
     push_f64s(&mut cart, &s.tcp_offset);
-    body.extend(sub_package(sub::CARTESIAN_INFO, &cart));
+    body.extend(package(sub::CARTESIAN_INFO, &cart));
     let mut kin = Vec::new();
     for _ in 0..6 {
         kin.extend(0u32.to_be_bytes());
@@ -132,7 +126,7 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
         push_f64s(&mut kin, row);
     }
     kin.extend(1u32.to_be_bytes()); // calibrated
-    body.extend(sub_package(sub::KINEMATICS_INFO, &kin));
+    body.extend(package(sub::KINEMATICS_INFO, &kin));
     package(kind::ROBOT_STATE, &body)
 }
 

@@ -12,10 +12,9 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::safety::{Safety, SafetyConfig};
-use urdraw_kin::se3::rotation_log;
 use urdraw_kin::{JointVector, Pose, fk, ik};
 
-use crate::controller::{ProgramState, RobotMode, SafetyMode};
+use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
 use crate::primary::{self, RobotStateData};
 use crate::script::{self, Host, Value};
 use crate::server::{Shared, lock, peer, send};
@@ -39,11 +38,6 @@ fn broadcast(shared: &Shared, bytes: Vec<u8>) {
 fn robot_state(shared: &Shared) -> Vec<u8> {
     let s = lock(&shared.state);
     let m = &s.model;
-    let pose = fk::base_from_tcp(m, &s.tool0_from_tcp, &s.q);
-    let rv = rotation_log(pose.rotation());
-    let p = pose.translation();
-    let off = s.tool0_from_tcp.translation();
-    let off_r = rotation_log(s.tool0_from_tcp.rotation());
     let six = |v: &JointVector| std::array::from_fn(|i| v[i]);
     primary::encode_robot_state(&RobotStateData {
         timestamp_ms: (s.timestamp_secs() * 1e3) as u64,
@@ -57,8 +51,8 @@ fn robot_state(shared: &Shared) -> Vec<u8> {
         q_actual: six(&s.q),
         q_target: six(&s.q),
         qd_actual: six(&s.qd),
-        tcp_pose: [p.x, p.y, p.z, rv.x, rv.y, rv.z],
-        tcp_offset: [off.x, off.y, off.z, off_r.x, off_r.y, off_r.z],
+        tcp_pose: s.tcp_pose(),
+        tcp_offset: ur_pose(&s.tool0_from_tcp),
         dh: [*m.theta_offset_rad(), *m.a_m(), *m.d_m(), *m.alpha_rad()],
     })
 }
@@ -256,7 +250,7 @@ fn six(args: &[Value], index: usize, name: &str) -> Result<[f64; 6], String> {
         .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))
 }
 
-fn pose_of(p: &[f64; 6]) -> Pose<urdraw_kin::Base, urdraw_kin::Tcp> {
+fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
     Pose::from_parts(
         Vector3::new(p[0], p[1], p[2]),
         Rotation3::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
@@ -313,11 +307,9 @@ impl Runner {
     }
 
     /// Waits out a pause, tick by tick; false when the program must end.
+    /// Called right after a [`Runner::tick`] that said the program goes on.
     fn hold_while_paused(&self) -> bool {
         loop {
-            if self.should_stop() {
-                return false;
-            }
             if lock(&self.shared.state).program != ProgramState::Paused {
                 return true;
             }
@@ -332,9 +324,11 @@ impl Runner {
     fn move_to(&self, target: [f64; 6], duration_secs: f64) -> Result<(), String> {
         self.ready_to_move()?;
         let target = JointVector::from(target);
-        let (q0, limits) = {
+        // The speed slider scales time, as on a real controller: a move at 50% takes twice
+        // as long (the speed limits are checked on the commanded, unscaled duration).
+        let (q0, limits, scaling) = {
             let s = lock(&self.shared.state);
-            (s.q, *s.model.limits())
+            (s.q, *s.model.limits(), s.speed_slider.clamp(0.01, 1.0))
         };
         if let Some((i, v)) = limits.first_violation(&target) {
             return Err(self.protective_stop(format!(
@@ -343,9 +337,6 @@ impl Runner {
             )));
         }
         let period = self.period();
-        // The speed slider scales time, as on a real controller: a move at 50% takes twice
-        // as long (the speed limits are checked on the commanded, unscaled duration).
-        let scaling = lock(&self.shared.state).speed_slider.clamp(0.01, 1.0);
         let duration = duration_secs.max(period);
         let dq = target - q0;
         for i in 0..6 {
@@ -366,14 +357,17 @@ impl Runner {
                 return Ok(());
             }
             let q = q0 + dq * (k as f64 / steps as f64);
-            let (model, tcp) = {
-                let s = lock(&self.shared.state);
-                (s.model.clone(), s.tool0_from_tcp)
-            };
-            if let Some(v) = self.safety.check_configuration(&model, &tcp, &q).first() {
-                return Err(self.protective_stop(v.to_string()));
-            }
+            // One lock per tick: check the step against the current model and TCP, then take it.
             let mut s = lock(&self.shared.state);
+            let violation = self
+                .safety
+                .check_configuration(&s.model, &s.tool0_from_tcp, &q)
+                .first()
+                .map(ToString::to_string);
+            if let Some(v) = violation {
+                drop(s);
+                return Err(self.protective_stop(v));
+            }
             s.q = q;
             s.qd = dq / scaled;
         }
@@ -434,7 +428,7 @@ impl Host for Runner {
                 self.move_to(q, duration)?;
             }
             "movel" => {
-                let goal = pose_of(&six(args, 0, "pose")?);
+                let goal: Pose<urdraw_kin::Base, urdraw_kin::Tcp> = pose_of(&six(args, 0, "pose")?);
                 let (v, t) = (
                     number(args, kw, 2, "v", 0.25)?,
                     number(args, kw, 3, "t", 0.0)?,
@@ -509,11 +503,7 @@ impl Host for Runner {
             }
             "end_teach_mode" | "end_freedrive_mode" => lock(&self.shared.state).free_drive = false,
             "set_tcp" => {
-                let p = six(args, 0, "pose")?;
-                let pose = Pose::from_parts(
-                    Vector3::new(p[0], p[1], p[2]),
-                    Rotation3::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-                );
+                let pose = pose_of(&six(args, 0, "pose")?);
                 lock(&self.shared.state).tool0_from_tcp = pose;
             }
             "get_actual_joint_positions" => {
@@ -521,10 +511,7 @@ impl Host for Runner {
                 return Ok(Value::List(q.iter().map(|v| Value::Number(*v)).collect()));
             }
             "get_actual_tcp_pose" => {
-                let s = lock(&self.shared.state);
-                let pose = fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q);
-                let (p, r) = (pose.translation(), rotation_log(pose.rotation()));
-                return Ok(Value::Pose([p.x, p.y, p.z, r.x, r.y, r.z]));
+                return Ok(Value::Pose(lock(&self.shared.state).tcp_pose()));
             }
             "read_input_float_register"
             | "read_input_integer_register"
@@ -620,18 +607,12 @@ pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
         }
         let bytes = {
             let s = lock(&shared.state);
-            let pose = fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q);
-            let (p, r) = (pose.translation(), rotation_log(pose.rotation()));
-            let program = match s.program {
-                ProgramState::Playing => 2.0,
-                ProgramState::Paused => 4.0,
-                ProgramState::Stopped => 1.0,
-            };
+            let program = f64::from(s.program.runtime_state());
             primary::encode_realtime(
                 s.timestamp_secs(),
                 &std::array::from_fn(|i| s.q[i]),
                 &std::array::from_fn(|i| s.qd[i]),
-                &[p.x, p.y, p.z, r.x, r.y, r.z],
+                &s.tcp_pose(),
                 f64::from(s.robot_mode.code()),
                 f64::from(s.safety_mode.code()),
                 program,

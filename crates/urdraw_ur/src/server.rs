@@ -271,7 +271,8 @@ struct RtdeConnection {
     id: u64,
     who: String,
     output: Option<Output>,
-    inputs: Vec<Vec<(String, DataType)>>,
+    /// Input recipes: names and their types, in order (recipe `k` is `inputs[k - 1]`).
+    inputs: Vec<(Vec<String>, Vec<DataType>)>,
     started: bool,
     /// The newest control tick this connection has dealt with.
     sent_tick: u64,
@@ -308,17 +309,18 @@ impl RtdeConnection {
                 Some(Package::UrControlVersion(lock(&shared.state).version))
             }
             Package::SetupOutputs { frequency, names } => {
-                let state = lock(&shared.state);
+                // Each name resolved once: its UR type if this controller has the variable.
+                let resolved: Vec<Option<OutputVar>> = names.iter().map(|n| resolve(n)).collect();
                 let types: Vec<String> = names
                     .iter()
+                    .zip(&resolved)
                     .map(
-                        |n| match (rtde::variable_type(n, Direction::Output), state.output(n)) {
+                        |(n, var)| match (rtde::variable_type(n, Direction::Output), var) {
                             (Some(t), Some(_)) => t.name().to_string(),
                             _ => "NOT_FOUND".to_string(),
                         },
                     )
                     .collect();
-                drop(state);
                 let max = if shared.config.cb3 { 125.0 } else { 500.0 };
                 let f = if frequency.is_finite() && frequency > 0.0 {
                     frequency.min(max)
@@ -332,16 +334,21 @@ impl RtdeConnection {
                 } else {
                     f / 500.0
                 };
-                let vars: Option<Vec<OutputVar>> = names.iter().map(|n| resolve(n)).collect();
+                let vars: Option<Vec<OutputVar>> = resolved.into_iter().collect();
                 let valid = !names.is_empty() && types.iter().all(|t| t != "NOT_FOUND");
                 self.output = vars.filter(|_| valid).map(|vars| Output { vars, per_tick });
                 Some(Package::OutputsReply { recipe: 1, types })
             }
             Package::SetupInputs(names) => {
                 let mut owners = lock(&shared.input_owners);
+                let kinds: Vec<Option<DataType>> = names
+                    .iter()
+                    .map(|n| rtde::variable_type(n, Direction::Input))
+                    .collect();
                 let types: Vec<String> = names
                     .iter()
-                    .map(|n| match rtde::variable_type(n, Direction::Input) {
+                    .zip(&kinds)
+                    .map(|(n, kind)| match kind {
                         None => "NOT_FOUND".to_string(),
                         Some(_) if owners.get(n).is_some_and(|o| *o != self.id) => {
                             "IN_USE".to_string()
@@ -355,14 +362,9 @@ impl RtdeConnection {
                     for n in &names {
                         owners.insert(n.clone(), self.id);
                     }
-                    self.inputs.push(
-                        names
-                            .iter()
-                            .filter_map(|n| {
-                                Some((n.clone(), rtde::variable_type(n, Direction::Input)?))
-                            })
-                            .collect(),
-                    );
+                    // Valid: every name has a type.
+                    self.inputs
+                        .push((names, kinds.into_iter().flatten().collect()));
                     u8::try_from(self.inputs.len()).unwrap_or(0)
                 } else {
                     0
@@ -381,14 +383,13 @@ impl RtdeConnection {
                 Some(Package::PauseReply(true))
             }
             Package::Data { recipe, payload } => {
-                let fields = usize::from(recipe)
+                let (names, types) = usize::from(recipe)
                     .checked_sub(1)
                     .and_then(|i| self.inputs.get(i))
                     .ok_or_else(|| format!("data package for unknown input recipe {recipe}"))?;
-                let types: Vec<DataType> = fields.iter().map(|(_, t)| *t).collect();
-                let values = rtde::decode_fields(&types, &payload).map_err(|e| e.to_string())?;
+                let values = rtde::decode_fields(types, &payload).map_err(|e| e.to_string())?;
                 let mut state = lock(&shared.state);
-                for ((name, _), value) in fields.iter().zip(&values) {
+                for (name, value) in names.iter().zip(&values) {
                     state.set_input(name, value);
                 }
                 None
