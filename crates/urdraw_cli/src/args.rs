@@ -154,11 +154,7 @@ pub struct Robot {
 impl KinOptions {
     /// The angle unit's factor to radians.
     pub fn to_rad(&self) -> f64 {
-        if self.deg {
-            std::f64::consts::PI / 180.0
-        } else {
-            1.0
-        }
+        to_rad(self.deg)
     }
 
     /// Resolves `--model`/`--model-file` and `--tcp`.
@@ -207,6 +203,15 @@ pub fn parse_tcp(spec: &str, to_rad: f64) -> Result<(Pose<Tool0, Tcp>, String)> 
                 "custom".into(),
             ))
         }
+    }
+}
+
+/// The factor to radians of angles given in degrees (`--deg`) or radians.
+pub fn to_rad(deg: bool) -> f64 {
+    if deg {
+        std::f64::consts::PI / 180.0
+    } else {
+        1.0
     }
 }
 

@@ -17,8 +17,9 @@ use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::sim::{SimConfig, SimRobot};
 
+use super::kin::rows;
 use super::sources::{self, ImageSource, SplineSource, SvgSource, TextSource};
-use crate::args::{Robot, parse_exact, parse_numbers, parse_tcp};
+use crate::args::{Robot, parse_exact, parse_numbers};
 use urdraw_report::svg as svg_out;
 
 /// `urdraw draw`.
@@ -559,14 +560,7 @@ pub fn positive(value: f64, what: &str) -> Result<f64> {
     }
 }
 
-/// The angle factor to radians of `--deg`.
-pub fn to_rad(deg: bool) -> f64 {
-    if deg {
-        std::f64::consts::PI / 180.0
-    } else {
-        1.0
-    }
-}
+pub use crate::args::to_rad;
 
 fn parse_pose(text: &str, what: &str, to_rad: f64) -> Result<Pose<Base, Tcp>> {
     let v = parse_numbers(text, what)?;
@@ -640,12 +634,9 @@ pub fn robot_setup(args: &RobotArgs) -> Result<(Robot, Safety)> {
         batch: false,
         model: args.model.clone(),
         model_file: args.model_file.clone(),
-        tcp: None,
+        tcp: Some(args.tcp.clone()),
     };
-    let mut robot = opts.robot()?;
-    let (tcp, name) = parse_tcp(&args.tcp, to_rad(args.deg))?;
-    robot.tool0_from_tcp = tcp;
-    robot.tcp_name = name;
+    let robot = opts.robot()?;
     let speed = positive(args.speed_limit, "--speed-limit")?;
     positive(args.tcp_speed_limit, "--tcp-speed-limit")?;
     let hardware = robot.model.limits().speed_max_rad_per_s;
@@ -860,14 +851,6 @@ pub struct Job<'a> {
     pub warnings: Vec<String>,
 }
 
-fn matrix_rows(m: &nalgebra::Matrix4<f64>) -> Value {
-    json!(
-        (0..4)
-            .map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>())
-            .collect::<Vec<_>>()
-    )
-}
-
 /// The model, TCP, board and safety cell of a run, as summary.json's `setup`.
 fn setup_json(job: &Job<'_>) -> Value {
     let m = &job.robot.model;
@@ -880,12 +863,9 @@ fn setup_json(job: &Job<'_>) -> Value {
             "position_min_rad": l.position_min_rad, "position_max_rad": l.position_max_rad,
             "speed_max_rad_per_s": l.speed_max_rad_per_s,
         },
-        "tool0_from_tcp": matrix_rows(&job.robot.tool0_from_tcp.to_matrix()),
-        "pen_rotation": job.plan.waypoints.last().map(|w| {
-            let r = w.base_from_tcp.rotation_matrix();
-            json!((0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>())
-        }),
-        "base_from_board": matrix_rows(&job.plan.board.base_from_board.to_matrix()),
+        "tool0_from_tcp": rows(&job.robot.tool0_from_tcp.to_matrix()),
+        "pen_rotation": job.plan.waypoints.last().map(|w| rows(w.base_from_tcp.rotation_matrix())),
+        "base_from_board": rows(&job.plan.board.base_from_board.to_matrix()),
         "safety": {
             "box_min_in_table_m": c.box_min_in_table_m.as_slice(),
             "box_max_in_table_m": c.box_max_in_table_m.as_slice(),

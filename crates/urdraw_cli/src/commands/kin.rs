@@ -45,7 +45,8 @@ fn pose_in_frame_to_base(
     Pose::from_isometry(frame_from_base(frame).inverse() * frame_from_tcp)
 }
 
-fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Value {
+/// A matrix as JSON rows.
+pub(crate) fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Value {
     Value::Array(
         (0..R)
             .map(|r| Value::Array((0..C).map(|c| json!(m[(r, c)])).collect()))

@@ -282,6 +282,8 @@ fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
 
 /// Turns a source into a plan on the board.
 pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Result<Built> {
+    // The text font's capital height (font units), for --height-mm.
+    let mut cap_height = None;
     let (strokes_src, board_args, flip_y, default_pen_up_mm): (
         Vec<Vec<[f64; 2]>>,
         &BoardArgs,
@@ -319,6 +321,7 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
         }
         Source::Text(s) => {
             let font = urdraw_path::text::Font::load(&s.font)?;
+            cap_height = Some(font.cap_height()?);
             (
                 font.layout(&s.text.replace("\\n", "\n"))?,
                 &s.board,
@@ -344,11 +347,10 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
     let mut pipe = pipeline(board_args, flip_y)?;
     pipe.origin_m = [start_on_board.x, start_on_board.y];
     let source_drawing = Drawing::new(strokes_src);
-    if let Source::Text(s) = source
+    if let (Source::Text(s), Some(cap)) = (source, cap_height)
         && let Some(mm) = s.height_mm
     {
-        let font = urdraw_path::text::Font::load(&s.font)?;
-        let scale = positive(mm, "--height-mm")? * 1e-3 / font.cap_height()?;
+        let scale = positive(mm, "--height-mm")? * 1e-3 / cap;
         let (w, h) = source_drawing.scaled_size(scale).unwrap_or((0.0, 0.0));
         let room = [
             pipe.size_m[0] - 2.0 * pipe.margin_m,
