@@ -45,9 +45,7 @@ use serde_json::Value;
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::frame::table_from_base;
 use urdraw_kin::jacobian::det_body_jacobian;
-use urdraw_kin::{
-    Base, Board, DhModel, JointLimits, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk,
-};
+use urdraw_kin::{Base, DhModel, JointLimits, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk};
 
 use crate::plot::{COLORS, HLine, Plot, Series, escape, line_plot};
 
@@ -132,9 +130,8 @@ fn matrix4(v: &Value) -> Option<nalgebra::Matrix4<f64>> {
 struct Setup {
     model: DhModel,
     tool0_from_tcp: Pose<Tool0, Tcp>,
-    base_from_board: Pose<Base, Board>,
+    board: urdraw_robot::Board,
     safety: Safety,
-    speed_limit: [f64; 6],
 }
 
 fn setup(summary: &Value) -> Option<Setup> {
@@ -161,14 +158,12 @@ fn setup(summary: &Value) -> Option<Setup> {
     config.box_min_in_table_m = Vec3::from_column_slice(&numbers(&b["box_min_in_table_m"])).xyz();
     config.box_max_in_table_m = Vec3::from_column_slice(&numbers(&b["box_max_in_table_m"])).xyz();
     config.joint_radii_m = six(&b["joint_radii_m"])?;
-    let speed_limit = six(&b["speed_limit_rad_per_s"])?;
-    config.speed_limit_rad_per_s = speed_limit;
+    config.speed_limit_rad_per_s = six(&b["speed_limit_rad_per_s"])?;
     Some(Setup {
         model,
         tool0_from_tcp,
-        base_from_board,
+        board: urdraw_robot::Board { base_from_board },
         safety: Safety::new(config),
-        speed_limit,
     })
 }
 
@@ -200,18 +195,15 @@ fn spread(len: usize, n: usize) -> Vec<usize> {
     (0..n).map(|k| k * (len - 1) / (n - 1)).collect()
 }
 
-fn board_mm(board: &Pose<Base, Board>, p: &Vec3) -> [f64; 2] {
-    let b = (board.inverse() * Point::<Base>::new(*p)).coords;
+fn board_mm(board: &urdraw_robot::Board, p: &Vec3) -> [f64; 2] {
+    let b = board.to_board(&Point::<Base>::new(*p)).coords;
     [b.x * 1e3, b.y * 1e3]
 }
 
 /// The ink the pen left: board points (mm) of states within 0.5 mm of the board, split where
 /// the pen is lifted.
 fn ink(setup: &Setup, states: &[State]) -> svg::Lines {
-    let board = urdraw_robot::Board {
-        base_from_board: setup.base_from_board,
-    };
-    let mut trace = urdraw_robot::InkTrace::new(board, urdraw_robot::DEFAULT_INK_DISTANCE_M);
+    let mut trace = urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M);
     for s in states {
         trace.add(&fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin());
     }
@@ -236,17 +228,24 @@ fn plan_points(summary: &Value) -> Vec<(Vec3, bool)> {
 
 /// The drawing panel of one method: planned strokes, pen-up travel dashed, ink.
 pub fn drawing_panel(summary: &Value, method_events: &[Value], id: &str) -> String {
-    let Some(setup) = setup(summary) else {
-        return "<p>This run's summary.json has no setup: no drawing panel.</p>".into();
-    };
-    let points: Vec<([f64; 2], bool)> = plan_points(summary)
+    match setup(summary) {
+        Some(setup) => panel(&setup, &plan_points(summary), &states(method_events), id),
+        None => NO_SETUP.into(),
+    }
+}
+
+const NO_SETUP: &str = "<p>This run's summary.json has no setup: no drawing panel.</p>";
+
+/// [`drawing_panel`] from a parsed setup, plan and states.
+fn panel(setup: &Setup, plan: &[(Vec3, bool)], states: &[State], id: &str) -> String {
+    let points: Vec<([f64; 2], bool)> = plan
         .iter()
-        .map(|(p, on)| (board_mm(&setup.base_from_board, p), *on))
+        .map(|(p, on)| (board_mm(&setup.board, p), *on))
         .collect();
     let (strokes, travel) = svg::planned_layers(&points);
     // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
     // 2,000-stroke picture's panels stay small.
-    let ink: svg::Lines = ink(&setup, &states(method_events))
+    let ink: svg::Lines = ink(setup, states)
         .iter()
         .map(|line| urdraw_path::drawing::rdp(line, 0.02))
         .collect();
@@ -293,17 +292,8 @@ fn arm_data(setup: &Setup, states: &[State]) -> String {
 
 fn scene_data(setup: &Setup, summary: &Value) -> String {
     // The safety box's 12 edges, table corners mapped to base.
-    let c = setup.safety.config();
-    let (lo, hi) = (c.box_min_in_table_m, c.box_max_in_table_m);
-    let base_from_table = table_from_base().inverse();
-    let corner = |i: usize| {
-        let p = Vec3::new(
-            if i & 1 == 0 { lo.x } else { hi.x },
-            if i & 2 == 0 { lo.y } else { hi.y },
-            if i & 4 == 0 { lo.z } else { hi.z },
-        );
-        (base_from_table * Point::new(p)).coords * 1e3
-    };
+    let corners = box_corners_mm(setup);
+    let corner = |i: usize| corners[i];
     let mut edges = Vec::new();
     for i in 0..8usize {
         for bit in [1usize, 2, 4] {
@@ -404,7 +394,13 @@ fn plots(setup: &Setup, states: &[State], events: &[Value], method: &str) -> Str
                 .collect(),
         })
         .collect();
-    let v = setup.speed_limit.iter().copied().fold(0.0, f64::max);
+    let v = setup
+        .safety
+        .config()
+        .speed_limit_rad_per_s
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
     out.push_str(&line_plot(
         &Plot {
             title: "Joint speeds",
@@ -676,48 +672,41 @@ const SCRIPT: &str = r#"
 })();
 "#;
 
-fn view_box(setup: &Setup) -> String {
-    // The views frame the safety box (mm, y up via negated coordinates in the script).
+/// The safety box's 8 corners in base, mm: corner `i` takes the maximum along table x, y, z
+/// where bit 0, 1, 2 of `i` is set.
+fn box_corners_mm(setup: &Setup) -> [Vec3; 8] {
     let c = setup.safety.config();
+    let (lo, hi) = (c.box_min_in_table_m, c.box_max_in_table_m);
     let base_from_table = table_from_base().inverse();
+    std::array::from_fn(|i| {
+        let p = Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        );
+        (base_from_table * Point::new(p)).coords * 1e3
+    })
+}
+
+/// The viewBoxes of the top, front and side views: the safety box, padded (mm, y up via
+/// negated coordinates in the script).
+fn view_boxes(setup: &Setup) -> [String; 3] {
     let mut lo = Vec3::from_element(f64::INFINITY);
     let mut hi = Vec3::from_element(f64::NEG_INFINITY);
-    for i in 0..8usize {
-        let p = Vec3::new(
-            if i & 1 == 0 {
-                c.box_min_in_table_m.x
-            } else {
-                c.box_max_in_table_m.x
-            },
-            if i & 2 == 0 {
-                c.box_min_in_table_m.y
-            } else {
-                c.box_max_in_table_m.y
-            },
-            if i & 4 == 0 {
-                c.box_min_in_table_m.z
-            } else {
-                c.box_max_in_table_m.z
-            },
-        );
-        let b = (base_from_table * Point::new(p)).coords * 1e3;
+    for b in box_corners_mm(setup) {
         lo = lo.inf(&b);
         hi = hi.sup(&b);
     }
     let pad = 100.0;
-    [(0, 1), (0, 2), (1, 2)]
-        .iter()
-        .map(|&(i, j)| {
-            format!(
-                "{:.0} {:.0} {:.0} {:.0}",
-                lo[i] - pad,
-                -hi[j] - pad,
-                hi[i] - lo[i] + 2.0 * pad,
-                hi[j] - lo[j] + 2.0 * pad
-            )
-        })
-        .collect::<Vec<_>>()
-        .join("|")
+    [(0, 1), (0, 2), (1, 2)].map(|(i, j)| {
+        format!(
+            "{:.0} {:.0} {:.0} {:.0}",
+            lo[i] - pad,
+            -hi[j] - pad,
+            hi[i] - lo[i] + 2.0 * pad,
+            hi[j] - lo[j] + 2.0 * pad
+        )
+    })
 }
 
 /// The whole report as one HTML page.
@@ -754,23 +743,26 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
     );
     let runs = summary["runs"].as_array().cloned().unwrap_or_default();
     let mut methods_js = Vec::new();
+    // Parsed once: each method's states, the plan, the three views' frames.
+    let method_states: Vec<Vec<State>> = run.events.iter().map(|(_, e)| states(e)).collect();
+    let plan = plan_points(summary);
+    let boxes = setup.as_ref().map(view_boxes);
     // The drawing panels side by side.
     html.push_str("<h2>The drawing</h2>\n<div class=\"row\">\n");
-    for (method, events) in &run.events {
+    for ((method, _), states) in run.events.iter().zip(&method_states) {
         let _ = writeln!(
             html,
             "<figure><figcaption>{}</figcaption>",
             escape(&method.to_uppercase())
         );
-        html.push_str(&drawing_panel(
-            summary,
-            events,
-            &format!("drawing-{method}"),
-        ));
+        html.push_str(&match &setup {
+            Some(setup) => panel(setup, &plan, states, &format!("drawing-{method}")),
+            None => NO_SETUP.into(),
+        });
         html.push_str("</figure>\n");
     }
     html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n");
-    for (method, events) in &run.events {
+    for ((method, events), states) in run.events.iter().zip(&method_states) {
         let run_summary = runs
             .iter()
             .find(|r| r["method"] == method.as_str())
@@ -782,9 +774,7 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
             escape(&method.to_uppercase()),
             escape(run_summary["status"].as_str().unwrap_or(""))
         );
-        let states = states(events);
-        if let Some(setup) = &setup {
-            let boxes: Vec<String> = view_box(setup).split('|').map(str::to_string).collect();
+        if let (Some(setup), Some(boxes)) = (&setup, &boxes) {
             let _ = writeln!(
                 html,
                 "<div id=\"arm-{method}\" class=\"arm-panel\">\n<div class=\"row\">"
@@ -794,17 +784,17 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
                     html,
                     "<figure><figcaption>{name} ({})</figcaption><svg class=\"view view-{name}\" xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{}\"></svg></figure>",
                     ["x–y", "x–z", "y–z"][k],
-                    boxes.get(k).map(String::as_str).unwrap_or("0 0 1 1")
+                    boxes[k]
                 );
             }
             html.push_str("</div>\n<div class=\"controls\"><button type=\"button\">play</button> <input type=\"range\" min=\"0\" max=\"0\" value=\"0\"> <span class=\"time\"></span></div>\n</div>\n");
             html.push_str("<p class=\"quiet\">The arm through the D-H frame origins to the pen, in base (mm). Red box: the safety box; blue: the strokes; small frames: goal waypoints (x red, y green, z blue).</p>\n");
             methods_js.push(format!(
                 "{{\"name\":\"{method}\",\"arm\":{}}}",
-                arm_data(setup, &states)
+                arm_data(setup, states)
             ));
             html.push_str("<div class=\"row\">\n");
-            html.push_str(&plots(setup, &states, events, method));
+            html.push_str(&plots(setup, states, events, method));
             html.push_str("</div>\n");
         }
         html.push_str(&tables(&run_summary));
