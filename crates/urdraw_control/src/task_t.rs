@@ -76,9 +76,10 @@ pub fn t_points(p_start: &Vec3, p_end: &Vec3, lift_m: f64) -> Result<TPoints, Ta
     let up = Vec3::new(0.0, 0.0, lift_m);
     let bar = p_end - p_start;
     let bar_len_sq = bar.norm_squared();
-    if bar_len_sq.sqrt() < 1e-6 {
+    let bar_len = bar_len_sq.sqrt();
+    if bar_len < 1e-6 {
         return Err(TaskError::NoBar {
-            distance_m: bar_len_sq.sqrt(),
+            distance_m: bar_len,
         });
     }
     let p_middle = (p_start + p_end) / 2.0;
@@ -86,12 +87,13 @@ pub fn t_points(p_start: &Vec3, p_end: &Vec3, lift_m: f64) -> Result<TPoints, Ta
     let v_proj = bar * (bar.dot(&(p_origin_up - p_start)) / bar_len_sq);
     let p_proj = p_start + v_proj;
     let towards_axis = p_origin_up - p_proj;
-    if towards_axis.norm() < 1e-6 {
+    let towards_len = towards_axis.norm();
+    if towards_len < 1e-6 {
         return Err(TaskError::NoStemDirection {
-            distance_m: towards_axis.norm(),
+            distance_m: towards_len,
         });
     }
-    let v_rej = towards_axis / towards_axis.norm() * bar_len_sq.sqrt();
+    let v_rej = towards_axis / towards_len * bar_len;
     let p_vertical_end = p_middle + v_rej;
     Ok(TPoints {
         start: *p_start,
@@ -122,15 +124,20 @@ pub fn plan_t(
         on_board,
     };
     Ok(Plan {
-        waypoints: vec![
-            at("start", p.start, true),
-            // The end keeps its taught position but takes the start's orientation.
-            at("end", p.end, true),
-            at("middle_up", p.middle_up, false),
-            at("middle", p.middle, true),
-            at("vertical_end", p.vertical_end, true),
-            at("vertical_end_up", p.vertical_end_up, false),
-        ],
+        // In WAYPOINT_NAMES' order. The end keeps its taught position but takes the start's
+        // orientation.
+        waypoints: WAYPOINT_NAMES
+            .iter()
+            .zip([
+                (p.start, true),
+                (p.end, true),
+                (p.middle_up, false),
+                (p.middle, true),
+                (p.vertical_end, true),
+                (p.vertical_end_up, false),
+            ])
+            .map(|(name, (point, on_board))| at(name, point, on_board))
+            .collect(),
         board: Board::horizontal(p.start.z),
     })
 }

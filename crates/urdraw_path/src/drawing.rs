@@ -120,12 +120,7 @@ impl Drawing {
             (false, true) => h_in / h,
             (false, false) => 1.0,
         };
-        let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
-        let sy = if flip_y { -1.0 } else { 1.0 };
-        Some((
-            scale,
-            [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy],
-        ))
+        Some((scale, centred_offset(lo, hi, scale, width, height, flip_y)))
     }
 
     /// Width and height of the bounding box at `scale`, or `None` for an empty drawing.
@@ -289,13 +284,17 @@ impl Drawing {
             }
             // Or-opt: move a chain of one to three strokes (either way round) into the gap
             // beside one of its first or last stroke's nearest neighbours, where it costs least.
+            // `pos[stroke]` is the stroke's place in `order`, rebuilt whenever a move changes it.
+            let positions = |order: &[(usize, bool)], pos: &mut [usize]| {
+                for (k, o) in order.iter().enumerate() {
+                    pos[o.0] = k;
+                }
+            };
             let mut pos = vec![0usize; n];
             for chain in 1..=3usize {
                 let mut i = 0;
+                positions(&order, &mut pos);
                 while n > chain + 1 && i + chain <= n {
-                    for (k, o) in order.iter().enumerate() {
-                        pos[o.0] = k;
-                    }
                     let prev_end = |order: &[(usize, bool)], k: usize| {
                         if k == 0 { origin } else { end_of(order[k - 1]) }
                     };
@@ -336,6 +335,7 @@ impl Drawing {
                         }
                         let at = if gap > i { gap - chain } else { gap };
                         order.splice(at..at, moved);
+                        positions(&order, &mut pos);
                         improved = true;
                     } else {
                         i += 1;
@@ -472,6 +472,21 @@ impl Default for Pipeline {
     }
 }
 
+/// The offset that centres the box `lo`–`hi`, scaled by `scale` (y mirrored when `flip_y`),
+/// in the rectangle `[0, width] × [0, height]`.
+fn centred_offset(
+    lo: Point2,
+    hi: Point2,
+    scale: f64,
+    width: f64,
+    height: f64,
+    flip_y: bool,
+) -> Point2 {
+    let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
+    let sy = if flip_y { -1.0 } else { 1.0 };
+    [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy]
+}
+
 impl Pipeline {
     /// Runs the pipeline; `None` when the drawing is empty, the rectangle has no room, or at
     /// a fixed scale the drawing is larger than the rectangle inside the margin.
@@ -480,15 +495,13 @@ impl Pipeline {
         let fitted = match self.scale {
             None => source.fit_into(width, height, self.margin_m, self.flip_y)?,
             Some(scale) => {
-                let (w, h) = source.scaled_size(scale)?;
+                let (lo, hi) = source.bounds()?;
+                let (w, h) = ((hi[0] - lo[0]) * scale, (hi[1] - lo[1]) * scale);
                 let room = (width - 2.0 * self.margin_m, height - 2.0 * self.margin_m);
                 if !(scale > 0.0 && w <= room.0 + 1e-12 && h <= room.1 + 1e-12) {
                     return None;
                 }
-                let (lo, hi) = source.bounds()?;
-                let (cx, cy) = ((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0);
-                let sy = if self.flip_y { -1.0 } else { 1.0 };
-                let offset = [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy];
+                let offset = centred_offset(lo, hi, scale, width, height, self.flip_y);
                 source.transformed(scale, offset, self.flip_y)
             }
         };
