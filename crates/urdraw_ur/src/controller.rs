@@ -3,7 +3,7 @@
 use urdraw_kin::se3::rotation_log;
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
 
-use crate::rtde::Value;
+use crate::rtde::{Value, register_index};
 
 /// UR robot modes (RTDE `robot_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -256,10 +256,22 @@ impl ControllerState {
 
     /// Applies a written input; returns false for a name that is not an input.
     pub fn set_input(&mut self, name: &str, value: &Value) -> bool {
-        let reg = |prefix: &str| {
-            name.strip_prefix(prefix)
-                .and_then(|i| i.parse::<usize>().ok())
-        };
+        // The register a name writes, if it is one: int and double 0–47, bits 64–127.
+        let int = register_index(name, "input_int_register_").filter(|&i| i < 48);
+        let double = register_index(name, "input_double_register_").filter(|&i| i < 48);
+        let bit = register_index(name, "input_bit_register_").filter(|i| (64..128).contains(i));
+        match (value, int, double, bit) {
+            (Value::Int32(v), Some(i), _, _) => self.input_int[i] = *v,
+            (Value::Double(v), _, Some(i), _) => self.input_double[i] = *v,
+            (Value::Bool(true), _, _, Some(i)) => self.input_bits |= 1 << i,
+            (Value::Bool(false), _, _, Some(i)) => self.input_bits &= !(1 << i),
+            _ => return self.set_named_input(name, value),
+        }
+        true
+    }
+
+    /// [`ControllerState::set_input`] for the inputs that are not registers.
+    fn set_named_input(&mut self, name: &str, value: &Value) -> bool {
         match (name, value) {
             ("speed_slider_fraction", Value::Double(v)) => self.speed_slider = v.clamp(0.0, 1.0),
             ("standard_digital_output", Value::Uint8(v)) => {
@@ -280,27 +292,6 @@ impl ControllerState {
             ("input_bit_registers32_to_63", Value::Uint32(v)) => {
                 self.input_bits =
                     (self.input_bits & !(0xffff_ffffu128 << 32)) | (u128::from(*v) << 32)
-            }
-            (_, Value::Int32(v)) if reg("input_int_register_").is_some_and(|i| i < 48) => {
-                if let Some(i) = reg("input_int_register_") {
-                    self.input_int[i] = *v;
-                }
-            }
-            (_, Value::Double(v)) if reg("input_double_register_").is_some_and(|i| i < 48) => {
-                if let Some(i) = reg("input_double_register_") {
-                    self.input_double[i] = *v;
-                }
-            }
-            (_, Value::Bool(b))
-                if reg("input_bit_register_").is_some_and(|i| (64..128).contains(&i)) =>
-            {
-                if let Some(i) = reg("input_bit_register_") {
-                    if *b {
-                        self.input_bits |= 1 << i;
-                    } else {
-                        self.input_bits &= !(1 << i);
-                    }
-                }
             }
             // Masks, output types and external force/torque are accepted and need no state here.
             ("speed_slider_mask", _)
@@ -480,10 +471,7 @@ pub enum OutputVar {
 /// Resolves an output variable name, `None` for a name the controller does not have.
 pub fn resolve(name: &str) -> Option<OutputVar> {
     use OutputVar::*;
-    let reg = |prefix: &str| {
-        name.strip_prefix(prefix)
-            .and_then(|i| i.parse::<usize>().ok())
-    };
+    let reg = |prefix: &str| register_index(name, prefix);
     Some(match name {
         "timestamp" => Timestamp,
         "actual_q" | "target_q" => Q,

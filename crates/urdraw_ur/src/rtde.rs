@@ -230,7 +230,8 @@ pub enum Direction {
     Input,
 }
 
-fn register_index(name: &str, prefix: &str) -> Option<u32> {
+/// `N` of a register variable `PREFIXN` (`input_int_register_24` → 24), `None` otherwise.
+pub(crate) fn register_index(name: &str, prefix: &str) -> Option<usize> {
     name.strip_prefix(prefix)?.parse().ok()
 }
 
