@@ -474,6 +474,23 @@ enum Block {
     If(Vec<(Expr, Vec<Stmt>)>, Option<Vec<Stmt>>),
 }
 
+/// Ends the open branch of an `if`: its statements go to the `else` part once there is one,
+/// to the newest `if`/`elif` branch before.
+fn close_branch(
+    branches: &mut [(Expr, Vec<Stmt>)],
+    otherwise: &mut Option<Vec<Stmt>>,
+    body: Vec<Stmt>,
+) {
+    match otherwise {
+        Some(o) => o.extend(body),
+        None => {
+            if let Some(last) = branches.last_mut() {
+                last.1 = body;
+            }
+        }
+    }
+}
+
 /// Parses a program: a `def`/`sec` block (`end` in column 1) or lines of statements.
 pub fn parse(text: &str) -> Result<Program, ScriptError> {
     let mut name = "unnamed".to_string();
@@ -543,15 +560,7 @@ pub fn parse(text: &str) -> Result<Program, ScriptError> {
                 let Some((Block::If(branches, otherwise), body)) = stack.last_mut() else {
                     return Err(p.err(format!("`{first}` without `if`")));
                 };
-                let finished = std::mem::take(body);
-                match otherwise {
-                    Some(o) => o.extend(finished),
-                    None => {
-                        if let Some(last) = branches.last_mut() {
-                            last.1 = finished;
-                        }
-                    }
-                }
+                close_branch(branches, otherwise, std::mem::take(body));
                 p.at = 1;
                 if first == "elif" {
                     let cond = p.expr()?;
@@ -564,27 +573,13 @@ pub fn parse(text: &str) -> Result<Program, ScriptError> {
                 continue;
             }
             "end" => {
-                if stack.len() < 2 {
-                    return Err(p.err("`end` without a block"));
-                }
-                let Some((block, body)) = stack.pop() else {
-                    return Err(p.err("`end` without a block"));
-                };
-                let stmt = match block {
-                    Block::While(c) => Stmt::While(c, body),
-                    Block::If(mut branches, otherwise) => match otherwise {
-                        Some(mut o) => {
-                            o.extend(body);
-                            Stmt::If(branches, o)
-                        }
-                        None => {
-                            if let Some(last) = branches.last_mut() {
-                                last.1 = body;
-                            }
-                            Stmt::If(branches, Vec::new())
-                        }
-                    },
-                    Block::Top => return Err(p.err("`end` without a block")),
+                let stmt = match stack.pop() {
+                    Some((Block::While(c), body)) => Stmt::While(c, body),
+                    Some((Block::If(mut branches, mut otherwise), body)) => {
+                        close_branch(&mut branches, &mut otherwise, body);
+                        Stmt::If(branches, otherwise.unwrap_or_default())
+                    }
+                    Some((Block::Top, _)) | None => return Err(p.err("`end` without a block")),
                 };
                 if let Some((_, parent)) = stack.last_mut() {
                     parent.push(stmt);
