@@ -85,12 +85,7 @@ impl Plan {
             }];
         }
         // Corners: lift first, lower last, measured along the board normal.
-        let normal = self
-            .board
-            .base_from_board
-            .rotation_matrix()
-            .column(2)
-            .into_owned();
+        let normal = self.board.normal();
         let p0 = from.translation();
         let p1 = to.base_from_tcp.translation();
         let h0 = (p0 - self.board.base_from_board.translation()).dot(&normal);

@@ -117,6 +117,14 @@ impl Board {
         }
     }
 
+    /// The board's normal (its z axis) in `base`: the side the pen comes from.
+    pub fn normal(&self) -> urdraw_kin::Vec3 {
+        self.base_from_board
+            .rotation_matrix()
+            .column(2)
+            .into_owned()
+    }
+
     /// A point of `base` in board coordinates (z = height above the board), metres.
     pub fn to_board(&self, p_in_base: &Point<Base>) -> Point<BoardFrame> {
         self.base_from_board.inverse() * *p_in_base

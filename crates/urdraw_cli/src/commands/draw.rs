@@ -318,6 +318,10 @@ fn connect_ur(
     Ok((backend, Some(controller)))
 }
 
+/// How far a network robot lifts the pen off the board before it travels: on `--resume`,
+/// and on the way to each method's start, m.
+const LIFT_M: f64 = 0.02;
+
 /// The plan that finishes an interrupted run: from where the robot stands, lift, then every
 /// waypoint after the last completed stroke (a stroke is completed when the waypoint after its
 /// last point was reached, or its last point was). Returns it with the joints it starts from.
@@ -407,14 +411,10 @@ fn resume_plan(
             .ok_or_else(|| anyhow!("--resume: {} has no recorded state", path.display()))?,
     };
     let here = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_now);
-    let normal = job
-        .plan
-        .board
-        .base_from_board
-        .rotation_matrix()
-        .column(2)
-        .into_owned();
-    let lifted = Pose::from_parts(here.translation() + normal * 0.02, *here.rotation());
+    let lifted = Pose::from_parts(
+        here.translation() + job.plan.board.normal() * LIFT_M,
+        *here.rotation(),
+    );
     let mut resumed = vec![
         urdraw_control::plan::Waypoint {
             name: "resume".into(),
@@ -458,12 +458,7 @@ fn move_to_start(
     if (q - q_start).amax() < 1e-6 {
         return Ok(());
     }
-    let lift = board
-        .base_from_board
-        .rotation_matrix()
-        .column(2)
-        .into_owned()
-        * 0.02;
+    let lift = board.normal() * LIFT_M;
     let above = |q: &JointVector| -> Result<JointVector> {
         let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
         let up = Pose::from_parts(pose.translation() + lift, *pose.rotation());
