@@ -8,8 +8,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use urdraw_ur::client::RtdeClient;
 use urdraw_ur::rtde;
+use urdraw_ur_client::client::RtdeClient;
 
 use crate::draw::read_jsonl;
 use crate::kin::urdraw;

@@ -1,24 +1,20 @@
-//! Universal Robots' wire protocols, and a virtual controller that speaks them over urdraw's
-//! kinematic model.
+//! Universal Robots' wire protocols as codecs: bytes in, values out, and back. Nothing here
+//! opens a socket or knows a kinematic model; the `ur://HOST` client (`urdraw_ur_client`) and
+//! the virtual controller (`urdraw_sim_server`) are built on it.
 //!
 //! # Overview
 //!
-//! - [`rtde`]: RTDE v2 (port 30004) as a codec for both sides — framing, packages, UR's data
-//!   types, and UR's type for every variable name (`NOT_FOUND` otherwise). No network code.
-//! - [`controller`]: the controller state a client sees (joints, modes, registers, I/O) and the
-//!   dashboard's line protocol (port 29999) over it, with its state changes.
-//! - [`backend`]: the `ur://HOST` robot backend (RTDE state, motion through registers and a
-//!   small uploaded program, dashboard power-on, D-H read from the controller).
-//! - [`client`]: a small blocking RTDE client with the official client's strict checks.
-//! - [`clock`]: the virtual controller's control loop, which owns controller time: each tick
-//!   the running program takes its step, then the tick's state is published to RTDE.
+//! - [`rtde`]: RTDE v2 (port 30004) for both sides — framing, packages, UR's data types, and
+//!   UR's type for every variable name (`NOT_FOUND` otherwise).
 //! - [`primary`]: the primary/secondary packages (VERSION, ROBOT_STATE with robot mode,
-//!   joint, cartesian and kinematics data, KEY, runtime exceptions) and the 1,116-byte
+//!   joint, cartesian and kinematics data, KEY, text, runtime exceptions) and the 1,116-byte
 //!   realtime package, encoded and decoded.
-//! - [`script`]: a sandboxed URScript subset, parsed before it runs.
-//! - [`server`]: `SimServer`, the dashboard and RTDE on `std::net` threads: several clients at
-//!   once, inputs accepted before `S`, streaming at the requested rate without ever blocking,
-//!   bad packages closing only their own connection.
+//! - [`script`]: a sandboxed URScript subset, parsed before it runs, interpreted against a
+//!   [`script::Host`] that owns every effect; and UR's documented ranges for `servoj`'s
+//!   filter ([`script::SERVOJ_LOOKAHEAD_RANGE_SECS`], [`script::SERVOJ_GAIN_RANGE`]).
+//!
+//! Decoders return errors, never panic, on any input (the tests feed them seeded random and
+//! mutated bytes).
 //!
 //! # Example
 //!
@@ -37,16 +33,10 @@
 //!
 //! ## Limitations
 //!
-//! - Motion is kinematic: `movej` moves linearly in joint space at the requested speed (no
-//!   acceleration ramps), `servoj` reaches its target in `t`, `movel` follows the line by IK.
 //! - RTDE protocol version 1 is refused (every current client speaks 2).
+//! - The variable table covers ur_rtde's recipes, registers and I/O, not every name URCL
+//!   knows; the others are `NOT_FOUND`.
 
-pub mod backend;
-pub mod client;
-pub mod clock;
-pub mod controller;
 pub mod primary;
-pub mod program;
 pub mod rtde;
 pub mod script;
-pub mod server;

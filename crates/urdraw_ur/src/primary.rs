@@ -63,8 +63,34 @@ pub struct RobotStateData {
     pub tcp_pose: [f64; 6],
     /// TCP offset: x, y, z, rotation vector.
     pub tcp_offset: [f64; 6],
-    /// D-H theta offsets, a, d, alpha (the controller's calibrated model).
-    pub dh: [[f64; 6]; 4],
+    /// The controller's (calibrated) D-H table.
+    pub dh: DhTable,
+}
+
+/// A D-H table as the KinematicsInfo sub-package carries it (on the wire: the six joint
+/// offsets, then `a`, `d` and `alpha`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DhTable {
+    /// Link lengths `a`, m.
+    pub a_m: [f64; 6],
+    /// Link offsets `d`, m.
+    pub d_m: [f64; 6],
+    /// Link twists `alpha`, rad.
+    pub alpha_rad: [f64; 6],
+    /// Joint offsets `theta`, rad.
+    pub theta_offset_rad: [f64; 6],
+}
+
+impl DhTable {
+    /// The four rows in wire order: theta, a, d, alpha.
+    fn wire_rows(&self) -> [&[f64; 6]; 4] {
+        [
+            &self.theta_offset_rad,
+            &self.a_m,
+            &self.d_m,
+            &self.alpha_rad,
+        ]
+    }
 }
 
 fn push_f64s(out: &mut Vec<u8>, values: &[f64]) {
@@ -122,7 +148,7 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
     for _ in 0..6 {
         kin.extend(0u32.to_be_bytes());
     }
-    for row in &s.dh {
+    for row in s.dh.wire_rows() {
         push_f64s(&mut kin, row);
     }
     kin.extend(1u32.to_be_bytes()); // calibrated
@@ -190,8 +216,8 @@ pub enum Primary {
         robot_mode: Option<i8>,
         /// Actual joints, when JointData was present.
         q_actual: Option<[f64; 6]>,
-        /// D-H (theta, a, d, alpha), when KinematicsInfo was present.
-        dh: Option<Box<[[f64; 6]; 4]>>,
+        /// The D-H table, when KinematicsInfo was present.
+        dh: Option<Box<DhTable>>,
     },
     /// KEY: title and text.
     Key(String, String),
@@ -251,11 +277,17 @@ pub fn decode(bytes: &[u8]) -> Option<Primary> {
                         }))
                     }
                     sub::KINEMATICS_INFO if data.len() >= 24 + 192 => {
-                        dh = Some(Box::new(std::array::from_fn(|r| {
+                        let row = |r: usize| -> [f64; 6] {
                             std::array::from_fn(|c| {
                                 be_f64(data, 24 + 48 * r + 8 * c).unwrap_or(f64::NAN)
                             })
-                        })))
+                        };
+                        dh = Some(Box::new(DhTable {
+                            theta_offset_rad: row(0),
+                            a_m: row(1),
+                            d_m: row(2),
+                            alpha_rad: row(3),
+                        }))
                     }
                     _ => {}
                 }

@@ -231,7 +231,7 @@ pub enum Direction {
 }
 
 /// `N` of a register variable `PREFIXN` (`input_int_register_24` → 24), `None` otherwise.
-pub(crate) fn register_index(name: &str, prefix: &str) -> Option<usize> {
+pub fn register_index(name: &str, prefix: &str) -> Option<usize> {
     name.strip_prefix(prefix)?.parse().ok()
 }
 

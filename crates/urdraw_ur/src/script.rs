@@ -10,6 +10,11 @@
 use std::collections::HashMap;
 use std::fmt;
 
+/// UR's range for `servoj`'s `lookahead_time`, s (the URScript manual: 0.03–0.2).
+pub const SERVOJ_LOOKAHEAD_RANGE_SECS: std::ops::RangeInclusive<f64> = 0.03..=0.2;
+/// UR's range for `servoj`'s `gain` (the URScript manual: 100–2000).
+pub const SERVOJ_GAIN_RANGE: std::ops::RangeInclusive<f64> = 100.0..=2000.0;
+
 /// The functions a program may call.
 pub const BUILTINS: &[&str] = &[
     "movej",

@@ -1,4 +1,5 @@
-//! RTDE and dashboard: codecs, the server, third-party clients.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
+//! The codecs: round trips, UR's exact bytes and types, and decoders that survive random and
+//! mutated input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod ur;
+mod codecs;

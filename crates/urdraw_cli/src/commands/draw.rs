@@ -273,25 +273,26 @@ fn connect_ur(
     host: std::net::IpAddr,
     run: &RunArgs,
     job: &Job<'_>,
-) -> Result<(urdraw_ur::backend::UrBackend, Option<urdraw_kin::DhModel>)> {
-    let backend =
-        urdraw_ur::backend::UrBackend::connect_with(host, run.power_on, servo_settings(run)?)
-            .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
-    let Some(dh) = backend.info.dh else {
-        return Ok((backend, None));
-    };
+) -> Result<(
+    urdraw_ur_client::backend::UrBackend,
+    Option<urdraw_kin::DhModel>,
+)> {
+    let backend = urdraw_ur_client::backend::UrBackend::connect_with(
+        host,
+        run.power_on,
+        servo_settings(run)?,
+    )
+    .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
     let m = &job.robot.model;
-    let differs = |a: &[f64; 6], b: &[f64; 6]| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
-    let worst_m = differs(&dh[1], m.a_m()).max(differs(&dh[2], m.d_m()));
-    let worst_rad = differs(&dh[0], m.theta_offset_rad()).max(differs(&dh[3], m.alpha_rad()));
-    if worst_m <= 1e-4 && worst_rad <= 1e-4 {
-        return Ok((backend, None));
-    }
+    let (worst_m, worst_rad, controller) =
+        match urdraw_ur_client::backend::compare_dh(&backend.info, m)? {
+            urdraw_ur_client::backend::DhComparison::Same => return Ok((backend, None)),
+            urdraw_ur_client::backend::DhComparison::Differs {
+                max_m,
+                max_rad,
+                controller,
+            } => (max_m, max_rad, *controller),
+        };
     if !run.use_controller_dh {
         return Err(super::TaskFailure(format!(
             "ur://{host}: the controller's D-H table differs from the {} model by {:.2} mm and {:.2e} rad: pass --use-controller-dh to use the controller's, or --model-file with yours",
@@ -301,14 +302,6 @@ fn connect_ur(
         ))
         .into());
     }
-    let controller = urdraw_kin::DhModel::new(
-        format!("{}-controller", m.name()),
-        dh[1],
-        dh[2],
-        dh[3],
-        dh[0],
-        *m.limits(),
-    )?;
     eprintln!(
         "urdraw: using the controller's D-H table ({:.2} mm, {:.2e} rad from the {} model)",
         worst_m * 1e3,
@@ -330,7 +323,7 @@ fn resume_plan(
     job: &Job<'_>,
     options: &[DriveOptions],
     ctx: &StepContext<'_>,
-    ur: Option<&mut urdraw_ur::backend::UrBackend>,
+    ur: Option<&mut urdraw_ur_client::backend::UrBackend>,
 ) -> Result<(Plan, JointVector)> {
     use urdraw_robot::RobotBackend;
     let [o] = options else {
@@ -445,7 +438,7 @@ fn resume_plan(
 /// Brings a network robot to the start configuration without touching the board: lift 20 mm
 /// along the board normal, travel above the start, lower onto it — each a checked joint move.
 fn move_to_start(
-    backend: &mut urdraw_ur::backend::UrBackend,
+    backend: &mut urdraw_ur_client::backend::UrBackend,
     ctx: &StepContext<'_>,
     options: &DriveOptions,
     q_start: &JointVector,
@@ -649,22 +642,22 @@ pub fn robot_setup(args: &RobotArgs) -> Result<(Robot, Safety)> {
 }
 
 /// servoj's parameters for a ur:// robot, within UR's ranges.
-fn servo_settings(run: &RunArgs) -> Result<urdraw_ur::backend::ServoSettings> {
-    use urdraw_ur::backend::{SERVO_GAIN_RANGE, SERVO_LOOKAHEAD_RANGE_S, ServoSettings};
-    if !SERVO_LOOKAHEAD_RANGE_S.contains(&run.servo_lookahead) {
+fn servo_settings(run: &RunArgs) -> Result<urdraw_ur_client::backend::ServoSettings> {
+    use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
+    if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&run.servo_lookahead) {
         bail!(
             "--servo-lookahead must be within 0.03–0.2 s, got {}",
             run.servo_lookahead
         );
     }
-    if !SERVO_GAIN_RANGE.contains(&run.servo_gain) {
+    if !SERVOJ_GAIN_RANGE.contains(&run.servo_gain) {
         bail!(
             "--servo-gain must be within 100–2000, got {}",
             run.servo_gain
         );
     }
-    Ok(ServoSettings {
-        lookahead_time_s: run.servo_lookahead,
+    Ok(urdraw_ur_client::backend::ServoSettings {
+        lookahead_time_secs: run.servo_lookahead,
         gain: run.servo_gain,
     })
 }

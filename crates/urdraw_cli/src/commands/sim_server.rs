@@ -6,9 +6,9 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use urdraw_kin::JointVector;
-use urdraw_ur::clock::ClockStats;
-use urdraw_ur::controller::ControllerState;
-use urdraw_ur::server::{Ports, ServerConfig, SimServer};
+use urdraw_sim_server::clock::ClockStats;
+use urdraw_sim_server::controller::ControllerState;
+use urdraw_sim_server::server::{Ports, ServerConfig, SimServer};
 
 use super::draw::{RobotArgs, joints_arg, robot_setup, to_rad};
 
@@ -58,8 +58,29 @@ fn parse_version(text: &str) -> Result<[u32; 4]> {
     }
 }
 
+/// Prints the virtual controller's log (connections closed for bad packages, rejected
+/// scripts, protective and emergency stops) on stderr, one line each.
+struct StderrLog;
+
+impl log::Log for StderrLog {
+    fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
+        metadata.level() <= log::Level::Info
+    }
+    fn log(&self, record: &log::Record<'_>) {
+        if self.enabled(record.metadata()) {
+            eprintln!("sim-server: {}", record.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
+static STDERR_LOG: StderrLog = StderrLog;
+
 /// Runs until killed.
 pub fn sim_server(args: SimServerArgs) -> Result<()> {
+    if log::set_logger(&STDERR_LOG).is_ok() {
+        log::set_max_level(log::LevelFilter::Info);
+    }
     let (robot, _) = robot_setup(&args.robot)?;
     let q: JointVector = match &args.initial_joints {
         Some(text) => joints_arg(text, "--initial-joints", to_rad(args.robot.deg), &robot)?,

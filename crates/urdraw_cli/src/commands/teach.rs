@@ -120,7 +120,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             }
         }
         RobotTarget::Ur(host) => {
-            let mut backend = urdraw_ur::backend::UrBackend::connect(host, args.power_on)
+            let mut backend = urdraw_ur_client::backend::UrBackend::connect(host, args.power_on)
                 .map_err(|e| super::TaskFailure(format!("ur://{host}: {e}")))?;
             backend
                 .set_mode(Mode::FreeDrive)

@@ -5,7 +5,7 @@ use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::Duration;
 
-use crate::rtde::{self, DataType, Package, Value};
+use urdraw_ur::rtde::{self, DataType, Package, Value};
 
 /// Why the client stopped.
 #[derive(Debug, thiserror::Error)]

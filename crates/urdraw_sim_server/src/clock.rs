@@ -30,8 +30,8 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::controller::ControllerState;
-use crate::rtde::Package;
 use crate::server::{Output, Shared, lock, send};
+use urdraw_ur::rtde::Package;
 
 /// How long the loop waits for the program to finish its slice of a tick before it goes on
 /// without it (the program's next step then lands in a later tick).
@@ -363,8 +363,8 @@ mod tests {
 
     use super::Sink;
     use crate::controller::{ControllerState, resolve};
-    use crate::rtde::{self, DataType, Package, Value};
     use crate::server::Output;
+    use urdraw_ur::rtde::{self, DataType, Package, Value};
 
     /// A client that reads in bursts and stops reading for long stretches: the sink drops
     /// packages and finishes partial writes, and the client still decodes every package,

@@ -15,9 +15,9 @@ use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::{JointVector, Pose, fk, ik};
 
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
-use crate::primary::{self, RobotStateData};
-use crate::script::{self, Host, Value};
 use crate::server::{Shared, lock, peer, send};
+use urdraw_ur::primary::{self, DhTable, RobotStateData};
+use urdraw_ur::script::{self, Host, SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
 
 /// The longest script a client may send, bytes.
 pub const MAX_SCRIPT: usize = 1 << 20;
@@ -53,7 +53,12 @@ fn robot_state(shared: &Shared) -> Vec<u8> {
         qd_actual: six(&s.qd),
         tcp_pose: s.tcp_pose(),
         tcp_offset: ur_pose(&s.tool0_from_tcp),
-        dh: [*m.theta_offset_rad(), *m.a_m(), *m.d_m(), *m.alpha_rad()],
+        dh: DhTable {
+            a_m: *m.a_m(),
+            d_m: *m.d_m(),
+            alpha_rad: *m.alpha_rad(),
+            theta_offset_rad: *m.theta_offset_rad(),
+        },
     })
 }
 
@@ -106,7 +111,7 @@ pub(crate) fn emergency_stop(shared: &Shared) {
         shared,
         primary::encode_text(t, "emergency stop: the emergency stop button was pressed"),
     );
-    eprintln!("sim-server: emergency stop");
+    log::warn!("emergency stop");
 }
 
 /// Releases the emergency-stop button. As on a UR, the e-stop cut the arm's power: it must
@@ -124,7 +129,7 @@ pub(crate) fn release_emergency_stop(shared: &Shared) {
         shared,
         primary::encode_text(t, "emergency stop released: power on to continue"),
     );
-    eprintln!("sim-server: emergency stop released; the robot is powered off");
+    log::info!("emergency stop released; the robot is powered off");
 }
 
 /// Runs or rejects a received script (or a primary interface command).
@@ -143,7 +148,7 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
     let program = match script::parse(text) {
         Ok(p) => p,
         Err(e) => {
-            eprintln!("sim-server: script rejected: {e}");
+            log::warn!("script rejected: {e}");
             let t = now_ms(shared);
             broadcast(
                 shared,
@@ -202,7 +207,7 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
     drop(slot);
     if let Err(e) = outcome {
         let t = now_ms(&shared);
-        eprintln!("sim-server: program {} stopped: {e}", program.name);
+        log::warn!("program {} stopped: {e}", program.name);
         broadcast(
             &shared,
             primary::encode_runtime_exception(t, e.line as i32, e.column as i32, &e.message),
@@ -291,7 +296,7 @@ impl Runner {
             &self.shared,
             primary::encode_text(t, &format!("protective stop: {reason}")),
         );
-        eprintln!("sim-server: protective stop: {reason}");
+        log::warn!("protective stop: {reason}");
         format!("protective stop: {reason}")
     }
 
@@ -470,12 +475,12 @@ impl Host for Runner {
                 // The filter parameters a kinematic arm does not need, range-checked as UR does.
                 let lookahead = number(args, kw, 4, "lookahead_time", 0.1)?;
                 let gain = number(args, kw, 5, "gain", 300.0)?;
-                if !crate::backend::SERVO_LOOKAHEAD_RANGE_S.contains(&lookahead) {
+                if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&lookahead) {
                     return Err(format!(
                         "servoj: lookahead_time {lookahead} is outside 0.03–0.2"
                     ));
                 }
-                if !crate::backend::SERVO_GAIN_RANGE.contains(&gain) {
+                if !SERVOJ_GAIN_RANGE.contains(&gain) {
                     return Err(format!("servoj: gain {gain} is outside 100–2000"));
                 }
                 self.move_to(q, t)?;
@@ -659,8 +664,8 @@ fn read_scripts(
         Ok(n) => {
             pending.push_str(&String::from_utf8_lossy(&chunk[..n]));
             if pending.len() > MAX_SCRIPT {
-                eprintln!(
-                    "sim-server: script client {who}: closing: over {MAX_SCRIPT} bytes without a complete program"
+                log::warn!(
+                    "script client {who}: closing: over {MAX_SCRIPT} bytes without a complete program"
                 );
                 return false;
             }

@@ -25,32 +25,33 @@
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use urdraw_kin::JointVector;
+use urdraw_kin::{DhModel, JointVector, KinError};
 use urdraw_robot::{Mode, RobotBackend, RobotState};
 
 use crate::client::{ClientError, RtdeClient};
-use crate::primary::{self, Primary};
-use crate::rtde::Value;
-use crate::server::lock;
+use urdraw_ur::primary::{self, DhTable, Primary};
+use urdraw_ur::rtde::Value;
+use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 
 /// Target slots: servo steps are queued up to this deep.
 const SLOTS: usize = 3;
 
-/// UR's range for `servoj`'s `lookahead_time`, s.
-pub const SERVO_LOOKAHEAD_RANGE_S: std::ops::RangeInclusive<f64> = 0.03..=0.2;
-/// UR's range for `servoj`'s `gain`.
-pub const SERVO_GAIN_RANGE: std::ops::RangeInclusive<f64> = 100.0..=2000.0;
+/// Locks, recovering from a poisoned lock (a reader thread that panicked must not take the
+/// backend down with it).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 /// How `servoj` follows the streamed targets on the controller: UR's two filter parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ServoSettings {
     /// `lookahead_time`, s, 0.03–0.2: how far ahead the controller smooths the stream; less
     /// follows tighter and lags less, more is smoother.
-    pub lookahead_time_s: f64,
+    pub lookahead_time_secs: f64,
     /// `gain`, 100–2000: the proportional gain towards each target; more follows tighter.
     pub gain: f64,
 }
@@ -59,26 +60,22 @@ impl Default for ServoSettings {
     /// UR's (and ur_rtde's) defaults: 0.1 s and 300.
     fn default() -> Self {
         Self {
-            lookahead_time_s: 0.1,
+            lookahead_time_secs: 0.1,
             gain: 300.0,
         }
     }
 }
 
 impl ServoSettings {
-    /// UR's ranges, as a one-line error naming the value.
-    pub fn validate(&self) -> Result<(), String> {
-        if !SERVO_LOOKAHEAD_RANGE_S.contains(&self.lookahead_time_s) {
-            return Err(format!(
-                "the servo lookahead time must be within 0.03–0.2 s, got {}",
-                self.lookahead_time_s
-            ));
+    /// Checks UR's ranges ([`SERVOJ_LOOKAHEAD_RANGE_SECS`], [`SERVOJ_GAIN_RANGE`]).
+    pub fn validate(&self) -> Result<(), UrError> {
+        if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&self.lookahead_time_secs) {
+            return Err(UrError::ServoLookahead {
+                secs: self.lookahead_time_secs,
+            });
         }
-        if !SERVO_GAIN_RANGE.contains(&self.gain) {
-            return Err(format!(
-                "the servo gain must be within 100–2000, got {}",
-                self.gain
-            ));
+        if !SERVOJ_GAIN_RANGE.contains(&self.gain) {
+            return Err(UrError::ServoGain { gain: self.gain });
         }
         Ok(())
     }
@@ -113,7 +110,7 @@ pub fn servo_program(servo: &ServoSettings) -> String {
   end
 end
 ",
-        servo.lookahead_time_s, servo.gain
+        servo.lookahead_time_secs, servo.gain
     )
 }
 
@@ -127,12 +124,34 @@ pub fn free_drive_program(version: [u32; 4]) -> &'static str {
     }
 }
 
+/// A safety stop the controller reports.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SafetyStop {
+    /// Safety mode 3, PROTECTIVE_STOP.
+    Protective,
+    /// Safety mode 6 or 7, a system or robot emergency stop.
+    Emergency,
+    /// Any other safety mode but NORMAL, by its code (RTDE) or name (dashboard).
+    Other(String),
+}
+
+impl std::fmt::Display for SafetyStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SafetyStop::Protective => f.write_str("a protective stop"),
+            SafetyStop::Emergency => f.write_str("an emergency stop"),
+            SafetyStop::Other(mode) => write!(f, "safety mode {mode}"),
+        }
+    }
+}
+
 /// Why the UR backend failed.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum UrError {
     /// A connection failed.
-    #[error("{interface} at {addr}: {source}")]
+    #[error("{interface} at {addr}: {}", io_text(source))]
     Connect {
         /// Which interface.
         interface: &'static str,
@@ -144,15 +163,112 @@ pub enum UrError {
     /// RTDE failed.
     #[error(transparent)]
     Rtde(#[from] ClientError),
-    /// The controller is not ready or stopped the motion.
-    #[error("{0}")]
-    Robot(String),
+    /// A dashboard command could not be sent or answered.
+    #[error("dashboard: {}", io_text(source))]
+    Dashboard {
+        /// Why.
+        source: std::io::Error,
+    },
+    /// At connect, the controller is in a safety stop (the user's to clear on the pendant).
+    #[error("the robot is in {}", match stop {
+        SafetyStop::Protective => "a protective stop: find its cause, then unlock it on the pendant".to_string(),
+        SafetyStop::Emergency => "an emergency stop: release the button, then power the robot on".to_string(),
+        SafetyStop::Other(mode) => format!("safety mode {mode}: clear it on the pendant"),
+    })]
+    StoppedAtConnect {
+        /// Which stop.
+        stop: SafetyStop,
+    },
+    /// At connect, the robot is not running and powering it on was not asked for.
+    #[error(
+        "the robot is not running ({mode}): power it on and release the brakes on the pendant, or pass --power-on"
+    )]
+    NotPoweredOn {
+        /// The dashboard's `robotmode` reply.
+        mode: String,
+    },
+    /// Power-on and brake release did not bring the robot to RUNNING in time.
+    #[error("the robot did not reach RUNNING within {secs} s")]
+    PowerOnTimeout {
+        /// The wait, s.
+        secs: u64,
+    },
+    /// The secondary interface failed.
+    #[error("secondary: {}", io_text(source))]
+    Secondary {
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The controller never said its version.
+    #[error("the controller sent no VERSION message")]
+    NoVersion,
+    /// A program could not be sent.
+    #[error("cannot send the program: {}", io_text(source))]
+    Upload {
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The uploaded motion program did not start.
+    #[error("the motion program did not start within {secs} s")]
+    ProgramDidNotStart {
+        /// The wait, s.
+        secs: u64,
+    },
+    /// The RTDE state connection closed or sent something unexpected.
+    #[error("the RTDE connection was lost: {reason}")]
+    ConnectionLost {
+        /// Why.
+        reason: String,
+    },
     /// The state stream stopped.
     #[error("the controller's state stream stopped: no RTDE package for {ms} ms")]
     Stalled {
         /// How long it has been silent.
         ms: u128,
     },
+    /// The controller reports a safety stop during a run.
+    #[error("the controller reports {stop}{}", controller_message.as_ref().map(|m| format!(" (its last message: {m})")).unwrap_or_default())]
+    SafetyStopped {
+        /// Which stop.
+        stop: SafetyStop,
+        /// The controller's newest text or runtime-exception message, which says why.
+        controller_message: Option<String>,
+    },
+    /// The robot left RUNNING during a run.
+    #[error("the robot is not running (robot mode {robot_mode})")]
+    NotRunning {
+        /// The RTDE robot mode.
+        robot_mode: i32,
+    },
+    /// A move did not finish in time.
+    #[error("the controller did not finish a {duration_secs:.3} s move within {limit_secs:.1} s")]
+    MoveTimeout {
+        /// The move's duration, s.
+        duration_secs: f64,
+        /// How long the backend waited, s.
+        limit_secs: f64,
+    },
+    /// `servoj`'s lookahead time outside UR's range.
+    #[error("the servo lookahead time must be within 0.03–0.2 s, got {secs}")]
+    ServoLookahead {
+        /// The value, s.
+        secs: f64,
+    },
+    /// `servoj`'s gain outside UR's range.
+    #[error("the servo gain must be within 100–2000, got {gain}")]
+    ServoGain {
+        /// The value.
+        gain: f64,
+    },
+}
+
+/// An I/O error's text, with "timed out" for the time-outs a blocking socket reports as
+/// `WouldBlock`.
+fn io_text(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => "timed out".into(),
+        _ => e.to_string(),
+    }
 }
 
 /// One RTDE state package, as the backend uses it.
@@ -186,8 +302,86 @@ struct Latest {
 pub struct ControllerInfo {
     /// major, minor, bugfix, build.
     pub version: [u32; 4],
-    /// The controller's D-H table: theta offsets, a, d, alpha.
-    pub dh: Option<[[f64; 6]; 4]>,
+    /// The controller's (calibrated) D-H table, from KinematicsInfo on the secondary
+    /// interface.
+    pub dh: Option<DhTable>,
+}
+
+/// The most a controller's D-H table may differ from the model's before [`compare_dh`]
+/// refuses it: 0.1 mm in `a` and `d`, 1e-4 rad in `alpha` and the joint offsets.
+pub const DH_TOLERANCE_M: f64 = 1e-4;
+/// See [`DH_TOLERANCE_M`].
+pub const DH_TOLERANCE_RAD: f64 = 1e-4;
+
+/// How a controller's D-H table compares with a model.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DhComparison {
+    /// Within [`DH_TOLERANCE_M`] and [`DH_TOLERANCE_RAD`] (or the controller sent no table).
+    Same,
+    /// Different: the largest differences, and the controller's table as a model (the
+    /// model's name with `-controller`, its joint limits).
+    Differs {
+        /// The largest difference in `a` or `d`, m.
+        max_m: f64,
+        /// The largest difference in `alpha` or the joint offsets, rad.
+        max_rad: f64,
+        /// The controller's table as a model.
+        controller: Box<DhModel>,
+    },
+}
+
+/// Compares the controller's D-H table in `info` with `model`.
+pub fn compare_dh(info: &ControllerInfo, model: &DhModel) -> Result<DhComparison, KinError> {
+    let Some(dh) = &info.dh else {
+        return Ok(DhComparison::Same);
+    };
+    let max_diff = |a: &[f64; 6], b: &[f64; 6]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let max_m = max_diff(&dh.a_m, model.a_m()).max(max_diff(&dh.d_m, model.d_m()));
+    let max_rad = max_diff(&dh.theta_offset_rad, model.theta_offset_rad())
+        .max(max_diff(&dh.alpha_rad, model.alpha_rad()));
+    if max_m <= DH_TOLERANCE_M && max_rad <= DH_TOLERANCE_RAD {
+        return Ok(DhComparison::Same);
+    }
+    let controller = DhModel::new(
+        format!("{}-controller", model.name()),
+        dh.a_m,
+        dh.d_m,
+        dh.alpha_rad,
+        dh.theta_offset_rad,
+        *model.limits(),
+    )?;
+    Ok(DhComparison::Differs {
+        max_m,
+        max_rad,
+        controller: Box::new(controller),
+    })
+}
+
+/// Where a controller's interfaces listen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UrAddresses {
+    /// The dashboard (UR: 29999).
+    pub dashboard: SocketAddr,
+    /// The secondary interface (UR: 30002).
+    pub secondary: SocketAddr,
+    /// RTDE (UR: 30004).
+    pub rtde: SocketAddr,
+}
+
+impl UrAddresses {
+    /// UR's ports on `host`.
+    pub fn standard(host: std::net::IpAddr) -> Self {
+        Self {
+            dashboard: SocketAddr::new(host, 29999),
+            secondary: SocketAddr::new(host, 30002),
+            rtde: SocketAddr::new(host, 30004),
+        }
+    }
 }
 
 /// A connected UR controller.
@@ -232,11 +426,11 @@ fn dashboard(stream: &mut BufReader<TcpStream>, command: &str) -> Result<String,
     stream
         .get_mut()
         .write_all(format!("{command}\n").as_bytes())
-        .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+        .map_err(|source| UrError::Dashboard { source })?;
     let mut line = String::new();
     stream
         .read_line(&mut line)
-        .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+        .map_err(|source| UrError::Dashboard { source })?;
     Ok(line.trim().to_string())
 }
 
@@ -254,53 +448,57 @@ impl UrBackend {
         power_on: bool,
         servo: ServoSettings,
     ) -> Result<UrBackend, UrError> {
-        servo.validate().map_err(UrError::Robot)?;
-        let at = |port: u16| SocketAddr::new(host, port);
+        Self::connect_to(UrAddresses::standard(host), power_on, servo)
+    }
+
+    /// [`UrBackend::connect_with`] for a controller whose interfaces listen at `addresses`
+    /// (a virtual controller on ports of its own).
+    pub fn connect_to(
+        addresses: UrAddresses,
+        power_on: bool,
+        servo: ServoSettings,
+    ) -> Result<UrBackend, UrError> {
+        servo.validate()?;
         // Dashboard: the robot must be running.
-        let mut dash = BufReader::new(connect(at(29999), "dashboard")?);
+        let mut dash = BufReader::new(connect(addresses.dashboard, "dashboard")?);
         let mut welcome = String::new();
         dash.read_line(&mut welcome)
-            .map_err(|e| UrError::Robot(format!("dashboard: {e}")))?;
+            .map_err(|source| UrError::Dashboard { source })?;
         // A stopped robot is the user's to recover (urdraw never unlocks or re-enables one).
         let safety = dashboard(&mut dash, "safetymode")?;
         if let Some(mode) = safety.strip_prefix("Safetymode: ")
             && mode != "NORMAL"
         {
-            let what = match mode {
-                "PROTECTIVE_STOP" => {
-                    "a protective stop: find its cause, then unlock it on the pendant".to_string()
-                }
-                "ROBOT_EMERGENCY_STOP" | "SYSTEM_EMERGENCY_STOP" => {
-                    "an emergency stop: release the button, then power the robot on".to_string()
-                }
-                other => format!("safety mode {other}: clear it on the pendant"),
+            let stop = match mode {
+                "PROTECTIVE_STOP" => SafetyStop::Protective,
+                "ROBOT_EMERGENCY_STOP" | "SYSTEM_EMERGENCY_STOP" => SafetyStop::Emergency,
+                other => SafetyStop::Other(other.to_string()),
             };
-            return Err(UrError::Robot(format!("the robot is in {what}")));
+            return Err(UrError::StoppedAtConnect { stop });
         }
         let mode = dashboard(&mut dash, "robotmode")?;
         if !mode.ends_with("RUNNING") {
             if !power_on {
-                return Err(UrError::Robot(format!(
-                    "the robot is not running ({mode}): power it on and release the brakes on the pendant, or pass --power-on"
-                )));
+                return Err(UrError::NotPoweredOn { mode });
             }
             dashboard(&mut dash, "power on")?;
             dashboard(&mut dash, "brake release")?;
-            let deadline = Instant::now() + Duration::from_secs(10);
+            const POWER_ON_SECS: u64 = 10;
+            let deadline = Instant::now() + Duration::from_secs(POWER_ON_SECS);
             while !dashboard(&mut dash, "robotmode")?.ends_with("RUNNING") {
                 if Instant::now() > deadline {
-                    return Err(UrError::Robot(
-                        "the robot did not reach RUNNING within 10 s".into(),
-                    ));
+                    return Err(UrError::PowerOnTimeout {
+                        secs: POWER_ON_SECS,
+                    });
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
         // Secondary: version and kinematics.
-        let mut secondary = connect(at(30002), "secondary")?;
+        let mut secondary = connect(addresses.secondary, "secondary")?;
         let (info, unread) = read_info(&mut secondary)?;
         // RTDE: the state stream, and a second connection for the inputs.
-        let mut outputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
+        let mut outputs = RtdeClient::connect(addresses.rtde, Duration::from_secs(2))?;
         let hz = if info.version[0] <= 3 { 125.0 } else { 500.0 };
         outputs.setup_outputs(
             hz,
@@ -317,7 +515,7 @@ impl UrBackend {
             ],
         )?;
         outputs.start()?;
-        let mut inputs = RtdeClient::connect(at(30004), Duration::from_secs(2))?;
+        let mut inputs = RtdeClient::connect(addresses.rtde, Duration::from_secs(2))?;
         let mut recipes = [0u8; SLOTS];
         for (slot, recipe) in recipes.iter_mut().enumerate() {
             let names: Vec<String> = [24 + 2 * slot, 25 + 2 * slot]
@@ -340,7 +538,7 @@ impl UrBackend {
             let stop = Arc::clone(&stop_reader);
             let stream = secondary
                 .try_clone()
-                .map_err(|e| UrError::Robot(format!("secondary: {e}")))?;
+                .map_err(|source| UrError::Secondary { source })?;
             std::thread::spawn(move || read_messages(stream, unread, latest, stop))
         };
         let mut backend = UrBackend {
@@ -395,11 +593,12 @@ impl UrBackend {
     fn upload(&mut self, program: &str) -> Result<(), UrError> {
         self.secondary
             .write_all(program.as_bytes())
-            .map_err(|e| UrError::Robot(format!("cannot send the program: {e}")))
+            .map_err(|source| UrError::Upload { source })
     }
 
     fn wait_playing(&self) -> Result<(), UrError> {
-        let deadline = Instant::now() + Duration::from_secs(5);
+        const START_SECS: u64 = 5;
+        let deadline = Instant::now() + Duration::from_secs(START_SECS);
         loop {
             let sample = self.fresh()?;
             if sample.runtime_state == 2 {
@@ -408,9 +607,7 @@ impl UrBackend {
             // A controller that stops or powers off meanwhile says why.
             self.check_ready(&sample)?;
             if Instant::now() > deadline {
-                return Err(UrError::Robot(
-                    "the motion program did not start within 5 s".into(),
-                ));
+                return Err(UrError::ProgramDidNotStart { secs: START_SECS });
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -435,9 +632,9 @@ impl UrBackend {
     fn fresh(&self) -> Result<Sample, UrError> {
         let l = lock(&self.latest);
         if let Some(why) = &l.closed {
-            return Err(UrError::Robot(format!(
-                "the RTDE connection was lost: {why}"
-            )));
+            return Err(UrError::ConnectionLost {
+                reason: why.clone(),
+            });
         }
         let v = l.values.ok_or(UrError::Stalled { ms: 0 })?;
         let age = v.received.elapsed();
@@ -465,10 +662,10 @@ impl UrBackend {
             }
             self.check_ready(&sample)?;
             if start.elapsed() > limit {
-                return Err(UrError::Robot(format!(
-                    "the controller did not finish a {duration_secs:.3} s move within {:.1} s",
-                    limit.as_secs_f64()
-                )));
+                return Err(UrError::MoveTimeout {
+                    duration_secs,
+                    limit_secs: limit.as_secs_f64(),
+                });
             }
             std::thread::sleep(Duration::from_micros(200));
         }
@@ -486,32 +683,28 @@ impl UrBackend {
             ..
         } = *sample;
         if safety_mode != 1 {
-            let what = match safety_mode {
-                3 => "a protective stop".to_string(),
-                6 | 7 => "an emergency stop".to_string(),
-                other => format!("safety mode {other}"),
+            let stop = match safety_mode {
+                3 => SafetyStop::Protective,
+                6 | 7 => SafetyStop::Emergency,
+                other => SafetyStop::Other(other.to_string()),
             };
             // The controller says why on the secondary interface, maybe just after the state
             // changed: give the message 100 ms to arrive.
             let deadline = Instant::now() + Duration::from_millis(100);
-            let said = loop {
+            let controller_message = loop {
                 let m = lock(&self.latest).controller_message.clone();
                 if m.is_some() || Instant::now() > deadline {
                     break m;
                 }
                 std::thread::sleep(Duration::from_millis(2));
             };
-            let said = said
-                .map(|m| format!(" (its last message: {m})"))
-                .unwrap_or_default();
-            return Err(UrError::Robot(format!(
-                "the controller reports {what}{said}"
-            )));
+            return Err(UrError::SafetyStopped {
+                stop,
+                controller_message,
+            });
         }
         if robot_mode != 7 {
-            return Err(UrError::Robot(format!(
-                "the robot is not running (robot mode {robot_mode})"
-            )));
+            return Err(UrError::NotRunning { robot_mode });
         }
         Ok(())
     }
@@ -531,11 +724,14 @@ fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrE
         let mut chunk = [0u8; 4096];
         let n = secondary
             .read(&mut chunk)
-            .map_err(|e| UrError::Robot(format!("secondary: {e}")))?;
+            .map_err(|source| UrError::Secondary { source })?;
         if n == 0 {
-            return Err(UrError::Robot(
-                "secondary: the controller closed the connection".into(),
-            ));
+            return Err(UrError::Secondary {
+                source: std::io::Error::new(
+                    std::io::ErrorKind::UnexpectedEof,
+                    "the controller closed the connection",
+                ),
+            });
         }
         buffer.extend_from_slice(&chunk[..n]);
         while let Ok(Some(p)) = primary::take_package(&mut buffer) {
@@ -547,8 +743,7 @@ fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrE
         }
     }
     let info = ControllerInfo {
-        version: version
-            .ok_or_else(|| UrError::Robot("the controller sent no VERSION message".into()))?,
+        version: version.ok_or(UrError::NoVersion)?,
         dh,
     };
     Ok((info, buffer))

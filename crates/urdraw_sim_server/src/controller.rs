@@ -3,7 +3,7 @@
 use urdraw_kin::se3::rotation_log;
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
 
-use crate::rtde::{Value, register_index};
+use urdraw_ur::rtde::{Value, register_index};
 
 /// UR robot modes (RTDE `robot_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -5,9 +5,9 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector};
-use urdraw_ur::controller::ControllerState;
-use urdraw_ur::rtde::{self, DataType, Direction, Package, Value};
-use urdraw_ur::server::{Ports, ServerConfig, SimServer};
+use urdraw_sim_server::controller::ControllerState;
+use urdraw_sim_server::server::{Ports, ServerConfig, SimServer};
+use urdraw_ur::rtde::{self, DataType, Package, Value};
 
 /// The network tests run one at a time: timing assertions must not compete for two cores.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -22,11 +22,12 @@ const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
 /// trailing comma.
 const UR_RTDE_NAMES: &str = "timestamp,target_q,target_qd,target_qdd,target_current,target_moment,actual_q,actual_qd,actual_current,joint_control_output,actual_TCP_pose,actual_TCP_speed,actual_TCP_force,target_TCP_pose,target_TCP_speed,actual_digital_input_bits,joint_temperatures,actual_execution_time,robot_mode,joint_mode,safety_mode,actual_tool_accelerometer,speed_scaling,target_speed_fraction,actual_momentum,actual_main_voltage,actual_robot_voltage,actual_robot_current,actual_joint_voltage,actual_digital_output_bits,runtime_state,standard_analog_input0,standard_analog_input1,standard_analog_output0,standard_analog_output1,robot_status_bits,safety_status_bits,ft_raw_wrench,payload,payload_cog,payload_inertia,output_int_register_2,output_int_register_12,output_int_register_13,output_int_register_14,output_int_register_15,output_int_register_16,output_int_register_17,output_int_register_18,output_int_register_19,output_double_register_12,output_double_register_13,output_double_register_14,output_double_register_15,output_double_register_16,output_double_register_17,output_double_register_18,output_double_register_19,";
 
-fn server(last_octet: u8, cb3: bool) -> SimServer {
-    server_at(last_octet, cb3, Q0)
+fn server(cb3: bool) -> SimServer {
+    server_at(cb3, Q0)
 }
 
-fn server_at(last_octet: u8, cb3: bool, q: [f64; 6]) -> SimServer {
+/// A server on loopback, on ports the operating system finds free.
+fn server_at(cb3: bool, q: [f64; 6]) -> SimServer {
     let state = ControllerState::new(
         DhModel::ur5(),
         tool0_from_pen(),
@@ -34,9 +35,9 @@ fn server_at(last_octet: u8, cb3: bool, q: [f64; 6]) -> SimServer {
         [5, 11, 1, 108_318],
     );
     let config = ServerConfig {
-        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, last_octet)),
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3,
-        ports: Ports::default(),
+        ports: Ports::any(),
     };
     SimServer::start(state, config).expect("bind on loopback")
 }
@@ -132,123 +133,9 @@ fn types_of(strings: &[String]) -> Vec<DataType> {
 }
 
 #[test]
-fn every_package_round_trips_and_decoders_survive_random_bytes() {
-    let _serial = serial();
-    let packages = [
-        Package::RequestProtocolVersion(2),
-        Package::GetUrControlVersion,
-        Package::SetupOutputs {
-            frequency: 125.0,
-            names: vec!["timestamp".into(), "actual_q".into()],
-        },
-        Package::SetupInputs(vec!["input_int_register_18".into()]),
-        Package::Start,
-        Package::Pause,
-        Package::Data {
-            recipe: 3,
-            payload: vec![1, 2, 3, 4],
-        },
-        Package::Text {
-            message: "hello".into(),
-            source: "urdraw".into(),
-            level: 3,
-        },
-    ];
-    for p in &packages {
-        assert_eq!(&rtde::decode(&p.encode(), true).unwrap(), p);
-    }
-    let replies = [
-        Package::ProtocolVersionReply(true),
-        Package::UrControlVersion([5, 11, 1, 108_318]),
-        Package::OutputsReply {
-            recipe: 1,
-            types: vec!["DOUBLE".into(), "VECTOR6D".into()],
-        },
-        Package::InputsReply {
-            recipe: 2,
-            types: vec!["INT32".into()],
-        },
-        Package::StartReply(true),
-        Package::PauseReply(false),
-    ];
-    for p in &replies {
-        assert_eq!(&rtde::decode(&p.encode(), false).unwrap(), p);
-    }
-    // The exact bytes of UR_PROTOCOLS.md §2.6.
-    assert_eq!(
-        Package::ProtocolVersionReply(true).encode(),
-        [0x00, 0x04, 0x56, 0x01]
-    );
-    assert_eq!(
-        &Package::UrControlVersion([5, 11, 1, 108_318]).encode()[..3],
-        [0x00, 0x13, 0x76]
-    );
-    // Random and mutated bytes: errors, never a panic.
-    let mut rng = SmallRng::seed_from_u64(66);
-    let mut decoded = 0;
-    for i in 0..200_000 {
-        let mut bytes: Vec<u8> = if i % 2 == 0 {
-            (0..rng.random_range(0..64)).map(|_| rng.random()).collect()
-        } else {
-            let mut b = packages[i % packages.len()].encode();
-            let k = rng.random_range(0..b.len());
-            b[k] = rng.random();
-            if rng.random_bool(0.3) {
-                b.truncate(rng.random_range(0..b.len()));
-            }
-            b
-        };
-        if rng.random_bool(0.1) {
-            bytes.extend([0u8; 3]);
-        }
-        for side in [true, false] {
-            decoded += usize::from(rtde::decode(&bytes, side).is_ok());
-        }
-        let types = [DataType::Double, DataType::Vector6d, DataType::Int32];
-        let _ = rtde::decode_fields(&types, &bytes);
-    }
-    assert!(
-        decoded > 1000,
-        "the mutations should leave some packages valid"
-    );
-}
-
-#[test]
-fn variable_types_are_urs() {
-    let _serial = serial();
-    for (name, t) in [
-        ("timestamp", DataType::Double),
-        ("actual_q", DataType::Vector6d),
-        ("robot_mode", DataType::Int32),
-        ("joint_mode", DataType::Vector6Int32),
-        ("runtime_state", DataType::Uint32),
-        ("actual_digital_input_bits", DataType::Uint64),
-        ("actual_tool_accelerometer", DataType::Vector3d),
-        ("output_int_register_47", DataType::Int32),
-        ("input_double_register_18", DataType::Double),
-        ("output_bit_register_64", DataType::Bool),
-    ] {
-        assert_eq!(
-            rtde::variable_type(name, Direction::Output),
-            Some(t),
-            "{name}"
-        );
-    }
-    assert_eq!(
-        rtde::variable_type("output_int_register_48", Direction::Output),
-        None
-    );
-    assert_eq!(rtde::variable_type("actual_q", Direction::Input), None);
-    assert_eq!(
-        rtde::variable_type("standard_digital_output_mask", Direction::Input),
-        Some(DataType::Uint8)
-    );
-}
-
-#[test]
 fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connection() {
     let _serial = serial();
-    let s = server(3, false);
+    let s = server(false);
     // ur_rtde's 58-variable recipe: every name known, with UR's type, streamed at 500 Hz.
     let mut c = Client::connect(&s);
     c.handshake();
@@ -449,7 +336,7 @@ fn rtde_streams_the_state_inputs_work_before_start_and_garbage_closes_one_connec
 #[test]
 fn dashboard_commands_change_the_state() {
     let _serial = serial();
-    let s = server(4, false);
+    let s = server(false);
     let stream = TcpStream::connect(addr(&s, "dashboard")).unwrap();
     stream
         .set_read_timeout(Some(Duration::from_secs(2)))
@@ -489,7 +376,7 @@ fn dashboard_commands_change_the_state() {
         "Loading program: /programs/t.urp"
     );
     assert_eq!(ask("get loaded program"), "Loaded program: /programs/t.urp");
-    s.with_state(|st| st.safety_mode = urdraw_ur::controller::SafetyMode::ProtectiveStop);
+    s.with_state(|st| st.safety_mode = urdraw_sim_server::controller::SafetyMode::ProtectiveStop);
     assert_eq!(ask("safetymode"), "Safetymode: PROTECTIVE_STOP");
     assert_eq!(ask("unlock protective stop"), "Protective stop releasing");
     assert_eq!(ask("safetymode"), "Safetymode: NORMAL");
@@ -587,9 +474,9 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
         [5, 11, 1, 108_318],
     );
     let config = ServerConfig {
-        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, 10)),
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
-        ports: Ports::default(),
+        ports: Ports::any(),
     };
     let s = SimServer::start(state, config).unwrap();
     let mut c = PrimaryClient::connect(&s, "secondary");
@@ -610,11 +497,11 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
     assert_eq!(q_actual, Some(q0));
     let dh = dh.expect("kinematics info");
     assert_eq!(
-        dh[1],
+        dh.a_m,
         *DhModel::ur5().a_m(),
         "KinematicsInfo carries the model's D-H a"
     );
-    assert_eq!(dh[2], *DhModel::ur5().d_m());
+    assert_eq!(dh.d_m, *DhModel::ur5().d_m());
     // The realtime package: 1,116 bytes with q_actual.
     let mut rt = TcpStream::connect(addr(&s, "realtime")).unwrap();
     rt.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
@@ -722,7 +609,7 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
     use urdraw_ur::primary::Primary;
     // Start inside the default safety cell.
     let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
-    let s = server_at(22, false, q0);
+    let s = server_at(false, q0);
     power_up(&s);
     let mut c = Client::connect(&s);
     c.handshake();
@@ -801,7 +688,7 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
 
 #[test]
 fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
-    use urdraw_ur::backend::free_drive_program;
+    use urdraw_ur_client::backend::free_drive_program;
     for (version, builtin) in [
         ([5, 11, 1, 0], "freedrive_mode()"),
         ([5, 10, 0, 0], "freedrive_mode()"),
@@ -815,9 +702,9 @@ fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
         assert!(urdraw_ur::script::parse(program).is_ok(), "{program}");
     }
     // The motion program carries servoj's parameters.
-    use urdraw_ur::backend::{ServoSettings, servo_program};
+    use urdraw_ur_client::backend::{ServoSettings, servo_program};
     let program = servo_program(&ServoSettings {
-        lookahead_time_s: 0.05,
+        lookahead_time_secs: 0.05,
         gain: 1000.0,
     });
     assert!(
@@ -827,44 +714,12 @@ fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
     assert!(urdraw_ur::script::parse(&program).is_ok(), "{program}");
     assert!(
         ServoSettings {
-            lookahead_time_s: 0.5,
+            lookahead_time_secs: 0.5,
             gain: 300.0
         }
         .validate()
         .is_err()
     );
-}
-
-#[test]
-fn script_parser_reports_line_and_column() {
-    let _serial = serial();
-    use urdraw_ur::script::parse;
-    assert!(
-        parse("def ok():\n  x = 1 + 2 * 3\n  while x > 0:\n    x = x - 1\n  end\nend\n").is_ok()
-    );
-    let e = parse("def f():\n  x = (1 + \nend\n").unwrap_err();
-    assert_eq!(e.line, 2);
-    let e = parse("def f():\n  if x:\n    sleep(1)\nend\n").unwrap_err();
-    assert!(e.message.contains("no `end`"), "{e}");
-    let e = parse("def f():\n  system(\"rm -rf /\")\nend\n").unwrap_err();
-    assert_eq!((e.line, e.column), (2, 3));
-    assert!(e.message.contains("unknown function `system`"));
-    assert!(parse("def f():\n  sleep(1)\n").is_err(), "no closing end");
-    // Random bytes never panic the parser.
-    let mut rng = SmallRng::seed_from_u64(5);
-    for _ in 0..20_000 {
-        let text: String = (0..rng.random_range(0..80))
-            .map(|_| {
-                *b"def end():=+-*/[]p,0123456789 \nwhileif\"'#abc"
-                    .get(rng.random_range(0..47))
-                    .unwrap_or(&b' ') as char
-            })
-            .collect();
-        let _ = parse(&text);
-        let bytes: Vec<u8> = (0..rng.random_range(0..64)).map(|_| rng.random()).collect();
-        let _ = urdraw_ur::primary::decode(&bytes);
-        let _ = urdraw_ur::primary::decode_realtime_q(&bytes);
-    }
 }
 
 #[test]
@@ -878,18 +733,26 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
     let q0 = task_t::default_start_joints();
     let state = ControllerState::new(DhModel::ur5(), tool0_from_pen(), q0, [5, 11, 1, 108_318]);
     let config = ServerConfig {
-        host: IpAddr::V4(Ipv4Addr::new(127, 0, 0, 15)),
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
-        ports: Ports::default(),
+        ports: Ports::any(),
     };
     let s = SimServer::start(state, config).unwrap();
-    let mut backend =
-        urdraw_ur::backend::UrBackend::connect(IpAddr::V4(Ipv4Addr::new(127, 0, 0, 15)), true)
-            .unwrap();
+    let addresses = urdraw_ur_client::backend::UrAddresses {
+        dashboard: addr(&s, "dashboard"),
+        secondary: addr(&s, "secondary"),
+        rtde: addr(&s, "rtde"),
+    };
+    let mut backend = urdraw_ur_client::backend::UrBackend::connect_to(
+        addresses,
+        true,
+        urdraw_ur_client::backend::ServoSettings::default(),
+    )
+    .unwrap();
     assert_eq!(backend.info.version, [5, 11, 1, 108_318]);
     let dh = backend.info.dh.unwrap();
     assert_eq!(
-        dh[1],
+        dh.a_m,
         *DhModel::ur5().a_m(),
         "the backend read the controller's D-H"
     );
@@ -925,7 +788,9 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
             )
         });
         injector.join().unwrap();
-        s.with_state(|st| st.safety_mode = urdraw_ur::controller::SafetyMode::ProtectiveStop);
+        s.with_state(|st| {
+            st.safety_mode = urdraw_sim_server::controller::SafetyMode::ProtectiveStop
+        });
         run.join().unwrap()
     });
     let RunStatus::Failed(message) = &handle.status else {

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use crate::clock::{Clock, ClockStats, Sink};
 use crate::controller::{ControllerState, OutputVar, resolve};
-use crate::rtde::{self, DataType, Direction, Package};
+use urdraw_ur::rtde::{self, DataType, Direction, Package};
 
 /// The largest package a client may send, bytes (2,048 bytes of names plus headers).
 pub const MAX_CLIENT_PACKAGE: usize = 4096;
@@ -63,6 +63,32 @@ impl Default for Ports {
     }
 }
 
+impl Ports {
+    /// Ports of the operating system's choosing (0 for each; [`SimServer::addresses`] says
+    /// which it chose). For tests and for several servers on one address; UR's own clients
+    /// expect [`Ports::default`].
+    pub fn any() -> Self {
+        Self {
+            dashboard: 0,
+            primary: 0,
+            secondary: 0,
+            realtime: 0,
+            rtde: 0,
+        }
+    }
+}
+
+impl Default for ServerConfig {
+    /// 127.0.0.1, e-Series timing, UR's ports.
+    fn default() -> Self {
+        Self {
+            host: IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
+            cb3: false,
+            ports: Ports::default(),
+        }
+    }
+}
+
 impl ServerConfig {
     /// The control period, s.
     pub fn period_secs(&self) -> f64 {
@@ -89,7 +115,7 @@ pub(crate) struct Shared {
 pub(crate) type Serve = fn(TcpStream, Arc<Shared>);
 
 /// Locks, recovering from a poisoned lock (a panicked thread must not take the server down).
-pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
@@ -115,12 +141,6 @@ impl SimServer {
             input_owners: Mutex::new(HashMap::new()),
             next_connection: AtomicU64::new(1),
         });
-        let mut threads = Vec::new();
-        let mut addresses = Vec::new();
-        {
-            let shared = Arc::clone(&shared);
-            threads.push(std::thread::spawn(move || crate::clock::run(shared)));
-        }
         let p = config.ports;
         let kinds: [(&'static str, Serve, u16); 5] = [
             ("dashboard", serve_dashboard, p.dashboard),
@@ -129,10 +149,22 @@ impl SimServer {
             ("realtime", crate::program::serve_realtime, p.realtime),
             ("rtde", serve_rtde, p.rtde),
         ];
+        // Every port is bound before any thread starts, so that a port in use fails the
+        // start cleanly (nothing left running) and the caller can try another address.
+        let mut listeners = Vec::new();
+        let mut addresses = Vec::new();
         for (name, serve, port) in kinds {
             let listener = TcpListener::bind((config.host, port))?;
             listener.set_nonblocking(true)?;
             addresses.push((name, listener.local_addr()?));
+            listeners.push((listener, serve));
+        }
+        let mut threads = Vec::new();
+        {
+            let shared = Arc::clone(&shared);
+            threads.push(std::thread::spawn(move || crate::clock::run(shared)));
+        }
+        for (listener, serve) in listeners {
             let shared = Arc::clone(&shared);
             threads.push(std::thread::spawn(move || {
                 accept_loop(listener, shared, serve)
@@ -195,7 +227,7 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: Serve) {
                 std::thread::sleep(Duration::from_millis(5))
             }
             Err(e) => {
-                eprintln!("sim-server: accept failed: {e}");
+                log::error!("accept failed: {e}");
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
@@ -236,9 +268,7 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
         }
         if line.last() != Some(&b'\n') {
             if line.len() > MAX_DASHBOARD_LINE {
-                eprintln!(
-                    "sim-server: dashboard {who}: closing: a line of over {MAX_DASHBOARD_LINE} bytes"
-                );
+                log::warn!("dashboard {who}: closing: a line of over {MAX_DASHBOARD_LINE} bytes");
                 return;
             }
             continue; // the rest of the line is on its way
@@ -399,8 +429,8 @@ impl RtdeConnection {
                 source,
                 level,
             } => {
-                eprintln!(
-                    "sim-server: rtde {}: message from {source} (level {level}): {message}",
+                log::info!(
+                    "rtde {}: message from {source} (level {level}): {message}",
                     self.who
                 );
                 None
@@ -572,6 +602,6 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
     }
     lock(&shared.input_owners).retain(|_, owner| *owner != id);
     if let Err(e) = outcome {
-        eprintln!("sim-server: rtde {who}: closing the connection: {e}");
+        log::warn!("rtde {who}: closing the connection: {e}");
     }
 }

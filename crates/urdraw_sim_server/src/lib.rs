@@ -1,0 +1,54 @@
+//! A virtual Universal Robots controller over urdraw's kinematic model, speaking UR's own
+//! protocols (the codecs of `urdraw_ur`), so that any UR client can connect to it as to a
+//! robot: `urdraw draw --robot ur://…`, ur_rtde, urx.
+//!
+//! # Overview
+//!
+//! - [`controller`]: the controller state a client sees (joints, modes, registers, I/O) and
+//!   the dashboard's line protocol (port 29999) over it, with its state changes.
+//! - [`clock`]: the control loop, which owns controller time: each tick the running program
+//!   takes its step, then the tick's state is published to RTDE.
+//! - [`server`]: [`server::SimServer`], the dashboard, primary/secondary, realtime and RTDE on
+//!   `std::net` threads: several clients at once, inputs accepted before `S`, streaming at
+//!   the requested rate without ever blocking, bad packages closing only their own
+//!   connection.
+//! - [`program`]: URScript programs received on 30001–30003, executed in step with the
+//!   control loop under the joint limits and SPEC §5's safety cell (a violation is a
+//!   protective stop), and the emergency stop.
+//!
+//! It logs through the `log` facade (target `urdraw_sim_server`): connections closed for bad
+//! packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`
+//! command prints these on stderr.
+//!
+//! # Example
+//!
+//! ```
+//! use urdraw_kin::{DhModel, JointVector, model::tool0_from_pen};
+//! use urdraw_sim_server::controller::ControllerState;
+//! use urdraw_sim_server::server::{Ports, ServerConfig, SimServer};
+//!
+//! let q0 = JointVector::from([0.1, -1.2, 1.3, -1.6, -1.57, 0.2]);
+//! let state = ControllerState::new(DhModel::ur5(), tool0_from_pen(), q0, [5, 11, 1, 0]);
+//! // Ports of the operating system's choosing, on loopback.
+//! let config = ServerConfig { ports: Ports::any(), ..ServerConfig::default() };
+//! let server = SimServer::start(state, config)?;
+//! assert_eq!(server.addresses.len(), 5);
+//! server.shutdown();
+//! # Ok::<(), std::io::Error>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! None.
+//!
+//! ## Limitations
+//!
+//! - Motion is kinematic: `movej` moves linearly in joint space at the requested speed (no
+//!   acceleration ramps), `servoj` reaches its target in `t`, `movel` follows the line by IK.
+//! - The URScript subset covers what urdraw, urx and simple programs use (see
+//!   `urdraw_ur::script`).
+
+pub mod clock;
+pub mod controller;
+pub mod program;
+pub mod server;
