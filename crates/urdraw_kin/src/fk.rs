@@ -55,6 +55,22 @@ pub fn base_from_tool0(model: &DhModel, q: &JointVector) -> Pose<Base, Tool0> {
 }
 
 /// `T_base_tcp(q) = T_base_tool0(q) · T_tool0_tcp`.
+///
+/// ```
+/// use urdraw_kin::{DhModel, JointVector, fk, model::tool0_from_pen};
+///
+/// let ur5 = DhModel::ur5();
+/// // Home (all zeros): the arm stretched along base −x, the flange at the D-H offsets.
+/// let base_from_tool0 = fk::base_from_tool0(&ur5, &JointVector::zeros());
+/// let p = base_from_tool0.translation();
+/// assert!((p.x - (-0.425 - 0.39225)).abs() < 1e-12);
+/// assert!((p.y - (-0.10915 - 0.0823)).abs() < 1e-12);
+/// assert!((p.z - (0.089159 - 0.09465)).abs() < 1e-12);
+/// // The pen tip is 12.228 cm along tool0's z and 4.9 cm along its −y.
+/// let base_from_pen = fk::base_from_tcp(&ur5, &tool0_from_pen(), &JointVector::zeros());
+/// let d = base_from_pen.translation() - p;
+/// assert!((d.norm() - (0.049f64.hypot(0.12228))).abs() < 1e-12);
+/// ```
 #[inline]
 pub fn base_from_tcp(
     model: &DhModel,

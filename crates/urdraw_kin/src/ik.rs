@@ -213,6 +213,23 @@ pub fn ik_tool0(
 
 /// Every real solution for the TCP pose `base_from_tcp` (converted to a flange target through
 /// `tool0_from_tcp`, SPEC §3).
+///
+/// ```
+/// use urdraw_kin::{DhModel, JointVector, fk, ik, model::tool0_from_pen};
+///
+/// let ur5 = DhModel::ur5();
+/// let pen = tool0_from_pen();
+/// let q = JointVector::from([0.3, -1.2, 1.4, -1.6, -1.5, 0.7]);
+/// let goal = fk::base_from_tcp(&ur5, &pen, &q);
+/// let solutions = ik::ik_tcp(&ur5, &pen, &goal, &q);
+/// assert_eq!(solutions.len(), 8); // shoulder × elbow × wrist
+/// for s in &solutions {
+///     // Every solution reproduces the pose, and is labelled with its branch.
+///     let reached = fk::base_from_tcp(&ur5, &pen, &s.q);
+///     assert!((reached.translation() - goal.translation()).norm() < 1e-12);
+///     assert_eq!(ik::branch_of(&ur5, &s.q), s.branch);
+/// }
+/// ```
 pub fn ik_tcp(
     model: &DhModel,
     tool0_from_tcp: &Pose<Tool0, Tcp>,

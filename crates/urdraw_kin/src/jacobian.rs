@@ -92,6 +92,25 @@ pub fn spatial_jacobian(model: &DhModel, q: &JointVector) -> SpatialJacobian {
 /// FK and `J_b` of the TCP in one pass: `(T_base_tcp(q), J_b(q))`.
 ///
 /// Column `i` of `J_b` is `[Rᵀ(z_i × (p − o_i)); Rᵀ z_i]` with `(R, p)` the TCP pose in `base`.
+///
+/// ```
+/// use urdraw_kin::{DhModel, JointVector, jacobian, model::tool0_from_pen};
+///
+/// let ur5 = DhModel::ur5();
+/// let pen = tool0_from_pen();
+/// let q = JointVector::from([0.3, -1.2, 1.4, -1.6, -1.5, 0.7]);
+/// let (base_from_pen, jb) = jacobian::fk_with_body_jacobian(&ur5, &pen, &q);
+/// // Twists are [v; w]: turning joint 6 alone spins the pen about tool0's z axis.
+/// let mut qd = JointVector::zeros();
+/// qd[5] = 1.0;
+/// let twist = jb.twist(&qd).0;
+/// assert!((twist.w - nalgebra::Vector3::z()).norm() < 1e-12);
+/// // J_b = Ad(g⁻¹) J_s, and det J_b equals SPEC §2's closed form for tool0.
+/// let js = jb.to_spatial(&base_from_pen);
+/// assert!((js.to_body(&base_from_pen).0 - jb.0).norm() < 1e-12);
+/// let jb_tool0 = jacobian::body_jacobian(&ur5, &urdraw_kin::Pose::identity(), &q);
+/// assert!((jb_tool0.det() - jacobian::det_body_jacobian(&ur5, &q)).abs() < 1e-12);
+/// ```
 #[inline]
 pub fn fk_with_body_jacobian(
     model: &DhModel,

@@ -34,7 +34,8 @@
 //!
 //! ## Optional cargo features
 //!
-//! None: the crate depends on nalgebra, thiserror, and serde + toml for model files.
+//! - `toml` (default): robot model files ([`DhModel::from_toml_str`]), with serde and toml.
+//!   Without it the crate depends on nalgebra and thiserror only.
 //!
 //! ## Limitations
 //!
@@ -48,12 +49,19 @@ pub mod ik;
 pub mod jacobian;
 pub mod math;
 pub mod model;
+#[cfg(feature = "toml")]
+mod model_file;
 pub mod se3;
 
 pub use frame::{Base, BaseLink, Board, Frame, Point, Pose, Table, Tcp, Tool0};
 pub use jacobian::{BodyJacobian, SpatialJacobian};
-pub use math::{JointVector, Real, Vec3};
+pub use math::{JointVector, Mat3, Mat6, Vec3};
+
 pub use model::{DhModel, JointLimits, Structure, UrModel};
+/// The linear algebra this crate's API is written in (nalgebra 0.34), so that a user needs no
+/// second copy to name `IsometryMatrix3`, `Rotation3` or `Vector6`.
+pub use nalgebra;
+pub use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, UnitQuaternion, Vector3, Vector6};
 
 /// Errors of this crate. Messages carry the offending values.
 #[derive(Debug, thiserror::Error)]

@@ -7,8 +7,6 @@
 
 use nalgebra::{Matrix3, Matrix6, SVector, Vector3};
 
-/// The scalar type of every quantity in urdraw.
-pub type Real = f64;
 /// Six joint values (positions in rad, speeds in rad/s), joint 1 (base) first.
 pub type JointVector = SVector<f64, 6>;
 /// A 3-vector (metres, or unitless for directions).

@@ -101,6 +101,17 @@ pub fn rotation_log(rotation: &Rotation3<f64>) -> Vec3 {
 }
 
 /// The logarithm map: the twist whose exponential is `motion`, with rotation angle in `[0, π]`.
+///
+/// ```
+/// use urdraw_kin::se3::{Twist, exp, log};
+/// use nalgebra::Vector3;
+///
+/// // A screw motion: 0.1 m along x while turning 3 rad about z (near π).
+/// let xi = Twist::new(Vector3::new(0.1, 0.0, 0.02), Vector3::new(0.0, 0.0, 3.0));
+/// let g = exp(&xi);
+/// let back = log(&g);
+/// assert!((back.v - xi.v).norm() < 1e-12 && (back.w - xi.w).norm() < 1e-12);
+/// ```
 pub fn log(motion: &IsometryMatrix3<f64>) -> Twist {
     let w = rotation_log(&motion.rotation);
     let theta_sq = w.norm_squared();
