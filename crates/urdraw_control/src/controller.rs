@@ -5,7 +5,7 @@
 //! else — move durations, the safety gate, the iteration cap, logging — belongs to the one
 //! driver loop ([`crate::driver`]).
 
-use urdraw_kin::ik::{self, Branch};
+use urdraw_kin::ik::Branch;
 use urdraw_kin::jacobian::{det_body_jacobian, fk_with_body_jacobian};
 use urdraw_kin::se3::{error_twist, pose_errors};
 use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0};
@@ -235,61 +235,16 @@ pub fn ik_step(
     if err.v_m < 1e-12 && err.w_rad < 1e-12 {
         return Ok((Step::Converged { err }, None));
     }
-    let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, goal, q);
-    if solutions.is_empty() {
-        return Err(ControlError::Unreachable);
-    }
-    let limits = &ctx.safety.config().limits;
-    let mut max_abs_det = 0.0_f64;
-    let mut any_regular = false;
-    let mut nearest_unsafe: Option<(f64, Violation)> = None;
-    let mut any_in_limits = false;
-    let selected = ik::select_nearest(&solutions, q, limits, |candidate| {
-        any_in_limits = true;
-        let abs_det = det_body_jacobian(ctx.model, candidate).abs();
-        max_abs_det = max_abs_det.max(abs_det);
-        if abs_det < options.det_threshold {
-            return false;
-        }
-        any_regular = true;
-        let violations = ctx
-            .safety
-            .check_configuration(ctx.model, ctx.tool0_from_tcp, candidate);
-        match violations.into_iter().next() {
-            None => true,
-            Some(v) => {
-                let d = (candidate - q).norm();
-                if nearest_unsafe.as_ref().is_none_or(|(best, _)| d < *best) {
-                    nearest_unsafe = Some((d, v));
-                }
-                false
-            }
-        }
-    });
-    match selected {
-        Some((q_next, branch)) => Ok((
-            Step::Move {
-                q_next,
-                err,
-                abs_det_jb: det_body_jacobian(ctx.model, q).abs(),
-                damping: 0.0,
-            },
-            Some(branch),
-        )),
-        None if !any_in_limits => Err(ControlError::OutsideJointLimits),
-        None if !any_regular => Err(ControlError::AllSingular {
-            count: solutions.len(),
-            max_abs_det,
-            threshold: options.det_threshold,
-        }),
-        None => Err(match nearest_unsafe {
-            Some((_, first)) => ControlError::AllUnsafe {
-                count: solutions.len(),
-                first,
-            },
-            None => ControlError::Unreachable,
-        }),
-    }
+    let (q_next, branch) = crate::select::nearest_safe(ctx, goal, q, options.det_threshold)?;
+    Ok((
+        Step::Move {
+            q_next,
+            err,
+            abs_det_jb: det_body_jacobian(ctx.model, q).abs(),
+            damping: 0.0,
+        },
+        Some(branch),
+    ))
 }
 
 /// RR (SPEC §4): `ξ = log(g_d⁻¹ g)^∨`, `dθ = J_b⁺ K ξ`, `θ ← θ − dθ`; damped least squares

@@ -10,7 +10,8 @@ use urdraw_robot::{RobotBackend, RobotState};
 use crate::controller::{
     self, ControlError, ControllerOptions, Method, PoseError, Step, StepContext,
 };
-use crate::plan::{Interpolation, LegKind, Plan, Target, distance_to_segment_m};
+use crate::plan::{Interpolation, LegKind, Plan, distance_to_segment_m};
+use crate::safety::Violation;
 
 /// What happened, as it happens, in time order.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,8 +103,7 @@ impl DriveOptions {
         Self {
             method,
             controller: ControllerOptions::default(),
-            interpolation: Interpolation {
-                straight: true,
+            interpolation: Interpolation::Straight {
                 spacing_m: match method {
                     Method::Ik => 0.005,
                     Method::Rr | Method::Jt => 0.001,
@@ -123,10 +123,7 @@ impl DriveOptions {
     pub fn matlab(method: Method) -> Self {
         Self {
             controller: ControllerOptions::matlab(),
-            interpolation: Interpolation {
-                straight: false,
-                spacing_m: f64::INFINITY,
-            },
+            interpolation: Interpolation::PointToPoint,
             ..Self::new(method)
         }
     }
@@ -149,13 +146,135 @@ pub struct WaypointReport {
     pub reached: bool,
 }
 
+/// A robot backend's error, whole (its message and source chain) but with its type erased,
+/// so that a [`RunReport`] does not depend on the backend. Two are equal when their messages
+/// are.
+#[derive(Clone, Debug)]
+pub struct BackendError(std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl BackendError {
+    /// Wraps a backend's error.
+    pub fn new(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self(std::sync::Arc::new(error))
+    }
+
+    /// The backend's error, to downcast to its type.
+    pub fn get(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        self.0.as_ref()
+    }
+}
+
+impl std::fmt::Display for BackendError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for BackendError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for BackendError {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.to_string() == other.0.to_string()
+    }
+}
+
+/// `a; b; c`: the violations of one check, each naming body, face and distance.
+pub fn join_violations(violations: &[Violation]) -> String {
+    let text: Vec<String> = violations.iter().map(Violation::to_string).collect();
+    text.join("; ")
+}
+
+/// Why a run stopped early. Every variant names the waypoint whose leg it was on.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The control method could not propose a step (IK found no usable solution, RR met a
+    /// singularity with `--singularity abort`, …).
+    #[error("{} at waypoint {waypoint}: {error}", method.name())]
+    Control {
+        /// The method.
+        method: Method,
+        /// The waypoint.
+        waypoint: String,
+        /// Why.
+        error: ControlError,
+    },
+    /// The method took [`DriveOptions::max_iterations`] steps on one leg without converging.
+    #[error(
+        "{}: iteration cap {cap} reached on the way to waypoint {waypoint} (error {v_m:.3e} m, {w_rad:.3e} rad); robot stopped",
+        method.name()
+    )]
+    IterationCap {
+        /// The method.
+        method: Method,
+        /// The cap.
+        cap: usize,
+        /// The waypoint.
+        waypoint: String,
+        /// The linear error when it stopped, m.
+        v_m: f64,
+        /// The angular error when it stopped, rad.
+        w_rad: f64,
+    },
+    /// The safety gate refused a step; nothing was sent.
+    #[error(
+        "safety: the move toward waypoint {waypoint} was not sent: at {:.0}% of it, {}",
+        at_fraction * 100.0,
+        join_violations(violations)
+    )]
+    Unsafe {
+        /// The waypoint.
+        waypoint: String,
+        /// Where along the move (0..=1) the first bad sample is.
+        at_fraction: f64,
+        /// What it breaks.
+        violations: Vec<Violation>,
+    },
+    /// The robot refused or failed a move.
+    #[error("robot refused the move toward waypoint {waypoint}: {error}")]
+    MoveRefused {
+        /// The waypoint.
+        waypoint: String,
+        /// The backend's error.
+        error: BackendError,
+    },
+    /// The joints could not be read.
+    #[error("cannot read the joints: {0}")]
+    ReadJoints(BackendError),
+    /// The robot failed while finishing a leg's queued moves.
+    #[error("robot failed at waypoint {waypoint}: {error}")]
+    Settle {
+        /// The waypoint.
+        waypoint: String,
+        /// The backend's error.
+        error: BackendError,
+    },
+    /// The robot refused the settle pause after a waypoint.
+    #[error("robot refused the settle pause: {0}")]
+    Hold(BackendError),
+}
+
+/// A run that stopped early: why, and whether stopping the robot failed too.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{error}{}", stop_error.as_ref().map(|e| format!("; stopping the robot also failed: {e}")).unwrap_or_default())]
+pub struct RunFailure {
+    /// Why it stopped.
+    pub error: RunError,
+    /// The error of the stop that followed, if it failed.
+    pub stop_error: Option<BackendError>,
+}
+
 /// Whether a run finished.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RunStatus {
     /// Every waypoint reached.
     Ok,
-    /// Stopped early; the one-line reason.
-    Failed(String),
+    /// Stopped early.
+    Failed(RunFailure),
 }
 
 /// Everything measured in one run.
@@ -173,7 +292,7 @@ pub struct RunReport {
     /// Robot time from the first command to the end, s.
     pub duration_secs: f64,
     /// Safety violations that stopped a move (none were sent).
-    pub safety_violations: Vec<String>,
+    pub safety_violations: Vec<Violation>,
     /// Notices (damping engaged, …).
     pub messages: Vec<String>,
     /// The smallest `|det J_b|` over every recorded state.
@@ -216,44 +335,37 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
         }
     }
 
-    fn fail(&mut self, message: String) {
+    fn fail(&mut self, error: RunError) {
         let t_secs = self.backend.time_secs();
         self.sink.event(&Event::Error {
             t_secs,
-            message: &message,
+            message: &error.to_string(),
         });
         // Stop where it is; a stop that fails is reported with the original reason.
-        let message = match self.backend.stop() {
-            Ok(()) => message,
-            Err(e) => format!("{message}; stopping the robot also failed: {e}"),
-        };
-        self.report.status = RunStatus::Failed(message);
+        let stop_error = self.backend.stop().err().map(BackendError::new);
+        self.report.status = RunStatus::Failed(RunFailure { error, stop_error });
     }
 
     fn duration_secs(&self, q: &JointVector, q_next: &JointVector) -> f64 {
         move_duration_secs(self.ctx, self.options, q, q_next)
     }
 
-    /// Drives to one target; returns the steps taken, or the failure message.
+    /// Drives to one target (the pen pose in `base`), counting the steps.
     fn reach(
         &mut self,
         q: &mut JointVector,
-        target: &Target,
+        target: &Pose<Base, Tcp>,
         waypoint: &str,
         leg: &Leg,
         iterations: &mut usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), RunError> {
         let options = self.options;
         loop {
-            let step = controller::step(
-                options.method,
-                &options.controller,
-                self.ctx,
-                q,
-                &target.base_from_tcp,
-            )
-            .map_err(|e: ControlError| {
-                format!("{} at waypoint {waypoint}: {e}", options.method.name())
+            let step = controller::step(options.method, &options.controller, self.ctx, q, target)
+                .map_err(|error: ControlError| RunError::Control {
+                method: options.method,
+                waypoint: waypoint.to_string(),
+                error,
             })?;
             let (q_next, err, damping) = match step {
                 Step::Converged { .. } => return Ok(()),
@@ -283,13 +395,13 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
             }
             // The cap counts the steps sent: the one over it is not sent, nor counted.
             if *iterations >= options.max_iterations {
-                return Err(format!(
-                    "{}: iteration cap {} reached on the way to waypoint {waypoint} (error {:.3e} m, {:.3e} rad); robot stopped",
-                    options.method.name(),
-                    options.max_iterations,
-                    err.v_m,
-                    err.w_rad
-                ));
+                return Err(RunError::IterationCap {
+                    method: options.method,
+                    cap: options.max_iterations,
+                    waypoint: waypoint.to_string(),
+                    v_m: err.v_m,
+                    w_rad: err.w_rad,
+                });
             }
             *iterations += 1;
             self.report.iterations += 1;
@@ -301,13 +413,14 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
                 &q_next,
                 duration,
             ) {
-                let text: Vec<String> = violations.iter().map(|v| v.to_string()).collect();
-                self.report.safety_violations.extend(text.iter().cloned());
-                return Err(format!(
-                    "safety: the move toward waypoint {waypoint} was not sent: at {:.0}% of it, {}",
-                    at * 100.0,
-                    text.join("; ")
-                ));
+                self.report
+                    .safety_violations
+                    .extend(violations.iter().cloned());
+                return Err(RunError::Unsafe {
+                    waypoint: waypoint.to_string(),
+                    at_fraction: at,
+                    violations,
+                });
             }
             self.sink.event(&Event::Command {
                 t_secs,
@@ -316,12 +429,15 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
             });
             self.backend
                 .move_joints(&q_next, duration)
-                .map_err(|e| format!("robot refused the move toward waypoint {waypoint}: {e}"))?;
+                .map_err(|e| RunError::MoveRefused {
+                    waypoint: waypoint.to_string(),
+                    error: BackendError::new(e),
+                })?;
             self.drain(leg);
             *q = self
                 .backend
                 .read_joints()
-                .map_err(|e| format!("cannot read the joints: {e}"))?;
+                .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
             if options.method == Method::Ik {
                 return Ok(()); // IK lands on the target exactly
             }
@@ -358,8 +474,8 @@ pub fn planned_lengths_m(plan: &Plan, interpolation: &Interpolation) -> (f64, f6
         let mut previous = from.translation();
         let mut length = 0.0;
         for t in plan.leg_targets(i, &from, interpolation) {
-            length += (t.base_from_tcp.translation() - previous).norm();
-            previous = t.base_from_tcp.translation();
+            length += (t.translation() - previous).norm();
+            previous = t.translation();
         }
         match plan.leg_kind(i) {
             LegKind::Stroke => down += length,
@@ -405,7 +521,7 @@ pub fn run<B: RobotBackend>(
     let mut q = match runner.backend.read_joints() {
         Ok(q) => q,
         Err(e) => {
-            runner.fail(format!("cannot read the joints: {e}"));
+            runner.fail(RunError::ReadJoints(BackendError::new(e)));
             return runner.report;
         }
     };
@@ -440,7 +556,10 @@ pub fn run<B: RobotBackend>(
         // right segment.
         if outcome.is_ok() {
             if let Err(e) = runner.backend.settle() {
-                outcome = Err(format!("robot failed at waypoint {}: {e}", waypoint.name));
+                outcome = Err(RunError::Settle {
+                    waypoint: waypoint.name.clone(),
+                    error: BackendError::new(e),
+                });
             } else {
                 runner.drain(&leg);
                 if let Ok(measured) = runner.backend.read_joints() {
@@ -465,13 +584,13 @@ pub fn run<B: RobotBackend>(
             });
         }
         runner.report.waypoints.push(report);
-        if let Err(message) = outcome {
-            runner.fail(message);
+        if let Err(error) = outcome {
+            runner.fail(error);
             break;
         }
         if options.settle_secs > 0.0 {
             if let Err(e) = runner.backend.hold(options.settle_secs) {
-                runner.fail(format!("robot refused the settle pause: {e}"));
+                runner.fail(RunError::Hold(BackendError::new(e)));
                 break;
             }
             runner.drain(&idle);
@@ -498,28 +617,90 @@ pub struct PreflightReport {
     pub targets: usize,
 }
 
+/// Why the preflight refused a plan.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PreflightReason {
+    /// The start configuration breaks a safety limit.
+    #[error("the start configuration is unsafe: {0}")]
+    UnsafeStart(Violation),
+    /// The start configuration is singular.
+    #[error(
+        "the start configuration is singular: |det J_b| = {abs_det:.3e} is below {threshold:.1e}"
+    )]
+    SingularStart {
+        /// `|det J_b|` there.
+        abs_det: f64,
+        /// The singular threshold.
+        threshold: f64,
+    },
+    /// IK has no usable solution for a target.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+    /// A target is within the singularity margin.
+    #[error(
+        "too close to a singularity: |det J_b| = {abs_det:.3e} is below the margin {margin:.1e}"
+    )]
+    NearSingular {
+        /// `|det J_b|` there.
+        abs_det: f64,
+        /// The margin ([`DriveOptions::det_margin`]).
+        margin: f64,
+    },
+    /// The arm would flip (elbow, wrist or shoulder) while the pen is down.
+    #[error("the arm would change branch while the pen is down ({from} -> {to})")]
+    BranchChange {
+        /// The branch before.
+        from: urdraw_kin::ik::Branch,
+        /// The branch after.
+        to: urdraw_kin::ik::Branch,
+    },
+    /// A move between targets breaks a safety limit along its path.
+    #[error("unsafe path: {}", join_violations(.0))]
+    UnsafePath(Vec<Violation>),
+}
+
 /// A plan that cannot be drawn, found before anything moved.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("preflight: waypoint {waypoint}: {reason}")]
 pub struct PreflightError {
-    /// The waypoint whose leg fails (`start` for the start configuration).
+    /// The waypoint whose leg fails (the first waypoint's name for the start configuration).
     pub waypoint: String,
     /// Why.
-    pub reason: String,
+    pub reason: PreflightReason,
+}
+
+/// How the preflight walks the legs for `options`: the moves that method will send. IK with
+/// point-to-point legs sends one joint-space move per waypoint, so those moves are checked
+/// (a joint-space move bows, and the bow can leave the box); straight legs are walked through
+/// their targets (at most 5 mm apart); RR and JT with point-to-point legs regulate along
+/// (nearly) the straight line to each waypoint, so that line is walked.
+pub fn preflight_walk(options: &DriveOptions) -> Interpolation {
+    const WALK_SPACING_M: f64 = 0.005;
+    match (options.method, options.interpolation) {
+        (Method::Ik, Interpolation::PointToPoint) => Interpolation::PointToPoint,
+        (_, Interpolation::Straight { spacing_m }) => Interpolation::Straight {
+            spacing_m: spacing_m.min(WALK_SPACING_M),
+        },
+        (_, Interpolation::PointToPoint) => Interpolation::Straight {
+            spacing_m: WALK_SPACING_M,
+        },
+    }
 }
 
 /// Checks the whole plan before anything moves: the start configuration is safe and not
 /// singular, and IK (nearest safe, non-singular solution, 2π-aware) reaches every target of
 /// every leg from `q_start` with every move between them passing the safety gate, every
 /// target keeps `|det J_b| ≥ det_margin`, and no stroke changes IK branch (no elbow or wrist
-/// flip while the pen is down). Returns what the IK walk measured.
+/// flip while the pen is down). The legs are walked as [`preflight_walk`] says `options`'
+/// method moves. Returns what the IK walk measured.
 pub fn preflight(
     ctx: &StepContext<'_>,
     plan: &Plan,
     options: &DriveOptions,
     q_start: &JointVector,
 ) -> Result<PreflightReport, PreflightError> {
-    let fail = |waypoint: &str, reason: String| PreflightError {
+    let fail = |waypoint: &str, reason: PreflightReason| PreflightError {
         waypoint: waypoint.to_string(),
         reason,
     };
@@ -531,21 +712,19 @@ pub fn preflight(
     if let Some(v) = ctx
         .safety
         .check_configuration(ctx.model, ctx.tool0_from_tcp, q_start)
-        .first()
+        .into_iter()
+        .next()
     {
-        return Err(fail(
-            first,
-            format!("the start configuration is unsafe: {v}"),
-        ));
+        return Err(fail(first, PreflightReason::UnsafeStart(v)));
     }
     let abs_det = det_body_jacobian(ctx.model, q_start).abs();
     if abs_det < options.controller.det_threshold {
         return Err(fail(
             first,
-            format!(
-                "the start configuration is singular: |det J_b| = {abs_det:.3e} is below {:.1e}",
-                options.controller.det_threshold
-            ),
+            PreflightReason::SingularStart {
+                abs_det,
+                threshold: options.controller.det_threshold,
+            },
         ));
     }
     let mut q = *q_start;
@@ -553,10 +732,7 @@ pub fn preflight(
         singularity: crate::controller::SingularityPolicy::Abort,
         ..options.controller
     };
-    let straight = Interpolation {
-        straight: true,
-        spacing_m: options.interpolation.spacing_m.min(0.005),
-    };
+    let walk = preflight_walk(options);
     let mut current_branch = urdraw_kin::ik::branch_of(ctx.model, &q);
     let mut report = PreflightReport {
         q_end: q,
@@ -571,27 +747,28 @@ pub fn preflight(
             plan.waypoints[index - 1].base_from_tcp
         };
         let stroke = plan.leg_kind(index) == LegKind::Stroke;
-        for target in plan.leg_targets(index, &from, &straight) {
-            let step = controller::ik_step(&ik_options, ctx, &q, &target.base_from_tcp)
-                .map_err(|e| fail(&waypoint.name, e.to_string()))?;
+        for target in plan.leg_targets(index, &from, &walk) {
+            let step = controller::ik_step(&ik_options, ctx, &q, &target)
+                .map_err(|e| fail(&waypoint.name, e.into()))?;
             if let (Step::Move { q_next, .. }, _) = step {
                 let abs_det = det_body_jacobian(ctx.model, &q_next).abs();
                 if abs_det < options.det_margin {
                     return Err(fail(
                         &waypoint.name,
-                        format!(
-                            "too close to a singularity: |det J_b| = {abs_det:.3e} is below the margin {:.1e}",
-                            options.det_margin
-                        ),
+                        PreflightReason::NearSingular {
+                            abs_det,
+                            margin: options.det_margin,
+                        },
                     ));
                 }
                 let branch = urdraw_kin::ik::branch_of(ctx.model, &q_next);
                 if stroke && branch != current_branch {
                     return Err(fail(
                         &waypoint.name,
-                        format!(
-                            "the arm would change branch while the pen is down ({current_branch} -> {branch})"
-                        ),
+                        PreflightReason::BranchChange {
+                            from: current_branch,
+                            to: branch,
+                        },
                     ));
                 }
                 current_branch = branch;
@@ -601,10 +778,7 @@ pub fn preflight(
                 report.targets += 1;
                 ctx.safety
                     .check_move(ctx.model, ctx.tool0_from_tcp, &q, &q_next, duration)
-                    .map_err(|(_, v)| {
-                        let text: Vec<String> = v.iter().map(|v| v.to_string()).collect();
-                        fail(&waypoint.name, format!("unsafe path: {}", text.join("; ")))
-                    })?;
+                    .map_err(|(_, v)| fail(&waypoint.name, PreflightReason::UnsafePath(v)))?;
                 q = q_next;
             }
         }

@@ -7,11 +7,18 @@
 //!   distance; moves are checked along their path.
 //! - [`controller`]: IK, resolved-rate (RR) and Jacobian-transpose (JT) as pure step
 //!   functions (SPEC §3, §4).
-//! - [`plan`]: waypoints on and above a board, and the straight-line targets between them
-//!   (lift first, lower last).
+//! - [`select`]: IK, then the nearest safe solution (SPEC §3), for the IK controller, taught
+//!   poses and the approach to a start.
+//! - [`plan`]: waypoints on and above a board, the straight-line targets between them (lift
+//!   first, lower last), plans for strokes on a board and for a curve sampled in 3-D.
 //! - [`driver`]: [`driver::run`] drives a [`urdraw_robot::RobotBackend`] through a plan with
 //!   one method, owning durations, the safety gate, the iteration cap and the event log;
-//!   [`driver::preflight`] checks a whole plan before anything moves.
+//!   [`driver::preflight`] checks a whole plan before anything moves. Failures are typed
+//!   ([`driver::RunError`], [`driver::PreflightReason`]) with their numbers.
+//! - [`approach`]: lift, travel above, lower — to a start configuration off the board.
+//! - [`resume`]: the plan that finishes an interrupted run.
+//! - [`session`]: one plan run by several methods in turn from the same start: the
+//!   preflight for each way they move, the approach, the driver, the ink.
 //! - [`task_t`]: the letter T of SPEC §6.
 //!
 //! # Example
@@ -48,8 +55,12 @@
 //! - RR and JT converge to each intermediate target in turn (regulation), rather than
 //!   tracking a time-parametrised reference with feed-forward.
 
+pub mod approach;
 pub mod controller;
 pub mod driver;
 pub mod plan;
+pub mod resume;
 pub mod safety;
+pub mod select;
+pub mod session;
 pub mod task_t;

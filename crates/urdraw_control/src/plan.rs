@@ -42,48 +42,48 @@ pub enum LegKind {
 
 /// How legs are turned into targets.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Interpolation {
-    /// Follow straight lines through intermediate targets (`false`: one target per
-    /// waypoint, point-to-point as the original project did).
-    pub straight: bool,
-    /// Largest distance between consecutive targets, m.
-    pub spacing_m: f64,
-}
-
-/// One target of a leg.
-#[derive(Clone, Copy, Debug)]
-pub struct Target {
-    /// The pen pose to reach.
-    pub base_from_tcp: Pose<Base, Tcp>,
-    /// Whether this target ends the leg (it is the waypoint itself).
-    pub is_waypoint: bool,
+pub enum Interpolation {
+    /// Follow each leg as straight lines (lift first, lower last) through targets at most
+    /// `spacing_m` apart: what urdraw does, so that no method bows a stroke.
+    Straight {
+        /// Largest distance between consecutive targets, m.
+        spacing_m: f64,
+    },
+    /// One target per waypoint, point to point, as the original project did: IK then moves
+    /// in joint space, RR and JT regulate straight to the waypoint.
+    PointToPoint,
 }
 
 impl Plan {
-    /// The kind of the leg that ends at waypoint `index` (the first waypoint's is travel).
+    /// The kind of the leg that ends at waypoint `index`: a stroke when it and the waypoint
+    /// before it are both on the board, travel otherwise (the first waypoint's leg, and any
+    /// index past the end, are travel).
     pub fn leg_kind(&self, index: usize) -> LegKind {
-        if index > 0 && self.waypoints[index - 1].on_board && self.waypoints[index].on_board {
+        let on_board = |i: usize| self.waypoints.get(i).is_some_and(|w| w.on_board);
+        if index > 0 && on_board(index - 1) && on_board(index) {
             LegKind::Stroke
         } else {
             LegKind::Travel
         }
     }
 
-    /// The targets of the leg ending at waypoint `index`, from `from` (the pen pose where the
-    /// leg starts), ending with the waypoint.
+    /// The targets (pen poses in `base`) of the leg ending at waypoint `index`, from `from`
+    /// (the pen pose where the leg starts), ending with the waypoint itself. The first
+    /// waypoint's leg and point-to-point legs are that one target; an index past the end has
+    /// none.
     pub fn leg_targets(
         &self,
         index: usize,
         from: &Pose<Base, Tcp>,
         interpolation: &Interpolation,
-    ) -> Vec<Target> {
-        let to = &self.waypoints[index];
-        if !interpolation.straight || index == 0 {
-            return vec![Target {
-                base_from_tcp: to.base_from_tcp,
-                is_waypoint: true,
-            }];
-        }
+    ) -> Vec<Pose<Base, Tcp>> {
+        let Some(to) = self.waypoints.get(index) else {
+            return Vec::new();
+        };
+        let spacing_m = match interpolation {
+            Interpolation::Straight { spacing_m } if index > 0 => *spacing_m,
+            _ => return vec![to.base_from_tcp],
+        };
         // Corners: lift first, lower last, measured along the board normal.
         let normal = self.board.normal();
         let p0 = from.translation();
@@ -110,7 +110,7 @@ impl Plan {
             let length = (w[1] - w[0]).norm();
             // Orientation turns in proportion to the distance travelled (at most 1° per
             // spacing when the leg has no length).
-            let steps = ((length / interpolation.spacing_m).ceil() as usize)
+            let steps = ((length / spacing_m).ceil() as usize)
                 .max((angle / 1f64.to_radians()).ceil() as usize)
                 .max(1);
             for k in 1..=steps {
@@ -122,21 +122,29 @@ impl Plan {
                     s
                 };
                 let rotation = q0.slerp(&q1, along).to_rotation_matrix();
-                targets.push(Target {
-                    base_from_tcp: Pose::from_parts(p, rotation),
-                    is_waypoint: false,
-                });
+                targets.push(Pose::from_parts(p, rotation));
             }
             travelled += length;
         }
         if let Some(last) = targets.last_mut() {
-            *last = Target {
-                base_from_tcp: to.base_from_tcp,
-                is_waypoint: true,
-            };
+            *last = to.base_from_tcp;
         }
         targets
     }
+
+    /// `pose` moved `height_m` along the board's normal (away from the board), orientation
+    /// kept.
+    pub fn lifted(&self, pose: &Pose<Base, Tcp>, height_m: f64) -> Pose<Base, Tcp> {
+        lifted(&self.board, pose, height_m)
+    }
+}
+
+/// `pose` moved `height_m` along `board`'s normal, orientation kept.
+pub fn lifted(board: &Board, pose: &Pose<Base, Tcp>, height_m: f64) -> Pose<Base, Tcp> {
+    Pose::from_parts(
+        pose.translation() + board.normal() * height_m,
+        *pose.rotation(),
+    )
 }
 
 /// Where a drawing lies: the board, the pen's orientation while drawing, the lift.
@@ -261,6 +269,81 @@ pub fn from_strokes(
     Plan {
         waypoints,
         board: placement.board,
+    }
+}
+
+/// A curve sampled in 3-D (`base`, m), drawn as one pen-down stroke with the pen held at
+/// `rotation` (SPEC §7's spline): the board is the horizontal plane through the first sample,
+/// and the pen comes down from `lift_m` above the first sample and leaves to `lift_m` above
+/// the last.
+#[derive(Clone, Copy, Debug)]
+pub struct SampledCurve<'a> {
+    /// The samples, in drawing order, m in `base`.
+    pub samples: &'a [Vec3],
+    /// The pen's orientation in `base` at every sample.
+    pub rotation: nalgebra::Rotation3<f64>,
+    /// The lift before the first sample and after the last, m.
+    pub lift_m: f64,
+}
+
+impl SampledCurve<'_> {
+    /// The horizontal board through the first sample (`z = 0` for no samples).
+    pub fn board(&self) -> Board {
+        Board::horizontal(self.samples.first().map_or(0.0, |p| p.z))
+    }
+
+    fn pose(&self, p: &Vec3) -> Pose<Base, Tcp> {
+        Pose::from_parts(*p, self.rotation)
+    }
+
+    /// The pen `lift_m` above the first sample, where the drawing starts (`None` for no
+    /// samples).
+    pub fn above_first(&self) -> Option<Pose<Base, Tcp>> {
+        let first = self.samples.first()?;
+        Some(lifted(&self.board(), &self.pose(first), self.lift_m))
+    }
+
+    /// The plan from `start` (where the robot stands): `start`, `spline above`, `sample 1` …
+    /// `sample N` pen down, `end above`.
+    pub fn plan(&self, start: &Pose<Base, Tcp>) -> Plan {
+        let board = self.board();
+        let mut waypoints = vec![Waypoint {
+            name: "start".into(),
+            base_from_tcp: *start,
+            on_board: false,
+        }];
+        if let (Some(above), Some(last)) = (self.above_first(), self.samples.last()) {
+            waypoints.push(Waypoint {
+                name: "spline above".into(),
+                base_from_tcp: above,
+                on_board: false,
+            });
+            for (k, p) in self.samples.iter().enumerate() {
+                waypoints.push(Waypoint {
+                    name: format!("sample {}", k + 1),
+                    base_from_tcp: self.pose(p),
+                    on_board: true,
+                });
+            }
+            waypoints.push(Waypoint {
+                name: "end above".into(),
+                base_from_tcp: lifted(&board, &self.pose(last), self.lift_m),
+                on_board: false,
+            });
+        }
+        Plan { waypoints, board }
+    }
+
+    /// The samples in board coordinates (x, y), m: the stroke as the board sees it.
+    pub fn on_board(&self) -> Vec<[f64; 2]> {
+        let board = self.board();
+        self.samples
+            .iter()
+            .map(|p| {
+                let b = board.to_board(&urdraw_kin::Point::<Base>::new(*p)).coords;
+                [b.x, b.y]
+            })
+            .collect()
     }
 }
 

@@ -392,9 +392,14 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
     let mut robot = sim(&model, &plan);
     let mut sink = Recorder::default();
     let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
-    let RunStatus::Failed(message) = &report.status else {
+    let RunStatus::Failed(failure) = &report.status else {
         panic!("should fail")
     };
+    assert!(
+        matches!(&failure.error, driver::RunError::IterationCap { cap: 50, waypoint, .. } if waypoint == "end"),
+        "{failure:?}"
+    );
+    let message = failure.to_string();
     assert!(
         message.contains("iteration cap 50") && message.contains("end"),
         "{message}"
@@ -432,7 +437,13 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     // The stem passes over the shoulder singularity: the wrist centre crosses x1 = 0, which
     // flips the shoulder branch with the pen down.
     assert!(
-        err.reason.contains("change branch while the pen is down"),
+        matches!(err.reason, driver::PreflightReason::BranchChange { .. }),
+        "{err:?}"
+    );
+    assert!(
+        err.reason
+            .to_string()
+            .contains("change branch while the pen is down"),
         "{err}"
     );
     // A bar whose far end is past the box's x_min face (table x = −0.6 m), pen down.
@@ -452,6 +463,7 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     assert_eq!(err.waypoint, "end", "{err}");
     assert!(
         err.reason
+            .to_string()
             .contains("leaves the safety box through face x_min"),
         "{err}"
     );
@@ -460,5 +472,5 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     let mut singular = q0;
     singular[4] = 0.0;
     let err = driver::preflight(&ctx, &plan, &options, &singular).unwrap_err();
-    assert!(err.reason.contains("singular"), "{err}");
+    assert!(err.reason.to_string().contains("singular"), "{err}");
 }

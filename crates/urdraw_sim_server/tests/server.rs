@@ -793,9 +793,10 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
         });
         run.join().unwrap()
     });
-    let RunStatus::Failed(message) = &handle.status else {
+    let RunStatus::Failed(failure) = &handle.status else {
         panic!("the run should stop")
     };
+    let message = failure.to_string();
     assert!(message.contains("protective stop"), "{message}");
     assert!(message.contains("waypoint end"), "{message}");
     s.shutdown();

@@ -707,7 +707,12 @@ pub fn drive_options(run: &RunArgs) -> Result<Vec<DriveOptions>> {
         o.max_iterations = run.max_iterations;
         o.settle_secs = run.settle;
         if let Some(mm) = run.target_spacing_mm {
-            o.interpolation.spacing_m = positive(mm, "--target-spacing-mm")? * 1e-3;
+            let spacing = positive(mm, "--target-spacing-mm")? * 1e-3;
+            if let urdraw_control::plan::Interpolation::Straight { spacing_m } =
+                &mut o.interpolation
+            {
+                *spacing_m = spacing;
+            }
         }
         options.push(o);
     }
@@ -987,7 +992,7 @@ fn progress_bar(run: &RunArgs, method: Method, waypoints: usize) -> Option<indic
 fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
     let (status, error) = match &report.status {
         RunStatus::Ok => ("ok", Value::Null),
-        RunStatus::Failed(m) => ("failed", json!(m)),
+        RunStatus::Failed(m) => ("failed", json!(m.to_string())),
     };
     let max = |f: fn(&driver::WaypointReport) -> f64| {
         report
@@ -1010,7 +1015,7 @@ fn run_json(report: &RunReport, ink: &[Vec<[f64; 2]>]) -> Value {
         "max_stroke_deviation_m": report.max_stroke_deviation_m,
         "duration_s": report.duration_secs,
         "iterations": report.iterations,
-        "safety_violations": report.safety_violations,
+        "safety_violations": report.safety_violations.iter().map(|v| v.to_string()).collect::<Vec<_>>(),
         "messages": report.messages,
         "min_abs_det_jb": report.min_abs_det_jb,
         "pen_down_length_m": report.pen_down_length_m,
@@ -1337,6 +1342,7 @@ pub fn execute(job: &Job<'_>, run: &RunArgs, options: &[DriveOptions]) -> Result
     let ok = reports.iter().all(|(r, _)| r.status == RunStatus::Ok);
     for (r, _) in &reports {
         if let RunStatus::Failed(m) = &r.status {
+            let m = m.to_string();
             let method = r.method.name();
             if m.starts_with(method) {
                 eprintln!("urdraw: error: {m}");

@@ -1,0 +1,97 @@
+//! Bringing the robot to a start configuration without dragging the pen over the board: lift
+//! [`LIFT_M`] along the board's normal, travel above the start, lower onto it — three joint
+//! moves, each through [`crate::select::nearest_safe`] and the safety gate. A robot that stands
+//! at the start already does not move.
+
+use urdraw_kin::{JointVector, fk};
+use urdraw_robot::{Board, RobotBackend};
+
+use crate::controller::{ControlError, StepContext};
+use crate::driver::{BackendError, DriveOptions, join_violations, move_duration_secs};
+use crate::plan::lifted;
+use crate::safety::Violation;
+
+/// How far the pen is lifted off the board before it travels to a start (and on `--resume`),
+/// m.
+pub const LIFT_M: f64 = 0.02;
+
+/// Why the robot cannot be brought to the start configuration.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ApproachError {
+    /// No safe, regular IK solution [`LIFT_M`] above the pen (where it stands, or at the
+    /// start).
+    #[error("no safe configuration 20 mm above the pen: {0}")]
+    NoSafeConfigurationAbove(ControlError),
+    /// A move of the approach breaks a safety limit along its path; nothing was sent.
+    #[error("the move to the start configuration is unsafe: {}", join_violations(.0))]
+    Unsafe(Vec<Violation>),
+    /// The robot refused or failed a move.
+    #[error("moving to the start configuration: {0}")]
+    Robot(BackendError),
+    /// The joints could not be read.
+    #[error("{0}")]
+    ReadJoints(BackendError),
+}
+
+/// The joint moves `(target, duration s)` from `q_now` to `q_start` (rad): lift, travel above,
+/// lower, each checked by the safety gate. None when the robot is already there (within
+/// 1e-6 rad).
+pub fn moves(
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    board: &Board,
+    q_now: &JointVector,
+    q_start: &JointVector,
+) -> Result<Vec<(JointVector, f64)>, ApproachError> {
+    if (q_now - q_start).amax() < 1e-6 {
+        return Ok(Vec::new());
+    }
+    let above = |q: &JointVector| -> Result<JointVector, ApproachError> {
+        let pen = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
+        let up = lifted(board, &pen, LIFT_M);
+        crate::select::nearest_safe(ctx, &up, q, options.controller.det_threshold)
+            .map(|(q, _)| q)
+            .map_err(ApproachError::NoSafeConfigurationAbove)
+    };
+    let path = [above(q_now)?, above(q_start)?, *q_start];
+    let mut from = *q_now;
+    let mut out = Vec::with_capacity(path.len());
+    for to in path {
+        let duration = move_duration_secs(ctx, options, &from, &to);
+        ctx.safety
+            .check_move(ctx.model, ctx.tool0_from_tcp, &from, &to, duration)
+            .map_err(|(_, v)| ApproachError::Unsafe(v))?;
+        out.push((to, duration));
+        from = to;
+    }
+    Ok(out)
+}
+
+/// Brings `backend` to `q_start` by [`moves`]. The states recorded on the way are dropped:
+/// the run that follows starts its log at the start configuration.
+pub fn to_start<B: RobotBackend>(
+    backend: &mut B,
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    board: &Board,
+    q_start: &JointVector,
+) -> Result<(), ApproachError> {
+    let q_now = backend
+        .read_joints()
+        .map_err(|e| ApproachError::ReadJoints(BackendError::new(e)))?;
+    let path = moves(ctx, options, board, &q_now, q_start)?;
+    if path.is_empty() {
+        return Ok(());
+    }
+    for (to, duration) in &path {
+        backend
+            .move_joints(to, *duration)
+            .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;
+    }
+    // A network robot's last states of the approach arrive just after its last move
+    // finished: let them in before they are dropped.
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let _ = backend.drain_states();
+    Ok(())
+}

@@ -1,0 +1,104 @@
+//! One drawing run by one or more methods in turn, each from the same start configuration:
+//! the preflight for every way the methods move, then per method the approach to the start,
+//! the driver, and the ink from the recorded states.
+
+use urdraw_kin::{JointVector, fk};
+use urdraw_robot::{DEFAULT_INK_DISTANCE_M, InkTrace, RobotBackend};
+
+use crate::approach::{self, ApproachError};
+use crate::controller::StepContext;
+use crate::driver::{
+    self, DriveOptions, Event, EventSink, PreflightError, PreflightReport, RunReport,
+};
+use crate::plan::Plan;
+
+/// What one method did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodRun {
+    /// The driver's report.
+    pub report: RunReport,
+    /// The ink, from the recorded states: polylines on the board (x, y), m.
+    pub ink: Vec<Vec<[f64; 2]>>,
+}
+
+/// A plan and the methods that draw it, each from `q_start`.
+#[derive(Clone, Debug)]
+pub struct Session<'a> {
+    /// The robot model, TCP and safety cell every method uses.
+    pub ctx: StepContext<'a>,
+    /// What to draw.
+    pub plan: &'a Plan,
+    /// Where every method starts, rad.
+    pub q_start: JointVector,
+    /// The methods, in run order.
+    pub methods: &'a [DriveOptions],
+}
+
+impl Session<'_> {
+    /// Checks the plan before anything moves, once for every distinct way the methods move
+    /// ([`driver::preflight_walk`]: IK point to point moves in joint space, everything else
+    /// along straight lines). Returns the first method's report, or the first failure.
+    pub fn preflight(&self) -> Result<PreflightReport, PreflightError> {
+        let mut first = None;
+        let mut walked = Vec::new();
+        for options in self.methods {
+            let walk = driver::preflight_walk(options);
+            // One walk per kind of motion, with the first method of that kind's options.
+            let kind = std::mem::discriminant(&walk);
+            if walked.contains(&kind) {
+                continue;
+            }
+            walked.push(kind);
+            let report = driver::preflight(&self.ctx, self.plan, options, &self.q_start)?;
+            first.get_or_insert(report);
+        }
+        Ok(first.unwrap_or(PreflightReport {
+            q_end: self.q_start,
+            duration_secs: 0.0,
+            min_abs_det_jb: urdraw_kin::jacobian::det_body_jacobian(self.ctx.model, &self.q_start)
+                .abs(),
+            targets: 0,
+        }))
+    }
+
+    /// Runs the plan with `options` on `backend`: first brings the robot to the start
+    /// configuration ([`approach::to_start`]: lift, travel above, lower) unless it is there,
+    /// then [`driver::run`], every event going to `sink`. The ink is taken from the recorded
+    /// states, as the pen leaves it ([`InkTrace`], [`DEFAULT_INK_DISTANCE_M`]).
+    pub fn run<B: RobotBackend>(
+        &self,
+        backend: &mut B,
+        options: &DriveOptions,
+        sink: &mut dyn EventSink,
+    ) -> Result<MethodRun, ApproachError> {
+        approach::to_start(backend, &self.ctx, options, &self.plan.board, &self.q_start)?;
+        let mut ink = InkSink {
+            ctx: &self.ctx,
+            trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
+            inner: sink,
+        };
+        let report = driver::run(backend, &self.ctx, self.plan, options, &mut ink);
+        Ok(MethodRun {
+            report,
+            ink: ink.trace.into_lines(),
+        })
+    }
+}
+
+/// Passes every event on, tracing the ink of every state.
+struct InkSink<'a, 'c> {
+    ctx: &'a StepContext<'c>,
+    trace: InkTrace,
+    inner: &'a mut dyn EventSink,
+}
+
+impl EventSink for InkSink<'_, '_> {
+    fn event(&mut self, event: &Event<'_>) {
+        if let Event::State(state) = event {
+            self.trace.add(
+                &fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).origin(),
+            );
+        }
+        self.inner.event(event);
+    }
+}
