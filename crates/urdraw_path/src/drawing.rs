@@ -487,19 +487,88 @@ fn centred_offset(
     [width / 2.0 - scale * cx, height / 2.0 - scale * sy * cy]
 }
 
+/// Why a drawing cannot be placed on the board.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FitError {
+    /// The drawing has no stroke.
+    #[error("nothing to draw")]
+    Empty,
+    /// The rectangle has no room inside its margin.
+    #[error(
+        "the {:.1} x {:.1} mm rectangle leaves no room inside its {:.1} mm margin",
+        size_m[0] * 1e3,
+        size_m[1] * 1e3,
+        margin_m * 1e3
+    )]
+    NoRoom {
+        /// The rectangle, m.
+        size_m: [f64; 2],
+        /// The margin, m.
+        margin_m: f64,
+    },
+    /// At a fixed scale the drawing is larger than the room inside the margin.
+    #[error(
+        "the drawing is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the margins",
+        drawing_m[0] * 1e3,
+        drawing_m[1] * 1e3,
+        room_m[0] * 1e3,
+        room_m[1] * 1e3
+    )]
+    TooLarge {
+        /// The drawing's size at the scale, m.
+        drawing_m: [f64; 2],
+        /// The room inside the margins, m.
+        room_m: [f64; 2],
+    },
+    /// A fixed scale that is not a positive number.
+    #[error("the scale {scale} is not a positive number")]
+    Scale {
+        /// The scale, board m per source unit.
+        scale: f64,
+    },
+}
+
 impl Pipeline {
-    /// Runs the pipeline; `None` when the drawing is empty, the rectangle has no room, or at
-    /// a fixed scale the drawing is larger than the rectangle inside the margin.
-    pub fn run(&self, source: &Drawing) -> Option<Drawing> {
+    /// The room inside the margins, m.
+    pub fn room_m(&self) -> [f64; 2] {
+        [
+            self.size_m[0] - 2.0 * self.margin_m,
+            self.size_m[1] - 2.0 * self.margin_m,
+        ]
+    }
+
+    /// This pipeline at the fixed scale that makes a capital letter `height_m` tall, for text
+    /// whose capital height is `cap_height` font units (the text centred on the board).
+    pub fn with_cap_height(self, cap_height: f64, height_m: f64) -> Self {
+        Self {
+            scale: Some(height_m / cap_height),
+            ..self
+        }
+    }
+
+    /// Runs the pipeline: fit (or place at the fixed scale), simplify, merge, order, decimate.
+    pub fn run(&self, source: &Drawing) -> Result<Drawing, FitError> {
         let (width, height) = (self.size_m[0], self.size_m[1]);
+        let (lo, hi) = source.bounds().ok_or(FitError::Empty)?;
+        let room = self.room_m();
         let fitted = match self.scale {
-            None => source.fit_into(width, height, self.margin_m, self.flip_y)?,
+            None => source
+                .fit_into(width, height, self.margin_m, self.flip_y)
+                .ok_or(FitError::NoRoom {
+                    size_m: self.size_m,
+                    margin_m: self.margin_m,
+                })?,
             Some(scale) => {
-                let (lo, hi) = source.bounds()?;
+                if !(scale.is_finite() && scale > 0.0) {
+                    return Err(FitError::Scale { scale });
+                }
                 let (w, h) = ((hi[0] - lo[0]) * scale, (hi[1] - lo[1]) * scale);
-                let room = (width - 2.0 * self.margin_m, height - 2.0 * self.margin_m);
-                if !(scale > 0.0 && w <= room.0 + 1e-12 && h <= room.1 + 1e-12) {
-                    return None;
+                if !(w <= room[0] + 1e-12 && h <= room[1] + 1e-12) {
+                    return Err(FitError::TooLarge {
+                        drawing_m: [w, h],
+                        room_m: room,
+                    });
                 }
                 let offset = centred_offset(lo, hi, scale, width, height, self.flip_y);
                 source.transformed(scale, offset, self.flip_y)
@@ -513,6 +582,6 @@ impl Pipeline {
             d = d.merged(self.merge_gap_m);
         }
         d = d.ordered(self.origin_m, self.two_opt_passes);
-        Some(d.decimated(self.every))
+        Ok(d.decimated(self.every))
     }
 }

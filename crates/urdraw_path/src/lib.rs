@@ -5,12 +5,14 @@
 //! - [`drawing`]: [`drawing::Drawing`], a list of strokes (polylines), with the pen-plotter
 //!   pipeline: fit into a rectangle keeping the aspect ratio, Ramer–Douglas–Peucker
 //!   simplification, merging strokes whose ends meet, ordering to minimise pen-up travel
-//!   (greedy nearest neighbour with reversal, then 2-opt), decimation, vpype-style statistics.
+//!   (greedy nearest neighbour with reversal, then 2-opt and Or-opt), decimation, vpype-style
+//!   statistics; [`drawing::Pipeline`] runs them in order, and says why a drawing does not fit
+//!   ([`drawing::FitError`]).
 //! - [`spline`]: cubic B-splines (clamped, approximating) and interpolating splines in 3-D,
 //!   sampled by arc length.
 //! - [`trace`]: edge pixels linked into open polylines, each pixel in exactly one stroke.
 //! - `svg` (feature `svg`): SVG files (paths, shapes, transforms) via usvg, curves flattened
-//!   within a tolerance.
+//!   within a tolerance on the board (`svg::load_fitted`).
 //! - [`text`]: single-stroke Hershey fonts (`.jhf`), laid out into strokes.
 //! - `picture` (feature `image`): PNG/JPEG → grayscale → threshold (Otsu by default) →
 //!   Canny → [`trace`].
@@ -36,8 +38,8 @@
 //!
 //! ## Limitations
 //!
-//! - Ordering is heuristic (greedy + 2-opt); above 2,000 strokes 2-opt only tries runs of up
-//!   to 400 strokes.
+//! - Ordering is heuristic (greedy, 2-opt, Or-opt); above 2,000 strokes 2-opt only tries runs
+//!   of up to 400 strokes, and the neighbour lists are O(n²) to build.
 
 pub mod drawing;
 #[cfg(feature = "image")]

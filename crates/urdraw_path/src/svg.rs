@@ -46,9 +46,45 @@ pub fn load(path: &std::path::Path, tolerance: f64) -> Result<Vec<Vec<Point2>>, 
 /// Parses SVG text into strokes (see [`load`]).
 pub fn parse(text: &str, tolerance: f64) -> Result<Vec<Vec<Point2>>, String> {
     let tree = Tree::from_str(text, &Options::default()).map_err(|e| e.to_string())?;
+    Ok(flatten(&tree, tolerance))
+}
+
+fn flatten(tree: &Tree, tolerance: f64) -> Vec<Vec<Point2>> {
     let mut out = Vec::new();
     walk(tree.root(), tolerance.max(1e-6), &mut out);
-    Ok(out)
+    out
+}
+
+/// Reads an SVG file into strokes flattened within `tolerance_m` of the curves *on the
+/// board*, once `pipeline` has fitted them: a coarse pass (1 user unit) finds the fit scale,
+/// which turns the board tolerance into user units for the pass that is kept. The file is
+/// read and parsed once.
+pub fn load_fitted(
+    path: &std::path::Path,
+    pipeline: &crate::drawing::Pipeline,
+    tolerance_m: f64,
+) -> Result<Vec<Vec<Point2>>, SvgError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SvgError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let tree = Tree::from_str(&text, &Options::default()).map_err(|e| SvgError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let coarse = crate::drawing::Drawing::new(flatten(&tree, 1.0));
+    let scale = match pipeline.scale {
+        Some(scale) => scale,
+        None => coarse
+            .fit_transform(
+                pipeline.size_m[0],
+                pipeline.size_m[1],
+                pipeline.margin_m,
+                pipeline.flip_y,
+            )
+            .map_or(1.0, |(scale, _)| scale),
+    };
+    Ok(flatten(&tree, tolerance_m / scale))
 }
 
 fn walk(group: &Group, tolerance: f64, out: &mut Vec<Vec<Point2>>) {

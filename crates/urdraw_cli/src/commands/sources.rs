@@ -310,13 +310,8 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
             let tol_mm = positive(s.tolerance_mm, "--tolerance-mm")?;
             // Flatten in user units at a tolerance that maps to tol_mm once fitted: find the
             // fit scale from a coarse pass, then flatten again.
-            let coarse = urdraw_path::svg::load(&s.file, 1.0)?;
             let pipe = pipeline(&s.board, true)?;
-            let scale = Drawing::new(coarse)
-                .fit_transform(pipe.size_m[0], pipe.size_m[1], pipe.margin_m, true)
-                .map(|(scale, _)| scale)
-                .unwrap_or(1.0);
-            let strokes = urdraw_path::svg::load(&s.file, tol_mm * 1e-3 / scale)?;
+            let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tol_mm * 1e-3)?;
             (strokes, &s.board, true, 20.0)
         }
         Source::Text(s) => {
@@ -350,29 +345,25 @@ pub fn build(source: &Source, robot: &Robot, safety: &Safety, to_rad: f64) -> Re
     if let (Source::Text(s), Some(cap)) = (source, cap_height)
         && let Some(mm) = s.height_mm
     {
-        let scale = positive(mm, "--height-mm")? * 1e-3 / cap;
-        let (w, h) = source_drawing.scaled_size(scale).unwrap_or((0.0, 0.0));
-        let room = [
-            pipe.size_m[0] - 2.0 * pipe.margin_m,
-            pipe.size_m[1] - 2.0 * pipe.margin_m,
-        ];
-        if w > room[0] + 1e-12 || h > room[1] + 1e-12 {
-            bail!(
-                "--height-mm {mm}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
-                w * 1e3,
-                h * 1e3,
-                room[0] * 1e3,
-                room[1] * 1e3
-            );
-        }
-        pipe.scale = Some(scale);
+        pipe = pipe.with_cap_height(cap, positive(mm, "--height-mm")? * 1e-3);
     }
-    let drawing = pipe.run(&source_drawing).ok_or_else(|| {
-        anyhow!(
+    let height_mm = match source {
+        Source::Text(s) => s.height_mm,
+        _ => None,
+    };
+    let drawing = pipe.run(&source_drawing).map_err(|e| match (e, height_mm) {
+        (urdraw_path::drawing::FitError::TooLarge { drawing_m, room_m }, Some(mm)) => anyhow!(
+            "--height-mm {mm}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
+            drawing_m[0] * 1e3,
+            drawing_m[1] * 1e3,
+            room_m[0] * 1e3,
+            room_m[1] * 1e3
+        ),
+        _ => anyhow!(
             "the drawing does not fit: --size-mm {} leaves no room inside --margin-mm {}",
             board_args.size_mm,
             board_args.margin_mm
-        )
+        ),
     })?;
     let plan = plan::from_strokes(&placement, &drawing.strokes, &start_pose);
     let stats = drawing.stats(Some(pipe.origin_m));
