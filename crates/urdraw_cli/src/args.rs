@@ -1,13 +1,10 @@
-//! Command-line arguments (clap derive) and their parsing into validated values.
+//! The command line as clap sees it: every subcommand's arguments, declared once. Nothing
+//! here is validated beyond clap's own parsing; `config` turns these into checked values.
 
+use std::net::IpAddr;
 use std::path::PathBuf;
-use std::str::FromStr;
 
-use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use nalgebra::{Rotation3, Vector3};
-use urdraw_kin::model::tool0_from_pen;
-use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
 
 /// urdraw: make a Universal Robots arm draw.
 #[derive(Parser, Debug)]
@@ -29,15 +26,15 @@ pub enum Command {
     Jacobian(JacobianArgs),
     /// Draw the letter T, splines, pictures, SVG files or text, on the built-in simulator or a
     /// UR controller (`--robot ur://HOST`).
-    Draw(crate::commands::draw::DrawArgs),
+    Draw(DrawArgs),
     /// Plan a drawing without a robot: strokes, statistics, SVG and JSON.
-    Paths(crate::commands::sources::PathsArgs),
+    Paths(PathsArgs),
     /// Rebuild the HTML report of a saved run (summary.json + run.jsonl).
-    Report(crate::commands::report::ReportArgs),
+    Report(ReportArgs),
     /// A virtual UR controller over the simulator (dashboard, primary, secondary, realtime, RTDE).
-    SimServer(crate::commands::sim_server::SimServerArgs),
+    SimServer(SimServerArgs),
     /// Record named points: free-drive, move the arm, press Enter (or type joints in the simulator).
-    Teach(crate::commands::teach::TeachArgs),
+    Teach(TeachArgs),
 }
 
 /// The frame a pose is expressed in (SPEC §1).
@@ -81,11 +78,19 @@ pub struct KinOptions {
     /// Built-in robot model (ur3, ur3e, ur5, ur5e, ur7e, ur8long, ur10, ur10e, ur12e, ur15, ur16e, ur18, ur20, ur30).
     #[arg(long, default_value = "ur5", conflicts_with = "model_file")]
     pub model: String,
-    /// A robot model file (TOML with [dh] a, d, alpha; optional [tcp], [limits]).
-    #[arg(long, value_name = "FILE")]
+    /// A robot model file (TOML with a D-H table and optional TCP and limits).
+    #[arg(
+        long,
+        value_name = "FILE",
+        help = "A robot model file (TOML with [dh] a, d, alpha; optional [tcp], [limits])"
+    )]
     pub model_file: Option<PathBuf>,
-    /// Tool centre point: tool0, pen, or X,Y,Z[,RX,RY,RZ] in tool0 (m; rotation vector).
-    #[arg(long, value_name = "TCP")]
+    /// Tool centre point: tool0, pen, or a position in tool0 with an optional rotation vector.
+    #[arg(
+        long,
+        value_name = "TCP",
+        help = "Tool centre point: tool0, pen, or X,Y,Z[,RX,RY,RZ] in tool0 (m; rotation vector)"
+    )]
     pub tcp: Option<String>,
 }
 
@@ -141,107 +146,568 @@ pub struct JacobianArgs {
     pub q: Vec<String>,
 }
 
-/// A robot model and TCP, resolved from the options.
-pub struct Robot {
-    /// The kinematic model.
-    pub model: DhModel,
-    /// tool0 → TCP.
-    pub tool0_from_tcp: Pose<Tool0, Tcp>,
-    /// How the TCP was named (`pen`, `tool0`, `custom`, `model-file`).
-    pub tcp_name: String,
+/// `urdraw draw`.
+#[derive(Args, Debug)]
+pub struct DrawArgs {
+    /// What to draw.
+    #[command(subcommand)]
+    pub task: DrawTask,
 }
 
-impl KinOptions {
-    /// The angle unit's factor to radians.
-    pub fn to_rad(&self) -> f64 {
-        to_rad(self.deg)
-    }
-
-    /// Resolves `--model`/`--model-file` and `--tcp`.
-    pub fn robot(&self) -> Result<Robot> {
-        let (model, file_tcp) = match &self.model_file {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read model file {}", path.display()))?;
-                DhModel::from_toml_str(&text, &path.display().to_string())?
-            }
-            None => (DhModel::ur(UrModel::from_str(&self.model)?), None),
-        };
-        let (tool0_from_tcp, tcp_name) = match (self.tcp.as_deref(), file_tcp) {
-            (Some(spec), _) => parse_tcp(spec, self.to_rad())?,
-            (None, Some(tcp)) => (tcp, "model-file".to_string()),
-            (None, None) => (Pose::identity(), "tool0".to_string()),
-        };
-        Ok(Robot {
-            model,
-            tool0_from_tcp,
-            tcp_name,
-        })
-    }
+/// The drawing tasks.
+#[derive(Subcommand, Debug)]
+pub enum DrawTask {
+    /// The letter T between two taught poses (SPEC §6).
+    T(DrawTArgs),
+    /// A cubic spline through or along taught points.
+    Spline {
+        #[command(flatten)]
+        source: SplineSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// A picture's edges (PNG or JPEG).
+    Image {
+        #[command(flatten)]
+        source: ImageSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// An SVG file's paths and shapes.
+    Svg {
+        #[command(flatten)]
+        source: SvgSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Text in a single-stroke Hershey font.
+    Text {
+        #[command(flatten)]
+        source: TextSource,
+        #[command(flatten)]
+        run: RunArgs,
+    },
 }
 
-/// Parses `tool0`, `pen` or `X,Y,Z[,RX,RY,RZ]` (metres; rotation vector in the angle unit).
-pub fn parse_tcp(spec: &str, to_rad: f64) -> Result<(Pose<Tool0, Tcp>, String)> {
-    match spec {
-        "tool0" => Ok((Pose::identity(), "tool0".into())),
-        "pen" => Ok((tool0_from_pen(), "pen".into())),
-        _ => {
-            let v = parse_numbers(spec, "--tcp").map_err(|e| {
-                anyhow!("{e}; --tcp takes tool0, pen, or X,Y,Z[,RX,RY,RZ] (m, rotation vector)")
-            })?;
-            let (xyz, rv) = match v.as_slice() {
-                [x, y, z] => ([*x, *y, *z], [0.0; 3]),
-                [x, y, z, rx, ry, rz] => ([*x, *y, *z], [*rx, *ry, *rz]),
-                _ => bail!(
-                    "--tcp needs tool0, pen, or 3 or 6 numbers X,Y,Z[,RX,RY,RZ], got {} numbers in `{spec}`",
-                    v.len()
-                ),
-            };
-            let rotation = Rotation3::from_scaled_axis(Vector3::from(rv) * to_rad);
-            Ok((
-                Pose::from_parts(Vector3::from(xyz), rotation),
-                "custom".into(),
-            ))
+/// `--method`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// Analytic inverse kinematics.
+    Ik,
+    /// Resolved-rate control.
+    Rr,
+    /// Jacobian-transpose control.
+    Jt,
+    /// The three, one after another, each from the start configuration.
+    All,
+}
+
+/// `--preset`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// urdraw's defaults: 0.1 mm / 0.1°, straight strokes, damped least squares.
+    Urdraw,
+    /// The original MATLAB project: 5 mm / 3°, gains 0.5 / 0.4, point-to-point, abort at singularities.
+    Matlab,
+}
+
+impl PresetArg {
+    /// The name in summary.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            PresetArg::Urdraw => "urdraw",
+            PresetArg::Matlab => "matlab",
         }
     }
 }
 
-/// The factor to radians of angles given in degrees (`--deg`) or radians.
-pub fn to_rad(deg: bool) -> f64 {
-    if deg {
-        std::f64::consts::PI / 180.0
-    } else {
-        1.0
+/// `--singularity`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SingularityArg {
+    /// Damped least squares near singularities.
+    Damped,
+    /// Abort with a message.
+    Abort,
+}
+
+/// The arm and its limits (shared by `draw`, `paths`, `teach` and `sim-server`).
+#[derive(Args, Debug, Clone)]
+pub struct RobotArgs {
+    /// Built-in robot model.
+    #[arg(long, default_value = "ur5", conflicts_with = "model_file")]
+    pub model: String,
+    /// A robot model file (TOML).
+    #[arg(long, value_name = "FILE")]
+    pub model_file: Option<PathBuf>,
+    /// Tool centre point: pen (default), tool0, or a position in tool0 with an optional rotation.
+    #[arg(
+        long,
+        default_value = "pen",
+        help = "Tool centre point: pen (default), tool0, or X,Y,Z[,RX,RY,RZ] in tool0"
+    )]
+    pub tcp: String,
+    /// Angles of joint arguments and R,P,Y in degrees.
+    #[arg(long)]
+    pub deg: bool,
+    /// Joint speed limit, rad/s (at most the model's hardware limit, π on a UR5).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.0,
+        value_name = "RAD_PER_S"
+    )]
+    pub speed_limit: f64,
+    /// Pen speed limit, m/s.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.25,
+        value_name = "M_PER_S"
+    )]
+    pub tcp_speed_limit: f64,
+}
+
+/// How the run is controlled and what it writes.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// Control method.
+    #[arg(long, value_enum, default_value = "all")]
+    pub method: MethodArg,
+    /// Tolerances and motion style.
+    #[arg(long, value_enum, default_value = "urdraw")]
+    pub preset: PresetArg,
+    /// Write summary.json and, per method, run.jsonl and drawing.svg here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON instead of tables.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a self-contained HTML report here (default DIR/report.html with --out DIR).
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Check the whole drawing (IK, safety, singularity margin, branch continuity), move nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Pace the simulator in wall time.
+    #[arg(long)]
+    pub realtime: bool,
+    /// The robot: `sim` (the built-in simulator) or `ur://HOST` (a UR controller, URSim or
+    /// `urdraw sim-server`).
+    #[arg(long = "robot", default_value = "sim", value_parser = parse_robot_target)]
+    pub robot_target: RobotTarget,
+    /// Power the robot on and release its brakes through the dashboard (never done without it).
+    #[arg(long)]
+    pub power_on: bool,
+    /// ur://: servoj's lookahead time, s (0.03–0.2, UR's default 0.1): less follows the
+    /// streamed targets tighter, more smooths them.
+    #[arg(long, default_value_t = 0.1, value_name = "SECS")]
+    pub servo_lookahead: f64,
+    /// ur://: servoj's gain (100–2000, UR's default 300): more follows tighter.
+    #[arg(long, default_value_t = 300.0)]
+    pub servo_gain: f64,
+    /// Use the controller's calibrated D-H numbers when they differ from the model's.
+    #[arg(long)]
+    pub use_controller_dh: bool,
+    /// Continue an interrupted run saved in RUN_DIR (same command otherwise) from its last
+    /// completed stroke, lifting the pen first. One method at a time.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub resume: Option<PathBuf>,
+    /// Stop tolerance on position, mm (preset default: 0.1, matlab 5).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub eps_v_mm: Option<f64>,
+    /// Stop tolerance on orientation, degrees (preset default: 0.1, matlab 3).
+    #[arg(long, allow_negative_numbers = true, value_name = "DEG")]
+    pub eps_w_deg: Option<f64>,
+    /// RR gain K.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
+    pub gain_rr: f64,
+    /// JT gain K.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.4)]
+    pub gain_jt: f64,
+    /// Near singularities (preset default: damped; matlab: abort).
+    #[arg(long, value_enum)]
+    pub singularity: Option<SingularityArg>,
+    /// |det J_b| below this is singular.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1e-6)]
+    pub det_threshold: f64,
+    /// Preflight: every target must keep |det J_b| at least this.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1e-4)]
+    pub det_margin: f64,
+    /// Controller steps allowed per waypoint.
+    #[arg(long, default_value_t = 100_000)]
+    pub max_iterations: usize,
+    /// Pause after each waypoint, s.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.0,
+        value_name = "SECS"
+    )]
+    pub settle: f64,
+    /// Largest spacing of the straight-line targets the controllers follow, mm (default 5 for IK, 1 for RR and JT).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub target_spacing_mm: Option<f64>,
+}
+
+/// Which robot a run drives.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RobotTarget {
+    /// The built-in simulator.
+    Sim,
+    /// A UR controller at this address.
+    Ur(IpAddr),
+}
+
+impl RobotTarget {
+    /// `sim` or `ur://HOST`, as summary.json says it.
+    pub fn name(&self) -> String {
+        match self {
+            RobotTarget::Sim => "sim".into(),
+            RobotTarget::Ur(host) => format!("ur://{host}"),
+        }
     }
 }
 
-/// Parses a comma- (or space-) separated list of finite numbers.
-pub fn parse_numbers(text: &str, what: &str) -> Result<Vec<f64>> {
-    text.split([',', ' '])
-        .filter(|s| !s.trim().is_empty())
-        .map(|s| {
-            let s = s.trim();
-            let v: f64 = s
-                .parse()
-                .map_err(|_| anyhow!("{what}: `{s}` is not a number"))?;
-            if !v.is_finite() {
-                bail!("{what}: `{s}` is not a finite number");
-            }
-            Ok(v)
-        })
-        .collect()
+/// Parses `sim` or `ur://HOST`.
+pub fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
+    if text == "sim" {
+        return Ok(RobotTarget::Sim);
+    }
+    let host = text
+        .strip_prefix("ur://")
+        .ok_or_else(|| format!("`{text}` is not `sim` or `ur://HOST`"))?
+        .trim_end_matches('/');
+    let ip: IpAddr = match host {
+        "localhost" => IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
+        _ => host
+            .parse()
+            .map_err(|_| format!("`{host}` is not an IP address (ur://192.168.1.10)"))?,
+    };
+    Ok(RobotTarget::Ur(ip))
 }
 
-/// Exactly `N` finite numbers from a list.
-pub fn parse_exact<const N: usize>(text: &str, what: &str) -> Result<[f64; N]> {
-    let v = parse_numbers(text, what)?;
-    <[f64; N]>::try_from(v.as_slice())
-        .map_err(|_| anyhow!("{what} needs {N} numbers, got {} in `{text}`", v.len()))
+/// `urdraw draw t`.
+#[derive(Args, Debug)]
+pub struct DrawTArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Taught start joints Q1,...,Q6 (default: the built-in UR5 teaching).
+    #[arg(
+        long,
+        value_name = "Q1,...,Q6",
+        allow_hyphen_values = true,
+        conflicts_with = "start_pose"
+    )]
+    pub start_joints: Option<String>,
+    /// Taught end joints Q1,...,Q6.
+    #[arg(
+        long,
+        value_name = "Q1,...,Q6",
+        allow_hyphen_values = true,
+        conflicts_with = "end_pose"
+    )]
+    pub end_joints: Option<String>,
+    /// Taught start pose: pen tip position in base, optionally with roll, pitch, yaw.
+    #[arg(
+        long,
+        value_name = "X,Y,Z[,R,P,Y]",
+        allow_hyphen_values = true,
+        help = "Taught start pose: pen tip X,Y,Z in base (m), optional R,P,Y (default pen down)"
+    )]
+    pub start_pose: Option<String>,
+    /// Taught end pose, as --start-pose.
+    #[arg(long, value_name = "X,Y,Z[,R,P,Y]", allow_hyphen_values = true)]
+    pub end_pose: Option<String>,
+    /// Pen lift between strokes, mm.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 20.0,
+        value_name = "MM"
+    )]
+    pub lift_mm: f64,
+    /// Taught points from `urdraw teach` (its `start` and `end`).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["start_joints", "end_joints", "start_pose", "end_pose"])]
+    pub taught: Option<PathBuf>,
 }
 
-/// Six joint angles from positional arguments (each may itself be a comma list), in radians.
-pub fn parse_joints(values: &[String], what: &str, to_rad: f64) -> Result<JointVector> {
-    let joined = values.join(",");
-    let q = parse_exact::<6>(&joined, what)?;
-    Ok(JointVector::from(q) * to_rad)
+/// Where a drawing goes on the board, and how its strokes are cleaned up.
+#[derive(Args, Debug, Clone)]
+pub struct BoardArgs {
+    /// Taught board points in base, m: an origin, a point on the x axis, optionally a point on the +y side.
+    #[arg(
+        long,
+        value_name = "P;P[;P]",
+        allow_hyphen_values = true,
+        conflicts_with = "board_joints",
+        help = "Taught board points in base, m: ORIGIN;X_POINT[;Y_POINT] (`X,Y,Z` each). Two points: a board in the horizontal plane, x toward X_POINT. Three: a tilted board, Y_POINT on its +y side. Default: the T's start and end pen positions"
+    )]
+    pub board: Option<String>,
+    /// The board points as taught joints: Q1,...,Q6;Q1,...,Q6[;...] (the pen tip at each).
+    #[arg(long, value_name = "Q;Q[;Q]", allow_hyphen_values = true)]
+    pub board_joints: Option<String>,
+    /// The drawing's rectangle on the board, mm (from the board origin along x and y).
+    #[arg(long, default_value = "100,100", value_name = "W,H")]
+    pub size_mm: String,
+    /// Margin inside the rectangle, mm.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 5.0,
+        value_name = "MM"
+    )]
+    pub margin_mm: f64,
+    /// Pen lift between strokes, mm (default 20; 50 for pictures, as the original).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub pen_up_mm: Option<f64>,
+    /// Ramer–Douglas–Peucker tolerance on the board, mm (0 turns it off).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.2,
+        value_name = "MM"
+    )]
+    pub simplify_mm: f64,
+    /// Join strokes whose ends are closer than this on the board, mm (0 turns it off).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 0.5,
+        value_name = "MM"
+    )]
+    pub merge_mm: f64,
+    /// Keep every N-th point of each stroke (the original used 5).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub every: usize,
+    /// Pen orientation from these taught joints (default: pen straight into the board).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub pen_joints: Option<String>,
+    /// Where the robot starts (default: above the board origin, nearest the T's start joints).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub start_joints: Option<String>,
+}
+
+/// `draw image` / `paths image`.
+#[derive(Args, Debug, Clone)]
+pub struct ImageSource {
+    /// The picture (PNG or JPEG).
+    pub file: PathBuf,
+    /// Binary threshold 0-255 (default: Otsu's).
+    #[arg(long, value_name = "0-255")]
+    pub threshold: Option<u8>,
+    /// Canny hysteresis thresholds on the gradient magnitude, 0 < LOW <= HIGH.
+    #[arg(long, default_value = "50,100", value_name = "LOW,HIGH")]
+    pub canny: String,
+    #[command(flatten)]
+    pub board: BoardArgs,
+}
+
+/// `draw svg` / `paths svg`.
+#[derive(Args, Debug, Clone)]
+pub struct SvgSource {
+    /// The SVG file.
+    pub file: PathBuf,
+    /// Curve flattening tolerance on the board, mm.
+    #[arg(long, default_value_t = 0.1, value_name = "MM")]
+    pub tolerance_mm: f64,
+    #[command(flatten)]
+    pub board: BoardArgs,
+}
+
+/// `draw text` / `paths text`.
+#[derive(Args, Debug, Clone)]
+pub struct TextSource {
+    /// The text (`\n` for a new line).
+    pub text: String,
+    /// A Hershey font file (.jhf).
+    #[arg(long, value_name = "FILE.jhf", default_value = urdraw_path::text::DEFAULT_FONT)]
+    pub font: PathBuf,
+    /// Capital-letter height, mm, the text centred on the board (default: as large as the
+    /// board allows).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub height_mm: Option<f64>,
+    #[command(flatten)]
+    pub board: BoardArgs,
+}
+
+/// `draw spline` / `paths spline`.
+#[derive(Args, Debug, Clone)]
+pub struct SplineSource {
+    /// Control points in base, m: a file with one `X,Y,Z` per line.
+    #[arg(long, value_name = "FILE", conflicts_with = "joints")]
+    pub points: Option<PathBuf>,
+    /// Control points as taught joints: a file with one `Q1,...,Q6` per line (the pen tip at each).
+    #[arg(long, value_name = "FILE")]
+    pub joints: Option<PathBuf>,
+    /// Interpolate: pass through every control point (default: a clamped uniform cubic B-spline).
+    #[arg(long)]
+    pub through: bool,
+    /// Samples along the curve, equally spaced by arc length.
+    #[arg(long, default_value_t = 100, conflicts_with = "spacing")]
+    pub samples: usize,
+    /// Sample spacing along the curve, mm (instead of --samples).
+    #[arg(long, value_name = "MM")]
+    pub spacing: Option<f64>,
+    /// Pen lift before and after the curve, mm.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 20.0,
+        value_name = "MM"
+    )]
+    pub pen_up_mm: f64,
+    /// Where the robot starts (default: above the first sample).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub start_joints: Option<String>,
+}
+
+/// A drawing source.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// A spline.
+    Spline(SplineSource),
+    /// A picture.
+    Image(ImageSource),
+    /// An SVG file.
+    Svg(SvgSource),
+    /// Text.
+    Text(TextSource),
+}
+
+impl Source {
+    /// The task name in summary.json.
+    pub fn task_name(&self) -> &'static str {
+        match self {
+            Source::Spline(_) => "spline",
+            Source::Image(_) => "image",
+            Source::Svg(_) => "svg",
+            Source::Text(_) => "text",
+        }
+    }
+}
+
+/// `urdraw paths`.
+#[derive(Args, Debug)]
+pub struct PathsArgs {
+    /// What to plan.
+    #[command(subcommand)]
+    pub source: PathsSource,
+}
+
+/// Where `paths` writes.
+#[derive(Args, Debug, Clone)]
+pub struct PathsOut {
+    /// Write the planned strokes (pen-up moves dashed), board mm.
+    #[arg(long, value_name = "OUT.svg")]
+    pub svg: Option<PathBuf>,
+    /// Write the strokes (board m) and statistics as JSON.
+    #[arg(long, value_name = "OUT.json")]
+    pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub robot: RobotArgs,
+}
+
+/// The sources `paths` plans.
+#[derive(Subcommand, Debug)]
+pub enum PathsSource {
+    /// A picture's edges.
+    Image {
+        #[command(flatten)]
+        source: ImageSource,
+        #[command(flatten)]
+        out: PathsOut,
+    },
+    /// An SVG file.
+    Svg {
+        #[command(flatten)]
+        source: SvgSource,
+        #[command(flatten)]
+        out: PathsOut,
+    },
+    /// Text.
+    Text {
+        #[command(flatten)]
+        source: TextSource,
+        #[command(flatten)]
+        out: PathsOut,
+    },
+    /// A spline.
+    Spline {
+        #[command(flatten)]
+        source: SplineSource,
+        #[command(flatten)]
+        out: PathsOut,
+    },
+}
+
+/// `urdraw report`.
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A run directory written by `urdraw draw ... --out DIR`.
+    pub run_dir: PathBuf,
+    /// Where to write the report (default RUN_DIR/report.html).
+    #[arg(long, value_name = "FILE.html")]
+    pub out: Option<PathBuf>,
+}
+
+/// `urdraw sim-server`.
+#[derive(Args, Debug)]
+pub struct SimServerArgs {
+    /// Address to listen on (loopback unless you ask otherwise).
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: IpAddr,
+    /// Joints the arm starts at (default: the T's start joints).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub initial_joints: Option<String>,
+    /// The controller version it reports, major.minor.bugfix with an optional build number.
+    #[arg(
+        long,
+        default_value = "5.11.1",
+        help = "The controller version it reports (major.minor.bugfix[.build])"
+    )]
+    pub controller_version: String,
+    /// A CB3 controller: 125 Hz control rate (default e-Series, 500 Hz).
+    #[arg(long)]
+    pub cb3: bool,
+    /// The controller's safety box in table coordinates, m (default SPEC §5's cell).
+    #[arg(
+        long,
+        value_name = "MINX,MINY,MINZ,MAXX,MAXY,MAXZ",
+        allow_hyphen_values = true
+    )]
+    pub safety_box: Option<String>,
+    /// Print on stderr, at most once a second, what the control loop had to absorb: ticks
+    /// the host started late (caught up), delays over 50 ms (not caught up), and ticks the
+    /// program overran.
+    #[arg(long)]
+    pub clock_stats: bool,
+    #[command(flatten)]
+    pub robot: RobotArgs,
+}
+
+/// `urdraw teach`.
+#[derive(Args, Debug)]
+pub struct TeachArgs {
+    /// The robot: `sim` (joints typed in, or from --joints-file) or `ur://HOST`.
+    #[arg(long, default_value = "sim", value_parser = parse_robot_target)]
+    pub robot: RobotTarget,
+    /// The points to record, in order.
+    #[arg(long, default_value = "start,end", value_delimiter = ',')]
+    pub points: Vec<String>,
+    /// Where to write them (TOML).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Power the robot on and release the brakes first (ur:// only).
+    #[arg(long)]
+    pub power_on: bool,
+    /// Simulator: read the joints from this file, one point per line, instead of stdin.
+    #[arg(long, value_name = "FILE")]
+    pub joints_file: Option<PathBuf>,
+    #[command(flatten)]
+    pub robot_args: RobotArgs,
 }

@@ -1,7 +1,12 @@
-//! The `urdraw` command line: kinematics queries now, drawing tasks on top of them.
+//! The `urdraw` command line: argument parsing (`args`, validated once into `config`),
+//! one module per command (`commands`), output formatting (`output`) and exit codes: 0 done,
+//! 1 a task that cannot be done (a failed preflight, a run that stopped), 2 bad input.
 
 mod args;
 mod commands;
+mod config;
+mod jobs;
+mod output;
 
 use std::process::ExitCode;
 
@@ -16,7 +21,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Ik(args) => commands::kin::ik(args).map(|()| true),
         Command::Jacobian(args) => commands::kin::jacobian(args).map(|()| true),
         Command::Draw(args) => commands::draw::draw(args),
-        Command::Paths(args) => commands::sources::paths(args).map(|()| true),
+        Command::Paths(args) => commands::paths::paths(args).map(|()| true),
         Command::Report(args) => commands::report::report(args).map(|()| true),
         Command::SimServer(args) => commands::sim_server::sim_server(args).map(|()| true),
         Command::Teach(args) => commands::teach::teach(args).map(|()| true),

@@ -4,7 +4,8 @@
 //!
 //! A report is built from what a run saves — `summary.json` (which carries the model, TCP,
 //! board, safety cell and plan in its `setup` and `plan` fields) and one `run.jsonl` per method
-//! — so that [`load_dir`] + [`render`] rebuild it for any old run (`urdraw report RUN_DIR`). The
+//! — read through the run record's types, so that `urdraw_record::load` + [`render`] rebuild
+//! it for any old run (`urdraw report RUN_DIR`). The
 //! page needs no network: styles, data and the little script that animates the arm are
 //! inline, plots are plain SVG ([`plot`]). Output is deterministic: fixed float formatting,
 //! no timestamps, methods in run order.
@@ -19,11 +20,12 @@
 //!
 //! # Example
 //!
-//! ```
-//! let run = urdraw_report::RunFiles { summary: serde_json::json!({"task": "t", "runs": []}), events: vec![] };
+//! ```no_run
+//! let run = urdraw_record::load(std::path::Path::new("out/t"))?;
 //! let html = urdraw_report::render(&run)?;
 //! assert!(html.starts_with("<!DOCTYPE html>"));
-//! # Ok::<(), urdraw_report::ReportError>(())
+//! std::fs::write("out/t/report.html", html)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
 //! ## Optional cargo features
@@ -39,13 +41,12 @@ pub mod plot;
 pub mod svg;
 
 use std::fmt::Write;
-use std::path::Path;
 
-use serde_json::Value;
-use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_control::safety::Safety;
 use urdraw_kin::frame::table_from_base;
 use urdraw_kin::jacobian::det_body_jacobian;
-use urdraw_kin::{Base, DhModel, JointLimits, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk};
+use urdraw_kin::{Base, DhModel, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk};
+use urdraw_record::{PlanWaypoint, RecordError, Run, RunEvent, RunRecord, Summary};
 
 use crate::plot::{COLORS, HLine, Plot, Series, escape, line_plot};
 
@@ -53,77 +54,9 @@ use crate::plot::{COLORS, HLine, Plot, Series, escape, line_plot};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReportError {
-    /// A file could not be read.
-    #[error("cannot read {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The error.
-        source: std::io::Error,
-    },
-    /// A file is not the JSON a run writes.
-    #[error("{path}: {message}")]
-    Format {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        message: String,
-    },
-}
-
-/// A saved run: `summary.json` and each method's events.
-#[derive(Clone, Debug)]
-pub struct RunFiles {
-    /// The parsed summary.json.
-    pub summary: Value,
-    /// `(method, run.jsonl events)` in run order.
-    pub events: Vec<(String, Vec<Value>)>,
-}
-
-/// Reads a run directory written by `urdraw draw ... --out DIR`.
-pub fn load_dir(dir: &Path) -> Result<RunFiles, ReportError> {
-    let read = |path: &Path| {
-        std::fs::read_to_string(path).map_err(|source| ReportError::Io {
-            path: path.display().to_string(),
-            source,
-        })
-    };
-    let summary_path = dir.join("summary.json");
-    let summary: Value =
-        serde_json::from_str(&read(&summary_path)?).map_err(|e| ReportError::Format {
-            path: summary_path.display().to_string(),
-            message: e.to_string(),
-        })?;
-    let mut events = Vec::new();
-    for run in summary["runs"].as_array().into_iter().flatten() {
-        let method = run["method"].as_str().unwrap_or("").to_string();
-        let path = dir.join(&method).join("run.jsonl");
-        let text = read(&path)?;
-        let mut lines = Vec::new();
-        for (i, line) in text.lines().enumerate() {
-            lines.push(serde_json::from_str(line).map_err(|e| ReportError::Format {
-                path: format!("{}, line {}", path.display(), i + 1),
-                message: e.to_string(),
-            })?);
-        }
-        events.push((method, lines));
-    }
-    Ok(RunFiles { summary, events })
-}
-
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .map(|a| a.iter().filter_map(Value::as_f64).collect())
-        .unwrap_or_default()
-}
-
-fn six(v: &Value) -> Option<[f64; 6]> {
-    numbers(v).try_into().ok()
-}
-
-fn matrix4(v: &Value) -> Option<nalgebra::Matrix4<f64>> {
-    let flat: Vec<f64> = v.as_array()?.iter().flat_map(numbers).collect();
-    (flat.len() == 16).then(|| nalgebra::Matrix4::from_row_slice(&flat))
+    /// The run record cannot be read or holds an unusable value.
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 /// The robot and cell a run used, from summary.json's `setup`.
@@ -132,39 +65,22 @@ struct Setup {
     tool0_from_tcp: Pose<Tool0, Tcp>,
     board: urdraw_robot::Board,
     safety: Safety,
+    pen_rotation: Option<nalgebra::Rotation3<f64>>,
 }
 
-fn setup(summary: &Value) -> Option<Setup> {
-    let s = &summary["setup"];
-    let m = &s["model"];
-    let limits = JointLimits {
-        position_min_rad: six(&m["position_min_rad"])?,
-        position_max_rad: six(&m["position_max_rad"])?,
-        speed_max_rad_per_s: six(&m["speed_max_rad_per_s"])?,
+/// The summary's setup, `None` for a run older than the setup (no drawing panel, no arm).
+fn setup(summary: &Summary) -> Result<Option<Setup>, ReportError> {
+    let Some(s) = &summary.setup else {
+        return Ok(None);
     };
-    let model = DhModel::new(
-        m["name"].as_str().unwrap_or("model"),
-        six(&m["a_m"])?,
-        six(&m["d_m"])?,
-        six(&m["alpha_rad"])?,
-        six(&m["theta_offset_rad"])?,
-        limits,
-    )
-    .ok()?;
-    let tool0_from_tcp = Pose::try_from_matrix(&matrix4(&s["tool0_from_tcp"])?, 1e-6).ok()?;
-    let base_from_board = Pose::try_from_matrix(&matrix4(&s["base_from_board"])?, 1e-6).ok()?;
-    let mut config = SafetyConfig::default_for(&model);
-    let b = &s["safety"];
-    config.box_min_in_table_m = Vec3::from_column_slice(&numbers(&b["box_min_in_table_m"])).xyz();
-    config.box_max_in_table_m = Vec3::from_column_slice(&numbers(&b["box_max_in_table_m"])).xyz();
-    config.joint_radii_m = six(&b["joint_radii_m"])?;
-    config.speed_limit_rad_per_s = six(&b["speed_limit_rad_per_s"])?;
-    Some(Setup {
+    let model = s.dh_model()?;
+    Ok(Some(Setup {
+        tool0_from_tcp: s.tool0_from_tcp()?,
+        board: s.board()?,
+        safety: Safety::new(s.safety(&model)),
+        pen_rotation: s.pen_rotation(),
         model,
-        tool0_from_tcp,
-        board: urdraw_robot::Board { base_from_board },
-        safety: Safety::new(config),
-    })
+    }))
 }
 
 /// One recorded state.
@@ -173,16 +89,15 @@ struct State {
     q: JointVector,
 }
 
-fn states(events: &[Value]) -> Vec<State> {
+fn states(events: &[RunEvent]) -> Vec<State> {
     events
         .iter()
-        .filter(|e| e["event"] == "state")
-        .filter_map(|e| {
-            let q = six(&e["q"])?;
-            Some(State {
-                t: e["t"].as_f64()?,
-                q: JointVector::from(q),
-            })
+        .filter_map(|e| match e {
+            RunEvent::State { t_secs, q } => Some(State {
+                t: *t_secs,
+                q: JointVector::from(*q),
+            }),
+            _ => None,
         })
         .collect()
 }
@@ -214,24 +129,28 @@ fn ink(setup: &Setup, states: &[State]) -> svg::Lines {
         .collect()
 }
 
-fn plan_points(summary: &Value) -> Vec<(Vec3, bool)> {
-    summary["plan"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .filter_map(|w| {
-            let p = numbers(&w["xyz_m"]);
-            (p.len() == 3).then(|| (Vec3::new(p[0], p[1], p[2]), w["on_board"] == true))
-        })
+fn plan_points(plan: &[PlanWaypoint]) -> Vec<(Vec3, bool)> {
+    plan.iter()
+        .map(|w| (Vec3::from(w.xyz_m), w.on_board))
         .collect()
 }
 
-/// The drawing panel of one method: planned strokes, pen-up travel dashed, ink.
-pub fn drawing_panel(summary: &Value, method_events: &[Value], id: &str) -> String {
-    match setup(summary) {
-        Some(setup) => panel(&setup, &plan_points(summary), &states(method_events), id),
+/// The drawing panel of one method (its `run.jsonl` events): planned strokes, pen-up travel
+/// dashed, ink.
+pub fn drawing_panel(
+    summary: &Summary,
+    method_events: &[RunEvent],
+    id: &str,
+) -> Result<String, ReportError> {
+    Ok(match setup(summary)? {
+        Some(setup) => panel(
+            &setup,
+            &plan_points(&summary.plan),
+            &states(method_events),
+            id,
+        ),
         None => NO_SETUP.into(),
-    }
+    })
 }
 
 const NO_SETUP: &str = "<p>This run's summary.json has no setup: no drawing panel.</p>";
@@ -290,7 +209,7 @@ fn arm_data(setup: &Setup, states: &[State]) -> String {
     js
 }
 
-fn scene_data(setup: &Setup, summary: &Value) -> String {
+fn scene_data(setup: &Setup, plan: &[(Vec3, bool)]) -> String {
     // The safety box's 12 edges, table corners mapped to base.
     let corners = box_corners_mm(setup);
     let corner = |i: usize| corners[i];
@@ -307,7 +226,6 @@ fn scene_data(setup: &Setup, summary: &Value) -> String {
         }
     }
     // Planned strokes in base, mm (thinned), and goal frames at up to 60 waypoints.
-    let plan = plan_points(summary);
     let segments: Vec<&[(Vec3, bool)]> = plan.windows(2).filter(|w| w[0].1 && w[1].1).collect();
     // The views are context, not the drawing: at most 1,500 stroke segments in them.
     let strokes: Vec<String> = spread(segments.len(), 1500)
@@ -321,15 +239,9 @@ fn scene_data(setup: &Setup, summary: &Value) -> String {
             )
         })
         .collect();
-    let r = numbers(&summary["setup"]["pen_rotation"]);
-    let axes: [Vec3; 3] = if r.len() == 9 {
-        [
-            Vec3::new(r[0], r[3], r[6]),
-            Vec3::new(r[1], r[4], r[7]),
-            Vec3::new(r[2], r[5], r[8]),
-        ]
-    } else {
-        [Vec3::x(), Vec3::y(), Vec3::z()]
+    let axes: [Vec3; 3] = match &setup.pen_rotation {
+        Some(r) => std::array::from_fn(|j| r.matrix().column(j).into_owned()),
+        None => [Vec3::x(), Vec3::y(), Vec3::z()],
     };
     let goals: Vec<String> = spread(plan.len(), 60)
         .iter()
@@ -353,7 +265,7 @@ fn scene_data(setup: &Setup, summary: &Value) -> String {
     )
 }
 
-fn plots(setup: &Setup, states: &[State], events: &[Value], method: &str) -> String {
+fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> String {
     let mut out = String::new();
     let names = ["q1", "q2", "q3", "q4", "q5", "q6"];
     let limits = setup.model.limits();
@@ -422,12 +334,13 @@ fn plots(setup: &Setup, states: &[State], events: &[Value], method: &str) -> Str
     ));
     // Pose error per iteration, one line per waypoint (the first eight with iterations).
     let mut legs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for e in events.iter().filter(|e| e["event"] == "iteration") {
-        let name = e["waypoint"].as_str().unwrap_or("").to_string();
-        let v_m = e["v_m"].as_f64().unwrap_or(f64::NAN);
+    for e in events {
+        let RunEvent::Iteration { waypoint, v_m, .. } = e else {
+            continue;
+        };
         match legs.last_mut() {
-            Some((n, pts)) if *n == name => pts.push((pts.len() as f64, v_m)),
-            _ => legs.push((name, vec![(0.0, v_m)])),
+            Some((n, pts)) if n == waypoint => pts.push((pts.len() as f64, *v_m)),
+            _ => legs.push((waypoint.clone(), vec![(0.0, *v_m)])),
         }
     }
     let error_series: Vec<Series> = legs
@@ -506,60 +419,47 @@ fn plots(setup: &Setup, states: &[State], events: &[Value], method: &str) -> Str
     out
 }
 
-fn tables(run: &Value) -> String {
+fn tables(run: &RunRecord) -> String {
     let mut out = String::from(
         "<table><tr><th>waypoint</th><th>d_SO3</th><th>d_R3 (m)</th><th>iterations</th><th>time (s)</th><th>reached</th></tr>\n",
     );
-    let waypoints = run["waypoints"].as_array().cloned().unwrap_or_default();
-    for w in waypoints.iter().take(60) {
+    for w in run.waypoints.iter().take(60) {
         let _ = writeln!(
             out,
             "<tr><td>{}</td><td>{:.2e}</td><td>{:.2e}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
-            escape(w["name"].as_str().unwrap_or("")),
-            w["d_so3"].as_f64().unwrap_or(f64::NAN),
-            w["d_r3_m"].as_f64().unwrap_or(f64::NAN),
-            w["iterations"],
-            w["time_s"].as_f64().unwrap_or(f64::NAN),
-            if w["reached"] == true { "yes" } else { "no" }
+            escape(&w.name),
+            w.d_so3,
+            w.d_r3_m,
+            w.iterations,
+            w.time_secs,
+            if w.reached { "yes" } else { "no" }
         );
     }
-    if waypoints.len() > 60 {
+    if run.waypoints.len() > 60 {
         let _ = writeln!(
             out,
             "<tr><td colspan=\"6\">… and {} more waypoints (summary.json has them all)</td></tr>",
-            waypoints.len() - 60
+            run.waypoints.len() - 60
         );
     }
     out.push_str("</table>\n");
-    let mm = |k: &str| run[k].as_f64().unwrap_or(f64::NAN) * 1e3;
     let _ = writeln!(
         out,
         "<table><tr><th>status</th><th>duration (s)</th><th>max stroke deviation (mm)</th><th>pen-down length (mm)</th><th>pen-up length (mm)</th><th>iterations</th><th>min |det J_b|</th></tr>\n<tr><td>{}</td><td>{:.3}</td><td>{:.4}</td><td>{:.1}</td><td>{:.1}</td><td>{}</td><td>{:.3e}</td></tr></table>",
-        escape(run["status"].as_str().unwrap_or("")),
-        run["duration_s"].as_f64().unwrap_or(f64::NAN),
-        mm("max_stroke_deviation_m"),
-        mm("pen_down_length_m"),
-        mm("pen_up_length_m"),
-        run["iterations"],
-        run["min_abs_det_jb"].as_f64().unwrap_or(f64::NAN)
+        status_name(run),
+        run.duration_secs,
+        run.max_stroke_deviation_m * 1e3,
+        run.pen_down_length_m * 1e3,
+        run.pen_up_length_m * 1e3,
+        run.iterations,
+        run.min_abs_det_jb
     );
-    let messages: Vec<String> = ["error"]
+    let messages: Vec<String> = run
+        .error
         .iter()
-        .filter_map(|k| run[*k].as_str().map(str::to_string))
-        .chain(
-            run["safety_violations"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|v| v.as_str().map(|s| format!("safety: {s}"))),
-        )
-        .chain(
-            run["messages"]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|v| v.as_str().map(str::to_string)),
-        )
+        .cloned()
+        .chain(run.safety_violations.iter().map(|v| format!("safety: {v}")))
+        .chain(run.messages.iter().cloned())
         .collect();
     if messages.is_empty() {
         out.push_str("<p class=\"quiet\">No singularity or safety messages.</p>\n");
@@ -571,6 +471,13 @@ fn tables(run: &Value) -> String {
         out.push_str("</ul>\n");
     }
     out
+}
+
+fn status_name(run: &RunRecord) -> &'static str {
+    match run.status {
+        urdraw_record::RunStatusName::Ok => "ok",
+        urdraw_record::RunStatusName::Failed => "failed",
+    }
 }
 
 const STYLE: &str = r#"
@@ -710,16 +617,14 @@ fn view_boxes(setup: &Setup) -> [String; 3] {
 }
 
 /// The whole report as one HTML page.
-pub fn render(run: &RunFiles) -> Result<String, ReportError> {
+pub fn render(run: &Run) -> Result<String, ReportError> {
     let summary = &run.summary;
-    let setup = setup(summary);
+    let setup = setup(summary)?;
     let mut html =
         String::from("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
     let title = format!(
         "urdraw report: {} on {} ({})",
-        summary["task"].as_str().unwrap_or("run"),
-        summary["model"].as_str().unwrap_or("robot"),
-        summary["robot"].as_str().unwrap_or("sim")
+        summary.task, summary.model, summary.robot
     );
     let _ = writeln!(
         html,
@@ -730,26 +635,26 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
     let _ = writeln!(
         html,
         "<p>preset {}, TCP {}, preflight {}.</p>",
-        escape(summary["preset"].as_str().unwrap_or("-")),
-        escape(summary["tcp"].as_str().unwrap_or("-")),
-        if summary["preflight"]["ok"] == true {
+        escape(&summary.preset),
+        escape(&summary.tcp),
+        if summary.preflight.ok {
             "passed".to_string()
         } else {
             format!(
                 "failed: {}",
-                escape(summary["preflight"]["error"].as_str().unwrap_or("-"))
+                escape(summary.preflight.error.as_deref().unwrap_or("-"))
             )
         }
     );
-    let runs = summary["runs"].as_array().cloned().unwrap_or_default();
     let mut methods_js = Vec::new();
     // Parsed once: each method's states, the plan, the three views' frames.
-    let method_states: Vec<Vec<State>> = run.events.iter().map(|(_, e)| states(e)).collect();
-    let plan = plan_points(summary);
+    let method_states: Vec<Vec<State>> = run.methods.iter().map(|m| states(&m.events)).collect();
+    let plan = plan_points(&summary.plan);
     let boxes = setup.as_ref().map(view_boxes);
     // The drawing panels side by side.
     html.push_str("<h2>The drawing</h2>\n<div class=\"row\">\n");
-    for ((method, _), states) in run.events.iter().zip(&method_states) {
+    for (log, states) in run.methods.iter().zip(&method_states) {
+        let method = &log.method;
         let _ = writeln!(
             html,
             "<figure><figcaption>{}</figcaption>",
@@ -762,17 +667,14 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
         html.push_str("</figure>\n");
     }
     html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n");
-    for ((method, events), states) in run.events.iter().zip(&method_states) {
-        let run_summary = runs
-            .iter()
-            .find(|r| r["method"] == method.as_str())
-            .cloned()
-            .unwrap_or(Value::Null);
+    for (log, states) in run.methods.iter().zip(&method_states) {
+        let method = &log.method;
+        let run_record = summary.runs.iter().find(|r| r.method == *method);
         let _ = writeln!(
             html,
             "<h2>{} — {}</h2>",
             escape(&method.to_uppercase()),
-            escape(run_summary["status"].as_str().unwrap_or(""))
+            run_record.map_or("", status_name)
         );
         if let (Some(setup), Some(boxes)) = (&setup, &boxes) {
             let _ = writeln!(
@@ -794,14 +696,16 @@ pub fn render(run: &RunFiles) -> Result<String, ReportError> {
                 arm_data(setup, states)
             ));
             html.push_str("<div class=\"row\">\n");
-            html.push_str(&plots(setup, states, events, method));
+            html.push_str(&plots(setup, states, &log.events, method));
             html.push_str("</div>\n");
         }
-        html.push_str(&tables(&run_summary));
+        if let Some(r) = run_record {
+            html.push_str(&tables(r));
+        }
     }
     let scene = setup
         .as_ref()
-        .map(|s| scene_data(s, summary))
+        .map(|s| scene_data(s, &plan))
         .unwrap_or_else(|| "{\"box\":[],\"strokes\":[],\"goals\":[]}".into());
     let _ = writeln!(
         html,

@@ -1,38 +1,19 @@
-use serde_json::{Value, json};
 use urdraw_control::controller::{Method, StepContext};
-use urdraw_control::driver::{self, DriveOptions, Event, EventSink};
+use urdraw_control::driver::{self, DriveOptions};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, fk};
+use urdraw_record::{
+    MethodLog, PlanWaypoint, Preflight, Run, RunEvent, RunLog, RunRecord, Setup, Summary,
+};
 use urdraw_report::plot::{HLine, Plot, Series, line_plot};
-use urdraw_report::{RunFiles, drawing_panel, render};
+use urdraw_report::{drawing_panel, render};
 use urdraw_robot::sim::{SimConfig, SimRobot};
 
-struct States(Vec<Value>);
-
-impl EventSink for States {
-    fn event(&mut self, event: &Event<'_>) {
-        match event {
-            Event::State(s) => self.0.push(json!({"t": s.t_secs, "event": "state", "q": s.q.as_slice()})),
-            Event::Iteration { t_secs, waypoint, err } => self.0.push(
-                json!({"t": t_secs, "event": "iteration", "waypoint": waypoint, "v_m": err.v_m, "w_rad": err.w_rad}),
-            ),
-            _ => {}
-        }
-    }
-}
-
-fn rows(m: &nalgebra::Matrix4<f64>) -> Value {
-    json!(
-        (0..4)
-            .map(|r| (0..4).map(|c| m[(r, c)]).collect::<Vec<_>>())
-            .collect::<Vec<_>>()
-    )
-}
-
-/// The default T drawn by one method, as a run directory would hold it.
-fn t_run(method: Method) -> RunFiles {
+/// The default T drawn by one method, as a run directory would hold it: written through the
+/// same record types as `urdraw draw`, so a change to the format cannot pass unnoticed here.
+fn t_run(method: Method) -> Run {
     let model = DhModel::ur5();
     let pen = tool0_from_pen();
     let q0 = task_t::default_start_joints();
@@ -50,48 +31,50 @@ fn t_run(method: Method) -> RunFiles {
         ..SimConfig::default()
     };
     let mut robot = SimRobot::new(model.clone(), pen, q0, config).unwrap();
-    let mut sink = States(Vec::new());
+    let mut log = RunLog::in_memory();
     let report = driver::run(
         &mut robot,
         &ctx,
         &plan,
         &DriveOptions::new(method),
-        &mut sink,
+        &mut log,
     );
-    let l = model.limits();
-    let c = safety.config();
-    let summary = json!({
-        "task": "t", "robot": "sim", "model": "ur5", "tcp": "pen", "preset": "urdraw",
-        "preflight": {"ok": true},
-        "setup": {
-            "model": {"name": "ur5", "a_m": model.a_m(), "d_m": model.d_m(), "alpha_rad": model.alpha_rad(),
-                      "theta_offset_rad": model.theta_offset_rad(), "position_min_rad": l.position_min_rad,
-                      "position_max_rad": l.position_max_rad, "speed_max_rad_per_s": l.speed_max_rad_per_s},
-            "tool0_from_tcp": rows(&pen.to_matrix()),
-            "base_from_board": rows(&plan.board.base_from_board.to_matrix()),
-            "safety": {"box_min_in_table_m": c.box_min_in_table_m.as_slice(), "box_max_in_table_m": c.box_max_in_table_m.as_slice(),
-                       "joint_radii_m": c.joint_radii_m, "speed_limit_rad_per_s": c.speed_limit_rad_per_s},
+    let events: Vec<RunEvent> = log.finish().unwrap();
+    let summary = Summary {
+        drawing: None,
+        model: "ur5".into(),
+        plan: PlanWaypoint::all(&plan),
+        preflight: Preflight {
+            error: None,
+            estimated_duration_secs: None,
+            min_abs_det_jb: None,
+            ok: true,
+            targets: None,
+            waypoint: None,
         },
-        "plan": plan.waypoints.iter().map(|w| json!({"name": w.name, "xyz_m": w.base_from_tcp.translation().as_slice(), "on_board": w.on_board})).collect::<Vec<_>>(),
-        "runs": [{
-            "method": method.name(), "status": "ok",
-            "waypoints": report.waypoints.iter().map(|w| json!({"name": w.name, "d_so3": w.d_so3, "d_r3_m": w.d_r3_m, "iterations": w.iterations, "time_s": w.time_secs, "reached": w.reached})).collect::<Vec<_>>(),
-            "max_stroke_deviation_m": report.max_stroke_deviation_m, "duration_s": report.duration_secs,
-            "iterations": report.iterations, "min_abs_det_jb": report.min_abs_det_jb,
-            "pen_down_length_m": report.pen_down_length_m, "pen_up_length_m": report.pen_up_length_m,
-            "safety_violations": [], "messages": [],
-        }],
-    });
-    RunFiles {
+        preset: "urdraw".into(),
+        robot: "sim".into(),
+        runs: vec![RunRecord::new(&report, robot.ink().len())],
+        setup: Some(Setup::new(&model, &pen, &plan, safety.config())),
+        spline: None,
+        start_joints: urdraw_record::joints(&q0),
+        task: "t".into(),
+        tcp: "pen".into(),
+        waypoints: None,
+    };
+    Run {
         summary,
-        events: vec![(method.name().to_string(), sink.0)],
+        methods: vec![MethodLog {
+            method: method.name().to_string(),
+            events,
+        }],
     }
 }
 
 #[test]
 fn drawing_panel_of_the_t_is_stable() {
     let run = t_run(Method::Ik);
-    let panel = drawing_panel(&run.summary, &run.events[0].1, "drawing-ik");
+    let panel = drawing_panel(&run.summary, &run.methods[0].events, "drawing-ik").unwrap();
     // Two planned strokes (bar, stem), the ink of both, the pen-up travel.
     assert_eq!(panel.matches("class=\"planned\"").count(), 2);
     assert_eq!(panel.matches("class=\"ink\"").count(), 2);
@@ -182,4 +165,57 @@ fn the_report_is_deterministic_and_self_contained() {
         !a.contains("<link") && !a.contains("src=\""),
         "no fetched scripts or styles"
     );
+}
+
+/// The report without the goal frames of the arm views (`"goals":[…]` in its data), and the
+/// goal frames.
+fn split_goals(html: &str) -> (String, String) {
+    let start = html.find("\"goals\":").expect("goal frames");
+    let end = start
+        + html[start..]
+            .find("},\"methods\":")
+            .expect("the methods after the scene");
+    (
+        format!("{}{}", &html[..start], &html[end..]),
+        html[start..end].to_string(),
+    )
+}
+
+#[test]
+fn old_run_directories_report_identically() {
+    // Run directories written before the record crate, with the reports written then.
+    let fixtures =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../urdraw_record/tests/fixtures");
+    for name in ["t-ik", "svg-ik"] {
+        let dir = fixtures.join(name);
+        let run = urdraw_record::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let html = render(&run).unwrap();
+        let old = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        let (html_rest, goals) = split_goals(&html);
+        let (old_rest, old_goals) = split_goals(&old);
+        assert!(
+            html_rest == old_rest,
+            "{name}: the report differs from the one written then ({} vs {} bytes)",
+            html.len(),
+            old.len()
+        );
+        // The one difference, a bug the typed record found: the old report read
+        // `setup.pen_rotation` (rows) as a flat list, found no nine numbers, and drew every
+        // goal frame with base axes. The pen points down into the board, so its z axis (the
+        // frame's fourth point) now ends 15 mm *below* each goal.
+        assert_ne!(goals, old_goals, "{name}");
+        let numbers: Vec<f64> = goals
+            .trim_start_matches("\"goals\":")
+            .split(['[', ']', ','])
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        assert_eq!(numbers.len() % 12, 0, "{name}: four points per goal frame");
+        for frame in numbers.chunks(12) {
+            let (origin_z, z_end_z) = (frame[2], frame[11]);
+            assert!(
+                (origin_z - z_end_z - 15.0).abs() < 0.2,
+                "{name}: the pen's z axis should point down: {frame:?}"
+            );
+        }
+    }
 }

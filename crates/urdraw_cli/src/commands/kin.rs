@@ -1,18 +1,21 @@
 //! `urdraw fk | ik | jacobian`, one-shot or `--batch` (one JSON query per stdin line).
+//!
+//! Each query is answered as a typed value ([`FkAnswer`], [`IkAnswer`], [`JacobianAnswer`]),
+//! printed as JSON (`--json`, `--batch`) or as text from the same value.
 
 use std::io::{BufRead, Write};
 
 use anyhow::{Context, Result, anyhow, bail};
-use nalgebra::{Matrix4, Rotation3, Vector3};
-use serde_json::{Value, json};
+use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, SMatrix, Translation3, Vector3};
+use serde::Serialize;
+use serde_json::Value;
 use urdraw_kin::frame::{base_link_from_base, table_from_base};
 use urdraw_kin::jacobian::{self, fk_with_body_jacobian};
 use urdraw_kin::se3::{adjoint, rotation_log};
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 
-use crate::args::{
-    FkArgs, FrameArg, IkArgs, JacobianArgs, KinOptions, Robot, parse_exact, parse_joints,
-};
+use crate::args::{FkArgs, FrameArg, IkArgs, JacobianArgs, KinOptions};
+use crate::config::{Robot, parse_exact, parse_joints, to_rad};
 
 /// A parsed kinematics query.
 enum Query {
@@ -30,53 +33,117 @@ enum Query {
 }
 
 /// The pose of `base` in the requested frame.
-fn frame_from_base(frame: FrameArg) -> nalgebra::IsometryMatrix3<f64> {
+fn frame_from_base(frame: FrameArg) -> IsometryMatrix3<f64> {
     match frame {
-        FrameArg::Base => nalgebra::IsometryMatrix3::identity(),
+        FrameArg::Base => IsometryMatrix3::identity(),
         FrameArg::BaseLink => *base_link_from_base().isometry(),
         FrameArg::Table => *table_from_base().isometry(),
     }
 }
 
-fn pose_in_frame_to_base(
-    frame: FrameArg,
-    frame_from_tcp: nalgebra::IsometryMatrix3<f64>,
-) -> Pose<Base, Tcp> {
+fn pose_in_frame_to_base(frame: FrameArg, frame_from_tcp: IsometryMatrix3<f64>) -> Pose<Base, Tcp> {
     Pose::from_isometry(frame_from_base(frame).inverse() * frame_from_tcp)
 }
 
-/// A matrix as JSON rows.
-pub(crate) fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Value {
-    Value::Array(
-        (0..R)
-            .map(|r| Value::Array((0..C).map(|c| json!(m[(r, c)])).collect()))
-            .collect(),
-    )
+/// A matrix by rows.
+fn rows<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> [[f64; C]; R] {
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
 }
 
-fn joints_json(q: &JointVector, from_rad: f64) -> Value {
-    json!(q.iter().map(|v| v * from_rad).collect::<Vec<_>>())
+/// `fk`'s answer (keys in alphabetical order, as printed).
+#[derive(Serialize)]
+struct FkAnswer<'a> {
+    angle_unit: &'static str,
+    frame: &'static str,
+    model: &'a str,
+    /// `frame_from_tcp` by rows.
+    pose: [[f64; 4]; 4],
+    q: [f64; 6],
+    rotation_vector: [f64; 3],
+    rpy: [f64; 3],
+    tcp: &'a str,
+    xyz_m: [f64; 3],
 }
 
-fn evaluate(query: &Query, robot: &Robot, opts: &KinOptions) -> Result<Value> {
-    let from_rad = 1.0 / opts.to_rad();
-    let unit = if opts.deg { "deg" } else { "rad" };
+/// One IK solution.
+#[derive(Serialize)]
+struct IkSolutionAnswer {
+    branch: String,
+    det_jb: f64,
+    q: [f64; 6],
+}
+
+/// `ik`'s answer.
+#[derive(Serialize)]
+struct IkAnswer<'a> {
+    angle_unit: &'static str,
+    frame: &'static str,
+    model: &'a str,
+    reachable: bool,
+    /// The index of the solution nearest `--near`, when one was given and one lies within
+    /// the limits (it is listed first).
+    selected: Option<usize>,
+    solutions: Vec<IkSolutionAnswer>,
+    tcp: &'a str,
+}
+
+/// `jacobian`'s answer.
+#[derive(Serialize)]
+struct JacobianAnswer<'a> {
+    angle_unit: &'static str,
+    det: f64,
+    frame: &'static str,
+    jacobian: [[f64; 6]; 6],
+    kind: &'static str,
+    manipulability: f64,
+    model: &'a str,
+    q: [f64; 6],
+    rows: [&'static str; 6],
+    sigma_min: f64,
+    tcp: &'a str,
+}
+
+/// An answer to any query (one per query, on the stack: the size difference is harmless).
+#[allow(clippy::large_enum_variant)]
+enum Answer<'a> {
+    Fk(FkAnswer<'a>),
+    Ik(IkAnswer<'a>),
+    Jacobian(JacobianAnswer<'a>),
+}
+
+impl Answer<'_> {
+    fn to_json(&self) -> String {
+        let text = match self {
+            Answer::Fk(a) => serde_json::to_string(a),
+            Answer::Ik(a) => serde_json::to_string(a),
+            Answer::Jacobian(a) => serde_json::to_string(a),
+        };
+        // Plain structs of numbers and strings always serialize.
+        text.unwrap_or_default()
+    }
+}
+
+fn evaluate<'a>(query: &Query, robot: &'a Robot, opts: &KinOptions) -> Answer<'a> {
+    let from_rad = 1.0 / to_rad(opts.deg);
+    let angle_unit = if opts.deg { "deg" } else { "rad" };
     let model = &robot.model;
-    Ok(match query {
+    let joints = |q: &JointVector| -> [f64; 6] { std::array::from_fn(|i| q[i] * from_rad) };
+    match query {
         Query::Fk { q } => {
             let base_from_tcp = fk::base_from_tcp(model, &robot.tool0_from_tcp, q);
             let pose = frame_from_base(opts.frame) * base_from_tcp.isometry();
             let rpy = pose.rotation.euler_angles();
-            json!({
-                "model": model.name(),
-                "frame": opts.frame.name(),
-                "tcp": robot.tcp_name,
-                "angle_unit": unit,
-                "q": joints_json(q, from_rad),
-                "pose": rows(&pose.to_homogeneous()),
-                "xyz_m": [pose.translation.x, pose.translation.y, pose.translation.z],
-                "rpy": [rpy.0 * from_rad, rpy.1 * from_rad, rpy.2 * from_rad],
-                "rotation_vector": (rotation_log(&pose.rotation) * from_rad).as_slice(),
+            let rv = rotation_log(&pose.rotation) * from_rad;
+            Answer::Fk(FkAnswer {
+                angle_unit,
+                frame: opts.frame.name(),
+                model: model.name(),
+                pose: rows(&pose.to_homogeneous()),
+                q: joints(q),
+                rotation_vector: rv.into(),
+                rpy: [rpy.0 * from_rad, rpy.1 * from_rad, rpy.2 * from_rad],
+                tcp: &robot.tcp_name,
+                xyz_m: pose.translation.vector.into(),
             })
         }
         Query::Ik {
@@ -89,36 +156,31 @@ fn evaluate(query: &Query, robot: &Robot, opts: &KinOptions) -> Result<Value> {
                 .iter()
                 .map(|s| (s.q, s.branch.to_string()))
                 .collect();
-            let mut selected = Value::Null;
-            if let Some(current) = near {
-                match ik::select_nearest(&solutions, current, model.limits(), |_| true) {
-                    Some((q, branch)) => {
-                        let name = branch.to_string();
-                        list.retain(|(_, b)| *b != name);
-                        list.insert(0, (q, name));
-                        selected = json!(0);
-                    }
-                    None => selected = Value::Null,
-                }
+            let mut selected = None;
+            if let Some(current) = near
+                && let Some((q, branch)) =
+                    ik::select_nearest(&solutions, current, model.limits(), |_| true)
+            {
+                let name = branch.to_string();
+                list.retain(|(_, b)| *b != name);
+                list.insert(0, (q, name));
+                selected = Some(0);
             }
-            let solutions: Vec<Value> = list
-                .iter()
-                .map(|(q, branch)| {
-                    json!({
-                        "q": joints_json(q, from_rad),
-                        "branch": branch,
-                        "det_jb": jacobian::det_body_jacobian(model, q),
+            Answer::Ik(IkAnswer {
+                angle_unit,
+                frame: opts.frame.name(),
+                model: model.name(),
+                reachable: !list.is_empty(),
+                selected,
+                solutions: list
+                    .iter()
+                    .map(|(q, branch)| IkSolutionAnswer {
+                        branch: branch.clone(),
+                        det_jb: jacobian::det_body_jacobian(model, q),
+                        q: joints(q),
                     })
-                })
-                .collect();
-            json!({
-                "model": model.name(),
-                "frame": opts.frame.name(),
-                "tcp": robot.tcp_name,
-                "angle_unit": unit,
-                "reachable": !solutions.is_empty(),
-                "selected": selected,
-                "solutions": solutions,
+                    .collect(),
+                tcp: &robot.tcp_name,
             })
         }
         Query::Jacobian { q, spatial } => {
@@ -130,64 +192,55 @@ fn evaluate(query: &Query, robot: &Robot, opts: &KinOptions) -> Result<Value> {
             } else {
                 ("body", jb.0)
             };
-            json!({
-                "kind": kind,
-                "model": model.name(),
-                "tcp": robot.tcp_name,
-                "frame": if *spatial { opts.frame.name() } else { "tcp" },
-                "q": joints_json(q, from_rad),
-                "angle_unit": unit,
-                "rows": ["vx", "vy", "vz", "wx", "wy", "wz"],
-                "jacobian": rows(&j),
-                "det": jb.det(),
-                "manipulability": jb.manipulability(),
-                "sigma_min": jb.sigma_min(),
+            Answer::Jacobian(JacobianAnswer {
+                angle_unit,
+                det: jb.det(),
+                frame: if *spatial { opts.frame.name() } else { "tcp" },
+                jacobian: rows(&j),
+                kind,
+                manipulability: jb.manipulability(),
+                model: model.name(),
+                q: joints(q),
+                rows: ["vx", "vy", "vz", "wx", "wy", "wz"],
+                sigma_min: jb.sigma_min(),
+                tcp: &robot.tcp_name,
             })
         }
-    })
+    }
 }
 
-fn print_text(query: &Query, answer: &Value, opts: &KinOptions) -> Result<()> {
+fn numbers_text(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|x| format!("{x:>12.6}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn print_text(answer: &Answer<'_>, opts: &KinOptions) -> Result<()> {
     let unit = if opts.deg { "deg" } else { "rad" };
     let mut out = std::io::stdout().lock();
-    let nums = |v: &Value| -> String {
-        v.as_array()
-            .map(|a| {
-                a.iter()
-                    .map(|x| format!("{:>12.6}", x.as_f64().unwrap_or(f64::NAN)))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            })
-            .unwrap_or_default()
-    };
-    match query {
-        Query::Fk { .. } => {
-            writeln!(
-                out,
-                "model {}  tcp {}  frame {}",
-                answer["model"].as_str().unwrap_or(""),
-                answer["tcp"].as_str().unwrap_or(""),
-                answer["frame"].as_str().unwrap_or("")
-            )?;
+    match answer {
+        Answer::Fk(a) => {
+            writeln!(out, "model {}  tcp {}  frame {}", a.model, a.tcp, a.frame)?;
             writeln!(out, "pose ({}_from_tcp):", opts.frame.name())?;
-            for row in answer["pose"].as_array().into_iter().flatten() {
-                writeln!(out, "  {}", nums(row))?;
+            for row in &a.pose {
+                writeln!(out, "  {}", numbers_text(row))?;
             }
-            writeln!(out, "xyz (m):             {}", nums(&answer["xyz_m"]))?;
-            writeln!(out, "rpy ({unit}):           {}", nums(&answer["rpy"]))?;
+            writeln!(out, "xyz (m):             {}", numbers_text(&a.xyz_m))?;
+            writeln!(out, "rpy ({unit}):           {}", numbers_text(&a.rpy))?;
             writeln!(
                 out,
                 "rotation vector ({unit}): {}",
-                nums(&answer["rotation_vector"])
+                numbers_text(&a.rotation_vector)
             )?;
         }
-        Query::Ik { .. } => {
-            let solutions = answer["solutions"].as_array().cloned().unwrap_or_default();
-            if solutions.is_empty() {
+        Answer::Ik(a) => {
+            if a.solutions.is_empty() {
                 writeln!(out, "unreachable: no IK solution for this pose")?;
             }
-            for (i, s) in solutions.iter().enumerate() {
-                let mark = if answer["selected"] == json!(i) {
+            for (i, s) in a.solutions.iter().enumerate() {
+                let mark = if a.selected == Some(i) {
                     " (nearest)"
                 } else {
                     ""
@@ -196,55 +249,62 @@ fn print_text(query: &Query, answer: &Value, opts: &KinOptions) -> Result<()> {
                     out,
                     "{}  {}  det_jb {:>10.3e}  {}{mark}",
                     i + 1,
-                    nums(&s["q"]),
-                    s["det_jb"].as_f64().unwrap_or(f64::NAN),
-                    s["branch"].as_str().unwrap_or("")
+                    numbers_text(&s.q),
+                    s.det_jb,
+                    s.branch
                 )?;
             }
         }
-        Query::Jacobian { .. } => {
+        Answer::Jacobian(a) => {
             writeln!(
                 out,
                 "{} Jacobian (rows vx vy vz wx wy wz; twists in {})",
-                answer["kind"].as_str().unwrap_or(""),
-                answer["frame"].as_str().unwrap_or("")
+                a.kind, a.frame
             )?;
-            for row in answer["jacobian"].as_array().into_iter().flatten() {
-                writeln!(out, "  {}", nums(row))?;
+            for row in &a.jacobian {
+                writeln!(out, "  {}", numbers_text(row))?;
             }
             writeln!(
                 out,
                 "det {:.6e}  manipulability {:.6e}  sigma_min {:.6e}",
-                answer["det"].as_f64().unwrap_or(f64::NAN),
-                answer["manipulability"].as_f64().unwrap_or(f64::NAN),
-                answer["sigma_min"].as_f64().unwrap_or(f64::NAN)
+                a.det, a.manipulability, a.sigma_min
             )?;
         }
     }
     Ok(())
 }
 
+/// The model and TCP of the kinematics options.
+fn robot(opts: &KinOptions) -> Result<Robot> {
+    Robot::resolve(
+        &opts.model,
+        opts.model_file.as_deref(),
+        opts.tcp.as_deref(),
+        to_rad(opts.deg),
+    )
+}
+
 fn run_one(query: Query, opts: &KinOptions) -> Result<()> {
-    let robot = opts.robot()?;
-    let answer = evaluate(&query, &robot, opts)?;
+    let robot = robot(opts)?;
+    let answer = evaluate(&query, &robot, opts);
     if opts.json {
-        println!("{answer}");
+        println!("{}", answer.to_json());
     } else {
-        print_text(&query, &answer, opts)?;
+        print_text(&answer, opts)?;
     }
     Ok(())
 }
 
-fn pose_from_16(values: &[f64; 16]) -> Result<nalgebra::IsometryMatrix3<f64>> {
+fn pose_from_16(values: &[f64; 16]) -> Result<IsometryMatrix3<f64>> {
     let m = Matrix4::from_row_slice(values);
     Ok(*Pose::<Base, Tcp>::try_from_matrix(&m, 1e-6)
         .map_err(|e| anyhow!("--pose: {e}"))?
         .isometry())
 }
 
-fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3], to_rad: f64) -> nalgebra::IsometryMatrix3<f64> {
-    nalgebra::IsometryMatrix3::from_parts(
-        nalgebra::Translation3::from(Vector3::from(xyz)),
+fn pose_from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3], to_rad: f64) -> IsometryMatrix3<f64> {
+    IsometryMatrix3::from_parts(
+        Translation3::from(Vector3::from(xyz)),
         Rotation3::from_euler_angles(rpy[0] * to_rad, rpy[1] * to_rad, rpy[2] * to_rad),
     )
 }
@@ -254,7 +314,7 @@ pub fn fk(args: FkArgs) -> Result<()> {
     if args.opts.batch {
         return batch(&args.opts, "fk");
     }
-    let q = parse_joints(&args.q, "fk: joint angles", args.opts.to_rad())?;
+    let q = parse_joints(&args.q, "fk: joint angles", to_rad(args.opts.deg))?;
     run_one(Query::Fk { q }, &args.opts)
 }
 
@@ -263,7 +323,7 @@ pub fn ik(args: IkArgs) -> Result<()> {
     if args.opts.batch {
         return batch(&args.opts, "ik");
     }
-    let to_rad = args.opts.to_rad();
+    let to_rad = to_rad(args.opts.deg);
     let frame_from_tcp = match (&args.pose, &args.xyz, &args.rpy) {
         (Some(p), _, _) => pose_from_16(&parse_exact::<16>(p, "--pose")?)?,
         (None, Some(xyz), Some(rpy)) => pose_from_xyz_rpy(
@@ -291,7 +351,7 @@ pub fn jacobian(args: JacobianArgs) -> Result<()> {
     if args.opts.batch {
         return batch(&args.opts, "jacobian");
     }
-    let q = parse_joints(&args.q, "jacobian: joint angles", args.opts.to_rad())?;
+    let q = parse_joints(&args.q, "jacobian: joint angles", to_rad(args.opts.deg))?;
     run_one(
         Query::Jacobian {
             q,
@@ -374,7 +434,7 @@ fn parse_query(line: &str, default_cmd: &str, to_rad: f64, frame: FrameArg) -> R
 /// answered with `{"error": "..."}` and the others still run; the exit status is 2 if any
 /// line failed.
 fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
-    let robot = opts.robot()?;
+    let robot = robot(opts)?;
     let stdin = std::io::stdin().lock();
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut failures = 0usize;
@@ -385,16 +445,14 @@ fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
         let text = if line.trim().is_empty() {
             String::new()
         } else {
-            let answer = parse_query(&line, default_cmd, opts.to_rad(), opts.frame)
-                .and_then(|q| evaluate(&q, &robot, opts));
-            match answer {
-                Ok(v) => v.to_string(),
+            match parse_query(&line, default_cmd, to_rad(opts.deg), opts.frame) {
+                Ok(q) => evaluate(&q, &robot, opts).to_json(),
                 Err(e) => {
                     failures += 1;
                     if first_failure.is_empty() {
                         first_failure = format!("line {}: {e:#}", index + 1);
                     }
-                    json!({ "error": format!("line {}: {e:#}", index + 1) }).to_string()
+                    serde_json::json!({ "error": format!("line {}: {e:#}", index + 1) }).to_string()
                 }
             }
         };

@@ -1,9 +1,11 @@
-//! One module per subcommand group.
+//! One module per command; they share the argument declarations (`args`), the validated
+//! configuration (`config`), the jobs (`jobs`) and the output (`output`), never each other —
+//! except [`teach::read_taught`], the reader of the file `teach` writes.
 pub mod draw;
 pub mod kin;
+pub mod paths;
 pub mod report;
 pub mod sim_server;
-pub mod sources;
 pub mod teach;
 
 /// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight), as

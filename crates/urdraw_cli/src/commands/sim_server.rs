@@ -1,47 +1,15 @@
 //! `urdraw sim-server`: a virtual UR controller on the built-in simulator.
 
-use std::net::IpAddr;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
 use urdraw_kin::JointVector;
 use urdraw_sim_server::clock::ClockStats;
 use urdraw_sim_server::controller::ControllerState;
 use urdraw_sim_server::server::{Ports, ServerConfig, SimServer};
 
-use super::draw::{RobotArgs, joints_arg, robot_setup, to_rad};
-
-/// `urdraw sim-server`.
-#[derive(Args, Debug)]
-pub struct SimServerArgs {
-    /// Address to listen on (loopback unless you ask otherwise).
-    #[arg(long, default_value = "127.0.0.1")]
-    pub host: IpAddr,
-    /// Joints the arm starts at (default: the T's start joints).
-    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
-    pub initial_joints: Option<String>,
-    /// The controller version it reports (major.minor.bugfix[.build]).
-    #[arg(long, default_value = "5.11.1")]
-    pub controller_version: String,
-    /// A CB3 controller: 125 Hz control rate (default e-Series, 500 Hz).
-    #[arg(long)]
-    pub cb3: bool,
-    /// The controller's safety box in table coordinates, m (default SPEC §5's cell).
-    #[arg(
-        long,
-        value_name = "MINX,MINY,MINZ,MAXX,MAXY,MAXZ",
-        allow_hyphen_values = true
-    )]
-    pub safety_box: Option<String>,
-    /// Print on stderr, at most once a second, what the control loop had to absorb: ticks
-    /// the host started late (caught up), delays over 50 ms (not caught up), and ticks the
-    /// program overran.
-    #[arg(long)]
-    pub clock_stats: bool,
-    #[command(flatten)]
-    pub robot: RobotArgs,
-}
+use crate::args::SimServerArgs;
+use crate::config::{RobotConfig, parse_exact};
 
 fn parse_version(text: &str) -> Result<[u32; 4]> {
     let parts: Vec<u32> = text
@@ -81,15 +49,16 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     if log::set_logger(&STDERR_LOG).is_ok() {
         log::set_max_level(log::LevelFilter::Info);
     }
-    let (robot, _) = robot_setup(&args.robot)?;
+    let config = RobotConfig::new(&args.robot)?;
     let q: JointVector = match &args.initial_joints {
-        Some(text) => joints_arg(text, "--initial-joints", to_rad(args.robot.deg), &robot)?,
+        Some(text) => config.joints(text, "--initial-joints")?,
         None => urdraw_control::task_t::default_start_joints(),
     };
+    let robot = config.robot;
     let version = parse_version(&args.controller_version)?;
     let mut state = ControllerState::new(robot.model.clone(), robot.tool0_from_tcp, q, version);
     if let Some(text) = &args.safety_box {
-        let v = crate::args::parse_exact::<6>(text, "--safety-box")?;
+        let v = parse_exact::<6>(text, "--safety-box")?;
         if !(v[0] < v[3] && v[1] < v[4] && v[2] < v[5]) {
             bail!("--safety-box: each minimum must be below its maximum, got {text}");
         }

@@ -2,36 +2,14 @@
 //! arm by hand, press Enter, read the joints — into a TOML file that `draw ... --taught` reads.
 
 use std::io::{BufRead, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
-use clap::Args;
 use urdraw_kin::JointVector;
 use urdraw_robot::{Mode, RobotBackend};
 
-use super::draw::{RobotTarget, joints_arg, robot_setup, to_rad};
-
-/// `urdraw teach`.
-#[derive(Args, Debug)]
-pub struct TeachArgs {
-    /// The robot: `sim` (joints typed in, or from --joints-file) or `ur://HOST`.
-    #[arg(long, default_value = "sim")]
-    pub robot: String,
-    /// The points to record, in order.
-    #[arg(long, default_value = "start,end", value_delimiter = ',')]
-    pub points: Vec<String>,
-    /// Where to write them (TOML).
-    #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
-    /// Power the robot on and release the brakes first (ur:// only).
-    #[arg(long)]
-    pub power_on: bool,
-    /// Simulator: read the joints from this file, one point per line, instead of stdin.
-    #[arg(long, value_name = "FILE")]
-    pub joints_file: Option<PathBuf>,
-    #[command(flatten)]
-    pub robot_args: super::draw::RobotArgs,
-}
+use crate::args::{RobotTarget, TeachArgs};
+use crate::config::RobotConfig;
 
 fn write_taught(path: &Path, points: &[(String, JointVector)]) -> Result<()> {
     let mut text = String::from("# joints in rad, recorded by `urdraw teach`\n[points]\n");
@@ -79,13 +57,11 @@ pub fn teach(args: TeachArgs) -> Result<()> {
     if args.points.is_empty() {
         bail!("--points needs at least one name");
     }
-    let (robot, _) = robot_setup(&args.robot_args)?;
-    let target =
-        super::draw::parse_robot_target(&args.robot).map_err(|e| anyhow!("--robot: {e}"))?;
+    let robot = RobotConfig::new(&args.robot_args)?;
     let stdin = std::io::stdin();
     let mut lines = stdin.lock().lines();
     let mut recorded = Vec::new();
-    match target {
+    match args.robot {
         RobotTarget::Sim => {
             let from_file: Option<Vec<String>> = match &args.joints_file {
                 Some(p) => Some(
@@ -115,7 +91,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                             .ok_or_else(|| anyhow!("no joints given for `{name}`"))??
                     }
                 };
-                let q = joints_arg(&line, name, to_rad(args.robot_args.deg), &robot)?;
+                let q = robot.joints(&line, name)?;
                 recorded.push((name.clone(), q));
             }
         }

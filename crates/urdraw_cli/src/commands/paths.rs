@@ -1,0 +1,136 @@
+//! `urdraw paths`: a drawing planned without a robot — vpype-style statistics, the estimated
+//! drawing time from the preflight's IK walk, `--svg` and `--json`.
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use urdraw_control::controller::ControllerOptions;
+use urdraw_control::driver;
+use urdraw_control::session::Session;
+use urdraw_record::{DrawingStats, Preflight, SplineRecord};
+
+use crate::args::{PathsArgs, PathsSource, Source};
+use crate::config::RobotConfig;
+use crate::jobs;
+use crate::output;
+
+/// `paths --json`: the board, the statistics, the preflight and the strokes.
+#[derive(Serialize)]
+struct PathsDocument<'a> {
+    board: BoardDocument,
+    model: &'a str,
+    preflight: Preflight,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spline: Option<&'a SplineRecord>,
+    stats: PathsStats,
+    strokes_m: &'a [Vec<[f64; 2]>],
+    task: &'a str,
+}
+
+/// The board frame's origin and axes in `base`.
+#[derive(Serialize)]
+struct BoardDocument {
+    normal: [f64; 3],
+    origin_m: [f64; 3],
+    x_axis: [f64; 3],
+    y_axis: [f64; 3],
+}
+
+/// The drawing's statistics with the estimated drawing time.
+#[derive(Serialize)]
+struct PathsStats {
+    #[serde(
+        rename = "estimated_duration_s",
+        skip_serializing_if = "Option::is_none"
+    )]
+    estimated_duration_secs: Option<f64>,
+    #[serde(flatten)]
+    drawing: DrawingStats,
+}
+
+/// `urdraw paths ...`: plans, prints vpype-style statistics, writes SVG/JSON. The drawing time
+/// is estimated by the preflight's IK walk under the joint and pen speed limits.
+pub fn paths(args: PathsArgs) -> Result<()> {
+    let (source, out) = match args.source {
+        PathsSource::Image { source, out } => (Source::Image(source), out),
+        PathsSource::Svg { source, out } => (Source::Svg(source), out),
+        PathsSource::Text { source, out } => (Source::Text(source), out),
+        PathsSource::Spline { source, out } => (Source::Spline(source), out),
+    };
+    let robot = RobotConfig::new(&out.robot)?;
+    let job = jobs::source(&source, &robot, ControllerOptions::default().det_threshold)?;
+    for w in &job.warnings {
+        eprintln!("urdraw: warning: {w}");
+    }
+    let options = [robot.ik_options()];
+    let session = Session {
+        ctx: robot.ctx(),
+        plan: &job.plan,
+        q_start: job.q_start,
+        methods: &options,
+    };
+    let preflight = session.preflight();
+    let (pen_down, pen_up) = driver::planned_lengths_m(&job.plan, &options[0].interpolation);
+    let strokes = job.strokes_on_board.as_deref().unwrap_or_default();
+    let stats = job.drawing.unwrap_or(DrawingStats {
+        pen_down_length_m: 0.0,
+        pen_up_length_m: 0.0,
+        points: 0,
+        strokes: 0,
+    });
+    println!("strokes:            {}", stats.strokes);
+    println!("points:             {}", stats.points);
+    println!("pen-down length:    {:.4} m", stats.pen_down_length_m);
+    println!(
+        "pen-up length:      {:.4} m (on the board, from the start point and between strokes)",
+        stats.pen_up_length_m
+    );
+    println!(
+        "pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)"
+    );
+    let preflight_record = match &preflight {
+        Ok(r) => {
+            println!(
+                "est. drawing time:  {:.1} s (IK moves at {} rad/s, pen at most {} m/s)",
+                r.duration_secs, robot.speed_limit_rad_per_s, robot.tcp_speed_limit_m_per_s
+            );
+            Preflight {
+                targets: None,
+                ..Preflight::passed(r)
+            }
+        }
+        Err(e) => {
+            eprintln!("urdraw: warning: {e}");
+            Preflight::failed(e)
+        }
+    };
+    if let Some(path) = &out.svg {
+        std::fs::write(path, output::paths_svg(strokes))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &out.json {
+        let board = &job.plan.board.base_from_board;
+        let r = board.rotation_matrix();
+        let column = |j: usize| -> [f64; 3] { r.column(j).into_owned().into() };
+        let doc = PathsDocument {
+            board: BoardDocument {
+                normal: column(2),
+                origin_m: board.translation().into(),
+                x_axis: column(0),
+                y_axis: column(1),
+            },
+            model: robot.robot.model.name(),
+            preflight: preflight_record,
+            spline: job.spline.as_ref(),
+            stats: PathsStats {
+                estimated_duration_secs: preflight.as_ref().ok().map(|r| r.duration_secs),
+                drawing: stats,
+            },
+            strokes_m: strokes,
+            task: source.task_name(),
+        };
+        let text = serde_json::to_string_pretty(&doc).context("paths --json")?;
+        std::fs::write(path, format!("{text}\n"))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

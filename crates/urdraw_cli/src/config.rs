@@ -1,0 +1,397 @@
+//! Arguments turned into checked values, once (as ripgrep's `HiArgs`): the robot and its
+//! limits ([`RobotConfig`]), how a run is controlled and what it writes ([`RunConfig`]), and
+//! the small parsers every command shares. Every message names the flag and the value.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use anyhow::{Context, Result, anyhow, bail};
+use nalgebra::{Rotation3, Vector3};
+use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
+use urdraw_control::driver::DriveOptions;
+use urdraw_control::plan::Interpolation;
+use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_kin::model::tool0_from_pen;
+use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
+use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
+use urdraw_ur_client::backend::ServoSettings;
+
+use crate::args::{MethodArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg};
+
+/// The factor to radians of angles given in degrees (`--deg`) or radians.
+pub fn to_rad(deg: bool) -> f64 {
+    if deg {
+        std::f64::consts::PI / 180.0
+    } else {
+        1.0
+    }
+}
+
+/// Parses a comma- (or space-) separated list of finite numbers.
+pub fn parse_numbers(text: &str, what: &str) -> Result<Vec<f64>> {
+    text.split([',', ' '])
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            let s = s.trim();
+            let v: f64 = s
+                .parse()
+                .map_err(|_| anyhow!("{what}: `{s}` is not a number"))?;
+            if !v.is_finite() {
+                bail!("{what}: `{s}` is not a finite number");
+            }
+            Ok(v)
+        })
+        .collect()
+}
+
+/// Exactly `N` finite numbers from a list.
+pub fn parse_exact<const N: usize>(text: &str, what: &str) -> Result<[f64; N]> {
+    let v = parse_numbers(text, what)?;
+    <[f64; N]>::try_from(v.as_slice())
+        .map_err(|_| anyhow!("{what} needs {N} numbers, got {} in `{text}`", v.len()))
+}
+
+/// Six joint angles from positional arguments (each may itself be a comma list), in radians.
+pub fn parse_joints(values: &[String], what: &str, to_rad: f64) -> Result<JointVector> {
+    let joined = values.join(",");
+    let q = parse_exact::<6>(&joined, what)?;
+    Ok(JointVector::from(q) * to_rad)
+}
+
+/// A positive finite number, or an error naming the option.
+pub fn positive(value: f64, what: &str) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        bail!("{what} must be a positive number, got {value}")
+    }
+}
+
+/// A finite number ≥ 0, or an error naming the option.
+pub fn non_negative(value: f64, what: &str) -> Result<f64> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        bail!("{what} must be a non-negative number, got {value}")
+    }
+}
+
+/// Parses `tool0`, `pen` or `X,Y,Z[,RX,RY,RZ]` (metres; rotation vector in the angle unit).
+pub fn parse_tcp(spec: &str, to_rad: f64) -> Result<(Pose<Tool0, Tcp>, String)> {
+    match spec {
+        "tool0" => Ok((Pose::identity(), "tool0".into())),
+        "pen" => Ok((tool0_from_pen(), "pen".into())),
+        _ => {
+            let v = parse_numbers(spec, "--tcp").map_err(|e| {
+                anyhow!("{e}; --tcp takes tool0, pen, or X,Y,Z[,RX,RY,RZ] (m, rotation vector)")
+            })?;
+            let (xyz, rv) = match v.as_slice() {
+                [x, y, z] => ([*x, *y, *z], [0.0; 3]),
+                [x, y, z, rx, ry, rz] => ([*x, *y, *z], [*rx, *ry, *rz]),
+                _ => bail!(
+                    "--tcp needs tool0, pen, or 3 or 6 numbers X,Y,Z[,RX,RY,RZ], got {} numbers in `{spec}`",
+                    v.len()
+                ),
+            };
+            let rotation = Rotation3::from_scaled_axis(Vector3::from(rv) * to_rad);
+            Ok((
+                Pose::from_parts(Vector3::from(xyz), rotation),
+                "custom".into(),
+            ))
+        }
+    }
+}
+
+/// A pen pose `X,Y,Z` (pen straight down) or `X,Y,Z,R,P,Y` in `base` (m; angles in the unit).
+pub fn parse_pose(text: &str, what: &str, to_rad: f64) -> Result<Pose<Base, Tcp>> {
+    let v = parse_numbers(text, what)?;
+    let (xyz, rpy) = match v.as_slice() {
+        [x, y, z] => ([*x, *y, *z], [std::f64::consts::PI, 0.0, 0.0]),
+        [x, y, z, r, p, yaw] => ([*x, *y, *z], [r * to_rad, p * to_rad, yaw * to_rad]),
+        _ => bail!(
+            "{what} needs X,Y,Z or X,Y,Z,R,P,Y (6 numbers), got {} numbers",
+            v.len()
+        ),
+    };
+    Ok(Pose::from_parts(
+        Vector3::from(xyz),
+        Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    ))
+}
+
+/// A robot model and TCP.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    /// The kinematic model.
+    pub model: DhModel,
+    /// tool0 → TCP.
+    pub tool0_from_tcp: Pose<Tool0, Tcp>,
+    /// How the TCP was named (`pen`, `tool0`, `custom`, `model-file`).
+    pub tcp_name: String,
+}
+
+impl Robot {
+    /// The model `--model NAME` or `--model-file FILE`, and the TCP `--tcp` (or the model
+    /// file's `[tcp]`, or tool0).
+    pub fn resolve(
+        model: &str,
+        model_file: Option<&Path>,
+        tcp: Option<&str>,
+        to_rad: f64,
+    ) -> Result<Robot> {
+        let (model, file_tcp) = match model_file {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read model file {}", path.display()))?;
+                DhModel::from_toml_str(&text, &path.display().to_string())?
+            }
+            None => (DhModel::ur(UrModel::from_str(model)?), None),
+        };
+        let (tool0_from_tcp, tcp_name) = match (tcp, file_tcp) {
+            (Some(spec), _) => parse_tcp(spec, to_rad)?,
+            (None, Some(tcp)) => (tcp, "model-file".to_string()),
+            (None, None) => (Pose::identity(), "tool0".to_string()),
+        };
+        Ok(Robot {
+            model,
+            tool0_from_tcp,
+            tcp_name,
+        })
+    }
+
+    /// Six joints from a comma list, in radians, within the model's limits.
+    pub fn joints(&self, text: &str, what: &str, to_rad: f64) -> Result<JointVector> {
+        self.within_limits(
+            JointVector::from(parse_exact::<6>(text, what)?) * to_rad,
+            what,
+        )
+    }
+
+    /// `q` (rad) if every joint is within the model's limits.
+    pub fn within_limits(&self, q: JointVector, what: &str) -> Result<JointVector> {
+        let limits = self.model.limits();
+        if let Some((i, v)) = limits.first_violation(&q) {
+            bail!(
+                "{what}: joint {} = {v:.4} rad is outside its limits [{:.4}, {:.4}] rad",
+                i + 1,
+                limits.position_min_rad[i],
+                limits.position_max_rad[i]
+            );
+        }
+        Ok(q)
+    }
+}
+
+/// The arm, its TCP, the safety cell with the working speed limits, checked.
+#[derive(Clone, Debug)]
+pub struct RobotConfig {
+    /// Model and TCP.
+    pub robot: Robot,
+    /// The safety cell (SPEC §5) at the working joint speed limit.
+    pub safety: Safety,
+    /// The working joint speed limit, rad/s.
+    pub speed_limit_rad_per_s: f64,
+    /// The pen speed limit, m/s.
+    pub tcp_speed_limit_m_per_s: f64,
+    /// Joint angles and R,P,Y in the arguments: the factor to radians.
+    pub to_rad: f64,
+}
+
+impl RobotConfig {
+    /// `--model`/`--model-file`, `--tcp`, `--deg`, `--speed-limit` (at most the model's
+    /// hardware limit), `--tcp-speed-limit`.
+    pub fn new(args: &RobotArgs) -> Result<Self> {
+        let to_rad = to_rad(args.deg);
+        let robot = Robot::resolve(
+            &args.model,
+            args.model_file.as_deref(),
+            Some(&args.tcp),
+            to_rad,
+        )?;
+        let speed = positive(args.speed_limit, "--speed-limit")?;
+        let tcp_speed = positive(args.tcp_speed_limit, "--tcp-speed-limit")?;
+        let hardware = robot.model.limits().speed_max_rad_per_s;
+        if let Some(i) = (0..6).find(|&i| speed > hardware[i] + 1e-12) {
+            bail!(
+                "--speed-limit {speed} rad/s is over joint {}'s hardware limit {:.4} rad/s on the {}",
+                i + 1,
+                hardware[i],
+                robot.model.name()
+            );
+        }
+        let mut safety_config = SafetyConfig::default_for(&robot.model);
+        safety_config.speed_limit_rad_per_s = [speed; 6];
+        Ok(Self {
+            robot,
+            safety: Safety::new(safety_config),
+            speed_limit_rad_per_s: speed,
+            tcp_speed_limit_m_per_s: tcp_speed,
+            to_rad,
+        })
+    }
+
+    /// The step context of the model and TCP.
+    pub fn ctx(&self) -> StepContext<'_> {
+        StepContext {
+            model: &self.robot.model,
+            tool0_from_tcp: &self.robot.tool0_from_tcp,
+            safety: &self.safety,
+        }
+    }
+
+    /// Six joints from a comma list in the argument unit, within the model's limits.
+    pub fn joints(&self, text: &str, what: &str) -> Result<JointVector> {
+        self.robot.joints(text, what, self.to_rad)
+    }
+
+    /// IK's drive options at the working limits (what `paths` estimates with).
+    pub fn ik_options(&self) -> DriveOptions {
+        let mut options = DriveOptions::new(Method::Ik);
+        options.speed_limit_rad_per_s = [self.speed_limit_rad_per_s; 6];
+        options.tcp_speed_limit_m_per_s = self.tcp_speed_limit_m_per_s;
+        options
+    }
+}
+
+/// How a run is controlled and what it writes, checked.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    /// The drive options of every method, in run order.
+    pub methods: Vec<DriveOptions>,
+    /// `urdraw` or `matlab`.
+    pub preset: PresetArg,
+    /// The simulator or a controller.
+    pub target: RobotTarget,
+    /// servoj's filter on a controller.
+    pub servo: ServoSettings,
+    /// `--out DIR`.
+    pub out: Option<PathBuf>,
+    /// Where the report goes: `--report FILE`, or `DIR/report.html` with `--out DIR`.
+    pub report: Option<PathBuf>,
+    /// `--json`.
+    pub json: bool,
+    /// Progress bars wanted (not `--quiet`, not `--json`).
+    pub progress: bool,
+    /// `--dry-run`.
+    pub dry_run: bool,
+    /// `--report` was given with `--dry-run` (nothing to report: say so).
+    pub report_asked: Option<PathBuf>,
+    /// `--realtime`.
+    pub realtime: bool,
+    /// `--power-on`.
+    pub power_on: bool,
+    /// `--use-controller-dh`.
+    pub use_controller_dh: bool,
+    /// `--resume RUN_DIR`.
+    pub resume: Option<PathBuf>,
+}
+
+impl RunConfig {
+    /// Every run option, with the robot's working limits.
+    pub fn new(args: &RunArgs, robot: &RobotConfig) -> Result<Self> {
+        let methods: &[Method] = match args.method {
+            MethodArg::Ik => &[Method::Ik],
+            MethodArg::Rr => &[Method::Rr],
+            MethodArg::Jt => &[Method::Jt],
+            MethodArg::All => &[Method::Ik, Method::Rr, Method::Jt],
+        };
+        if args.max_iterations == 0 {
+            bail!("--max-iterations must be at least 1");
+        }
+        if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&args.servo_lookahead) {
+            bail!(
+                "--servo-lookahead must be within 0.03–0.2 s, got {}",
+                args.servo_lookahead
+            );
+        }
+        if !SERVOJ_GAIN_RANGE.contains(&args.servo_gain) {
+            bail!(
+                "--servo-gain must be within 100–2000, got {}",
+                args.servo_gain
+            );
+        }
+        if !(args.settle.is_finite() && args.settle >= 0.0) {
+            bail!(
+                "--settle must be a non-negative number of seconds, got {}",
+                args.settle
+            );
+        }
+        let eps_v_m = args
+            .eps_v_mm
+            .map(|mm| positive(mm, "--eps-v-mm").map(|v| v * 1e-3))
+            .transpose()?;
+        let eps_w_rad = args
+            .eps_w_deg
+            .map(|deg| positive(deg, "--eps-w-deg").map(f64::to_radians))
+            .transpose()?;
+        let gain_rr = positive(args.gain_rr, "--gain-rr")?;
+        let gain_jt = positive(args.gain_jt, "--gain-jt")?;
+        let det_threshold = positive(args.det_threshold, "--det-threshold")?;
+        let det_margin = positive(args.det_margin, "--det-margin")?;
+        let spacing_m = args
+            .target_spacing_mm
+            .map(|mm| positive(mm, "--target-spacing-mm").map(|v| v * 1e-3))
+            .transpose()?;
+        let methods = methods
+            .iter()
+            .map(|&method| {
+                let mut o = match args.preset {
+                    PresetArg::Urdraw => DriveOptions::new(method),
+                    PresetArg::Matlab => DriveOptions::matlab(method),
+                };
+                o.speed_limit_rad_per_s = [robot.speed_limit_rad_per_s; 6];
+                o.tcp_speed_limit_m_per_s = robot.tcp_speed_limit_m_per_s;
+                if let Some(v) = eps_v_m {
+                    o.controller.eps_v_m = v;
+                }
+                if let Some(w) = eps_w_rad {
+                    o.controller.eps_w_rad = w;
+                }
+                o.controller.gain_rr = gain_rr;
+                o.controller.gain_jt = gain_jt;
+                o.controller.det_threshold = det_threshold;
+                o.det_margin = det_margin;
+                if let Some(s) = args.singularity {
+                    o.controller.singularity = match s {
+                        SingularityArg::Damped => SingularityPolicy::Damped,
+                        SingularityArg::Abort => SingularityPolicy::Abort,
+                    };
+                }
+                o.max_iterations = args.max_iterations;
+                o.settle_secs = args.settle;
+                // Point-to-point legs (the matlab preset) have no targets to space.
+                if let (Some(spacing), Interpolation::Straight { spacing_m }) =
+                    (spacing_m, &mut o.interpolation)
+                {
+                    *spacing_m = spacing;
+                }
+                o
+            })
+            .collect();
+        Ok(Self {
+            methods,
+            preset: args.preset,
+            target: args.robot_target.clone(),
+            servo: ServoSettings {
+                lookahead_time_secs: args.servo_lookahead,
+                gain: args.servo_gain,
+            },
+            out: args.out.clone(),
+            report: if args.dry_run {
+                None
+            } else {
+                args.report
+                    .clone()
+                    .or_else(|| args.out.as_ref().map(|d| d.join("report.html")))
+            },
+            json: args.json,
+            progress: !(args.quiet || args.json),
+            dry_run: args.dry_run,
+            report_asked: args.report.clone().filter(|_| args.dry_run),
+            realtime: args.realtime,
+            power_on: args.power_on,
+            use_controller_dh: args.use_controller_dh,
+            resume: args.resume.clone(),
+        })
+    }
+}

@@ -1,0 +1,429 @@
+//! What to draw, from the arguments: the T between two taught poses, or a drawing source
+//! (spline, picture, SVG, text) placed on a board — as a plan and a start configuration.
+//! The geometry is the libraries' (`task_t`, `plan`, `select`, `urdraw_path`); this module
+//! reads files and arguments into their inputs.
+
+use std::fs;
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use urdraw_control::controller::ControlError;
+use urdraw_control::plan::{self, Placement, Plan, SampledCurve};
+use urdraw_control::select;
+use urdraw_control::task_t;
+use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3, fk};
+use urdraw_path::drawing::{Drawing, FitError, Pipeline};
+use urdraw_path::spline;
+use urdraw_record::{DrawingStats, SplineRecord};
+
+use crate::args::{BoardArgs, DrawTArgs, Source, SplineSource};
+use crate::commands::TaskFailure;
+use crate::config::{RobotConfig, non_negative, parse_exact, parse_numbers, parse_pose, positive};
+
+/// A plan and where the robot starts it.
+pub struct Job {
+    /// `t`, `spline`, `image`, `svg`, `text`.
+    pub task: &'static str,
+    /// The plan.
+    pub plan: Plan,
+    /// Where the robot starts, rad.
+    pub q_start: JointVector,
+    /// The planned strokes on the board (x, y), m, for drawings; `None` for the T.
+    pub strokes_on_board: Option<Vec<Vec<[f64; 2]>>>,
+    /// Drawing statistics (drawings).
+    pub drawing: Option<DrawingStats>,
+    /// The spline's control points and samples.
+    pub spline: Option<SplineRecord>,
+    /// Warnings about the input, printed once the preflight passes (a run that cannot start
+    /// gets its one-line error alone).
+    pub warnings: Vec<String>,
+}
+
+/// The joints for a taught pose `name`: the safe IK solution nearest `near` (or the nearest
+/// of all when none is safe, so that the preflight names the violation).
+fn taught_joints(
+    robot: &RobotConfig,
+    pose: &Pose<Base, Tcp>,
+    near: &JointVector,
+    name: &str,
+    det_threshold: f64,
+) -> Result<JointVector> {
+    select::taught_joints(&robot.ctx(), pose, near, det_threshold).map_err(|e| {
+        let p = pose.translation();
+        let message = match e {
+            ControlError::Unreachable => format!(
+                "waypoint {name}: unreachable taught pose at ({:.4}, {:.4}, {:.4}) m in base",
+                p.x, p.y, p.z
+            ),
+            _ => format!("waypoint {name}: no IK solution within the joint limits"),
+        };
+        TaskFailure(message).into()
+    })
+}
+
+/// The T of SPEC §6 between the taught start and end (joints, poses, a `teach` file, or the
+/// built-in UR5 teaching).
+pub fn t(args: &DrawTArgs, robot: &RobotConfig, det_threshold: f64) -> Result<Job> {
+    let model = &robot.robot.model;
+    let tcp = &robot.robot.tool0_from_tcp;
+    let pen_at = |q: &JointVector| fk::base_from_tcp(model, tcp, q);
+    let default_start = task_t::default_start_joints();
+    let (start_joints, end_joints) = match &args.taught {
+        Some(path) => (
+            Some(robot.robot.within_limits(
+                crate::commands::teach::read_taught(path, "start")?,
+                "--taught start",
+            )?),
+            Some(robot.robot.within_limits(
+                crate::commands::teach::read_taught(path, "end")?,
+                "--taught end",
+            )?),
+        ),
+        None => (
+            args.start_joints
+                .as_deref()
+                .map(|t| robot.joints(t, "--start-joints"))
+                .transpose()?,
+            args.end_joints
+                .as_deref()
+                .map(|t| robot.joints(t, "--end-joints"))
+                .transpose()?,
+        ),
+    };
+    let (q_start, g_start) = match (start_joints, &args.start_pose) {
+        (Some(q), _) => (q, pen_at(&q)),
+        (None, Some(text)) => {
+            let pose = parse_pose(text, "--start-pose", robot.to_rad)?;
+            (
+                taught_joints(robot, &pose, &default_start, "start", det_threshold)?,
+                pose,
+            )
+        }
+        (None, None) => (default_start, pen_at(&default_start)),
+    };
+    let g_end = match (end_joints, &args.end_pose) {
+        (Some(q), _) => pen_at(&q),
+        (None, Some(text)) => {
+            let pose = parse_pose(text, "--end-pose", robot.to_rad)?;
+            taught_joints(robot, &pose, &q_start, "end", det_threshold)?;
+            pose
+        }
+        (None, None) => pen_at(&task_t::default_end_joints()),
+    };
+    let lift_m = positive(args.lift_mm, "--lift-mm")? * 1e-3;
+    let plan = task_t::plan_t(&g_start, &g_end, lift_m)?;
+    // The board is the horizontal plane through the start (SPEC §6): an end taught above or
+    // below it tilts the bar off the board.
+    let off_mm = (g_end.translation().z - g_start.translation().z).abs() * 1e3;
+    let mut warnings = Vec::new();
+    if off_mm > 1.0 {
+        warnings.push(format!(
+            "the end pose is {off_mm:.1} mm {} the start's, whose horizontal plane is the board: the bar will leave the board by that much",
+            if g_end.translation().z > g_start.translation().z {
+                "above"
+            } else {
+                "below"
+            }
+        ));
+    }
+    Ok(Job {
+        task: "t",
+        plan,
+        q_start,
+        strokes_on_board: None,
+        drawing: None,
+        spline: None,
+        warnings,
+    })
+}
+
+fn parse_points(text: &str, what: &str) -> Result<Vec<Vec3>> {
+    text.split(';')
+        .map(|p| Ok(Vec3::from(parse_exact::<3>(p, what)?)))
+        .collect()
+}
+
+fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> Result<Placement> {
+    let model = &robot.robot.model;
+    let tcp = &robot.robot.tool0_from_tcp;
+    let pen_at = |q: &JointVector| fk::base_from_tcp(model, tcp, q).translation();
+    let points: Vec<Vec3> = match (&args.board, &args.board_joints) {
+        (Some(text), _) => parse_points(text, "--board")?,
+        (None, Some(text)) => text
+            .split(';')
+            .map(|q| Ok(pen_at(&robot.joints(q, "--board-joints")?)))
+            .collect::<Result<_>>()?,
+        (None, None) => vec![
+            pen_at(&task_t::default_start_joints()),
+            pen_at(&task_t::default_end_joints()),
+        ],
+    };
+    let board = match points.as_slice() {
+        [o, x] => plan::board_from_points(o, x, None)?,
+        [o, x, y] => plan::board_from_points(o, x, Some(y))?,
+        _ => bail!("--board needs 2 or 3 points, got {}", points.len()),
+    };
+    let pen_rotation = match &args.pen_joints {
+        Some(text) => {
+            let q = robot.joints(text, "--pen-joints")?;
+            *fk::base_from_tcp(model, tcp, &q).rotation()
+        }
+        None => plan::pen_down_rotation(&board),
+    };
+    let pen_up_m = positive(args.pen_up_mm.unwrap_or(default_pen_up_mm), "--pen-up-mm")? * 1e-3;
+    Ok(Placement {
+        board,
+        pen_rotation,
+        pen_up_m,
+    })
+}
+
+/// `--start-joints`, or the safe IK solution for `above` nearest the T's start joints.
+fn start_joints(
+    text: Option<&str>,
+    robot: &RobotConfig,
+    above: &Pose<Base, Tcp>,
+    det_threshold: f64,
+) -> Result<JointVector> {
+    match text {
+        Some(t) => robot.joints(t, "--start-joints"),
+        None => taught_joints(
+            robot,
+            above,
+            &task_t::default_start_joints(),
+            "start",
+            det_threshold,
+        ),
+    }
+}
+
+fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
+    let size = parse_exact::<2>(&args.size_mm, "--size-mm")?;
+    let size_m = [
+        positive(size[0], "--size-mm width")? * 1e-3,
+        positive(size[1], "--size-mm height")? * 1e-3,
+    ];
+    if args.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    Ok(Pipeline {
+        size_m,
+        margin_m: non_negative(args.margin_mm, "--margin-mm")? * 1e-3,
+        flip_y,
+        simplify_m: non_negative(args.simplify_mm, "--simplify-mm")? * 1e-3,
+        merge_gap_m: non_negative(args.merge_mm, "--merge-mm")? * 1e-3,
+        every: args.every,
+        ..Pipeline::default()
+    })
+}
+
+/// A drawing source placed on its board and planned.
+pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Result<Job> {
+    let (strokes_src, board_args, flip_y, default_pen_up_mm, cap_height) = match source {
+        Source::Spline(s) => return spline_job(s, robot, det_threshold),
+        Source::Image(s) => {
+            let gray = urdraw_path::picture::load_gray(&s.file)?;
+            let canny = parse_exact::<2>(&s.canny, "--canny")?;
+            let options = urdraw_path::picture::PictureOptions {
+                threshold: s.threshold,
+                canny_low: canny[0] as f32,
+                canny_high: canny[1] as f32,
+            };
+            let strokes = urdraw_path::picture::strokes(&gray, &options)?;
+            (strokes, &s.board, true, 50.0, None)
+        }
+        Source::Svg(s) => {
+            let tolerance_m = positive(s.tolerance_mm, "--tolerance-mm")? * 1e-3;
+            let pipe = pipeline(&s.board, true)?;
+            let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m)?;
+            (strokes, &s.board, true, 20.0, None)
+        }
+        Source::Text(s) => {
+            let font = urdraw_path::text::Font::load(&s.font)?;
+            let strokes = font.layout(&s.text.replace("\\n", "\n"))?;
+            let height_m = s
+                .height_mm
+                .map(|mm| positive(mm, "--height-mm").map(|v| v * 1e-3))
+                .transpose()?;
+            let cap = match height_m {
+                Some(h) => Some((font.cap_height()?, h)),
+                None => None,
+            };
+            (strokes, &s.board, true, 20.0, cap)
+        }
+    };
+    if strokes_src.is_empty() {
+        bail!("the {} gives nothing to draw", source.task_name());
+    }
+    let placement = placement(board_args, robot, default_pen_up_mm)?;
+    let above_origin = placement.pose_at([0.0, 0.0], placement.pen_up_m);
+    let q_start = start_joints(
+        board_args.start_joints.as_deref(),
+        robot,
+        &above_origin,
+        det_threshold,
+    )?;
+    let model = &robot.robot.model;
+    let start_pose = fk::base_from_tcp(model, &robot.robot.tool0_from_tcp, &q_start);
+    let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
+    let mut pipe = pipeline(board_args, flip_y)?;
+    pipe.origin_m = [start_on_board.x, start_on_board.y];
+    if let Some((cap, height_m)) = cap_height {
+        pipe = pipe.with_cap_height(cap, height_m);
+    }
+    let drawing = pipe
+        .run(&Drawing::new(strokes_src))
+        .map_err(|e| match (e, source) {
+            (FitError::TooLarge { drawing_m, room_m }, Source::Text(t)) => anyhow!(
+                "--height-mm {}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
+                t.height_mm.unwrap_or_default(),
+                drawing_m[0] * 1e3,
+                drawing_m[1] * 1e3,
+                room_m[0] * 1e3,
+                room_m[1] * 1e3
+            ),
+            _ => anyhow!(
+                "the drawing does not fit: --size-mm {} leaves no room inside --margin-mm {}",
+                board_args.size_mm,
+                board_args.margin_mm
+            ),
+        })?;
+    let plan = plan::from_strokes(&placement, &drawing.strokes, &start_pose);
+    let stats = drawing.stats(Some(pipe.origin_m));
+    Ok(Job {
+        task: source.task_name(),
+        plan,
+        q_start,
+        drawing: Some(drawing_stats(&stats)),
+        strokes_on_board: Some(drawing.strokes),
+        spline: None,
+        warnings: Vec::new(),
+    })
+}
+
+fn drawing_stats(s: &urdraw_path::drawing::Stats) -> DrawingStats {
+    DrawingStats {
+        pen_down_length_m: s.pen_down_length,
+        pen_up_length_m: s.pen_up_length,
+        points: s.points,
+        strokes: s.strokes,
+    }
+}
+
+/// The non-blank, non-comment lines of a file, with their 1-based numbers.
+fn read_lines(path: &Path) -> Result<Vec<(usize, String)>> {
+    let text =
+        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim().to_string()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+        .collect())
+}
+
+fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Result<Job> {
+    let model = &robot.robot.model;
+    let tcp = &robot.robot.tool0_from_tcp;
+    let default_down = *fk::base_from_tcp(model, tcp, &task_t::default_start_joints()).rotation();
+    let (control, rotation): (Vec<[f64; 3]>, nalgebra::Rotation3<f64>) =
+        match (&s.points, &s.joints) {
+            (Some(path), _) => {
+                let mut pts = Vec::new();
+                for (line, text) in read_lines(path)? {
+                    let p = parse_numbers(&text, &format!("{}, line {line}", path.display()))?;
+                    let p: [f64; 3] = p.as_slice().try_into().map_err(|_| {
+                        anyhow!(
+                            "{}, line {line}: needs X,Y,Z (3 numbers), got {}",
+                            path.display(),
+                            p.len()
+                        )
+                    })?;
+                    pts.push(p);
+                }
+                (pts, default_down)
+            }
+            (None, Some(path)) => {
+                let mut pts = Vec::new();
+                let mut last = default_down;
+                for (line, text) in read_lines(path)? {
+                    let q = robot.joints(&text, &format!("{}, line {line}", path.display()))?;
+                    let pose = fk::base_from_tcp(model, tcp, &q);
+                    pts.push(pose.translation().into());
+                    last = *pose.rotation();
+                }
+                // SPEC §7: the orientation of the last taught point.
+                (pts, last)
+            }
+            (None, None) => bail!("spline needs --points FILE or --joints FILE"),
+        };
+    // SPEC §7's spline is a 3-D curve through the taught points; on a flat board that means
+    // they should lie in one horizontal plane. Say so when they do not.
+    let mut warnings = Vec::new();
+    if let Some(first) = control.first() {
+        let off_mm = control
+            .iter()
+            .map(|p| (p[2] - first[2]).abs())
+            .fold(0.0, f64::max)
+            * 1e3;
+        if off_mm > 1.0 {
+            warnings.push(format!(
+                "the taught points are up to {off_mm:.1} mm above or below the first one; the spline follows them in 3-D, so on a flat board the pen would lift off or press in"
+            ));
+        }
+    }
+    let curve: Box<dyn spline::Curve> = if s.through {
+        Box::new(spline::interpolating(&control)?)
+    } else {
+        Box::new(spline::bspline_clamped(&control)?)
+    };
+    let count = match s.spacing {
+        Some(mm) => {
+            let length = spline::arc_length(curve.as_ref(), 0.0, 1.0);
+            ((length / (positive(mm, "--spacing")? * 1e-3)).round() as usize + 1).max(2)
+        }
+        None => {
+            if s.samples < 2 {
+                bail!("--samples must be at least 2, got {}", s.samples);
+            }
+            s.samples
+        }
+    };
+    let samples_m = spline::sample_by_arc_length(curve.as_ref(), count);
+    let samples: Vec<Vec3> = samples_m.iter().map(|p| Vec3::from(*p)).collect();
+    let curve = SampledCurve {
+        samples: &samples,
+        rotation,
+        lift_m: positive(s.pen_up_mm, "--pen-up-mm")? * 1e-3,
+    };
+    let above_first = curve
+        .above_first()
+        .ok_or_else(|| anyhow!("the spline gives nothing to draw"))?;
+    let q_start = start_joints(
+        s.start_joints.as_deref(),
+        robot,
+        &above_first,
+        det_threshold,
+    )?;
+    let start_pose = fk::base_from_tcp(model, tcp, &q_start);
+    let on_board = curve.on_board();
+    let stats = Drawing::new(vec![on_board.clone()]).stats(None);
+    Ok(Job {
+        task: "spline",
+        plan: curve.plan(&start_pose),
+        q_start,
+        strokes_on_board: Some(vec![on_board]),
+        drawing: Some(drawing_stats(&stats)),
+        spline: Some(SplineRecord {
+            control_points: control,
+            kind: if s.through {
+                "interpolating"
+            } else {
+                "bspline"
+            }
+            .into(),
+            samples_m,
+        }),
+        warnings,
+    })
+}

@@ -1,0 +1,215 @@
+//! What the CLI prints and the files it writes besides the run record: the waypoint and
+//! drawing tables, the totals, `drawing.svg`, progress bars.
+
+use urdraw_control::controller::Method;
+use urdraw_control::driver::{Event, EventSink, RunReport, RunStatus, WaypointReport};
+use urdraw_control::plan::Plan;
+use urdraw_record::RunLog;
+use urdraw_report::svg as svg_out;
+
+/// One method's outcome as printed: its report and how many ink polylines it left.
+pub struct Printed<'a> {
+    /// The driver's report.
+    pub report: &'a RunReport,
+    /// Ink polylines.
+    pub ink_strokes: usize,
+}
+
+/// The waypoint tables of the T: errors, then iterations and time, per method.
+pub fn print_t_tables(reports: &[Printed<'_>], plan: &Plan) {
+    print_waypoint_table(reports, plan, ["d_SO3", "d_R3 m"], |wr| match wr {
+        Some(wr) if wr.reached => format!(" {:>11.2e} {:>11.2e}", wr.d_so3, wr.d_r3_m),
+        Some(_) => format!(" {:>11} {:>11}", "failed", ""),
+        None => format!(" {:>11} {:>11}", "-", "-"),
+    });
+    print_waypoint_table(reports, plan, ["iter", "time s"], |wr| match wr {
+        Some(wr) => format!(" {:>11} {:>11.3}", wr.iterations, wr.time_secs),
+        None => format!(" {:>11} {:>11}", "-", "-"),
+    });
+}
+
+/// One row per waypoint, two columns per method (`columns`, each prefixed with the method).
+fn print_waypoint_table(
+    reports: &[Printed<'_>],
+    plan: &Plan,
+    columns: [&str; 2],
+    cells: impl Fn(Option<&WaypointReport>) -> String,
+) {
+    let mut header = format!("{:<16}", "waypoint");
+    for p in reports {
+        let m = p.report.method.name().to_uppercase();
+        header.push_str(&format!(
+            " {:>11} {:>11}",
+            format!("{m} {}", columns[0]),
+            format!("{m} {}", columns[1])
+        ));
+    }
+    println!("{header}");
+    for (i, w) in plan.waypoints.iter().enumerate() {
+        let mut row = format!("{:<16}", w.name);
+        for p in reports {
+            row.push_str(&cells(p.report.waypoints.get(i)));
+        }
+        println!("{row}");
+    }
+    println!();
+}
+
+/// One row per method for a drawing: waypoints reached, largest errors, deviation, effort.
+pub fn print_drawing_table(reports: &[Printed<'_>], plan: &Plan) {
+    println!(
+        "{:<6} {:>10} {:>11} {:>11} {:>11} {:>10} {:>10}",
+        "method", "reached", "max d_SO3", "max d_R3 m", "dev mm", "iter", "time s"
+    );
+    for p in reports {
+        let r = p.report;
+        let reached = r.waypoints.iter().filter(|w| w.reached).count();
+        let max_so3 = r.waypoints.iter().map(|w| w.d_so3).fold(0.0, f64::max);
+        let max_r3 = r.waypoints.iter().map(|w| w.d_r3_m).fold(0.0, f64::max);
+        println!(
+            "{:<6} {:>10} {:>11.2e} {:>11.2e} {:>11.4} {:>10} {:>10.3}",
+            r.method.name().to_uppercase(),
+            format!("{reached}/{}", plan.waypoints.len()),
+            max_so3,
+            max_r3,
+            r.max_stroke_deviation_m * 1e3,
+            r.iterations,
+            r.duration_secs
+        );
+    }
+    println!();
+}
+
+/// "1 ink stroke", "2 ink strokes".
+fn counted(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+/// One line of totals per method, and its notes.
+pub fn print_totals(reports: &[Printed<'_>]) {
+    for p in reports {
+        let r = p.report;
+        let status = match &r.status {
+            RunStatus::Ok => "ok".to_string(),
+            RunStatus::Failed(m) => format!("FAILED: {m}"),
+        };
+        println!(
+            "{}: {status}; max stroke deviation {:.4} mm; drawing time {:.3} s; {}; min |det J_b| {:.3e}; {}; {}",
+            r.method.name().to_uppercase(),
+            r.max_stroke_deviation_m * 1e3,
+            r.duration_secs,
+            counted(r.iterations, "iteration"),
+            r.min_abs_det_jb,
+            counted(p.ink_strokes, "ink stroke"),
+            counted(r.safety_violations.len(), "safety violation")
+        );
+        for m in &r.messages {
+            println!("  note: {m}");
+        }
+    }
+}
+
+/// Board millimetres of board metres.
+fn mm(lines: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
+    lines
+        .iter()
+        .map(|s| s.iter().map(|p| [p[0] * 1e3, p[1] * 1e3]).collect())
+        .collect()
+}
+
+/// `drawing.svg`: the planned legs on the board (mm), strokes solid, travel dashed, and the
+/// ink (board m).
+pub fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
+    let points: Vec<([f64; 2], bool)> = plan
+        .waypoints
+        .iter()
+        .map(|w| {
+            let b = plan.board.to_board(&w.base_from_tcp.origin()).coords;
+            ([b.x * 1e3, b.y * 1e3], w.on_board)
+        })
+        .collect();
+    let (strokes, travel) = svg_out::planned_layers(&points);
+    svg_out::document(
+        "urdraw: ink on the board (board mm, y up)",
+        &[
+            svg_out::Layer::planned(&strokes),
+            svg_out::Layer::travel(&travel),
+            svg_out::Layer::ink(&mm(ink)),
+        ],
+    )
+}
+
+/// `paths --svg`: the planned strokes (board m) and the pen-up moves between them, dashed.
+pub fn paths_svg(strokes_on_board: &[Vec<[f64; 2]>]) -> String {
+    let strokes = mm(strokes_on_board);
+    let mut travel = Vec::new();
+    for w in strokes.windows(2) {
+        if let (Some(a), Some(b)) = (w[0].last(), w[1].first()) {
+            travel.push(vec![*a, *b]);
+        }
+    }
+    svg_out::document(
+        "urdraw paths: planned strokes (board mm, y up), pen-up moves dashed",
+        &[
+            svg_out::Layer::planned(&strokes),
+            svg_out::Layer::travel(&travel),
+        ],
+    )
+}
+
+/// A run's events to its log, moving a progress bar on the way.
+pub struct RunSink {
+    /// The run record's writer.
+    pub log: RunLog,
+    progress: Option<indicatif::ProgressBar>,
+}
+
+impl RunSink {
+    /// A sink writing to `log`, with a progress bar over `waypoints` on a terminal when
+    /// `progress`.
+    pub fn new(log: RunLog, progress: bool, method: Method, waypoints: usize) -> Self {
+        Self {
+            log,
+            progress: progress.then(|| progress_bar(method, waypoints)).flatten(),
+        }
+    }
+
+    /// Clears the bar; returns the log.
+    pub fn finish(self) -> RunLog {
+        if let Some(bar) = &self.progress {
+            bar.finish_and_clear();
+        }
+        self.log
+    }
+}
+
+impl EventSink for RunSink {
+    fn event(&mut self, event: &Event<'_>) {
+        if let (Some(bar), Event::Waypoint { report, .. }) = (&self.progress, event) {
+            bar.inc(1);
+            bar.set_message(report.name.clone());
+        }
+        self.log.event(event);
+    }
+}
+
+/// A progress bar on stderr, only on a terminal.
+fn progress_bar(method: Method, waypoints: usize) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(waypoints as u64);
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix:>3} [{bar:40}] {pos}/{len} waypoints, {elapsed} elapsed, {eta} left: {msg}",
+    )
+    .map(|s| s.progress_chars("=> "))
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.set_prefix(method.name().to_uppercase());
+    Some(bar)
+}

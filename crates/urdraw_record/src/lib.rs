@@ -1,0 +1,233 @@
+//! The run record: what `urdraw draw … --out DIR` writes, as types.
+//!
+//! # Overview
+//!
+//! A run directory holds `summary.json` ([`Summary`]) and, per method, `METHOD/run.jsonl`
+//! (one [`RunEvent`] per line) and `METHOD/drawing.svg`. The CLI writes the summary through
+//! [`write_summary`] and the events through [`RunLog`], an
+//! [`urdraw_control::driver::EventSink`]; the report, `--resume` and the tests read them
+//! through [`load`] and [`read_events`]. So the files have one owner: a misspelt key is a
+//! compile error here, and a file that does not match (a missing section, a joint vector of
+//! five numbers, an unknown key) is a [`RecordError`] naming the file and line, not a report
+//! with a panel missing.
+//!
+//! The formats on disk are exactly those written before these types existed (keys in
+//! alphabetical order, serde_json's round-trip floats), so old run directories load and
+//! report identically; `tests/fixtures` holds two, with the reports rendered from them then.
+//!
+//! # Example
+//!
+//! ```
+//! use urdraw_control::{controller::{Method, StepContext}, driver, safety, task_t};
+//! use urdraw_kin::{DhModel, fk, model::tool0_from_pen};
+//! use urdraw_record::{RunLog, RunEvent};
+//! use urdraw_robot::sim::{SimConfig, SimRobot};
+//!
+//! let model = DhModel::ur5();
+//! let pen = tool0_from_pen();
+//! let q0 = task_t::default_start_joints();
+//! let start = fk::base_from_tcp(&model, &pen, &q0);
+//! let end = fk::base_from_tcp(&model, &pen, &task_t::default_end_joints());
+//! let plan = task_t::plan_t(&start, &end, 0.02)?;
+//! let safety = safety::Safety::new(safety::SafetyConfig::default_for(&model));
+//! let ctx = StepContext { model: &model, tool0_from_tcp: &pen, safety: &safety };
+//! let mut robot = SimRobot::new(model.clone(), pen, q0, SimConfig::default())?;
+//! let mut log = RunLog::in_memory();
+//! driver::run(&mut robot, &ctx, &plan, &driver::DriveOptions::new(Method::Ik), &mut log);
+//! let events = log.finish()?;
+//! let reached = events.iter().filter(|e| matches!(e, RunEvent::Waypoint { .. })).count();
+//! assert_eq!(reached, 6);
+//! // One line of run.jsonl, as it is written:
+//! let line = serde_json::to_string(&events[0])?;
+//! assert!(line.starts_with(r#"{"event":"state","q":[2.7498,"#));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! ## Optional cargo features
+//!
+//! None.
+//!
+//! ## Limitations
+//!
+//! - [`load`] reads every event into memory.
+
+mod event;
+mod summary;
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+
+pub use event::{RunEvent, RunLog};
+pub use summary::{
+    DrawingStats, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName, SafetyRecord,
+    Setup, SplineRecord, Summary, WaypointRecord, joints,
+};
+
+/// A record that cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file is not what a run writes.
+    #[error("{}{}: {message}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// The line (1-based), where known.
+        line: Option<usize>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value that parses but is not usable (a D-H table with a NaN, a matrix that is not a
+    /// rigid transform).
+    #[error("summary.json: {field}: {message}")]
+    Invalid {
+        /// Which field.
+        field: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl RecordError {
+    fn io(path: &Path, source: std::io::Error) -> Self {
+        RecordError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    fn invalid(field: &'static str, e: impl std::fmt::Display) -> Self {
+        RecordError::Invalid {
+            field,
+            message: e.to_string(),
+        }
+    }
+}
+
+/// One method's events.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodLog {
+    /// `ik`, `rr` or `jt`.
+    pub method: String,
+    /// Its `run.jsonl`, in order.
+    pub events: Vec<RunEvent>,
+}
+
+/// A whole run directory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Run {
+    /// `summary.json`.
+    pub summary: Summary,
+    /// Every run's events, in the summary's run order.
+    pub methods: Vec<MethodLog>,
+}
+
+/// `DIR/summary.json`.
+pub fn summary_path(dir: &Path) -> PathBuf {
+    dir.join("summary.json")
+}
+
+/// `DIR/METHOD/run.jsonl`.
+pub fn events_path(dir: &Path, method: &str) -> PathBuf {
+    dir.join(method).join("run.jsonl")
+}
+
+/// Reads `DIR/summary.json`.
+pub fn read_summary(dir: &Path) -> Result<Summary, RecordError> {
+    let path = summary_path(dir);
+    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| RecordError::Format {
+        path,
+        line: Some(e.line()),
+        message: e.to_string(),
+    })
+}
+
+/// Writes `DIR/summary.json` (pretty-printed, a newline at the end).
+pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), RecordError> {
+    let path = summary_path(dir);
+    std::fs::write(&path, format!("{}\n", to_pretty_json(summary)))
+        .map_err(|e| RecordError::io(&path, e))
+}
+
+/// The summary as `summary.json` holds it (and `--json` prints it), without the final
+/// newline.
+pub fn to_pretty_json(summary: &Summary) -> String {
+    // A struct of plain fields always serializes.
+    serde_json::to_string_pretty(summary).unwrap_or_default()
+}
+
+/// Reads a `run.jsonl`: every line one event. A last line cut short (no newline, not JSON:
+/// the run was killed while writing it) is left out; any other bad line is an error.
+pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
+    let file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
+    let mut reader = std::io::BufReader::new(file);
+    let mut events = Vec::new();
+    let mut line = String::new();
+    for number in 1.. {
+        line.clear();
+        let n = reader
+            .read_line(&mut line)
+            .map_err(|e| RecordError::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        let complete = line.ends_with('\n');
+        match serde_json::from_str(line.trim_end_matches('\n')) {
+            Ok(event) => events.push(event),
+            Err(_) if !complete => break,
+            Err(e) => {
+                return Err(RecordError::Format {
+                    path: path.to_path_buf(),
+                    line: Some(number),
+                    message: e.to_string(),
+                });
+            }
+        }
+    }
+    Ok(events)
+}
+
+/// Reads a run directory written by `urdraw draw … --out DIR`: the summary and every run's
+/// events.
+pub fn load(dir: &Path) -> Result<Run, RecordError> {
+    let summary = read_summary(dir)?;
+    let methods = summary
+        .runs
+        .iter()
+        .map(|run| {
+            Ok(MethodLog {
+                method: run.method.clone(),
+                events: read_events(&events_path(dir, &run.method))?,
+            })
+        })
+        .collect::<Result<_, RecordError>>()?;
+    Ok(Run { summary, methods })
+}
+
+/// The names of the waypoints reached in `events`, in order.
+pub fn reached_waypoints(events: &[RunEvent]) -> Vec<&str> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            RunEvent::Waypoint { name, .. } => Some(name.as_str()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The joints of the last recorded state in `events`, rad.
+pub fn last_state(events: &[RunEvent]) -> Option<[f64; 6]> {
+    events.iter().rev().find_map(|e| match e {
+        RunEvent::State { q, .. } => Some(*q),
+        _ => None,
+    })
+}
