@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
 mod draw;
 mod drawings;
+mod issue_011;
 mod kin;
 mod report;
 mod sim_server;

@@ -14,6 +14,9 @@ use urdraw_ur_client::client::RtdeClient;
 use crate::draw::read_jsonl;
 use crate::kin::urdraw;
 
+/// The T's default start joints (inside the default safety cell).
+pub const T_START: &str = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
+
 fn python() -> PathBuf {
     let venv = std::env::var("URDRAW_UR_PYTHON")
         .map(PathBuf::from)
@@ -28,43 +31,102 @@ fn python() -> PathBuf {
     venv
 }
 
-struct Server(Child);
+/// A running `urdraw sim-server`, killed when dropped.
+pub struct Server {
+    /// The process.
+    pub child: Child,
+    /// The loopback address it listens on.
+    pub host: String,
+}
 
 impl Drop for Server {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 }
 
-fn start(host: &str, extra: &[&str]) -> Server {
-    start_at(host, "0.1,-1.2,1.3,-1.6,-1.57,0.2", extra)
+/// A loopback address for a sim-server (the UR ports on 127.0.0.1 may be taken by another
+/// program): 127.A.B.C from the process id, a counter and the clock.
+fn loopback_host() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let pid = std::process::id();
+    format!(
+        "127.{}.{}.{}",
+        20 + pid % 200,
+        (n + nanos / 1000) % 250,
+        1 + (nanos % 250)
+    )
 }
 
-fn start_at(host: &str, joints: &str, extra: &[&str]) -> Server {
-    let child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+/// Starts `urdraw sim-server` on `host`; `Err` when it cannot listen there (it exits).
+fn start_on(host: &str, joints: &str, extra: &[&str]) -> Result<Server, String> {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
         .args(["sim-server", "--host", host, "--initial-joints", joints])
         .args(extra)
         .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until RTDE accepts connections (bounded).
-    let addr: std::net::SocketAddr = format!("{host}:30004").parse().unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(100)).is_err() {
-        assert!(
-            Instant::now() < deadline,
-            "sim-server on {host} did not start"
-        );
-        std::thread::sleep(Duration::from_millis(50));
+    // It says where it listens once every port is bound; it exits when one is taken.
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut listening = 0;
+        for line in std::io::BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            if line.contains("listening on") {
+                listening += 1;
+                if listening == 5 {
+                    let _ = tx.send(());
+                }
+            }
+        }
+    });
+    let server = Server {
+        child,
+        host: host.to_string(),
+    };
+    match rx.recv_timeout(Duration::from_secs(10)) {
+        Ok(()) => Ok(server),
+        Err(_) => {
+            let mut server = server;
+            let _ = server.child.kill();
+            let mut stderr = String::new();
+            if let Some(e) = server.child.stderr.as_mut() {
+                let _ = std::io::Read::read_to_string(e, &mut stderr);
+            }
+            Err(format!("sim-server on {host} did not start: {stderr}"))
+        }
     }
-    Server(child)
+}
+
+/// Starts `urdraw sim-server` at `joints` on a loopback address whose UR ports are free.
+pub fn start_at(joints: &str, extra: &[&str]) -> Server {
+    let mut last = String::new();
+    for _ in 0..20 {
+        match start_on(&loopback_host(), joints, extra) {
+            Ok(server) => return server,
+            Err(e) => last = e,
+        }
+    }
+    panic!("no free loopback address for a sim-server in 20 tries: {last}")
+}
+
+/// [`start_at`] the default test joints.
+fn start(extra: &[&str]) -> Server {
+    start_at("0.1,-1.2,1.3,-1.6,-1.57,0.2", extra)
 }
 
 /// `urdraw draw t` on the controller at `host`, powering it on, with `method`, into `out`.
-fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
+pub fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_urdraw"));
     command.args([
         "draw",
@@ -94,8 +156,8 @@ fn run_clients(host: &str) -> Value {
 
 #[test]
 fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
-    let host = "127.0.0.5";
-    let _server = start(host, &[]);
+    let server = start(&[]);
+    let host = server.host.as_str();
     let v = run_clients(host);
     let q: Vec<f64> = v["q"]
         .as_array()
@@ -155,8 +217,8 @@ fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
 
 #[test]
 fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
-    let host = "127.0.0.6";
-    let _server = start(host, &["--cb3", "--controller-version", "3.15.7"]);
+    let server = start(&["--cb3", "--controller-version", "3.15.7"]);
+    let host = server.host.as_str();
     let v = run_clients(host);
     // ur_rtde asks a 3.x controller for 125 Hz and its 57-variable recipe.
     let rate = v["distinct_per_s"].as_u64().unwrap();
@@ -167,10 +229,10 @@ fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
 #[test]
 fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
     // Inside the default safety cell: the T's start joints, and a target near them.
-    let host = "127.0.0.8";
     let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
     let target = [2.8, -1.1, 1.65, 1.0, 1.5708, -1.9];
-    let _server = start_at(host, start, &[]);
+    let server = start_at(start, &[]);
+    let host = server.host.as_str();
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ur_urx.py");
     let target_arg: Vec<String> = target.iter().map(|v| v.to_string()).collect();
     let out = Command::new(python())
@@ -209,8 +271,8 @@ fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
 
 #[test]
 fn draw_t_over_the_network_with_each_method() {
-    let host = "127.0.0.13";
-    let _server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let server = start_at(T_START, &[]);
+    let host = server.host.as_str();
     let robot = format!("ur://{host}");
     // Without --power-on urdraw never powers a robot on.
     let out = urdraw(&["draw", "t", "--robot", &robot, "--method", "ik"]);
@@ -316,8 +378,9 @@ fn draw_t_over_the_network_with_each_method() {
 
 #[test]
 fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
-    let host = "127.0.0.14";
-    let mut server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let mut server = start_at(T_START, &[]);
+    let host = server.host.clone();
+    let host = host.as_str();
     let dir = std::env::temp_dir().join(format!("urdraw-kill-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut child = draw_t_over(host, "rr", &dir)
@@ -327,7 +390,7 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
         .unwrap();
     // RR draws the bar for about 2 s: kill the controller during it.
     std::thread::sleep(Duration::from_millis(1500));
-    let _ = server.0.kill();
+    let _ = server.child.kill();
     let killed = Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
@@ -403,9 +466,9 @@ fn teach_records_points_in_the_simulator_and_through_free_drive() {
     let s: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(s["start_joints"][0], 2.7498);
     // A controller: free-drive, Enter twice through a pseudo-terminal, the server's joints.
-    let host = "127.0.0.16";
     let joints = "2.7,-1.1,1.6,1.0,1.5708,-1.9";
-    let _server = start_at(host, joints, &[]);
+    let server = start_at(joints, &[]);
+    let host = server.host.as_str();
     let file = dir.join("robot.toml");
     let command = format!(
         "{} teach --robot ur://{host} --power-on --points start,end --out {}",
@@ -461,13 +524,12 @@ fn ink_strokes(dir: &std::path::Path, method: &str) -> Vec<Vec<[f64; 2]>> {
 
 #[test]
 fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
-    let host = "127.0.0.17";
-    let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
-    let mut server = start_at(host, start, &[]);
+    let mut server = start_at(T_START, &[]);
+    let first_host = server.host.clone();
     let base = std::env::temp_dir().join(format!("urdraw-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let (first, second) = (base.join("first"), base.join("second"));
-    let mut child = draw_t_over(host, "rr", &first)
+    let mut child = draw_t_over(&first_host, "rr", &first)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -486,8 +548,8 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(300));
-    let _ = server.0.kill();
-    let _ = server.0.wait();
+    let _ = server.child.kill();
+    let _ = server.child.wait();
     assert!(!child.wait().unwrap().success());
     // The robot stays where it stopped: restart the controller there.
     let events = read_jsonl(&log);
@@ -498,7 +560,8 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
         .iter()
         .map(|v| v.as_f64().unwrap().to_string())
         .collect();
-    let _server = start_at(host, &q.join(","), &[]);
+    let server = start_at(&q.join(","), &[]);
+    let host = server.host.as_str();
     // Resuming every method at once is refused, naming the one that did not finish; nothing
     // moves.
     let out = draw_t_over(host, "all", &second)
@@ -565,8 +628,8 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
 
 #[test]
 fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
-    let host = "127.0.0.18";
-    let _server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let server = start_at(T_START, &[]);
+    let host = server.host.as_str();
     let robot = format!("ur://{host}");
     let run = |args: &[&str]| -> Value {
         let mut all = vec!["draw"];
@@ -637,12 +700,8 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
     // The controller's own safety box is stricter than urdraw's cell: the wrist crosses its
     // x_min face part-way along the bar (at about table x = -0.44 m), so the controller
     // protective-stops mid-stroke while urdraw's own checks still pass.
-    let host = "127.0.0.20";
-    let _server = start_at(
-        host,
-        "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626",
-        &["--safety-box=-0.42,-0.2,0,0.14,0.8,1.0"],
-    );
+    let server = start_at(T_START, &["--safety-box=-0.42,-0.2,0,0.14,0.8,1.0"]);
+    let host = server.host.as_str();
     let dir = std::env::temp_dir().join(format!("urdraw-pstop-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = draw_t_over(host, "ik", &dir).output().unwrap();
@@ -677,8 +736,9 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
 
 #[test]
 fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
-    let host = "127.0.0.23";
-    let mut server = start_at(host, "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626", &[]);
+    let mut server = start_at(T_START, &[]);
+    let host = server.host.clone();
+    let host = host.as_str();
     let dir = std::env::temp_dir().join(format!("urdraw-estop-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let child = draw_t_over(host, "rr", &dir)
@@ -688,7 +748,7 @@ fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
         .unwrap();
     // RR draws the bar for about 2 s: press the button (the sim-server's console) during it.
     std::thread::sleep(Duration::from_millis(1500));
-    let console = server.0.stdin.as_mut().unwrap();
+    let console = server.child.stdin.as_mut().unwrap();
     std::io::Write::write_all(console, b"estop\n").unwrap();
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -717,7 +777,7 @@ fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
     assert!(stderr.contains("emergency stop"), "{stderr}");
     assert!(started.elapsed() < Duration::from_secs(3), "{stderr}");
     assert!(!again.join("ik").join("run.jsonl").exists(), "nothing ran");
-    let console = server.0.stdin.as_mut().unwrap();
+    let console = server.child.stdin.as_mut().unwrap();
     std::io::Write::write_all(console, b"release\n").unwrap();
     let deadline = Instant::now() + Duration::from_secs(5);
     let stderr = loop {
@@ -749,7 +809,7 @@ fn sim_server_rejects_an_inverted_safety_box() {
         .args([
             "sim-server",
             "--host",
-            "127.0.0.21",
+            "127.0.0.1",
             "--safety-box=0.1,-0.2,0,-0.1,0.8,1.0",
         ])
         .output()
