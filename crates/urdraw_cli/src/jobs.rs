@@ -7,9 +7,9 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
+use urdraw_control::controller;
 use urdraw_control::controller::ControlError;
 use urdraw_control::plan::{self, Placement, Plan, SampledCurve};
-use urdraw_control::select;
 use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3, fk};
 use urdraw_path::drawing::{Drawing, FitError, Pipeline};
@@ -17,8 +17,8 @@ use urdraw_path::spline;
 use urdraw_record::{DrawingStats, SplineRecord};
 
 use crate::args::{BoardArgs, DrawTArgs, Source, SplineSource};
-use crate::commands::TaskFailure;
 use crate::config::{RobotConfig, non_negative, parse_exact, parse_numbers, parse_pose, positive};
+use crate::error::TaskFailure;
 
 /// A plan and where the robot starts it.
 pub struct Job {
@@ -48,7 +48,7 @@ fn taught_joints(
     name: &str,
     det_threshold: f64,
 ) -> Result<JointVector> {
-    select::taught_joints(&robot.ctx(), pose, near, det_threshold).map_err(|e| {
+    controller::taught_joints(&robot.ctx(), pose, near, det_threshold).map_err(|e| {
         let p = pose.translation();
         let message = match e {
             ControlError::Unreachable => format!(
@@ -70,14 +70,16 @@ pub fn t(args: &DrawTArgs, robot: &RobotConfig, det_threshold: f64) -> Result<Jo
     let default_start = task_t::default_start_joints();
     let (start_joints, end_joints) = match &args.taught {
         Some(path) => (
-            Some(robot.robot.within_limits(
-                crate::commands::teach::read_taught(path, "start")?,
-                "--taught start",
-            )?),
-            Some(robot.robot.within_limits(
-                crate::commands::teach::read_taught(path, "end")?,
-                "--taught end",
-            )?),
+            Some(
+                robot
+                    .robot
+                    .within_limits(crate::taught::read_taught(path, "start")?, "--taught start")?,
+            ),
+            Some(
+                robot
+                    .robot
+                    .within_limits(crate::taught::read_taught(path, "end")?, "--taught end")?,
+            ),
         ),
         None => (
             args.start_joints

@@ -5,8 +5,10 @@
 mod args;
 mod commands;
 mod config;
+mod error;
 mod jobs;
 mod output;
+mod taught;
 
 use std::process::ExitCode;
 
@@ -100,7 +102,7 @@ fn main() -> ExitCode {
             }
             let message = message.replace('\n', " ");
             eprintln!("urdraw: error: {message}");
-            if e.downcast_ref::<commands::TaskFailure>().is_some() {
+            if e.downcast_ref::<error::TaskFailure>().is_some() {
                 ExitCode::from(1)
             } else {
                 ExitCode::from(2)

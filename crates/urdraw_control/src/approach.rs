@@ -1,6 +1,6 @@
 //! Bringing the robot to a start configuration without dragging the pen over the board: lift
 //! [`LIFT_M`] along the board's normal, travel above the start, lower onto it — three joint
-//! moves, each through [`crate::select::nearest_safe`] and the safety gate. A robot that stands
+//! moves, each through [`crate::controller::nearest_safe`] and the safety gate. A robot that stands
 //! at the start already does not move.
 
 use urdraw_kin::{JointVector, fk};
@@ -50,7 +50,7 @@ pub fn moves(
     let above = |q: &JointVector| -> Result<JointVector, ApproachError> {
         let pen = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
         let up = lifted(board, &pen, LIFT_M);
-        crate::select::nearest_safe(ctx, &up, q, options.controller.det_threshold)
+        crate::controller::nearest_safe(ctx, &up, q, options.controller.det_threshold)
             .map(|(q, _)| q)
             .map_err(ApproachError::NoSafeConfigurationAbove)
     };

@@ -6,9 +6,8 @@
 //!   speed limits (SPEC §5); checks accumulate [`safety::Violation`]s naming body, face and
 //!   distance; moves are checked along their path.
 //! - [`controller`]: IK, resolved-rate (RR) and Jacobian-transpose (JT) as pure step
-//!   functions (SPEC §3, §4).
-//! - [`select`]: IK, then the nearest safe solution (SPEC §3), for the IK controller, taught
-//!   poses and the approach to a start.
+//!   functions (SPEC §3, §4), and IK's "nearest safe solution"
+//!   ([`controller::nearest_safe`]), which taught poses and the approach to a start use too.
 //! - [`plan`]: waypoints on and above a board, the straight-line targets between them (lift
 //!   first, lower last), plans for strokes on a board and for a curve sampled in 3-D.
 //! - [`driver`]: [`driver::run`] drives a [`urdraw_robot::RobotBackend`] through a plan with
@@ -61,6 +60,5 @@ pub mod driver;
 pub mod plan;
 pub mod resume;
 pub mod safety;
-pub mod select;
 pub mod session;
 pub mod task_t;

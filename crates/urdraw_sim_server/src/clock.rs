@@ -10,7 +10,7 @@
 //!    used it (at most [`PROGRAM_BUDGET`]);
 //! 3. a snapshot of the state is published, and every RTDE stream gets the packages of the
 //!    ticks its frequency selects — every one of them, in order. The loop writes output-only
-//!    streams itself, right after the tick ([`Sink`]); a connection that also takes inputs
+//!    streams itself, right after the tick (its `Sink`); a connection that also takes inputs
 //!    writes its own from the published snapshots.
 //!
 //! Controller time is the tick count, as on a controller, not the host's clock. The host is
@@ -25,12 +25,12 @@
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Write};
 use std::net::TcpStream;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::controller::ControllerState;
-use crate::server::{Output, Shared, lock, send};
+use crate::controller::{ControllerState, Output};
+use crate::util::{lock, send};
 use urdraw_ur::rtde::Package;
 
 /// How long the loop waits for the program to finish its slice of a tick before it goes on
@@ -316,14 +316,12 @@ impl Clock {
     }
 }
 
-/// The control loop: runs until the server stops.
-pub(crate) fn run(shared: Arc<Shared>) {
-    let period = shared.config.period_secs();
-    let clock = &shared.clock;
-    let mut tick = lock(&shared.state).ticks;
+/// The control loop, every `period` s of `state`'s controller time: runs until `stop`.
+pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBool, period: f64) {
+    let mut tick = lock(state).ticks;
     // Tick `base + k` is due at `origin + k·period`.
     let (mut origin, mut base) = (Instant::now(), tick);
-    while !shared.stop.load(Ordering::Relaxed) {
+    while !stop.load(Ordering::Relaxed) {
         tick += 1;
         let due = origin + Duration::from_secs_f64(period * (tick - base) as f64);
         let now = Instant::now();
@@ -342,13 +340,13 @@ pub(crate) fn run(shared: Arc<Shared>) {
         }
         {
             // The arm is still unless the program moves it in this tick's slice.
-            let mut s = lock(&shared.state);
+            let mut s = lock(state);
             s.ticks = tick;
             s.qd = urdraw_kin::JointVector::zeros();
         }
         clock.begin(tick);
         clock.wait_for_program(tick);
-        let snapshot = lock(&shared.state).clone();
+        let snapshot = lock(state).clone();
         clock.publish(tick, snapshot);
     }
 }
@@ -362,8 +360,8 @@ mod tests {
     use urdraw_kin::{DhModel, JointVector};
 
     use super::Sink;
+    use crate::controller::Output;
     use crate::controller::{ControllerState, resolve};
-    use crate::server::Output;
     use urdraw_ur::rtde::{self, DataType, Package, Value};
 
     /// A client that reads in bursts and stops reading for long stretches: the sink drops

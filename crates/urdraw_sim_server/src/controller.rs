@@ -538,3 +538,19 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         }
     })
 }
+
+/// An RTDE output recipe: the variables, and how many packages go out per control tick.
+#[derive(Clone, Debug)]
+pub(crate) struct Output {
+    pub(crate) vars: Vec<OutputVar>,
+    /// Published packages per control tick (1 at the full rate, 0.5 every other tick).
+    pub(crate) per_tick: f64,
+}
+
+impl Output {
+    /// Whether the package of control tick `tick` goes out.
+    pub(crate) fn selects(&self, tick: u64) -> bool {
+        let count = |n: u64| (n as f64 * self.per_tick + 1e-9).floor();
+        count(tick) > count(tick.saturating_sub(1))
+    }
+}

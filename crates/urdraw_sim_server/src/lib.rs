@@ -52,3 +52,5 @@ pub mod clock;
 pub mod controller;
 pub mod program;
 pub mod server;
+mod shared;
+mod util;

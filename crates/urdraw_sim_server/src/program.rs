@@ -15,7 +15,8 @@ use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::{JointVector, Pose, fk, ik};
 
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
-use crate::server::{Shared, lock, peer, send};
+use crate::shared::Shared;
+use crate::util::{lock, peer, send};
 use urdraw_ur::primary::{self, DhTable, RobotStateData};
 use urdraw_ur::script::{self, Host, SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
 

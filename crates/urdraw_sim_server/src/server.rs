@@ -9,14 +9,17 @@
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
-use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream};
+use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use crate::clock::{Clock, ClockStats, Sink};
-use crate::controller::{ControllerState, OutputVar, resolve};
+use crate::controller::{ControllerState, Output, OutputVar, resolve};
+use crate::shared::Shared;
+pub use crate::shared::{Ports, ServerConfig};
+use crate::util::{lock, peer, send};
 use urdraw_ur::rtde::{self, DataType, Direction, Package};
 
 /// The largest package a client may send, bytes (2,048 bytes of names plus headers).
@@ -24,100 +27,8 @@ pub const MAX_CLIENT_PACKAGE: usize = 4096;
 /// The longest dashboard line, bytes.
 pub const MAX_DASHBOARD_LINE: usize = 1024;
 
-/// How the server runs.
-#[derive(Clone, Debug)]
-pub struct ServerConfig {
-    /// Address to bind (127.0.0.1 unless the user asks otherwise).
-    pub host: IpAddr,
-    /// CB3 timing: 125 Hz control rate (otherwise e-Series, 500 Hz).
-    pub cb3: bool,
-    /// The ports.
-    pub ports: Ports,
-}
-
-/// Where each interface listens.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Ports {
-    /// Dashboard (29999).
-    pub dashboard: u16,
-    /// Primary (30001).
-    pub primary: u16,
-    /// Secondary (30002).
-    pub secondary: u16,
-    /// Realtime (30003).
-    pub realtime: u16,
-    /// RTDE (30004).
-    pub rtde: u16,
-}
-
-impl Default for Ports {
-    /// UR's ports.
-    fn default() -> Self {
-        Self {
-            dashboard: 29999,
-            primary: 30001,
-            secondary: 30002,
-            realtime: 30003,
-            rtde: 30004,
-        }
-    }
-}
-
-impl Ports {
-    /// Ports of the operating system's choosing (0 for each; [`SimServer::addresses`] says
-    /// which it chose). For tests and for several servers on one address; UR's own clients
-    /// expect [`Ports::default`].
-    pub fn any() -> Self {
-        Self {
-            dashboard: 0,
-            primary: 0,
-            secondary: 0,
-            realtime: 0,
-            rtde: 0,
-        }
-    }
-}
-
-impl Default for ServerConfig {
-    /// 127.0.0.1, e-Series timing, UR's ports.
-    fn default() -> Self {
-        Self {
-            host: IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
-            cb3: false,
-            ports: Ports::default(),
-        }
-    }
-}
-
-impl ServerConfig {
-    /// The control period, s.
-    pub fn period_secs(&self) -> f64 {
-        if self.cb3 { 1.0 / 125.0 } else { 1.0 / 500.0 }
-    }
-}
-
-pub(crate) struct Shared {
-    pub(crate) state: Mutex<ControllerState>,
-    /// Messages for every primary/secondary client (KEY, text, runtime exceptions), in order.
-    pub(crate) messages: Mutex<Vec<Vec<u8>>>,
-    /// The running `def` program: its stop flag and thread.
-    pub(crate) program: Mutex<Option<(Arc<AtomicBool>, JoinHandle<()>)>>,
-    pub(crate) stop: AtomicBool,
-    pub(crate) config: ServerConfig,
-    /// The control loop's program hand-offs and published states.
-    pub(crate) clock: Clock,
-    /// Input variables owned by a connection (`IN_USE` for the others).
-    input_owners: Mutex<HashMap<String, u64>>,
-    next_connection: AtomicU64,
-}
-
 /// A connection handler.
 pub(crate) type Serve = fn(TcpStream, Arc<Shared>);
-
-/// Locks, recovering from a poisoned lock (a panicked thread must not take the server down).
-pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 /// A running virtual controller.
 pub struct SimServer {
@@ -162,7 +73,10 @@ impl SimServer {
         let mut threads = Vec::new();
         {
             let shared = Arc::clone(&shared);
-            threads.push(std::thread::spawn(move || crate::clock::run(shared)));
+            let period = shared.config.period_secs();
+            threads.push(std::thread::spawn(move || {
+                crate::clock::run(&shared.clock, &shared.state, &shared.stop, period)
+            }));
         }
         for (listener, serve) in listeners {
             let shared = Arc::clone(&shared);
@@ -234,13 +148,6 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: Serve) {
     }
 }
 
-pub(crate) fn peer(stream: &TcpStream) -> String {
-    stream
-        .peer_addr()
-        .map(|a| a.to_string())
-        .unwrap_or_else(|_| "?".into())
-}
-
 fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
     let who = peer(&stream);
     let _ = stream.set_read_timeout(Some(Duration::from_millis(100)));
@@ -282,21 +189,6 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
     }
 }
 
-#[derive(Clone, Debug)]
-pub(crate) struct Output {
-    pub(crate) vars: Vec<OutputVar>,
-    /// Published packages per control tick (1 at the full rate, 0.5 every other tick).
-    pub(crate) per_tick: f64,
-}
-
-impl Output {
-    /// Whether the package of control tick `tick` goes out.
-    pub(crate) fn selects(&self, tick: u64) -> bool {
-        let count = |n: u64| (n as f64 * self.per_tick + 1e-9).floor();
-        count(tick) > count(tick.saturating_sub(1))
-    }
-}
-
 struct RtdeConnection {
     id: u64,
     who: String,
@@ -306,24 +198,6 @@ struct RtdeConnection {
     started: bool,
     /// The newest control tick this connection has dealt with.
     sent_tick: u64,
-}
-
-/// Writes all of `bytes` to a non-blocking socket, retrying a full send buffer for up to 2 s.
-pub(crate) fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
-    // Replies must arrive whole: retry a full send buffer for a while.
-    let mut at = 0;
-    let deadline = Instant::now() + Duration::from_secs(2);
-    while at < bytes.len() {
-        match stream.write(&bytes[at..]) {
-            Ok(0) => return Err(ErrorKind::WriteZero.into()),
-            Ok(n) => at += n,
-            Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
-                std::thread::sleep(Duration::from_micros(200))
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
 }
 
 impl RtdeConnection {

@@ -17,9 +17,9 @@ use urdraw_robot::RobotBackend;
 use urdraw_robot::sim::{SimConfig, SimRobot};
 use urdraw_ur_client::backend::{DhComparison, UrBackend, compare_dh};
 
-use super::TaskFailure;
 use crate::args::{DrawArgs, DrawTask, RobotTarget, RunArgs, Source};
 use crate::config::{RobotConfig, RunConfig};
+use crate::error::TaskFailure;
 use crate::jobs::{self, Job};
 use crate::output::{self, Printed, RunSink};
 

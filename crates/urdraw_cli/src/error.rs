@@ -1,0 +1,15 @@
+//! The one error the CLI tells apart by its type.
+
+/// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight, a
+/// controller that refuses), as opposed to malformed input: the CLI exits with status 1 for
+/// it, 2 for the rest.
+#[derive(Debug)]
+pub struct TaskFailure(pub String);
+
+impl std::fmt::Display for TaskFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for TaskFailure {}
