@@ -5,7 +5,7 @@
 //! - [`RobotBackend`]: what the control code needs from a robot — read the joints, move to
 //!   joints in a given duration, switch between free-drive (the pendant) and program control,
 //!   stop. The driver in `urdraw_control` is generic over it, so the same code drives the
-//!   simulator and, later, a real controller.
+//!   simulator and a real controller (`urdraw_ur_client::backend::UrBackend`).
 //! - [`sim::SimRobot`]: a kinematic UR of any model. It executes each move by linear
 //!   interpolation in joint space over its duration, refuses moves that would break a joint
 //!   speed or position limit, records its state at 500 Hz of simulated time, and leaves ink
