@@ -19,10 +19,9 @@ pub const LIFT_M: f64 = 0.02;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ApproachError {
-    /// No safe, regular IK solution [`LIFT_M`] above the pen (where it stands, or at the
-    /// start).
-    #[error("no safe configuration 20 mm above the pen: {0}")]
-    NoSafeConfigurationAbove(ControlError),
+    /// No safe IK solution [`LIFT_M`] above the pen (where it stands, or at the start).
+    #[error("no safe configuration 20 mm above the pen")]
+    NoSafeConfigurationAbove(#[source] ControlError),
     /// A move of the approach breaks a safety limit along its path; nothing was sent.
     #[error("the move to the start configuration is unsafe: {}", join_violations(.0))]
     Unsafe(Vec<Violation>),
@@ -50,7 +49,9 @@ pub fn moves(
     let above = |q: &JointVector| -> Result<JointVector, ApproachError> {
         let pen = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
         let up = lifted(board, &pen, LIFT_M);
-        crate::controller::nearest_safe(ctx, &up, q, options.controller.det_threshold)
+        // Safety only, not regularity: lifting along the board's normal keeps θ1 and θ5, so
+        // an arm parked at the wrist singularity (θ5 = 0) has only singular solutions above.
+        crate::controller::nearest_safe(ctx, &up, q, 0.0)
             .map(|(q, _)| q)
             .map_err(ApproachError::NoSafeConfigurationAbove)
     };

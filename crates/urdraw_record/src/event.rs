@@ -217,13 +217,23 @@ impl RunLog {
     /// A log written to `path` (the file is created or truncated), keeping the events in
     /// memory too when `keep`.
     pub fn create(path: &Path, keep: bool) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::io(path, source))?;
+        let file = File::create(path).map_err(|source| RecordError::write(path, source))?;
         Ok(Self {
             path: Some(path.to_path_buf()),
             out: Some(BufWriter::new(file)),
             error: None,
             kept: keep.then(Vec::new),
         })
+    }
+
+    /// A log that writes and keeps nothing (a run with neither `--out` nor a report).
+    pub fn discard() -> Self {
+        Self {
+            path: None,
+            out: None,
+            error: None,
+            kept: None,
+        }
     }
 
     /// A log that only keeps the events in memory (no file).
@@ -258,10 +268,10 @@ impl RunLog {
     pub fn finish(self) -> Result<Vec<RunEvent>, RecordError> {
         let path = self.path.unwrap_or_default();
         if let Some(e) = self.error {
-            return Err(RecordError::io(&path, e));
+            return Err(RecordError::write(&path, e));
         }
         if let Some(mut out) = self.out {
-            out.flush().map_err(|e| RecordError::io(&path, e))?;
+            out.flush().map_err(|e| RecordError::write(&path, e))?;
         }
         Ok(self.kept.unwrap_or_default())
     }

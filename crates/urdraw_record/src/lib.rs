@@ -67,9 +67,17 @@ pub use summary::{
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordError {
-    /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
+    /// A file could not be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
         /// The file.
         path: PathBuf,
         /// Why.
@@ -97,8 +105,15 @@ pub enum RecordError {
 }
 
 impl RecordError {
-    fn io(path: &Path, source: std::io::Error) -> Self {
-        RecordError::Io {
+    fn read(path: &Path, source: std::io::Error) -> Self {
+        RecordError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    fn write(path: &Path, source: std::io::Error) -> Self {
+        RecordError::Write {
             path: path.to_path_buf(),
             source,
         }
@@ -143,10 +158,11 @@ pub fn events_path(dir: &Path, method: &str) -> PathBuf {
 /// Reads `DIR/summary.json`.
 pub fn read_summary(dir: &Path) -> Result<Summary, RecordError> {
     let path = summary_path(dir);
-    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::io(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| RecordError::read(&path, e))?;
+    // serde's message names the line and column itself.
     serde_json::from_str(&text).map_err(|e| RecordError::Format {
         path,
-        line: Some(e.line()),
+        line: None,
         message: e.to_string(),
     })
 }
@@ -155,7 +171,7 @@ pub fn read_summary(dir: &Path) -> Result<Summary, RecordError> {
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), RecordError> {
     let path = summary_path(dir);
     std::fs::write(&path, format!("{}\n", to_pretty_json(summary)))
-        .map_err(|e| RecordError::io(&path, e))
+        .map_err(|e| RecordError::write(&path, e))
 }
 
 /// The summary as `summary.json` holds it (and `--json` prints it), without the final
@@ -168,7 +184,7 @@ pub fn to_pretty_json(summary: &Summary) -> String {
 /// Reads a `run.jsonl`: every line one event. A last line cut short (no newline, not JSON:
 /// the run was killed while writing it) is left out; any other bad line is an error.
 pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
-    let file = std::fs::File::open(path).map_err(|e| RecordError::io(path, e))?;
+    let file = std::fs::File::open(path).map_err(|e| RecordError::read(path, e))?;
     let mut reader = std::io::BufReader::new(file);
     let mut events = Vec::new();
     let mut line = String::new();
@@ -176,7 +192,7 @@ pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
         line.clear();
         let n = reader
             .read_line(&mut line)
-            .map_err(|e| RecordError::io(path, e))?;
+            .map_err(|e| RecordError::read(path, e))?;
         if n == 0 {
             break;
         }

@@ -16,8 +16,8 @@
 //!   control loop under the joint limits and SPEC §5's safety cell (a violation is a
 //!   protective stop), and the emergency stop.
 //!
-//! It logs through the `log` facade (target `urdraw_sim_server`): connections closed for bad
-//! packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`
+//! It logs through the `log` facade (targets under `urdraw_sim_server::`, its module paths):
+//! connections closed for bad packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`
 //! command prints these on stderr.
 //!
 //! # Example

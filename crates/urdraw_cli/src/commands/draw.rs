@@ -122,7 +122,7 @@ fn resume_plan(
         }
     };
     let path = urdraw_record::events_path(dir, o.method.name());
-    let events = urdraw_record::read_events(&path).context("--resume")?;
+    let events = urdraw_record::read_events(&path).map_err(|e| anyhow!("--resume: {e}"))?;
     let q_now = match ur {
         Some(backend) => backend
             .read_joints()
@@ -160,7 +160,8 @@ fn open_log(out: Option<&Path>, method: &str, keep: bool) -> Result<RunLog> {
             fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
             RunLog::create(&dir.join("run.jsonl"), keep)?
         }
-        None => RunLog::in_memory(),
+        None if keep => RunLog::in_memory(),
+        None => RunLog::discard(),
     })
 }
 
@@ -275,10 +276,13 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             Some(backend) => session.run(backend, o, &mut sink),
         }
         .map_err(|e| TaskFailure(e.to_string()))?;
-        logs.push(MethodLog {
-            method: name.to_string(),
-            events: sink.finish().finish()?,
-        });
+        let events = sink.finish().finish()?;
+        if run.report.is_some() {
+            logs.push(MethodLog {
+                method: name.to_string(),
+                events,
+            });
+        }
         if let Some(dir) = out {
             let path = dir.join(name).join("drawing.svg");
             fs::write(&path, output::drawing_svg(plan, &method_run.ink))
