@@ -34,8 +34,9 @@ pub enum ApproachError {
 }
 
 /// The joint moves `(target, duration s)` from `q_now` to `q_start` (rad): lift, travel above,
-/// lower, each checked by the safety gate. None when the robot is already there (within
-/// 1e-6 rad).
+/// lower, each checked by the safety gate at its duration under the speed limits. None when
+/// the robot is already there (within 1e-6 rad). [`to_start`] sends each as a rest-to-rest
+/// move under the acceleration limits too.
 pub fn moves(
     ctx: &StepContext<'_>,
     options: &DriveOptions,
@@ -85,10 +86,17 @@ pub fn to_start<B: RobotBackend>(
     if path.is_empty() {
         return Ok(());
     }
-    for (to, duration) in &path {
-        backend
-            .move_joints(to, *duration)
-            .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;
+    let limits = options.motion_limits();
+    let pen = |q: &JointVector| fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q).translation();
+    let mut from = q_now;
+    for (to, _) in &path {
+        let chord = (pen(to) - pen(&from)).norm();
+        for q in crate::trajectory::joint_move(&from, to, chord, &limits, options.tick_secs) {
+            backend
+                .move_joints(&q, options.tick_secs)
+                .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;
+        }
+        from = *to;
     }
     // A network robot's last states of the approach arrive just after its last move
     // finished: let them in before they are dropped.

@@ -87,8 +87,12 @@ pub struct DriveOptions {
     pub tick_secs: f64,
     /// Working joint speed limit, rad/s (default 1.0).
     pub speed_limit_rad_per_s: [f64; 6],
-    /// Pen speed limit, m/s (default 0.25, UR's reduced-mode TCP speed).
+    /// Pen speed limit, m/s (default 0.25, URScript `movel`'s).
     pub tcp_speed_limit_m_per_s: f64,
+    /// Working joint acceleration limit, rad/s² (default 1.4, URScript `movej`'s).
+    pub accel_limit_rad_per_s2: [f64; 6],
+    /// Pen acceleration limit, m/s² (default 1.2, URScript `movel`'s).
+    pub tcp_accel_limit_m_per_s2: f64,
     /// Pause after each waypoint, s (default 0).
     pub settle_secs: f64,
     /// Preflight: every target must keep `|det J_b|` at least this (default 1e-4, a hundred
@@ -97,9 +101,21 @@ pub struct DriveOptions {
 }
 
 impl DriveOptions {
-    /// urdraw's defaults for `method`: straight legs with targets every 5 mm (IK) or 1 mm
-    /// (RR, JT, which converge to every target).
+    /// urdraw's defaults for `method`: the plan time-parametrised under the working limits
+    /// (corners blended within 0.1 mm) and tracked at every tick
+    /// ([`Interpolation::Tracked`]).
     pub fn new(method: Method) -> Self {
+        Self {
+            interpolation: Interpolation::Tracked {
+                corner_tolerance_m: 1e-4,
+            },
+            ..Self::straight(method)
+        }
+    }
+
+    /// Regulation to straight-line targets every 5 mm (IK) or 1 mm (RR, JT, which converge
+    /// to every target), each step a rest-to-rest move: urdraw's motion before tracking.
+    pub fn straight(method: Method) -> Self {
         Self {
             method,
             controller: ControllerOptions::default(),
@@ -113,18 +129,43 @@ impl DriveOptions {
             tick_secs: 0.002,
             speed_limit_rad_per_s: [1.0; 6],
             tcp_speed_limit_m_per_s: 0.25,
+            accel_limit_rad_per_s2: [1.4; 6],
+            tcp_accel_limit_m_per_s2: 1.2,
             settle_secs: 0.0,
             det_margin: 1e-4,
         }
     }
 
+    /// The working limits as the trajectory layer takes them.
+    pub fn motion_limits(&self) -> crate::trajectory::MotionLimits {
+        crate::trajectory::MotionLimits {
+            joint_speed_rad_per_s: self.speed_limit_rad_per_s,
+            joint_accel_rad_per_s2: self.accel_limit_rad_per_s2,
+            tcp_speed_m_per_s: self.tcp_speed_limit_m_per_s,
+            tcp_accel_m_per_s2: self.tcp_accel_limit_m_per_s2,
+        }
+    }
+
+    /// How the trajectory layer builds paths for these options.
+    pub fn path_options(&self) -> crate::trajectory::PathOptions {
+        let mut o = crate::trajectory::PathOptions {
+            tick_secs: self.tick_secs,
+            ..crate::trajectory::PathOptions::default()
+        };
+        if let Interpolation::Tracked { corner_tolerance_m } = self.interpolation {
+            o.corner_tolerance_m = corner_tolerance_m;
+        }
+        o
+    }
+
     /// The original project's behaviour: 5 mm / 3° tolerances, gains 0.5 / 0.4, abort at
-    /// singularities, point-to-point moves between the waypoints.
+    /// singularities, point-to-point moves between the waypoints (each step a rest-to-rest
+    /// move under the working limits, which keeps its joint-space path).
     pub fn matlab(method: Method) -> Self {
         Self {
             controller: ControllerOptions::matlab(),
             interpolation: Interpolation::PointToPoint,
-            ..Self::new(method)
+            ..Self::straight(method)
         }
     }
 }
@@ -256,6 +297,10 @@ pub enum RunError {
     /// The robot refused the settle pause after a waypoint.
     #[error("robot refused the settle pause: {0}")]
     Hold(BackendError),
+    /// The plan could not be time-parametrised from where the robot stands (tracked motion;
+    /// the preflight checks the same before anything moves).
+    #[error("{0}")]
+    Trajectory(PreflightError),
 }
 
 /// A run that stopped early: why, and whether stopping the robot failed too.
@@ -303,39 +348,215 @@ pub struct RunReport {
     pub pen_down_length_m: f64,
     /// Pen-up (travel) path length of the planned drawing, m.
     pub pen_up_length_m: f64,
+    /// The planned drawing time of tracked motion, s (`None` when regulating).
+    pub planned_duration_secs: Option<f64>,
+    /// The time-optimal bound of the same paths under the same limits, s (tracked motion).
+    pub time_optimal_duration_secs: Option<f64>,
+    /// Motion measured from the recorded states (finite differences).
+    pub motion: MotionMeasures,
+    /// JT's inner iterations in total (tracked motion; 0 otherwise).
+    pub inner_iterations: usize,
 }
 
-struct Leg {
-    kind: LegKind,
-    from: urdraw_kin::Vec3,
-    to: urdraw_kin::Vec3,
+/// The largest speeds and accelerations in the recorded states, by finite differences of
+/// consecutive states (their own time stamps).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotionMeasures {
+    /// Joint speed, rad/s.
+    pub max_joint_speed_rad_per_s: f64,
+    /// Joint acceleration, rad/s².
+    pub max_joint_accel_rad_per_s2: f64,
+    /// Pen speed, m/s.
+    pub max_tcp_speed_m_per_s: f64,
+    /// Pen acceleration, m/s².
+    pub max_tcp_accel_m_per_s2: f64,
 }
 
-struct Runner<'a, 'c, B: RobotBackend> {
-    backend: &'a mut B,
-    ctx: &'a StepContext<'c>,
-    options: &'a DriveOptions,
-    sink: &'a mut dyn EventSink,
-    report: RunReport,
-    damping_reported: bool,
+/// Finite differences over the stream of recorded states.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MotionMeter {
+    /// The last two states: time, joints, pen position.
+    last: Vec<(f64, JointVector, urdraw_kin::Vec3)>,
+    pub(crate) measures: MotionMeasures,
 }
 
-impl<B: RobotBackend> Runner<'_, '_, B> {
-    fn drain(&mut self, leg: &Leg) {
+impl MotionMeter {
+    pub(crate) fn add(&mut self, t: f64, q: JointVector, pen: urdraw_kin::Vec3) {
+        if let Some(&(t1, q1, p1)) = self.last.last() {
+            let dt = t - t1;
+            if dt <= 0.0 {
+                return;
+            }
+            let m = &mut self.measures;
+            m.max_joint_speed_rad_per_s = m.max_joint_speed_rad_per_s.max(((q - q1) / dt).amax());
+            m.max_tcp_speed_m_per_s = m.max_tcp_speed_m_per_s.max((pen - p1).norm() / dt);
+            if let Some(&(t0, q0, p0)) = self.last.first().filter(|_| self.last.len() == 2) {
+                let (h1, h2) = (t1 - t0, dt);
+                let scale = 2.0 / (h1 + h2);
+                let qa = ((q - q1) / h2 - (q1 - q0) / h1) * scale;
+                let pa = ((pen - p1) / h2 - (p1 - p0) / h1) * scale;
+                m.max_joint_accel_rad_per_s2 = m.max_joint_accel_rad_per_s2.max(qa.amax());
+                m.max_tcp_accel_m_per_s2 = m.max_tcp_accel_m_per_s2.max(pa.norm());
+            }
+        }
+        if self.last.len() == 2 {
+            self.last.remove(0);
+        }
+        self.last.push((t, q, pen));
+    }
+}
+
+/// A leg of the plan: its kind and the straight segment it follows.
+pub(crate) struct Leg {
+    pub(crate) kind: LegKind,
+    pub(crate) from: urdraw_kin::Vec3,
+    pub(crate) to: urdraw_kin::Vec3,
+}
+
+impl Leg {
+    /// No leg (before the first waypoint, during a settle pause).
+    pub(crate) fn idle() -> Self {
+        Leg {
+            kind: LegKind::Travel,
+            from: urdraw_kin::Vec3::zeros(),
+            to: urdraw_kin::Vec3::zeros(),
+        }
+    }
+
+    /// The leg ending at waypoint `index` of `plan`.
+    pub(crate) fn of(plan: &Plan, index: usize) -> Self {
+        let at = |i: usize| plan.waypoints.get(i).map(|w| w.base_from_tcp.translation());
+        match (index.checked_sub(1).and_then(at), at(index)) {
+            (Some(from), Some(to)) => Leg {
+                kind: plan.leg_kind(index),
+                from,
+                to,
+            },
+            _ => Leg::idle(),
+        }
+    }
+}
+
+/// The state of one run: the backend, where events go, what is measured.
+pub(crate) struct Runner<'a, 'c, B: RobotBackend> {
+    pub(crate) backend: &'a mut B,
+    pub(crate) ctx: &'a StepContext<'c>,
+    pub(crate) options: &'a DriveOptions,
+    pub(crate) sink: &'a mut dyn EventSink,
+    pub(crate) report: RunReport,
+    pub(crate) damping_reported: bool,
+    pub(crate) meter: MotionMeter,
+}
+
+impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
+    pub(crate) fn new(
+        backend: &'a mut B,
+        ctx: &'a StepContext<'c>,
+        plan: &Plan,
+        options: &'a DriveOptions,
+        sink: &'a mut dyn EventSink,
+    ) -> Self {
+        let (pen_down_length_m, pen_up_length_m) = planned_lengths_m(plan, &options.interpolation);
+        Runner {
+            backend,
+            ctx,
+            options,
+            sink,
+            report: RunReport {
+                method: options.method,
+                status: RunStatus::Ok,
+                waypoints: Vec::new(),
+                max_stroke_deviation_m: 0.0,
+                duration_secs: 0.0,
+                safety_violations: Vec::new(),
+                messages: Vec::new(),
+                min_abs_det_jb: f64::INFINITY,
+                iterations: 0,
+                pen_down_length_m,
+                pen_up_length_m,
+                planned_duration_secs: None,
+                time_optimal_duration_secs: None,
+                motion: MotionMeasures::default(),
+                inner_iterations: 0,
+            },
+            damping_reported: false,
+            meter: MotionMeter::default(),
+        }
+    }
+
+    pub(crate) fn drain(&mut self, leg: &Leg) {
         for state in self.backend.drain_states() {
             self.sink.event(&Event::State(&state));
             let abs_det = det_body_jacobian(self.ctx.model, &state.q).abs();
             self.report.min_abs_det_jb = self.report.min_abs_det_jb.min(abs_det);
+            let pen = fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q)
+                .translation();
+            self.meter.add(state.t_secs, state.q, pen);
             if leg.kind == LegKind::Stroke {
-                let pen = fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q)
-                    .translation();
                 let d = distance_to_segment_m(&pen, &leg.from, &leg.to);
                 self.report.max_stroke_deviation_m = self.report.max_stroke_deviation_m.max(d);
             }
         }
     }
 
-    fn fail(&mut self, error: RunError) {
+    /// Sends the rest-to-rest joint-space move from `q` to `q_next` as one command per tick
+    /// ([`crate::trajectory::joint_move`]); returns its duration.
+    pub(crate) fn send_joint_move(
+        &mut self,
+        q: &JointVector,
+        q_next: &JointVector,
+        waypoint: &str,
+        leg: &Leg,
+    ) -> Result<(), RunError> {
+        let chord = (fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q_next)
+            .translation()
+            - fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q).translation())
+        .norm();
+        let tick = self.options.tick_secs;
+        for target in crate::trajectory::joint_move(
+            q,
+            q_next,
+            chord,
+            &self.options.motion_limits(),
+            tick,
+        ) {
+            self.command(&target, tick, waypoint)?;
+            self.drain(leg);
+        }
+        Ok(())
+    }
+
+    /// One command: logged, then sent.
+    pub(crate) fn command(
+        &mut self,
+        q: &JointVector,
+        duration_secs: f64,
+        waypoint: &str,
+    ) -> Result<(), RunError> {
+        self.sink.event(&Event::Command {
+            t_secs: self.backend.time_secs(),
+            q,
+            duration_secs,
+        });
+        self.backend
+            .move_joints(q, duration_secs)
+            .map_err(|e| RunError::MoveRefused {
+                waypoint: waypoint.to_string(),
+                error: BackendError::new(e),
+            })
+    }
+
+    /// The report, with the run's duration and what the meter measured.
+    pub(crate) fn finish(mut self, t_start: f64, q: &JointVector) -> RunReport {
+        self.report.duration_secs = self.backend.time_secs() - t_start;
+        if self.report.min_abs_det_jb == f64::INFINITY {
+            self.report.min_abs_det_jb = det_body_jacobian(self.ctx.model, q).abs();
+        }
+        self.report.motion = self.meter.measures;
+        self.report
+    }
+
+    pub(crate) fn fail(&mut self, error: RunError) {
         let t_secs = self.backend.time_secs();
         self.sink.event(&Event::Error {
             t_secs,
@@ -406,6 +627,7 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
             *iterations += 1;
             self.report.iterations += 1;
             let duration = self.duration_secs(q, &q_next);
+            // The step's path is the joint-space line, checked whole before any of it is sent.
             if let Err((at, violations)) = self.ctx.safety.check_move(
                 self.ctx.model,
                 self.ctx.tool0_from_tcp,
@@ -422,18 +644,8 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
                     violations,
                 });
             }
-            self.sink.event(&Event::Command {
-                t_secs,
-                q: &q_next,
-                duration_secs: duration,
-            });
-            self.backend
-                .move_joints(&q_next, duration)
-                .map_err(|e| RunError::MoveRefused {
-                    waypoint: waypoint.to_string(),
-                    error: BackendError::new(e),
-                })?;
-            self.drain(leg);
+            let _ = t_secs;
+            self.send_joint_move(q, &q_next, waypoint, leg)?;
             *q = self
                 .backend
                 .read_joints()
@@ -496,27 +708,32 @@ pub fn run<B: RobotBackend>(
     options: &DriveOptions,
     sink: &mut dyn EventSink,
 ) -> RunReport {
-    let (pen_down_length_m, pen_up_length_m) = planned_lengths_m(plan, &options.interpolation);
-    let mut runner = Runner {
-        backend,
-        ctx,
-        options,
-        sink,
-        report: RunReport {
-            method: options.method,
-            status: RunStatus::Ok,
-            waypoints: Vec::new(),
-            max_stroke_deviation_m: 0.0,
-            duration_secs: 0.0,
-            safety_violations: Vec::new(),
-            messages: Vec::new(),
-            min_abs_det_jb: f64::INFINITY,
-            iterations: 0,
-            pen_down_length_m,
-            pen_up_length_m,
-        },
-        damping_reported: false,
-    };
+    if let Interpolation::Tracked { .. } = options.interpolation {
+        let q0 = match backend.read_joints() {
+            Ok(q) => q,
+            Err(e) => {
+                let mut runner = Runner::new(backend, ctx, plan, options, sink);
+                runner.fail(RunError::ReadJoints(BackendError::new(e)));
+                return runner.report;
+            }
+        };
+        return match crate::trajectory::plan_trajectory(
+            ctx,
+            plan,
+            &q0,
+            &options.motion_limits(),
+            &options.path_options(),
+            options.det_margin,
+        ) {
+            Ok(trajectory) => crate::tracking::run(backend, ctx, plan, &trajectory, options, sink),
+            Err(e) => {
+                let mut runner = Runner::new(backend, ctx, plan, options, sink);
+                runner.fail(RunError::Trajectory(e));
+                runner.report
+            }
+        };
+    }
+    let mut runner = Runner::new(backend, ctx, plan, options, sink);
     let t_start = runner.backend.time_secs();
     let mut q = match runner.backend.read_joints() {
         Ok(q) => q,
@@ -525,11 +742,7 @@ pub fn run<B: RobotBackend>(
             return runner.report;
         }
     };
-    let idle = Leg {
-        kind: LegKind::Travel,
-        from: urdraw_kin::Vec3::zeros(),
-        to: urdraw_kin::Vec3::zeros(),
-    };
+    let idle = Leg::idle();
     runner.drain(&idle);
     for (index, waypoint) in plan.waypoints.iter().enumerate() {
         let from: Pose<Base, Tcp> = if index == 0 {
@@ -542,6 +755,7 @@ pub fn run<B: RobotBackend>(
             from: from.translation(),
             to: waypoint.base_from_tcp.translation(),
         };
+        debug_assert!(index == 0 || Leg::of(plan, index).to == leg.to);
         let t_leg = runner.backend.time_secs();
         let mut iterations = 0;
         let mut outcome = Ok(());
@@ -596,11 +810,7 @@ pub fn run<B: RobotBackend>(
             runner.drain(&idle);
         }
     }
-    runner.report.duration_secs = runner.backend.time_secs() - t_start;
-    if runner.report.min_abs_det_jb == f64::INFINITY {
-        runner.report.min_abs_det_jb = det_body_jacobian(ctx.model, &q).abs();
-    }
-    runner.report
+    runner.finish(t_start, &q)
 }
 
 /// What the preflight's IK walk found.
@@ -670,6 +880,41 @@ pub struct PreflightError {
     pub reason: PreflightReason,
 }
 
+/// The start configuration is safe and not singular, or the error naming the plan's first
+/// waypoint.
+pub fn check_start(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    options: &DriveOptions,
+    q_start: &JointVector,
+) -> Result<(), PreflightError> {
+    let first = plan
+        .waypoints
+        .first()
+        .map(|w| w.name.as_str())
+        .unwrap_or("start");
+    let fail = |reason: PreflightReason| PreflightError {
+        waypoint: first.to_string(),
+        reason,
+    };
+    if let Some(v) = ctx
+        .safety
+        .check_configuration(ctx.model, ctx.tool0_from_tcp, q_start)
+        .into_iter()
+        .next()
+    {
+        return Err(fail(PreflightReason::UnsafeStart(v)));
+    }
+    let abs_det = det_body_jacobian(ctx.model, q_start).abs();
+    if abs_det < options.controller.det_threshold {
+        return Err(fail(PreflightReason::SingularStart {
+            abs_det,
+            threshold: options.controller.det_threshold,
+        }));
+    }
+    Ok(())
+}
+
 /// How the preflight walks the legs for `options`: the moves that method will send. IK with
 /// point-to-point legs sends one joint-space move per waypoint, so those moves are checked
 /// (a joint-space move bows, and the bow can leave the box); straight legs are walked through
@@ -682,9 +927,13 @@ pub fn preflight_walk(options: &DriveOptions) -> Interpolation {
         (_, Interpolation::Straight { spacing_m }) => Interpolation::Straight {
             spacing_m: spacing_m.min(WALK_SPACING_M),
         },
-        (_, Interpolation::PointToPoint) => Interpolation::Straight {
-            spacing_m: WALK_SPACING_M,
-        },
+        // Tracked motion is checked by its parametrisation (`trajectory::plan_trajectory`);
+        // walked here, it follows the straight legs.
+        (_, Interpolation::PointToPoint | Interpolation::Tracked { .. }) => {
+            Interpolation::Straight {
+                spacing_m: WALK_SPACING_M,
+            }
+        }
     }
 }
 
@@ -704,29 +953,8 @@ pub fn preflight(
         waypoint: waypoint.to_string(),
         reason,
     };
-    let first = plan
-        .waypoints
-        .first()
-        .map(|w| w.name.as_str())
-        .unwrap_or("start");
-    if let Some(v) = ctx
-        .safety
-        .check_configuration(ctx.model, ctx.tool0_from_tcp, q_start)
-        .into_iter()
-        .next()
-    {
-        return Err(fail(first, PreflightReason::UnsafeStart(v)));
-    }
+    check_start(ctx, plan, options, q_start)?;
     let abs_det = det_body_jacobian(ctx.model, q_start).abs();
-    if abs_det < options.controller.det_threshold {
-        return Err(fail(
-            first,
-            PreflightReason::SingularStart {
-                abs_det,
-                threshold: options.controller.det_threshold,
-            },
-        ));
-    }
     let mut q = *q_start;
     let ik_options = ControllerOptions {
         singularity: crate::controller::SingularityPolicy::Abort,

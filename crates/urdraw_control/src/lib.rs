@@ -62,3 +62,5 @@ pub mod resume;
 pub mod safety;
 pub mod session;
 pub mod task_t;
+pub mod tracking;
+pub mod trajectory;

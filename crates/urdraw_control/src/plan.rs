@@ -52,6 +52,13 @@ pub enum Interpolation {
     /// One target per waypoint, point to point, as the original project did: IK then moves
     /// in joint space, RR and JT regulate straight to the waypoint.
     PointToPoint,
+    /// A path through the legs' corners, blended within `corner_tolerance_m` pen down,
+    /// time-parametrised under the working limits and tracked at every control tick
+    /// ([`crate::trajectory`], [`crate::tracking`]): urdraw's default.
+    Tracked {
+        /// How far a blended pen-down corner may pass from its vertex, m.
+        corner_tolerance_m: f64,
+    },
 }
 
 impl Plan {
@@ -81,25 +88,14 @@ impl Plan {
             return Vec::new();
         };
         let spacing_m = match interpolation {
-            Interpolation::Straight { spacing_m } if index > 0 => *spacing_m,
-            _ => return vec![to.base_from_tcp],
+            _ if index == 0 => return vec![to.base_from_tcp],
+            Interpolation::Straight { spacing_m } => *spacing_m,
+            // A tracked path's vertices: the leg's corners alone.
+            Interpolation::Tracked { .. } => f64::INFINITY,
+            Interpolation::PointToPoint => return vec![to.base_from_tcp],
         };
-        // Corners: lift first, lower last, measured along the board normal.
-        let normal = self.board.normal();
         let p0 = from.translation();
-        let p1 = to.base_from_tcp.translation();
-        let h0 = (p0 - self.board.base_from_board.translation()).dot(&normal);
-        let h1 = (p1 - self.board.base_from_board.translation()).dot(&normal);
-        let lateral = (p1 - p0) - normal * (h1 - h0);
-        let mut corners: Vec<Vec3> = vec![p0];
-        if lateral.norm() > 1e-9 && (h1 - h0).abs() > 1e-9 {
-            if h1 > h0 {
-                corners.push(p0 + normal * (h1 - h0)); // lift first
-            } else {
-                corners.push(p0 + lateral); // travel at height, then lower
-            }
-        }
-        corners.push(p1);
+        let corners = self.corners(&p0, &to.base_from_tcp.translation());
         let q0 = UnitQuaternion::from_rotation_matrix(from.rotation());
         let q1 = UnitQuaternion::from_rotation_matrix(to.base_from_tcp.rotation());
         let total: f64 = corners.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
@@ -130,6 +126,38 @@ impl Plan {
             *last = to.base_from_tcp;
         }
         targets
+    }
+
+    /// The corners of a leg from `p0` to `p1` (m, `base`), ends included: a leg that rises
+    /// lifts first (straight up to the destination's height, along the board's normal), then
+    /// moves; a leg that descends moves at its height first, then lowers.
+    pub fn corners(&self, p0: &Vec3, p1: &Vec3) -> Vec<Vec3> {
+        let normal = self.board.normal();
+        let h0 = (p0 - self.board.base_from_board.translation()).dot(&normal);
+        let h1 = (p1 - self.board.base_from_board.translation()).dot(&normal);
+        let lateral = (p1 - p0) - normal * (h1 - h0);
+        let mut corners: Vec<Vec3> = vec![*p0];
+        if lateral.norm() > 1e-9 && (h1 - h0).abs() > 1e-9 {
+            if h1 > h0 {
+                corners.push(p0 + normal * (h1 - h0)); // lift first
+            } else {
+                corners.push(p0 + lateral); // travel at height, then lower
+            }
+        }
+        corners.push(*p1);
+        corners
+    }
+
+    /// The corners of the leg ending at waypoint `index` (see [`Plan::corners`]; just the
+    /// waypoint for the first, none past the end).
+    pub fn travel_corners(&self, index: usize) -> Vec<Vec3> {
+        match (index.checked_sub(1).and_then(|i| self.waypoints.get(i)), self.waypoints.get(index)) {
+            (Some(a), Some(b)) => {
+                self.corners(&a.base_from_tcp.translation(), &b.base_from_tcp.translation())
+            }
+            (None, Some(b)) => vec![b.base_from_tcp.translation()],
+            _ => Vec::new(),
+        }
     }
 
     /// `pose` moved `height_m` along the board's normal (away from the board), orientation

@@ -10,7 +10,47 @@ use crate::controller::StepContext;
 use crate::driver::{
     self, DriveOptions, Event, EventSink, PreflightError, PreflightReport, RunReport,
 };
-use crate::plan::Plan;
+use crate::plan::{Interpolation, Plan};
+use crate::trajectory::{self, Trajectory};
+
+/// What the preflight found, and the trajectories it parametrised (tracked motion), which
+/// the runs then follow.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The first method's preflight report.
+    pub report: PreflightReport,
+    /// One trajectory per distinct set of limits and path options among the tracked methods.
+    trajectories: Vec<(TrajectoryKey, Trajectory)>,
+}
+
+impl Prepared {
+    /// The trajectory the tracked `options` follow.
+    pub fn trajectory(&self, options: &DriveOptions) -> Option<&Trajectory> {
+        let key = TrajectoryKey::of(options);
+        self.trajectories
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, t)| t)
+    }
+}
+
+/// What a trajectory depends on besides the plan and the start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TrajectoryKey {
+    limits: trajectory::MotionLimits,
+    path: trajectory::PathOptions,
+    det_margin: f64,
+}
+
+impl TrajectoryKey {
+    fn of(options: &DriveOptions) -> Self {
+        Self {
+            limits: options.motion_limits(),
+            path: options.path_options(),
+            det_margin: options.det_margin,
+        }
+    }
+}
 
 /// What one method did.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,13 +75,35 @@ pub struct Session<'a> {
 }
 
 impl Session<'_> {
-    /// Checks the plan before anything moves, once for every distinct way the methods move
-    /// ([`driver::preflight_walk`]: IK point to point moves in joint space, everything else
-    /// along straight lines). Returns the first method's report, or the first failure.
-    pub fn preflight(&self) -> Result<PreflightReport, PreflightError> {
+    /// Checks the plan before anything moves, once for every distinct way the methods move:
+    /// tracked motion by parametrising its trajectory ([`trajectory::plan_trajectory`],
+    /// kept for the runs), regulation by [`driver::preflight`]'s IK walk
+    /// ([`driver::preflight_walk`]: IK point to point in joint space, the rest along straight
+    /// lines). Returns the first method's report, or the first failure.
+    pub fn preflight(&self) -> Result<Prepared, PreflightError> {
         let mut first = None;
         let mut walked = Vec::new();
+        let mut trajectories: Vec<(TrajectoryKey, Trajectory)> = Vec::new();
         for options in self.methods {
+            if let Interpolation::Tracked { .. } = options.interpolation {
+                let key = TrajectoryKey::of(options);
+                if let Some((_, t)) = trajectories.iter().find(|(k, _)| *k == key) {
+                    first.get_or_insert(report_of(t, &self.q_start));
+                    continue;
+                }
+                driver::check_start(&self.ctx, self.plan, options, &self.q_start)?;
+                let t = trajectory::plan_trajectory(
+                    &self.ctx,
+                    self.plan,
+                    &self.q_start,
+                    &options.motion_limits(),
+                    &options.path_options(),
+                    options.det_margin,
+                )?;
+                first.get_or_insert(report_of(&t, &self.q_start));
+                trajectories.push((key, t));
+                continue;
+            }
             let walk = driver::preflight_walk(options);
             // One walk per kind of motion, with the first method of that kind's options.
             let kind = std::mem::discriminant(&walk);
@@ -52,13 +114,19 @@ impl Session<'_> {
             let report = driver::preflight(&self.ctx, self.plan, options, &self.q_start)?;
             first.get_or_insert(report);
         }
-        Ok(first.unwrap_or(PreflightReport {
-            q_end: self.q_start,
-            duration_secs: 0.0,
-            min_abs_det_jb: urdraw_kin::jacobian::det_body_jacobian(self.ctx.model, &self.q_start)
+        Ok(Prepared {
+            report: first.unwrap_or(PreflightReport {
+                q_end: self.q_start,
+                duration_secs: 0.0,
+                min_abs_det_jb: urdraw_kin::jacobian::det_body_jacobian(
+                    self.ctx.model,
+                    &self.q_start,
+                )
                 .abs(),
-            targets: 0,
-        }))
+                targets: 0,
+            }),
+            trajectories,
+        })
     }
 
     /// Runs the plan with `options` on `backend`: first brings the robot to the start
@@ -67,6 +135,7 @@ impl Session<'_> {
     /// states, as the pen leaves it ([`InkTrace`], [`DEFAULT_INK_DISTANCE_M`]).
     pub fn run<B: RobotBackend>(
         &self,
+        prepared: &Prepared,
         backend: &mut B,
         options: &DriveOptions,
         sink: &mut dyn EventSink,
@@ -77,11 +146,24 @@ impl Session<'_> {
             trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
             inner: sink,
         };
-        let report = driver::run(backend, &self.ctx, self.plan, options, &mut ink);
+        let report = match prepared.trajectory(options) {
+            Some(t) => crate::tracking::run(backend, &self.ctx, self.plan, t, options, &mut ink),
+            None => driver::run(backend, &self.ctx, self.plan, options, &mut ink),
+        };
         Ok(MethodRun {
             report,
             ink: ink.trace.into_lines(),
         })
+    }
+}
+
+/// A tracked trajectory's preflight report.
+fn report_of(t: &Trajectory, q_start: &JointVector) -> PreflightReport {
+    PreflightReport {
+        q_end: t.moves.last().map_or(*q_start, |m| m.q_end),
+        duration_secs: t.duration_secs(),
+        min_abs_det_jb: t.min_abs_det_jb,
+        targets: t.grid_points,
     }
 }
 

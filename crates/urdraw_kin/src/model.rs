@@ -29,15 +29,27 @@ pub struct JointLimits {
     pub position_max_rad: [f64; 6],
     /// Largest joint speed the hardware allows, rad/s (always positive).
     pub speed_max_rad_per_s: [f64; 6],
+    /// Largest joint acceleration the hardware allows, rad/s² (always positive). Universal
+    /// Robots publishes none; the default, [`UR_ACCEL_MAX_RAD_PER_S2`], is the ceiling UR's
+    /// own client libraries clamp to. A simulator refuses commands that imply more.
+    pub accel_max_rad_per_s2: [f64; 6],
 }
 
+/// The default hardware joint acceleration limit, rad/s²: 40, the ceiling ur_rtde clamps every
+/// joint acceleration to (`UR_JOINT_ACCELERATION_MAX` in its `rtde_control_interface.h`).
+/// Universal Robots publishes no joint acceleration limit; ROS descriptions carry 180°/s² as
+/// a placeholder. urdraw's *working* default is URScript `movej`'s 1.4 rad/s².
+pub const UR_ACCEL_MAX_RAD_PER_S2: f64 = 40.0;
+
 impl JointLimits {
-    /// `±2π` on every joint (every UR arm), with the given speed limits.
+    /// `±2π` on every joint (every UR arm), with the given speed limits and
+    /// [`UR_ACCEL_MAX_RAD_PER_S2`].
     pub fn ur(speed_max_rad_per_s: [f64; 6]) -> Self {
         Self {
             position_min_rad: [-TAU; 6],
             position_max_rad: [TAU; 6],
             speed_max_rad_per_s,
+            accel_max_rad_per_s2: [UR_ACCEL_MAX_RAD_PER_S2; 6],
         }
     }
 
@@ -66,6 +78,13 @@ impl JointLimits {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
                     "joint {} speed limit {v} rad/s is not positive",
+                    i + 1
+                ));
+            }
+            let a = self.accel_max_rad_per_s2[i];
+            if !(a.is_finite() && a > 0.0) {
+                return Err(format!(
+                    "joint {} acceleration limit {a} rad/s² is not positive",
                     i + 1
                 ));
             }

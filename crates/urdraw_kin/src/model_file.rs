@@ -26,6 +26,7 @@ impl DhModel {
     /// position_min = [-6.283185307179586, ...]   # rad
     /// position_max = [6.283185307179586, ...]    # rad
     /// speed_max = [3.14159, ...]                 # rad/s
+    /// accel_max = [40, ...]                      # rad/s², the hardware's (default 40)
     /// ```
     ///
     /// Returns the model and the TCP if the file gives one. Errors name the key and line.
@@ -87,6 +88,9 @@ impl DhModel {
             }
             if let Some(v) = &l.position_max {
                 limits.position_max_rad = six("limits.position_max", v)?;
+            }
+            if let Some(v) = &l.accel_max {
+                limits.accel_max_rad_per_s2 = six("limits.accel_max", v)?;
             }
             if let Some(v) = &l.speed_max {
                 limits.speed_max_rad_per_s = six("limits.speed_max", v)?;
@@ -159,4 +163,5 @@ struct LimitsSection {
     position_min: Option<toml::Spanned<Vec<f64>>>,
     position_max: Option<toml::Spanned<Vec<f64>>>,
     speed_max: Option<toml::Spanned<Vec<f64>>>,
+    accel_max: Option<toml::Spanned<Vec<f64>>>,
 }

@@ -299,6 +299,10 @@ pub struct Setup {
 pub struct ModelRecord {
     /// Link lengths, m.
     pub a_m: [f64; 6],
+    /// Hardware joint acceleration limits, rad/s² (absent in runs before they existed: the
+    /// default then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_max_rad_per_s2: Option<[f64; 6]>,
     /// Link twists, rad.
     pub alpha_rad: [f64; 6],
     /// Link offsets, m.
@@ -355,6 +359,7 @@ impl Setup {
             base_from_board: rows4(&plan.board.base_from_board.to_matrix()),
             model: ModelRecord {
                 a_m: *model.a_m(),
+                accel_max_rad_per_s2: Some(l.accel_max_rad_per_s2),
                 alpha_rad: *model.alpha_rad(),
                 d_m: *model.d_m(),
                 name: model.name().to_string(),
@@ -390,6 +395,9 @@ impl Setup {
                 position_min_rad: m.position_min_rad,
                 position_max_rad: m.position_max_rad,
                 speed_max_rad_per_s: m.speed_max_rad_per_s,
+                accel_max_rad_per_s2: m
+                    .accel_max_rad_per_s2
+                    .unwrap_or([urdraw_kin::model::UR_ACCEL_MAX_RAD_PER_S2; 6]),
             },
         )
         .map_err(|e| RecordError::invalid("setup.model", e))

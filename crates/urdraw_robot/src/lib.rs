@@ -8,8 +8,10 @@
 //!   simulator and a real controller (`urdraw_ur_client::backend::UrBackend`).
 //! - [`sim::SimRobot`]: a kinematic UR of any model. It executes each move by linear
 //!   interpolation in joint space over its duration, refuses moves that would break a joint
-//!   speed or position limit, records its state at 500 Hz of simulated time, and leaves ink
-//!   where the pen tip is within 0.5 mm of the [`Board`].
+//!   speed or position limit, or change the joints' speed from the previous move's by more
+//!   than the hardware's acceleration limit allows over one tick, records its state at
+//!   500 Hz of simulated time, and leaves ink where the pen tip is within 0.5 mm of the
+//!   [`Board`].
 //!
 //! # Example
 //!
@@ -20,10 +22,15 @@
 //! let q0 = JointVector::from([2.7498, -1.0955, 1.6680, 0.9983, 1.5708, -1.9626]);
 //! let mut robot = SimRobot::new(DhModel::ur5(), tool0_from_pen(), q0, SimConfig::default())?;
 //! let mut q1 = q0;
-//! q1[0] += 0.1;
-//! robot.move_joints(&q1, 0.2)?; // 0.5 rad/s, under the 1 rad/s default limit
+//! q1[0] += 0.0001;
+//! robot.move_joints(&q1, 0.002)?; // 0.05 rad/s from rest in one tick: 25 rad/s², under 40
+//! q1[0] += 0.0001;
+//! robot.move_joints(&q1, 0.002)?; // the same speed: no acceleration
 //! assert!((robot.read_joints()? - q1).norm() < 1e-12);
-//! assert_eq!(robot.drain_states().len(), 101); // t = 0, then 0.2 s at 500 Hz
+//! assert_eq!(robot.drain_states().len(), 3); // t = 0, then two ticks at 500 Hz
+//! // From rest to 0.5 rad/s in one tick is 250 rad/s²: refused.
+//! q1[0] += 0.1;
+//! assert!(robot.move_joints(&q1, 0.2).is_err());
 //! # Ok::<(), urdraw_robot::sim::SimError>(())
 //! ```
 //!
@@ -33,8 +40,8 @@
 //!
 //! ## Limitations
 //!
-//! - The simulator is kinematic: no dynamics, no acceleration limits, no collisions other
-//!   than the ink test against the board plane.
+//! - The simulator is kinematic: no dynamics, no collisions other than the ink test against
+//!   the board plane; its acceleration model is the speed change between consecutive moves.
 
 pub mod sim;
 

@@ -63,6 +63,19 @@ pub enum SimError {
         /// The limit, rad/s.
         limit_rad_per_s: f64,
     },
+    /// A move whose speed differs from the previous move's by more than the hardware's
+    /// joint acceleration allows over one control tick.
+    #[error(
+        "move refused: joint {joint} would accelerate at {accel_rad_per_s2:.1} rad/s², over its hardware limit {limit_rad_per_s2:.1} rad/s²"
+    )]
+    AccelLimit {
+        /// Joint number, 1..=6.
+        joint: usize,
+        /// The acceleration the move implies, rad/s².
+        accel_rad_per_s2: f64,
+        /// The model's hardware limit, rad/s².
+        limit_rad_per_s2: f64,
+    },
     /// A joint target outside its position limits.
     #[error(
         "move refused: joint {joint} target {position_rad:.4} rad is outside [{min_rad:.4}, {max_rad:.4}] rad"
@@ -94,6 +107,8 @@ pub struct SimRobot {
     tick: u64,
     /// Time of the last move's end, s (may fall between ticks).
     t_secs: f64,
+    /// The joint speeds of the last move, rad/s (zero at rest).
+    qd: JointVector,
     states: Vec<RobotState>,
     /// The ink, when there is a board.
     ink: Option<InkTrace>,
@@ -146,6 +161,7 @@ impl SimRobot {
             mode: Mode::Program,
             tick: 0,
             t_secs: 0.0,
+            qd: JointVector::zeros(),
             states: Vec::new(),
             ink,
             wall_start: Instant::now(),
@@ -226,6 +242,25 @@ impl RobotBackend for SimRobot {
                 });
             }
         }
+        // The arm's speed changes where one move meets the next: over one tick, that change
+        // is an acceleration the hardware must be able to give.
+        let qd = if duration_secs > 0.0 {
+            dq / duration_secs
+        } else {
+            JointVector::zeros()
+        };
+        let accel_limit = &self.model.limits().accel_max_rad_per_s2;
+        for i in 0..6 {
+            let accel = (qd[i] - self.qd[i]).abs() / self.config.tick_secs;
+            if accel > accel_limit[i] * (1.0 + 1e-9) {
+                return Err(SimError::AccelLimit {
+                    joint: i + 1,
+                    accel_rad_per_s2: accel,
+                    limit_rad_per_s2: accel_limit[i],
+                });
+            }
+        }
+        self.qd = qd;
         let (q0, t0) = (self.q, self.t_secs);
         let tick = self.config.tick_secs;
         // Snap to the tick grid when the move ends within a nanosecond of a tick, so that
@@ -268,6 +303,7 @@ impl RobotBackend for SimRobot {
 
     fn stop(&mut self) -> Result<(), SimError> {
         // Kinematic: moves complete within move_joints, so the arm is already still.
+        self.qd = JointVector::zeros();
         Ok(())
     }
 

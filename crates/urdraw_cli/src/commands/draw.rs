@@ -217,8 +217,8 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         methods: &run.methods,
     };
     // Preflight, once for the plan: if it fails nothing moves and every run.jsonl says why.
-    let preflight = match session.preflight() {
-        Ok(report) => report,
+    let prepared = match session.preflight() {
+        Ok(prepared) => prepared,
         Err(e) => {
             for o in &run.methods {
                 let mut log = open_log(out, o.method.name(), false)?;
@@ -234,6 +234,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             return Err(TaskFailure(e.to_string()).into());
         }
     };
+    let preflight = prepared.report;
     for w in &job.warnings {
         eprintln!("urdraw: warning: {w}");
     }
@@ -271,9 +272,9 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         let method_run = match &mut ur {
             None => {
                 let mut sim = simulator(robot, q_start, o, run.realtime)?;
-                session.run(&mut sim, o, &mut sink)
+                session.run(&prepared, &mut sim, o, &mut sink)
             }
-            Some(backend) => session.run(backend, o, &mut sink),
+            Some(backend) => session.run(&prepared, backend, o, &mut sink),
         }
         .map_err(|e| TaskFailure(e.to_string()))?;
         let events = sink.finish().finish()?;

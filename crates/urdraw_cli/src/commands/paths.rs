@@ -68,7 +68,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         q_start: job.q_start,
         methods: &options,
     };
-    let preflight = session.preflight();
+    let preflight = session.preflight().map(|p| p.report);
     let (pen_down, pen_up) = driver::planned_lengths_m(&job.plan, &options[0].interpolation);
     let strokes = job.strokes_on_board.as_deref().unwrap_or_default();
     let stats = job.drawing.unwrap_or(DrawingStats {

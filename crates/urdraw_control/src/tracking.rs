@@ -1,0 +1,428 @@
+//! Tracking a time-parametrised reference (SPEC §10): one command per control tick, each
+//! method its own way of turning the reference into joints.
+//!
+//! - **IK**: the exact IK of the reference pose at the tick, the solution nearest the last
+//!   (one branch: the parametrisation checked that none changes with the pen down).
+//! - **RR**: `θ̇ = J_b⁺ (V_d − K ξ)` — the reference's twist over the tick fed forward
+//!   (mapped through `J_b` at the tick's midpoint), plus the error `ξ = log(g_d⁻¹ g)` of the
+//!   last tick (SPEC §4's error term, `K·dt` = the RR gain), with damped least squares near
+//!   singularities as in regulation.
+//! - **JT**: the transpose law, with no matrix inverse: from the joints extrapolated by the
+//!   last tick's motion (the reference fed forward), steps `θ ← θ + α Jᵀ e` with Buss's
+//!   adaptive step `α = ⟨e, JJᵀe⟩ / |JJᵀe|²` until the pen is within 1 nm and 10 nrad of the
+//!   tick's reference (or the iteration cap).
+//!
+//! Every tick's move passes the safety gate before it is sent. A waypoint is reported when
+//! the reference passes it (a blended corner: the middle of its arc), with the pen's error
+//! against it then; every tenth tick's tracking error is an [`Event::Iteration`].
+
+use urdraw_kin::jacobian::fk_with_body_jacobian;
+use urdraw_kin::se3::{Twist, error_twist, pose_errors, rotation_log};
+use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
+use urdraw_robot::RobotBackend;
+
+use crate::controller::{ControlError, Method, PoseError, SingularityPolicy, StepContext};
+use crate::driver::{
+    BackendError, DriveOptions, Event, EventSink, Leg, RunError, RunReport, Runner,
+    WaypointReport,
+};
+use crate::plan::Plan;
+use crate::trajectory::{Reference, Sampler, Trajectory};
+
+/// JT stops iterating within this of the tick's reference: linear, m. (What is left is
+/// tick-to-tick noise: 1e-9 m over a 2 ms tick² is 2.5e-4 m/s² of acceleration.)
+pub const JT_TOLERANCE_M: f64 = 1e-9;
+/// … and angular, rad.
+pub const JT_TOLERANCE_RAD: f64 = 1e-8;
+/// One tracking-error event every this many ticks.
+pub const ITERATION_EVENT_EVERY: usize = 10;
+
+/// What a tick's step proposes.
+struct Proposal {
+    q: JointVector,
+    /// The damping λ used (RR near singularities), 0 otherwise.
+    damping: f64,
+    /// Inner iterations (JT).
+    inner: usize,
+}
+
+/// The tracking error of joints `q` against the reference pose.
+fn error_of(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> PoseError {
+    let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
+    let xi = error_twist(&pose, &r.pose).0;
+    let (d_so3, d_r3_m) = pose_errors(&pose, &r.pose);
+    PoseError {
+        d_so3,
+        d_r3_m,
+        v_m: xi.v.norm(),
+        w_rad: xi.w.norm(),
+    }
+}
+
+/// IK of the reference, nearest `q`.
+fn ik_tick(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> Result<Proposal, ControlError> {
+    let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &r.pose, q);
+    if solutions.is_empty() {
+        return Err(ControlError::Unreachable);
+    }
+    let (q_next, _) = ik::select_nearest(&solutions, q, &ctx.safety.config().limits, |_| true)
+        .ok_or(ControlError::OutsideJointLimits)?;
+    Ok(Proposal {
+        q: q_next,
+        damping: 0.0,
+        inner: 0,
+    })
+}
+
+/// RR: `q + J_b⁺ (V_d·dt − K·ξ)`, with `V_d·dt` the reference's motion over the tick (from
+/// the last tick's reference to this one's: its exact average twist, so that a change of
+/// acceleration within the tick is no error) in the pen's frame, and `ξ` the error against
+/// the last tick's reference. The motion is mapped through `J_b` at the tick's midpoint (a
+/// second-order step): `J_b⁺V_d` at the start alone misses the `q''·ṡ²` part of the joints'
+/// motion.
+fn rr_tick(
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    q: &JointVector,
+    last: &Reference,
+    target: &Reference,
+) -> Result<Proposal, ControlError> {
+    let c = &options.controller;
+    let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, q);
+    let xi = error_twist(&pose, &last.pose).0;
+    let correction = xi.to_vector() * c.gain_rr;
+    // The reference's displacement over the tick, in `base`.
+    let moved = target.pose.translation() - last.pose.translation();
+    let turned =
+        rotation_log(&(target.pose.rotation() * last.pose.rotation().inverse()));
+    let rhs_at = |pose: &Pose<Base, Tcp>| {
+        let rt = pose.rotation_matrix().transpose();
+        Twist::new(rt * moved, rt * turned).to_vector() - correction
+    };
+    let (half, damping) = solve(c, &jb, &rhs_at(&pose))?;
+    let q_mid = q + half * 0.5;
+    let (pose_mid, jb_mid) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &q_mid);
+    let (dq, damping_mid) = solve(c, &jb_mid, &rhs_at(&pose_mid))?;
+    Ok(Proposal {
+        q: q + dq,
+        damping: damping.max(damping_mid),
+        inner: 0,
+    })
+}
+
+/// `J_b⁻¹ rhs`, or damped least squares near a singularity (RR's policy), with the λ used.
+fn solve(
+    c: &crate::controller::ControllerOptions,
+    jb: &urdraw_kin::BodyJacobian,
+    rhs: &nalgebra::Vector6<f64>,
+) -> Result<(JointVector, f64), ControlError> {
+    let abs_det = jb.det().abs();
+    let damped = c.singularity == SingularityPolicy::Damped;
+    if !damped && abs_det < c.det_threshold {
+        return Err(ControlError::Singular {
+            abs_det,
+            threshold: c.det_threshold,
+        });
+    }
+    if !damped || abs_det >= c.damping_start_det {
+        return Ok((
+            jb.0.lu().solve(rhs).ok_or(ControlError::NotInvertible)?,
+            0.0,
+        ));
+    }
+    let lambda = c.damping_max * (1.0 - abs_det / c.damping_start_det);
+    let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);
+    let y = jjt
+        .cholesky()
+        .ok_or(ControlError::NotInvertible)?
+        .solve(rhs);
+    Ok((jb.0.transpose() * y, lambda))
+}
+
+/// JT: Buss's adaptive transpose steps from the extrapolated joints to the reference.
+fn jt_tick(
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    q: &JointVector,
+    q_before: &JointVector,
+    r: &Reference,
+) -> Result<(Proposal, PoseError), (usize, PoseError)> {
+    let mut qi = q + (q - q_before);
+    let mut inner = 0;
+    loop {
+        let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &qi);
+        let xi = error_twist(&pose, &r.pose).0;
+        let err = PoseError {
+            d_so3: 0.0,
+            d_r3_m: 0.0,
+            v_m: xi.v.norm(),
+            w_rad: xi.w.norm(),
+        };
+        if err.v_m < JT_TOLERANCE_M && err.w_rad < JT_TOLERANCE_RAD {
+            return Ok((
+                Proposal {
+                    q: qi,
+                    damping: 0.0,
+                    inner,
+                },
+                err,
+            ));
+        }
+        if inner >= options.max_iterations {
+            return Err((inner, err));
+        }
+        let e = -xi.to_vector();
+        let d = jb.0.transpose() * e;
+        let jd = jb.0 * d;
+        let norm = jd.norm_squared();
+        if norm <= 0.0 {
+            return Err((inner, err));
+        }
+        qi += d * (e.dot(&jd) / norm);
+        inner += 1;
+    }
+}
+
+/// Runs `trajectory` (parametrised from `plan` at the robot's joints) on `backend` with
+/// `options.method`, one command per tick. Like [`crate::driver::run`], it never panics and
+/// always returns a report; a failure stops the robot.
+pub fn run<B: RobotBackend>(
+    backend: &mut B,
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    trajectory: &Trajectory,
+    options: &DriveOptions,
+    sink: &mut dyn EventSink,
+) -> RunReport {
+    let mut runner = Runner::new(backend, ctx, plan, options, sink);
+    runner.report.planned_duration_secs = Some(trajectory.duration_secs());
+    runner.report.time_optimal_duration_secs = Some(trajectory.time_optimal_secs());
+    let t_start = runner.backend.time_secs();
+    let mut q = match runner.backend.read_joints() {
+        Ok(q) => q,
+        Err(e) => {
+            runner.fail(RunError::ReadJoints(BackendError::new(e)));
+            return runner.report;
+        }
+    };
+    runner.drain(&Leg::idle());
+    let outcome = track(&mut runner, plan, trajectory, &mut q);
+    if let Err(error) = outcome {
+        // The waypoint it was on its way to, not reached.
+        let next = runner.report.waypoints.len();
+        if let Some(w) = plan.waypoints.get(next) {
+            let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q);
+            let (d_so3, d_r3_m) = pose_errors(&pose, &w.base_from_tcp);
+            runner.report.waypoints.push(WaypointReport {
+                name: w.name.clone(),
+                d_so3,
+                d_r3_m,
+                iterations: 0,
+                time_secs: 0.0,
+                reached: false,
+            });
+        }
+        runner.fail(error);
+    }
+    runner.finish(t_start, &q)
+}
+
+/// A waypoint's report, the pen at `q`.
+fn waypoint_report<B: RobotBackend>(
+    runner: &mut Runner<'_, '_, B>,
+    plan: &Plan,
+    index: usize,
+    q: &JointVector,
+    ticks: usize,
+    since_secs: f64,
+) {
+    let Some(w) = plan.waypoints.get(index) else {
+        return;
+    };
+    let ctx = runner.ctx;
+    let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
+    let (d_so3, d_r3_m) = pose_errors(&pose, &w.base_from_tcp);
+    let report = WaypointReport {
+        name: w.name.clone(),
+        d_so3,
+        d_r3_m,
+        iterations: ticks,
+        time_secs: runner.backend.time_secs() - since_secs,
+        reached: true,
+    };
+    runner.sink.event(&Event::Waypoint {
+        t_secs: runner.backend.time_secs(),
+        report: &report,
+    });
+    runner.report.waypoints.push(report);
+}
+
+fn track<B: RobotBackend>(
+    runner: &mut Runner<'_, '_, B>,
+    plan: &Plan,
+    trajectory: &Trajectory,
+    q: &mut JointVector,
+) -> Result<(), RunError> {
+    let options = runner.options;
+    let ctx = runner.ctx;
+    let tick = options.tick_secs;
+    let mut q_before = *q;
+    let mut reported: Option<usize> = None;
+    let mut ticks_on_leg = 0usize;
+    let mut leg_start = runner.backend.time_secs();
+    let mut tick_count = 0usize;
+    // The first waypoint, where the drawing starts: there already, unless the first move
+    // travels to it (the robot stands a little off it).
+    let starts_there = trajectory
+        .moves
+        .first()
+        .and_then(|m| m.waypoints.first())
+        .is_none_or(|w| w.index == 0 && w.s == 0.0);
+    if !plan.waypoints.is_empty() && starts_there {
+        waypoint_report(runner, plan, 0, q, 0, leg_start);
+        reported = Some(0);
+    }
+    for mv in &trajectory.moves {
+        let mut sampler = Sampler::new(mv);
+        let duration = mv.profile.duration_secs();
+        let ticks = if duration > 0.0 {
+            ((duration / tick) * (1.0 - 1e-12)).ceil() as usize
+        } else {
+            0
+        };
+        let already = reported;
+        let mut marks = mv
+            .waypoints
+            .iter()
+            .filter(move |m| already.is_none_or(|r| m.index > r))
+            .peekable();
+        let mut last_ref = sampler.at(0.0);
+        let next_index = |r: Option<usize>| r.map_or(0, |r| r + 1);
+        let mut leg = Leg::of(plan, next_index(reported));
+        for k in 1..=ticks {
+            let t = (k as f64 * tick).min(duration);
+            let waypoint = plan
+                .waypoints
+                .get(next_index(reported))
+                .map_or("end", |w| w.name.as_str())
+                .to_string();
+            let target = sampler.at(t);
+            let control = |error| RunError::Control {
+                method: options.method,
+                waypoint: waypoint.clone(),
+                error,
+            };
+            let proposal = match options.method {
+                Method::Ik => ik_tick(ctx, q, &target).map_err(control)?,
+                Method::Rr => rr_tick(ctx, options, q, &last_ref, &target).map_err(control)?,
+                Method::Jt => match jt_tick(ctx, options, q, &q_before, &target) {
+                    Ok((p, _)) => p,
+                    Err((_, err)) => {
+                        return Err(RunError::IterationCap {
+                            method: options.method,
+                            cap: options.max_iterations,
+                            waypoint,
+                            v_m: err.v_m,
+                            w_rad: err.w_rad,
+                        });
+                    }
+                },
+            };
+            runner.report.inner_iterations += proposal.inner;
+            if std::env::var("URDRAW_DEBUG").is_ok() && ((proposal.q - *q * 2.0 + q_before) / (tick * tick)).amax() > 1.4 {
+                let (gs, gv, gt) = mv.profile.arrays();
+                for i in 0..gs.len() { if (gt[i] - t).abs() < 0.012 { eprintln!("DEBUG grid {i}: s {:.8} v {:.6} t {:.6}", gs[i], gv[i], gt[i]); } }
+                eprintln!("DEBUG tick {k}/{ticks} t {t:.4} move {:?} acc {:?} len {} s_of_t ", mv.kind, ((proposal.q - *q * 2.0 + q_before) / (tick * tick)).as_slice(), mv.path.length());
+            }
+            if proposal.damping > 0.0 && !runner.damping_reported {
+                runner.damping_reported = true;
+                let text = format!(
+                    "near a singularity on the way to {waypoint}: damped least squares engaged (lambda {:.3e})",
+                    proposal.damping
+                );
+                runner.sink.event(&Event::Message {
+                    t_secs: runner.backend.time_secs(),
+                    text: &text,
+                });
+                runner.report.messages.push(text);
+            }
+            if tick_count % ITERATION_EVENT_EVERY == 0 {
+                let err = error_of(ctx, q, &last_ref);
+                runner.sink.event(&Event::Iteration {
+                    t_secs: runner.backend.time_secs(),
+                    waypoint: &waypoint,
+                    err: &err,
+                });
+            }
+            tick_count += 1;
+            if let Err((at, violations)) = ctx.safety.check_move(
+                ctx.model,
+                ctx.tool0_from_tcp,
+                q,
+                &proposal.q,
+                tick,
+            ) {
+                runner
+                    .report
+                    .safety_violations
+                    .extend(violations.iter().cloned());
+                return Err(RunError::Unsafe {
+                    waypoint,
+                    at_fraction: at,
+                    violations,
+                });
+            }
+            runner.command(&proposal.q, tick, &waypoint)?;
+            runner.report.iterations += 1;
+            ticks_on_leg += 1;
+            runner.drain(&leg);
+            q_before = *q;
+            *q = runner
+                .backend
+                .read_joints()
+                .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
+            last_ref = target;
+            // Waypoints passed in this tick (the move's last one waits for the end).
+            while let Some(mark) = marks.peek() {
+                if k == ticks || mark.t_secs > t + 1e-9 {
+                    break;
+                }
+                waypoint_report(runner, plan, mark.index, q, ticks_on_leg, leg_start);
+                reported = Some(mark.index);
+                ticks_on_leg = 0;
+                leg_start = runner.backend.time_secs();
+                leg = Leg::of(plan, next_index(reported));
+                marks.next();
+            }
+        }
+        // At rest at the move's end: every state in, then its remaining waypoints.
+        let waypoint = plan
+            .waypoints
+            .get(next_index(reported))
+            .map_or("end", |w| w.name.as_str())
+            .to_string();
+        runner.backend.settle().map_err(|e| RunError::Settle {
+            waypoint: waypoint.clone(),
+            error: BackendError::new(e),
+        })?;
+        runner.drain(&leg);
+        if let Ok(measured) = runner.backend.read_joints() {
+            *q = measured;
+        }
+        q_before = *q;
+        for mark in marks {
+            waypoint_report(runner, plan, mark.index, q, ticks_on_leg, leg_start);
+            reported = Some(mark.index);
+            ticks_on_leg = 0;
+            leg_start = runner.backend.time_secs();
+        }
+        if options.settle_secs > 0.0 {
+            runner
+                .backend
+                .hold(options.settle_secs)
+                .map_err(|e| RunError::Hold(BackendError::new(e)))?;
+            runner.drain(&Leg::idle());
+        }
+    }
+    Ok(())
+}

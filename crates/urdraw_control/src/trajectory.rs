@@ -1,0 +1,1223 @@
+//! Motion a real arm can follow (SPEC §10): a plan becomes *moves*, each a geometric path of
+//! the pen time-parametrised rest to rest under the working limits, which the controllers
+//! track at the control rate.
+//!
+//! # Moves and paths
+//!
+//! A plan's legs are grouped into moves: every run of pen-down legs is one **stroke**, every
+//! run of pen-up legs (lift, travel above the board, lower — the corners of
+//! [`Plan::leg_targets`]) one **travel**. Each move starts and ends at rest; a stroke's
+//! internal vertices do not stop it. A vertex whose interior angle is θ is replaced by the
+//! circular arc tangent to both legs that passes within the corner tolerance δ of it
+//! (GRBL's "junction deviation": radius `r = δ·sin(θ/2)/(1 − sin(θ/2))`, passed at
+//! `v = √(a·r)`), shrunk when the legs are too short for it (each leg lends at most half its
+//! length to a blend, all of it at a move's end). A reversal (θ = 0) gets no arc: the pen
+//! comes to rest there. Pen down δ is `corner_tolerance_m` (0.1 mm by default); in the air,
+//! `travel_tolerance_m` (1 mm), at most a quarter of the corner's height above the board.
+//! A robot that does not stand at the plan's first waypoint (a calibrated model's pen is a
+//! little off the nominal one's) first travels there, rest to rest. Orientation is interpolated (slerp) along each leg by distance; a leg that only
+//! turns the pen is a path of its own whose parameter is `ROTATION_LEVER_M` per radian.
+//!
+//! # Time parametrisation
+//!
+//! Along a move's path parameter `s` (arc length, m), the motion is `s(t)`, with `x = ṡ²`
+//! and `u = s̈`. On a grid along the path (about 1 mm on strokes, 5 mm in the air, every
+//! arc subdivided), IK gives the joints on one branch, and finite differences give
+//! `q'(s)` and `q''(s)`. The limits become, at every grid point,
+//!
+//! - pen speed `|p'|·ṡ ≤ v_tcp`, joint speeds `|q'_j|·ṡ ≤ v_j`;
+//! - joint accelerations `|q'_j u + q''_j x| ≤ a_j`;
+//! - pen acceleration `|p' u + p'' x| ≤ a_tcp` (`p''` is the curvature on an arc: the
+//!   centripetal term counts).
+//!
+//! The fastest profile under them is found as TOPP does by numerical integration: the
+//! maximum velocity curve (the largest `x` at which some `u` is feasible), then a backward
+//! pass from rest at the end (the most `x` from which the move can still brake in time) and
+//! a forward pass from rest at the start (the most acceleration allowed). Between grid points
+//! `u` is constant. The plan uses each limit times `margin` (0.95), so that what happens
+//! between grid points and between ticks stays inside the limits; the same passes at
+//! `margin = 1` give the move's time-optimal bound on this grid.
+//!
+//! The parametrisation is also the preflight of tracked motion: every grid point is reached
+//! by IK, is safe, keeps `|det J_b|` over the margin, and no stroke changes IK branch.
+
+use nalgebra::UnitQuaternion;
+use urdraw_kin::ik::{self, Branch};
+use urdraw_kin::jacobian::det_body_jacobian;
+use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3};
+
+use crate::controller::{ControlError, StepContext};
+use crate::driver::{PreflightError, PreflightReason};
+use crate::plan::{LegKind, Plan};
+
+/// The path parameter of a leg that only turns the pen, m per radian.
+pub const ROTATION_LEVER_M: f64 = 0.1;
+
+/// The working limits the motion respects at every tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionLimits {
+    /// Joint speeds, rad/s.
+    pub joint_speed_rad_per_s: [f64; 6],
+    /// Joint accelerations, rad/s².
+    pub joint_accel_rad_per_s2: [f64; 6],
+    /// Pen speed, m/s.
+    pub tcp_speed_m_per_s: f64,
+    /// Pen acceleration, m/s².
+    pub tcp_accel_m_per_s2: f64,
+}
+
+impl Default for MotionLimits {
+    /// URScript's defaults: `movej` 1.0 rad/s (1.05 in the manual) and 1.4 rad/s², `movel`
+    /// 0.25 m/s and 1.2 m/s².
+    fn default() -> Self {
+        Self {
+            joint_speed_rad_per_s: [1.0; 6],
+            joint_accel_rad_per_s2: [1.4; 6],
+            tcp_speed_m_per_s: 0.25,
+            tcp_accel_m_per_s2: 1.2,
+        }
+    }
+}
+
+/// How a plan becomes paths and profiles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathOptions {
+    /// Largest distance of a pen-down blended corner from its vertex, m (default 1e-4).
+    pub corner_tolerance_m: f64,
+    /// Largest distance of a pen-up blended corner from its vertex, m (default 1 mm; never
+    /// more than a quarter of the corner's height above the board, so that the blended
+    /// travel stays well above it).
+    pub travel_tolerance_m: f64,
+    /// Grid spacing of the parametrisation on strokes, m (default 1 mm).
+    pub stroke_grid_m: f64,
+    /// Grid spacing of the parametrisation in the air, m (default 5 mm).
+    pub travel_grid_m: f64,
+    /// The fraction of every limit the profile uses (default 0.95).
+    pub margin: f64,
+    /// The control period the profile is sampled at, s (default 0.002).
+    pub tick_secs: f64,
+}
+
+impl Default for PathOptions {
+    fn default() -> Self {
+        Self {
+            corner_tolerance_m: 1e-4,
+            travel_tolerance_m: 1e-3,
+            stroke_grid_m: 0.001,
+            travel_grid_m: 0.005,
+            margin: 0.95,
+            tick_secs: 0.002,
+        }
+    }
+}
+
+/// The shape of one piece of a path, in `base`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Shape {
+    /// `p(σ) = from + dir·σ·c` (`c` = translation per unit parameter: 1, or 0 for a turn in
+    /// place).
+    Line { from: Vec3, dir: Vec3, c: f64 },
+    /// `p(σ) = centre + r(cos(σ/r)·e1 + sin(σ/r)·e2)`.
+    Arc {
+        centre: Vec3,
+        radius: f64,
+        e1: Vec3,
+        e2: Vec3,
+    },
+}
+
+/// One piece: its shape, parameter length and the orientation at its ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Piece {
+    shape: Shape,
+    /// Start of the piece on the move's parameter, m.
+    s0: f64,
+    /// Parameter length, m.
+    length: f64,
+    rot_from: UnitQuaternion<f64>,
+    rot_to: UnitQuaternion<f64>,
+}
+
+/// Where the pen is at one parameter value, and how the path bends there.
+#[derive(Clone, Copy, Debug)]
+pub struct PathPoint {
+    /// The pen pose in `base`.
+    pub pose: Pose<Base, Tcp>,
+    /// `dp/ds`, per unit parameter.
+    pub tangent: Vec3,
+    /// The curvature `|d²p/ds²|`, 1/m (0 on lines).
+    pub curvature: f64,
+    /// `d²p/ds²`, 1/m (towards the centre on an arc, 0 on lines).
+    pub bend: Vec3,
+    /// `dω/ds`: the pen's angular velocity per unit parameter, rad/m, in `base`.
+    pub angular: Vec3,
+}
+
+impl Piece {
+    fn at(&self, sigma: f64) -> PathPoint {
+        let frac = if self.length > 0.0 {
+            (sigma / self.length).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let rotation = self.rot_from.slerp(&self.rot_to, frac);
+        let turn = self.rot_from.rotation_to(&self.rot_to).scaled_axis();
+        let angular = if self.length > 0.0 {
+            turn / self.length
+        } else {
+            Vec3::zeros()
+        };
+        let (position, tangent, curvature, bend) = match self.shape {
+            Shape::Line { from, dir, c } => {
+                (from + dir * (sigma * c), dir * c, 0.0, Vec3::zeros())
+            }
+            Shape::Arc {
+                centre,
+                radius,
+                e1,
+                e2,
+            } => {
+                let (sin, cos) = (sigma / radius).sin_cos();
+                let radial = e1 * cos + e2 * sin;
+                (
+                    centre + radial * radius,
+                    e2 * cos - e1 * sin,
+                    1.0 / radius,
+                    -radial / radius,
+                )
+            }
+        };
+        PathPoint {
+            pose: Pose::from_parts(position, rotation.to_rotation_matrix()),
+            tangent,
+            curvature,
+            bend,
+            angular,
+        }
+    }
+}
+
+/// A geometric path of the pen: lines and blend arcs, with the orientation along them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    pieces: Vec<Piece>,
+    length: f64,
+}
+
+impl Path {
+    /// The parameter length, m.
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    /// The piece containing `s` (the last one at the end).
+    fn piece_index(&self, s: f64, hint: usize) -> usize {
+        let n = self.pieces.len();
+        let mut i = hint.min(n.saturating_sub(1));
+        while i + 1 < n && s >= self.pieces[i].s0 + self.pieces[i].length {
+            i += 1;
+        }
+        while i > 0 && s < self.pieces[i].s0 {
+            i -= 1;
+        }
+        i
+    }
+
+    /// The pen at parameter `s` (clamped to the path).
+    pub fn at(&self, s: f64) -> PathPoint {
+        self.at_hinted(s, 0).0
+    }
+
+    fn at_hinted(&self, s: f64, hint: usize) -> (PathPoint, usize) {
+        let s = s.clamp(0.0, self.length);
+        let i = self.piece_index(s, hint);
+        let p = &self.pieces[i];
+        (p.at(s - p.s0), i)
+    }
+
+    /// A path from `vertices` (positions in `base` and orientations), corners blended within
+    /// `tolerance_m`; each returned `f64` is the parameter at which the path passes the
+    /// vertex (the middle of its blend).
+    fn blended(
+        vertices: &[(Vec3, UnitQuaternion<f64>)],
+        tolerance_m: &[f64],
+    ) -> (Path, Vec<f64>, Vec<usize>) {
+        let n = vertices.len();
+        // Per vertex: the tangent distance of its blend (0: none).
+        let mut cut = vec![0.0_f64; n];
+        // Vertices where the path turns back on itself: no blend, the pen stops there.
+        let mut reversals = Vec::new();
+        let seg = |i: usize| vertices[i + 1].0 - vertices[i].0;
+        for i in 1..n.saturating_sub(1) {
+            let (a, b) = (seg(i - 1), seg(i));
+            let (l1, l2) = (a.norm(), b.norm());
+            if l1 < 1e-9 || l2 < 1e-9 {
+                continue;
+            }
+            let (u1, u2) = (a / l1, b / l2);
+            let turn = u1.dot(&u2).clamp(-1.0, 1.0).acos();
+            if turn >= std::f64::consts::PI - 1e-6 {
+                reversals.push(i);
+                continue;
+            }
+            if turn < 1e-9 {
+                continue; // straight on
+            }
+            let half_interior = (std::f64::consts::PI - turn) / 2.0;
+            let sin = half_interior.sin();
+            let radius = tolerance_m[i] * sin / (1.0 - sin);
+            let mut d = radius * (turn / 2.0).tan();
+            let room_in = if i == 1 { l1 } else { l1 / 2.0 };
+            let room_out = if i + 2 == n { l2 } else { l2 / 2.0 };
+            d = d.min(room_in).min(room_out);
+            cut[i] = d;
+        }
+        let mut pieces = Vec::new();
+        let mut marks = vec![0.0; n];
+        let mut s = 0.0;
+        let push = |pieces: &mut Vec<Piece>, s: &mut f64, shape, length: f64, r0, r1| {
+            pieces.push(Piece {
+                shape,
+                s0: *s,
+                length,
+                rot_from: r0,
+                rot_to: r1,
+            });
+            *s += length;
+        };
+        for i in 0..n.saturating_sub(1) {
+            let (p0, q0) = vertices[i];
+            let (p1, q1) = vertices[i + 1];
+            let d = p1 - p0;
+            let l = d.norm();
+            let angle = q0.angle_to(&q1);
+            let at = |frac: f64| q0.slerp(&q1, frac);
+            if l < 1e-9 {
+                if angle > 1e-12 {
+                    push(
+                        &mut pieces,
+                        &mut s,
+                        Shape::Line {
+                            from: p0,
+                            dir: Vec3::zeros(),
+                            c: 0.0,
+                        },
+                        angle * ROTATION_LEVER_M,
+                        q0,
+                        q1,
+                    );
+                }
+                marks[i + 1] = s;
+                continue;
+            }
+            let u = d / l;
+            let (a, b) = (cut[i], cut[i + 1]);
+            // The straight part, from the end of vertex i's blend to the start of i+1's.
+            let length = (l - a - b).max(0.0);
+            if length > 1e-9 {
+                push(
+                    &mut pieces,
+                    &mut s,
+                    Shape::Line {
+                        from: p0 + u * a,
+                        dir: u,
+                        c: 1.0,
+                    },
+                    length,
+                    at(a / l),
+                    at((l - b) / l),
+                );
+            }
+            // Vertex i+1's blend, when it has one.
+            if b > 0.0 && i + 2 < n {
+                let next = vertices[i + 2];
+                let out = next.0 - p1;
+                let u2 = out / out.norm();
+                let turn = u.dot(&u2).clamp(-1.0, 1.0).acos();
+                let radius = b / (turn / 2.0).tan();
+                let start = p1 - u * b;
+                let inward = u2 - u * u.dot(&u2);
+                let inward = inward / inward.norm();
+                let centre = start + inward * radius;
+                let arc = radius * turn;
+                let q_end = q1.slerp(&next.1, b / out.norm());
+                marks[i + 1] = s + arc / 2.0;
+                push(
+                    &mut pieces,
+                    &mut s,
+                    Shape::Arc {
+                        centre,
+                        radius,
+                        e1: (start - centre) / radius,
+                        e2: u,
+                    },
+                    arc,
+                    at((l - b) / l),
+                    q_end,
+                );
+            } else {
+                marks[i + 1] = s;
+            }
+        }
+        let length = s;
+        if pieces.is_empty() {
+            // A move that goes nowhere: one empty piece at the first vertex.
+            let (p, q) = vertices.first().copied().unwrap_or((Vec3::zeros(), UnitQuaternion::identity()));
+            pieces.push(Piece {
+                shape: Shape::Line {
+                    from: p,
+                    dir: Vec3::zeros(),
+                    c: 0.0,
+                },
+                s0: 0.0,
+                length: 0.0,
+                rot_from: q,
+                rot_to: q,
+            });
+        }
+        (Path { pieces, length }, marks, reversals)
+    }
+}
+
+/// A stroke or a travel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MoveKind {
+    /// Pen down.
+    Stroke,
+    /// Pen up.
+    Travel,
+}
+
+/// Where a waypoint of the plan lies on a move.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaypointMark {
+    /// The waypoint's index in the plan.
+    pub index: usize,
+    /// Its parameter on the move's path, m.
+    pub s: f64,
+    /// When the move passes it, s from the move's start.
+    pub t_secs: f64,
+}
+
+/// A move's time parametrisation: `ṡ` at grid points, constant `s̈` between them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    s: Vec<f64>,
+    /// `ṡ` at the grid points, m/s.
+    v: Vec<f64>,
+    /// The time at each grid point, s.
+    t: Vec<f64>,
+}
+
+impl Profile {
+    /// (debug) `(s, ṡ, s̈)` at time t.
+    pub fn sample(&self, t: f64) -> (f64, f64, f64) {
+        self.at(t, 0).0
+    }
+
+    /// (debug) the grid, speeds and times.
+    pub fn arrays(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.s, &self.v, &self.t)
+    }
+
+    /// The move's duration, s.
+    pub fn duration_secs(&self) -> f64 {
+        self.t.last().copied().unwrap_or(0.0)
+    }
+
+    /// `(s, ṡ, s̈)` at time `t` (clamped), starting the search at interval `hint`; returns the
+    /// interval found.
+    fn at(&self, t: f64, hint: usize) -> ((f64, f64, f64), usize) {
+        let n = self.t.len();
+        if n < 2 {
+            return ((self.s.first().copied().unwrap_or(0.0), 0.0, 0.0), 0);
+        }
+        let t = t.clamp(0.0, self.duration_secs());
+        let mut i = hint.min(n - 2);
+        while i + 2 < n && t > self.t[i + 1] {
+            i += 1;
+        }
+        while i > 0 && t < self.t[i] {
+            i -= 1;
+        }
+        let ds = self.s[i + 1] - self.s[i];
+        let accel = if ds > 0.0 {
+            (self.v[i + 1].powi(2) - self.v[i].powi(2)) / (2.0 * ds)
+        } else {
+            0.0
+        };
+        let tau = (t - self.t[i]).max(0.0);
+        let v = (self.v[i] + accel * tau).max(0.0);
+        let s = (self.s[i] + self.v[i] * tau + 0.5 * accel * tau * tau).min(self.s[i + 1]);
+        ((s, v, accel), i)
+    }
+}
+
+/// One move, parametrised.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Move {
+    /// Stroke or travel.
+    pub kind: MoveKind,
+    /// The path.
+    pub path: Path,
+    /// The time parametrisation.
+    pub profile: Profile,
+    /// The plan's waypoints on this move, in order (its first is where it starts, unless it
+    /// is the move after another, whose last waypoint it shares).
+    pub waypoints: Vec<WaypointMark>,
+    /// The duration under the full limits on the same grid (the time-optimal bound), s.
+    pub time_optimal_secs: f64,
+    /// The joints at the end, rad.
+    pub q_end: JointVector,
+}
+
+/// The reference at one instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Reference {
+    /// The pen pose in `base`.
+    pub pose: Pose<Base, Tcp>,
+    /// The pen's linear velocity in `base`, m/s.
+    pub velocity: Vec3,
+    /// The pen's angular velocity in `base`, rad/s.
+    pub angular_velocity: Vec3,
+}
+
+/// Samples a move's reference in time order (keeps its place on the path and the profile).
+#[derive(Clone, Debug)]
+pub struct Sampler<'a> {
+    mv: &'a Move,
+    piece: usize,
+    interval: usize,
+}
+
+impl<'a> Sampler<'a> {
+    /// A sampler from the start of `mv`.
+    pub fn new(mv: &'a Move) -> Self {
+        Self {
+            mv,
+            piece: 0,
+            interval: 0,
+        }
+    }
+
+    /// The reference at `t` s from the move's start.
+    pub fn at(&mut self, t: f64) -> Reference {
+        let ((s, v, _), interval) = self.mv.profile.at(t, self.interval);
+        self.interval = interval;
+        let (p, piece) = self.mv.path.at_hinted(s, self.piece);
+        self.piece = piece;
+        Reference {
+            pose: p.pose,
+            velocity: p.tangent * v,
+            angular_velocity: p.angular * v,
+        }
+    }
+}
+
+/// Every move of a plan, parametrised, and what the preflight learned on the way.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// The moves, in order.
+    pub moves: Vec<Move>,
+    /// How many grid points were checked.
+    pub grid_points: usize,
+    /// The smallest `|det J_b|` over them.
+    pub min_abs_det_jb: f64,
+}
+
+impl Trajectory {
+    /// The planned drawing time, s.
+    pub fn duration_secs(&self) -> f64 {
+        self.moves.iter().map(|m| m.profile.duration_secs()).sum()
+    }
+
+    /// The time-optimal bound of the same paths under the full limits, s.
+    pub fn time_optimal_secs(&self) -> f64 {
+        self.moves.iter().map(|m| m.time_optimal_secs).sum()
+    }
+}
+
+/// The vertices of one move: positions, orientations, and the plan waypoint each vertex is
+/// (if any).
+struct MoveVertices {
+    kind: MoveKind,
+    vertices: Vec<(Vec3, UnitQuaternion<f64>)>,
+    waypoint_of: Vec<Option<usize>>,
+}
+
+/// The plan's legs grouped into moves (see the module docs), from the pen at `here`.
+fn group(plan: &Plan, here: &Pose<Base, Tcp>) -> Vec<MoveVertices> {
+    let quat = |i: usize| {
+        UnitQuaternion::from_rotation_matrix(plan.waypoints[i].base_from_tcp.rotation())
+    };
+    let pos = |i: usize| plan.waypoints[i].base_from_tcp.translation();
+    let mut moves: Vec<MoveVertices> = Vec::new();
+    let Some(first) = plan.waypoints.first() else {
+        return moves;
+    };
+    // Where the robot stands, when it is not the first waypoint: a travel there first.
+    let start = UnitQuaternion::from_rotation_matrix(here.rotation());
+    let off_m = (here.translation() - first.base_from_tcp.translation()).norm();
+    if off_m > 1e-9 || start.angle_to(&quat(0)) > 1e-9 {
+        moves.push(MoveVertices {
+            kind: MoveKind::Travel,
+            vertices: vec![(here.translation(), start), (pos(0), quat(0))],
+            waypoint_of: vec![None, Some(0)],
+        });
+    }
+    for index in 1..plan.waypoints.len() {
+        let kind = match plan.leg_kind(index) {
+            LegKind::Stroke => MoveKind::Stroke,
+            LegKind::Travel => MoveKind::Travel,
+        };
+        let continues = moves.last().is_some_and(|m| m.kind == kind);
+        if !continues {
+            moves.push(MoveVertices {
+                kind,
+                vertices: vec![(pos(index - 1), quat(index - 1))],
+                waypoint_of: vec![Some(index - 1)],
+            });
+        }
+        let Some(m) = moves.last_mut() else {
+            continue;
+        };
+        if kind == MoveKind::Travel {
+            // The leg's corners: lift first, lower last (as Plan::leg_targets).
+            let corners = plan.travel_corners(index);
+            let (q0, q1) = (quat(index - 1), quat(index));
+            let total: f64 = corners.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let mut travelled = 0.0;
+            for k in 1..corners.len().saturating_sub(1) {
+                travelled += (corners[k] - corners[k - 1]).norm();
+                let frac = if total > 0.0 { travelled / total } else { 1.0 };
+                m.vertices.push((corners[k], q0.slerp(&q1, frac)));
+                m.waypoint_of.push(None);
+            }
+        }
+        m.vertices.push((pos(index), quat(index)));
+        m.waypoint_of.push(Some(index));
+    }
+    moves
+}
+
+/// What the limits ask at one grid point: the pen's `|p'|` and curvature, and `q'`, `q''`
+/// — on both sides at a boundary between pieces, where `q''` jumps with the curvature.
+#[derive(Clone, Copy, Debug)]
+struct Constraint {
+    /// `|p'|`.
+    c: f64,
+    /// Curvature, 1/m.
+    kappa: f64,
+    dq: JointVector,
+    /// `q''` before and after the grid point (equal inside a piece).
+    ddq: [JointVector; 2],
+}
+
+impl Constraint {
+    /// The `u = s̈` interval feasible at this grid point with `x = ṡ²`, or `None`.
+    fn interval(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        let mut lo = f64::NEG_INFINITY;
+        let mut hi = f64::INFINITY;
+        for ddq in &self.ddq {
+            for j in 0..6 {
+                let (a, b) = (self.dq[j], ddq[j] * x);
+                let amax = lim.joint_accel[j];
+                if a.abs() < 1e-12 {
+                    if b.abs() > amax {
+                        return None;
+                    }
+                    continue;
+                }
+                let (l, h) = ((-amax - b) / a, (amax - b) / a);
+                let (l, h) = if l <= h { (l, h) } else { (h, l) };
+                lo = lo.max(l);
+                hi = hi.min(h);
+            }
+        }
+        if self.c > 0.0 {
+            let centripetal = self.kappa * self.c * self.c * x;
+            let room = lim.tcp_accel * lim.tcp_accel - centripetal * centripetal;
+            if room < 0.0 {
+                return None;
+            }
+            let tangential = room.sqrt() / self.c;
+            lo = lo.max(-tangential);
+            hi = hi.min(tangential);
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    /// The largest `x` the speed limits allow.
+    fn speed_bound(&self, lim: &Scaled) -> f64 {
+        let mut x = f64::INFINITY;
+        if self.c > 0.0 {
+            x = x.min((lim.tcp_speed / self.c).powi(2));
+        }
+        for j in 0..6 {
+            if self.dq[j].abs() > 1e-12 {
+                x = x.min((lim.joint_speed[j] / self.dq[j]).powi(2));
+            }
+        }
+        x
+    }
+
+    /// The maximum velocity curve: the largest `x` with a feasible `u`.
+    fn max_x(&self, lim: &Scaled) -> f64 {
+        let mut hi = self.speed_bound(lim);
+        if self.c > 0.0 && self.kappa > 0.0 {
+            hi = hi.min(lim.tcp_accel / (self.kappa * self.c * self.c));
+        }
+        for ddq in &self.ddq {
+            for j in 0..6 {
+                if ddq[j].abs() > 1e-12 && self.dq[j].abs() < 1e-12 {
+                    hi = hi.min(lim.joint_accel[j] / ddq[j].abs());
+                }
+            }
+        }
+        if !hi.is_finite() {
+            hi = 1e6;
+        }
+        if self.interval(hi, lim).is_some() {
+            return hi;
+        }
+        let mut lo = 0.0;
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if self.interval(mid, lim).is_some() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+/// The limits times a margin.
+#[derive(Clone, Copy, Debug)]
+struct Scaled {
+    joint_speed: [f64; 6],
+    joint_accel: [f64; 6],
+    tcp_speed: f64,
+    tcp_accel: f64,
+}
+
+impl Scaled {
+    fn new(l: &MotionLimits, margin: f64) -> Self {
+        Self {
+            joint_speed: l.joint_speed_rad_per_s.map(|v| v * margin),
+            joint_accel: l.joint_accel_rad_per_s2.map(|v| v * margin),
+            tcp_speed: l.tcp_speed_m_per_s * margin,
+            tcp_accel: l.tcp_accel_m_per_s2 * margin,
+        }
+    }
+}
+
+/// `{y : |α·y + β| ≤ bound}`: all of them, none, or an interval.
+fn linear_interval(alpha: f64, beta: f64, bound: f64) -> Option<(f64, f64)> {
+    if alpha.abs() < 1e-12 {
+        return (beta.abs() <= bound).then_some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    let (l, h) = ((-bound - beta) / alpha, (bound - beta) / alpha);
+    Some(if l <= h { (l, h) } else { (h, l) })
+}
+
+/// The values `y = ṡ²` at grid point `k + 1` that the step from `x = ṡ²` at grid point `k`
+/// can reach, `ds` further on, with the constant `u = (y − x)/(2·ds)` feasible at *both*
+/// ends of the interval (TOPP-RA's first-order interpolation scheme).
+fn step_interval(
+    a: &Constraint,
+    b: &Constraint,
+    ds: f64,
+    x: f64,
+    lim: &Scaled,
+) -> Option<(f64, f64)> {
+    let mut lo = 0.0_f64;
+    let mut hi = f64::INFINITY;
+    let mut meet = |r: Option<(f64, f64)>| -> bool {
+        match r {
+            Some((l, h)) => {
+                lo = lo.max(l);
+                hi = hi.min(h);
+                true
+            }
+            None => false,
+        }
+    };
+    let k = 1.0 / (2.0 * ds);
+    for j in 0..6 {
+        let amax = lim.joint_accel[j];
+        for ddq in &a.ddq {
+            // q'_k·u + q''_k·x, with u = (y − x)·k.
+            if !meet(linear_interval(
+                a.dq[j] * k,
+                -a.dq[j] * k * x + ddq[j] * x,
+                amax,
+            )) {
+                return None;
+            }
+        }
+        for ddq in &b.ddq {
+            // q'_{k+1}·u + q''_{k+1}·y.
+            if !meet(linear_interval(b.dq[j] * k + ddq[j], -b.dq[j] * k * x, amax)) {
+                return None;
+            }
+        }
+    }
+    let amax = lim.tcp_accel;
+    if a.c > 0.0 {
+        let centripetal = a.kappa * a.c * a.c * x;
+        let room = amax * amax - centripetal * centripetal;
+        if room < 0.0 {
+            return None;
+        }
+        let w = room.sqrt() / a.c;
+        if !meet(Some((x - w / k, x + w / k))) {
+            return None;
+        }
+    }
+    if b.c > 0.0 {
+        // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
+        let (c2, kc2) = (b.c * b.c, b.kappa * b.c * b.c);
+        let qa = c2 * k * k + kc2 * kc2;
+        let qb = -2.0 * x * c2 * k * k;
+        let qc = x * x * c2 * k * k - amax * amax;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc < 0.0 {
+            return None;
+        }
+        let root = disc.sqrt();
+        if !meet(Some(((-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa)))) {
+            return None;
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// The fastest `ṡ` profile on a grid, rest to rest, and the times at the grid points:
+/// the maximum velocity curve, then a backward pass (from rest at the end, the most `ṡ²` from
+/// which each step can still reach what follows) and a forward pass (from rest at the start,
+/// the most `ṡ²` each step can reach), every step feasible at both of its ends.
+fn integrate(
+    s: &[f64],
+    cons: &[Constraint],
+    stops: &[bool],
+    lim: &Scaled,
+) -> (Vec<f64>, Vec<f64>) {
+    let n = s.len();
+    let mvc: Vec<f64> = cons
+        .iter()
+        .zip(stops)
+        .map(|(c, stop)| if *stop { 0.0 } else { c.max_x(lim) })
+        .collect();
+    let mut back = vec![0.0; n];
+    for k in (0..n - 1).rev() {
+        let ds = s[k + 1] - s[k];
+        let limit = back[k + 1];
+        let feasible = |x: f64| {
+            step_interval(&cons[k], &cons[k + 1], ds, x, lim)
+                .is_some_and(|(lo, hi)| lo <= limit && hi >= 0.0 && lo <= hi)
+        };
+        let mut x = if k == 0 { 0.0 } else { mvc[k] };
+        if !feasible(x) {
+            let (mut good, mut bad) = (0.0, x);
+            for _ in 0..40 {
+                let mid = 0.5 * (good + bad);
+                if feasible(mid) {
+                    good = mid;
+                } else {
+                    bad = mid;
+                }
+            }
+            x = good;
+        }
+        back[k] = x;
+    }
+    let mut fwd = vec![0.0; n];
+    for k in 0..n - 1 {
+        let ds = s[k + 1] - s[k];
+        fwd[k + 1] = match step_interval(&cons[k], &cons[k + 1], ds, fwd[k], lim) {
+            Some((lo, hi)) if lo <= back[k + 1] => hi.min(back[k + 1]).max(0.0),
+            // Not expected (the backward pass made every x up to `back` feasible): brake as
+            // hard as the start of the step allows.
+            _ => {
+                let brake = cons[k].interval(fwd[k], lim).map_or(0.0, |(lo, _)| lo);
+                (fwd[k] + 2.0 * ds * brake).clamp(0.0, back[k + 1])
+            }
+        };
+    }
+    let v: Vec<f64> = fwd.iter().map(|x| x.max(0.0).sqrt()).collect();
+    let mut t = vec![0.0; n];
+    for k in 0..n - 1 {
+        let ds = s[k + 1] - s[k];
+        let sum = v[k] + v[k + 1];
+        // Two stops in a row cannot be (every interval can speed up from rest); were they,
+        // the interval would take the time of a rest-to-rest move at a tenth of the pen's
+        // acceleration, never no time.
+        t[k + 1] = t[k]
+            + if sum > 0.0 {
+                2.0 * ds / sum
+            } else {
+                2.0 * (ds / (0.1 * lim.tcp_accel)).sqrt()
+            };
+    }
+    (v, t)
+}
+
+/// Why a plan cannot be made a trajectory, with the waypoint of the leg where it fails.
+pub type TrajectoryError = PreflightError;
+
+/// Parametrises every move of `plan` from `q_start` (rad), checking each grid point as the
+/// preflight does: IK on one branch (no branch change with the pen down), `|det J_b|` at
+/// least `det_margin`, and every move between grid points passing the safety gate at the
+/// joint speed limit.
+pub fn plan_trajectory(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    q_start: &JointVector,
+    limits: &MotionLimits,
+    options: &PathOptions,
+    det_margin: f64,
+) -> Result<Trajectory, TrajectoryError> {
+    let mut q = *q_start;
+    let mut trajectory = Trajectory {
+        moves: Vec::new(),
+        grid_points: 0,
+        min_abs_det_jb: det_body_jacobian(ctx.model, q_start).abs(),
+    };
+    let planned = Scaled::new(limits, options.margin);
+    let full = Scaled::new(limits, 1.0);
+    let name = |i: usize| plan.waypoints[i].name.clone();
+    let fail = |waypoint: usize, reason: PreflightReason| PreflightError {
+        waypoint: name(waypoint),
+        reason,
+    };
+    let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
+    for mv in group(plan, &here) {
+        let grid = match mv.kind {
+            MoveKind::Stroke => options.stroke_grid_m,
+            MoveKind::Travel => options.travel_grid_m,
+        };
+        let tolerance: Vec<f64> = mv
+            .vertices
+            .iter()
+            .map(|(p, _)| match mv.kind {
+                MoveKind::Stroke => options.corner_tolerance_m,
+                MoveKind::Travel => {
+                    let height = (p - plan.board.base_from_board.translation())
+                        .dot(&plan.board.normal());
+                    options.travel_tolerance_m.min(height.max(0.0) / 4.0)
+                }
+            })
+            .collect();
+        let (path, marks, reversals) = Path::blended(&mv.vertices, &tolerance);
+        // The waypoint whose leg contains parameter s (the first mark at or after it).
+        let leg_of = |s: f64| -> usize {
+            let k = marks
+                .iter()
+                .position(|m| *m >= s - 1e-12)
+                .unwrap_or(marks.len() - 1);
+            // The vertex k is a waypoint or a corner of the leg to the next waypoint.
+            (k..mv.waypoint_of.len())
+                .find_map(|j| mv.waypoint_of[j])
+                .or_else(|| mv.waypoint_of.iter().rev().find_map(|w| *w))
+                .unwrap_or(0)
+        };
+        // The grid: every piece subdivided (arcs in at least 4, 11.25° at most, lines in at
+        // least 2), and every move in at least 8 intervals (a move from rest to rest needs
+        // two at the least: one to speed up, one to brake).
+        let mut s_grid = vec![0.0];
+        // Two intervals per piece at the least, so that the second differences on either
+        // side of a boundary (where q'' jumps with the curvature) stay inside one piece.
+        let line_min = (8.0 / path.pieces.len() as f64).ceil().max(2.0);
+        for piece in &path.pieces {
+            let min_parts = match piece.shape {
+                Shape::Arc { radius, .. } => {
+                    ((piece.length / radius) / (std::f64::consts::PI / 16.0)).ceil().max(4.0)
+                }
+                Shape::Line { .. } => line_min,
+            };
+            let parts = (piece.length / grid).ceil().max(min_parts) as usize;
+            for k in 1..=parts {
+                let s = piece.s0 + piece.length * k as f64 / parts as f64;
+                // A piece too short to matter adds no grid point: finite differences need
+                // distinct ones.
+                if s_grid.last().is_none_or(|last| s - last > 1e-9) {
+                    s_grid.push(s);
+                }
+            }
+        }
+        if path.length <= 0.0 {
+            s_grid.truncate(1);
+        }
+        // IK along the grid, on one branch; the checks of the preflight: first reach,
+        // regularity and branch for the whole move, then the safety of every move between
+        // grid points (so that a flip of the arm is named as such).
+        let n = s_grid.len();
+        let mut qs: Vec<JointVector> = Vec::with_capacity(n);
+        let mut points: Vec<PathPoint> = Vec::with_capacity(n);
+        let mut branch: Branch = ik::branch_of(ctx.model, &q);
+        let mut hint = 0;
+        let mut q_prev = q;
+        for (k, &s) in s_grid.iter().enumerate() {
+            let (p, h) = path.at_hinted(s, hint);
+            hint = h;
+            let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
+            let leg = leg_of(s);
+            if solutions.is_empty() {
+                return Err(fail(leg, ControlError::Unreachable.into()));
+            }
+            let Some((q_next, b)) =
+                ik::select_nearest(&solutions, &q_prev, &ctx.safety.config().limits, |_| true)
+            else {
+                return Err(fail(leg, ControlError::OutsideJointLimits.into()));
+            };
+            let abs_det = det_body_jacobian(ctx.model, &q_next).abs();
+            if abs_det < det_margin {
+                return Err(fail(
+                    leg,
+                    PreflightReason::NearSingular {
+                        abs_det,
+                        margin: 0.95,
+                    },
+                ));
+            }
+            if mv.kind == MoveKind::Stroke && b != branch && k > 0 {
+                return Err(fail(leg, PreflightReason::BranchChange { from: branch, to: b }));
+            }
+            // A joint that turns more than 0.1 rad per mm of path is the arm flipping through
+            // a singularity between grid points: it cannot be followed smoothly.
+            if k > 0 {
+                let ds = (s - s_grid[k - 1]).max(1e-9);
+                let jump = (q_next - q_prev).amax();
+                if jump > 0.1 * (ds / 1e-3).max(1.0) {
+                    return Err(fail(leg, PreflightReason::BranchChange { from: branch, to: b }));
+                }
+            }
+            branch = b;
+            trajectory.min_abs_det_jb = trajectory.min_abs_det_jb.min(abs_det);
+            q_prev = q_next;
+            qs.push(q_next);
+            points.push(p);
+        }
+        let mut from = q;
+        for (k, q_next) in qs.iter().enumerate() {
+            // The move between grid points, at no more than the joint speed limit.
+            let dq = q_next - from;
+            let duration = (0..6)
+                .map(|j| dq[j].abs() / limits.joint_speed_rad_per_s[j])
+                .fold(options.tick_secs, f64::max);
+            ctx.safety
+                .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
+                .map_err(|(_, v)| fail(leg_of(s_grid[k]), PreflightReason::UnsafePath(v)))?;
+            from = *q_next;
+        }
+        q = from;
+        trajectory.grid_points += n;
+        // q'(s) and q''(s) by finite differences; the path's own p' and curvature, the larger
+        // curvature of the two pieces at a piece boundary.
+        // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
+        // unit of path — exact at every grid point, and on both sides of a boundary between
+        // pieces, where the path's second derivative (and with it q'') jumps.
+        let piece_at = |k: usize| path.piece_index(s_grid[k], 0);
+        let mut cons: Vec<Constraint> = Vec::with_capacity(n);
+        for k in 0..n {
+            let i = piece_at(k);
+            let boundary = i > 0 && (s_grid[k] - path.pieces[i].s0).abs() < 1e-9;
+            let here = &points[k];
+            let before = if boundary {
+                let prev = &path.pieces[i - 1];
+                prev.at(prev.length)
+            } else {
+                *here
+            };
+            let derivatives = joint_derivatives(ctx, &qs[k], here, &before)
+                .ok_or_else(|| fail(leg_of(s_grid[k]), ControlError::NotInvertible.into()))?;
+            cons.push(Constraint {
+                c: here.tangent.norm(),
+                kappa: here.curvature.max(before.curvature),
+                dq: derivatives.0,
+                ddq: derivatives.1,
+            });
+        }
+        // The pen comes to rest where the path turns back on itself.
+        let stops: Vec<bool> = {
+            let mut stop = vec![false; n];
+            for &vertex in &reversals {
+                let s = marks[vertex];
+                if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
+                    stop[k] = true;
+                }
+            }
+            stop
+        };
+        let (mut v, mut t) = if n >= 2 {
+            integrate(&s_grid, &cons, &stops, &planned)
+        } else {
+            (vec![0.0; n], vec![0.0; n])
+        };
+        // Stretched in time to a whole number of ticks (speeds scale by 1/f, accelerations
+        // by 1/f², f ≥ 1): every tick of the move is a whole control period, the last one
+        // ends at rest at its end.
+        let duration = t.last().copied().unwrap_or(0.0);
+        if duration > 0.0 {
+            let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12)).ceil().max(1.0);
+            let f = ticks * options.tick_secs / duration;
+            t.iter_mut().for_each(|t| *t *= f);
+            v.iter_mut().for_each(|v| *v /= f);
+            if let Some(last) = t.last_mut() {
+                *last = ticks * options.tick_secs;
+            }
+        }
+        let time_optimal_secs = if n >= 2 {
+            integrate(&s_grid, &cons, &stops, &full).1[n - 1]
+        } else {
+            0.0
+        };
+        let profile = Profile { s: s_grid, v, t };
+        let mut waypoints = Vec::new();
+        let mut interval = 0;
+        for (vertex, w) in mv.waypoint_of.iter().enumerate() {
+            if let Some(index) = w {
+                let s = marks[vertex];
+                // The time the profile passes s.
+                let t_secs = time_at(&profile, s, &mut interval);
+                waypoints.push(WaypointMark {
+                    index: *index,
+                    s,
+                    t_secs,
+                });
+            }
+        }
+        trajectory.moves.push(Move {
+            kind: mv.kind,
+            path,
+            profile,
+            waypoints,
+            time_optimal_secs,
+            q_end: q,
+        });
+    }
+    Ok(trajectory)
+}
+
+/// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
+/// the path (and `before`: the same point as the end of the previous piece).
+fn joint_derivatives(
+    ctx: &StepContext<'_>,
+    q: &JointVector,
+    here: &PathPoint,
+    before: &PathPoint,
+) -> Option<(JointVector, [JointVector; 2])> {
+    use urdraw_kin::jacobian::fk_with_body_jacobian;
+    let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, q);
+    let rt = pose.rotation_matrix().transpose();
+    let lu = jb.0.lu();
+    let twist = |p: &PathPoint| {
+        let (v, w) = (rt * p.tangent, rt * p.angular);
+        nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
+    };
+    let dq = lu.solve(&twist(here))?;
+    // J̇_b·q' by a finite difference along q'.
+    let eps = 1e-6 / dq.amax().max(1.0);
+    let (_, jb_ahead) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &(q + dq * eps));
+    let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
+    let ddq = |p: &PathPoint| -> Option<JointVector> {
+        // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
+        let a = rt * (p.bend - p.angular.cross(&p.tangent));
+        let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
+        lu.solve(&rhs)
+    };
+    Some((dq, [ddq(before)?, ddq(here)?]))
+}
+
+/// The time at which `profile` reaches parameter `s`.
+fn time_at(profile: &Profile, s: f64, interval: &mut usize) -> f64 {
+    let n = profile.s.len();
+    if n < 2 {
+        return 0.0;
+    }
+    while *interval + 2 < n && profile.s[*interval + 1] < s {
+        *interval += 1;
+    }
+    let i = *interval;
+    let (s0, s1) = (profile.s[i], profile.s[i + 1]);
+    let ds = s1 - s0;
+    if ds <= 0.0 || s <= s0 {
+        return profile.t[i];
+    }
+    if s >= s1 {
+        return profile.t[i + 1];
+    }
+    let (v0, v1) = (profile.v[i], profile.v[i + 1]);
+    let a = (v1 * v1 - v0 * v0) / (2.0 * ds);
+    let d = s - s0;
+    let tau = if a.abs() < 1e-12 {
+        if v0 > 0.0 { d / v0 } else { 0.0 }
+    } else {
+        ((v0 * v0 + 2.0 * a * d).max(0.0).sqrt() - v0) / a
+    };
+    profile.t[i] + tau
+}
+
+/// A rest-to-rest joint-space move from `q0` to `q1` (rad) along the straight line between
+/// them, with a trapezoidal speed profile under the joint speed and acceleration limits and,
+/// on the chord of the pen from `p0` to `p1` (m), the pen's; sampled at every `tick_secs`,
+/// the duration a whole number of ticks (at least one). The original project's
+/// point-to-point moves keep their joint-space path this way.
+pub fn joint_move(
+    q0: &JointVector,
+    q1: &JointVector,
+    pen_chord_m: f64,
+    limits: &MotionLimits,
+    tick_secs: f64,
+) -> Vec<JointVector> {
+    let dq = q1 - q0;
+    // The line's parameter λ ∈ [0, 1]: its speed and acceleration bounds.
+    let mut v_max = f64::INFINITY;
+    let mut a_max = f64::INFINITY;
+    for j in 0..6 {
+        if dq[j].abs() > 0.0 {
+            v_max = v_max.min(limits.joint_speed_rad_per_s[j] / dq[j].abs());
+            a_max = a_max.min(limits.joint_accel_rad_per_s2[j] / dq[j].abs());
+        }
+    }
+    if pen_chord_m > 0.0 {
+        v_max = v_max.min(limits.tcp_speed_m_per_s / pen_chord_m);
+        a_max = a_max.min(limits.tcp_accel_m_per_s2 / pen_chord_m);
+    }
+    if !(v_max.is_finite() && a_max.is_finite()) {
+        return vec![*q1];
+    }
+    // Trapezoid, or triangle when the top speed is not reached.
+    let (v_top, t_acc, duration) = if v_max * v_max / a_max >= 1.0 {
+        let t_acc = (1.0 / a_max).sqrt();
+        (a_max * t_acc, t_acc, 2.0 * t_acc)
+    } else {
+        let t_acc = v_max / a_max;
+        (v_max, t_acc, 1.0 / v_max + t_acc)
+    };
+    let ticks = ((duration / tick_secs) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+    // Stretched to whole ticks: speeds scale by f, accelerations by f².
+    let f = duration / (ticks as f64 * tick_secs);
+    let lambda = |t: f64| -> f64 {
+        let t = t * f;
+        if t <= t_acc {
+            0.5 * a_max * t * t
+        } else if t >= duration - t_acc {
+            let r = duration - t;
+            1.0 - 0.5 * a_max * r * r
+        } else {
+            0.5 * a_max * t_acc * t_acc + v_top * (t - t_acc)
+        }
+    };
+    (1..=ticks)
+        .map(|k| {
+            if k == ticks {
+                *q1
+            } else {
+                q0 + dq * lambda(k as f64 * tick_secs).clamp(0.0, 1.0)
+            }
+        })
+        .collect()
+}
