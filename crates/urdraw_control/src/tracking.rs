@@ -329,11 +329,6 @@ fn track<B: RobotBackend>(
                 },
             };
             runner.report.inner_iterations += proposal.inner;
-            if std::env::var("URDRAW_DEBUG").is_ok() && ((proposal.q - *q * 2.0 + q_before) / (tick * tick)).amax() > 1.4 {
-                let (gs, gv, gt) = mv.profile.arrays();
-                for i in 0..gs.len() { if (gt[i] - t).abs() < 0.012 { eprintln!("DEBUG grid {i}: s {:.8} v {:.6} t {:.6}", gs[i], gv[i], gt[i]); } }
-                eprintln!("DEBUG tick {k}/{ticks} t {t:.4} move {:?} acc {:?} len {} s_of_t ", mv.kind, ((proposal.q - *q * 2.0 + q_before) / (tick * tick)).as_slice(), mv.path.length());
-            }
             if proposal.damping > 0.0 && !runner.damping_reported {
                 runner.damping_reported = true;
                 let text = format!(

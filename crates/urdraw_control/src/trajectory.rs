@@ -410,12 +410,13 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// (debug) `(s, ṡ, s̈)` at time t.
+    /// The path parameter and its rates at time `t` (clamped to the move): `(s` m, `ṡ` m/s,
+    /// `s̈` m/s²`)`.
     pub fn sample(&self, t: f64) -> (f64, f64, f64) {
         self.at(t, 0).0
     }
 
-    /// (debug) the grid, speeds and times.
+    /// The grid: the path parameters (m), `ṡ` at them (m/s) and the times they are passed (s).
     pub fn arrays(&self) -> (&[f64], &[f64], &[f64]) {
         (&self.s, &self.v, &self.t)
     }
@@ -598,6 +599,17 @@ fn group(plan: &Plan, here: &Pose<Base, Tcp>) -> Vec<MoveVertices> {
         m.waypoint_of.push(Some(index));
     }
     moves
+}
+
+/// Where a grid point lies on a path's pieces.
+#[derive(Clone, Copy, Debug)]
+struct GridTag {
+    /// The piece the point is evaluated on (the later one at a boundary).
+    piece: usize,
+    /// The offset into that piece, m.
+    sigma: f64,
+    /// At a boundary: the piece that ends at the point.
+    ends: Option<usize>,
 }
 
 /// What the limits ask at one grid point: the pen's `|p'|` and curvature, and `q'`, `q''`
@@ -927,10 +939,17 @@ pub fn plan_trajectory(
         // least 2), and every move in at least 8 intervals (a move from rest to rest needs
         // two at the least: one to speed up, one to brake).
         let mut s_grid = vec![0.0];
-        // Two intervals per piece at the least, so that the second differences on either
-        // side of a boundary (where q'' jumps with the curvature) stay inside one piece.
+        // Each grid point's place on the pieces: the piece and the offset in it, and at a
+        // boundary between pieces the piece that ends there, whose curvature (and with it
+        // q'') holds on the other side. Tagged as built, not looked up from `s`, so that
+        // rounding cannot hide a boundary.
+        let mut tags: Vec<GridTag> = vec![GridTag {
+            piece: 0,
+            sigma: 0.0,
+            ends: None,
+        }];
         let line_min = (8.0 / path.pieces.len() as f64).ceil().max(2.0);
-        for piece in &path.pieces {
+        for (i, piece) in path.pieces.iter().enumerate() {
             let min_parts = match piece.shape {
                 Shape::Arc { radius, .. } => {
                     ((piece.length / radius) / (std::f64::consts::PI / 16.0)).ceil().max(4.0)
@@ -940,15 +959,39 @@ pub fn plan_trajectory(
             let parts = (piece.length / grid).ceil().max(min_parts) as usize;
             for k in 1..=parts {
                 let s = piece.s0 + piece.length * k as f64 / parts as f64;
-                // A piece too short to matter adds no grid point: finite differences need
-                // distinct ones.
-                if s_grid.last().is_none_or(|last| s - last > 1e-9) {
-                    s_grid.push(s);
+                let tag = if k == parts && i + 1 < path.pieces.len() {
+                    GridTag {
+                        piece: i + 1,
+                        sigma: 0.0,
+                        ends: Some(i),
+                    }
+                } else {
+                    GridTag {
+                        piece: i,
+                        sigma: piece.length * k as f64 / parts as f64,
+                        ends: None,
+                    }
+                };
+                // A piece too short to matter adds no grid point of its own (finite
+                // differences need distinct ones): the point before it moves onto the
+                // next piece.
+                match (s_grid.last(), tags.last_mut()) {
+                    (Some(last), Some(prev)) if s - last <= 1e-9 => {
+                        if tag.ends.is_some() {
+                            prev.piece = tag.piece;
+                            prev.sigma = 0.0;
+                        }
+                    }
+                    _ => {
+                        s_grid.push(s);
+                        tags.push(tag);
+                    }
                 }
             }
         }
         if path.length <= 0.0 {
             s_grid.truncate(1);
+            tags.truncate(1);
         }
         // IK along the grid, on one branch; the checks of the preflight: first reach,
         // regularity and branch for the whole move, then the safety of every move between
@@ -957,11 +1000,10 @@ pub fn plan_trajectory(
         let mut qs: Vec<JointVector> = Vec::with_capacity(n);
         let mut points: Vec<PathPoint> = Vec::with_capacity(n);
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
-        let mut hint = 0;
         let mut q_prev = q;
         for (k, &s) in s_grid.iter().enumerate() {
-            let (p, h) = path.at_hinted(s, hint);
-            hint = h;
+            let tag = &tags[k];
+            let p = path.pieces[tag.piece].at(tag.sigma);
             let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
             let leg = leg_of(s);
             if solutions.is_empty() {
@@ -1019,17 +1061,12 @@ pub fn plan_trajectory(
         // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
         // unit of path — exact at every grid point, and on both sides of a boundary between
         // pieces, where the path's second derivative (and with it q'') jumps.
-        let piece_at = |k: usize| path.piece_index(s_grid[k], 0);
         let mut cons: Vec<Constraint> = Vec::with_capacity(n);
         for k in 0..n {
-            let i = piece_at(k);
-            let boundary = i > 0 && (s_grid[k] - path.pieces[i].s0).abs() < 1e-9;
             let here = &points[k];
-            let before = if boundary {
-                let prev = &path.pieces[i - 1];
-                prev.at(prev.length)
-            } else {
-                *here
+            let before = match tags[k].ends {
+                Some(i) => path.pieces[i].at(path.pieces[i].length),
+                None => *here,
             };
             let derivatives = joint_derivatives(ctx, &qs[k], here, &before)
                 .ok_or_else(|| fail(leg_of(s_grid[k]), ControlError::NotInvertible.into()))?;

@@ -89,10 +89,8 @@ fn explore_dot() {
     let at = |q: &JointVector| fk::base_from_tcp(&model, &pen, q).translation();
     let board = plan::board_from_points(&at(&q0), &at(&task_t::default_end_joints()), None).unwrap();
     let placement = Placement { board, pen_rotation: plan::pen_down_rotation(&board), pen_up_m: 0.05 };
-    let stroke = vec![[0.071163, 0.053127], [0.071798, 0.052855], [0.071526, 0.052130], [0.071073, 0.052130], [0.070801, 0.052492], [0.071163, 0.053127]];
-    let above = placement.pose_at(stroke[0], 0.05);
-    let sols = ik::ik_tcp(&model, &pen, &above, &q0);
-    let (qs, _) = ik::select_nearest(&sols, &q0, model.limits(), |_| true).unwrap();
+    let stroke = vec![[0.071163, 0.065091], [0.070801, 0.064456], [0.071073, 0.064094], [0.071526, 0.064094], [0.071798, 0.064819], [0.071163, 0.065091]];
+    let qs = JointVector::from([2.7967456898625174,-1.1134221825316815,1.6963429997938737,0.9878755095327041,1.5707963267948966,-0.2051335492768444]);
     let start = fk::base_from_tcp(&model, &pen, &qs);
     let p = plan::from_strokes(&placement, &[stroke], &start);
     let traj = trajectory::plan_trajectory(&ctx, &p, &qs, &MotionLimits::default(), &PathOptions::default(), 1e-4).unwrap();
@@ -155,4 +153,45 @@ fn explore_travel() {
         let d1 = (qq[k+1] - qq[k-1]) / (2.0*h); let d2 = (qq[k+1] - qq[k]*2.0 + qq[k-1]) / (h*h);
         let a = (d1 * u + d2 * v * v).amax(); if a > worst.0 { worst = (a, s); } }
     println!("worst fine accel {:.4} at s {:.6}", worst.0, worst.1);
+}
+
+#[test]
+fn explore_dot_scan() {
+    use urdraw_control::plan::{self, Placement};
+    let model = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let safety = Safety::new(SafetyConfig::default_for(&model));
+    let ctx = StepContext { model: &model, tool0_from_tcp: &pen, safety: &safety };
+    let q0 = task_t::default_start_joints();
+    let at = |q: &JointVector| fk::base_from_tcp(&model, &pen, q).translation();
+    let board = plan::board_from_points(&at(&q0), &at(&task_t::default_end_joints()), None).unwrap();
+    let placement = Placement { board, pen_rotation: plan::pen_down_rotation(&board), pen_up_m: 0.05 };
+    let base = vec![[0.071163, 0.053127], [0.071798, 0.052855], [0.071526, 0.052130], [0.071073, 0.052130], [0.070801, 0.052492], [0.071163, 0.053127]];
+    let mut worst = (0.0, 0, 0);
+    for ix in 0..20 { for iy in 0..20 {
+        let stroke: Vec<[f64; 2]> = base.iter().map(|p| [p[0] - 0.06 + ix as f64 * 0.005, p[1] - 0.05 + iy as f64 * 0.005]).collect();
+        let above = placement.pose_at(stroke[0], 0.05);
+        let sols = ik::ik_tcp(&model, &pen, &above, &q0);
+        let Some((qs, _)) = ik::select_nearest(&sols, &q0, model.limits(), |_| true) else { continue };
+        let start = fk::base_from_tcp(&model, &pen, &qs);
+        let p = plan::from_strokes(&placement, &[stroke], &start);
+        let Ok(traj) = trajectory::plan_trajectory(&ctx, &p, &qs, &MotionLimits::default(), &PathOptions::default(), 1e-4) else { continue };
+        let dt = 0.002;
+        let mut q = qs;
+        let mut hist: Vec<JointVector> = vec![qs, qs];
+        for mv in traj.moves.iter() {
+            let mut sampler = Sampler::new(mv);
+            let n = (mv.profile.duration_secs() / dt).round() as usize;
+            for k in 1..=n {
+                let r = sampler.at(k as f64 * dt);
+                let sols = ik::ik_tcp(&model, &pen, &r.pose, &q);
+                q = ik::select_nearest(&sols, &q, model.limits(), |_| true).unwrap().0;
+                hist.push(q);
+                let l = hist.len();
+                let a = ((hist[l-1] - hist[l-2]*2.0 + hist[l-3]) / (dt*dt)).amax();
+                if a > worst.0 { worst = (a, ix, iy); }
+            }
+        }
+    }}
+    println!("worst {worst:?}");
 }
