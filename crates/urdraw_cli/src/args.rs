@@ -205,7 +205,7 @@ pub enum MethodArg {
 /// `--preset`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PresetArg {
-    /// urdraw's defaults: 0.1 mm / 0.1°, straight strokes, damped least squares.
+    /// urdraw's defaults: 0.1 mm / 0.1°, tracked motion, damped least squares.
     Urdraw,
     /// The original MATLAB project: 5 mm / 3°, gains 0.5 / 0.4, point-to-point, abort at singularities.
     Matlab,
@@ -219,6 +219,20 @@ impl PresetArg {
             PresetArg::Matlab => "matlab",
         }
     }
+}
+
+/// `--motion`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MotionArg {
+    /// One time-parametrised reference for the whole drawing, corners blended, under the
+    /// joint and pen speed and acceleration limits, tracked every control tick.
+    Tracked,
+    /// Regulation to straight-line targets (5 mm apart for IK, 1 mm for RR and JT), each a
+    /// stop: urdraw's motion before tracking.
+    Straight,
+    /// Regulation straight to each waypoint (IK: a joint-space move), as the original
+    /// project did.
+    PointToPoint,
 }
 
 /// `--singularity`.
@@ -265,6 +279,23 @@ pub struct RobotArgs {
         value_name = "M_PER_S"
     )]
     pub tcp_speed_limit: f64,
+    /// Joint acceleration limit, rad/s² (URScript movej's default; at most the model's
+    /// hardware limit, 40 on a UR5).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.4,
+        value_name = "RAD_PER_S2"
+    )]
+    pub accel_limit: f64,
+    /// Pen acceleration limit, m/s² (URScript movel's default).
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.2,
+        value_name = "M_PER_S2"
+    )]
+    pub tcp_accel_limit: f64,
 }
 
 /// How the run is controlled and what it writes.
@@ -278,6 +309,13 @@ pub struct RunArgs {
     /// Tolerances and motion style.
     #[arg(long, value_enum, default_value = "urdraw")]
     pub preset: PresetArg,
+    /// How the pen moves (preset default: tracked; matlab: point-to-point).
+    #[arg(long, value_enum)]
+    pub motion: Option<MotionArg>,
+    /// Tracked motion: how far a blended pen-down corner may pass from its vertex, mm
+    /// (default 0.1).
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub corner_tolerance_mm: Option<f64>,
     /// Write summary.json and, per method, run.jsonl and drawing.svg here.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -349,7 +387,7 @@ pub struct RunArgs {
         value_name = "SECS"
     )]
     pub settle: f64,
-    /// Largest spacing of the straight-line targets the controllers follow, mm (default 5 for IK, 1 for RR and JT).
+    /// `--motion straight`: largest spacing of the straight-line targets the controllers regulate to, mm (default 5 for IK, 1 for RR and JT).
     #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub target_spacing_mm: Option<f64>,
 }

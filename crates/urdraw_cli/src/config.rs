@@ -16,7 +16,7 @@ use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 use urdraw_ur_client::backend::ServoSettings;
 
-use crate::args::{MethodArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg};
+use crate::args::{MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg};
 
 /// The factor to radians of angles given in degrees (`--deg`) or radians.
 pub fn to_rad(deg: bool) -> f64 {
@@ -119,6 +119,15 @@ pub fn parse_pose(text: &str, what: &str, to_rad: f64) -> Result<Pose<Base, Tcp>
     ))
 }
 
+/// `--motion`'s value as the flag spells it.
+pub fn motion_name(motion: MotionArg) -> &'static str {
+    match motion {
+        MotionArg::Tracked => "tracked",
+        MotionArg::Straight => "straight",
+        MotionArg::PointToPoint => "point-to-point",
+    }
+}
+
 /// A robot model and TCP.
 #[derive(Clone, Debug)]
 pub struct Robot {
@@ -193,13 +202,18 @@ pub struct RobotConfig {
     pub speed_limit_rad_per_s: f64,
     /// The pen speed limit, m/s.
     pub tcp_speed_limit_m_per_s: f64,
+    /// The working joint acceleration limit, rad/s².
+    pub accel_limit_rad_per_s2: f64,
+    /// The pen acceleration limit, m/s².
+    pub tcp_accel_limit_m_per_s2: f64,
     /// Joint angles and R,P,Y in the arguments: the factor to radians.
     pub to_rad: f64,
 }
 
 impl RobotConfig {
     /// `--model`/`--model-file`, `--tcp`, `--deg`, `--speed-limit` (at most the model's
-    /// hardware limit), `--tcp-speed-limit`.
+    /// hardware limit), `--tcp-speed-limit`, `--accel-limit` (at most the hardware's),
+    /// `--tcp-accel-limit`.
     pub fn new(args: &RobotArgs) -> Result<Self> {
         let to_rad = to_rad(args.deg);
         let robot = Robot::resolve(
@@ -219,6 +233,17 @@ impl RobotConfig {
                 robot.model.name()
             );
         }
+        let accel = positive(args.accel_limit, "--accel-limit")?;
+        let tcp_accel = positive(args.tcp_accel_limit, "--tcp-accel-limit")?;
+        let hardware = robot.model.limits().accel_max_rad_per_s2;
+        if let Some(i) = (0..6).find(|&i| accel > hardware[i] + 1e-12) {
+            bail!(
+                "--accel-limit {accel} rad/s² is over joint {}'s hardware limit {:.4} rad/s² on the {}",
+                i + 1,
+                hardware[i],
+                robot.model.name()
+            );
+        }
         let mut safety_config = SafetyConfig::default_for(&robot.model);
         safety_config.speed_limit_rad_per_s = [speed; 6];
         Ok(Self {
@@ -226,6 +251,8 @@ impl RobotConfig {
             safety: Safety::new(safety_config),
             speed_limit_rad_per_s: speed,
             tcp_speed_limit_m_per_s: tcp_speed,
+            accel_limit_rad_per_s2: accel,
+            tcp_accel_limit_m_per_s2: tcp_accel,
             to_rad,
         })
     }
@@ -247,9 +274,16 @@ impl RobotConfig {
     /// IK's drive options at the working limits (what `paths` estimates with).
     pub fn ik_options(&self) -> DriveOptions {
         let mut options = DriveOptions::new(Method::Ik);
+        self.apply_limits(&mut options);
+        options
+    }
+
+    /// Sets the working limits in `options`.
+    pub fn apply_limits(&self, options: &mut DriveOptions) {
         options.speed_limit_rad_per_s = [self.speed_limit_rad_per_s; 6];
         options.tcp_speed_limit_m_per_s = self.tcp_speed_limit_m_per_s;
-        options
+        options.accel_limit_rad_per_s2 = [self.accel_limit_rad_per_s2; 6];
+        options.tcp_accel_limit_m_per_s2 = self.tcp_accel_limit_m_per_s2;
     }
 }
 
@@ -332,6 +366,24 @@ impl RunConfig {
             .target_spacing_mm
             .map(|mm| positive(mm, "--target-spacing-mm").map(|v| v * 1e-3))
             .transpose()?;
+        let corner_tolerance_m =
+            positive(args.corner_tolerance_mm.unwrap_or(0.1), "--corner-tolerance-mm")? * 1e-3;
+        let motion = args.motion.unwrap_or(match args.preset {
+            PresetArg::Urdraw => MotionArg::Tracked,
+            PresetArg::Matlab => MotionArg::PointToPoint,
+        });
+        if args.corner_tolerance_mm.is_some() && motion != MotionArg::Tracked {
+            bail!(
+                "--corner-tolerance-mm blends the corners of --motion tracked; this run's motion is {}",
+                motion_name(motion)
+            );
+        }
+        if spacing_m.is_some() && motion != MotionArg::Straight {
+            bail!(
+                "--target-spacing-mm spaces the targets of --motion straight; this run's motion is {} (add --motion straight)",
+                motion_name(motion)
+            );
+        }
         let methods = methods
             .iter()
             .map(|&method| {
@@ -339,8 +391,14 @@ impl RunConfig {
                     PresetArg::Urdraw => DriveOptions::new(method),
                     PresetArg::Matlab => DriveOptions::matlab(method),
                 };
-                o.speed_limit_rad_per_s = [robot.speed_limit_rad_per_s; 6];
-                o.tcp_speed_limit_m_per_s = robot.tcp_speed_limit_m_per_s;
+                o.interpolation = match motion {
+                    MotionArg::Tracked => Interpolation::Tracked { corner_tolerance_m },
+                    MotionArg::Straight => {
+                        DriveOptions::straight(method).interpolation
+                    }
+                    MotionArg::PointToPoint => Interpolation::PointToPoint,
+                };
+                robot.apply_limits(&mut o);
                 if let Some(v) = eps_v_m {
                     o.controller.eps_v_m = v;
                 }
@@ -359,7 +417,6 @@ impl RunConfig {
                 }
                 o.max_iterations = args.max_iterations;
                 o.settle_secs = args.settle;
-                // Point-to-point legs (the matlab preset) have no targets to space.
                 if let (Some(spacing), Interpolation::Straight { spacing_m }) =
                     (spacing_m, &mut o.interpolation)
                 {

@@ -145,9 +145,11 @@ fn jt_tick(
     options: &DriveOptions,
     q: &JointVector,
     q_before: &JointVector,
+    q_before2: &JointVector,
     r: &Reference,
 ) -> Result<(Proposal, PoseError), (usize, PoseError)> {
-    let mut qi = q + (q - q_before);
+    // The start: the last three states extrapolated at constant acceleration.
+    let mut qi = q * 3.0 - q_before * 3.0 + q_before2;
     let mut inner = 0;
     loop {
         let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &qi);
@@ -267,6 +269,7 @@ fn track<B: RobotBackend>(
     let ctx = runner.ctx;
     let tick = options.tick_secs;
     let mut q_before = *q;
+    let mut q_before2 = *q;
     let mut reported: Option<usize> = None;
     let mut ticks_on_leg = 0usize;
     let mut leg_start = runner.backend.time_secs();
@@ -315,7 +318,7 @@ fn track<B: RobotBackend>(
             let proposal = match options.method {
                 Method::Ik => ik_tick(ctx, q, &target).map_err(control)?,
                 Method::Rr => rr_tick(ctx, options, q, &last_ref, &target).map_err(control)?,
-                Method::Jt => match jt_tick(ctx, options, q, &q_before, &target) {
+                Method::Jt => match jt_tick(ctx, options, q, &q_before, &q_before2, &target) {
                     Ok((p, _)) => p,
                     Err((_, err)) => {
                         return Err(RunError::IterationCap {
@@ -371,6 +374,7 @@ fn track<B: RobotBackend>(
             runner.report.iterations += 1;
             ticks_on_leg += 1;
             runner.drain(&leg);
+            q_before2 = q_before;
             q_before = *q;
             *q = runner
                 .backend
@@ -405,6 +409,7 @@ fn track<B: RobotBackend>(
             *q = measured;
         }
         q_before = *q;
+        q_before2 = *q;
         for mark in marks {
             waypoint_report(runner, plan, mark.index, q, ticks_on_leg, leg_start);
             reported = Some(mark.index);

@@ -59,7 +59,7 @@ use std::path::{Path, PathBuf};
 
 pub use event::{RunEvent, RunLog};
 pub use summary::{
-    DrawingStats, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName, SafetyRecord,
+    DrawingStats, LimitsRecord, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName, SafetyRecord,
     Setup, SplineRecord, Summary, WaypointRecord, joints,
 };
 

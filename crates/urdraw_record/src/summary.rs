@@ -8,8 +8,10 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3};
 use serde::{Deserialize, Serialize};
-use urdraw_control::driver::{PreflightError, PreflightReport, RunReport, RunStatus};
-use urdraw_control::plan::Plan;
+use urdraw_control::driver::{
+    DriveOptions, PreflightError, PreflightReport, RunReport, RunStatus,
+};
+use urdraw_control::plan::{Interpolation, Plan};
 use urdraw_control::safety::SafetyConfig;
 use urdraw_kin::{DhModel, JointLimits, JointVector, Pose, Tcp, Tool0, Vec3};
 use urdraw_robot::Board;
@@ -155,14 +157,30 @@ pub struct RunRecord {
     pub error: Option<String>,
     /// Ink polylines the pen left.
     pub ink_strokes: usize,
+    /// JT's inner iterations in total, when tracking (absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inner_iterations: Option<usize>,
     /// Controller steps in total.
     pub iterations: usize,
     /// The largest `d_R3` over the reached waypoints, m.
     pub max_d_r3_m: f64,
     /// The largest `d_SO3` over the reached waypoints.
     pub max_d_so3: f64,
+    /// The largest joint acceleration in the recorded states, rad/s² (finite differences;
+    /// absent in runs before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_joint_accel_rad_per_s2: Option<f64>,
+    /// The largest joint speed in the recorded states, rad/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_joint_speed_rad_per_s: Option<f64>,
     /// The pen's largest distance from its straight stroke, m.
     pub max_stroke_deviation_m: f64,
+    /// The largest pen acceleration in the recorded states, m/s².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_tcp_accel_m_per_s2: Option<f64>,
+    /// The largest pen speed in the recorded states, m/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_tcp_speed_m_per_s: Option<f64>,
     /// Notices (damping engaged, …).
     pub messages: Vec<String>,
     /// `ik`, `rr` or `jt` (also the name of its folder).
@@ -173,10 +191,25 @@ pub struct RunRecord {
     pub pen_down_length_m: f64,
     /// Pen-up length of the planned drawing, m.
     pub pen_up_length_m: f64,
+    /// The trajectory's planned duration, s (tracked motion; absent when regulating).
+    #[serde(
+        default,
+        rename = "planned_duration_s",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub planned_duration_secs: Option<f64>,
     /// Safety violations that stopped a move, one line each.
     pub safety_violations: Vec<String>,
     /// Finished or not.
     pub status: RunStatusName,
+    /// The planner's time-optimal bound of the same paths under the same limits, s
+    /// (tracked motion).
+    #[serde(
+        default,
+        rename = "time_optimal_duration_s",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub time_optimal_duration_secs: Option<f64>,
     /// One per waypoint reached or attempted.
     pub waypoints: Vec<WaypointRecord>,
 }
@@ -200,21 +233,30 @@ impl RunRecord {
             duration_secs: report.duration_secs,
             error,
             ink_strokes,
+            inner_iterations: report
+                .planned_duration_secs
+                .map(|_| report.inner_iterations),
             iterations: report.iterations,
             max_d_r3_m: max(|w| w.d_r3_m),
             max_d_so3: max(|w| w.d_so3),
+            max_joint_accel_rad_per_s2: Some(report.motion.max_joint_accel_rad_per_s2),
+            max_joint_speed_rad_per_s: Some(report.motion.max_joint_speed_rad_per_s),
             max_stroke_deviation_m: report.max_stroke_deviation_m,
+            max_tcp_accel_m_per_s2: Some(report.motion.max_tcp_accel_m_per_s2),
+            max_tcp_speed_m_per_s: Some(report.motion.max_tcp_speed_m_per_s),
             messages: report.messages.clone(),
             method: report.method.name().to_string(),
             min_abs_det_jb: report.min_abs_det_jb,
             pen_down_length_m: report.pen_down_length_m,
             pen_up_length_m: report.pen_up_length_m,
+            planned_duration_secs: report.planned_duration_secs,
             safety_violations: report
                 .safety_violations
                 .iter()
                 .map(ToString::to_string)
                 .collect(),
             status,
+            time_optimal_duration_secs: report.time_optimal_duration_secs,
             waypoints: report
                 .waypoints
                 .iter()
@@ -282,6 +324,9 @@ pub struct SplineRecord {
 pub struct Setup {
     /// The board frame in `base`, a homogeneous matrix by rows.
     pub base_from_board: [[f64; 4]; 4],
+    /// The working limits and the motion style (absent in runs before they existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<LimitsRecord>,
     /// The D-H model the run used (with `--use-controller-dh`, the controller's).
     pub model: ModelRecord,
     /// The pen's orientation in `base` at the last waypoint, by rows (`null` for an empty
@@ -291,6 +336,44 @@ pub struct Setup {
     pub safety: SafetyRecord,
     /// The TCP in `tool0`, a homogeneous matrix by rows.
     pub tool0_from_tcp: [[f64; 4]; 4],
+}
+
+/// The working limits every method ran under, and how the motion was made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsRecord {
+    /// How far a blended pen-down corner may pass from its vertex, m (tracked motion).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corner_tolerance_m: Option<f64>,
+    /// Joint acceleration, rad/s².
+    pub joint_accel_rad_per_s2: [f64; 6],
+    /// Joint speed, rad/s.
+    pub joint_speed_rad_per_s: [f64; 6],
+    /// `tracked`, `straight` or `point-to-point`.
+    pub motion: String,
+    /// Pen acceleration, m/s².
+    pub tcp_accel_m_per_s2: f64,
+    /// Pen speed, m/s.
+    pub tcp_speed_m_per_s: f64,
+}
+
+impl LimitsRecord {
+    /// The limits and motion of `options`.
+    pub fn new(options: &DriveOptions) -> Self {
+        let (motion, corner_tolerance_m) = match options.interpolation {
+            Interpolation::Tracked { corner_tolerance_m } => ("tracked", Some(corner_tolerance_m)),
+            Interpolation::Straight { .. } => ("straight", None),
+            Interpolation::PointToPoint => ("point-to-point", None),
+        };
+        Self {
+            corner_tolerance_m,
+            joint_accel_rad_per_s2: options.accel_limit_rad_per_s2,
+            joint_speed_rad_per_s: options.speed_limit_rad_per_s,
+            motion: motion.to_string(),
+            tcp_accel_m_per_s2: options.tcp_accel_limit_m_per_s2,
+            tcp_speed_m_per_s: options.tcp_speed_limit_m_per_s,
+        }
+    }
 }
 
 /// A D-H model with its limits.
@@ -357,6 +440,7 @@ impl Setup {
         let l = model.limits();
         Self {
             base_from_board: rows4(&plan.board.base_from_board.to_matrix()),
+            limits: None,
             model: ModelRecord {
                 a_m: *model.a_m(),
                 accel_max_rad_per_s2: Some(l.accel_max_rad_per_s2),

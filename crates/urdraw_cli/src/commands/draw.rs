@@ -11,7 +11,7 @@ use urdraw_control::resume::{self, ResumeError};
 use urdraw_control::session::{MethodRun, Session};
 use urdraw_kin::{DhModel, JointVector, fk};
 use urdraw_record::{
-    MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord, Setup, Summary, joints,
+    LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord, Setup, Summary, joints,
 };
 use urdraw_robot::RobotBackend;
 use urdraw_robot::sim::{SimConfig, SimRobot};
@@ -203,7 +203,10 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         preset: run.preset.name().to_string(),
         robot: run.target.name(),
         runs,
-        setup: Some(Setup::new(model, tcp, plan, robot.safety.config())),
+        setup: Some(Setup {
+            limits: run.methods.first().map(LimitsRecord::new),
+            ..Setup::new(model, tcp, plan, robot.safety.config())
+        }),
         spline: job.spline.clone(),
         start_joints: joints(&q_start),
         task: job.task.to_string(),
