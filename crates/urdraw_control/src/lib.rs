@@ -14,6 +14,13 @@
 //!   one method, owning durations, the safety gate, the iteration cap and the event log;
 //!   [`driver::preflight`] checks a whole plan before anything moves. Failures are typed
 //!   ([`driver::RunError`], [`driver::PreflightReason`]) with their numbers.
+//! - [`trajectory`]: the plan as one path per move (pen down: a stroke; pen up: lift, travel
+//!   and lower as one move), corners blended, time-parametrised rest to rest under the
+//!   joint and pen speed and acceleration limits (a TOPP-RA-style parametrisation); also
+//!   the joint-space moves regulation and the approach send, tick by tick.
+//! - [`tracking`]: IK, RR and JT following that reference at every control tick (IK: exact
+//!   IK on one branch; RR: the reference's displacement fed forward plus the error term; JT:
+//!   transpose steps until within a micrometre).
 //! - [`approach`]: lift, travel above, lower — to a start configuration off the board.
 //! - [`resume`]: the plan that finishes an interrupted run.
 //! - [`session`]: one plan run by several methods in turn from the same start: the
@@ -41,7 +48,9 @@
 //! let mut robot = SimRobot::new(model.clone(), pen, q0, config)?;
 //! let report = driver::run(&mut robot, &ctx, &plan, &options, &mut driver::NullSink);
 //! assert_eq!(report.status, driver::RunStatus::Ok);
-//! assert!(report.waypoints.iter().all(|w| w.d_r3_m < 1e-4));
+//! // Tracked under 1.0 rad/s, 1.4 rad/s², 0.25 m/s and 1.2 m/s², measured from the states.
+//! assert!(report.max_stroke_deviation_m < 1e-4);
+//! assert!(report.motion.max_joint_accel_rad_per_s2 <= 1.4);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
@@ -51,8 +60,11 @@
 //!
 //! ## Limitations
 //!
-//! - RR and JT converge to each intermediate target in turn (regulation), rather than
-//!   tracking a time-parametrised reference with feed-forward.
+//! - No jerk limit: accelerations step at the parametrisation's grid points (every ~1 mm
+//!   pen down), as TOPP-RA's do.
+//! - The pen's orientation is slerped along each piece of a path; where its rate changes
+//!   between pieces the joint speeds would jump, so a tracked path's orientation is held
+//!   constant pen down (it always is in drawings).
 
 pub mod approach;
 pub mod controller;

@@ -360,8 +360,15 @@ fn the_default_t_is_drawn_straight_by_every_method() {
         let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
         assert_eq!(report.status, RunStatus::Ok, "{method:?}");
         assert_eq!(report.waypoints.len(), 6);
-        for w in &report.waypoints {
-            let bound = if method == Method::Ik { 1e-9 } else { 1e-4 };
+        for (w, planned) in report.waypoints.iter().zip(&plan.waypoints) {
+            // On the board the strokes end at rest on their waypoints; in the air the one
+            // travel move blends past `middle_up` within 1 mm.
+            let bound = match (planned.on_board, method) {
+                // (measured at the tick after the blend's middle).
+                (false, _) => 1.001e-3,
+                (true, Method::Ik) => 1e-9,
+                (true, _) => 1e-4,
+            };
             assert!(
                 w.reached && w.d_r3_m <= bound,
                 "{method:?} {}: {}",
@@ -377,6 +384,15 @@ fn the_default_t_is_drawn_straight_by_every_method() {
         assert_eq!(robot.ink().len(), 2, "{method:?}: the two strokes of a T");
         assert!(sink.errors.is_empty());
         assert_eq!(sink.commands, report.iterations);
+        // The working limits, measured from the recorded states.
+        let m = report.motion;
+        assert!(m.max_joint_speed_rad_per_s <= 1.0, "{method:?}: {m:?}");
+        assert!(m.max_joint_accel_rad_per_s2 <= 1.4, "{method:?}: {m:?}");
+        assert!(m.max_tcp_speed_m_per_s <= 0.25, "{method:?}: {m:?}");
+        assert!(m.max_tcp_accel_m_per_s2 <= 1.2, "{method:?}: {m:?}");
+        let planned = report.planned_duration_secs.unwrap();
+        let optimal = report.time_optimal_duration_secs.unwrap();
+        assert!(optimal <= planned && planned <= optimal * 1.1, "{planned} vs {optimal}");
     }
 }
 
@@ -387,7 +403,7 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
     let ctx = ctx(&model, &pen, &safety);
     let options = DriveOptions {
         max_iterations: 50,
-        ..DriveOptions::new(Method::Jt)
+        ..DriveOptions::straight(Method::Jt)
     };
     let mut robot = sim(&model, &plan);
     let mut sink = Recorder::default();
@@ -406,8 +422,27 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
     );
     assert_eq!(sink.errors.len(), 1);
     assert_eq!(sink.after_error_commands, 0);
-    assert_eq!(sink.commands, 50);
+    // Each step a rest-to-rest joint move, one command per tick.
+    assert_eq!(report.iterations, 50);
+    assert!(sink.commands >= 50);
     assert!(!report.waypoints[1].reached);
+    // Tracking: the cap is on JT's inner iterations in one tick.
+    let options = DriveOptions {
+        max_iterations: 3,
+        ..DriveOptions::new(Method::Jt)
+    };
+    let mut robot = sim(&model, &plan);
+    let mut sink = Recorder::default();
+    let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+    let RunStatus::Failed(failure) = &report.status else {
+        panic!("should fail")
+    };
+    assert!(
+        matches!(&failure.error, driver::RunError::IterationCap { cap: 3, .. }),
+        "{failure:?}"
+    );
+    assert_eq!(sink.errors.len(), 1);
+    assert_eq!(sink.after_error_commands, 0);
 }
 
 #[test]

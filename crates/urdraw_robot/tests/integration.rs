@@ -14,22 +14,68 @@ fn robot(config: SimConfig) -> SimRobot {
     SimRobot::new(DhModel::ur5(), tool0_from_pen(), start(), config).unwrap()
 }
 
+/// From `from` to `to` in `secs`, one command per 2 ms tick along a cosine ramp (rest to
+/// rest, peak acceleration `π²/2 · Δq / secs²`).
+fn ramp(r: &mut SimRobot, from: &JointVector, to: &JointVector, secs: f64) {
+    let ticks = (secs / 0.002).round() as usize;
+    for k in 1..=ticks {
+        let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ticks as f64).cos();
+        r.move_joints(&(from + (to - from) * s), 0.002).unwrap();
+    }
+}
+
 #[test]
 fn moves_interpolate_linearly_and_record_every_tick() {
     let mut r = robot(SimConfig::default());
     let mut q1 = start();
-    q1[1] += 0.05;
-    q1[5] -= 0.1;
-    r.move_joints(&q1, 0.1).unwrap();
+    // 0.025 and 0.05 rad/s from rest: 12.5 and 25 rad/s² over the first tick, under the
+    // UR5's 40.
+    q1[1] += 0.005;
+    q1[5] -= 0.01;
+    r.move_joints(&q1, 0.2).unwrap();
     let states = r.drain_states();
-    assert_eq!(states.len(), 51);
+    assert_eq!(states.len(), 101);
     for (k, s) in states.iter().enumerate() {
         assert!((s.t_secs - k as f64 * 0.002).abs() < 1e-12);
-        let expected = start() + (q1 - start()) * (k as f64 / 50.0);
+        let expected = start() + (q1 - start()) * (k as f64 / 100.0);
         assert!((s.q - expected).norm() < 1e-12, "tick {k}");
     }
-    assert!((r.time_secs() - 0.1).abs() < 1e-15);
+    assert!((r.time_secs() - 0.2).abs() < 1e-15);
     assert!(r.drain_states().is_empty());
+}
+
+#[test]
+fn a_speed_change_beyond_the_hardware_acceleration_is_refused() {
+    let mut r = robot(SimConfig::default());
+    // From rest to 0.1 rad/s in one 2 ms tick: 50 rad/s², over the UR5's 40.
+    let mut q1 = start();
+    q1[2] += 0.0002;
+    let err = r.move_joints(&q1, 0.002).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "move refused: joint 3 would accelerate at 50.0 rad/s², over its hardware limit 40.0 rad/s²"
+    );
+    assert!(matches!(err, SimError::AccelLimit { joint: 3, .. }));
+    assert_eq!(r.read_joints().unwrap(), start(), "nothing moved");
+    // 0.07 rad/s (35 rad/s²) is allowed, and so is stopping from it in one tick; turning
+    // back at once (70 rad/s²) is not.
+    q1[2] = start()[2] + 0.00014;
+    r.move_joints(&q1, 0.002).unwrap();
+    let err = r.move_joints(&start(), 0.002).unwrap_err();
+    assert!(matches!(err, SimError::AccelLimit { joint: 3, .. }), "{err}");
+    assert!(err.to_string().contains("70.0 rad/s²"), "{err}");
+    r.move_joints(&q1, 0.002).unwrap();
+    // A stop brings the model to rest: starting again from rest is allowed.
+    r.stop().unwrap();
+    let mut q2 = q1;
+    q2[2] += 0.00014;
+    r.move_joints(&q2, 0.002).unwrap();
+    // A cosine ramp of 0.5 rad in 0.8 s (peak 3.9 rad/s²) passes.
+    let mut r = robot(SimConfig::default());
+    let mut far = start();
+    far[0] += 0.5;
+    ramp(&mut r, &start(), &far, 0.8);
+    assert!((r.read_joints().unwrap() - far).amax() < 1e-12);
 }
 
 #[test]
@@ -82,11 +128,11 @@ fn ink_is_left_only_near_the_board() {
     // Along the board: joint 1 sweeps the pen at constant height.
     let mut q1 = start();
     q1[0] += 0.1;
-    r.move_joints(&q1, 0.2).unwrap();
+    ramp(&mut r, &start(), &q1, 0.2);
     // Lift: joint 2 raises the pen well above 0.5 mm.
     let mut q2 = q1;
     q2[1] -= 0.05;
-    r.move_joints(&q2, 0.1).unwrap();
+    ramp(&mut r, &q1, &q2, 0.1);
     let ink = r.ink();
     assert_eq!(ink.len(), 1, "one stroke");
     assert!(ink[0].len() > 100);
