@@ -79,11 +79,17 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
     for run in runs {
         let method = run["method"].as_str().unwrap();
         assert_eq!(run["status"], "ok", "{method}");
-        let bound = if method == "ik" { 1e-9 } else { 1e-4 };
         let waypoints = run["waypoints"].as_array().unwrap();
         assert_eq!(waypoints.len(), 6);
-        for w in waypoints {
+        for (w, planned) in waypoints.iter().zip(summary["waypoints"].as_array().unwrap()) {
             assert_eq!(w["reached"], true);
+            // Strokes end at rest on their waypoints; the one pen-up move blends past
+            // `middle_up` within 1 mm (measured at the tick after the blend's middle).
+            let bound = match (planned["on_board"].as_bool().unwrap(), method) {
+                (false, _) => 1.001e-3,
+                (true, "ik") => 1e-9,
+                (true, _) => 1e-4,
+            };
             let d = w["d_r3_m"].as_f64().unwrap();
             assert!(d <= bound, "{method} {}: d_R3 = {d}", w["name"]);
             assert!(w["d_so3"].as_f64().unwrap() < 2e-3, "{method}");
@@ -278,7 +284,9 @@ fn bad_taught_poses_fail_before_any_command() {
         &["waypoint end", "safety box through face x_min"],
     );
     assert_no_commands(&dir);
-    // A T whose stem crosses the shoulder singularity: a branch change with the pen down.
+    // A T whose stem swings the arm over its shoulder: with the pen straight down the
+    // elbow's frame reaches the box's x_max face on the way (the branch flip beyond it is
+    // the control tests' case).
     let dir2 = out_dir("branch");
     let end = format!(
         "{},{},0.05",
@@ -296,7 +304,10 @@ fn bad_taught_poses_fail_before_any_command() {
             "--out",
             dir2.to_str().unwrap(),
         ],
-        &["waypoint vertical_end", "branch"],
+        &[
+            "waypoint vertical_end",
+            "joint 3 frame leaves the safety box through face x_max",
+        ],
     );
     assert_no_commands(&dir2);
     let _ = std::fs::remove_dir_all(&dir2);
@@ -331,6 +342,7 @@ fn bad_taught_poses_fail_before_any_command() {
 
 #[test]
 fn iteration_cap_stops_the_robot_and_says_so() {
+    // Regulation (`--motion straight`): the cap is on the steps to one target.
     let dir = out_dir("cap");
     let stderr = assert_fails_naming(
         &[
@@ -338,6 +350,8 @@ fn iteration_cap_stops_the_robot_and_says_so() {
             "t",
             "--method",
             "jt",
+            "--motion",
+            "straight",
             "--max-iterations",
             "100",
             "--out",
@@ -349,9 +363,29 @@ fn iteration_cap_stops_the_robot_and_says_so() {
     let events = read_jsonl(&dir.join("jt").join("run.jsonl"));
     let last = events.last().unwrap();
     assert_eq!(last["event"], "error");
-    assert_eq!(
-        events.iter().filter(|e| e["event"] == "command").count(),
-        100
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"][0]["iterations"], 100);
+    assert_eq!(summary["setup"]["limits"]["motion"], "straight");
+    // Tracking: the cap is on JT's inner iterations in one tick; nothing is sent after it.
+    let stderr = assert_fails_naming(
+        &[
+            "draw",
+            "t",
+            "--method",
+            "jt",
+            "--max-iterations",
+            "2",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        &["iteration cap 2", "stopped"],
+    );
+    let events = read_jsonl(&dir.join("jt").join("run.jsonl"));
+    let error_at = events.iter().position(|e| e["event"] == "error").unwrap();
+    assert!(
+        events[error_at..].iter().all(|e| e["event"] != "command"),
+        "{stderr}: a command after the error"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

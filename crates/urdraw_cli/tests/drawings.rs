@@ -257,11 +257,13 @@ fn splines_through_taught_points() {
     assert_eq!(run["status"], "ok");
     let waypoints = run["waypoints"].as_array().unwrap();
     assert_eq!(waypoints.len(), 103, "start, above, 100 samples, end above");
-    assert!(
-        waypoints
-            .iter()
-            .all(|w| w["d_r3_m"].as_f64().unwrap() <= 1e-4)
-    );
+    // The samples are corners of one tracked stroke, blended within 0.1 mm; pen-up corners
+    // within 1 mm (each measured at the tick after the blend's middle).
+    for (w, planned) in waypoints.iter().zip(s["plan"].as_array().unwrap()) {
+        let bound = if planned["on_board"] == true { 1.001e-4 } else { 1.001e-3 };
+        let d = w["d_r3_m"].as_f64().unwrap();
+        assert!(d <= bound, "{}: {d}", w["name"]);
+    }
     assert_ink_matches(&out, "jt", 0.5);
     // Joints as taught points, with sample spacing instead of a count.
     let joints = d.join("joints.csv");
@@ -341,14 +343,15 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
     require_font();
     let d = dir("preflight");
     let out = d.join("run");
-    // A board near the box's x_min face (table x = −0.6 m): 200 mm of "HI" runs out of the box
-    // from its third stroke on. The first two strokes are fine; the error names the third.
+    // A board near the box's x_min face (table x = −0.6 m): along 200 mm of "HI" the wrist
+    // swings out of the box on the fourth stroke. The first three strokes are fine; the error
+    // names the fourth.
     let o = urdraw(&[
         "draw",
         "text",
         "HI",
         "--board",
-        "0.5,0.15,0.05;0.6,0.2,0.05",
+        "0.42,0.1,0.05;0.52,0.15,0.05",
         "--size-mm",
         "200,60",
         "--out",
@@ -358,7 +361,7 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
     assert!(
-        stderr.contains("preflight: waypoint stroke 3 above"),
+        stderr.contains("preflight: waypoint stroke 4 point 2: unsafe path: joint 4 frame"),
         "{stderr}"
     );
     assert!(stderr.contains("safety box through face x_min"), "{stderr}");
@@ -368,8 +371,9 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
         assert!(log.contains("\"error\""));
     }
     assert_eq!(summary(&out)["preflight"]["ok"], false);
-    // 60 cm of text from the default board toward and past the base: the stroke that would
-    // flip the arm with the pen down is named.
+    // 60 cm of text from the default board toward and past the base: the stroke on which
+    // the arm, followed continuously, would leave the box is named (the only safe IK
+    // solutions there are on another branch, which the pen cannot reach while down).
     let o = urdraw(&[
         "draw",
         "text",
@@ -381,7 +385,8 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
     let stderr = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr.contains("waypoint stroke ") && stderr.contains("change branch"),
+        stderr.contains("waypoint stroke 9 point 2: unsafe path")
+            && stderr.contains("leaves the safety box"),
         "{stderr}"
     );
     // --dry-run: the preflight alone; a good drawing passes and nothing runs.

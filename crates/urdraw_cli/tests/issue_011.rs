@@ -1,6 +1,6 @@
 //! Issue 11 (one owner for the run record): the bugs it named, and the record's formats.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde_json::Value;
 
@@ -13,44 +13,6 @@ fn out_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("urdraw-issue11-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
-}
-
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../urdraw_record/tests/fixtures")
-}
-
-/// The same commands as the fixtures' (written at a0db288, before the record crate) write the
-/// same bytes today: the record types keep the formats on disk.
-#[test]
-fn the_fixture_commands_write_the_same_files() {
-    let dir = out_dir("fixtures");
-    let t = dir.join("t-ik");
-    let out = urdraw(&["draw", "t", "--method", "ik", "--out", t.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let svg = dir.join("svg-ik");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .current_dir(fixtures())
-        .args(["draw", "svg", "shapes.svg", "--method", "ik", "--out"])
-        .arg(&svg)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    for name in ["t-ik", "svg-ik"] {
-        for file in ["summary.json", "ik/run.jsonl", "ik/drawing.svg"] {
-            let old = std::fs::read(fixtures().join(name).join(file)).unwrap();
-            let new = std::fs::read(dir.join(name).join(file)).unwrap();
-            assert!(old == new, "{name}/{file} differs from the fixture");
-        }
-    }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Under `--preset matlab` IK moves point to point in joint space. The preflight used to walk

@@ -307,12 +307,20 @@ fn draw_t_over_the_network_with_each_method() {
         assert_eq!(summary["robot"], robot);
         let run = &summary["runs"][0];
         assert_eq!(run["status"], "ok", "{method}");
-        let bound = match method {
-            "ik" => 1e-9,
-            "rr" => 1e-4,
-            _ => 5e-3,
-        };
-        for w in run["waypoints"].as_array().unwrap() {
+        for (w, planned) in run["waypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(summary["plan"].as_array().unwrap())
+        {
+            // Tracked, strokes end at rest on their waypoints and the pen-up move blends
+            // past `middle_up` within 1 mm; matlab stops within 5 mm.
+            let bound = match (method, planned["on_board"] == true) {
+                ("jt", _) => 5e-3,
+                (_, false) => 1.001e-3,
+                ("ik", true) => 1e-9,
+                _ => 1e-4,
+            };
             assert!(
                 w["d_r3_m"].as_f64().unwrap() <= bound,
                 "{method} {}: {}",
@@ -605,14 +613,15 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     let (a, b) = (ink_strokes(&first, "rr"), ink_strokes(&second, "rr"));
     assert_eq!(a.len(), 1, "the first run's bar");
     assert_eq!(b.len(), 1, "the resumed run's stem");
-    let stem_far_from_bar = b[0]
+    // The stem starts on the bar: its ink touches the bar only there (within 2 mm of its
+    // first point), however long the pen rests or speeds up at that point.
+    let start = b[0][0];
+    let near_bar_elsewhere = b[0]
         .iter()
-        .filter(|p| crate::drawings::dist_to(p, &a) > 1.0)
+        .filter(|p| crate::drawings::dist_to(p, &a) <= 1.0)
+        .filter(|p| ((p[0] - start[0]).powi(2) + (p[1] - start[1]).powi(2)).sqrt() > 2.0)
         .count();
-    assert!(
-        stem_far_from_bar as f64 > 0.9 * b[0].len() as f64,
-        "the resumed ink redraws the bar"
-    );
+    assert_eq!(near_bar_elsewhere, 0, "the resumed ink redraws the bar");
     // Resuming the finished run has nothing left to draw, and says so without moving.
     let third = base.join("third");
     let out = draw_t_over(host, "rr", &third)

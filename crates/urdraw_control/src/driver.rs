@@ -411,6 +411,10 @@ pub(crate) struct Leg {
     pub(crate) kind: LegKind,
     pub(crate) from: urdraw_kin::Vec3,
     pub(crate) to: urdraw_kin::Vec3,
+    /// The stroke segment after this one, when the pen stays down: a state is measured
+    /// against both, so that a corner passed between two reports is measured against the
+    /// polyline, not one segment clamped at the vertex.
+    pub(crate) next: Option<(urdraw_kin::Vec3, urdraw_kin::Vec3)>,
 }
 
 impl Leg {
@@ -420,6 +424,7 @@ impl Leg {
             kind: LegKind::Travel,
             from: urdraw_kin::Vec3::zeros(),
             to: urdraw_kin::Vec3::zeros(),
+            next: None,
         }
     }
 
@@ -431,6 +436,9 @@ impl Leg {
                 kind: plan.leg_kind(index),
                 from,
                 to,
+                next: at(index + 1)
+                    .filter(|_| plan.leg_kind(index + 1) == LegKind::Stroke)
+                    .map(|after| (to, after)),
             },
             _ => Leg::idle(),
         }
@@ -493,7 +501,10 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 .translation();
             self.meter.add(state.t_secs, state.q, pen);
             if leg.kind == LegKind::Stroke {
-                let d = distance_to_segment_m(&pen, &leg.from, &leg.to);
+                let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
+                if let Some((a, b)) = &leg.next {
+                    d = d.min(distance_to_segment_m(&pen, a, b));
+                }
                 self.report.max_stroke_deviation_m = self.report.max_stroke_deviation_m.max(d);
             }
         }
@@ -754,6 +765,8 @@ pub fn run<B: RobotBackend>(
             kind: plan.leg_kind(index),
             from: from.translation(),
             to: waypoint.base_from_tcp.translation(),
+            // Regulation stops at every waypoint: its own segment is the measure.
+            next: None,
         };
         debug_assert!(index == 0 || Leg::of(plan, index).to == leg.to);
         let t_leg = runner.backend.time_secs();

@@ -230,11 +230,15 @@ pub fn run<B: RobotBackend>(
 }
 
 /// A waypoint's report, the pen at `q`.
+/// Reports waypoint `index` reached at joints `q`. A waypoint passed in motion (`passed`:
+/// the state before the tick that passed it) is measured at its closest approach: `d_R3` to
+/// the chord between the two states, `d_SO3` the smaller of theirs.
 fn waypoint_report<B: RobotBackend>(
     runner: &mut Runner<'_, '_, B>,
     plan: &Plan,
     index: usize,
     q: &JointVector,
+    passed: Option<&JointVector>,
     ticks: usize,
     since_secs: f64,
 ) {
@@ -243,7 +247,20 @@ fn waypoint_report<B: RobotBackend>(
     };
     let ctx = runner.ctx;
     let pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q);
-    let (d_so3, d_r3_m) = pose_errors(&pose, &w.base_from_tcp);
+    let (mut d_so3, mut d_r3_m) = pose_errors(&pose, &w.base_from_tcp);
+    if let Some(q_before) = passed {
+        let before = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_before);
+        d_so3 = d_so3.min(pose_errors(&before, &w.base_from_tcp).0);
+        let (a, b) = (before.translation(), pose.translation());
+        let target = w.base_from_tcp.translation();
+        let ab = b - a;
+        let along = if ab.norm_squared() > 0.0 {
+            ((target - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        d_r3_m = (a + ab * along - target).norm();
+    }
     let report = WaypointReport {
         name: w.name.clone(),
         d_so3,
@@ -282,7 +299,7 @@ fn track<B: RobotBackend>(
         .and_then(|m| m.waypoints.first())
         .is_none_or(|w| w.index == 0 && w.s == 0.0);
     if !plan.waypoints.is_empty() && starts_there {
-        waypoint_report(runner, plan, 0, q, 0, leg_start);
+        waypoint_report(runner, plan, 0, q, None, 0, leg_start);
         reported = Some(0);
     }
     for mv in &trajectory.moves {
@@ -386,7 +403,15 @@ fn track<B: RobotBackend>(
                 if k == ticks || mark.t_secs > t + 1e-9 {
                     break;
                 }
-                waypoint_report(runner, plan, mark.index, q, ticks_on_leg, leg_start);
+                waypoint_report(
+                    runner,
+                    plan,
+                    mark.index,
+                    q,
+                    Some(&q_before),
+                    ticks_on_leg,
+                    leg_start,
+                );
                 reported = Some(mark.index);
                 ticks_on_leg = 0;
                 leg_start = runner.backend.time_secs();
@@ -411,7 +436,7 @@ fn track<B: RobotBackend>(
         q_before = *q;
         q_before2 = *q;
         for mark in marks {
-            waypoint_report(runner, plan, mark.index, q, ticks_on_leg, leg_start);
+            waypoint_report(runner, plan, mark.index, q, None, ticks_on_leg, leg_start);
             reported = Some(mark.index);
             ticks_on_leg = 0;
             leg_start = runner.backend.time_secs();

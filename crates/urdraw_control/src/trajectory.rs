@@ -242,16 +242,49 @@ impl Path {
         vertices: &[(Vec3, UnitQuaternion<f64>)],
         tolerance_m: &[f64],
     ) -> (Path, Vec<f64>, Vec<usize>) {
+        // Repeated vertices (a polyline's doubled points) would hide the corner they sit
+        // on from the blending: the path is built through the distinct ones, and each
+        // repeat is passed where its first copy is.
+        let mut distinct: Vec<(Vec3, UnitQuaternion<f64>)> = Vec::with_capacity(vertices.len());
+        let mut tolerances = Vec::with_capacity(vertices.len());
+        let mut copy_of = Vec::with_capacity(vertices.len());
+        for (i, v) in vertices.iter().enumerate() {
+            let repeat = distinct
+                .last()
+                .is_some_and(|(p, q)| (v.0 - p).norm() < 1e-9 && q.angle_to(&v.1) < 1e-12);
+            if !repeat {
+                distinct.push(*v);
+                tolerances.push(tolerance_m.get(i).copied().unwrap_or(0.0));
+            }
+            copy_of.push(distinct.len() - 1);
+        }
+        let (path, marks, reversals) = Self::blended_distinct(&distinct, &tolerances);
+        let marks = copy_of.iter().map(|&j| marks[j]).collect();
+        let reversals = reversals
+            .iter()
+            .filter_map(|&j| copy_of.iter().position(|&c| c == j))
+            .collect();
+        (path, marks, reversals)
+    }
+
+    /// [`Path::blended`] through vertices of which no two consecutive ones are the same.
+    fn blended_distinct(
+        vertices: &[(Vec3, UnitQuaternion<f64>)],
+        tolerance_m: &[f64],
+    ) -> (Path, Vec<f64>, Vec<usize>) {
         let n = vertices.len();
         // Per vertex: the tangent distance of its blend (0: none).
         let mut cut = vec![0.0_f64; n];
-        // Vertices where the path turns back on itself: no blend, the pen stops there.
+        // Vertices where the path turns back on itself or turns in place: no blend, the pen
+        // stops there.
         let mut reversals = Vec::new();
         let seg = |i: usize| vertices[i + 1].0 - vertices[i].0;
         for i in 1..n.saturating_sub(1) {
             let (a, b) = (seg(i - 1), seg(i));
             let (l1, l2) = (a.norm(), b.norm());
             if l1 < 1e-9 || l2 < 1e-9 {
+                // Next to a turn in place: the pen stops to turn.
+                reversals.push(i);
                 continue;
             }
             let (u1, u2) = (a / l1, b / l2);
