@@ -348,6 +348,10 @@ pub struct RunArgs {
     /// ur://: servoj's gain (100–2000, UR's default 300): more follows tighter.
     #[arg(long, default_value_t = 300.0)]
     pub servo_gain: f64,
+    /// ur://: how long the controller's state stream may pause before the run stops, ms
+    /// (10–10000).
+    #[arg(long, default_value_t = 100.0, value_name = "MS")]
+    pub stream_timeout_ms: f64,
     /// Use the controller's calibrated D-H numbers when they differ from the model's.
     #[arg(long)]
     pub use_controller_dh: bool,

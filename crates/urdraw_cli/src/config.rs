@@ -298,6 +298,8 @@ pub struct RunConfig {
     pub target: RobotTarget,
     /// servoj's filter on a controller.
     pub servo: ServoSettings,
+    /// How long a controller's state stream may pause.
+    pub stream_timeout: std::time::Duration,
     /// `--out DIR`.
     pub out: Option<PathBuf>,
     /// Where the report goes: `--report FILE`, or `DIR/report.html` with `--out DIR`.
@@ -342,6 +344,12 @@ impl RunConfig {
             bail!(
                 "--servo-gain must be within 100–2000, got {}",
                 args.servo_gain
+            );
+        }
+        if !(10.0..=10_000.0).contains(&args.stream_timeout_ms) {
+            bail!(
+                "--stream-timeout-ms must be within 10–10000 ms, got {}",
+                args.stream_timeout_ms
             );
         }
         if !(args.settle.is_finite() && args.settle >= 0.0) {
@@ -433,6 +441,7 @@ impl RunConfig {
                 lookahead_time_secs: args.servo_lookahead,
                 gain: args.servo_gain,
             },
+            stream_timeout: std::time::Duration::from_secs_f64(args.stream_timeout_ms * 1e-3),
             out: args.out.clone(),
             report: if args.dry_run {
                 None

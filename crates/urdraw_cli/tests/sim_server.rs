@@ -136,8 +136,13 @@ pub fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
         "--power-on",
     ]);
     command.args(["--method", method, "--out", out.to_str().unwrap()]);
+    command.args(STREAM_TIMEOUT);
     command
 }
+
+/// The tests run several debug-built servers and clients at once on a shared machine: a
+/// pause of the state stream longer than the default 100 ms is the machine's, not a fault.
+pub const STREAM_TIMEOUT: [&str; 2] = ["--stream-timeout-ms", "2000"];
 
 fn run_clients(host: &str) -> Value {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ur_clients.py");
@@ -644,6 +649,7 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
         let mut all = vec!["draw"];
         all.extend(args);
         all.extend(["--robot", &robot, "--power-on", "--json"]);
+        all.extend(STREAM_TIMEOUT);
         let out = urdraw(&all);
         assert!(
             out.status.success(),

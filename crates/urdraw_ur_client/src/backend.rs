@@ -402,6 +402,9 @@ pub struct UrBackend {
     pub info: ControllerInfo,
     /// The motion program (with the servo settings).
     program: String,
+    /// How long the state stream may pause before a move stops with
+    /// [`UrError::Stalled`].
+    stream_timeout: Duration,
 }
 
 fn connect(addr: SocketAddr, interface: &'static str) -> Result<TcpStream, UrError> {
@@ -434,7 +437,18 @@ fn dashboard(stream: &mut BufReader<TcpStream>, command: &str) -> Result<String,
     Ok(line.trim().to_string())
 }
 
+/// How long the state stream may pause, by default, before a move stops: 100 ms, 50 of the
+/// controller's 500 Hz packages.
+pub const DEFAULT_STREAM_TIMEOUT: Duration = Duration::from_millis(100);
+
 impl UrBackend {
+    /// Sets how long the state stream may pause before a move stops (default
+    /// [`DEFAULT_STREAM_TIMEOUT`]); a longer one suits a loaded machine running a virtual
+    /// controller.
+    pub fn set_stream_timeout(&mut self, timeout: Duration) {
+        self.stream_timeout = timeout;
+    }
+
     /// Connects to the controller at `host` on UR's ports. With `power_on`, powers on and
     /// releases the brakes through the dashboard; without it the robot must already be
     /// RUNNING (urdraw never powers a robot on by itself).
@@ -554,6 +568,7 @@ impl UrBackend {
             t0: 0.0,
             info,
             program: servo_program(&servo),
+            stream_timeout: DEFAULT_STREAM_TIMEOUT,
         };
         let first = backend.wait_state(Duration::from_secs(2))?;
         backend.t0 = first.t;
@@ -638,7 +653,7 @@ impl UrBackend {
         }
         let v = l.values.ok_or(UrError::Stalled { ms: 0 })?;
         let age = v.received.elapsed();
-        if age > Duration::from_millis(100) {
+        if age > self.stream_timeout {
             return Err(UrError::Stalled {
                 ms: age.as_millis(),
             });

@@ -61,8 +61,9 @@ fn connect_ur(
     run: &RunConfig,
     model: &DhModel,
 ) -> Result<(UrBackend, Option<DhModel>)> {
-    let backend = UrBackend::connect_with(host, run.power_on, run.servo)
+    let mut backend = UrBackend::connect_with(host, run.power_on, run.servo)
         .map_err(|e| TaskFailure(format!("ur://{host}: {e}")))?;
+    backend.set_stream_timeout(run.stream_timeout);
     let (max_m, max_rad, controller) = match compare_dh(&backend.info, model)? {
         DhComparison::Same => return Ok((backend, None)),
         DhComparison::Differs {
