@@ -96,6 +96,13 @@ pub struct PathOptions {
     pub margin: f64,
     /// The control period the profile is sampled at, s (default 0.002).
     pub tick_secs: f64,
+    /// The middle fraction of a stroke's length drawn at one steady speed (default 0.6): the
+    /// pen speeds up in the first `(1 − f)/2` of the stroke, cruises, and slows in the last,
+    /// as a plotter's even ink wants — when that costs at most `steady_cost`.
+    pub steady_fraction: f64,
+    /// The longest a steady stroke may take, as a multiple of its time-optimal duration
+    /// (default 1.14); a stroke whose corners make it slower keeps the fastest profile.
+    pub steady_cost: f64,
 }
 
 impl Default for PathOptions {
@@ -107,6 +114,8 @@ impl Default for PathOptions {
             travel_grid_m: 0.005,
             margin: 0.95,
             tick_secs: 0.002,
+            steady_fraction: 0.6,
+            steady_cost: 1.14,
         }
     }
 }
@@ -275,15 +284,18 @@ impl Path {
         let n = vertices.len();
         // Per vertex: the tangent distance of its blend (0: none).
         let mut cut = vec![0.0_f64; n];
-        // Vertices where the path turns back on itself or turns in place: no blend, the pen
+        // Vertices where the path turns back on itself, or the pen turns: no blend, the pen
         // stops there.
         let mut reversals = Vec::new();
         let seg = |i: usize| vertices[i + 1].0 - vertices[i].0;
         for i in 1..n.saturating_sub(1) {
             let (a, b) = (seg(i - 1), seg(i));
             let (l1, l2) = (a.norm(), b.norm());
-            if l1 < 1e-9 || l2 < 1e-9 {
-                // Next to a turn in place: the pen stops to turn.
+            // Next to a turn in place, or a segment that turns the pen: the pen stops there.
+            // (The orientation is slerped along each piece at its own rate: where the rate
+            // changes, the joint speeds would jump.)
+            let turns = |j: usize| vertices[j].1.angle_to(&vertices[j + 1].1) > 1e-12;
+            if l1 < 1e-9 || l2 < 1e-9 || turns(i - 1) || turns(i) {
                 reversals.push(i);
                 continue;
             }
@@ -1126,6 +1138,31 @@ pub fn plan_trajectory(
         } else {
             (vec![0.0; n], vec![0.0; n])
         };
+        let time_optimal_secs = if n >= 2 {
+            integrate(&s_grid, &cons, &stops, &full).1[n - 1]
+        } else {
+            0.0
+        };
+        // A steady stroke: the pen speed capped at the slowest the fastest profile goes in
+        // the middle of the stroke, so that it speeds up before and slows after it only.
+        if mv.kind == MoveKind::Stroke && options.steady_fraction > 0.0 && n >= 2 {
+            let f = options.steady_fraction.min(1.0);
+            let (lo, hi) = (path.length * (1.0 - f) / 2.0, path.length * (1.0 + f) / 2.0);
+            let cruise = (0..n)
+                .filter(|&k| (lo..=hi).contains(&s_grid[k]))
+                .map(|k| v[k] * cons[k].c)
+                .fold(f64::INFINITY, f64::min);
+            if cruise.is_finite() && cruise > 0.0 {
+                let steady = Scaled {
+                    tcp_speed: planned.tcp_speed.min(cruise),
+                    ..planned
+                };
+                let (v2, t2) = integrate(&s_grid, &cons, &stops, &steady);
+                if t2[n - 1] <= options.steady_cost * time_optimal_secs {
+                    (v, t) = (v2, t2);
+                }
+            }
+        }
         // Stretched in time to a whole number of ticks (speeds scale by 1/f, accelerations
         // by 1/f², f ≥ 1): every tick of the move is a whole control period, the last one
         // ends at rest at its end.
@@ -1139,11 +1176,6 @@ pub fn plan_trajectory(
                 *last = ticks * options.tick_secs;
             }
         }
-        let time_optimal_secs = if n >= 2 {
-            integrate(&s_grid, &cons, &stops, &full).1[n - 1]
-        } else {
-            0.0
-        };
         let profile = Profile { s: s_grid, v, t };
         let mut waypoints = Vec::new();
         let mut interval = 0;
