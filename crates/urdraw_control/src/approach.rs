@@ -98,8 +98,11 @@ pub fn to_start<B: RobotBackend>(
         }
         from = *to;
     }
-    // A network robot's last states of the approach arrive just after its last move
-    // finished: let them in before they are dropped.
+    // At rest at the start (a network robot's servo filter arrives after the stream
+    // ends), and its states in, before they are dropped.
+    backend
+        .settle()
+        .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;
     std::thread::sleep(std::time::Duration::from_millis(20));
     let _ = backend.drain_states();
     Ok(())

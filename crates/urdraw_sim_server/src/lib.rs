@@ -13,8 +13,8 @@
 //!   the requested rate without ever blocking, bad packages closing only their own
 //!   connection.
 //! - [`program`]: URScript programs received on 30001–30003, executed in step with the
-//!   control loop under the joint limits and SPEC §5's safety cell (a violation is a
-//!   protective stop), and the emergency stop.
+//!   control loop under the joint limits, the hardware's speed and acceleration and SPEC
+//!   §5's safety cell (a violation is a protective stop), and the emergency stop.
 //!
 //! It logs through the `log` facade (targets under `urdraw_sim_server::`, its module paths):
 //! connections closed for bad packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`
@@ -43,13 +43,18 @@
 //!
 //! ## Limitations
 //!
-//! - Motion is kinematic: `movej` moves linearly in joint space at the requested speed (no
-//!   acceleration ramps), `servoj` reaches its target in `t`, `movel` follows the line by IK.
+//! - Motion is kinematic with a hardware acceleration limit (the model's `[limits]
+//!   accel_max`, 40 rad/s² by default): `movej`, `movel`, `speedj` and `stopj` ramp at their
+//!   `a`, `servoj` follows its stream through a filter of its `lookahead_time` and `gain`
+//!   (the model and its numbers: the `motion` module's documentation); a step beyond the
+//!   hardware's acceleration is a protective stop. There is no dynamics, no payload, no
+//!   "joint position deviates" check.
 //! - The URScript subset covers what urdraw, urx and simple programs use (see
 //!   `urdraw_ur::script`).
 
 pub mod clock;
 pub mod controller;
+mod motion;
 pub mod program;
 pub mod server;
 mod shared;

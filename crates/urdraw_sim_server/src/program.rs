@@ -15,6 +15,7 @@ use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::{JointVector, Pose, fk, ik};
 
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
+use crate::motion::{ServoFilter, Trapezoid, ramp_speed};
 use crate::shared::Shared;
 use crate::util::{lock, peer, send};
 use urdraw_ur::primary::{self, DhTable, RobotStateData};
@@ -201,6 +202,8 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
         shared: Arc::clone(&shared),
         stop: Arc::clone(&stop),
         secondary: program.secondary,
+        last_step: None,
+        servo: None,
     };
     // A `def` program moves with the control loop: it runs in the loop's ticks.
     let slot = (!program.secondary).then(|| shared.clock.enter_program());
@@ -231,6 +234,11 @@ struct Runner {
     stop: Arc<AtomicBool>,
     safety: Safety,
     secondary: bool,
+    /// The tick of the arm's last step and its speed then, rad/s: the acceleration of the
+    /// next step is measured from it (from rest when the arm stood still in between).
+    last_step: Option<(u64, JointVector)>,
+    /// `servoj`'s filter while a stream runs (or the arm still settles on its last target).
+    servo: Option<ServoFilter>,
 }
 
 fn number(
@@ -312,42 +320,139 @@ impl Runner {
         self.shared.clock.next_tick(&|| self.should_stop()) && !self.should_stop()
     }
 
-    /// Waits out a pause, tick by tick; false when the program must end.
+    /// Waits out a pause, tick by tick; false when the program must end. The arm holds
+    /// still meanwhile: a servo stream starts again from rest.
     /// Called right after a [`Runner::tick`] that said the program goes on.
-    fn hold_while_paused(&self) -> bool {
+    fn hold_while_paused(&mut self) -> bool {
+        let mut paused = false;
         loop {
             if lock(&self.shared.state).program != ProgramState::Paused {
+                if paused {
+                    self.rest();
+                }
                 return true;
             }
+            paused = true;
             if !self.tick() {
                 return false;
             }
         }
     }
 
-    /// Moves linearly in joint space to `target` over `duration_secs`, checking limits and the
-    /// safety cell at every control tick.
-    fn move_to(&self, target: [f64; 6], duration_secs: f64) -> Result<(), String> {
-        self.ready_to_move()?;
-        let target = JointVector::from(target);
-        // The speed slider scales time, as on a real controller: a move at 50% takes twice
-        // as long (the speed limits are checked on the commanded, unscaled duration).
-        let (q0, limits, scaling) = {
-            let s = lock(&self.shared.state);
-            (s.q, *s.model.limits(), s.speed_slider.clamp(0.01, 1.0))
+    /// The next control tick, the program going on: false when it must end.
+    fn next_tick(&mut self) -> bool {
+        self.tick() && self.hold_while_paused()
+    }
+
+    /// A tick the program spends without commanding motion (`sync`, `sleep`, a pause in a
+    /// servo stream): the arm goes on settling on `servoj`'s last target.
+    fn idle_tick(&mut self) -> Result<bool, String> {
+        if !self.next_tick() {
+            return Ok(false);
+        }
+        let q = lock(&self.shared.state).q;
+        let Some(servo) = &mut self.servo else {
+            return Ok(true);
         };
-        if let Some((i, v)) = limits.first_violation(&target) {
+        if servo.settled(&q) {
+            self.servo = None;
+            return Ok(true);
+        }
+        let target = *servo.target();
+        let next = servo.next(&q, &target);
+        self.step(next)?;
+        Ok(true)
+    }
+
+    /// The arm at rest where it is: no servo stream, no speed.
+    fn rest(&mut self) {
+        self.servo = None;
+        self.last_step = None;
+    }
+
+    /// The arm's speed in the tick before this one, rad/s (zero if it stood still).
+    fn speed_before(&self, tick: u64) -> JointVector {
+        match self.last_step {
+            Some((t, qd)) if t + 1 == tick => qd,
+            _ => JointVector::zeros(),
+        }
+    }
+
+    /// This tick's step of the arm to `q` (rad), checked against the joint limits, the
+    /// hardware's speed and acceleration and the safety cell: a violation is a protective
+    /// stop, and the arm stays where it was.
+    fn step(&mut self, q: JointVector) -> Result<(), String> {
+        let period = self.period();
+        let mut s = lock(&self.shared.state);
+        let limits = *s.model.limits();
+        let qd = (q - s.q) / period;
+        let before = self.speed_before(s.ticks);
+        let problem = if let Some((i, v)) = limits.first_violation(&q) {
+            Some(format!(
+                "joint {} would reach {v:.4} rad, outside its limits",
+                i + 1
+            ))
+        } else if let Some(i) =
+            (0..6).find(|&i| qd[i].abs() > limits.speed_max_rad_per_s[i] * 1.001)
+        {
+            Some(format!(
+                "joint {} would turn at {:.3} rad/s, over its limit {:.3} rad/s",
+                i + 1,
+                qd[i].abs(),
+                limits.speed_max_rad_per_s[i]
+            ))
+        } else if let Some(i) = (0..6)
+            .find(|&i| (qd[i] - before[i]).abs() / period > limits.accel_max_rad_per_s2[i] * 1.001)
+        {
+            Some(format!(
+                "joint {} would accelerate at {:.1} rad/s², over its hardware limit {:.1} rad/s²",
+                i + 1,
+                (qd[i] - before[i]).abs() / period,
+                limits.accel_max_rad_per_s2[i]
+            ))
+        } else {
+            self.safety
+                .check_configuration(&s.model, &s.tool0_from_tcp, &q)
+                .first()
+                .map(ToString::to_string)
+        };
+        if let Some(v) = problem {
+            drop(s);
+            self.rest();
+            return Err(self.protective_stop(v));
+        }
+        s.q = q;
+        s.qd = qd;
+        self.last_step = Some((s.ticks, qd));
+        Ok(())
+    }
+
+    /// The speed slider's factor on time (a move at 50% takes twice as long).
+    fn scaling(&self) -> f64 {
+        lock(&self.shared.state).speed_slider.clamp(0.01, 1.0)
+    }
+
+    /// A refusal before any motion when the commanded move itself is too fast or leaves
+    /// the joint limits (a protective stop, as the controller's planner raises it).
+    fn check_command(
+        &mut self,
+        from: &JointVector,
+        target: &JointVector,
+        duration_secs: f64,
+    ) -> Result<(), String> {
+        let (q0, limits) = (*from, *lock(&self.shared.state).model.limits());
+        if let Some((i, v)) = limits.first_violation(target) {
+            self.rest();
             return Err(self.protective_stop(format!(
                 "joint {} target {v:.4} rad is outside its limits",
                 i + 1
             )));
         }
-        let period = self.period();
-        let duration = duration_secs.max(period);
-        let dq = target - q0;
+        let duration = duration_secs.max(self.period());
         for i in 0..6 {
-            let speed = dq[i].abs() / duration;
+            let speed = (target[i] - q0[i]).abs() / duration;
             if speed > limits.speed_max_rad_per_s[i] * 1.001 {
+                self.rest();
                 return Err(self.protective_stop(format!(
                     "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
                     i + 1,
@@ -355,45 +460,171 @@ impl Runner {
                 )));
             }
         }
-        let scaled = duration / scaling;
-        let steps = (scaled / period).round().max(1.0) as u64;
-        // One step per control tick, so back-to-back servoj calls run one per cycle.
-        for k in 1..=steps {
-            if !self.tick() || !self.hold_while_paused() {
+        Ok(())
+    }
+
+    /// `movej`: rest to rest along the joint-space line to `target`, a trapezoid of the
+    /// leading joint under `v` and `a` (or in `t`), time stretched by the speed slider.
+    fn move_joints(&mut self, target: JointVector, v: f64, a: f64, t: f64) -> Result<(), String> {
+        self.ready_to_move()?;
+        let q0 = lock(&self.shared.state).q;
+        let dq = target - q0;
+        let profile = Trapezoid::new(dq.amax(), v, a, t);
+        self.check_command(&q0, &target, profile.duration_secs)?;
+        self.servo = None;
+        let scaling = self.scaling();
+        let period = self.period();
+        let ticks = (profile.duration_secs / scaling / period - 1e-9).ceil().max(1.0) as u64;
+        for k in 1..=ticks {
+            if !self.next_tick() {
                 return Ok(());
             }
-            let q = q0 + dq * (k as f64 / steps as f64);
-            // One lock per tick: check the step against the current model and TCP, then take it.
-            let mut s = lock(&self.shared.state);
-            let violation = self
-                .safety
-                .check_configuration(&s.model, &s.tool0_from_tcp, &q)
-                .first()
-                .map(ToString::to_string);
-            if let Some(v) = violation {
-                drop(s);
-                return Err(self.protective_stop(v));
-            }
-            s.q = q;
-            s.qd = dq / scaled;
+            let at = (k as f64 * period * scaling).min(profile.duration_secs);
+            let fraction = if k == ticks { 1.0 } else { profile.fraction_at(at) };
+            self.step(q0 + dq * fraction)?;
         }
-        // qd stays at the last step's speed for this tick (the loop zeroes it in a tick that
-        // moves nothing), so a servoj stream publishes its speed.
+        Ok(())
+    }
+
+    /// `movel`: rest to rest along the tool's straight line to `goal`, a trapezoid under
+    /// `v` (m/s) and `a` (m/s²) or in `t`, by IK every tick.
+    fn move_line(
+        &mut self,
+        goal: Pose<urdraw_kin::Base, urdraw_kin::Tcp>,
+        v: f64,
+        a: f64,
+        t: f64,
+    ) -> Result<(), String> {
+        self.ready_to_move()?;
+        let (model, tcp, q0) = {
+            let s = lock(&self.shared.state);
+            (s.model.clone(), s.tool0_from_tcp, s.q)
+        };
+        let start = fk::base_from_tcp(&model, &tcp, &q0);
+        let distance = (goal.translation() - start.translation()).norm();
+        let profile = Trapezoid::new(distance, v, a, t);
+        self.servo = None;
+        let (r0, r1) = (
+            nalgebra::UnitQuaternion::from_rotation_matrix(start.rotation()),
+            nalgebra::UnitQuaternion::from_rotation_matrix(goal.rotation()),
+        );
+        let scaling = self.scaling();
+        let period = self.period();
+        let ticks = (profile.duration_secs / scaling / period - 1e-9).ceil().max(1.0) as u64;
+        let mut q = q0;
+        for k in 1..=ticks {
+            let at = (k as f64 * period * scaling).min(profile.duration_secs);
+            let f = if k == ticks { 1.0 } else { profile.fraction_at(at) };
+            let p = start.translation() + (goal.translation() - start.translation()) * f;
+            let target = Pose::from_parts(p, r0.slerp(&r1, f).to_rotation_matrix());
+            let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
+            let Some((next, _)) = ik::select_nearest(&solutions, &q, model.limits(), |_| true)
+            else {
+                self.rest();
+                return Err(
+                    self.protective_stop("movel: the line leaves the reachable workspace".into())
+                );
+            };
+            if !self.next_tick() {
+                return Ok(());
+            }
+            self.step(next)?;
+            q = next;
+        }
+        Ok(())
+    }
+
+    /// `servoj`: the reference runs to `target` over `t` (stretched by the speed slider),
+    /// the arm following it through the filter of [`crate::motion`].
+    fn servo(&mut self, target: JointVector, t: f64, lookahead: f64, gain: f64) -> Result<(), String> {
+        self.ready_to_move()?;
+        let period = self.period();
+        let scaling = self.scaling();
+        let q_now = lock(&self.shared.state).q;
+        // The command's own speed: from the stream's last target (the arm lags it).
+        let from = self.servo.as_ref().map_or(q_now, |f| *f.target());
+        self.check_command(&from, &target, t)?;
+        let filter = self
+            .servo
+            .get_or_insert_with(|| ServoFilter::new(q_now, lookahead, gain, period));
+        filter.tune(lookahead, gain, period);
+        let ticks = (t.max(period) / scaling / period).round().max(1.0) as u64;
+        let step = filter.retarget(target, ticks);
+        for k in 1..=ticks {
+            if !self.next_tick() {
+                return Ok(());
+            }
+            let reference = if k == ticks { target } else { from + step * k as f64 };
+            let q = lock(&self.shared.state).q;
+            let Some(filter) = &mut self.servo else {
+                return Ok(());
+            };
+            let next = filter.next(&q, &reference);
+            self.step(next)?;
+        }
+        Ok(())
+    }
+
+    /// `speedj`: the joint speeds move to `qd` (rad/s) at `a` (rad/s²), then hold for the
+    /// rest of `t` (one tick when none is given).
+    fn speed(&mut self, qd: JointVector, a: f64, t: f64) -> Result<(), String> {
+        self.ready_to_move()?;
+        self.servo = None;
+        let period = self.period();
+        let ticks = (t / period).round().max(1.0) as u64;
+        for _ in 0..ticks {
+            if !self.next_tick() {
+                return Ok(());
+            }
+            let (q, tick) = {
+                let s = lock(&self.shared.state);
+                (s.q, s.ticks)
+            };
+            let v = ramp_speed(&self.speed_before(tick), &qd, a, period);
+            self.step(q + v * period)?;
+        }
+        Ok(())
+    }
+
+    /// `stopj`/`stopl`: the arm slows to rest at `a` (rad/s²).
+    fn stop_moving(&mut self, a: f64) -> Result<(), String> {
+        self.servo = None;
+        if self.secondary {
+            return Ok(());
+        }
+        let period = self.period();
+        // At most the ticks a stop from the hardware's top speed takes at `a`.
+        for _ in 0..(4.0 / (a.max(0.1) * period)).ceil() as u64 {
+            if !self.next_tick() {
+                return Ok(());
+            }
+            let (q, tick) = {
+                let s = lock(&self.shared.state);
+                (s.q, s.ticks)
+            };
+            let before = self.speed_before(tick);
+            if before.amax() == 0.0 {
+                break;
+            }
+            let v = ramp_speed(&before, &JointVector::zeros(), a, period);
+            self.step(q + v * period)?;
+        }
+        self.rest();
         Ok(())
     }
 
     /// Sleeps `secs`: whole control ticks (at least one, not counting paused ones) in a `def`
     /// program, the host's clock in a `sec` program.
-    fn sleep(&self, secs: f64) {
+    fn sleep(&mut self, secs: f64) -> Result<(), String> {
         if !self.secondary {
             // A pause stops the count, as it stops motion.
             let ticks = (secs.max(0.0) / self.period() - 1e-9).ceil().max(1.0) as u64;
             for _ in 0..ticks {
-                if !self.tick() || !self.hold_while_paused() {
-                    return;
+                if !self.idle_tick()? {
+                    break;
                 }
             }
-            return;
+            return Ok(());
         }
         let end = Instant::now() + Duration::from_secs_f64(secs.max(0.0));
         while Instant::now() < end && !self.should_stop() {
@@ -401,6 +632,7 @@ impl Runner {
                 Duration::from_millis(2).min(end.saturating_duration_since(Instant::now())),
             );
         }
+        Ok(())
     }
 }
 
@@ -420,60 +652,24 @@ impl Host for Runner {
         args: &[Value],
         kw: &HashMap<String, Value>,
     ) -> Result<Value, String> {
-        let period = self.period();
         match name {
             "movej" => {
                 let q = six(args, 0, "q")?;
-                let (v, t) = (
-                    number(args, kw, 2, "v", 1.05)?,
-                    number(args, kw, 3, "t", 0.0)?,
-                );
-                let q0 = lock(&self.shared.state).q;
-                let travel = (0..6).map(|i| (q[i] - q0[i]).abs()).fold(0.0, f64::max);
-                let duration = if t > 0.0 { t } else { travel / v.max(1e-6) };
-                self.move_to(q, duration)?;
+                let a = number(args, kw, 1, "a", 1.4)?;
+                let v = number(args, kw, 2, "v", 1.05)?;
+                let t = number(args, kw, 3, "t", 0.0)?;
+                self.move_joints(JointVector::from(q), v, a, t)?;
             }
             "movel" => {
-                let goal: Pose<urdraw_kin::Base, urdraw_kin::Tcp> = pose_of(&six(args, 0, "pose")?);
-                let (v, t) = (
-                    number(args, kw, 2, "v", 0.25)?,
-                    number(args, kw, 3, "t", 0.0)?,
-                );
-                let (model, tcp, q0) = {
-                    let s = lock(&self.shared.state);
-                    (s.model.clone(), s.tool0_from_tcp, s.q)
-                };
-                let start = fk::base_from_tcp(&model, &tcp, &q0);
-                let distance = (goal.translation() - start.translation()).norm();
-                let duration = if t > 0.0 { t } else { distance / v.max(1e-6) };
-                let steps = (duration / period).ceil().max(1.0) as usize;
-                let (r0, r1) = (
-                    nalgebra::UnitQuaternion::from_rotation_matrix(start.rotation()),
-                    nalgebra::UnitQuaternion::from_rotation_matrix(goal.rotation()),
-                );
-                let mut q = q0;
-                for k in 1..=steps {
-                    let s = k as f64 / steps as f64;
-                    let p = start.translation() + (goal.translation() - start.translation()) * s;
-                    let target = Pose::from_parts(p, r0.slerp(&r1, s).to_rotation_matrix());
-                    let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
-                    let (next, _) = ik::select_nearest(&solutions, &q, model.limits(), |_| true)
-                        .ok_or_else(|| {
-                            self.protective_stop(
-                                "movel: the line leaves the reachable workspace".into(),
-                            )
-                        })?;
-                    self.move_to(std::array::from_fn(|i| next[i]), duration / steps as f64)?;
-                    q = next;
-                    if self.should_stop() {
-                        break;
-                    }
-                }
+                let goal = pose_of(&six(args, 0, "pose")?);
+                let a = number(args, kw, 1, "a", 1.2)?;
+                let v = number(args, kw, 2, "v", 0.25)?;
+                let t = number(args, kw, 3, "t", 0.0)?;
+                self.move_line(goal, v, a, t)?;
             }
             "servoj" => {
                 let q = six(args, 0, "q")?;
                 let t = number(args, kw, 3, "t", 0.002)?;
-                // The filter parameters a kinematic arm does not need, range-checked as UR does.
                 let lookahead = number(args, kw, 4, "lookahead_time", 0.1)?;
                 let gain = number(args, kw, 5, "gain", 300.0)?;
                 if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&lookahead) {
@@ -484,19 +680,21 @@ impl Host for Runner {
                 if !SERVOJ_GAIN_RANGE.contains(&gain) {
                     return Err(format!("servoj: gain {gain} is outside 100–2000"));
                 }
-                self.move_to(q, t)?;
+                self.servo(JointVector::from(q), t, lookahead, gain)?;
             }
             "speedj" => {
                 let qd = six(args, 0, "qd")?;
+                let a = number(args, kw, 1, "a", 1.4)?;
                 let t = number(args, kw, 2, "t", 0.0)?;
-                let duration = if t > 0.0 { t } else { period };
-                let q0 = lock(&self.shared.state).q;
-                self.move_to(std::array::from_fn(|i| q0[i] + qd[i] * duration), duration)?;
+                self.speed(JointVector::from(qd), a, t)?;
             }
-            "stopj" | "stopl" => lock(&self.shared.state).qd = JointVector::zeros(),
-            "sleep" => self.sleep(number(args, kw, 0, "t", 0.0)?),
+            "stopj" | "stopl" => {
+                let a = number(args, kw, 0, "a", 2.0)?;
+                self.stop_moving(a)?;
+            }
+            "sleep" => self.sleep(number(args, kw, 0, "t", 0.0)?)?,
             "sync" => {
-                self.tick();
+                self.idle_tick()?;
             }
             "textmsg" | "popup" => {
                 let text: Vec<String> = args.iter().map(|a| a.to_string()).collect();

@@ -397,6 +397,8 @@ pub struct UrBackend {
     seq: i32,
     /// The target of a servo step the controller has not finished yet.
     commanded: Option<JointVector>,
+    /// The last target sent, rad (what a settle waits for the arm to reach).
+    last_target: Option<JointVector>,
     t0: f64,
     /// What the controller said about itself.
     pub info: ControllerInfo,
@@ -436,6 +438,13 @@ fn dashboard(stream: &mut BufReader<TcpStream>, command: &str) -> Result<String,
         .map_err(|source| UrError::Dashboard { source })?;
     Ok(line.trim().to_string())
 }
+
+/// How close the arm must be to its last target for a settle to end, rad on every joint
+/// (0.1 µm at a metre's reach).
+pub const SETTLED_RAD: f64 = 1e-7;
+
+/// The most a joint may move between two states of an arm at rest, rad.
+pub const STILL_RAD: f64 = 1e-6;
 
 /// How long the state stream may pause, by default, before a move stops: 100 ms, 50 of the
 /// controller's 500 Hz packages.
@@ -565,6 +574,7 @@ impl UrBackend {
             secondary,
             seq: 0,
             commanded: None,
+            last_target: None,
             t0: 0.0,
             info,
             program: servo_program(&servo),
@@ -855,18 +865,14 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
 impl RobotBackend for UrBackend {
     type Error = UrError;
 
-    /// The measured joints, or, while a servo step is still under way, its target: the
-    /// control loop computes its next step from where the arm is being sent, as the
-    /// simulator's does; the measured states are still recorded and checked.
+    /// The measured joints, or, while servo steps stream (until the next settle or stop),
+    /// the last target: the control loop computes its next step from where the arm is being
+    /// sent, as with the simulator, and servoj's lag behind the stream (about half its
+    /// lookahead time) does not feed back into it; the measured states are still recorded
+    /// and checked.
     fn read_joints(&mut self) -> Result<JointVector, UrError> {
         let sample = self.fresh()?;
-        match self.commanded {
-            Some(q) if sample.ack != self.seq => Ok(q),
-            _ => {
-                self.commanded = None;
-                Ok(sample.q)
-            }
-        }
+        Ok(self.commanded.unwrap_or(sample.q))
     }
 
     /// Servo steps (≤ 50 ms) are pipelined three deep: target `n` goes to slot `n % 3` as
@@ -889,6 +895,7 @@ impl RobotBackend for UrBackend {
         self.seq += 1;
         let seq = self.seq;
         self.write_slot((seq % SLOTS as i32) as usize, seq, !servo, q, duration_secs)?;
+        self.last_target = Some(*q);
         if servo {
             self.commanded = Some(*q);
             return Ok(());
@@ -897,9 +904,33 @@ impl RobotBackend for UrBackend {
         self.wait_for(|s| s.ack == seq, limit, duration_secs)
     }
 
+    /// Waits until the program has finished the last target and the arm has come to rest:
+    /// on the target, or still for 5 states in a row (servoj's filter lets the arm arrive
+    /// after the stream ends, about its lookahead time later; a real arm may stop a
+    /// little off), at most 2 s.
     fn settle(&mut self) -> Result<(), UrError> {
         let seq = self.seq;
-        self.wait_for(|s| s.ack == seq, Duration::from_secs(2), 0.0)?;
+        let target = self.last_target;
+        // The last distinct state's time and joints, and how many in a row were still.
+        let still = std::cell::Cell::new((f64::NAN, JointVector::zeros(), 0usize));
+        self.wait_for(
+            |s| {
+                if s.ack != seq {
+                    return false;
+                }
+                if target.is_none_or(|q| (s.q - q).amax() < SETTLED_RAD) {
+                    return true;
+                }
+                let (t, q, n) = still.get();
+                if s.t != t {
+                    let n = if (s.q - q).amax() < STILL_RAD { n + 1 } else { 0 };
+                    still.set((s.t, s.q, n));
+                }
+                still.get().2 >= 5
+            },
+            Duration::from_secs(2),
+            0.0,
+        )?;
         self.commanded = None;
         Ok(())
     }
@@ -913,6 +944,8 @@ impl RobotBackend for UrBackend {
 
     fn stop(&mut self) -> Result<(), UrError> {
         // A new program replaces the motion program: the arm stops where it is.
+        self.commanded = None;
+        self.last_target = None;
         self.upload("stopj(2.0)\n")
     }
 
