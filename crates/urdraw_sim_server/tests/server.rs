@@ -540,6 +540,7 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
         "    servoj(q, t=0.1)\n",
         "    i = i + 1\n",
         "  end\n",
+        "  sleep(0.3)\n",
         "  if i == 3:\n",
         "    write_output_integer_register(24, i)\n",
         "  else:\n",
@@ -604,7 +605,7 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
 }
 
 #[test]
-fn a_servoj_stream_moves_one_step_per_control_tick() {
+fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
     let _serial = serial();
     use urdraw_ur::primary::Primary;
     // Start inside the default safety cell.
@@ -615,6 +616,7 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
     c.handshake();
     let dt = types_of(&c.outputs(500.0, "timestamp,actual_q,actual_qd"));
     c.start();
+    // 300 targets 0.1 mrad apart, one per 2 ms tick (0.05 rad/s), then the program waits.
     let steps = 300;
     let mut program = PrimaryClient::connect(&s, "secondary");
     program.send(&format!(
@@ -626,11 +628,13 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
             "    i = i + 1\n",
             "    servoj([q[0] + 0.0001 * i, q[1], q[2], q[3], q[4], q[5]], t=0.002)\n",
             "  end\n",
+            "  sleep(0.5)\n",
             "end\n"
         ),
         steps = steps
     ));
-    // Every tick's state, from before the first step to after the last.
+    // Every tick's state, until the arm has arrived at the last target and stopped.
+    let end = 0.0001 * steps as f64;
     let mut states = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(5);
     loop {
@@ -640,31 +644,46 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
             panic!("{v:?}")
         };
         states.push((*t, q[0] - q0[0], qd[0]));
-        if q[0] - q0[0] > 0.0001 * (steps as f64 - 0.5) {
+        if (q[0] - q0[0] - end).abs() < 1e-9 && qd[0] == 0.0 {
             break;
         }
         assert!(
             Instant::now() < deadline,
-            "the stream did not finish in 5 s"
+            "the arm did not arrive in 5 s: {:?}",
+            states.last()
         );
     }
     let first = states
         .iter()
-        .position(|(_, dq, _)| *dq > 0.00005)
+        .position(|(_, dq, _)| *dq > 0.0)
         .expect("the arm moved");
-    let moving = &states[first..];
-    assert_eq!(moving.len(), steps, "one state per step");
-    // Each state of the stream reports its step's speed, 0.1 mrad per 2 ms (the last one's
-    // tick also ends the program, which stops the arm).
-    for (t, _, qd) in &moving[..moving.len() - 1] {
-        assert!((qd - 0.05).abs() < 1e-9, "actual_qd {qd} rad/s at t {t}");
+    let moving = &states[first - 1..];
+    // One state per control tick, the arm moving in every one until it arrives.
+    for w in moving.windows(2) {
+        assert!((w[1].0 - w[0].0 - 0.002).abs() < 1e-9, "{w:?}");
     }
-    let still = c.data(&dt);
-    assert_eq!(
-        still[2],
-        Value::Vector6d([0.0; 6]),
-        "still after the stream"
-    );
+    let arrived = moving
+        .iter()
+        .position(|(_, dq, _)| (dq - end).abs() < 1e-9)
+        .unwrap();
+    assert!(moving[1..arrived].iter().all(|(_, _, qd)| *qd > 0.0));
+    // The lookahead (0.1 s) ramps the speed up: from rest to 0.05 rad/s in about 0.1 s,
+    // never faster than a little over 0.05/0.1 = 0.5 rad/s², where a jump to the stream's
+    // speed in one tick would be 25.
+    let worst_accel = moving
+        .windows(2)
+        .map(|w| (w[1].2 - w[0].2).abs() / 0.002)
+        .fold(0.0, f64::max);
+    assert!(worst_accel < 0.6, "{worst_accel} rad/s²");
+    // In the middle of the stream the arm moves at the stream's speed, about half the
+    // lookahead behind it (0.05 s · 0.05 rad/s = 2.5 mrad).
+    let (t0, _, _) = moving[0];
+    for (t, dq, qd) in &moving[75..250] {
+        assert!((qd - 0.05).abs() < 1e-6, "actual_qd {qd} at {t}");
+        let stream = 0.05 * (t - t0);
+        let lag = stream - dq;
+        assert!((lag - 0.0025).abs() < 2e-4, "lag {lag} at {t}");
+    }
     // servoj's filter parameters are range-checked, as on a UR.
     program.send("servoj(get_actual_joint_positions(), t=0.002, lookahead_time=0.5)\n");
     let Primary::RuntimeException(_, _, text) =
@@ -673,16 +692,27 @@ fn a_servoj_stream_moves_one_step_per_control_tick() {
         panic!()
     };
     assert!(text.contains("lookahead_time 0.5"), "{text}");
-    for (k, w) in moving.windows(2).enumerate() {
-        assert!(
-            (w[1].0 - w[0].0 - 0.002).abs() < 1e-9 && (w[1].1 - w[0].1 - 0.0001).abs() < 1e-9,
-            "tick {k} of the stream: from (t {}, dq {}) to (t {}, dq {}), not one step in one period",
-            w[0].0,
-            w[0].1,
-            w[1].0,
-            w[1].1
-        );
-    }
+    // A jump in the targets (5 mrad in one tick, 2.5 rad/s) smoothed over the shortest
+    // lookahead (0.03 s) is an acceleration beyond the hardware's (83 rad/s² > 40): a
+    // protective stop.
+    program.send(&format!(
+        "def jump():\n  servoj([{}, {}, {}, {}, {}, {}], t=0.002, lookahead_time=0.03)\nend\n",
+        q0[0] + end + 0.005,
+        q0[1],
+        q0[2],
+        q0[3],
+        q0[4],
+        q0[5]
+    ));
+    let Primary::Text(t) =
+        program.wait_for(|p| matches!(p, Primary::Text(t) if t.starts_with("protective stop")))
+    else {
+        panic!()
+    };
+    assert!(
+        t.contains("joint 1 would accelerate at") && t.contains("over its hardware limit 40.0 rad/s²"),
+        "{t}"
+    );
     s.shutdown();
 }
 
