@@ -341,9 +341,10 @@ pub struct RunArgs {
     /// Power the robot on and release its brakes through the dashboard (never done without it).
     #[arg(long)]
     pub power_on: bool,
-    /// ur://: servoj's lookahead time, s (0.03–0.2, UR's default 0.1): less follows the
-    /// streamed targets tighter, more smooths them.
-    #[arg(long, default_value_t = 0.1, value_name = "SECS")]
+    /// ur://: servoj's lookahead time, s (0.03–0.2; UR's default is 0.1): less follows the
+    /// streamed targets tighter, more smooths them. urdraw's stream is already planned
+    /// under the acceleration limits, so it asks for the least smoothing.
+    #[arg(long, default_value_t = 0.03, value_name = "SECS")]
     pub servo_lookahead: f64,
     /// ur://: servoj's gain (100–2000, UR's default 300): more follows tighter.
     #[arg(long, default_value_t = 300.0)]

@@ -285,30 +285,48 @@ fn draw_t_over_the_network_with_each_method() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--power-on"));
     let dir = std::env::temp_dir().join(format!("urdraw-net-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    // IK and RR with urdraw's tolerances (RR with servoj tuned tighter than UR's defaults);
-    // JT with the original's (urdraw's takes ~27,000 servo steps, a minute and a half of
-    // real time).
+    // Every method tracked at urdraw's defaults (RR with servoj tuned as UR's defaults,
+    // JT with the original project's tolerances and point-to-point regulation).
     for (method, extra) in [
         ("ik", vec![]),
         (
             "rr",
-            vec!["--servo-lookahead", "0.05", "--servo-gain", "1000"],
+            vec!["--servo-lookahead", "0.1", "--servo-gain", "300"],
         ),
+        ("jt", vec![]),
         ("jt", vec!["--preset", "matlab"]),
     ] {
-        let out_dir = dir.join(method);
-        let out = draw_t_over(host, method, &out_dir)
-            .args(&extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{method}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let summary: Value =
-            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+        let matlab = extra.contains(&"matlab");
+        let label = if matlab { format!("{method}-matlab") } else { method.to_string() };
+        let out_dir = dir.join(&label);
+        // A run whose stream ran dry (this shared machine starved the client for longer than
+        // the three queued steps last) paused the arm for a tick: its accelerations measure
+        // the machine, not the motion. Run again, up to three times.
+        let mut attempt = 0;
+        let summary: Value = loop {
+            attempt += 1;
+            let out = draw_t_over(host, method, &out_dir)
+                .args(&extra)
+                .output()
                 .unwrap();
+            assert!(
+                out.status.success(),
+                "{method}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let summary: Value = serde_json::from_str(
+                &std::fs::read_to_string(out_dir.join("summary.json")).unwrap(),
+            )
+            .unwrap();
+            let late = &summary["runs"][0]["late_commands"];
+            if late.is_null() {
+                break summary;
+            }
+            assert!(
+                attempt < 3,
+                "{method}: the command stream ran dry in 3 runs in a row ({late} late commands in the last): too loaded a machine to measure the limits"
+            );
+        };
         assert_eq!(summary["robot"], robot);
         let run = &summary["runs"][0];
         assert_eq!(run["status"], "ok", "{method}");
@@ -320,10 +338,11 @@ fn draw_t_over_the_network_with_each_method() {
         {
             // Tracked, strokes end at rest on their waypoints and the pen-up move blends
             // past `middle_up` within 1 mm; matlab stops within 5 mm.
+            // (The arm settles within 0.1 µrad of its last target over the network.)
             let bound = match (method, planned["on_board"] == true) {
-                ("jt", _) => 5e-3,
+                _ if matlab => 5e-3,
                 (_, false) => 1.001e-3,
-                ("ik", true) => 1e-9,
+                ("ik", true) => 1e-6,
                 _ => 1e-4,
             };
             assert!(
@@ -334,20 +353,31 @@ fn draw_t_over_the_network_with_each_method() {
             );
         }
         // The ink, from the controller's recorded states, is the T's two strokes.
-        if method != "jt" {
+        if !matlab {
             assert_eq!(run["ink_strokes"], 2, "{method}");
             assert!(
                 run["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005,
                 "{method}"
             );
         }
+        // The working limits hold in the controller's recorded states too (servoj's filter
+        // smooths, it does not add acceleration).
+        for (key, limit) in [
+            ("max_joint_speed_rad_per_s", 1.0),
+            ("max_joint_accel_rad_per_s2", 1.4),
+            ("max_tcp_speed_m_per_s", 0.25),
+            ("max_tcp_accel_m_per_s2", 1.2),
+        ] {
+            let v = run[key].as_f64().unwrap();
+            assert!(v <= limit, "{method}: {key} {v} over {limit}");
+        }
         let events = read_jsonl(&out_dir.join(method).join("run.jsonl"));
         assert!(events.iter().any(|e| e["event"] == "state"));
         assert!(events.iter().all(|e| e["event"] != "error"));
         // The ink from the controller's states matches the in-process simulator's within 1 mm
-        // (the same options; servoj's filter parameters only matter on a real arm).
+        // (the same options; over the network servoj's filter lags the stream).
         {
-            let sim_dir = dir.join(format!("{method}-sim"));
+            let sim_dir = dir.join(format!("{label}-sim"));
             let mut args = vec![
                 "draw",
                 "t",
@@ -356,7 +386,7 @@ fn draw_t_over_the_network_with_each_method() {
                 "--out",
                 sim_dir.to_str().unwrap(),
             ];
-            if method == "jt" {
+            if matlab {
                 args.extend(["--preset", "matlab"]);
             }
             let out = urdraw(&args);
@@ -706,7 +736,10 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
     let pic = run(&["image", png.to_str().unwrap(), "--method", "ik"]);
     assert_eq!(pic["runs"][0]["status"], "ok");
     assert_eq!(pic["runs"][0]["ink_strokes"], 1, "one closed outline");
-    assert!(pic["runs"][0]["max_stroke_deviation_m"].as_f64().unwrap() < 0.0005);
+    // servoj's smoothing (0.03 s) cuts the square's corners a little: within 1 mm of the
+    // outline (0.1 mm on the in-process simulator).
+    let deviation = pic["runs"][0]["max_stroke_deviation_m"].as_f64().unwrap();
+    assert!(deviation < 0.001, "{deviation}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -356,6 +356,9 @@ pub struct RunReport {
     pub motion: MotionMeasures,
     /// JT's inner iterations in total (tracked motion; 0 otherwise).
     pub inner_iterations: usize,
+    /// Commands that reached a streaming robot after it had run out of them
+    /// ([`RobotBackend::late_commands`]): each a tick the arm was not fed.
+    pub late_commands: usize,
 }
 
 /// The largest speeds and accelerations in the recorded states, by finite differences of
@@ -453,6 +456,8 @@ pub(crate) struct Runner<'a, 'c, B: RobotBackend> {
     pub(crate) sink: &'a mut dyn EventSink,
     pub(crate) report: RunReport,
     pub(crate) damping_reported: bool,
+    /// The backend's late commands before this run.
+    pub(crate) late_before: usize,
     pub(crate) meter: MotionMeter,
 }
 
@@ -465,6 +470,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
         sink: &'a mut dyn EventSink,
     ) -> Self {
         let (pen_down_length_m, pen_up_length_m) = planned_lengths_m(plan, &options.interpolation);
+        let backend_late = backend.late_commands();
         Runner {
             backend,
             ctx,
@@ -486,8 +492,10 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 time_optimal_duration_secs: None,
                 motion: MotionMeasures::default(),
                 inner_iterations: 0,
+                late_commands: 0,
             },
             damping_reported: false,
+            late_before: backend_late,
             meter: MotionMeter::default(),
         }
     }
@@ -560,6 +568,13 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
     /// The report, with the run's duration and what the meter measured.
     pub(crate) fn finish(mut self, t_start: f64, q: &JointVector) -> RunReport {
         self.report.duration_secs = self.backend.time_secs() - t_start;
+        let late = self.backend.late_commands() - self.late_before;
+        if late > 0 {
+            self.report.late_commands = late;
+            self.report.messages.push(format!(
+                "{late} commands reached the robot after it had run out of them: the arm was not fed for those ticks (a slow or loaded computer)"
+            ));
+        }
         if self.report.min_abs_det_jb == f64::INFINITY {
             self.report.min_abs_det_jb = det_body_jacobian(self.ctx.model, q).abs();
         }

@@ -162,6 +162,10 @@ pub struct RunRecord {
     pub inner_iterations: Option<usize>,
     /// Controller steps in total.
     pub iterations: usize,
+    /// Commands that reached a streaming robot after it had run out of them (absent when
+    /// none did).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_commands: Option<usize>,
     /// The largest `d_R3` over the reached waypoints, m.
     pub max_d_r3_m: f64,
     /// The largest `d_SO3` over the reached waypoints.
@@ -237,6 +241,7 @@ impl RunRecord {
                 .planned_duration_secs
                 .map(|_| report.inner_iterations),
             iterations: report.iterations,
+            late_commands: (report.late_commands > 0).then_some(report.late_commands),
             max_d_r3_m: max(|w| w.d_r3_m),
             max_d_so3: max(|w| w.d_so3),
             max_joint_accel_rad_per_s2: Some(report.motion.max_joint_accel_rad_per_s2),

@@ -98,6 +98,13 @@ pub trait RobotBackend {
         Ok(())
     }
 
+    /// How many commands so far came after the robot had already finished every one before
+    /// them: a streaming backend's stream ran dry (the client was late, and the arm paused
+    /// or slowed for a tick); 0 for a backend whose moves complete in `move_joints`.
+    fn late_commands(&self) -> usize {
+        0
+    }
+
     /// Holds still for `duration_secs` (a settle pause).
     fn hold(&mut self, duration_secs: f64) -> Result<(), Self::Error> {
         let q = self.read_joints()?;

@@ -399,6 +399,8 @@ pub struct UrBackend {
     commanded: Option<JointVector>,
     /// The last target sent, rad (what a settle waits for the arm to reach).
     last_target: Option<JointVector>,
+    /// Servo steps written when the controller had already finished the stream before them.
+    late: usize,
     t0: f64,
     /// What the controller said about itself.
     pub info: ControllerInfo,
@@ -575,6 +577,7 @@ impl UrBackend {
             seq: 0,
             commanded: None,
             last_target: None,
+            late: 0,
             t0: 0.0,
             info,
             program: servo_program(&servo),
@@ -892,6 +895,11 @@ impl RobotBackend for UrBackend {
         } else {
             self.wait_for(|s| s.ack == previous, limit, duration_secs)?;
         }
+        // In a stream, a controller that has already finished every step sent is idling:
+        // this one is late.
+        if servo && self.commanded.is_some() && lock(&self.latest).values.is_some_and(|s| s.ack == previous) {
+            self.late += 1;
+        }
         self.seq += 1;
         let seq = self.seq;
         self.write_slot((seq % SLOTS as i32) as usize, seq, !servo, q, duration_secs)?;
@@ -951,6 +959,10 @@ impl RobotBackend for UrBackend {
 
     fn time_secs(&self) -> f64 {
         lock(&self.latest).values.map_or(0.0, |v| v.t - self.t0)
+    }
+
+    fn late_commands(&self) -> usize {
+        self.late
     }
 
     fn drain_states(&mut self) -> Vec<RobotState> {
