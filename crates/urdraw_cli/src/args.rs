@@ -508,11 +508,12 @@ pub struct BoardArgs {
     /// Pen lift between strokes, mm (default 20; 50 for pictures, as the original).
     #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub pen_up_mm: Option<f64>,
-    /// Ramer–Douglas–Peucker tolerance on the board, mm (0 turns it off).
+    /// Ramer–Douglas–Peucker tolerance on the board, mm (0 turns it off). Tracked motion
+    /// passes vertices without stopping, so it only needs to drop the redundant ones.
     #[arg(
         long,
         allow_negative_numbers = true,
-        default_value_t = 0.2,
+        default_value_t = 0.1,
         value_name = "MM"
     )]
     pub simplify_mm: f64,
@@ -546,6 +547,10 @@ pub struct ImageSource {
     /// Canny hysteresis thresholds on the gradient magnitude, 0 < LOW <= HIGH.
     #[arg(long, default_value = "50,100", value_name = "LOW,HIGH")]
     pub canny: String,
+    /// Half-width of the moving average over each traced edge, pixels (0: the pixel
+    /// staircase as traced).
+    #[arg(long, default_value_t = 3, value_name = "PX")]
+    pub smooth_px: usize,
     #[command(flatten)]
     pub board: BoardArgs,
 }

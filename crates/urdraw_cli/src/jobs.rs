@@ -229,6 +229,7 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
             let options = urdraw_path::picture::PictureOptions {
                 threshold: s.threshold,
                 canny_low: canny[0] as f32,
+                smooth_px: s.smooth_px,
                 canny_high: canny[1] as f32,
             };
             let strokes = urdraw_path::picture::strokes(&gray, &options)?;

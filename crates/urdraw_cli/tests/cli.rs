@@ -4,6 +4,7 @@
 mod draw;
 mod drawings;
 mod issue_011;
+mod issue_012;
 mod kin;
 mod report;
 mod sim_server;

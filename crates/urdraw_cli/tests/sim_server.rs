@@ -17,7 +17,7 @@ use crate::kin::urdraw;
 /// The T's default start joints (inside the default safety cell).
 pub const T_START: &str = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
 
-fn python() -> PathBuf {
+pub fn python() -> PathBuf {
     let venv = std::env::var("URDRAW_UR_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|_| {

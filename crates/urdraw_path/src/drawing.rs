@@ -462,7 +462,7 @@ impl Default for Pipeline {
             size_m: [0.1, 0.1],
             margin_m: 0.005,
             flip_y: true,
-            simplify_m: 0.0002,
+            simplify_m: 0.0001,
             merge_gap_m: 0.0005,
             every: 1,
             two_opt_passes: 20,

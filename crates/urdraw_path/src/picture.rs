@@ -1,6 +1,6 @@
 //! Pictures to strokes: PNG or JPEG → grayscale → binary threshold (Otsu by default) → Canny
-//! edges → thinned to one pixel → linked polylines ([`crate::trace`]), in pixel coordinates
-//! (y down).
+//! edges → thinned to one pixel → linked polylines ([`crate::trace`]) → smoothed by a short
+//! moving average ([`smooth`]), in pixel coordinates (y down).
 
 use image::GrayImage;
 
@@ -14,6 +14,10 @@ pub struct PictureOptions {
     pub threshold: Option<u8>,
     /// Canny's low hysteresis threshold on the gradient magnitude (default 50).
     pub canny_low: f32,
+    /// Half-width of the moving average that smooths each traced edge, pixels (default 3;
+    /// 0 keeps the pixel staircase). A traced edge steps pixel by pixel; unsmoothed, a
+    /// circle becomes a chain of 45° corners the pen must slow down for.
+    pub smooth_px: usize,
     /// Canny's high hysteresis threshold (default 100).
     pub canny_high: f32,
 }
@@ -23,6 +27,7 @@ impl Default for PictureOptions {
         Self {
             threshold: None,
             canny_low: 50.0,
+            smooth_px: 3,
             canny_high: 100.0,
         }
     }
@@ -88,9 +93,64 @@ pub fn strokes(
         height,
         edges: &flags,
     });
-    Ok(trace(&EdgeMap {
+    let traced = trace(&EdgeMap {
         width,
         height,
         edges: &thinned,
-    }))
+    });
+    Ok(traced
+        .iter()
+        .map(|stroke| smooth(stroke, options.smooth_px))
+        .collect())
+}
+
+/// `stroke` smoothed by a moving average over `2·half + 1` points applied twice (a
+/// triangular kernel: the pixel staircase of a traced edge, whose steps repeat every few
+/// pixels, is flattened; a box alone leaves a ripple). Around a closed stroke (first point =
+/// last) it wraps, an open one keeps its end points and narrows the window towards them; a
+/// short stroke's window is at most an eighth of its points, so that a small loop keeps its
+/// shape.
+pub fn smooth(stroke: &[Point2], half: usize) -> Vec<Point2> {
+    box_average(&box_average(stroke, half), half)
+}
+
+fn box_average(stroke: &[Point2], half: usize) -> Vec<Point2> {
+    let n = stroke.len();
+    let half = half.min(n / 8);
+    if half == 0 || n < 3 {
+        return stroke.to_vec();
+    }
+    let closed = stroke[0] == stroke[n - 1];
+    if closed {
+        // The distinct points of the loop, averaged cyclically, closed again.
+        let ring = &stroke[..n - 1];
+        let m = ring.len();
+        let half = half.min((m - 1) / 2);
+        let mut out: Vec<Point2> = (0..m)
+            .map(|i| {
+                let mut sum = [0.0, 0.0];
+                for k in 0..=2 * half {
+                    let p = ring[(i + m + k - half) % m];
+                    sum[0] += p[0];
+                    sum[1] += p[1];
+                }
+                let w = (2 * half + 1) as f64;
+                [sum[0] / w, sum[1] / w]
+            })
+            .collect();
+        out.push(out[0]);
+        return out;
+    }
+    (0..n)
+        .map(|i| {
+            let h = half.min(i).min(n - 1 - i);
+            let mut sum = [0.0, 0.0];
+            for p in &stroke[i - h..=i + h] {
+                sum[0] += p[0];
+                sum[1] += p[1];
+            }
+            let w = (2 * h + 1) as f64;
+            [sum[0] / w, sum[1] / w]
+        })
+        .collect()
 }
