@@ -414,10 +414,11 @@ pub(crate) struct Leg {
     pub(crate) kind: LegKind,
     pub(crate) from: urdraw_kin::Vec3,
     pub(crate) to: urdraw_kin::Vec3,
-    /// The stroke segment after this one, when the pen stays down: a state is measured
-    /// against both, so that a corner passed between two reports is measured against the
-    /// polyline, not one segment clamped at the vertex.
-    pub(crate) next: Option<(urdraw_kin::Vec3, urdraw_kin::Vec3)>,
+    /// Tracked motion: the waypoint indices `first..=last` of the whole pen-down stroke the
+    /// leg is on. The arm passes its corners in motion, and a network robot's states lag the
+    /// commands that reported them: a state is measured against the stroke's polyline, not
+    /// the one segment clamped at its ends.
+    pub(crate) stroke: Option<(usize, usize)>,
 }
 
 impl Leg {
@@ -427,7 +428,7 @@ impl Leg {
             kind: LegKind::Travel,
             from: urdraw_kin::Vec3::zeros(),
             to: urdraw_kin::Vec3::zeros(),
-            next: None,
+            stroke: None,
         }
     }
 
@@ -435,14 +436,27 @@ impl Leg {
     pub(crate) fn of(plan: &Plan, index: usize) -> Self {
         let at = |i: usize| plan.waypoints.get(i).map(|w| w.base_from_tcp.translation());
         match (index.checked_sub(1).and_then(at), at(index)) {
-            (Some(from), Some(to)) => Leg {
-                kind: plan.leg_kind(index),
-                from,
-                to,
-                next: at(index + 1)
-                    .filter(|_| plan.leg_kind(index + 1) == LegKind::Stroke)
-                    .map(|after| (to, after)),
-            },
+            (Some(from), Some(to)) => {
+                let kind = plan.leg_kind(index);
+                let on_board = |i: usize| plan.waypoints.get(i).is_some_and(|w| w.on_board);
+                let stroke = (kind == LegKind::Stroke).then(|| {
+                    let mut first = index - 1;
+                    while first > 0 && on_board(first - 1) {
+                        first -= 1;
+                    }
+                    let mut last = index;
+                    while on_board(last + 1) {
+                        last += 1;
+                    }
+                    (first, last)
+                });
+                Leg {
+                    kind,
+                    from,
+                    to,
+                    stroke,
+                }
+            }
             _ => Leg::idle(),
         }
     }
@@ -458,6 +472,8 @@ pub(crate) struct Runner<'a, 'c, B: RobotBackend> {
     pub(crate) damping_reported: bool,
     /// The backend's late commands before this run.
     pub(crate) late_before: usize,
+    /// The plan's waypoint positions in `base`, m.
+    pub(crate) positions: Vec<urdraw_kin::Vec3>,
     pub(crate) meter: MotionMeter,
 }
 
@@ -496,6 +512,11 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             },
             damping_reported: false,
             late_before: backend_late,
+            positions: plan
+                .waypoints
+                .iter()
+                .map(|w| w.base_from_tcp.translation())
+                .collect(),
             meter: MotionMeter::default(),
         }
     }
@@ -510,8 +531,10 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             self.meter.add(state.t_secs, state.q, pen);
             if leg.kind == LegKind::Stroke {
                 let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
-                if let Some((a, b)) = &leg.next {
-                    d = d.min(distance_to_segment_m(&pen, a, b));
+                if let Some((first, last)) = leg.stroke {
+                    for w in self.positions[first..=last].windows(2) {
+                        d = d.min(distance_to_segment_m(&pen, &w[0], &w[1]));
+                    }
                 }
                 self.report.max_stroke_deviation_m = self.report.max_stroke_deviation_m.max(d);
             }
@@ -781,7 +804,7 @@ pub fn run<B: RobotBackend>(
             from: from.translation(),
             to: waypoint.base_from_tcp.translation(),
             // Regulation stops at every waypoint: its own segment is the measure.
-            next: None,
+            stroke: None,
         };
         debug_assert!(index == 0 || Leg::of(plan, index).to == leg.to);
         let t_leg = runner.backend.time_secs();

@@ -38,12 +38,14 @@ pub const JT_TOLERANCE_RAD: f64 = 1e-8;
 pub const ITERATION_EVENT_EVERY: usize = 10;
 
 /// What a tick's step proposes.
-struct Proposal {
-    q: JointVector,
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Proposal {
+    /// The joints to command for the tick, rad.
+    pub q: JointVector,
     /// The damping λ used (RR near singularities), 0 otherwise.
-    damping: f64,
+    pub damping: f64,
     /// Inner iterations (JT).
-    inner: usize,
+    pub inner: usize,
 }
 
 /// The tracking error of joints `q` against the reference pose.
@@ -60,7 +62,7 @@ fn error_of(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> PoseError 
 }
 
 /// IK of the reference, nearest `q`.
-fn ik_tick(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> Result<Proposal, ControlError> {
+pub fn ik_tick(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> Result<Proposal, ControlError> {
     let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &r.pose, q);
     if solutions.is_empty() {
         return Err(ControlError::Unreachable);
@@ -80,7 +82,7 @@ fn ik_tick(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> Result<Prop
 /// the last tick's reference. The motion is mapped through `J_b` at the tick's midpoint (a
 /// second-order step): `J_b⁺V_d` at the start alone misses the `q''·ṡ²` part of the joints'
 /// motion.
-fn rr_tick(
+pub fn rr_tick(
     ctx: &StepContext<'_>,
     options: &DriveOptions,
     q: &JointVector,
@@ -139,8 +141,11 @@ fn solve(
     Ok((jb.0.transpose() * y, lambda))
 }
 
-/// JT: Buss's adaptive transpose steps from the extrapolated joints to the reference.
-fn jt_tick(
+/// JT: Buss's adaptive transpose steps `Δq = α·J_bᵀe`, `α = ⟨e, J_bJ_bᵀe⟩/‖J_bJ_bᵀe‖²`
+/// (no matrix inverse), from the last three states `q`, `q_before`, `q_before2` extrapolated
+/// at constant acceleration to the reference, until within [`JT_TOLERANCE_M`] and
+/// [`JT_TOLERANCE_RAD`]; at `options.max_iterations` steps, the count and the error left.
+pub fn jt_tick(
     ctx: &StepContext<'_>,
     options: &DriveOptions,
     q: &JointVector,

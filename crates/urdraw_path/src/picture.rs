@@ -106,12 +106,82 @@ pub fn strokes(
 
 /// `stroke` smoothed by a moving average over `2·half + 1` points applied twice (a
 /// triangular kernel: the pixel staircase of a traced edge, whose steps repeat every few
-/// pixels, is flattened; a box alone leaves a ripple). Around a closed stroke (first point =
-/// last) it wraps, an open one keeps its end points and narrows the window towards them; a
-/// short stroke's window is at most an eighth of its points, so that a small loop keeps its
-/// shape.
+/// pixels, is flattened; a box alone leaves a ripple). Corners — where the stroke turns by
+/// more than 50° within `2·half` points either side — are kept: the stroke is smoothed
+/// between them, each piece keeping its end points. Around a closed stroke (first point =
+/// last) the average wraps; an open one keeps its end points and narrows the window towards
+/// them; a short stroke's window is at most an eighth of its points, so that a small loop
+/// keeps its shape.
 pub fn smooth(stroke: &[Point2], half: usize) -> Vec<Point2> {
-    box_average(&box_average(stroke, half), half)
+    let n = stroke.len();
+    let half = half.min(n / 8);
+    if half == 0 || n < 3 {
+        return stroke.to_vec();
+    }
+    let closed = stroke[0] == stroke[n - 1];
+    let corners = corners(stroke, 2 * half, closed);
+    let twice = |piece: &[Point2]| box_average(&box_average(piece, half), half);
+    if corners.is_empty() {
+        return twice(stroke);
+    }
+    // Pieces from corner to corner (a loop starts and ends at its first corner; an open
+    // stroke also has its two ends).
+    let ring = if closed { &stroke[..n - 1] } else { stroke };
+    let m = ring.len();
+    let mut cuts = corners;
+    if !closed {
+        cuts.insert(0, 0);
+        cuts.push(m - 1);
+        cuts.dedup();
+    } else {
+        cuts.push(cuts[0] + m);
+    }
+    let mut out: Vec<Point2> = Vec::with_capacity(n);
+    for pair in cuts.windows(2) {
+        let piece: Vec<Point2> = (pair[0]..=pair[1]).map(|i| ring[i % m]).collect();
+        let smoothed = twice(&piece);
+        let skip = usize::from(!out.is_empty());
+        out.extend(smoothed.into_iter().skip(skip));
+    }
+    out
+}
+
+/// The corners of `stroke`: points where the directions `reach` points back and ahead differ
+/// by more than 50°, one per turn (the sharpest of its neighbourhood).
+fn corners(stroke: &[Point2], reach: usize, closed: bool) -> Vec<usize> {
+    let ring = if closed {
+        &stroke[..stroke.len() - 1]
+    } else {
+        stroke
+    };
+    let m = ring.len();
+    if m < 2 * reach + 1 || reach == 0 {
+        return Vec::new();
+    }
+    let at = |i: isize| ring[i.rem_euclid(m as isize) as usize];
+    let turn = |i: usize| -> f64 {
+        if !closed && (i < reach || i + reach >= m) {
+            return 0.0;
+        }
+        let (i, r) = (i as isize, reach as isize);
+        let (a, p, b) = (at(i - r), at(i), at(i + r));
+        let (u, v) = ([p[0] - a[0], p[1] - a[1]], [b[0] - p[0], b[1] - p[1]]);
+        let cross = u[0] * v[1] - u[1] * v[0];
+        let dot = u[0] * v[0] + u[1] * v[1];
+        cross.atan2(dot).abs()
+    };
+    let turns: Vec<f64> = (0..m).map(turn).collect();
+    let limit = 50f64.to_radians();
+    (0..m)
+        .filter(|&i| {
+            turns[i] > limit
+                && (1..=reach).all(|k| {
+                    let before = turns[(i + m - k) % m];
+                    let after = turns[(i + k) % m];
+                    turns[i] >= before && turns[i] > after
+                })
+        })
+        .collect()
 }
 
 fn box_average(stroke: &[Point2], half: usize) -> Vec<Point2> {
