@@ -143,6 +143,17 @@ pub fn smooth(stroke: &[Point2], half: usize) -> Vec<Point2> {
         let skip = usize::from(!out.is_empty());
         out.extend(smoothed.into_iter().skip(skip));
     }
+    // A traced corner is often cut by a diagonal pixel: the points next to a corner stay
+    // as traced too.
+    let start = cuts[0];
+    for &c in &cuts[..cuts.len() - 1] {
+        for i in [c + m - 1, c + 1] {
+            let j = (i + m - start) % m;
+            if j > 0 && j + 1 < out.len() {
+                out[j] = ring[i % m];
+            }
+        }
+    }
     out
 }
 
@@ -155,12 +166,18 @@ fn corners(stroke: &[Point2], reach: usize, closed: bool) -> Vec<usize> {
         stroke
     };
     let m = ring.len();
-    if m < 2 * reach + 1 || reach == 0 {
+    if m < 5 || reach == 0 {
         return Vec::new();
     }
     let at = |i: isize| ring[i.rem_euclid(m as isize) as usize];
     let turn = |i: usize| -> f64 {
-        if !closed && (i < reach || i + reach >= m) {
+        // Near an open stroke's ends, as far as there are points (two at the least).
+        let reach = if closed {
+            reach
+        } else {
+            reach.min(i).min(m - 1 - i)
+        };
+        if reach < 2 {
             return 0.0;
         }
         let (i, r) = (i as isize, reach as isize);
