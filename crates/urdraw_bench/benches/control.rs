@@ -1,12 +1,12 @@
 //! Control benchmarks (issues 3 and 12): one RR step and one tracked RR tick (the reference
 //! sampled, the step taken; target ≤ 1 µs) over 4,096 seeded varied inputs, time-parametrising
-//! the 1024×1024 test photograph's drawing (target ≤ 200 ms), and the whole default
+//! the 2,116-stroke dots picture's drawing (target ≤ 200 ms) and the 1024×1024 photograph's, and the whole default
 //! `draw t --method all` on the simulator as the CLI runs it: one preflight, three runs
 //! (target ≤ 50 ms).
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use urdraw_bench::synthetic_photo;
+use urdraw_bench::{dots_picture, synthetic_photo};
 use urdraw_control::controller::{self, ControllerOptions, Method, StepContext};
 use urdraw_control::driver::{DriveOptions, NullSink, RunStatus};
 use urdraw_control::plan::{self, Placement};
@@ -112,11 +112,8 @@ fn control(c: &mut Criterion) {
         })
     });
 
-    // The test photograph's drawing on the default board, time-parametrised.
-    let photo = synthetic_photo(1024, 1024);
-    let strokes = picture::strokes(&photo, &PictureOptions::default()).expect("strokes");
-    let pipeline = Pipeline::default();
-    let ordered = pipeline.run(&Drawing::new(strokes)).expect("drawing");
+    // The test pictures' drawings on the default board, time-parametrised: the dots (2,116
+    // strokes, the issue's target) and the photograph.
     let at = |q: &JointVector| fk::base_from_tcp(&model, &pen, q).translation();
     let board = plan::board_from_points(
         &at(&task_t::default_start_joints()),
@@ -129,29 +126,33 @@ fn control(c: &mut Criterion) {
         pen_rotation: plan::pen_down_rotation(&board),
         pen_up_m: 0.05,
     };
-    let above = placement.pose_at(ordered.strokes[0][0], 0.05);
-    let q_above = ik::select_nearest(&ik::ik_tcp(&model, &pen, &above, &q), &q, model.limits(), |_| true)
-        .expect("start")
-        .0;
-    let plan_photo = plan::from_strokes(&placement, &ordered.strokes, &above);
     let (limits, paths) = (MotionLimits::default(), PathOptions::default());
-    let photo_traj =
-        trajectory::plan_trajectory(&ctx, &plan_photo, &q_above, &limits, &paths, 1e-4)
-            .expect("photo trajectory");
-    eprintln!(
-        "photo: {} strokes, {} grid points, {:.1} s planned ({:.1} s time-optimal)",
-        ordered.strokes.len(),
-        photo_traj.grid_points,
-        photo_traj.duration_secs(),
-        photo_traj.time_optimal_secs()
-    );
     let mut group = c.benchmark_group("trajectory");
     group.sample_size(10);
-    group.bench_function("photo_1024", |b| {
-        b.iter(|| {
-            trajectory::plan_trajectory(&ctx, black_box(&plan_photo), &q_above, &limits, &paths, 1e-4)
-        })
-    });
+    for (name, picture) in [("dots", dots_picture()), ("photo_1024", synthetic_photo(1024, 1024))] {
+        let strokes = picture::strokes(&picture, &PictureOptions::default()).expect("strokes");
+        let ordered = Pipeline::default().run(&Drawing::new(strokes)).expect("drawing");
+        let above = placement.pose_at(ordered.strokes[0][0], 0.05);
+        let q_above = ik::select_nearest(&ik::ik_tcp(&model, &pen, &above, &q), &q, model.limits(), |_| true)
+            .expect("start")
+            .0;
+        let plan_picture = plan::from_strokes(&placement, &ordered.strokes, &above);
+        let traj =
+            trajectory::plan_trajectory(&ctx, &plan_picture, &q_above, &limits, &paths, 1e-4)
+                .expect("picture trajectory");
+        eprintln!(
+            "{name}: {} strokes, {} grid points, {:.1} s planned ({:.1} s time-optimal)",
+            ordered.strokes.len(),
+            traj.grid_points,
+            traj.duration_secs(),
+            traj.time_optimal_secs()
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                trajectory::plan_trajectory(&ctx, black_box(&plan_picture), &q_above, &limits, &paths, 1e-4)
+            })
+        });
+    }
     group.finish();
 
     let mut group = c.benchmark_group("draw_t");

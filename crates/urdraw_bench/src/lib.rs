@@ -42,3 +42,13 @@ pub fn synthetic_photo(width: u32, height: u32) -> image::GrayImage {
         image::Luma([(v.clamp(0.0, 1.0) * 255.0) as u8])
     })
 }
+
+/// The benchmarks' many-stroke picture: a 1000×1000 grid of 45 × 45 dots of 6 px radius, 22 px
+/// apart, which the picture pipeline makes 2,116 strokes (`photo --dots`).
+pub fn dots_picture() -> image::GrayImage {
+    image::GrayImage::from_fn(1000, 1000, |x, y| {
+        let (cx, cy) = (f64::from(x / 22 * 22 + 11), f64::from(y / 22 * 22 + 11));
+        let r = ((f64::from(x) + 0.5 - cx).powi(2) + (f64::from(y) + 0.5 - cy).powi(2)).sqrt();
+        image::Luma([if r < 6.0 { 30 } else { 230 }])
+    })
+}

@@ -668,14 +668,27 @@ struct Constraint {
     dq: JointVector,
     /// `q''` before and after the grid point (equal inside a piece).
     ddq: [JointVector; 2],
+    /// The largest `x` the acceleration limits alone allow, at margin 1. Every acceleration
+    /// constraint is homogeneous of degree one in `(s̈, ṡ²)`, so at margin `m` it is
+    /// `m·accel_x`: one search serves every margin.
+    accel_x: f64,
 }
 
 impl Constraint {
+    /// The distinct `q''` (one inside a piece, two at a boundary).
+    fn ddqs(&self) -> &[JointVector] {
+        if self.ddq[0] == self.ddq[1] {
+            &self.ddq[..1]
+        } else {
+            &self.ddq
+        }
+    }
+
     /// The `u = s̈` interval feasible at this grid point with `x = ṡ²`, or `None`.
     fn interval(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
         let mut lo = f64::NEG_INFINITY;
         let mut hi = f64::INFINITY;
-        for ddq in &self.ddq {
+        for ddq in self.ddqs() {
             for j in 0..6 {
                 let (a, b) = (self.dq[j], ddq[j] * x);
                 let amax = lim.joint_accel[j];
@@ -704,6 +717,15 @@ impl Constraint {
         (lo <= hi).then_some((lo, hi))
     }
 
+    /// The largest fraction of a speed limit of `lim` the pen or a joint reaches at `ṡ`.
+    fn speed_fraction(&self, s_dot: f64, lim: &Scaled) -> f64 {
+        let mut f = self.c * s_dot / lim.tcp_speed;
+        for j in 0..6 {
+            f = f.max(self.dq[j].abs() * s_dot / lim.joint_speed[j]);
+        }
+        f
+    }
+
     /// The largest `x` the speed limits allow.
     fn speed_bound(&self, lim: &Scaled) -> f64 {
         let mut x = f64::INFINITY;
@@ -718,35 +740,92 @@ impl Constraint {
         x
     }
 
-    /// The maximum velocity curve: the largest `x` with a feasible `u`.
+    /// The maximum velocity curve: the largest `x` the speed limits allow and with a
+    /// feasible `u`.
     fn max_x(&self, lim: &Scaled) -> f64 {
-        let mut hi = self.speed_bound(lim);
-        if self.c > 0.0 && self.kappa > 0.0 {
-            hi = hi.min(lim.tcp_accel / (self.kappa * self.c * self.c));
-        }
-        for ddq in &self.ddq {
+        self.speed_bound(lim).min(lim.margin * self.accel_x)
+    }
+
+    /// The largest `x` with a feasible `u` under `lim`'s accelerations (at most 10⁶), in
+    /// closed form. Each joint row `|a·u + b·x| ≤ A` bounds `u` between two lines in `x`,
+    /// `l(x) ≤ u ≤ h(x)`; the pen's acceleration bounds `|u| ≤ w(x) = √(a² − (κc²x)²)/c`.
+    /// Every such condition holds on an interval `[0, sᵢ]` (the feasible set is convex and
+    /// holds `x = 0`), so the answer is the least `sᵢ`: of every pair `lᵢ ≤ hⱼ` (linear),
+    /// every `lᵢ ≤ w` and `−w ≤ hⱼ` (quadratic), and `w` being defined.
+    fn accel_bound(&self, lim: &Scaled) -> f64 {
+        let mut best: f64 = 1e6;
+        // The lines l and h: (value at 0, slope).
+        let mut lows: [(f64, f64); 12] = [(0.0, 0.0); 12];
+        let mut highs: [(f64, f64); 12] = [(0.0, 0.0); 12];
+        let mut n = 0;
+        for ddq in self.ddqs() {
             for j in 0..6 {
-                if ddq[j].abs() > 1e-12 && self.dq[j].abs() < 1e-12 {
-                    hi = hi.min(lim.joint_accel[j] / ddq[j].abs());
+                let (a, b, amax) = (self.dq[j], ddq[j], lim.joint_accel[j]);
+                if a.abs() < 1e-12 {
+                    if b.abs() > 1e-12 {
+                        best = best.min(amax / b.abs());
+                    }
+                    continue;
+                }
+                // u = (±A − b·x)/a.
+                let (p1, p2, r) = (-amax / a, amax / a, -b / a);
+                let (pl, ph) = if a > 0.0 { (p1, p2) } else { (p2, p1) };
+                lows[n] = (pl, r);
+                highs[n] = (ph, r);
+                n += 1;
+            }
+        }
+        let (lows, highs) = (&lows[..n], &highs[..n]);
+        for &(pl, rl) in lows {
+            for &(ph, rh) in highs {
+                // (pl − ph) + (rl − rh)·x ≤ 0, with pl ≤ ph.
+                if rl - rh > 0.0 {
+                    best = best.min((ph - pl) / (rl - rh));
                 }
             }
         }
-        if !hi.is_finite() {
-            hi = 1e6;
-        }
-        if self.interval(hi, lim).is_some() {
-            return hi;
-        }
-        let mut lo = 0.0;
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if self.interval(mid, lim).is_some() {
-                lo = mid;
+        if self.c > 0.0 {
+            let (c, amax) = (self.c, lim.tcp_accel);
+            let k2 = (self.kappa * c) * (self.kappa * c);
+            if self.kappa > 0.0 {
+                best = best.min(amax / (self.kappa * c * c));
+            }
+            // m(x) = p + r·x ≤ w(x) for m = l and m = −h: m − w is convex and ≤ 0 at 0, so
+            // where m ≤ 0 at the end of w's domain it holds all along; otherwise it ends
+            // where m = w > 0, the quadratic's larger root.
+            let x_w = if self.kappa > 0.0 {
+                amax / (self.kappa * c * c)
             } else {
-                hi = mid;
+                f64::INFINITY
+            };
+            let mut under_w = |p: f64, r: f64| {
+                let at_end = if x_w.is_finite() {
+                    p + r * x_w
+                } else if r > 0.0 {
+                    f64::INFINITY
+                } else {
+                    f64::NEG_INFINITY
+                };
+                if at_end <= 0.0 {
+                    return;
+                }
+                // (r² + κ²c²)x² + 2pr·x + p² − a²/c² ≤ 0: its larger root.
+                let (qa, qb, qc) = (r * r + k2, 2.0 * p * r, p * p - amax * amax / (c * c));
+                if qa <= 0.0 {
+                    return;
+                }
+                let disc = qb * qb - 4.0 * qa * qc;
+                let root = if disc > 0.0 { (-qb + disc.sqrt()) / (2.0 * qa) } else { 0.0 };
+                best = best.min(root.max(0.0));
+            };
+            for &(p, r) in lows {
+                under_w(p, r);
+            }
+            for &(p, r) in highs {
+                under_w(-p, -r);
             }
         }
-        lo
+        best.max(0.0)
     }
 }
 
@@ -757,11 +836,14 @@ struct Scaled {
     joint_accel: [f64; 6],
     tcp_speed: f64,
     tcp_accel: f64,
+    /// The fraction of the limits.
+    margin: f64,
 }
 
 impl Scaled {
     fn new(l: &MotionLimits, margin: f64) -> Self {
         Self {
+            margin,
             joint_speed: l.joint_speed_rad_per_s.map(|v| v * margin),
             joint_accel: l.joint_accel_rad_per_s2.map(|v| v * margin),
             tcp_speed: l.tcp_speed_m_per_s * margin,
@@ -770,85 +852,147 @@ impl Scaled {
     }
 }
 
-/// `{y : |α·y + β| ≤ bound}`: all of them, none, or an interval.
-fn linear_interval(alpha: f64, beta: f64, bound: f64) -> Option<(f64, f64)> {
-    if alpha.abs() < 1e-12 {
-        return (beta.abs() <= bound).then_some((f64::NEG_INFINITY, f64::INFINITY));
-    }
-    let (l, h) = ((-bound - beta) / alpha, (bound - beta) / alpha);
-    Some(if l <= h { (l, h) } else { (h, l) })
+/// One interval of the grid, from point `k` to `k + 1`, `ds` long: the values `y = ṡ²` at
+/// `k + 1` that a step from `x = ṡ²` at `k` can reach with the constant `u = (y − x)/(2·ds)`
+/// feasible at *both* ends (TOPP-RA's first-order interpolation scheme). Every joint row
+/// `|p·y + q·x| ≤ A` (an end's `q'·u + q''·ṡ²`, in `x` and `y`) is kept as `(1/p, q)`, so that
+/// each of the many evaluations a search makes is a few multiplications.
+#[derive(Clone, Debug)]
+struct Step {
+    /// `(1/p, q, joint)`; `1/p = 0` marks a row with `p = 0` (a bound on `x` alone).
+    rows: Vec<(f64, f64, usize)>,
+    /// `k = 1/(2·ds)`.
+    k: f64,
+    /// The pen at the two ends: `(|p'|, κ)`.
+    a: (f64, f64),
+    b: (f64, f64),
 }
 
-/// The values `y = ṡ²` at grid point `k + 1` that the step from `x = ṡ²` at grid point `k`
-/// can reach, `ds` further on, with the constant `u = (y − x)/(2·ds)` feasible at *both*
-/// ends of the interval (TOPP-RA's first-order interpolation scheme).
-fn step_interval(
-    a: &Constraint,
-    b: &Constraint,
-    ds: f64,
-    x: f64,
-    lim: &Scaled,
-) -> Option<(f64, f64)> {
-    let mut lo = 0.0_f64;
-    let mut hi = f64::INFINITY;
-    let mut meet = |r: Option<(f64, f64)>| -> bool {
-        match r {
-            Some((l, h)) => {
-                lo = lo.max(l);
-                hi = hi.min(h);
-                true
-            }
-            None => false,
-        }
-    };
-    let k = 1.0 / (2.0 * ds);
-    for j in 0..6 {
-        let amax = lim.joint_accel[j];
-        for ddq in &a.ddq {
+impl Step {
+    fn new(a: &Constraint, b: &Constraint, ds: f64) -> Self {
+        let k = 1.0 / (2.0 * ds);
+        let mut rows = Vec::with_capacity(24);
+        let mut row = |p: f64, q: f64, j: usize| {
+            let inv = if p.abs() < 1e-12 { 0.0 } else { 1.0 / p };
+            rows.push((inv, q, j));
+        };
+        for j in 0..6 {
             // q'_k·u + q''_k·x, with u = (y − x)·k.
-            if !meet(linear_interval(
-                a.dq[j] * k,
-                -a.dq[j] * k * x + ddq[j] * x,
-                amax,
-            )) {
-                return None;
+            for ddq in a.ddqs() {
+                row(a.dq[j] * k, ddq[j] - a.dq[j] * k, j);
             }
-        }
-        for ddq in &b.ddq {
             // q'_{k+1}·u + q''_{k+1}·y.
-            if !meet(linear_interval(b.dq[j] * k + ddq[j], -b.dq[j] * k * x, amax)) {
-                return None;
+            for ddq in b.ddqs() {
+                row(b.dq[j] * k + ddq[j], -b.dq[j] * k, j);
             }
         }
-    }
-    let amax = lim.tcp_accel;
-    if a.c > 0.0 {
-        let centripetal = a.kappa * a.c * a.c * x;
-        let room = amax * amax - centripetal * centripetal;
-        if room < 0.0 {
-            return None;
-        }
-        let w = room.sqrt() / a.c;
-        if !meet(Some((x - w / k, x + w / k))) {
-            return None;
+        Self {
+            rows,
+            k,
+            a: (a.c, a.kappa),
+            b: (b.c, b.kappa),
         }
     }
-    if b.c > 0.0 {
-        // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
-        let (c2, kc2) = (b.c * b.c, b.kappa * b.c * b.c);
-        let qa = c2 * k * k + kc2 * kc2;
-        let qb = -2.0 * x * c2 * k * k;
-        let qc = x * x * c2 * k * k - amax * amax;
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc < 0.0 {
-            return None;
+
+    /// The feasible `y` from `x`, or `None`.
+    fn interval(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        self.bounds(x, lim).filter(|(lo, hi)| lo <= hi)
+    }
+
+    /// [`Step::interval`]'s bounds before they are checked to overlap (`lo > hi` where the
+    /// step is infeasible: by how much is the search's measure); `None` where a single
+    /// constraint allows no `y` at all.
+    fn bounds(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        let mut lo = 0.0_f64;
+        let mut hi = f64::INFINITY;
+        for &(inv, q, j) in &self.rows {
+            let amax = lim.joint_accel[j];
+            let t = q * x;
+            if inv == 0.0 {
+                if t.abs() > amax {
+                    return None;
+                }
+                continue;
+            }
+            let (l, h) = ((-amax - t) * inv, (amax - t) * inv);
+            let (l, h) = if inv > 0.0 { (l, h) } else { (h, l) };
+            lo = lo.max(l);
+            hi = hi.min(h);
         }
-        let root = disc.sqrt();
-        if !meet(Some(((-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa)))) {
-            return None;
+        let amax = lim.tcp_accel;
+        let k = self.k;
+        let (c, kappa) = self.a;
+        if c > 0.0 {
+            let centripetal = kappa * c * c * x;
+            let room = amax * amax - centripetal * centripetal;
+            if room < 0.0 {
+                return None;
+            }
+            let w = room.sqrt() / c;
+            lo = lo.max(x - w / k);
+            hi = hi.min(x + w / k);
+        }
+        let (c, kappa) = self.b;
+        if c > 0.0 {
+            // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
+            let (c2, kc2) = (c * c, kappa * c * c);
+            let qa = c2 * k * k + kc2 * kc2;
+            let qb = -2.0 * x * c2 * k * k;
+            let qc = x * x * c2 * k * k - amax * amax;
+            let disc = qb * qb - 4.0 * qa * qc;
+            if disc < 0.0 {
+                return None;
+            }
+            let root = disc.sqrt();
+            lo = lo.max((-qb - root) / (2.0 * qa));
+            hi = hi.min((-qb + root) / (2.0 * qa));
+        }
+        Some((lo, hi))
+    }
+}
+
+/// The largest `x` in `[good, bad]` with `g(x) ≤ 0`, to a part in 10³ (of ṡ²: 5·10⁻⁴ of the speed; the answer is always a feasible value), for a convex `g`
+/// with `g(good) ≤ 0 < g(bad)` (`+∞` where undefined): the Illinois variant of regula falsi,
+/// halving the bracket instead where `g` is infinite.
+fn convex_root(g: impl Fn(f64) -> f64, good: (f64, f64), bad: (f64, f64)) -> f64 {
+    let ((mut a, mut fa), (mut b, mut fb)) = (good, bad);
+    let mut kept_bad = 0;
+    for _ in 0..200 {
+        if b - a <= 1e-3 * b {
+            break;
+        }
+        let mut c = if fb.is_finite() && fa.is_finite() && fb > fa {
+            (a * fb - b * fa) / (fb - fa)
+        } else {
+            0.5 * (a + b)
+        };
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        let fc = g(c);
+        if fc <= 0.0 {
+            (a, fa) = (c, fc);
+            kept_bad += 1;
+            // The bad end stayed twice in a row: halve its value (Illinois).
+            if kept_bad >= 2 && fb.is_finite() {
+                fb *= 0.5;
+            }
+        } else {
+            (b, fb) = (c, fc);
+            kept_bad = 0;
         }
     }
-    (lo <= hi).then_some((lo, hi))
+    a
+}
+
+/// The strongest deceleration `|s̈|` the pen's acceleration allows at a grid point, m/s² of
+/// path parameter (unbounded where the pen does not move).
+fn brake_bound(c: &Constraint, lim: &Scaled) -> f64 {
+    if c.c > 0.0 {
+        lim.tcp_accel / c.c
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The fastest `ṡ` profile on a grid, rest to rest, and the times at the grid points:
@@ -858,6 +1002,7 @@ fn step_interval(
 fn integrate(
     s: &[f64],
     cons: &[Constraint],
+    steps: &[Step],
     stops: &[bool],
     lim: &Scaled,
 ) -> (Vec<f64>, Vec<f64>) {
@@ -871,29 +1016,48 @@ fn integrate(
     for k in (0..n - 1).rev() {
         let ds = s[k + 1] - s[k];
         let limit = back[k + 1];
-        let feasible = |x: f64| {
-            step_interval(&cons[k], &cons[k + 1], ds, x, lim)
-                .is_some_and(|(lo, hi)| lo <= limit && hi >= 0.0 && lo <= hi)
+        // g(x) = lo(x) − min(hi(x), back[k+1]) over the next point's reachable `y`: feasible
+        // where g ≤ 0. lo is convex in x and hi concave (the constraints are slabs and
+        // ellipses in (x, y)), so g is convex and has one root above a feasible x.
+        let step = &steps[k];
+        let g = |x: f64| match step.bounds(x, lim) {
+            Some((lo, hi)) => lo - hi.min(limit),
+            None => f64::INFINITY,
         };
         let mut x = if k == 0 { 0.0 } else { mvc[k] };
-        if !feasible(x) {
-            let (mut good, mut bad) = (0.0, x);
-            for _ in 0..40 {
-                let mid = 0.5 * (good + bad);
-                if feasible(mid) {
-                    good = mid;
-                } else {
-                    bad = mid;
+        let gx = g(x);
+        if gx > 0.0 {
+            // The braking bound: no more than `back[k+1]` plus what the strongest
+            // deceleration the pen allows takes off over `ds` (a bracket much tighter than
+            // the maximum velocity curve where the pen brakes).
+            let (mut good, mut bad) = ((0.0, g(0.0)), (x, gx));
+            let probe = |at: f64, good: &mut (f64, f64), bad: &mut (f64, f64)| {
+                if at > good.0 && at < bad.0 {
+                    let value = g(at);
+                    if value > 0.0 {
+                        *bad = (at, value);
+                    } else {
+                        *good = (at, value);
+                    }
                 }
+            };
+            probe(limit + 2.0 * ds * brake_bound(&cons[k], lim), &mut good, &mut bad);
+            // The point the hardest braking at k + 1 comes from: within a part in a
+            // thousand of the root where the constraints change little over one step.
+            if let Some((lo, _)) = cons[k + 1].interval(limit, lim) {
+                let guess = limit - 2.0 * ds * lo.min(0.0);
+                probe(guess, &mut good, &mut bad);
+                let side = if guess <= good.0 { 1.0 + 1e-3 } else { 1.0 - 1e-3 };
+                probe(guess * side, &mut good, &mut bad);
             }
-            x = good;
+            x = convex_root(g, good, bad);
         }
         back[k] = x;
     }
     let mut fwd = vec![0.0; n];
     for k in 0..n - 1 {
         let ds = s[k + 1] - s[k];
-        fwd[k + 1] = match step_interval(&cons[k], &cons[k + 1], ds, fwd[k], lim) {
+        fwd[k + 1] = match steps[k].interval(fwd[k], lim) {
             Some((lo, hi)) if lo <= back[k + 1] => hi.min(back[k + 1]).max(0.0),
             // Not expected (the backward pass made every x up to `back` feasible): brake as
             // hard as the start of the step allows.
@@ -936,7 +1100,6 @@ pub fn plan_trajectory(
     options: &PathOptions,
     det_margin: f64,
 ) -> Result<Trajectory, TrajectoryError> {
-    let mut q = *q_start;
     let mut trajectory = Trajectory {
         moves: Vec::new(),
         grid_points: 0,
@@ -944,13 +1107,120 @@ pub fn plan_trajectory(
     };
     let planned = Scaled::new(limits, options.margin);
     let full = Scaled::new(limits, 1.0);
+    let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
+    // The moves are sampled here, in order (each starts where the last one's joints
+    // ended), and profiled on every core as they come: a bounded queue keeps at most a few
+    // sampled moves waiting.
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Moves go in bundles of about `BUNDLE_POINTS` grid points (a dot of a picture is a few
+    // dozen): fewer hand-overs between threads.
+    const BUNDLE_POINTS: usize = 4096;
+    type Bundle = (usize, Vec<Sampled>);
+    let (work_tx, work_rx) = std::sync::mpsc::sync_channel::<Bundle>(2 * workers);
+    let work_rx = std::sync::Mutex::new(work_rx);
+    let (done_tx, done_rx) =
+        std::sync::mpsc::channel::<(usize, Vec<Result<Move, TrajectoryError>>)>();
+    let mut sampled_moves = 0usize;
+    let mut bundle: Vec<Sampled> = Vec::new();
+    let mut bundle_points = 0usize;
+    let sampling = std::thread::scope(|scope| {
+        for _ in 0..workers {
+            let done_tx = done_tx.clone();
+            let work_rx = &work_rx;
+            let (planned, full) = (&planned, &full);
+            scope.spawn(move || {
+                loop {
+                    let job = work_rx
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner)
+                        .recv();
+                    let Ok((first, moves)) = job else {
+                        break;
+                    };
+                    let profiled = moves
+                        .into_iter()
+                        .map(|m| profile_move(ctx, plan, m, planned, full, options))
+                        .collect();
+                    if done_tx.send((first, profiled)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(done_tx);
+        let result = sample_moves(
+            ctx,
+            plan,
+            &here,
+            q_start,
+            limits,
+            options,
+            det_margin,
+            &mut trajectory,
+            &mut |sampled| {
+                bundle_points += sampled.s_grid.len();
+                bundle.push(sampled);
+                if bundle_points < BUNDLE_POINTS {
+                    return true;
+                }
+                bundle_points = 0;
+                let moves = std::mem::take(&mut bundle);
+                let first = sampled_moves;
+                sampled_moves += moves.len();
+                work_tx.send((first, moves)).is_ok()
+            },
+        );
+        if !bundle.is_empty() {
+            let moves = std::mem::take(&mut bundle);
+            let first = sampled_moves;
+            sampled_moves += moves.len();
+            let _ = work_tx.send((first, moves));
+        }
+        drop(work_tx);
+        result
+    });
+    let mut profiled: Vec<Option<Result<Move, TrajectoryError>>> =
+        (0..sampled_moves).map(|_| None).collect();
+    for (first, results) in done_rx {
+        for (i, result) in results.into_iter().enumerate() {
+            if let Some(slot) = profiled.get_mut(first + i) {
+                *slot = Some(result);
+            }
+        }
+    }
+    // The first failure in plan order: a profile's before a later move's sampling.
+    for result in profiled {
+        match result {
+            Some(Ok(mv)) => trajectory.moves.push(mv),
+            Some(Err(e)) => return Err(e),
+            None => break,
+        }
+    }
+    sampling?;
+    Ok(trajectory)
+}
+
+/// Samples every move of `plan` on its grid from `q_start`, with the preflight's checks,
+/// handing each to `emit` in order (which says whether to go on).
+#[allow(clippy::too_many_arguments)]
+fn sample_moves(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    here: &Pose<Base, Tcp>,
+    q_start: &JointVector,
+    limits: &MotionLimits,
+    options: &PathOptions,
+    det_margin: f64,
+    trajectory: &mut Trajectory,
+    emit: &mut dyn FnMut(Sampled) -> bool,
+) -> Result<(), TrajectoryError> {
+    let mut q = *q_start;
     let name = |i: usize| plan.waypoints[i].name.clone();
     let fail = |waypoint: usize, reason: PreflightReason| PreflightError {
         waypoint: name(waypoint),
         reason,
     };
-    let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
-    for mv in group(plan, &here) {
+    for mv in group(plan, here) {
         let grid = match mv.kind {
             MoveKind::Stroke => options.stroke_grid_m,
             MoveKind::Travel => options.travel_grid_m,
@@ -968,18 +1238,7 @@ pub fn plan_trajectory(
             })
             .collect();
         let (path, marks, reversals) = Path::blended(&mv.vertices, &tolerance);
-        // The waypoint whose leg contains parameter s (the first mark at or after it).
-        let leg_of = |s: f64| -> usize {
-            let k = marks
-                .iter()
-                .position(|m| *m >= s - 1e-12)
-                .unwrap_or(marks.len() - 1);
-            // The vertex k is a waypoint or a corner of the leg to the next waypoint.
-            (k..mv.waypoint_of.len())
-                .find_map(|j| mv.waypoint_of[j])
-                .or_else(|| mv.waypoint_of.iter().rev().find_map(|w| *w))
-                .unwrap_or(0)
-        };
+        let leg_of = |s: f64| leg_of(&marks, &mv.waypoint_of, s);
         // The grid: every piece subdivided (arcs in at least 4, 11.25° at most, lines in at
         // least 2), and every move in at least 8 intervals (a move from rest to rest needs
         // two at the least: one to speed up, one to brake).
@@ -1087,120 +1346,224 @@ pub fn plan_trajectory(
             qs.push(q_next);
             points.push(p);
         }
+        // The moves between grid points, at no more than the joint speed limit. No body
+        // moves further than `travel` (the joints' turns times the arm's reach) between two
+        // grid points, so every point of the move is within `travel/2` of an end: with both
+        // ends at least that far inside the box (and within the joint limits, which IK
+        // kept) the move is safe. Nearer the box, the move is checked along its path.
+        let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
+        let margin = |q: &JointVector| ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, q);
         let mut from = q;
+        let mut margin_from = margin(&q);
         for (k, q_next) in qs.iter().enumerate() {
-            // The move between grid points, at no more than the joint speed limit.
             let dq = q_next - from;
-            let duration = (0..6)
-                .map(|j| dq[j].abs() / limits.joint_speed_rad_per_s[j])
-                .fold(options.tick_secs, f64::max);
-            ctx.safety
-                .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
-                .map_err(|(_, v)| fail(leg_of(s_grid[k]), PreflightReason::UnsafePath(v)))?;
+            let margin_next = margin(q_next);
+            let travel = dq.iter().map(|d| d.abs()).sum::<f64>() * lever;
+            if margin_from.min(margin_next) < travel / 2.0 {
+                let duration = (0..6)
+                    .map(|j| dq[j].abs() / limits.joint_speed_rad_per_s[j])
+                    .fold(options.tick_secs, f64::max);
+                ctx.safety
+                    .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
+                    .map_err(|(_, v)| fail(leg_of(s_grid[k]), PreflightReason::UnsafePath(v)))?;
+            }
             from = *q_next;
+            margin_from = margin_next;
         }
         q = from;
         trajectory.grid_points += n;
-        // q'(s) and q''(s) by finite differences; the path's own p' and curvature, the larger
-        // curvature of the two pieces at a piece boundary.
-        // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
-        // unit of path — exact at every grid point, and on both sides of a boundary between
-        // pieces, where the path's second derivative (and with it q'') jumps.
-        let mut cons: Vec<Constraint> = Vec::with_capacity(n);
-        for k in 0..n {
-            let here = &points[k];
-            let before = match tags[k].ends {
-                Some(i) => path.pieces[i].at(path.pieces[i].length),
-                None => *here,
-            };
-            let derivatives = joint_derivatives(ctx, &qs[k], here, &before)
-                .ok_or_else(|| fail(leg_of(s_grid[k]), ControlError::NotInvertible.into()))?;
-            cons.push(Constraint {
-                c: here.tangent.norm(),
-                kappa: here.curvature.max(before.curvature),
-                dq: derivatives.0,
-                ddq: derivatives.1,
-            });
-        }
-        // The pen comes to rest where the path turns back on itself.
-        let stops: Vec<bool> = {
-            let mut stop = vec![false; n];
-            for &vertex in &reversals {
-                let s = marks[vertex];
-                if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
-                    stop[k] = true;
-                }
-            }
-            stop
-        };
-        let (mut v, mut t) = if n >= 2 {
-            integrate(&s_grid, &cons, &stops, &planned)
-        } else {
-            (vec![0.0; n], vec![0.0; n])
-        };
-        let time_optimal_secs = if n >= 2 {
-            integrate(&s_grid, &cons, &stops, &full).1[n - 1]
-        } else {
-            0.0
-        };
-        // A steady stroke: the pen speed capped at the slowest the fastest profile goes in
-        // the middle of the stroke, so that it speeds up before and slows after it only.
-        if mv.kind == MoveKind::Stroke && options.steady_fraction > 0.0 && n >= 2 {
-            let f = options.steady_fraction.min(1.0);
-            let (lo, hi) = (path.length * (1.0 - f) / 2.0, path.length * (1.0 + f) / 2.0);
-            let cruise = (0..n)
-                .filter(|&k| (lo..=hi).contains(&s_grid[k]))
-                .map(|k| v[k] * cons[k].c)
-                .fold(f64::INFINITY, f64::min);
-            if cruise.is_finite() && cruise > 0.0 {
-                let steady = Scaled {
-                    tcp_speed: planned.tcp_speed.min(cruise),
-                    ..planned
-                };
-                let (v2, t2) = integrate(&s_grid, &cons, &stops, &steady);
-                if t2[n - 1] <= options.steady_cost * time_optimal_secs {
-                    (v, t) = (v2, t2);
-                }
-            }
-        }
-        // Stretched in time to a whole number of ticks (speeds scale by 1/f, accelerations
-        // by 1/f², f ≥ 1): every tick of the move is a whole control period, the last one
-        // ends at rest at its end.
-        let duration = t.last().copied().unwrap_or(0.0);
-        if duration > 0.0 {
-            let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12)).ceil().max(1.0);
-            let f = ticks * options.tick_secs / duration;
-            t.iter_mut().for_each(|t| *t *= f);
-            v.iter_mut().for_each(|v| *v /= f);
-            if let Some(last) = t.last_mut() {
-                *last = ticks * options.tick_secs;
-            }
-        }
-        let profile = Profile { s: s_grid, v, t };
-        let mut waypoints = Vec::new();
-        let mut interval = 0;
-        for (vertex, w) in mv.waypoint_of.iter().enumerate() {
-            if let Some(index) = w {
-                let s = marks[vertex];
-                // The time the profile passes s.
-                let t_secs = time_at(&profile, s, &mut interval);
-                waypoints.push(WaypointMark {
-                    index: *index,
-                    s,
-                    t_secs,
-                });
-            }
-        }
-        trajectory.moves.push(Move {
+        let go_on = emit(Sampled {
             kind: mv.kind,
+            waypoint_of: mv.waypoint_of,
             path,
-            profile,
-            waypoints,
-            time_optimal_secs,
+            marks,
+            reversals,
+            s_grid,
+            tags,
+            points,
+            qs,
             q_end: q,
         });
+        if !go_on {
+            break;
+        }
     }
-    Ok(trajectory)
+    Ok(())
+}
+
+/// A move's path sampled on its grid, with the joints there: what its profile needs.
+struct Sampled {
+    kind: MoveKind,
+    waypoint_of: Vec<Option<usize>>,
+    path: Path,
+    marks: Vec<f64>,
+    reversals: Vec<usize>,
+    s_grid: Vec<f64>,
+    tags: Vec<GridTag>,
+    points: Vec<PathPoint>,
+    qs: Vec<JointVector>,
+    q_end: JointVector,
+}
+
+/// The waypoint whose leg contains parameter `s` of a move (the first mark at or after it).
+fn leg_of(marks: &[f64], waypoint_of: &[Option<usize>], s: f64) -> usize {
+    let k = marks
+        .iter()
+        .position(|m| *m >= s - 1e-12)
+        .unwrap_or(marks.len().saturating_sub(1));
+    // The vertex k is a waypoint or a corner of the leg to the next waypoint.
+    (k..waypoint_of.len())
+        .find_map(|j| waypoint_of[j])
+        .or_else(|| waypoint_of.iter().rev().find_map(|w| *w))
+        .unwrap_or(0)
+}
+
+/// One move's constraints along its grid and its time parametrisation: the planned profile
+/// (at the margin, steady on a stroke when that costs little), the time-optimal bound, the
+/// times its waypoints are passed.
+fn profile_move(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    sampled: Sampled,
+    planned: &Scaled,
+    full: &Scaled,
+    options: &PathOptions,
+) -> Result<Move, TrajectoryError> {
+    let Sampled {
+        kind,
+        waypoint_of,
+        path,
+        marks,
+        reversals,
+        s_grid,
+        tags,
+        points,
+        qs,
+        q_end,
+    } = sampled;
+    let n = s_grid.len();
+    let fail = |s: f64, reason: PreflightReason| PreflightError {
+        waypoint: plan.waypoints[leg_of(&marks, &waypoint_of, s)].name.clone(),
+        reason,
+    };
+    // q'(s) and q''(s) by finite differences; the path's own p' and curvature, the larger
+    // curvature of the two pieces at a piece boundary.
+    // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
+    // unit of path — exact at every grid point, and on both sides of a boundary between
+    // pieces, where the path's second derivative (and with it q'') jumps.
+    let mut cons: Vec<Constraint> = Vec::with_capacity(n);
+    for k in 0..n {
+        let here = &points[k];
+        let before = match tags[k].ends {
+            Some(i) => path.pieces[i].at(path.pieces[i].length),
+            None => *here,
+        };
+        let derivatives = joint_derivatives(ctx, &qs[k], here, &before)
+            .ok_or_else(|| fail(s_grid[k], ControlError::NotInvertible.into()))?;
+        let mut constraint = Constraint {
+            c: here.tangent.norm(),
+            kappa: here.curvature.max(before.curvature),
+            dq: derivatives.0,
+            ddq: derivatives.1,
+            accel_x: 0.0,
+        };
+        constraint.accel_x = constraint.accel_bound(full);
+        cons.push(constraint);
+    }
+    let steps: Vec<Step> = (0..n.saturating_sub(1))
+        .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k]))
+        .collect();
+    // The pen comes to rest where the path turns back on itself.
+    let stops: Vec<bool> = {
+        let mut stop = vec![false; n];
+        for &vertex in &reversals {
+            let s = marks[vertex];
+            if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
+                stop[k] = true;
+            }
+        }
+        stop
+    };
+    // The time-optimal profile under the full limits; the planned one is it slowed down in
+    // time by λ (speeds over λ, accelerations over λ²): λ = 1/√m brings every acceleration
+    // within the margin m, and λ = r/m every speed, r being the largest fraction of a speed
+    // limit the optimal profile reaches. Where no speed limit binds this is exactly the
+    // optimum at margin m (every acceleration constraint is homogeneous in (s̈, ṡ²)); where
+    // one does, a little slower than it.
+    let (mut v, mut t) = if n >= 2 {
+        integrate(&s_grid, &cons, &steps, &stops, full)
+    } else {
+        (vec![0.0; n], vec![0.0; n])
+    };
+    let time_optimal_secs = t.last().copied().unwrap_or(0.0);
+    let speed_fraction = (0..n)
+        .map(|k| cons[k].speed_fraction(v[k], full))
+        .fold(0.0, f64::max);
+    let slow_down = (1.0 / planned.margin.sqrt()).max(speed_fraction / planned.margin);
+    // The accelerations alone would allow the optimal profile at √m of its speed: what a
+    // steady stroke may cruise at (its own pass then holds the speed limits).
+    let accel_scaled: Vec<f64> = v.iter().map(|v| v * planned.margin.sqrt()).collect();
+    v.iter_mut().for_each(|v| *v /= slow_down);
+    t.iter_mut().for_each(|t| *t *= slow_down);
+    // A steady stroke: the pen speed capped at the slowest the fastest profile goes in
+    // the middle of the stroke, so that it speeds up before and slows after it only.
+    if kind == MoveKind::Stroke && options.steady_fraction > 0.0 && n >= 2 {
+        let f = options.steady_fraction.min(1.0);
+        let (lo, hi) = (path.length * (1.0 - f) / 2.0, path.length * (1.0 + f) / 2.0);
+        let cruise = (0..n)
+            .filter(|&k| (lo..=hi).contains(&s_grid[k]))
+            .map(|k| accel_scaled[k] * cons[k].c)
+            .fold(f64::INFINITY, f64::min);
+        // The cruise alone, over the middle, would take longer than the cost allows:
+        // no need to try.
+        let too_slow = f * path.length / cruise > options.steady_cost * time_optimal_secs;
+        if cruise.is_finite() && cruise > 0.0 && !too_slow {
+            let steady = Scaled {
+                tcp_speed: planned.tcp_speed.min(cruise),
+                ..*planned
+            };
+            let (v2, t2) = integrate(&s_grid, &cons, &steps, &stops, &steady);
+            if t2[n - 1] <= options.steady_cost * time_optimal_secs {
+                (v, t) = (v2, t2);
+            }
+        }
+    }
+    // Stretched in time to a whole number of ticks (speeds scale by 1/f, accelerations
+    // by 1/f², f ≥ 1): every tick of the move is a whole control period, the last one
+    // ends at rest at its end.
+    let duration = t.last().copied().unwrap_or(0.0);
+    if duration > 0.0 {
+        let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12)).ceil().max(1.0);
+        let f = ticks * options.tick_secs / duration;
+        t.iter_mut().for_each(|t| *t *= f);
+        v.iter_mut().for_each(|v| *v /= f);
+        if let Some(last) = t.last_mut() {
+            *last = ticks * options.tick_secs;
+        }
+    }
+    let profile = Profile { s: s_grid, v, t };
+    let mut waypoints = Vec::new();
+    let mut interval = 0;
+    for (vertex, w) in waypoint_of.iter().enumerate() {
+        if let Some(index) = w {
+            let s = marks[vertex];
+            // The time the profile passes s.
+            let t_secs = time_at(&profile, s, &mut interval);
+            waypoints.push(WaypointMark {
+                index: *index,
+                s,
+                t_secs,
+            });
+        }
+    }
+    Ok(Move {
+        kind,
+        path,
+        profile,
+        waypoints,
+        time_optimal_secs,
+        q_end,
+    })
 }
 
 /// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on

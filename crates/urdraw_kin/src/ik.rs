@@ -520,6 +520,11 @@ pub fn nearest_representation(
     for i in 0..6 {
         let (lo, hi) = (limits.position_min_rad[i], limits.position_max_rad[i]);
         let nearest = q_current[i] + wrap_to_pi(q_solution[i] - q_current[i]);
+        // Within π of the current joint: no other representation is nearer.
+        if nearest >= lo && nearest <= hi {
+            q[i] = nearest;
+            continue;
+        }
         let mut best: Option<f64> = None;
         for k in -2..=2 {
             let candidate = nearest + TAU * f64::from(k);
