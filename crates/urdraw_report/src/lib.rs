@@ -66,6 +66,8 @@ struct Setup {
     board: urdraw_robot::Board,
     safety: Safety,
     pen_rotation: Option<nalgebra::Rotation3<f64>>,
+    /// The working limits the run was under (absent in older runs).
+    limits: Option<urdraw_record::LimitsRecord>,
 }
 
 /// The summary's setup, `None` for a run older than the setup (no drawing panel, no arm).
@@ -79,6 +81,7 @@ fn setup(summary: &Summary) -> Result<Option<Setup>, ReportError> {
         board: s.board()?,
         safety: Safety::new(s.safety(&model)),
         pen_rotation: s.pen_rotation(),
+        limits: s.limits.clone(),
         model,
     }))
 }
@@ -332,6 +335,105 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             },
         ],
     ));
+    // Joint accelerations and the pen's speed and acceleration, by finite differences of the
+    // recorded states (their own time stamps), against the working limits.
+    let limit_lines = |limit: Option<f64>, unit: &str, both: bool| -> Vec<HLine> {
+        limit.map_or(Vec::new(), |v| {
+            let mut lines = vec![HLine {
+                y: v,
+                label: format!("+{v:.2} {unit} limit"),
+            }];
+            if both {
+                lines.push(HLine {
+                    y: -v,
+                    label: format!("-{v:.2} {unit} limit"),
+                });
+            }
+            lines
+        })
+    };
+    let second = |w: &[State], f: &dyn Fn(&State) -> f64| -> Option<(f64, f64)> {
+        let (h1, h2) = (w[1].t - w[0].t, w[2].t - w[1].t);
+        (h1 > 0.0 && h2 > 0.0).then(|| {
+            let (a, b, c) = (f(&w[0]), f(&w[1]), f(&w[2]));
+            (w[1].t, ((c - b) / h2 - (b - a) / h1) / ((h1 + h2) / 2.0))
+        })
+    };
+    let accels: Vec<Series> = (0..6)
+        .map(|j| Series {
+            name: names[j].into(),
+            color: COLORS[j],
+            points: states
+                .windows(3)
+                .filter_map(|w| second(w, &|s: &State| s.q[j]))
+                .collect(),
+        })
+        .collect();
+    let accel_limit = setup
+        .limits
+        .as_ref()
+        .map(|l| l.joint_accel_rad_per_s2.iter().copied().fold(0.0, f64::max));
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Joint accelerations",
+            x_label: "time (s)",
+            y_label: "rad/s²",
+            log_y: false,
+        },
+        &accels,
+        &limit_lines(accel_limit, "rad/s²", true),
+    ));
+    let pens: Vec<(f64, Vec3)> = states
+        .iter()
+        .map(|s| {
+            (
+                s.t,
+                fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation(),
+            )
+        })
+        .collect();
+    let velocity = |w: &[(f64, Vec3)]| (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
+    let pen_speed: Vec<(f64, f64)> = pens
+        .windows(2)
+        .filter(|w| w[1].0 > w[0].0)
+        .map(|w| (w[1].0, velocity(w).norm()))
+        .collect();
+    let pen_accel: Vec<(f64, f64)> = pens
+        .windows(3)
+        .filter(|w| w[1].0 > w[0].0 && w[2].0 > w[1].0)
+        .map(|w| {
+            let dv = velocity(&w[1..]) - velocity(&w[..2]);
+            (w[1].0, dv.norm() / ((w[2].0 - w[0].0) / 2.0))
+        })
+        .collect();
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Pen speed",
+            x_label: "time (s)",
+            y_label: "m/s",
+            log_y: false,
+        },
+        &[Series {
+            name: "|v|".into(),
+            color: COLORS[0],
+            points: pen_speed,
+        }],
+        &limit_lines(setup.limits.as_ref().map(|l| l.tcp_speed_m_per_s), "m/s", false),
+    ));
+    out.push_str(&line_plot(
+        &Plot {
+            title: "Pen acceleration",
+            x_label: "time (s)",
+            y_label: "m/s²",
+            log_y: false,
+        },
+        &[Series {
+            name: "|a|".into(),
+            color: COLORS[1],
+            points: pen_accel,
+        }],
+        &limit_lines(setup.limits.as_ref().map(|l| l.tcp_accel_m_per_s2), "m/s²", false),
+    ));
     // Pose error per iteration, one line per waypoint (the first eight with iterations).
     let mut legs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for e in events {
@@ -454,6 +556,21 @@ fn tables(run: &RunRecord) -> String {
         run.iterations,
         run.min_abs_det_jb
     );
+    // The motion measured from the states (runs recorded before it was measured lack it).
+    if let (Some(v), Some(a), Some(pv), Some(pa)) = (
+        run.max_joint_speed_rad_per_s,
+        run.max_joint_accel_rad_per_s2,
+        run.max_tcp_speed_m_per_s,
+        run.max_tcp_accel_m_per_s2,
+    ) {
+        let optional = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.3}"));
+        let _ = writeln!(
+            out,
+            "<table><tr><th>planned (s)</th><th>time-optimal (s)</th><th>max joint speed (rad/s)</th><th>max joint accel (rad/s²)</th><th>max pen speed (m/s)</th><th>max pen accel (m/s²)</th></tr>\n<tr><td>{}</td><td>{}</td><td>{v:.3}</td><td>{a:.3}</td><td>{pv:.3}</td><td>{pa:.3}</td></tr></table>",
+            optional(run.planned_duration_secs),
+            optional(run.time_optimal_duration_secs),
+        );
+    }
     let messages: Vec<String> = run
         .error
         .iter()

@@ -1,5 +1,6 @@
 //! `urdraw paths`: a drawing planned without a robot — vpype-style statistics, the estimated
-//! drawing time from the preflight's IK walk, `--svg` and `--json`.
+//! drawing time from the trajectory a run would follow (the same planner), `--svg` and
+//! `--json`.
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -48,7 +49,7 @@ struct PathsStats {
 }
 
 /// `urdraw paths ...`: plans, prints vpype-style statistics, writes SVG/JSON. The drawing time
-/// is estimated by the preflight's IK walk under the joint and pen speed limits.
+/// is the duration of the trajectory a tracked run follows, under the working limits.
 pub fn paths(args: PathsArgs) -> Result<()> {
     let (source, out) = match args.source {
         PathsSource::Image { source, out } => (Source::Image(source), out),
@@ -68,7 +69,13 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         q_start: job.q_start,
         methods: &options,
     };
-    let preflight = session.preflight().map(|p| p.report);
+    let prepared = session.preflight();
+    let time_optimal_secs = prepared
+        .as_ref()
+        .ok()
+        .and_then(|p| p.trajectory(&options[0]))
+        .map(|t| t.time_optimal_secs());
+    let preflight = prepared.map(|p| p.report);
     let (pen_down, pen_up) = driver::planned_lengths_m(&job.plan, &options[0].interpolation);
     let strokes = job.strokes_on_board.as_deref().unwrap_or_default();
     let stats = job.drawing.unwrap_or(DrawingStats {
@@ -90,8 +97,13 @@ pub fn paths(args: PathsArgs) -> Result<()> {
     let preflight_record = match &preflight {
         Ok(r) => {
             println!(
-                "est. drawing time:  {:.1} s (IK moves at {} rad/s, pen at most {} m/s)",
-                r.duration_secs, robot.speed_limit_rad_per_s, robot.tcp_speed_limit_m_per_s
+                "est. drawing time:  {:.1} s (joints at most {} rad/s and {} rad/s², pen {} m/s and {} m/s²{})",
+                r.duration_secs,
+                robot.speed_limit_rad_per_s,
+                robot.accel_limit_rad_per_s2,
+                robot.tcp_speed_limit_m_per_s,
+                robot.tcp_accel_limit_m_per_s2,
+                time_optimal_secs.map_or(String::new(), |t| format!("; time-optimal {t:.1} s"))
             );
             Preflight {
                 targets: None,
