@@ -129,13 +129,23 @@ fn control(c: &mut Criterion) {
     let (limits, paths) = (MotionLimits::default(), PathOptions::default());
     let mut group = c.benchmark_group("trajectory");
     group.sample_size(10);
-    for (name, picture) in [("dots", dots_picture()), ("photo_1024", synthetic_photo(1024, 1024))] {
+    for (name, picture) in [
+        ("dots", dots_picture()),
+        ("photo_1024", synthetic_photo(1024, 1024)),
+    ] {
         let strokes = picture::strokes(&picture, &PictureOptions::default()).expect("strokes");
-        let ordered = Pipeline::default().run(&Drawing::new(strokes)).expect("drawing");
+        let ordered = Pipeline::default()
+            .run(&Drawing::new(strokes))
+            .expect("drawing");
         let above = placement.pose_at(ordered.strokes[0][0], 0.05);
-        let q_above = ik::select_nearest(&ik::ik_tcp(&model, &pen, &above, &q), &q, model.limits(), |_| true)
-            .expect("start")
-            .0;
+        let q_above = ik::select_nearest(
+            &ik::ik_tcp(&model, &pen, &above, &q),
+            &q,
+            model.limits(),
+            |_| true,
+        )
+        .expect("start")
+        .0;
         let plan_picture = plan::from_strokes(&placement, &ordered.strokes, &above);
         let traj =
             trajectory::plan_trajectory(&ctx, &plan_picture, &q_above, &limits, &paths, 1e-4)
@@ -149,7 +159,14 @@ fn control(c: &mut Criterion) {
         );
         group.bench_function(name, |b| {
             b.iter(|| {
-                trajectory::plan_trajectory(&ctx, black_box(&plan_picture), &q_above, &limits, &paths, 1e-4)
+                trajectory::plan_trajectory(
+                    &ctx,
+                    black_box(&plan_picture),
+                    &q_above,
+                    &limits,
+                    &paths,
+                    1e-4,
+                )
             })
         });
     }

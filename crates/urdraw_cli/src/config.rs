@@ -16,7 +16,9 @@ use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 use urdraw_ur_client::backend::ServoSettings;
 
-use crate::args::{MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg};
+use crate::args::{
+    MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg,
+};
 
 /// The factor to radians of angles given in degrees (`--deg`) or radians.
 pub fn to_rad(deg: bool) -> f64 {
@@ -374,8 +376,10 @@ impl RunConfig {
             .target_spacing_mm
             .map(|mm| positive(mm, "--target-spacing-mm").map(|v| v * 1e-3))
             .transpose()?;
-        let corner_tolerance_m =
-            positive(args.corner_tolerance_mm.unwrap_or(0.1), "--corner-tolerance-mm")? * 1e-3;
+        let corner_tolerance_m = positive(
+            args.corner_tolerance_mm.unwrap_or(0.1),
+            "--corner-tolerance-mm",
+        )? * 1e-3;
         let motion = args.motion.unwrap_or(match args.preset {
             PresetArg::Urdraw => MotionArg::Tracked,
             PresetArg::Matlab => MotionArg::PointToPoint,
@@ -401,9 +405,7 @@ impl RunConfig {
                 };
                 o.interpolation = match motion {
                     MotionArg::Tracked => Interpolation::Tracked { corner_tolerance_m },
-                    MotionArg::Straight => {
-                        DriveOptions::straight(method).interpolation
-                    }
+                    MotionArg::Straight => DriveOptions::straight(method).interpolation,
                     MotionArg::PointToPoint => Interpolation::PointToPoint,
                 };
                 robot.apply_limits(&mut o);

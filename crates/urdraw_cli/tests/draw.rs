@@ -81,7 +81,10 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
         assert_eq!(run["status"], "ok", "{method}");
         let waypoints = run["waypoints"].as_array().unwrap();
         assert_eq!(waypoints.len(), 6);
-        for (w, planned) in waypoints.iter().zip(summary["waypoints"].as_array().unwrap()) {
+        for (w, planned) in waypoints
+            .iter()
+            .zip(summary["waypoints"].as_array().unwrap())
+        {
             assert_eq!(w["reached"], true);
             // Strokes end at rest on their waypoints; the one pen-up move blends past
             // `middle_up` within 1 mm (measured at the tick after the blend's middle).

@@ -260,7 +260,11 @@ fn splines_through_taught_points() {
     // The samples are corners of one tracked stroke, blended within 0.1 mm; pen-up corners
     // within 1 mm (each measured at the tick after the blend's middle).
     for (w, planned) in waypoints.iter().zip(s["plan"].as_array().unwrap()) {
-        let bound = if planned["on_board"] == true { 1.001e-4 } else { 1.001e-3 };
+        let bound = if planned["on_board"] == true {
+            1.001e-4
+        } else {
+            1.001e-3
+        };
         let d = w["d_r3_m"].as_f64().unwrap();
         assert!(d <= bound, "{}: {d}", w["name"]);
     }

@@ -297,7 +297,11 @@ fn draw_t_over_the_network_with_each_method() {
         ("jt", vec!["--preset", "matlab"]),
     ] {
         let matlab = extra.contains(&"matlab");
-        let label = if matlab { format!("{method}-matlab") } else { method.to_string() };
+        let label = if matlab {
+            format!("{method}-matlab")
+        } else {
+            method.to_string()
+        };
         let out_dir = dir.join(&label);
         // A run whose stream ran dry (this shared machine starved the client for longer than
         // the three queued steps last) paused the arm for a tick: its accelerations measure

@@ -526,8 +526,8 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             self.sink.event(&Event::State(&state));
             let abs_det = det_body_jacobian(self.ctx.model, &state.q).abs();
             self.report.min_abs_det_jb = self.report.min_abs_det_jb.min(abs_det);
-            let pen = fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q)
-                .translation();
+            let pen =
+                fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).translation();
             self.meter.add(state.t_secs, state.q, pen);
             if leg.kind == LegKind::Stroke {
                 let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
@@ -555,13 +555,9 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             - fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q).translation())
         .norm();
         let tick = self.options.tick_secs;
-        for target in crate::trajectory::joint_move(
-            q,
-            q_next,
-            chord,
-            &self.options.motion_limits(),
-            tick,
-        ) {
+        for target in
+            crate::trajectory::joint_move(q, q_next, chord, &self.options.motion_limits(), tick)
+        {
             self.command(&target, tick, waypoint)?;
             self.drain(leg);
         }

@@ -151,10 +151,14 @@ impl Plan {
     /// The corners of the leg ending at waypoint `index` (see [`Plan::corners`]; just the
     /// waypoint for the first, none past the end).
     pub fn travel_corners(&self, index: usize) -> Vec<Vec3> {
-        match (index.checked_sub(1).and_then(|i| self.waypoints.get(i)), self.waypoints.get(index)) {
-            (Some(a), Some(b)) => {
-                self.corners(&a.base_from_tcp.translation(), &b.base_from_tcp.translation())
-            }
+        match (
+            index.checked_sub(1).and_then(|i| self.waypoints.get(i)),
+            self.waypoints.get(index),
+        ) {
+            (Some(a), Some(b)) => self.corners(
+                &a.base_from_tcp.translation(),
+                &b.base_from_tcp.translation(),
+            ),
             (None, Some(b)) => vec![b.base_from_tcp.translation()],
             _ => Vec::new(),
         }

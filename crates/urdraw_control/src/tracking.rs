@@ -23,8 +23,7 @@ use urdraw_robot::RobotBackend;
 
 use crate::controller::{ControlError, Method, PoseError, SingularityPolicy, StepContext};
 use crate::driver::{
-    BackendError, DriveOptions, Event, EventSink, Leg, RunError, RunReport, Runner,
-    WaypointReport,
+    BackendError, DriveOptions, Event, EventSink, Leg, RunError, RunReport, Runner, WaypointReport,
 };
 use crate::plan::Plan;
 use crate::trajectory::{Reference, Sampler, Trajectory};
@@ -62,7 +61,11 @@ fn error_of(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> PoseError 
 }
 
 /// IK of the reference, nearest `q`.
-pub fn ik_tick(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> Result<Proposal, ControlError> {
+pub fn ik_tick(
+    ctx: &StepContext<'_>,
+    q: &JointVector,
+    r: &Reference,
+) -> Result<Proposal, ControlError> {
     let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &r.pose, q);
     if solutions.is_empty() {
         return Err(ControlError::Unreachable);
@@ -95,8 +98,7 @@ pub fn rr_tick(
     let correction = xi.to_vector() * c.gain_rr;
     // The reference's displacement over the tick, in `base`.
     let moved = target.pose.translation() - last.pose.translation();
-    let turned =
-        rotation_log(&(target.pose.rotation() * last.pose.rotation().inverse()));
+    let turned = rotation_log(&(target.pose.rotation() * last.pose.rotation().inverse()));
     let rhs_at = |pose: &Pose<Base, Tcp>| {
         let rt = pose.rotation_matrix().transpose();
         Twist::new(rt * moved, rt * turned).to_vector() - correction
@@ -375,13 +377,10 @@ fn track<B: RobotBackend>(
                 });
             }
             tick_count += 1;
-            if let Err((at, violations)) = ctx.safety.check_move(
-                ctx.model,
-                ctx.tool0_from_tcp,
-                q,
-                &proposal.q,
-                tick,
-            ) {
+            if let Err((at, violations)) =
+                ctx.safety
+                    .check_move(ctx.model, ctx.tool0_from_tcp, q, &proposal.q, tick)
+            {
                 runner
                     .report
                     .safety_violations

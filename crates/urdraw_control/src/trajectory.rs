@@ -177,9 +177,7 @@ impl Piece {
             Vec3::zeros()
         };
         let (position, tangent, curvature, bend) = match self.shape {
-            Shape::Line { from, dir, c } => {
-                (from + dir * (sigma * c), dir * c, 0.0, Vec3::zeros())
-            }
+            Shape::Line { from, dir, c } => (from + dir * (sigma * c), dir * c, 0.0, Vec3::zeros()),
             Shape::Arc {
                 centre,
                 radius,
@@ -407,7 +405,10 @@ impl Path {
         let length = s;
         if pieces.is_empty() {
             // A move that goes nowhere: one empty piece at the first vertex.
-            let (p, q) = vertices.first().copied().unwrap_or((Vec3::zeros(), UnitQuaternion::identity()));
+            let (p, q) = vertices
+                .first()
+                .copied()
+                .unwrap_or((Vec3::zeros(), UnitQuaternion::identity()));
             pieces.push(Piece {
                 shape: Shape::Line {
                     from: p,
@@ -593,9 +594,8 @@ struct MoveVertices {
 
 /// The plan's legs grouped into moves (see the module docs), from the pen at `here`.
 fn group(plan: &Plan, here: &Pose<Base, Tcp>) -> Vec<MoveVertices> {
-    let quat = |i: usize| {
-        UnitQuaternion::from_rotation_matrix(plan.waypoints[i].base_from_tcp.rotation())
-    };
+    let quat =
+        |i: usize| UnitQuaternion::from_rotation_matrix(plan.waypoints[i].base_from_tcp.rotation());
     let pos = |i: usize| plan.waypoints[i].base_from_tcp.translation();
     let mut moves: Vec<MoveVertices> = Vec::new();
     let Some(first) = plan.waypoints.first() else {
@@ -815,7 +815,11 @@ impl Constraint {
                     return;
                 }
                 let disc = qb * qb - 4.0 * qa * qc;
-                let root = if disc > 0.0 { (-qb + disc.sqrt()) / (2.0 * qa) } else { 0.0 };
+                let root = if disc > 0.0 {
+                    (-qb + disc.sqrt()) / (2.0 * qa)
+                } else {
+                    0.0
+                };
                 best = best.min(root.max(0.0));
             };
             for &(p, r) in lows {
@@ -1041,13 +1045,21 @@ fn integrate(
                     }
                 }
             };
-            probe(limit + 2.0 * ds * brake_bound(&cons[k], lim), &mut good, &mut bad);
+            probe(
+                limit + 2.0 * ds * brake_bound(&cons[k], lim),
+                &mut good,
+                &mut bad,
+            );
             // The point the hardest braking at k + 1 comes from: within a part in a
             // thousand of the root where the constraints change little over one step.
             if let Some((lo, _)) = cons[k + 1].interval(limit, lim) {
                 let guess = limit - 2.0 * ds * lo.min(0.0);
                 probe(guess, &mut good, &mut bad);
-                let side = if guess <= good.0 { 1.0 + 1e-3 } else { 1.0 - 1e-3 };
+                let side = if guess <= good.0 {
+                    1.0 + 1e-3
+                } else {
+                    1.0 - 1e-3
+                };
                 probe(guess * side, &mut good, &mut bad);
             }
             x = convex_root(g, good, bad);
@@ -1231,8 +1243,8 @@ fn sample_moves(
             .map(|(p, _)| match mv.kind {
                 MoveKind::Stroke => options.corner_tolerance_m,
                 MoveKind::Travel => {
-                    let height = (p - plan.board.base_from_board.translation())
-                        .dot(&plan.board.normal());
+                    let height =
+                        (p - plan.board.base_from_board.translation()).dot(&plan.board.normal());
                     options.travel_tolerance_m.min(height.max(0.0) / 4.0)
                 }
             })
@@ -1255,9 +1267,10 @@ fn sample_moves(
         let line_min = (8.0 / path.pieces.len() as f64).ceil().max(2.0);
         for (i, piece) in path.pieces.iter().enumerate() {
             let min_parts = match piece.shape {
-                Shape::Arc { radius, .. } => {
-                    ((piece.length / radius) / (std::f64::consts::PI / 16.0)).ceil().max(4.0)
-                }
+                Shape::Arc { radius, .. } => ((piece.length / radius)
+                    / (std::f64::consts::PI / 16.0))
+                    .ceil()
+                    .max(4.0),
                 Shape::Line { .. } => line_min,
             };
             let parts = (piece.length / grid).ceil().max(min_parts) as usize;
@@ -1329,7 +1342,13 @@ fn sample_moves(
                 ));
             }
             if mv.kind == MoveKind::Stroke && b != branch && k > 0 {
-                return Err(fail(leg, PreflightReason::BranchChange { from: branch, to: b }));
+                return Err(fail(
+                    leg,
+                    PreflightReason::BranchChange {
+                        from: branch,
+                        to: b,
+                    },
+                ));
             }
             // A joint that turns more than 0.1 rad per mm of path is the arm flipping through
             // a singularity between grid points: it cannot be followed smoothly.
@@ -1337,7 +1356,13 @@ fn sample_moves(
                 let ds = (s - s_grid[k - 1]).max(1e-9);
                 let jump = (q_next - q_prev).amax();
                 if jump > 0.1 * (ds / 1e-3).max(1.0) {
-                    return Err(fail(leg, PreflightReason::BranchChange { from: branch, to: b }));
+                    return Err(fail(
+                        leg,
+                        PreflightReason::BranchChange {
+                            from: branch,
+                            to: b,
+                        },
+                    ));
                 }
             }
             branch = b;
@@ -1533,7 +1558,9 @@ fn profile_move(
     // ends at rest at its end.
     let duration = t.last().copied().unwrap_or(0.0);
     if duration > 0.0 {
-        let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12)).ceil().max(1.0);
+        let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12))
+            .ceil()
+            .max(1.0);
         let f = ticks * options.tick_secs / duration;
         t.iter_mut().for_each(|t| *t *= f);
         v.iter_mut().for_each(|v| *v /= f);

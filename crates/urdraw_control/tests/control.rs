@@ -392,7 +392,10 @@ fn the_default_t_is_drawn_straight_by_every_method() {
         assert!(m.max_tcp_accel_m_per_s2 <= 1.2, "{method:?}: {m:?}");
         let planned = report.planned_duration_secs.unwrap();
         let optimal = report.time_optimal_duration_secs.unwrap();
-        assert!(optimal <= planned && planned <= optimal * 1.1, "{planned} vs {optimal}");
+        assert!(
+            optimal <= planned && planned <= optimal * 1.1,
+            "{planned} vs {optimal}"
+        );
     }
 }
 
@@ -438,7 +441,10 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
         panic!("should fail")
     };
     assert!(
-        matches!(&failure.error, driver::RunError::IterationCap { cap: 3, .. }),
+        matches!(
+            &failure.error,
+            driver::RunError::IterationCap { cap: 3, .. }
+        ),
         "{failure:?}"
     );
     assert_eq!(sink.errors.len(), 1);

@@ -65,7 +65,9 @@ fn measure(
                 .0;
             let p = r.pose.translation();
             if mv.kind == MoveKind::Stroke {
-                m.deviation_m = m.deviation_m.max(distance_to_polyline(&p, &strokes[stroke]));
+                m.deviation_m = m
+                    .deviation_m
+                    .max(distance_to_polyline(&p, &strokes[stroke]));
             }
             qs.push(q);
             ps.push(p);
@@ -79,7 +81,9 @@ fn measure(
                 .pen_accel
                 .max((ps[n - 1] - ps[n - 2] * 2.0 + ps[n - 3]).norm() / (TICK * TICK));
         }
-        m.end_speed = m.end_speed.max(sampler.at(mv.profile.duration_secs()).velocity.norm());
+        m.end_speed = m
+            .end_speed
+            .max(sampler.at(mv.profile.duration_secs()).velocity.norm());
         if mv.kind == MoveKind::Stroke {
             stroke += 1;
         }
@@ -114,7 +118,7 @@ fn random_strokes(seed: u64, count: usize) -> Vec<Vec<[f64; 2]>> {
             let mut heading: f64 = rng.random_range(0.0..std::f64::consts::TAU);
             for _ in 0..rng.random_range(2..12) {
                 match rng.random_range(0..10) {
-                    0 => {} // a repeated point
+                    0 => {}                               // a repeated point
                     1 => heading += std::f64::consts::PI, // back on itself
                     _ => heading += rng.random_range(-2.8..2.8),
                 }
@@ -235,5 +239,8 @@ fn a_straight_stroke_is_drawn_at_a_steady_speed_near_its_time_optimal_duration()
     let mean = middle.iter().sum::<f64>() / middle.len() as f64;
     let std = (middle.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / middle.len() as f64).sqrt();
     assert!(std <= 0.05 * mean, "{std} vs {mean}");
-    assert!(duration <= 1.14 * stroke.time_optimal_secs + 0.002, "{duration}");
+    assert!(
+        duration <= 1.14 * stroke.time_optimal_secs + 0.002,
+        "{duration}"
+    );
 }

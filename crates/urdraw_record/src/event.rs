@@ -97,6 +97,18 @@ impl RunEvent {
     }
 }
 
+/// The joints of a command or state as recorded: rounded to 0.1 nrad (0.1 nm of pen at a
+/// metre's reach), which prints in about 12 digits instead of 17 — the two events of every
+/// control tick are most of a run's log (a 10-minute drawing: 75 MB instead of 100 MB).
+fn recorded_joints(q: &urdraw_kin::JointVector) -> [f64; 6] {
+    joints(q).map(|v| (v * 1e10).round() / 1e10)
+}
+
+/// A time as recorded: rounded to a nanosecond (a tick's multiple then prints short).
+fn recorded_time(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
+}
+
 impl From<&Event<'_>> for RunEvent {
     fn from(event: &Event<'_>) -> Self {
         match event {
@@ -105,13 +117,13 @@ impl From<&Event<'_>> for RunEvent {
                 q,
                 duration_secs,
             } => RunEvent::Command {
-                t_secs: *t_secs,
-                q: joints(q),
-                duration_secs: *duration_secs,
+                t_secs: recorded_time(*t_secs),
+                q: recorded_joints(q),
+                duration_secs: recorded_time(*duration_secs),
             },
             Event::State(s) => RunEvent::State {
-                t_secs: s.t_secs,
-                q: joints(&s.q),
+                t_secs: recorded_time(s.t_secs),
+                q: recorded_joints(&s.q),
             },
             Event::Waypoint { t_secs, report } => RunEvent::Waypoint {
                 t_secs: *t_secs,

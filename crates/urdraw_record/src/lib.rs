@@ -59,8 +59,8 @@ use std::path::{Path, PathBuf};
 
 pub use event::{RunEvent, RunLog};
 pub use summary::{
-    DrawingStats, LimitsRecord, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName, SafetyRecord,
-    Setup, SplineRecord, Summary, WaypointRecord, joints,
+    DrawingStats, LimitsRecord, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName,
+    SafetyRecord, Setup, SplineRecord, Summary, WaypointRecord, joints,
 };
 
 /// A record that cannot be read or written.

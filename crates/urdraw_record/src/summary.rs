@@ -8,9 +8,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3};
 use serde::{Deserialize, Serialize};
-use urdraw_control::driver::{
-    DriveOptions, PreflightError, PreflightReport, RunReport, RunStatus,
-};
+use urdraw_control::driver::{DriveOptions, PreflightError, PreflightReport, RunReport, RunStatus};
 use urdraw_control::plan::{Interpolation, Plan};
 use urdraw_control::safety::SafetyConfig;
 use urdraw_kin::{DhModel, JointLimits, JointVector, Pose, Tcp, Tool0, Vec3};

@@ -418,7 +418,11 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             color: COLORS[0],
             points: pen_speed,
         }],
-        &limit_lines(setup.limits.as_ref().map(|l| l.tcp_speed_m_per_s), "m/s", false),
+        &limit_lines(
+            setup.limits.as_ref().map(|l| l.tcp_speed_m_per_s),
+            "m/s",
+            false,
+        ),
     ));
     out.push_str(&line_plot(
         &Plot {
@@ -432,7 +436,11 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             color: COLORS[1],
             points: pen_accel,
         }],
-        &limit_lines(setup.limits.as_ref().map(|l| l.tcp_accel_m_per_s2), "m/s²", false),
+        &limit_lines(
+            setup.limits.as_ref().map(|l| l.tcp_accel_m_per_s2),
+            "m/s²",
+            false,
+        ),
     ));
     // Pose error per iteration, one line per waypoint (the first eight with iterations).
     let mut legs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();

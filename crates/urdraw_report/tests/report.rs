@@ -181,6 +181,26 @@ fn split_goals(html: &str) -> (String, String) {
     )
 }
 
+/// `html` without the plots issue 12 added (joint accelerations, pen speed and
+/// acceleration), which an old run's report now has too.
+fn without_motion_plots(html: &str) -> String {
+    let mut out = html.to_string();
+    for title in ["Joint accelerations", "Pen speed", "Pen acceleration"] {
+        let marker = format!("font-weight=\"bold\">{title}</text>");
+        while let Some(at) = out.find(&marker) {
+            let start = out[..at]
+                .rfind("<svg class=\"plot\"")
+                .expect("the plot's start");
+            let mut end = at + out[at..].find("</svg>").expect("the plot's end") + "</svg>".len();
+            if out[end..].starts_with('\n') {
+                end += 1;
+            }
+            out.replace_range(start..end, "");
+        }
+    }
+    out
+}
+
 #[test]
 fn old_run_directories_report_identically() {
     // Run directories written before the record crate, with the reports written then.
@@ -189,7 +209,7 @@ fn old_run_directories_report_identically() {
     for name in ["t-ik", "svg-ik"] {
         let dir = fixtures.join(name);
         let run = urdraw_record::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let html = render(&run).unwrap();
+        let html = without_motion_plots(&render(&run).unwrap());
         let old = std::fs::read_to_string(dir.join("report.html")).unwrap();
         let (html_rest, goals) = split_goals(&html);
         let (old_rest, old_goals) = split_goals(&old);

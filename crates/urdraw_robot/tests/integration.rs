@@ -62,7 +62,10 @@ fn a_speed_change_beyond_the_hardware_acceleration_is_refused() {
     q1[2] = start()[2] + 0.00014;
     r.move_joints(&q1, 0.002).unwrap();
     let err = r.move_joints(&start(), 0.002).unwrap_err();
-    assert!(matches!(err, SimError::AccelLimit { joint: 3, .. }), "{err}");
+    assert!(
+        matches!(err, SimError::AccelLimit { joint: 3, .. }),
+        "{err}"
+    );
     assert!(err.to_string().contains("70.0 rad/s²"), "{err}");
     r.move_joints(&q1, 0.002).unwrap();
     // A stop brings the model to rest: starting again from rest is allowed.

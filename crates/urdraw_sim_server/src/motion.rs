@@ -222,7 +222,10 @@ mod tests {
                 let lag = reference[0] - q[0];
                 let (m1, m2) = (24.5 * period, 808.5 * period * period);
                 let expected = 0.7 * (2.0 * t * m1 - m2);
-                assert!((lag - expected).abs() < 0.01 * expected, "t {t}: lag {lag} vs {expected}");
+                assert!(
+                    (lag - expected).abs() < 0.01 * expected,
+                    "t {t}: lag {lag} vs {expected}"
+                );
             }
         }
         let _ = f.retarget(reference, 1);

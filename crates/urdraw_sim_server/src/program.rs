@@ -474,13 +474,19 @@ impl Runner {
         self.servo = None;
         let scaling = self.scaling();
         let period = self.period();
-        let ticks = (profile.duration_secs / scaling / period - 1e-9).ceil().max(1.0) as u64;
+        let ticks = (profile.duration_secs / scaling / period - 1e-9)
+            .ceil()
+            .max(1.0) as u64;
         for k in 1..=ticks {
             if !self.next_tick() {
                 return Ok(());
             }
             let at = (k as f64 * period * scaling).min(profile.duration_secs);
-            let fraction = if k == ticks { 1.0 } else { profile.fraction_at(at) };
+            let fraction = if k == ticks {
+                1.0
+            } else {
+                profile.fraction_at(at)
+            };
             self.step(q0 + dq * fraction)?;
         }
         Ok(())
@@ -510,11 +516,17 @@ impl Runner {
         );
         let scaling = self.scaling();
         let period = self.period();
-        let ticks = (profile.duration_secs / scaling / period - 1e-9).ceil().max(1.0) as u64;
+        let ticks = (profile.duration_secs / scaling / period - 1e-9)
+            .ceil()
+            .max(1.0) as u64;
         let mut q = q0;
         for k in 1..=ticks {
             let at = (k as f64 * period * scaling).min(profile.duration_secs);
-            let f = if k == ticks { 1.0 } else { profile.fraction_at(at) };
+            let f = if k == ticks {
+                1.0
+            } else {
+                profile.fraction_at(at)
+            };
             let p = start.translation() + (goal.translation() - start.translation()) * f;
             let target = Pose::from_parts(p, r0.slerp(&r1, f).to_rotation_matrix());
             let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
@@ -536,7 +548,13 @@ impl Runner {
 
     /// `servoj`: the reference runs to `target` over `t` (stretched by the speed slider),
     /// the arm following it through the filter of [`crate::motion`].
-    fn servo(&mut self, target: JointVector, t: f64, lookahead: f64, gain: f64) -> Result<(), String> {
+    fn servo(
+        &mut self,
+        target: JointVector,
+        t: f64,
+        lookahead: f64,
+        gain: f64,
+    ) -> Result<(), String> {
         self.ready_to_move()?;
         let period = self.period();
         let scaling = self.scaling();
@@ -554,7 +572,11 @@ impl Runner {
             if !self.next_tick() {
                 return Ok(());
             }
-            let reference = if k == ticks { target } else { from + step * k as f64 };
+            let reference = if k == ticks {
+                target
+            } else {
+                from + step * k as f64
+            };
             let q = lock(&self.shared.state).q;
             let Some(filter) = &mut self.servo else {
                 return Ok(());

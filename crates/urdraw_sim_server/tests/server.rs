@@ -710,7 +710,8 @@ fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
         panic!()
     };
     assert!(
-        t.contains("joint 1 would accelerate at") && t.contains("over its hardware limit 40.0 rad/s²"),
+        t.contains("joint 1 would accelerate at")
+            && t.contains("over its hardware limit 40.0 rad/s²"),
         "{t}"
     );
     s.shutdown();

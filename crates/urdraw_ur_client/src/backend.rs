@@ -2,17 +2,19 @@
 //! [`urdraw_robot::RobotBackend`].
 //!
 //! - **State** from RTDE (30004) at the controller's rate: `timestamp, actual_q, actual_qd,
-//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24`, read by a
+//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..26`, read by a
 //!   thread that keeps the newest package and every state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
 //!   takes its targets from RTDE input registers in three rotating slots — slot `n % 3`
 //!   holds target `n`: `input_int_register_24 + 2·slot` its sequence number, `25 + 2·slot` its
-//!   kind (0 `servoj`, 1 `movej`), `input_double_register_24 + 7·slot` … `+ 6` the joints
-//!   and the duration — and reports in `output_int_register_25` the target it took and in
-//!   `_24` the one it finished. Servo steps are pipelined three deep (the next two targets
+//!   kind (0 `servoj` continuing a stream, 2 `servoj` starting one, 1 `movej`),
+//!   `input_double_register_24 + 7·slot` … `+ 6` the joints and the duration — and reports
+//!   in `output_int_register_25` the target it took, in `_24` the one it finished and in
+//!   `_26` the ticks it idled inside streams (a late client:
+//!   [`RobotBackend::late_commands`]). Servo steps are pipelined three deep (the next two targets
 //!   are written while the current one runs), so `servoj` runs back to back at the control rate;
-//!   `movej` drains the pipeline and waits; [`RobotBackend::settle`] waits for the queue at
-//!   every waypoint. Registers rather than streamed script lines, because a new script line
+//!   `movej` drains the pipeline and waits; [`RobotBackend::settle`] waits for the queue and
+//!   the arm at rest at the end of every move. Registers rather than streamed script lines, because a new script line
 //!   replaces the running program (stopping the arm between steps) and costs a parse per
 //!   step; registers 24–47 are the ones UR reserves for external RTDE clients.
 //! - **Checks** before every move: a fresh state (at most 100 ms old), robot mode RUNNING,
@@ -87,7 +89,10 @@ pub fn servo_program(servo: &ServoSettings) -> String {
         "def urdraw_servo():
   write_output_integer_register(24, 0)
   write_output_integer_register(25, 0)
+  write_output_integer_register(26, 0)
   done = 0
+  idle = 0
+  late = 0
   while True:
     next = done + 1
     slot = next % 3
@@ -97,6 +102,11 @@ pub fn servo_program(servo: &ServoSettings) -> String {
       t = read_input_float_register(b + 6)
       kind = read_input_integer_register(25 + 2 * slot)
       write_output_integer_register(25, next)
+      if kind == 0:
+        late = late + idle
+        write_output_integer_register(26, late)
+      end
+      idle = 0
       if kind == 1:
         movej(q, t=t)
       else:
@@ -106,6 +116,7 @@ pub fn servo_program(servo: &ServoSettings) -> String {
       write_output_integer_register(24, done)
     else:
       sync()
+      idle = idle + 1
     end
   end
 end
@@ -284,6 +295,8 @@ struct Sample {
     ack: i32,
     /// The last target the program took from the registers (they are free again).
     picked: i32,
+    /// The control ticks the program idled between two steps of one servo stream.
+    idle_in_streams: i32,
 }
 
 /// The newest state, and the states recorded since the last drain.
@@ -399,7 +412,8 @@ pub struct UrBackend {
     commanded: Option<JointVector>,
     /// The last target sent, rad (what a settle waits for the arm to reach).
     last_target: Option<JointVector>,
-    /// Servo steps written when the controller had already finished the stream before them.
+    /// Idle ticks inside servo streams counted by motion programs that have since been
+    /// replaced (a running program counts its own in `output_int_register_26`).
     late: usize,
     t0: f64,
     /// What the controller said about itself.
@@ -537,6 +551,7 @@ impl UrBackend {
                 "speed_scaling",
                 "output_int_register_24",
                 "output_int_register_25",
+                "output_int_register_26",
             ],
         )?;
         outputs.start()?;
@@ -591,8 +606,12 @@ impl UrBackend {
 
     /// Clears both target slots, then (re)starts the motion program; sequence numbers restart.
     fn start_program(&mut self) -> Result<(), UrError> {
+        // The running program's count of idle ticks, before the new one starts from 0.
+        self.late += lock(&self.latest)
+            .values
+            .map_or(0, |s| usize::try_from(s.idle_in_streams).unwrap_or(0));
         for slot in 0..SLOTS {
-            self.write_slot(slot, -1, false, &JointVector::zeros(), 0.0)?;
+            self.write_slot(slot, -1, 0, &JointVector::zeros(), 0.0)?;
         }
         self.seq = 0;
         self.commanded = None;
@@ -604,15 +623,18 @@ impl UrBackend {
         self.wait_for(|s| s.ack == 0 && s.picked == 0, Duration::from_secs(2), 0.0)
     }
 
+    /// Writes target `seq` into `slot`: its kind (0: a servo step continuing a stream,
+    /// 1: a `movej`, 2: the first servo step of a stream, after which the program's idle
+    /// ticks are not the stream's), joints and duration.
     fn write_slot(
         &mut self,
         slot: usize,
         seq: i32,
-        movej: bool,
+        kind: i32,
         q: &JointVector,
         duration_secs: f64,
     ) -> Result<(), UrError> {
-        let mut values = vec![Value::Int32(seq), Value::Int32(i32::from(movej))];
+        let mut values = vec![Value::Int32(seq), Value::Int32(kind)];
         values.extend(q.iter().map(|v| Value::Double(*v)));
         values.push(Value::Double(duration_secs));
         Ok(self.inputs.send_inputs(self.recipes[slot], &values)?)
@@ -830,6 +852,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     Some(Value::Uint32(rs)),
                     Some(Value::Int32(ack)),
                     Some(Value::Int32(picked)),
+                    Some(Value::Int32(idle_in_streams)),
                 ) = (
                     values.first(),
                     values.get(1),
@@ -838,6 +861,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     values.get(5),
                     values.get(7),
                     values.get(8),
+                    values.get(9),
                 )
                 else {
                     lock(&latest).closed = Some("unexpected data package".into());
@@ -854,6 +878,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     runtime_state: *rs,
                     ack: *ack,
                     picked: *picked,
+                    idle_in_streams: *idle_in_streams,
                 });
                 l.recorded.push(RobotState { t_secs: *t, q });
             }
@@ -895,14 +920,14 @@ impl RobotBackend for UrBackend {
         } else {
             self.wait_for(|s| s.ack == previous, limit, duration_secs)?;
         }
-        // In a stream, a controller that has already finished every step sent is idling:
-        // this one is late.
-        if servo && self.commanded.is_some() && lock(&self.latest).values.is_some_and(|s| s.ack == previous) {
-            self.late += 1;
-        }
+        let kind = match (servo, self.commanded.is_some()) {
+            (false, _) => 1,
+            (true, true) => 0,
+            (true, false) => 2,
+        };
         self.seq += 1;
         let seq = self.seq;
-        self.write_slot((seq % SLOTS as i32) as usize, seq, !servo, q, duration_secs)?;
+        self.write_slot((seq % SLOTS as i32) as usize, seq, kind, q, duration_secs)?;
         self.last_target = Some(*q);
         if servo {
             self.commanded = Some(*q);
@@ -931,7 +956,11 @@ impl RobotBackend for UrBackend {
                 }
                 let (t, q, n) = still.get();
                 if s.t != t {
-                    let n = if (s.q - q).amax() < STILL_RAD { n + 1 } else { 0 };
+                    let n = if (s.q - q).amax() < STILL_RAD {
+                        n + 1
+                    } else {
+                        0
+                    };
                     still.set((s.t, s.q, n));
                 }
                 still.get().2 >= 5
@@ -961,8 +990,13 @@ impl RobotBackend for UrBackend {
         lock(&self.latest).values.map_or(0.0, |v| v.t - self.t0)
     }
 
+    /// The control ticks the controller idled inside servo streams (it had finished every
+    /// step sent and the next one was still to come), as its program counted them.
     fn late_commands(&self) -> usize {
-        self.late
+        let now = lock(&self.latest)
+            .values
+            .map_or(0, |s| usize::try_from(s.idle_in_streams).unwrap_or(0));
+        self.late + now
     }
 
     fn drain_states(&mut self) -> Vec<RobotState> {

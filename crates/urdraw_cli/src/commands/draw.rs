@@ -11,7 +11,8 @@ use urdraw_control::resume::{self, ResumeError};
 use urdraw_control::session::{MethodRun, Session};
 use urdraw_kin::{DhModel, JointVector, fk};
 use urdraw_record::{
-    LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord, Setup, Summary, joints,
+    LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord, Setup, Summary,
+    joints,
 };
 use urdraw_robot::RobotBackend;
 use urdraw_robot::sim::{SimConfig, SimRobot};
