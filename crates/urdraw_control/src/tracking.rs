@@ -368,7 +368,7 @@ fn track<B: RobotBackend>(
                 });
                 runner.report.messages.push(text);
             }
-            if tick_count % ITERATION_EVENT_EVERY == 0 {
+            if tick_count.is_multiple_of(ITERATION_EVENT_EVERY) {
                 let err = error_of(ctx, q, &last_ref);
                 runner.sink.event(&Event::Iteration {
                     t_secs: runner.backend.time_secs(),
