@@ -488,12 +488,25 @@ impl Profile {
             i -= 1;
         }
         let ds = self.s[i + 1] - self.s[i];
+        let tau = (t - self.t[i]).max(0.0);
+        let span = self.t[i + 1] - self.t[i];
+        if ds > 0.0 && self.v[i] == 0.0 && self.v[i + 1] == 0.0 && span > 0.0 {
+            // An interval between two stops (integrate gives it the time of a rest-to-rest
+            // move): speed up over its first half, brake over its second.
+            let a = 4.0 * ds / (span * span);
+            let half = span / 2.0;
+            return if tau <= half {
+                ((self.s[i] + 0.5 * a * tau * tau, a * tau, a), i)
+            } else {
+                let r = (span - tau).max(0.0);
+                ((self.s[i + 1] - 0.5 * a * r * r, a * r, -a), i)
+            };
+        }
         let accel = if ds > 0.0 {
             (self.v[i + 1].powi(2) - self.v[i].powi(2)) / (2.0 * ds)
         } else {
             0.0
         };
-        let tau = (t - self.t[i]).max(0.0);
         let v = (self.v[i] + accel * tau).max(0.0);
         let s = (self.s[i] + self.v[i] * tau + 0.5 * accel * tau * tau).min(self.s[i + 1]);
         ((s, v, accel), i)
@@ -799,13 +812,15 @@ impl Constraint {
                 f64::INFINITY
             };
             let mut under_w = |p: f64, r: f64| {
-                let at_end = if x_w.is_finite() {
-                    p + r * x_w
-                } else if r > 0.0 {
-                    f64::INFINITY
-                } else {
-                    f64::NEG_INFINITY
-                };
+                if !x_w.is_finite() {
+                    // No curvature: w = a/c, a linear condition (the quadratic would cancel
+                    // catastrophically for a joint that hardly moves, |p| ~ 10⁹).
+                    if r > 0.0 {
+                        best = best.min(((amax / c - p) / r).max(0.0));
+                    }
+                    return;
+                }
+                let at_end = p + r * x_w;
                 if at_end <= 0.0 {
                     return;
                 }

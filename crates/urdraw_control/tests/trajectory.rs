@@ -244,3 +244,154 @@ fn a_straight_stroke_is_drawn_at_a_steady_speed_near_its_time_optimal_duration()
         "{duration}"
     );
 }
+
+#[test]
+fn a_resumed_travel_that_turns_the_pen_slightly_moves_smoothly() {
+    // A resumed run (network test, 2026-12-15) starts where the arm stopped, its orientation
+    // µrad off the drawing's: the travel's segments turn the pen (each a stop at its ends),
+    // and joint 1, which hardly moves on the way down (q' ~ 1e-10), once made the closed-form
+    // acceleration bound cancel to zero over a whole segment, whose points then jumped by
+    // 4.3 mm between two ticks.
+    use urdraw_control::plan::{Plan, Waypoint};
+    use urdraw_kin::{Pose, Vec3};
+    let model = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let safety = Safety::new(SafetyConfig::default_for(&model));
+    let ctx = StepContext {
+        model: &model,
+        tool0_from_tcp: &pen,
+        safety: &safety,
+    };
+    let q0 = JointVector::from([
+        2.9778953662,
+        -1.0942339912,
+        1.6143197826,
+        1.0507149441,
+        1.5707990743,
+        -1.7345046338,
+    ]);
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        -0.9999999999277761,
+        -1.1019626834918306e-05,
+        -4.797469868638191e-06,
+        -1.1019617277119309e-05,
+        0.9999999999372994,
+        -1.992273656360801e-06,
+        4.7974918224496335e-06,
+        -1.99222078993506e-06,
+        -0.9999999999865075,
+    ));
+    let here = fk::base_from_tcp(&model, &pen, &q0);
+    let board = urdraw_robot::Board {
+        base_from_board: Pose::from_parts(
+            Vec3::new(0.0, 0.0, 0.04997564076276735),
+            nalgebra::Rotation3::identity(),
+        ),
+    };
+    let mut waypoints = Vec::new();
+    waypoints.push(Waypoint {
+        name: "resume".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.4525904357053497,
+                -0.013128306600203872,
+                0.06729435417369625,
+            ),
+            *here.rotation(),
+        ),
+        on_board: false,
+    });
+    waypoints.push(Waypoint {
+        name: "resume lift".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.4525904357053497,
+                -0.013128306600203872,
+                0.08729435417369626,
+            ),
+            *here.rotation(),
+        ),
+        on_board: false,
+    });
+    waypoints.push(Waypoint {
+        name: "middle_up".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.44562860330899756,
+                -0.06263211490438626,
+                0.06998904725180106,
+            ),
+            rot,
+        ),
+        on_board: false,
+    });
+    waypoints.push(Waypoint {
+        name: "middle".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.44562860330899756,
+                -0.06263211490438626,
+                0.04998904725180106,
+            ),
+            rot,
+        ),
+        on_board: true,
+    });
+    waypoints.push(Waypoint {
+        name: "vertical_end".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.34661727091239425,
+                -0.04870818706274468,
+                0.04998607066931606,
+            ),
+            rot,
+        ),
+        on_board: true,
+    });
+    waypoints.push(Waypoint {
+        name: "vertical_end_up".into(),
+        base_from_tcp: Pose::from_parts(
+            Vec3::new(
+                0.34661727091239425,
+                -0.04870818706274468,
+                0.06998607066931606,
+            ),
+            rot,
+        ),
+        on_board: false,
+    });
+    let plan = Plan { waypoints, board };
+    let traj = trajectory::plan_trajectory(
+        &ctx,
+        &plan,
+        &q0,
+        &MotionLimits::default(),
+        &PathOptions::default(),
+        1e-4,
+    )
+    .unwrap();
+    let mut worst_step: f64 = 0.0;
+    for mv in &traj.moves {
+        let mut sampler = Sampler::new(mv);
+        let n = (mv.profile.duration_secs() / TICK).round() as usize;
+        let mut last = sampler.at(0.0).pose.translation();
+        for k in 1..=n {
+            let p = sampler.at(k as f64 * TICK).pose.translation();
+            worst_step = worst_step.max((p - last).norm());
+            last = p;
+        }
+    }
+    // At most 0.25 m/s over a 2 ms tick.
+    assert!(worst_step <= 0.25 * TICK + 1e-9, "{worst_step}");
+    let m = measure(
+        &model,
+        &traj,
+        &q0,
+        &[vec![
+            plan.waypoints[3].base_from_tcp.translation(),
+            plan.waypoints[4].base_from_tcp.translation(),
+        ]],
+    );
+    assert!(m.joint_accel <= 1.4 && m.pen_accel <= 1.2, "{m:?}");
+}

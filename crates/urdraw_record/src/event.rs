@@ -126,7 +126,7 @@ impl From<&Event<'_>> for RunEvent {
                 q: recorded_joints(&s.q),
             },
             Event::Waypoint { t_secs, report } => RunEvent::Waypoint {
-                t_secs: *t_secs,
+                t_secs: recorded_time(*t_secs),
                 name: report.name.clone(),
                 d_so3: report.d_so3,
                 d_r3_m: report.d_r3_m,
@@ -137,17 +137,17 @@ impl From<&Event<'_>> for RunEvent {
                 waypoint,
                 err,
             } => RunEvent::Iteration {
-                t_secs: *t_secs,
+                t_secs: recorded_time(*t_secs),
                 waypoint: (*waypoint).to_string(),
                 v_m: err.v_m,
                 w_rad: err.w_rad,
             },
             Event::Message { t_secs, text } => RunEvent::Message {
-                t_secs: *t_secs,
+                t_secs: recorded_time(*t_secs),
                 text: (*text).to_string(),
             },
             Event::Error { t_secs, message } => RunEvent::Error {
-                t_secs: *t_secs,
+                t_secs: recorded_time(*t_secs),
                 message: (*message).to_string(),
             },
         }
