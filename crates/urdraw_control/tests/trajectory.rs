@@ -288,79 +288,80 @@ fn a_resumed_travel_that_turns_the_pen_slightly_moves_smoothly() {
             nalgebra::Rotation3::identity(),
         ),
     };
-    let mut waypoints = Vec::new();
-    waypoints.push(Waypoint {
-        name: "resume".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.4525904357053497,
-                -0.013128306600203872,
-                0.06729435417369625,
+    let waypoints = vec![
+        Waypoint {
+            name: "resume".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.4525904357053497,
+                    -0.013128306600203872,
+                    0.06729435417369625,
+                ),
+                *here.rotation(),
             ),
-            *here.rotation(),
-        ),
-        on_board: false,
-    });
-    waypoints.push(Waypoint {
-        name: "resume lift".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.4525904357053497,
-                -0.013128306600203872,
-                0.08729435417369626,
+            on_board: false,
+        },
+        Waypoint {
+            name: "resume lift".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.4525904357053497,
+                    -0.013128306600203872,
+                    0.08729435417369626,
+                ),
+                *here.rotation(),
             ),
-            *here.rotation(),
-        ),
-        on_board: false,
-    });
-    waypoints.push(Waypoint {
-        name: "middle_up".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.44562860330899756,
-                -0.06263211490438626,
-                0.06998904725180106,
+            on_board: false,
+        },
+        Waypoint {
+            name: "middle_up".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.44562860330899756,
+                    -0.06263211490438626,
+                    0.06998904725180106,
+                ),
+                rot,
             ),
-            rot,
-        ),
-        on_board: false,
-    });
-    waypoints.push(Waypoint {
-        name: "middle".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.44562860330899756,
-                -0.06263211490438626,
-                0.04998904725180106,
+            on_board: false,
+        },
+        Waypoint {
+            name: "middle".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.44562860330899756,
+                    -0.06263211490438626,
+                    0.04998904725180106,
+                ),
+                rot,
             ),
-            rot,
-        ),
-        on_board: true,
-    });
-    waypoints.push(Waypoint {
-        name: "vertical_end".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.34661727091239425,
-                -0.04870818706274468,
-                0.04998607066931606,
+            on_board: true,
+        },
+        Waypoint {
+            name: "vertical_end".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.34661727091239425,
+                    -0.04870818706274468,
+                    0.04998607066931606,
+                ),
+                rot,
             ),
-            rot,
-        ),
-        on_board: true,
-    });
-    waypoints.push(Waypoint {
-        name: "vertical_end_up".into(),
-        base_from_tcp: Pose::from_parts(
-            Vec3::new(
-                0.34661727091239425,
-                -0.04870818706274468,
-                0.06998607066931606,
+            on_board: true,
+        },
+        Waypoint {
+            name: "vertical_end_up".into(),
+            base_from_tcp: Pose::from_parts(
+                Vec3::new(
+                    0.34661727091239425,
+                    -0.04870818706274468,
+                    0.06998607066931606,
+                ),
+                rot,
             ),
-            rot,
-        ),
-        on_board: false,
-    });
+            on_board: false,
+        },
+    ];
     let plan = Plan { waypoints, board };
     let traj = trajectory::plan_trajectory(
         &ctx,
