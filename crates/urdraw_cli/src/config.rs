@@ -122,12 +122,9 @@ pub fn parse_pose(text: &str, what: &str, to_rad: f64) -> Result<Pose<Base, Tcp>
 }
 
 /// `--motion`'s value as the flag spells it.
-pub fn motion_name(motion: MotionArg) -> &'static str {
-    match motion {
-        MotionArg::Tracked => "tracked",
-        MotionArg::Straight => "straight",
-        MotionArg::PointToPoint => "point-to-point",
-    }
+fn motion_name(motion: MotionArg) -> String {
+    clap::ValueEnum::to_possible_value(&motion)
+        .map_or_else(String::new, |v| v.get_name().to_owned())
 }
 
 /// A robot model and TCP.
@@ -376,15 +373,15 @@ impl RunConfig {
             .target_spacing_mm
             .map(|mm| positive(mm, "--target-spacing-mm").map(|v| v * 1e-3))
             .transpose()?;
-        let corner_tolerance_m = positive(
-            args.corner_tolerance_mm.unwrap_or(0.1),
-            "--corner-tolerance-mm",
-        )? * 1e-3;
+        let corner_tolerance_m = args
+            .corner_tolerance_mm
+            .map(|mm| positive(mm, "--corner-tolerance-mm").map(|v| v * 1e-3))
+            .transpose()?;
         let motion = args.motion.unwrap_or(match args.preset {
             PresetArg::Urdraw => MotionArg::Tracked,
             PresetArg::Matlab => MotionArg::PointToPoint,
         });
-        if args.corner_tolerance_mm.is_some() && motion != MotionArg::Tracked {
+        if corner_tolerance_m.is_some() && motion != MotionArg::Tracked {
             bail!(
                 "--corner-tolerance-mm blends the corners of --motion tracked; this run's motion is {}",
                 motion_name(motion)
@@ -403,10 +400,17 @@ impl RunConfig {
                     PresetArg::Urdraw => DriveOptions::new(method),
                     PresetArg::Matlab => DriveOptions::matlab(method),
                 };
-                o.interpolation = match motion {
-                    MotionArg::Tracked => Interpolation::Tracked { corner_tolerance_m },
-                    MotionArg::Straight => DriveOptions::straight(method).interpolation,
-                    MotionArg::PointToPoint => Interpolation::PointToPoint,
+                // The flags where given, each motion's defaults otherwise.
+                o.interpolation = match (motion, corner_tolerance_m, spacing_m) {
+                    (MotionArg::Tracked, Some(corner_tolerance_m), _) => {
+                        Interpolation::Tracked { corner_tolerance_m }
+                    }
+                    (MotionArg::Tracked, None, _) => DriveOptions::new(method).interpolation,
+                    (MotionArg::Straight, _, Some(spacing_m)) => {
+                        Interpolation::Straight { spacing_m }
+                    }
+                    (MotionArg::Straight, _, None) => DriveOptions::straight(method).interpolation,
+                    (MotionArg::PointToPoint, _, _) => Interpolation::PointToPoint,
                 };
                 robot.apply_limits(&mut o);
                 if let Some(v) = eps_v_m {
@@ -427,11 +431,6 @@ impl RunConfig {
                 }
                 o.max_iterations = args.max_iterations;
                 o.settle_secs = args.settle;
-                if let (Some(spacing), Interpolation::Straight { spacing_m }) =
-                    (spacing_m, &mut o.interpolation)
-                {
-                    *spacing_m = spacing;
-                }
                 o
             })
             .collect();

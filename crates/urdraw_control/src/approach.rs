@@ -87,11 +87,9 @@ pub fn to_start<B: RobotBackend>(
         return Ok(());
     }
     let limits = options.motion_limits();
-    let pen = |q: &JointVector| fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q).translation();
     let mut from = q_now;
     for (to, _) in &path {
-        let chord = (pen(to) - pen(&from)).norm();
-        for q in crate::trajectory::joint_move(&from, to, chord, &limits, options.tick_secs) {
+        for q in crate::trajectory::joint_move(ctx, &from, to, &limits, options.tick_secs) {
             backend
                 .move_joints(&q, options.tick_secs)
                 .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;

@@ -8,7 +8,7 @@
 use urdraw_kin::ik::{self, Branch};
 use urdraw_kin::jacobian::{det_body_jacobian, fk_with_body_jacobian};
 use urdraw_kin::se3::{error_twist, pose_errors};
-use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0};
+use urdraw_kin::{Base, BodyJacobian, DhModel, JointVector, Pose, Tcp, Tool0};
 
 use crate::safety::{Safety, Violation};
 
@@ -350,6 +350,26 @@ pub fn rr_step(
     }
     let abs_det = jb.det().abs();
     let rhs = xi.to_vector() * options.gain_rr;
+    let (dq, damping) = rr_solve(options, &jb, abs_det, &rhs)?;
+    Ok(Step::Move {
+        q_next: q - dq,
+        err,
+        abs_det_jb: abs_det,
+        damping,
+    })
+}
+
+/// RR's solve of `J_b·dq = rhs` under its singularity policy: `J_b⁻¹ rhs`, or below
+/// `damping_start_det` damped least squares `J_bᵀ(J_bJ_bᵀ + λ²I)⁻¹ rhs` with
+/// `λ = λ_max (1 − |det|/det_start)` (zero where the band starts, λ_max at det = 0), or the
+/// abort below `det_threshold`. Returns `dq` and the λ used (0 undamped); `abs_det` is
+/// `|det J_b|`.
+pub(crate) fn rr_solve(
+    options: &ControllerOptions,
+    jb: &BodyJacobian,
+    abs_det: f64,
+    rhs: &nalgebra::Vector6<f64>,
+) -> Result<(JointVector, f64), ControlError> {
     let damped = options.singularity == SingularityPolicy::Damped;
     if !damped && abs_det < options.det_threshold {
         return Err(ControlError::Singular {
@@ -357,27 +377,19 @@ pub fn rr_step(
             threshold: options.det_threshold,
         });
     }
-    let (dq, damping) = if !damped || abs_det >= options.damping_start_det {
-        (
-            jb.0.lu().solve(&rhs).ok_or(ControlError::NotInvertible)?,
+    if !damped || abs_det >= options.damping_start_det {
+        return Ok((
+            jb.0.lu().solve(rhs).ok_or(ControlError::NotInvertible)?,
             0.0,
-        )
-    } else {
-        // λ = λ_max (1 − |det|/det_start): zero where the band starts, λ_max at det = 0.
-        let lambda = options.damping_max * (1.0 - abs_det / options.damping_start_det);
-        let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);
-        let y = jjt
-            .cholesky()
-            .ok_or(ControlError::NotInvertible)?
-            .solve(&rhs);
-        (jb.0.transpose() * y, lambda)
-    };
-    Ok(Step::Move {
-        q_next: q - dq,
-        err,
-        abs_det_jb: abs_det,
-        damping,
-    })
+        ));
+    }
+    let lambda = options.damping_max * (1.0 - abs_det / options.damping_start_det);
+    let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);
+    let y = jjt
+        .cholesky()
+        .ok_or(ControlError::NotInvertible)?
+        .solve(rhs);
+    Ok((jb.0.transpose() * y, lambda))
 }
 
 /// JT (SPEC §4): `dθ = J_bᵀ K ξ`, `θ ← θ − dθ`.

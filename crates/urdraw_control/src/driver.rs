@@ -107,7 +107,7 @@ impl DriveOptions {
     pub fn new(method: Method) -> Self {
         Self {
             interpolation: Interpolation::Tracked {
-                corner_tolerance_m: 1e-4,
+                corner_tolerance_m: crate::trajectory::PathOptions::default().corner_tolerance_m,
             },
             ..Self::straight(method)
         }
@@ -378,14 +378,15 @@ pub struct MotionMeasures {
 /// Finite differences over the stream of recorded states.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct MotionMeter {
-    /// The last two states: time, joints, pen position.
-    last: Vec<(f64, JointVector, urdraw_kin::Vec3)>,
+    /// The last state and the one before: time, joints, pen position.
+    last: Option<(f64, JointVector, urdraw_kin::Vec3)>,
+    before: Option<(f64, JointVector, urdraw_kin::Vec3)>,
     pub(crate) measures: MotionMeasures,
 }
 
 impl MotionMeter {
     pub(crate) fn add(&mut self, t: f64, q: JointVector, pen: urdraw_kin::Vec3) {
-        if let Some(&(t1, q1, p1)) = self.last.last() {
+        if let Some((t1, q1, p1)) = self.last {
             let dt = t - t1;
             if dt <= 0.0 {
                 return;
@@ -393,7 +394,7 @@ impl MotionMeter {
             let m = &mut self.measures;
             m.max_joint_speed_rad_per_s = m.max_joint_speed_rad_per_s.max(((q - q1) / dt).amax());
             m.max_tcp_speed_m_per_s = m.max_tcp_speed_m_per_s.max((pen - p1).norm() / dt);
-            if let Some(&(t0, q0, p0)) = self.last.first().filter(|_| self.last.len() == 2) {
+            if let Some((t0, q0, p0)) = self.before {
                 let (h1, h2) = (t1 - t0, dt);
                 let scale = 2.0 / (h1 + h2);
                 let qa = ((q - q1) / h2 - (q1 - q0) / h1) * scale;
@@ -402,10 +403,8 @@ impl MotionMeter {
                 m.max_tcp_accel_m_per_s2 = m.max_tcp_accel_m_per_s2.max(pa.norm());
             }
         }
-        if self.last.len() == 2 {
-            self.last.remove(0);
-        }
-        self.last.push((t, q, pen));
+        self.before = self.last;
+        self.last = Some((t, q, pen));
     }
 }
 
@@ -542,7 +541,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
     }
 
     /// Sends the rest-to-rest joint-space move from `q` to `q_next` as one command per tick
-    /// ([`crate::trajectory::joint_move`]); returns its duration.
+    /// ([`crate::trajectory::joint_move`]).
     pub(crate) fn send_joint_move(
         &mut self,
         q: &JointVector,
@@ -550,14 +549,9 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
         waypoint: &str,
         leg: &Leg,
     ) -> Result<(), RunError> {
-        let chord = (fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q_next)
-            .translation()
-            - fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, q).translation())
-        .norm();
         let tick = self.options.tick_secs;
-        for target in
-            crate::trajectory::joint_move(q, q_next, chord, &self.options.motion_limits(), tick)
-        {
+        let limits = self.options.motion_limits();
+        for target in crate::trajectory::joint_move(self.ctx, q, q_next, &limits, tick) {
             self.command(&target, tick, waypoint)?;
             self.drain(leg);
         }

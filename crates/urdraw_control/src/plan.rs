@@ -61,6 +61,18 @@ pub enum Interpolation {
     },
 }
 
+impl Interpolation {
+    /// The motion's name as `--motion` and summary.json's `setup.limits.motion` spell it:
+    /// `tracked`, `straight` or `point-to-point`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Interpolation::Tracked { .. } => "tracked",
+            Interpolation::Straight { .. } => "straight",
+            Interpolation::PointToPoint => "point-to-point",
+        }
+    }
+}
+
 impl Plan {
     /// The kind of the leg that ends at waypoint `index`: a stroke when it and the waypoint
     /// before it are both on the board, travel otherwise (the first waypoint's leg, and any

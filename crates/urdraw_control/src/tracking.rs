@@ -21,11 +21,11 @@ use urdraw_kin::se3::{Twist, error_twist, pose_errors, rotation_log};
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::RobotBackend;
 
-use crate::controller::{ControlError, Method, PoseError, SingularityPolicy, StepContext};
+use crate::controller::{ControlError, Method, PoseError, StepContext, rr_solve};
 use crate::driver::{
     BackendError, DriveOptions, Event, EventSink, Leg, RunError, RunReport, Runner, WaypointReport,
 };
-use crate::plan::Plan;
+use crate::plan::{Plan, distance_to_segment_m};
 use crate::trajectory::{Reference, Sampler, Trajectory};
 
 /// JT stops iterating within this of the tick's reference: linear, m. (What is left is
@@ -103,44 +103,15 @@ pub fn rr_tick(
         let rt = pose.rotation_matrix().transpose();
         Twist::new(rt * moved, rt * turned).to_vector() - correction
     };
-    let (half, damping) = solve(c, &jb, &rhs_at(&pose))?;
+    let (half, damping) = rr_solve(c, &jb, jb.det().abs(), &rhs_at(&pose))?;
     let q_mid = q + half * 0.5;
     let (pose_mid, jb_mid) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &q_mid);
-    let (dq, damping_mid) = solve(c, &jb_mid, &rhs_at(&pose_mid))?;
+    let (dq, damping_mid) = rr_solve(c, &jb_mid, jb_mid.det().abs(), &rhs_at(&pose_mid))?;
     Ok(Proposal {
         q: q + dq,
         damping: damping.max(damping_mid),
         inner: 0,
     })
-}
-
-/// `J_b⁻¹ rhs`, or damped least squares near a singularity (RR's policy), with the λ used.
-fn solve(
-    c: &crate::controller::ControllerOptions,
-    jb: &urdraw_kin::BodyJacobian,
-    rhs: &nalgebra::Vector6<f64>,
-) -> Result<(JointVector, f64), ControlError> {
-    let abs_det = jb.det().abs();
-    let damped = c.singularity == SingularityPolicy::Damped;
-    if !damped && abs_det < c.det_threshold {
-        return Err(ControlError::Singular {
-            abs_det,
-            threshold: c.det_threshold,
-        });
-    }
-    if !damped || abs_det >= c.damping_start_det {
-        return Ok((
-            jb.0.lu().solve(rhs).ok_or(ControlError::NotInvertible)?,
-            0.0,
-        ));
-    }
-    let lambda = c.damping_max * (1.0 - abs_det / c.damping_start_det);
-    let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);
-    let y = jjt
-        .cholesky()
-        .ok_or(ControlError::NotInvertible)?
-        .solve(rhs);
-    Ok((jb.0.transpose() * y, lambda))
 }
 
 /// JT: Buss's adaptive transpose steps `Δq = α·J_bᵀe`, `α = ⟨e, J_bJ_bᵀe⟩/‖J_bJ_bᵀe‖²`
@@ -236,7 +207,6 @@ pub fn run<B: RobotBackend>(
     runner.finish(t_start, &q)
 }
 
-/// A waypoint's report, the pen at `q`.
 /// Reports waypoint `index` reached at joints `q`. A waypoint passed in motion (`passed`:
 /// the state before the tick that passed it) is measured at its closest approach: `d_R3` to
 /// the chord between the two states, `d_SO3` the smaller of theirs.
@@ -258,15 +228,11 @@ fn waypoint_report<B: RobotBackend>(
     if let Some(q_before) = passed {
         let before = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_before);
         d_so3 = d_so3.min(pose_errors(&before, &w.base_from_tcp).0);
-        let (a, b) = (before.translation(), pose.translation());
-        let target = w.base_from_tcp.translation();
-        let ab = b - a;
-        let along = if ab.norm_squared() > 0.0 {
-            ((target - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        d_r3_m = (a + ab * along - target).norm();
+        d_r3_m = distance_to_segment_m(
+            &w.base_from_tcp.translation(),
+            &before.translation(),
+            &pose.translation(),
+        );
     }
     let report = WaypointReport {
         name: w.name.clone(),
@@ -298,6 +264,13 @@ fn track<B: RobotBackend>(
     let mut ticks_on_leg = 0usize;
     let mut leg_start = runner.backend.time_secs();
     let mut tick_count = 0usize;
+    // The waypoint after the last one reported (the one the arm is on its way to).
+    let next_index = |r: Option<usize>| r.map_or(0, |r| r + 1);
+    let label = |r: Option<usize>| {
+        plan.waypoints
+            .get(next_index(r))
+            .map_or("end", |w| w.name.as_str())
+    };
     // The first waypoint, where the drawing starts: there already, unless the first move
     // travels to it (the robot stands a little off it).
     let starts_there = trajectory
@@ -324,19 +297,14 @@ fn track<B: RobotBackend>(
             .filter(move |m| already.is_none_or(|r| m.index > r))
             .peekable();
         let mut last_ref = sampler.at(0.0);
-        let next_index = |r: Option<usize>| r.map_or(0, |r| r + 1);
         let mut leg = Leg::of(plan, next_index(reported));
         for k in 1..=ticks {
             let t = (k as f64 * tick).min(duration);
-            let waypoint = plan
-                .waypoints
-                .get(next_index(reported))
-                .map_or("end", |w| w.name.as_str())
-                .to_string();
+            let waypoint = label(reported);
             let target = sampler.at(t);
             let control = |error| RunError::Control {
                 method: options.method,
-                waypoint: waypoint.clone(),
+                waypoint: waypoint.to_string(),
                 error,
             };
             let proposal = match options.method {
@@ -348,7 +316,7 @@ fn track<B: RobotBackend>(
                         return Err(RunError::IterationCap {
                             method: options.method,
                             cap: options.max_iterations,
-                            waypoint,
+                            waypoint: waypoint.to_string(),
                             v_m: err.v_m,
                             w_rad: err.w_rad,
                         });
@@ -372,7 +340,7 @@ fn track<B: RobotBackend>(
                 let err = error_of(ctx, q, &last_ref);
                 runner.sink.event(&Event::Iteration {
                     t_secs: runner.backend.time_secs(),
-                    waypoint: &waypoint,
+                    waypoint,
                     err: &err,
                 });
             }
@@ -386,12 +354,12 @@ fn track<B: RobotBackend>(
                     .safety_violations
                     .extend(violations.iter().cloned());
                 return Err(RunError::Unsafe {
-                    waypoint,
+                    waypoint: waypoint.to_string(),
                     at_fraction: at,
                     violations,
                 });
             }
-            runner.command(&proposal.q, tick, &waypoint)?;
+            runner.command(&proposal.q, tick, waypoint)?;
             runner.report.iterations += 1;
             ticks_on_leg += 1;
             runner.drain(&leg);
@@ -424,13 +392,8 @@ fn track<B: RobotBackend>(
             }
         }
         // At rest at the move's end: every state in, then its remaining waypoints.
-        let waypoint = plan
-            .waypoints
-            .get(next_index(reported))
-            .map_or("end", |w| w.name.as_str())
-            .to_string();
         runner.backend.settle().map_err(|e| RunError::Settle {
-            waypoint: waypoint.clone(),
+            waypoint: label(reported).to_string(),
             error: BackendError::new(e),
         })?;
         runner.drain(&leg);

@@ -15,28 +15,32 @@
 //! comes to rest there. Pen down δ is `corner_tolerance_m` (0.1 mm by default); in the air,
 //! `travel_tolerance_m` (1 mm), at most a quarter of the corner's height above the board.
 //! A robot that does not stand at the plan's first waypoint (a calibrated model's pen is a
-//! little off the nominal one's) first travels there, rest to rest. Orientation is interpolated (slerp) along each leg by distance; a leg that only
-//! turns the pen is a path of its own whose parameter is `ROTATION_LEVER_M` per radian.
+//! little off the nominal one's) first travels there, rest to rest. Orientation is
+//! interpolated (slerp) along each leg by distance; a leg that only turns the pen is a path of
+//! its own whose parameter is `ROTATION_LEVER_M` per radian, and the pen stops at both ends of
+//! any leg that turns it (the slerp's rate changes there).
 //!
 //! # Time parametrisation
 //!
 //! Along a move's path parameter `s` (arc length, m), the motion is `s(t)`, with `x = ṡ²`
 //! and `u = s̈`. On a grid along the path (about 1 mm on strokes, 5 mm in the air, every
-//! arc subdivided), IK gives the joints on one branch, and finite differences give
-//! `q'(s)` and `q''(s)`. The limits become, at every grid point,
+//! arc subdivided), IK gives the joints on one branch, and the body Jacobian gives
+//! `q'(s) = J_b⁻¹·V_b` and `q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q')` (on both sides of a boundary
+//! between pieces, where the curvature jumps). The limits become, at every grid point,
 //!
 //! - pen speed `|p'|·ṡ ≤ v_tcp`, joint speeds `|q'_j|·ṡ ≤ v_j`;
 //! - joint accelerations `|q'_j u + q''_j x| ≤ a_j`;
 //! - pen acceleration `|p' u + p'' x| ≤ a_tcp` (`p''` is the curvature on an arc: the
 //!   centripetal term counts).
 //!
-//! The fastest profile under them is found as TOPP does by numerical integration: the
-//! maximum velocity curve (the largest `x` at which some `u` is feasible), then a backward
-//! pass from rest at the end (the most `x` from which the move can still brake in time) and
-//! a forward pass from rest at the start (the most acceleration allowed). Between grid points
-//! `u` is constant. The plan uses each limit times `margin` (0.95), so that what happens
-//! between grid points and between ticks stays inside the limits; the same passes at
-//! `margin = 1` give the move's time-optimal bound on this grid.
+//! The fastest profile under them is found as TOPP-RA does: the maximum velocity curve (the
+//! largest `x` at which some `u` is feasible, in closed form), then a backward pass from rest
+//! at the end (the most `x` from which the move can still brake in time) and a forward pass
+//! from rest at the start (the most acceleration allowed), every step feasible at both its
+//! ends. Between grid points `u` is constant. That profile, at the full limits, is the move's
+//! time-optimal bound on this grid; the plan is it slowed down in time to `margin` (0.95) of
+//! every limit, so that what happens between grid points and between ticks stays inside the
+//! limits, and a stroke cruises over its middle `steady_fraction` when that is cheap.
 //!
 //! The parametrisation is also the preflight of tracked motion: every grid point is reached
 //! by IK, is safe, keeps `|det J_b|` over the margin, and no stroke changes IK branch.
@@ -456,17 +460,6 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// The path parameter and its rates at time `t` (clamped to the move): `(s` m, `ṡ` m/s,
-    /// `s̈` m/s²`)`.
-    pub fn sample(&self, t: f64) -> (f64, f64, f64) {
-        self.at(t, 0).0
-    }
-
-    /// The grid: the path parameters (m), `ṡ` at them (m/s) and the times they are passed (s).
-    pub fn arrays(&self) -> (&[f64], &[f64], &[f64]) {
-        (&self.s, &self.v, &self.t)
-    }
-
     /// The move's duration, s.
     pub fn duration_secs(&self) -> f64 {
         self.t.last().copied().unwrap_or(0.0)
@@ -1099,9 +1092,9 @@ fn integrate(
     for k in 0..n - 1 {
         let ds = s[k + 1] - s[k];
         let sum = v[k] + v[k + 1];
-        // Two stops in a row cannot be (every interval can speed up from rest); were they,
-        // the interval would take the time of a rest-to-rest move at a tenth of the pen's
-        // acceleration, never no time.
+        // An interval between two stops (every other interval can speed up from rest) takes
+        // the time of a rest-to-rest move at a tenth of the pen's acceleration, never no
+        // time; `Profile::at` samples it so.
         t[k + 1] = t[k]
             + if sum > 0.0 {
                 2.0 * ds / sum
@@ -1175,6 +1168,12 @@ pub fn plan_trajectory(
             });
         }
         drop(done_tx);
+        // Hands a bundle on, numbered by its first move; false when the workers are gone.
+        let mut send = |moves: Vec<Sampled>| {
+            let first = sampled_moves;
+            sampled_moves += moves.len();
+            work_tx.send((first, moves)).is_ok()
+        };
         let result = sample_moves(
             ctx,
             plan,
@@ -1191,17 +1190,11 @@ pub fn plan_trajectory(
                     return true;
                 }
                 bundle_points = 0;
-                let moves = std::mem::take(&mut bundle);
-                let first = sampled_moves;
-                sampled_moves += moves.len();
-                work_tx.send((first, moves)).is_ok()
+                send(std::mem::take(&mut bundle))
             },
         );
         if !bundle.is_empty() {
-            let moves = std::mem::take(&mut bundle);
-            let first = sampled_moves;
-            sampled_moves += moves.len();
-            let _ = work_tx.send((first, moves));
+            send(bundle);
         }
         drop(work_tx);
         result
@@ -1265,7 +1258,9 @@ fn sample_moves(
             })
             .collect();
         let (path, marks, reversals) = Path::blended(&mv.vertices, &tolerance);
-        let leg_of = |s: f64| leg_of(&marks, &mv.waypoint_of, s);
+        // The waypoint of the leg at `s`, named only in a failure.
+        let fail_at =
+            |s: f64, reason: PreflightReason| fail(leg_of(&marks, &mv.waypoint_of, s), reason);
         // The grid: every piece subdivided (arcs in at least 4, 11.25° at most, lines in at
         // least 2), and every move in at least 8 intervals (a move from rest to rest needs
         // two at the least: one to speed up, one to brake).
@@ -1337,19 +1332,18 @@ fn sample_moves(
             let tag = &tags[k];
             let p = path.pieces[tag.piece].at(tag.sigma);
             let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
-            let leg = leg_of(s);
             if solutions.is_empty() {
-                return Err(fail(leg, ControlError::Unreachable.into()));
+                return Err(fail_at(s, ControlError::Unreachable.into()));
             }
             let Some((q_next, b)) =
                 ik::select_nearest(&solutions, &q_prev, &ctx.safety.config().limits, |_| true)
             else {
-                return Err(fail(leg, ControlError::OutsideJointLimits.into()));
+                return Err(fail_at(s, ControlError::OutsideJointLimits.into()));
             };
             let abs_det = det_body_jacobian(ctx.model, &q_next).abs();
             if abs_det < det_margin {
-                return Err(fail(
-                    leg,
+                return Err(fail_at(
+                    s,
                     PreflightReason::NearSingular {
                         abs_det,
                         margin: 0.95,
@@ -1357,8 +1351,8 @@ fn sample_moves(
                 ));
             }
             if mv.kind == MoveKind::Stroke && b != branch && k > 0 {
-                return Err(fail(
-                    leg,
+                return Err(fail_at(
+                    s,
                     PreflightReason::BranchChange {
                         from: branch,
                         to: b,
@@ -1371,8 +1365,8 @@ fn sample_moves(
                 let ds = (s - s_grid[k - 1]).max(1e-9);
                 let jump = (q_next - q_prev).amax();
                 if jump > 0.1 * (ds / 1e-3).max(1.0) {
-                    return Err(fail(
-                        leg,
+                    return Err(fail_at(
+                        s,
                         PreflightReason::BranchChange {
                             from: branch,
                             to: b,
@@ -1405,7 +1399,7 @@ fn sample_moves(
                     .fold(options.tick_secs, f64::max);
                 ctx.safety
                     .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
-                    .map_err(|(_, v)| fail(leg_of(s_grid[k]), PreflightReason::UnsafePath(v)))?;
+                    .map_err(|(_, v)| fail_at(s_grid[k], PreflightReason::UnsafePath(v)))?;
             }
             from = *q_next;
             margin_from = margin_next;
@@ -1486,23 +1480,21 @@ fn profile_move(
         waypoint: plan.waypoints[leg_of(&marks, &waypoint_of, s)].name.clone(),
         reason,
     };
-    // q'(s) and q''(s) by finite differences; the path's own p' and curvature, the larger
-    // curvature of the two pieces at a piece boundary.
+    // The path's own p' and curvature (the larger of the two pieces' at a boundary), and
     // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
     // unit of path — exact at every grid point, and on both sides of a boundary between
     // pieces, where the path's second derivative (and with it q'') jumps.
     let mut cons: Vec<Constraint> = Vec::with_capacity(n);
     for k in 0..n {
         let here = &points[k];
-        let before = match tags[k].ends {
-            Some(i) => path.pieces[i].at(path.pieces[i].length),
-            None => *here,
-        };
-        let derivatives = joint_derivatives(ctx, &qs[k], here, &before)
+        let before = tags[k]
+            .ends
+            .map(|i| path.pieces[i].at(path.pieces[i].length));
+        let derivatives = joint_derivatives(ctx, &qs[k], here, before.as_ref())
             .ok_or_else(|| fail(s_grid[k], ControlError::NotInvertible.into()))?;
         let mut constraint = Constraint {
             c: here.tangent.norm(),
-            kappa: here.curvature.max(before.curvature),
+            kappa: before.map_or(here.curvature, |b| here.curvature.max(b.curvature)),
             dq: derivatives.0,
             ddq: derivatives.1,
             accel_x: 0.0,
@@ -1609,12 +1601,13 @@ fn profile_move(
 }
 
 /// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
-/// the path (and `before`: the same point as the end of the previous piece).
+/// the path (and, at a boundary between pieces, `before`: the same point as the end of the
+/// previous piece; inside a piece the two `q''` are one).
 fn joint_derivatives(
     ctx: &StepContext<'_>,
     q: &JointVector,
     here: &PathPoint,
-    before: &PathPoint,
+    before: Option<&PathPoint>,
 ) -> Option<(JointVector, [JointVector; 2])> {
     use urdraw_kin::jacobian::fk_with_body_jacobian;
     let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, q);
@@ -1635,7 +1628,12 @@ fn joint_derivatives(
         let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
         lu.solve(&rhs)
     };
-    Some((dq, [ddq(before)?, ddq(here)?]))
+    let after = ddq(here)?;
+    let before = match before {
+        Some(p) => ddq(p)?,
+        None => after,
+    };
+    Some((dq, [before, after]))
 }
 
 /// The time at which `profile` reaches parameter `s`.
@@ -1667,18 +1665,116 @@ fn time_at(profile: &Profile, s: f64, interval: &mut usize) -> f64 {
     profile.t[i] + tau
 }
 
+/// A rest-to-rest trapezoidal (or triangular) speed profile over `distance` under the speed
+/// `v` and acceleration `a`, or over `duration_secs` when that is given (> 0: the top speed
+/// then follows from it, as URScript's `t` overrides `v`; the acceleration grows if `a`
+/// cannot fit the move in it). Point-to-point joint moves ([`joint_move`]) and the virtual
+/// controller's `movej`/`movel` follow it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trapezoid {
+    distance: f64,
+    accel: f64,
+    t_ramp: f64,
+    /// How long the move takes, s.
+    pub duration_secs: f64,
+}
+
+impl Trapezoid {
+    /// The profile over `distance` (any unit) under the speed `v` and acceleration `a` (the
+    /// same unit per s and s²), or taking `duration_secs` when that is positive.
+    pub fn new(distance: f64, v: f64, a: f64, duration_secs: f64) -> Self {
+        let distance = distance.abs();
+        let (v, a) = (v.max(1e-9), a.max(1e-9));
+        if distance == 0.0 {
+            return Self {
+                distance,
+                accel: a,
+                t_ramp: 0.0,
+                duration_secs: duration_secs.max(0.0),
+            };
+        }
+        if duration_secs > 0.0 {
+            // Fixed duration T: ramps of t_r at a, cruise v = a·t_r with
+            // v·(T − t_r) = distance; without a real root, the triangle at 4·d/T².
+            let disc = duration_secs * duration_secs - 4.0 * distance / a;
+            if disc >= 0.0 {
+                let t_ramp = (duration_secs - disc.sqrt()) / 2.0;
+                return Self {
+                    distance,
+                    accel: a,
+                    t_ramp,
+                    duration_secs,
+                };
+            }
+            return Self {
+                distance,
+                accel: 4.0 * distance / (duration_secs * duration_secs),
+                t_ramp: duration_secs / 2.0,
+                duration_secs,
+            };
+        }
+        let t_ramp = (v / a).min((distance / a).sqrt());
+        let v_top = a * t_ramp;
+        let duration_secs = 2.0 * t_ramp + (distance - v_top * t_ramp) / v_top;
+        Self {
+            distance,
+            accel: a,
+            t_ramp,
+            duration_secs,
+        }
+    }
+
+    /// The fraction of the distance covered at every control tick of `tick_secs`, time
+    /// running `time_scale` as fast (a controller's speed slider): whole ticks, the last one
+    /// ending the move.
+    pub fn tick_fractions(&self, tick_secs: f64, time_scale: f64) -> impl Iterator<Item = f64> {
+        let ticks = (self.duration_secs / time_scale / tick_secs - 1e-9)
+            .ceil()
+            .max(1.0) as u64;
+        (1..=ticks).map(move |k| {
+            if k == ticks {
+                1.0
+            } else {
+                self.fraction_at((k as f64 * tick_secs * time_scale).min(self.duration_secs))
+            }
+        })
+    }
+
+    /// The fraction of the distance covered at `t` (0 to 1).
+    pub fn fraction_at(&self, t: f64) -> f64 {
+        if self.distance == 0.0 || self.duration_secs <= 0.0 {
+            return 1.0;
+        }
+        let t = t.clamp(0.0, self.duration_secs);
+        let v_top = self.accel * self.t_ramp;
+        let covered = if t < self.t_ramp {
+            0.5 * self.accel * t * t
+        } else if t > self.duration_secs - self.t_ramp {
+            let r = self.duration_secs - t;
+            self.distance - 0.5 * self.accel * r * r
+        } else {
+            0.5 * self.accel * self.t_ramp * self.t_ramp + v_top * (t - self.t_ramp)
+        };
+        (covered / self.distance).clamp(0.0, 1.0)
+    }
+}
+
 /// A rest-to-rest joint-space move from `q0` to `q1` (rad) along the straight line between
-/// them, with a trapezoidal speed profile under the joint speed and acceleration limits and,
-/// on the chord of the pen from `p0` to `p1` (m), the pen's; sampled at every `tick_secs`,
-/// the duration a whole number of ticks (at least one). The original project's
+/// them, a [`Trapezoid`] under the joint speed and acceleration limits and, on the chord of
+/// the pen between the two poses, the pen's; sampled at every `tick_secs`, the duration
+/// stretched to a whole number of ticks (at least one). The original project's
 /// point-to-point moves keep their joint-space path this way.
 pub fn joint_move(
+    ctx: &StepContext<'_>,
     q0: &JointVector,
     q1: &JointVector,
-    pen_chord_m: f64,
     limits: &MotionLimits,
     tick_secs: f64,
 ) -> Vec<JointVector> {
+    let pen = |q: &JointVector| {
+        urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q).translation()
+    };
+    let pen_chord_m = (pen(q1) - pen(q0)).norm();
     let dq = q1 - q0;
     // The line's parameter λ ∈ [0, 1]: its speed and acceleration bounds.
     let mut v_max = f64::INFINITY;
@@ -1696,34 +1792,18 @@ pub fn joint_move(
     if !(v_max.is_finite() && a_max.is_finite()) {
         return vec![*q1];
     }
-    // Trapezoid, or triangle when the top speed is not reached.
-    let (v_top, t_acc, duration) = if v_max * v_max / a_max >= 1.0 {
-        let t_acc = (1.0 / a_max).sqrt();
-        (a_max * t_acc, t_acc, 2.0 * t_acc)
-    } else {
-        let t_acc = v_max / a_max;
-        (v_max, t_acc, 1.0 / v_max + t_acc)
-    };
-    let ticks = ((duration / tick_secs) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+    let profile = Trapezoid::new(1.0, v_max, a_max, 0.0);
+    let ticks = ((profile.duration_secs / tick_secs) * (1.0 - 1e-12))
+        .ceil()
+        .max(1.0) as usize;
     // Stretched to whole ticks: speeds scale by f, accelerations by f².
-    let f = duration / (ticks as f64 * tick_secs);
-    let lambda = |t: f64| -> f64 {
-        let t = t * f;
-        if t <= t_acc {
-            0.5 * a_max * t * t
-        } else if t >= duration - t_acc {
-            let r = duration - t;
-            1.0 - 0.5 * a_max * r * r
-        } else {
-            0.5 * a_max * t_acc * t_acc + v_top * (t - t_acc)
-        }
-    };
+    let f = profile.duration_secs / (ticks as f64 * tick_secs);
     (1..=ticks)
         .map(|k| {
             if k == ticks {
                 *q1
             } else {
-                q0 + dq * lambda(k as f64 * tick_secs).clamp(0.0, 1.0)
+                q0 + dq * profile.fraction_at(k as f64 * tick_secs * f)
             }
         })
         .collect()

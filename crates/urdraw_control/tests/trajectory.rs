@@ -396,3 +396,20 @@ fn a_resumed_travel_that_turns_the_pen_slightly_moves_smoothly() {
     );
     assert!(m.joint_accel <= 1.4 && m.pen_accel <= 1.2, "{m:?}");
 }
+
+#[test]
+fn trapezoids_reach_their_end_at_their_duration() {
+    let t = trajectory::Trapezoid::new(1.0, 1.05, 1.4, 0.0);
+    assert!((t.duration_secs - (1.0 / 1.05 + 1.05 / 1.4)).abs() < 1e-12);
+    assert!((t.fraction_at(t.duration_secs) - 1.0).abs() < 1e-12);
+    assert!(t.fraction_at(0.0) == 0.0);
+    // A short move never reaches v: a triangle.
+    let t = trajectory::Trapezoid::new(0.1, 1.05, 1.4, 0.0);
+    assert!((t.duration_secs - 2.0 * (0.1f64 / 1.4).sqrt()).abs() < 1e-12);
+    // With t given, the move takes t.
+    let t = trajectory::Trapezoid::new(0.5, 1.05, 1.4, 2.0);
+    assert!((t.duration_secs - 2.0).abs() < 1e-12);
+    assert!((t.fraction_at(1.0) - 0.5).abs() < 1e-12);
+    let t = trajectory::Trapezoid::new(0.5, 1.05, 1.4, 0.05);
+    assert!((t.fraction_at(0.05) - 1.0).abs() < 1e-12);
+}

@@ -363,16 +363,15 @@ pub struct LimitsRecord {
 impl LimitsRecord {
     /// The limits and motion of `options`.
     pub fn new(options: &DriveOptions) -> Self {
-        let (motion, corner_tolerance_m) = match options.interpolation {
-            Interpolation::Tracked { corner_tolerance_m } => ("tracked", Some(corner_tolerance_m)),
-            Interpolation::Straight { .. } => ("straight", None),
-            Interpolation::PointToPoint => ("point-to-point", None),
+        let corner_tolerance_m = match options.interpolation {
+            Interpolation::Tracked { corner_tolerance_m } => Some(corner_tolerance_m),
+            Interpolation::Straight { .. } | Interpolation::PointToPoint => None,
         };
         Self {
             corner_tolerance_m,
             joint_accel_rad_per_s2: options.accel_limit_rad_per_s2,
             joint_speed_rad_per_s: options.speed_limit_rad_per_s,
-            motion: motion.to_string(),
+            motion: options.interpolation.name().to_string(),
             tcp_accel_m_per_s2: options.tcp_accel_limit_m_per_s2,
             tcp_speed_m_per_s: options.tcp_speed_limit_m_per_s,
         }

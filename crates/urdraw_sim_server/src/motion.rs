@@ -1,6 +1,7 @@
-//! How the virtual arm moves between the commands a program gives it: `servoj`'s filter, the
-//! acceleration ramps of `movej`, `movel`, `speedj` and `stopj`, and the hardware's
-//! acceleration limit, which every control tick's step is checked against.
+//! How the virtual arm moves between the commands a program gives it: `servoj`'s filter and
+//! the speed ramps of `speedj` and `stopj` (`movej` and `movel` are
+//! [`urdraw_control::trajectory::Trapezoid`]s), each tick's step checked against the hardware's
+//! acceleration limit.
 //!
 //! # servoj
 //!
@@ -102,80 +103,6 @@ impl ServoFilter {
     }
 }
 
-/// A rest-to-rest trapezoid over `distance` under the speed `v` and acceleration `a`, or over
-/// `duration_secs` when that is given (> 0: the top speed then follows from it, as URScript's
-/// `t` overrides `v`; the acceleration grows if `a` cannot fit the move in it). Returns the
-/// duration and the distance travelled at time `t`.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Trapezoid {
-    distance: f64,
-    accel: f64,
-    t_ramp: f64,
-    pub(crate) duration_secs: f64,
-}
-
-impl Trapezoid {
-    pub(crate) fn new(distance: f64, v: f64, a: f64, duration_secs: f64) -> Self {
-        let distance = distance.abs();
-        let (v, a) = (v.max(1e-9), a.max(1e-9));
-        if distance == 0.0 {
-            return Self {
-                distance,
-                accel: a,
-                t_ramp: 0.0,
-                duration_secs: duration_secs.max(0.0),
-            };
-        }
-        if duration_secs > 0.0 {
-            // Fixed duration T: ramps of t_r at a, cruise v = a·t_r with
-            // v·(T − t_r) = distance; without a real root, the triangle at 4·d/T².
-            let disc = duration_secs * duration_secs - 4.0 * distance / a;
-            if disc >= 0.0 {
-                let t_ramp = (duration_secs - disc.sqrt()) / 2.0;
-                return Self {
-                    distance,
-                    accel: a,
-                    t_ramp,
-                    duration_secs,
-                };
-            }
-            return Self {
-                distance,
-                accel: 4.0 * distance / (duration_secs * duration_secs),
-                t_ramp: duration_secs / 2.0,
-                duration_secs,
-            };
-        }
-        let t_ramp = (v / a).min((distance / a).sqrt());
-        let v_top = a * t_ramp;
-        let duration_secs = 2.0 * t_ramp + (distance - v_top * t_ramp) / v_top;
-        Self {
-            distance,
-            accel: a,
-            t_ramp,
-            duration_secs,
-        }
-    }
-
-    /// The fraction of the distance covered at `t` (0 to 1).
-    pub(crate) fn fraction_at(&self, t: f64) -> f64 {
-        if self.distance == 0.0 || self.duration_secs <= 0.0 {
-            return 1.0;
-        }
-        let t = t.clamp(0.0, self.duration_secs);
-        let v_top = self.accel * self.t_ramp;
-        let covered = if t < self.t_ramp {
-            0.5 * self.accel * t * t
-        } else if t > self.duration_secs - self.t_ramp {
-            let r = self.duration_secs - t;
-            self.distance - 0.5 * self.accel * r * r
-        } else {
-            0.5 * self.accel * self.t_ramp * self.t_ramp + v_top * (t - self.t_ramp)
-        };
-        (covered / self.distance).clamp(0.0, 1.0)
-    }
-}
-
 /// `speedj`/`stopj`: the speed one tick later, moving towards `goal` at no more than `accel`
 /// (rad/s²) on any joint, all joints reaching it together.
 pub(crate) fn ramp_speed(
@@ -247,22 +174,5 @@ mod tests {
         let accel = q[2] / (period * period);
         assert!((accel - 0.01 / (0.1 * period)).abs() < 1e-6, "{accel}");
         assert!(accel > 40.0);
-    }
-
-    #[test]
-    fn trapezoids_reach_their_end_at_their_duration() {
-        let t = Trapezoid::new(1.0, 1.05, 1.4, 0.0);
-        assert!((t.duration_secs - (1.0 / 1.05 + 1.05 / 1.4)).abs() < 1e-12);
-        assert!((t.fraction_at(t.duration_secs) - 1.0).abs() < 1e-12);
-        assert!(t.fraction_at(0.0) == 0.0);
-        // A short move never reaches v: a triangle.
-        let t = Trapezoid::new(0.1, 1.05, 1.4, 0.0);
-        assert!((t.duration_secs - 2.0 * (0.1f64 / 1.4).sqrt()).abs() < 1e-12);
-        // With t given, the move takes t.
-        let t = Trapezoid::new(0.5, 1.05, 1.4, 2.0);
-        assert!((t.duration_secs - 2.0).abs() < 1e-12);
-        assert!((t.fraction_at(1.0) - 0.5).abs() < 1e-12);
-        let t = Trapezoid::new(0.5, 1.05, 1.4, 0.05);
-        assert!((t.fraction_at(0.05) - 1.0).abs() < 1e-12);
     }
 }

@@ -15,9 +15,10 @@ use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::{JointVector, Pose, fk, ik};
 
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
-use crate::motion::{ServoFilter, Trapezoid, ramp_speed};
+use crate::motion::{ServoFilter, ramp_speed};
 use crate::shared::Shared;
 use crate::util::{lock, peer, send};
+use urdraw_control::trajectory::Trapezoid;
 use urdraw_ur::primary::{self, DhTable, RobotStateData};
 use urdraw_ur::script::{self, Host, SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
 
@@ -271,6 +272,15 @@ fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
     )
 }
 
+/// The protective-stop text of joint index `i` turning at `speed` (rad/s), over its limit.
+fn too_fast(i: usize, speed: f64, limits: &urdraw_kin::JointLimits) -> String {
+    format!(
+        "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
+        i + 1,
+        limits.speed_max_rad_per_s[i]
+    )
+}
+
 impl Runner {
     fn period(&self) -> f64 {
         self.shared.config.period_secs()
@@ -395,12 +405,7 @@ impl Runner {
         } else if let Some(i) =
             (0..6).find(|&i| qd[i].abs() > limits.speed_max_rad_per_s[i] * 1.001)
         {
-            Some(format!(
-                "joint {} would turn at {:.3} rad/s, over its limit {:.3} rad/s",
-                i + 1,
-                qd[i].abs(),
-                limits.speed_max_rad_per_s[i]
-            ))
+            Some(too_fast(i, qd[i].abs(), &limits))
         } else if let Some(i) = (0..6)
             .find(|&i| (qd[i] - before[i]).abs() / period > limits.accel_max_rad_per_s2[i] * 1.001)
         {
@@ -453,11 +458,7 @@ impl Runner {
             let speed = (target[i] - q0[i]).abs() / duration;
             if speed > limits.speed_max_rad_per_s[i] * 1.001 {
                 self.rest();
-                return Err(self.protective_stop(format!(
-                    "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
-                    i + 1,
-                    limits.speed_max_rad_per_s[i]
-                )));
+                return Err(self.protective_stop(too_fast(i, speed, &limits)));
             }
         }
         Ok(())
@@ -472,21 +473,10 @@ impl Runner {
         let profile = Trapezoid::new(dq.amax(), v, a, t);
         self.check_command(&q0, &target, profile.duration_secs)?;
         self.servo = None;
-        let scaling = self.scaling();
-        let period = self.period();
-        let ticks = (profile.duration_secs / scaling / period - 1e-9)
-            .ceil()
-            .max(1.0) as u64;
-        for k in 1..=ticks {
+        for fraction in profile.tick_fractions(self.period(), self.scaling()) {
             if !self.next_tick() {
                 return Ok(());
             }
-            let at = (k as f64 * period * scaling).min(profile.duration_secs);
-            let fraction = if k == ticks {
-                1.0
-            } else {
-                profile.fraction_at(at)
-            };
             self.step(q0 + dq * fraction)?;
         }
         Ok(())
@@ -514,19 +504,8 @@ impl Runner {
             nalgebra::UnitQuaternion::from_rotation_matrix(start.rotation()),
             nalgebra::UnitQuaternion::from_rotation_matrix(goal.rotation()),
         );
-        let scaling = self.scaling();
-        let period = self.period();
-        let ticks = (profile.duration_secs / scaling / period - 1e-9)
-            .ceil()
-            .max(1.0) as u64;
         let mut q = q0;
-        for k in 1..=ticks {
-            let at = (k as f64 * period * scaling).min(profile.duration_secs);
-            let f = if k == ticks {
-                1.0
-            } else {
-                profile.fraction_at(at)
-            };
+        for f in profile.tick_fractions(self.period(), self.scaling()) {
             let p = start.translation() + (goal.translation() - start.translation()) * f;
             let target = Pose::from_parts(p, r0.slerp(&r1, f).to_rotation_matrix());
             let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
