@@ -1346,7 +1346,7 @@ fn sample_moves(
                     s,
                     PreflightReason::NearSingular {
                         abs_det,
-                        margin: 0.95,
+                        margin: det_margin,
                     },
                 ));
             }

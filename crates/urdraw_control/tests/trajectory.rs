@@ -3,6 +3,7 @@
 
 use rand::{Rng, SeedableRng};
 use urdraw_control::controller::StepContext;
+use urdraw_control::driver::PreflightReason;
 use urdraw_control::plan::{self, Placement};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
@@ -412,4 +413,37 @@ fn trapezoids_reach_their_end_at_their_duration() {
     assert!((t.fraction_at(1.0) - 0.5).abs() < 1e-12);
     let t = trajectory::Trapezoid::new(0.5, 1.05, 1.4, 0.05);
     assert!((t.fraction_at(0.05) - 1.0).abs() < 1e-12);
+}
+
+/// A trajectory refused near a singularity names the singularity margin it was given (it
+/// named the 95% limit margin).
+#[test]
+fn a_point_inside_the_singularity_margin_is_refused_naming_that_margin() {
+    let model = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let safety = Safety::new(SafetyConfig::default_for(&model));
+    let ctx = StepContext {
+        model: &model,
+        tool0_from_tcp: &pen,
+        safety: &safety,
+    };
+    let q0 = task_t::default_start_joints();
+    let start = fk::base_from_tcp(&model, &pen, &q0);
+    let plan = plan::from_strokes(&placement(&model), &random_strokes(1, 2), &start);
+    // No UR5 configuration has |det J_b| near 1 m³ (its largest is about 0.1).
+    let det_margin = 0.75;
+    match trajectory::plan_trajectory(
+        &ctx,
+        &plan,
+        &q0,
+        &MotionLimits::default(),
+        &PathOptions::default(),
+        det_margin,
+    ) {
+        Err(e) => match e.reason {
+            PreflightReason::NearSingular { margin, .. } => assert_eq!(margin, det_margin),
+            other => panic!("refused for another reason: {other}"),
+        },
+        Ok(_) => panic!("planned through points inside the margin"),
+    }
 }
