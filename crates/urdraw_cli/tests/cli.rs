@@ -8,3 +8,22 @@ mod issue_012;
 mod kin;
 mod report;
 mod sim_server;
+
+use std::sync::{PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
+
+/// The machine the tests share. A test against a sim-server streams commands at the control
+/// rate in real time and measures what the controller recorded (its rates, accelerations,
+/// late commands): it runs [`alone`], while every other test holds a [`shared`] lock, so a
+/// CPU-heavy neighbour (a release-build drawing, Chromium, TOPP-RA) cannot starve its stream
+/// on a 2-core machine. A writer waiting blocks new readers, so it is not starved itself.
+static MACHINE: RwLock<()> = RwLock::new(());
+
+/// The whole machine, for a real-time test (one that runs a sim-server).
+pub fn alone() -> RwLockWriteGuard<'static, ()> {
+    MACHINE.write().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// A share of the machine, for every other test.
+pub fn shared() -> RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(PoisonError::into_inner)
+}

@@ -35,6 +35,7 @@ fn xyz(v: &Value) -> Vec3 {
 
 #[test]
 fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
+    let _machine = crate::shared();
     let dir = out_dir("all");
     let out = urdraw(&[
         "draw",
@@ -185,6 +186,7 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
 
 #[test]
 fn matlab_preset_reproduces_the_original_tolerances() {
+    let _machine = crate::shared();
     let out = urdraw(&[
         "draw", "t", "--method", "rr", "--preset", "matlab", "--json",
     ]);
@@ -242,6 +244,7 @@ fn assert_fails_naming(args: &[&str], needles: &[&str]) -> String {
 
 #[test]
 fn bad_taught_poses_fail_before_any_command() {
+    let _machine = crate::shared();
     // Unreachable.
     let dir = out_dir("unreachable");
     assert_fails_naming(
@@ -345,6 +348,7 @@ fn bad_taught_poses_fail_before_any_command() {
 
 #[test]
 fn iteration_cap_stops_the_robot_and_says_so() {
+    let _machine = crate::shared();
     // Regulation (`--motion straight`): the cap is on the steps to one target.
     let dir = out_dir("cap");
     let stderr = assert_fails_naming(
@@ -395,6 +399,7 @@ fn iteration_cap_stops_the_robot_and_says_so() {
 
 #[test]
 fn an_end_taught_off_the_board_plane_is_warned_about() {
+    let _machine = crate::shared();
     // The default end, 1.6 mm higher: the T still plans, with a warning.
     let out = urdraw(&[
         "draw",

@@ -112,6 +112,7 @@ fn write_picture(path: &Path) {
 
 #[test]
 fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
+    let _machine = crate::shared();
     let d = dir("image");
     let png = d.join("shapes.png");
     write_picture(&png);
@@ -145,6 +146,7 @@ fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
 
 #[test]
 fn svg_and_text_are_drawn_by_rr() {
+    let _machine = crate::shared();
     require_font();
     let d = dir("svg");
     let file = d.join("shapes.svg");
@@ -226,6 +228,7 @@ fn svg_and_text_are_drawn_by_rr() {
 
 #[test]
 fn splines_through_taught_points() {
+    let _machine = crate::shared();
     let d = dir("spline");
     let pts = d.join("points.csv");
     std::fs::write(&pts, "# x,y,z in base (m)\n0.44,-0.11,0.05\n0.46,-0.08,0.05\n0.43,-0.05,0.05\n0.45,-0.02,0.05\n0.47,0.0,0.05\n").unwrap();
@@ -294,6 +297,7 @@ fn splines_through_taught_points() {
 
 #[test]
 fn paths_writes_strokes_and_statistics() {
+    let _machine = crate::shared();
     let d = dir("paths");
     let png = d.join("shapes.png");
     write_picture(&png);
@@ -344,6 +348,7 @@ fn paths_writes_strokes_and_statistics() {
 
 #[test]
 fn preflight_rejects_a_drawing_partly_outside_the_box() {
+    let _machine = crate::shared();
     require_font();
     let d = dir("preflight");
     let out = d.join("run");
@@ -411,6 +416,7 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
 
 #[test]
 fn a_reader_that_goes_away_ends_urdraw_quietly() {
+    let _machine = crate::shared();
     require_font();
     // `urdraw draw text … --json | head -c 10`: 100 kB of JSON into a pipe closed after 10
     // bytes ends with the status of a cut-off pipe writer, not a panic.
@@ -431,6 +437,7 @@ fn a_reader_that_goes_away_ends_urdraw_quietly() {
 
 #[test]
 fn text_height_sets_the_capital_height_and_is_refused_when_it_does_not_fit() {
+    let _machine = crate::shared();
     require_font();
     let d = dir("text-height");
     let json = d.join("hi.json");

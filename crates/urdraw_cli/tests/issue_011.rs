@@ -22,6 +22,7 @@ fn out_dir(name: &str) -> PathBuf {
 /// nothing sent.
 #[test]
 fn the_matlab_preflight_checks_the_joint_space_moves_that_run() {
+    let _machine = crate::shared();
     let t = [
         "draw",
         "t",
@@ -84,6 +85,7 @@ fn the_matlab_preflight_checks_the_joint_space_moves_that_run() {
 /// the ink came out shifted by millimetres).
 #[test]
 fn with_the_controllers_dh_the_report_draws_the_ink_from_its_table() {
+    let _machine = crate::alone();
     let dir = out_dir("controller-dh");
     std::fs::create_dir_all(&dir).unwrap();
     // A UR5 calibrated 4 mm longer in the upper arm (a2) and 2 mm in d4.

@@ -54,6 +54,7 @@ fn assert_within_limits(m: &Value, what: &str) {
 
 #[test]
 fn every_method_draws_the_t_within_the_limits_steadily_and_near_the_time_optimal_bound() {
+    let _machine = crate::shared();
     let dir = out_dir("t");
     let out = urdraw(&["draw", "t", "--quiet", "--out", dir.to_str().unwrap()]);
     assert!(
@@ -93,6 +94,7 @@ fn every_method_draws_the_t_within_the_limits_steadily_and_near_the_time_optimal
 
 #[test]
 fn a_filled_disk_is_one_stroke_near_its_circle_and_its_time_optimal_duration() {
+    let _machine = crate::shared();
     let dir = out_dir("disk");
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("disk.png");
@@ -140,6 +142,7 @@ fn a_filled_disk_is_one_stroke_near_its_circle_and_its_time_optimal_duration() {
 /// step counts of the T are those it gave before tracking existed (urdraw at 48e9c5d).
 #[test]
 fn the_matlab_preset_reproduces_its_figures() {
+    let _machine = crate::shared();
     let out = urdraw(&["draw", "t", "--preset", "matlab", "--json", "--quiet"]);
     assert!(
         out.status.success(),

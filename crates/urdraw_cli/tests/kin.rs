@@ -51,6 +51,7 @@ const START: [&str; 6] = ["2.7498", "-1.0955", "1.6680", "0.9983", "1.5708", "-1
 
 #[test]
 fn fk_json_has_the_contract_fields() {
+    let _machine = crate::shared();
     let mut args = vec!["fk", "--tcp", "pen", "--json", "--"];
     args.extend(START);
     let v = json_of(&args);
@@ -70,6 +71,7 @@ fn fk_json_has_the_contract_fields() {
 
 #[test]
 fn fk_frames_and_degrees_agree() {
+    let _machine = crate::shared();
     let base = json_of(&["fk", "--json", "--", "0.1", "-1", "1", "-1", "1", "1"]);
     let base_link = json_of(&[
         "fk",
@@ -101,6 +103,7 @@ fn fk_frames_and_degrees_agree() {
 
 #[test]
 fn ik_solutions_reproduce_the_pose_through_fk() {
+    let _machine = crate::shared();
     let v = json_of(&[
         "ik",
         "--tcp",
@@ -154,6 +157,7 @@ fn ik_solutions_reproduce_the_pose_through_fk() {
 
 #[test]
 fn ik_pose_matrix_and_unreachable() {
+    let _machine = crate::shared();
     let pose = "1,0,0,0.3, 0,-1,0,0.2, 0,0,-1,0.3, 0,0,0,1";
     let v = json_of(&["ik", "--json", "--pose", pose]);
     assert!(!v["solutions"].as_array().unwrap().is_empty());
@@ -169,6 +173,7 @@ fn ik_pose_matrix_and_unreachable() {
 
 #[test]
 fn jacobian_json_body_and_spatial() {
+    let _machine = crate::shared();
     let q = ["0.1", "-1", "1", "-1", "1", "1"];
     let mut args = vec!["jacobian", "--json", "--tcp", "pen", "--"];
     args.extend(q);
@@ -191,6 +196,7 @@ fn jacobian_json_body_and_spatial() {
 
 #[test]
 fn bad_input_is_one_line_and_exit_2() {
+    let _machine = crate::shared();
     assert_fails(&["fk", "--", "1", "2", "3"], "needs 6 numbers, got 3");
     assert_fails(&["fk", "--", "1", "2", "3", "4", "5", "NaN"], "NaN");
     assert_fails(
@@ -246,6 +252,7 @@ fn bad_input_is_one_line_and_exit_2() {
 
 #[test]
 fn model_file_is_used_and_its_errors_name_the_line() {
+    let _machine = crate::shared();
     let dir = std::env::temp_dir().join(format!("urdraw-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("ur5.toml");
@@ -295,6 +302,7 @@ fn model_file_is_used_and_its_errors_name_the_line() {
 
 #[test]
 fn batch_answers_one_line_per_query() {
+    let _machine = crate::shared();
     let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
         .args(["fk", "--batch", "--tcp", "pen"])
         .stdin(Stdio::piped())

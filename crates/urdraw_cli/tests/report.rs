@@ -49,6 +49,7 @@ fn browse(url: &str, args: &[&str], profile: &Path) -> (String, Vec<String>) {
 
 #[test]
 fn the_t_report_opens_in_chromium_without_errors_and_animates() {
+    let _machine = crate::shared();
     let dir = std::env::temp_dir().join(format!("urdraw-report-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = urdraw(&[
@@ -146,6 +147,7 @@ fn write_dots(path: &Path) {
 
 #[test]
 fn a_two_thousand_stroke_report_stays_under_five_megabytes() {
+    let _machine = crate::shared();
     let dir = std::env::temp_dir().join(format!("urdraw-report-dots-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();

@@ -161,6 +161,7 @@ fn run_clients(host: &str) -> Value {
 
 #[test]
 fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
+    let _machine = crate::alone();
     let server = start(&[]);
     let host = server.host.as_str();
     let v = run_clients(host);
@@ -222,6 +223,7 @@ fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
 
 #[test]
 fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
+    let _machine = crate::alone();
     let server = start(&["--cb3", "--controller-version", "3.15.7"]);
     let host = server.host.as_str();
     let v = run_clients(host);
@@ -233,6 +235,7 @@ fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
 
 #[test]
 fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
+    let _machine = crate::alone();
     // Inside the default safety cell: the T's start joints, and a target near them.
     let start = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
     let target = [2.8, -1.1, 1.65, 1.0, 1.5708, -1.9];
@@ -276,6 +279,7 @@ fn urx_reads_joints_and_realtime_data_and_its_program_moves_the_robot() {
 
 #[test]
 fn draw_t_over_the_network_with_each_method() {
+    let _machine = crate::alone();
     let server = start_at(T_START, &[]);
     let host = server.host.as_str();
     let robot = format!("ur://{host}");
@@ -304,8 +308,8 @@ fn draw_t_over_the_network_with_each_method() {
         };
         let out_dir = dir.join(&label);
         // A run whose stream ran dry (this shared machine starved the client for longer than
-        // the three queued steps last) paused the arm for a tick: its accelerations measure
-        // the machine, not the motion. Run again, up to three times.
+        // the four queued steps last) paused the arm for a tick: its accelerations measure
+        // the machine, not the motion. Run again, up to five times (a run takes 4–6 s).
         let mut attempt = 0;
         let summary: Value = loop {
             attempt += 1;
@@ -327,8 +331,8 @@ fn draw_t_over_the_network_with_each_method() {
                 break summary;
             }
             assert!(
-                attempt < 3,
-                "{method}: the command stream ran dry in 3 runs in a row ({late} late commands in the last): too loaded a machine to measure the limits"
+                attempt < 5,
+                "{method}: the command stream ran dry in 5 runs in a row ({late} late commands in the last): too loaded a machine to measure the limits"
             );
         };
         assert_eq!(summary["robot"], robot);
@@ -425,6 +429,7 @@ fn draw_t_over_the_network_with_each_method() {
 
 #[test]
 fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
+    let _machine = crate::alone();
     let mut server = start_at(T_START, &[]);
     let host = server.host.clone();
     let host = host.as_str();
@@ -472,6 +477,7 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
 
 #[test]
 fn teach_records_points_in_the_simulator_and_through_free_drive() {
+    let _machine = crate::alone();
     use std::io::Write;
     let dir = std::env::temp_dir().join(format!("urdraw-teach-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -571,6 +577,7 @@ fn ink_strokes(dir: &std::path::Path, method: &str) -> Vec<Vec<[f64; 2]>> {
 
 #[test]
 fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
+    let _machine = crate::alone();
     let mut server = start_at(T_START, &[]);
     let first_host = server.host.clone();
     let base = std::env::temp_dir().join(format!("urdraw-resume-{}", std::process::id()));
@@ -676,6 +683,7 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
 
 #[test]
 fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
+    let _machine = crate::alone();
     let server = start_at(T_START, &[]);
     let host = server.host.as_str();
     let robot = format!("ur://{host}");
@@ -749,6 +757,7 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
 
 #[test]
 fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint() {
+    let _machine = crate::alone();
     // The controller's own safety box is stricter than urdraw's cell: the wrist crosses its
     // x_min face part-way along the bar (at about table x = -0.44 m), so the controller
     // protective-stops mid-stroke while urdraw's own checks still pass.
@@ -788,6 +797,7 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
 
 #[test]
 fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
+    let _machine = crate::alone();
     let mut server = start_at(T_START, &[]);
     let host = server.host.clone();
     let host = host.as_str();
@@ -857,6 +867,7 @@ fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
 
 #[test]
 fn sim_server_rejects_an_inverted_safety_box() {
+    let _machine = crate::alone();
     let out = Command::new(env!("CARGO_BIN_EXE_urdraw"))
         .args([
             "sim-server",

@@ -5,14 +5,16 @@
 //!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..26`, read by a
 //!   thread that keeps the newest package and every state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
-//!   takes its targets from RTDE input registers in three rotating slots — slot `n % 3`
-//!   holds target `n`: `input_int_register_24 + 2·slot` its sequence number, `25 + 2·slot` its
-//!   kind (0 `servoj` continuing a stream, 2 `servoj` starting one, 1 `movej`),
-//!   `input_double_register_24 + 7·slot` … `+ 6` the joints and the duration — and reports
+//!   takes its targets from RTDE input registers in four rotating slots — slot `n % 4`
+//!   holds target `n`: `input_int_register_24 + 3·slot` its sequence number, `25 + 3·slot` its
+//!   kind (0 `servoj` continuing a stream, 2 `servoj` starting one, 1 `movej`), `26 + 3·slot`
+//!   its duration in µs, `input_double_register_24 + 6·slot` … `+ 5` the joints — and reports
 //!   in `output_int_register_25` the target it took, in `_24` the one it finished and in
 //!   `_26` the ticks it idled inside streams (a late client:
-//!   [`RobotBackend::late_commands`]). Servo steps are pipelined three deep (the next two targets
-//!   are written while the current one runs), so `servoj` runs back to back at the control rate;
+//!   [`RobotBackend::late_commands`]). Servo steps are pipelined four deep (the next three
+//!   targets are written while the current one runs: 6 ms of slack at 500 Hz for a client or
+//!   a network that stalls, the most the 24 double registers UR reserves for external clients
+//!   hold), so `servoj` runs back to back at the control rate;
 //!   `movej` drains the pipeline and waits; [`RobotBackend::settle`] waits for the queue and
 //!   the arm at rest at the end of every move. Registers rather than streamed script lines, because a new script line
 //!   replaces the running program (stopping the arm between steps) and costs a parse per
@@ -39,8 +41,10 @@ use urdraw_ur::primary::{self, DhTable, Primary};
 use urdraw_ur::rtde::Value;
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 
-/// Target slots: servo steps are queued up to this deep.
-const SLOTS: usize = 3;
+/// Target slots: servo steps are queued up to this deep (24 double registers, 6 joints each).
+const SLOTS: usize = 4;
+/// The longest move a slot's duration register (int32 µs) holds, s.
+pub const MAX_MOVE_SECS: f64 = 2_000.0;
 
 /// Locks, recovering from a poisoned lock (a reader thread that panicked must not take the
 /// backend down with it).
@@ -95,12 +99,12 @@ pub fn servo_program(servo: &ServoSettings) -> String {
   late = 0
   while True:
     next = done + 1
-    slot = next % 3
-    if read_input_integer_register(24 + 2 * slot) == next:
-      b = 24 + 7 * slot
+    slot = next % 4
+    if read_input_integer_register(24 + 3 * slot) == next:
+      b = 24 + 6 * slot
       q = [read_input_float_register(b), read_input_float_register(b + 1), read_input_float_register(b + 2), read_input_float_register(b + 3), read_input_float_register(b + 4), read_input_float_register(b + 5)]
-      t = read_input_float_register(b + 6)
-      kind = read_input_integer_register(25 + 2 * slot)
+      t = read_input_integer_register(26 + 3 * slot) / 1000000.0
+      kind = read_input_integer_register(25 + 3 * slot)
       write_output_integer_register(25, next)
       if kind == 0:
         late = late + idle
@@ -258,6 +262,12 @@ pub enum UrError {
         duration_secs: f64,
         /// How long the backend waited, s.
         limit_secs: f64,
+    },
+    /// A move's duration outside what a target slot holds.
+    #[error("a move must take 0–{MAX_MOVE_SECS} s, got {duration_secs} s")]
+    MoveTooLong {
+        /// The duration, s.
+        duration_secs: f64,
     },
     /// `servoj`'s lookahead time outside UR's range.
     #[error("the servo lookahead time must be within 0.03–0.2 s, got {secs}")]
@@ -558,10 +568,9 @@ impl UrBackend {
         let mut inputs = RtdeClient::connect(addresses.rtde, Duration::from_secs(2))?;
         let mut recipes = [0u8; SLOTS];
         for (slot, recipe) in recipes.iter_mut().enumerate() {
-            let names: Vec<String> = [24 + 2 * slot, 25 + 2 * slot]
-                .iter()
-                .map(|i| format!("input_int_register_{i}"))
-                .chain((0..7).map(|k| format!("input_double_register_{}", 24 + 7 * slot + k)))
+            let names: Vec<String> = (0..3)
+                .map(|k| format!("input_int_register_{}", 24 + 3 * slot + k))
+                .chain((0..6).map(|k| format!("input_double_register_{}", 24 + 6 * slot + k)))
                 .collect();
             let names: Vec<&str> = names.iter().map(String::as_str).collect();
             *recipe = inputs.setup_inputs(&names)?.0;
@@ -604,7 +613,7 @@ impl UrBackend {
         Ok(backend)
     }
 
-    /// Clears both target slots, then (re)starts the motion program; sequence numbers restart.
+    /// Clears every target slot, then (re)starts the motion program; sequence numbers restart.
     fn start_program(&mut self) -> Result<(), UrError> {
         // The running program's count of idle ticks, before the new one starts from 0.
         self.late += lock(&self.latest)
@@ -625,7 +634,7 @@ impl UrBackend {
 
     /// Writes target `seq` into `slot`: its kind (0: a servo step continuing a stream,
     /// 1: a `movej`, 2: the first servo step of a stream, after which the program's idle
-    /// ticks are not the stream's), joints and duration.
+    /// ticks are not the stream's), duration (µs) and joints.
     fn write_slot(
         &mut self,
         slot: usize,
@@ -634,9 +643,13 @@ impl UrBackend {
         q: &JointVector,
         duration_secs: f64,
     ) -> Result<(), UrError> {
-        let mut values = vec![Value::Int32(seq), Value::Int32(kind)];
+        if !(0.0..=MAX_MOVE_SECS).contains(&duration_secs) {
+            return Err(UrError::MoveTooLong { duration_secs });
+        }
+        // In range: at most 2e9 µs, which an i32 holds.
+        let micros = (duration_secs * 1e6).round() as i32;
+        let mut values = vec![Value::Int32(seq), Value::Int32(kind), Value::Int32(micros)];
         values.extend(q.iter().map(|v| Value::Double(*v)));
-        values.push(Value::Double(duration_secs));
         Ok(self.inputs.send_inputs(self.recipes[slot], &values)?)
     }
 
@@ -903,8 +916,8 @@ impl RobotBackend for UrBackend {
         Ok(self.commanded.unwrap_or(sample.q))
     }
 
-    /// Servo steps (≤ 50 ms) are pipelined three deep: target `n` goes to slot `n % 3` as
-    /// soon as the controller has taken target `n − 3` from it, so that `servoj` runs back to back
+    /// Servo steps (≤ 50 ms) are pipelined four deep: target `n` goes to slot `n % 4` as
+    /// soon as the controller has taken target `n − 4` from it, so that `servoj` runs back to back
     /// at the control rate. Longer moves (`movej`) drain the pipeline and wait until done.
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
         self.ready()?;
