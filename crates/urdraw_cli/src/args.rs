@@ -395,6 +395,9 @@ pub struct RunArgs {
     /// `--motion straight`: largest spacing of the straight-line targets the controllers regulate to, mm (default 5 for IK, 1 for RR and JT).
     #[arg(long, allow_negative_numbers = true, value_name = "MM")]
     pub target_spacing_mm: Option<f64>,
+    /// The longest drawing a run starts: a plan whose estimated drawing time is longer is refused before anything moves, s.
+    #[arg(long, default_value_t = 28_800.0, value_name = "SECS")]
+    pub max_duration_s: f64,
 }
 
 /// Which robot a run drives.
@@ -425,11 +428,32 @@ pub fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
         .strip_prefix("ur://")
         .ok_or_else(|| format!("`{text}` is not `sim` or `ur://HOST`"))?
         .trim_end_matches('/');
-    let ip: IpAddr = match host {
+    if host.is_empty() {
+        return Err(format!(
+            "`{text}` names no host (ur://192.168.1.10, ur://ursim.local)"
+        ));
+    }
+    let bare = host.trim_start_matches('[').trim_end_matches(']');
+    let ip: IpAddr = match bare {
         "localhost" => IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
-        _ => host
-            .parse()
-            .map_err(|_| format!("`{host}` is not an IP address (ur://192.168.1.10)"))?,
+        _ => match bare.parse() {
+            Ok(ip) => ip,
+            // A host name, resolved once here (an IPv4 address first, as UR's clients use).
+            Err(_) => {
+                use std::net::ToSocketAddrs as _;
+                let addresses: Vec<IpAddr> = (bare, 30004)
+                    .to_socket_addrs()
+                    .map_err(|e| format!("cannot resolve the host `{bare}`: {e}"))?
+                    .map(|a| a.ip())
+                    .collect();
+                addresses
+                    .iter()
+                    .find(|ip| ip.is_ipv4())
+                    .or_else(|| addresses.first())
+                    .copied()
+                    .ok_or_else(|| format!("the host `{bare}` has no address"))?
+            }
+        },
     };
     Ok(RobotTarget::Ur(ip))
 }
@@ -528,6 +552,12 @@ pub struct BoardArgs {
     /// Keep every N-th point of each stroke (the original used 5).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub every: usize,
+    /// The most points (waypoints) a drawing may have after its strokes are cleaned up.
+    #[arg(long, default_value_t = 200_000, value_name = "N")]
+    pub max_points: usize,
+    /// The most strokes a drawing may have as traced or read (ordering them costs the square of their number).
+    #[arg(long, default_value_t = 20_000, value_name = "N")]
+    pub max_strokes: usize,
     /// Pen orientation from these taught joints (default: pen straight into the board).
     #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
     pub pen_joints: Option<String>,
@@ -551,6 +581,9 @@ pub struct ImageSource {
     /// staircase as traced).
     #[arg(long, default_value_t = 3, value_name = "PX")]
     pub smooth_px: usize,
+    /// The most pixels (width × height, read from the file's header before decoding) a picture may have.
+    #[arg(long, default_value_t = 16_000_000, value_name = "N")]
+    pub max_pixels: u64,
     #[command(flatten)]
     pub board: BoardArgs,
 }
@@ -563,6 +596,9 @@ pub struct SvgSource {
     /// Curve flattening tolerance on the board, mm.
     #[arg(long, default_value_t = 0.1, value_name = "MM")]
     pub tolerance_mm: f64,
+    /// The most path segments (lines and curves) an SVG may have.
+    #[arg(long, default_value_t = 200_000, value_name = "N")]
+    pub max_segments: usize,
     #[command(flatten)]
     pub board: BoardArgs,
 }
@@ -572,9 +608,12 @@ pub struct SvgSource {
 pub struct TextSource {
     /// The text (`\n` for a new line).
     pub text: String,
-    /// A Hershey font file (.jhf).
-    #[arg(long, value_name = "FILE.jhf", default_value = urdraw_path::text::DEFAULT_FONT)]
-    pub font: PathBuf,
+    /// A Hershey font file (.jhf; default: the built-in futural, Hershey's Futura Light).
+    #[arg(long, value_name = "FILE.jhf")]
+    pub font: Option<PathBuf>,
+    /// The most characters a text may have.
+    #[arg(long, default_value_t = 5_000, value_name = "N")]
+    pub max_glyphs: usize,
     /// Capital-letter height, mm, the text centred on the board (default: as large as the
     /// board allows).
     #[arg(long, allow_negative_numbers = true, value_name = "MM")]
@@ -601,6 +640,9 @@ pub struct SplineSource {
     /// Sample spacing along the curve, mm (instead of --samples).
     #[arg(long, value_name = "MM")]
     pub spacing: Option<f64>,
+    /// The most samples --samples or --spacing may ask for.
+    #[arg(long, default_value_t = 100_000, value_name = "N")]
+    pub max_samples: usize,
     /// Pen lift before and after the curve, mm.
     #[arg(
         long,

@@ -60,21 +60,35 @@ pub fn parse_joints(values: &[String], what: &str, to_rad: f64) -> Result<JointV
     Ok(JointVector::from(q) * to_rad)
 }
 
-/// A positive finite number, or an error naming the option.
-pub fn positive(value: f64, what: &str) -> Result<f64> {
-    if value.is_finite() && value > 0.0 {
+pub use urdraw_kin::math::short;
+
+/// A number within `lo..=hi` (in `unit`), or an error naming the option, the range and the
+/// value. The ranges keep every size that follows from an option bounded (a spacing of
+/// 1e-12 mm would plan 1e15 targets); they are listed in the README.
+pub fn ranged(value: f64, what: &str, lo: f64, hi: f64, unit: &str) -> Result<f64> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(value)
     } else {
-        bail!("{what} must be a positive number, got {value}")
+        bail!(
+            "{what} must be within {}–{} {unit}, got {}",
+            short(lo),
+            short(hi),
+            short(value)
+        )
     }
 }
 
-/// A finite number ≥ 0, or an error naming the option.
-pub fn non_negative(value: f64, what: &str) -> Result<f64> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
+/// A count (estimated as f64, before anything is allocated) at most `limit`, or an error naming
+/// what is counted, the limit and the flag that raises it.
+pub fn counted(value: f64, what: &str, limit: usize, raise: &str) -> Result<usize> {
+    if value.is_finite() && value <= limit as f64 {
+        // Within the limit, so within usize.
+        Ok(value.max(0.0) as usize)
     } else {
-        bail!("{what} must be a non-negative number, got {value}")
+        bail!(
+            "{what}: {} is over the limit of {limit} (raise it with {raise})",
+            short(value)
+        )
     }
 }
 
@@ -221,23 +235,33 @@ impl RobotConfig {
             Some(&args.tcp),
             to_rad,
         )?;
-        let speed = positive(args.speed_limit, "--speed-limit")?;
-        let tcp_speed = positive(args.tcp_speed_limit, "--tcp-speed-limit")?;
+        // Lower bounds keep a drawing's duration (and its tick count) bounded; the upper
+        // ones are the hardware's (joints) or a UR's safety system's most (the pen).
+        let speed = ranged(args.speed_limit, "--speed-limit", 1e-3, 10.0, "rad/s")?;
+        let tcp_speed = ranged(args.tcp_speed_limit, "--tcp-speed-limit", 1e-3, 5.0, "m/s")?;
         let hardware = robot.model.limits().speed_max_rad_per_s;
         if let Some(i) = (0..6).find(|&i| speed > hardware[i] + 1e-12) {
             bail!(
-                "--speed-limit {speed} rad/s is over joint {}'s hardware limit {:.4} rad/s on the {}",
+                "--speed-limit {} rad/s is over joint {}'s hardware limit {:.4} rad/s on the {}",
+                short(speed),
                 i + 1,
                 hardware[i],
                 robot.model.name()
             );
         }
-        let accel = positive(args.accel_limit, "--accel-limit")?;
-        let tcp_accel = positive(args.tcp_accel_limit, "--tcp-accel-limit")?;
+        let accel = ranged(args.accel_limit, "--accel-limit", 1e-3, 100.0, "rad/s²")?;
+        let tcp_accel = ranged(
+            args.tcp_accel_limit,
+            "--tcp-accel-limit",
+            1e-3,
+            50.0,
+            "m/s²",
+        )?;
         let hardware = robot.model.limits().accel_max_rad_per_s2;
         if let Some(i) = (0..6).find(|&i| accel > hardware[i] + 1e-12) {
             bail!(
-                "--accel-limit {accel} rad/s² is over joint {}'s hardware limit {:.4} rad/s² on the {}",
+                "--accel-limit {} rad/s² is over joint {}'s hardware limit {:.4} rad/s² on the {}",
+                short(accel),
                 i + 1,
                 hardware[i],
                 robot.model.name()
@@ -319,6 +343,8 @@ pub struct RunConfig {
     pub use_controller_dh: bool,
     /// `--resume RUN_DIR`.
     pub resume: Option<PathBuf>,
+    /// `--max-duration-s`: the longest drawing a run starts, s.
+    pub max_duration_secs: f64,
 }
 
 impl RunConfig {
@@ -330,8 +356,11 @@ impl RunConfig {
             MethodArg::Jt => &[Method::Jt],
             MethodArg::All => &[Method::Ik, Method::Rr, Method::Jt],
         };
-        if args.max_iterations == 0 {
-            bail!("--max-iterations must be at least 1");
+        if !(1..=100_000_000).contains(&args.max_iterations) {
+            bail!(
+                "--max-iterations must be within 1–100000000, got {}",
+                args.max_iterations
+            );
         }
         if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&args.servo_lookahead) {
             bail!(
@@ -351,31 +380,27 @@ impl RunConfig {
                 args.stream_timeout_ms
             );
         }
-        if !(args.settle.is_finite() && args.settle >= 0.0) {
-            bail!(
-                "--settle must be a non-negative number of seconds, got {}",
-                args.settle
-            );
-        }
+        ranged(args.settle, "--settle", 0.0, 60.0, "s")?;
+        ranged(args.max_duration_s, "--max-duration-s", 1.0, 1e6, "s")?;
         let eps_v_m = args
             .eps_v_mm
-            .map(|mm| positive(mm, "--eps-v-mm").map(|v| v * 1e-3))
+            .map(|mm| ranged(mm, "--eps-v-mm", 1e-6, 100.0, "mm").map(|v| v * 1e-3))
             .transpose()?;
         let eps_w_rad = args
             .eps_w_deg
-            .map(|deg| positive(deg, "--eps-w-deg").map(f64::to_radians))
+            .map(|deg| ranged(deg, "--eps-w-deg", 1e-6, 90.0, "°").map(f64::to_radians))
             .transpose()?;
-        let gain_rr = positive(args.gain_rr, "--gain-rr")?;
-        let gain_jt = positive(args.gain_jt, "--gain-jt")?;
-        let det_threshold = positive(args.det_threshold, "--det-threshold")?;
-        let det_margin = positive(args.det_margin, "--det-margin")?;
+        let gain_rr = ranged(args.gain_rr, "--gain-rr", 1e-3, 1e4, "1/s")?;
+        let gain_jt = ranged(args.gain_jt, "--gain-jt", 1e-3, 1e4, "")?;
+        let det_threshold = ranged(args.det_threshold, "--det-threshold", 1e-12, 1.0, "m³")?;
+        let det_margin = ranged(args.det_margin, "--det-margin", 1e-12, 1.0, "m³")?;
         let spacing_m = args
             .target_spacing_mm
-            .map(|mm| positive(mm, "--target-spacing-mm").map(|v| v * 1e-3))
+            .map(|mm| ranged(mm, "--target-spacing-mm", 0.01, 1000.0, "mm").map(|v| v * 1e-3))
             .transpose()?;
         let corner_tolerance_m = args
             .corner_tolerance_mm
-            .map(|mm| positive(mm, "--corner-tolerance-mm").map(|v| v * 1e-3))
+            .map(|mm| ranged(mm, "--corner-tolerance-mm", 1e-3, 100.0, "mm").map(|v| v * 1e-3))
             .transpose()?;
         let motion = args.motion.unwrap_or(match args.preset {
             PresetArg::Urdraw => MotionArg::Tracked,
@@ -459,6 +484,7 @@ impl RunConfig {
             power_on: args.power_on,
             use_controller_dh: args.use_controller_dh,
             resume: args.resume.clone(),
+            max_duration_secs: args.max_duration_s,
         })
     }
 }

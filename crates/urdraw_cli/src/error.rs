@@ -1,4 +1,4 @@
-//! The one error the CLI tells apart by its type.
+//! The errors the CLI tells apart by their type.
 
 /// A task that cannot be done (an unreachable or unsafe taught pose, a failed preflight, a
 /// controller that refuses), as opposed to malformed input: the CLI exits with status 1 for
@@ -13,3 +13,16 @@ impl std::fmt::Display for TaskFailure {
 }
 
 impl std::error::Error for TaskFailure {}
+
+/// Standard output could not be written (a closed pipe: exit 141, quietly; a full disk: an
+/// error, exit 2), in place of `println!`'s panic.
+#[derive(Debug)]
+pub struct Stdout(pub std::io::Error);
+
+impl std::fmt::Display for Stdout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot write to stdout: {}", self.0)
+    }
+}
+
+impl std::error::Error for Stdout {}

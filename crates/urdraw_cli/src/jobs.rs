@@ -17,7 +17,7 @@ use urdraw_path::spline;
 use urdraw_record::{DrawingStats, SplineRecord};
 
 use crate::args::{BoardArgs, DrawTArgs, Source, SplineSource};
-use crate::config::{RobotConfig, non_negative, parse_exact, parse_numbers, parse_pose, positive};
+use crate::config::{RobotConfig, counted, parse_exact, parse_numbers, parse_pose, ranged};
 use crate::error::TaskFailure;
 
 /// A plan and where the robot starts it.
@@ -112,7 +112,7 @@ pub fn t(args: &DrawTArgs, robot: &RobotConfig, det_threshold: f64) -> Result<Jo
         }
         (None, None) => pen_at(&task_t::default_end_joints()),
     };
-    let lift_m = positive(args.lift_mm, "--lift-mm")? * 1e-3;
+    let lift_m = ranged(args.lift_mm, "--lift-mm", 0.1, 500.0, "mm")? * 1e-3;
     let plan = task_t::plan_t(&g_start, &g_end, lift_m)?;
     // The board is the horizontal plane through the start (SPEC §6): an end taught above or
     // below it tilts the bar off the board.
@@ -172,7 +172,13 @@ fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> R
         }
         None => plan::pen_down_rotation(&board),
     };
-    let pen_up_m = positive(args.pen_up_mm.unwrap_or(default_pen_up_mm), "--pen-up-mm")? * 1e-3;
+    let pen_up_m = ranged(
+        args.pen_up_mm.unwrap_or(default_pen_up_mm),
+        "--pen-up-mm",
+        0.1,
+        500.0,
+        "mm",
+    )? * 1e-3;
     Ok(Placement {
         board,
         pen_rotation,
@@ -201,19 +207,20 @@ fn start_joints(
 
 fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
     let size = parse_exact::<2>(&args.size_mm, "--size-mm")?;
+    // A UR's reach is under 1.5 m: a board larger than 2 m cannot be drawn.
     let size_m = [
-        positive(size[0], "--size-mm width")? * 1e-3,
-        positive(size[1], "--size-mm height")? * 1e-3,
+        ranged(size[0], "--size-mm width", 1.0, 2000.0, "mm")? * 1e-3,
+        ranged(size[1], "--size-mm height", 1.0, 2000.0, "mm")? * 1e-3,
     ];
     if args.every == 0 {
         bail!("--every must be at least 1");
     }
     Ok(Pipeline {
         size_m,
-        margin_m: non_negative(args.margin_mm, "--margin-mm")? * 1e-3,
+        margin_m: ranged(args.margin_mm, "--margin-mm", 0.0, 1000.0, "mm")? * 1e-3,
         flip_y,
-        simplify_m: non_negative(args.simplify_mm, "--simplify-mm")? * 1e-3,
-        merge_gap_m: non_negative(args.merge_mm, "--merge-mm")? * 1e-3,
+        simplify_m: ranged(args.simplify_mm, "--simplify-mm", 0.0, 100.0, "mm")? * 1e-3,
+        merge_gap_m: ranged(args.merge_mm, "--merge-mm", 0.0, 100.0, "mm")? * 1e-3,
         every: args.every,
         ..Pipeline::default()
     })
@@ -224,7 +231,7 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
     let (strokes_src, board_args, flip_y, default_pen_up_mm, cap_height) = match source {
         Source::Spline(s) => return spline_job(s, robot, det_threshold),
         Source::Image(s) => {
-            let gray = urdraw_path::picture::load_gray(&s.file)?;
+            let gray = urdraw_path::picture::load_gray(&s.file, s.max_pixels)?;
             let canny = parse_exact::<2>(&s.canny, "--canny")?;
             let options = urdraw_path::picture::PictureOptions {
                 threshold: s.threshold,
@@ -236,17 +243,32 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
             (strokes, &s.board, true, 50.0, None)
         }
         Source::Svg(s) => {
-            let tolerance_m = positive(s.tolerance_mm, "--tolerance-mm")? * 1e-3;
+            let tolerance_m = ranged(s.tolerance_mm, "--tolerance-mm", 1e-3, 100.0, "mm")? * 1e-3;
             let pipe = pipeline(&s.board, true)?;
-            let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m)?;
+            let limits = urdraw_path::svg::SvgLimits {
+                max_segments: s.max_segments,
+                max_points: s.board.max_points.saturating_mul(10),
+                ..urdraw_path::svg::SvgLimits::default()
+            };
+            let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m, &limits)?;
             (strokes, &s.board, true, 20.0, None)
         }
         Source::Text(s) => {
-            let font = urdraw_path::text::Font::load(&s.font)?;
-            let strokes = font.layout(&s.text.replace("\\n", "\n"))?;
+            let text = s.text.replace("\\n", "\n");
+            counted(
+                text.chars().count() as f64,
+                "the text's characters",
+                s.max_glyphs,
+                "--max-glyphs",
+            )?;
+            let font = match &s.font {
+                Some(path) => urdraw_path::text::Font::load(path)?,
+                None => urdraw_path::text::Font::builtin(),
+            };
+            let strokes = font.layout(&text)?;
             let height_m = s
                 .height_mm
-                .map(|mm| positive(mm, "--height-mm").map(|v| v * 1e-3))
+                .map(|mm| ranged(mm, "--height-mm", 0.1, 2000.0, "mm").map(|v| v * 1e-3))
                 .transpose()?;
             let cap = match height_m {
                 Some(h) => Some((font.cap_height()?, h)),
@@ -258,6 +280,18 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
     if strokes_src.is_empty() {
         bail!("the {} gives nothing to draw", source.task_name());
     }
+    counted(
+        strokes_src.len() as f64,
+        &format!("the {}'s strokes", source.task_name()),
+        board_args.max_strokes,
+        "--max-strokes",
+    )?;
+    counted(
+        strokes_src.iter().map(Vec::len).sum::<usize>() as f64,
+        &format!("the {}'s points", source.task_name()),
+        board_args.max_points.saturating_mul(10),
+        "--max-points",
+    )?;
     let placement = placement(board_args, robot, default_pen_up_mm)?;
     let above_origin = placement.pose_at([0.0, 0.0], placement.pen_up_m);
     let q_start = start_joints(
@@ -291,6 +325,12 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
                 board_args.margin_mm
             ),
         })?;
+    counted(
+        drawing.strokes.iter().map(Vec::len).sum::<usize>() as f64,
+        &format!("the {}'s points after clean-up", source.task_name()),
+        board_args.max_points,
+        "--max-points",
+    )?;
     let plan = plan::from_strokes(&placement, &drawing.strokes, &start_pose);
     let stats = drawing.stats(Some(pipe.origin_m));
     Ok(Job {
@@ -383,13 +423,25 @@ fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Resu
     let count = match s.spacing {
         Some(mm) => {
             let length = spline::arc_length(curve.as_ref(), 0.0, 1.0);
-            ((length / (positive(mm, "--spacing")? * 1e-3)).round() as usize + 1).max(2)
+            let spacing_m = ranged(mm, "--spacing", 0.01, 1000.0, "mm")? * 1e-3;
+            counted(
+                (length / spacing_m).round() + 1.0,
+                "--spacing's samples",
+                s.max_samples,
+                "--max-samples",
+            )?
+            .max(2)
         }
         None => {
             if s.samples < 2 {
                 bail!("--samples must be at least 2, got {}", s.samples);
             }
-            s.samples
+            counted(
+                s.samples as f64,
+                "--samples",
+                s.max_samples,
+                "--max-samples",
+            )?
         }
     };
     let samples_m = spline::sample_by_arc_length(curve.as_ref(), count);
@@ -397,7 +449,7 @@ fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Resu
     let curve = SampledCurve {
         samples: &samples,
         rotation,
-        lift_m: positive(s.pen_up_mm, "--pen-up-mm")? * 1e-3,
+        lift_m: ranged(s.pen_up_mm, "--pen-up-mm", 0.1, 500.0, "mm")? * 1e-3,
     };
     let above_first = curve
         .above_first()

@@ -2,6 +2,26 @@
 //! one module per command (`commands`), output formatting (`output`) and exit codes: 0 done,
 //! 1 a task that cannot be done (a failed preflight, a run that stopped), 2 bad input.
 
+/// `println!` that returns the write's error (as [`error::Stdout`]) instead of panicking on a
+/// closed pipe or a full disk.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::error::Stdout)
+    }};
+}
+
+/// `print!` (flushed) that returns the write's error, as [`outln!`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut stdout = std::io::stdout().lock();
+        write!(stdout, $($arg)*)
+            .and_then(|()| stdout.flush())
+            .map_err($crate::error::Stdout)
+    }};
+}
+
 mod args;
 mod commands;
 mod config;
@@ -10,6 +30,7 @@ mod jobs;
 mod output;
 mod taught;
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -60,28 +81,7 @@ fn parse_args() -> Result<Cli, ExitCode> {
     }
 }
 
-/// A reader that went away (`urdraw … | head`) ends urdraw quietly, as SIGPIPE ends C tools,
-/// rather than with a panic and a backtrace. SIGPIPE itself stays ignored, so that a robot
-/// connection that drops is an error the backend handles, never a silent death.
-fn quiet_on_closed_stdout() {
-    let default = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        let payload = info.payload();
-        let message = payload
-            .downcast_ref::<String>()
-            .map(String::as_str)
-            .or_else(|| payload.downcast_ref::<&str>().copied())
-            .unwrap_or("");
-        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
-            // 128 + SIGPIPE, the status a shell shows for a pipe's writer that was cut off.
-            std::process::exit(141);
-        }
-        default(info);
-    }));
-}
-
 fn main() -> ExitCode {
-    quiet_on_closed_stdout();
     let cli = match parse_args() {
         Ok(cli) => cli,
         Err(code) => return code,
@@ -100,8 +100,17 @@ fn main() -> ExitCode {
                     message.push_str(&cause);
                 }
             }
+            // A reader that went away (`urdraw … | head`) ends urdraw quietly with 141 (128 +
+            // SIGPIPE), as SIGPIPE ends C tools. SIGPIPE itself stays ignored, so that a robot
+            // connection that drops is an error the backend handles, never a silent death.
+            if e.downcast_ref::<error::Stdout>()
+                .is_some_and(|s| s.0.kind() == std::io::ErrorKind::BrokenPipe)
+            {
+                return ExitCode::from(141);
+            }
             let message = message.replace('\n', " ");
-            eprintln!("urdraw: error: {message}");
+            // stderr may be gone too: nothing is left to tell then.
+            let _ = writeln!(std::io::stderr(), "urdraw: error: {message}");
             if e.downcast_ref::<error::TaskFailure>().is_some() {
                 ExitCode::from(1)
             } else {

@@ -7,6 +7,8 @@ use urdraw_control::plan::Plan;
 use urdraw_record::RunLog;
 use urdraw_report::svg as svg_out;
 
+use crate::error::Stdout;
+
 /// One method's outcome as printed: its report and how many ink polylines it left.
 pub struct Printed<'a> {
     /// The driver's report.
@@ -16,16 +18,16 @@ pub struct Printed<'a> {
 }
 
 /// The waypoint tables of the T: errors, then iterations and time, per method.
-pub fn print_t_tables(reports: &[Printed<'_>], plan: &Plan) {
+pub fn print_t_tables(reports: &[Printed<'_>], plan: &Plan) -> Result<(), Stdout> {
     print_waypoint_table(reports, plan, ["d_SO3", "d_R3 m"], |wr| match wr {
         Some(wr) if wr.reached => format!(" {:>11.2e} {:>11.2e}", wr.d_so3, wr.d_r3_m),
         Some(_) => format!(" {:>11} {:>11}", "failed", ""),
         None => format!(" {:>11} {:>11}", "-", "-"),
-    });
+    })?;
     print_waypoint_table(reports, plan, ["iter", "time s"], |wr| match wr {
         Some(wr) => format!(" {:>11} {:>11.3}", wr.iterations, wr.time_secs),
         None => format!(" {:>11} {:>11}", "-", "-"),
-    });
+    })
 }
 
 /// One row per waypoint, two columns per method (`columns`, each prefixed with the method).
@@ -34,7 +36,7 @@ fn print_waypoint_table(
     plan: &Plan,
     columns: [&str; 2],
     cells: impl Fn(Option<&WaypointReport>) -> String,
-) {
+) -> Result<(), Stdout> {
     let mut header = format!("{:<16}", "waypoint");
     for p in reports {
         let m = p.report.method.name().to_uppercase();
@@ -44,29 +46,35 @@ fn print_waypoint_table(
             format!("{m} {}", columns[1])
         ));
     }
-    println!("{header}");
+    outln!("{header}")?;
     for (i, w) in plan.waypoints.iter().enumerate() {
         let mut row = format!("{:<16}", w.name);
         for p in reports {
             row.push_str(&cells(p.report.waypoints.get(i)));
         }
-        println!("{row}");
+        outln!("{row}")?;
     }
-    println!();
+    outln!()
 }
 
 /// One row per method for a drawing: waypoints reached, largest errors, deviation, effort.
-pub fn print_drawing_table(reports: &[Printed<'_>], plan: &Plan) {
-    println!(
+pub fn print_drawing_table(reports: &[Printed<'_>], plan: &Plan) -> Result<(), Stdout> {
+    outln!(
         "{:<6} {:>10} {:>11} {:>11} {:>11} {:>10} {:>10}",
-        "method", "reached", "max d_SO3", "max d_R3 m", "dev mm", "iter", "time s"
-    );
+        "method",
+        "reached",
+        "max d_SO3",
+        "max d_R3 m",
+        "dev mm",
+        "iter",
+        "time s"
+    )?;
     for p in reports {
         let r = p.report;
         let reached = r.waypoints.iter().filter(|w| w.reached).count();
         let max_so3 = r.waypoints.iter().map(|w| w.d_so3).fold(0.0, f64::max);
         let max_r3 = r.waypoints.iter().map(|w| w.d_r3_m).fold(0.0, f64::max);
-        println!(
+        outln!(
             "{:<6} {:>10} {:>11.2e} {:>11.2e} {:>11.4} {:>10} {:>10.3}",
             r.method.name().to_uppercase(),
             format!("{reached}/{}", plan.waypoints.len()),
@@ -75,9 +83,9 @@ pub fn print_drawing_table(reports: &[Printed<'_>], plan: &Plan) {
             r.max_stroke_deviation_m * 1e3,
             r.iterations,
             r.duration_secs
-        );
+        )?;
     }
-    println!();
+    outln!()
 }
 
 /// "1 ink stroke", "2 ink strokes".
@@ -90,14 +98,14 @@ fn counted(n: usize, noun: &str) -> String {
 }
 
 /// One line of totals per method, and its notes.
-pub fn print_totals(reports: &[Printed<'_>]) {
+pub fn print_totals(reports: &[Printed<'_>]) -> Result<(), Stdout> {
     for p in reports {
         let r = p.report;
         let status = match &r.status {
             RunStatus::Ok => "ok".to_string(),
             RunStatus::Failed(m) => format!("FAILED: {m}"),
         };
-        println!(
+        outln!(
             "{}: {status}; max stroke deviation {:.4} mm; drawing time {:.3} s; {}; min |det J_b| {:.3e}; {}; {}",
             r.method.name().to_uppercase(),
             r.max_stroke_deviation_m * 1e3,
@@ -106,11 +114,12 @@ pub fn print_totals(reports: &[Printed<'_>]) {
             r.min_abs_det_jb,
             counted(p.ink_strokes, "ink stroke"),
             counted(r.safety_violations.len(), "safety violation")
-        );
+        )?;
         for m in &r.messages {
-            println!("  note: {m}");
+            outln!("  note: {m}")?;
         }
     }
+    Ok(())
 }
 
 /// Board millimetres of board metres.

@@ -5,6 +5,7 @@ mod draw;
 mod drawings;
 mod issue_011;
 mod issue_012;
+mod issue_014;
 mod kin;
 mod report;
 mod sim_server;

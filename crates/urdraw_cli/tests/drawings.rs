@@ -6,16 +6,6 @@ use urdraw_path::drawing::segment_distance;
 
 use crate::kin::urdraw;
 
-/// The default Hershey font `draw text` reads, or a failure saying what is missing.
-pub fn require_font() {
-    let font = std::path::Path::new(urdraw_path::text::DEFAULT_FONT);
-    assert!(
-        font.exists(),
-        "{} is missing: install Debian's hershey-fonts-data (./scripts/test does)",
-        font.display()
-    );
-}
-
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("urdraw-drawings-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -147,7 +137,6 @@ fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
 #[test]
 fn svg_and_text_are_drawn_by_rr() {
     let _machine = crate::shared();
-    require_font();
     let d = dir("svg");
     let file = d.join("shapes.svg");
     std::fs::write(
@@ -349,7 +338,6 @@ fn paths_writes_strokes_and_statistics() {
 #[test]
 fn preflight_rejects_a_drawing_partly_outside_the_box() {
     let _machine = crate::shared();
-    require_font();
     let d = dir("preflight");
     let out = d.join("run");
     // A board near the box's x_min face (table x = −0.6 m): along 200 mm of "HI" the wrist
@@ -417,7 +405,6 @@ fn preflight_rejects_a_drawing_partly_outside_the_box() {
 #[test]
 fn a_reader_that_goes_away_ends_urdraw_quietly() {
     let _machine = crate::shared();
-    require_font();
     // `urdraw draw text … --json | head -c 10`: 100 kB of JSON into a pipe closed after 10
     // bytes ends with the status of a cut-off pipe writer, not a panic.
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
@@ -438,7 +425,6 @@ fn a_reader_that_goes_away_ends_urdraw_quietly() {
 #[test]
 fn text_height_sets_the_capital_height_and_is_refused_when_it_does_not_fit() {
     let _machine = crate::shared();
-    require_font();
     let d = dir("text-height");
     let json = d.join("hi.json");
     ok(&[

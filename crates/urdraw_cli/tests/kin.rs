@@ -229,7 +229,7 @@ fn bad_input_is_one_line_and_exit_2() {
     // A negative number is read as the option's value, and refused by name.
     assert_fails(
         &["draw", "t", "--speed-limit", "-1", "--dry-run"],
-        "--speed-limit must be a positive number, got -1",
+        "--speed-limit must be within 0.001–10 rad/s, got -1",
     );
     // servoj's parameters are checked against UR's ranges before anything connects.
     assert_fails(

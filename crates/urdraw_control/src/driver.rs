@@ -909,7 +909,23 @@ pub enum PreflightReason {
     /// A move between targets breaks a safety limit along its path.
     #[error("unsafe path: {}", join_violations(.0))]
     UnsafePath(Vec<Violation>),
+    /// The plan would need more points than the budget allows (checked before sampling).
+    #[error(
+        "the plan needs about {} {what}, over the limit of {limit}: draw less, or larger spacings",
+        urdraw_kin::math::short(*count)
+    )]
+    TooLarge {
+        /// What is counted.
+        what: &'static str,
+        /// The estimate.
+        count: f64,
+        /// The limit.
+        limit: usize,
+    },
 }
+
+/// The most targets a preflight walks (a straight leg's targets at its spacing): 10 million.
+pub const MAX_PREFLIGHT_TARGETS: usize = 10_000_000;
 
 /// A plan that cannot be drawn, found before anything moved.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -995,13 +1011,27 @@ pub fn preflight(
         reason,
     };
     check_start(ctx, plan, options, q_start)?;
+    let walk = preflight_walk(options);
+    if let Interpolation::Straight { spacing_m } = walk {
+        let here = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
+        let count = plan.point_estimate(&here, spacing_m, spacing_m);
+        if count > MAX_PREFLIGHT_TARGETS as f64 {
+            return Err(fail(
+                plan.waypoints.first().map_or("start", |w| w.name.as_str()),
+                PreflightReason::TooLarge {
+                    what: "targets",
+                    count,
+                    limit: MAX_PREFLIGHT_TARGETS,
+                },
+            ));
+        }
+    }
     let abs_det = det_body_jacobian(ctx.model, q_start).abs();
     let mut q = *q_start;
     let ik_options = ControllerOptions {
         singularity: crate::controller::SingularityPolicy::Abort,
         ..options.controller
     };
-    let walk = preflight_walk(options);
     let mut current_branch = urdraw_kin::ik::branch_of(ctx.model, &q);
     let mut report = PreflightReport {
         q_end: q,

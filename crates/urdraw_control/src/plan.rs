@@ -86,6 +86,25 @@ impl Plan {
         }
     }
 
+    /// How many points a walk of the whole plan from `from` makes at most, spaced `down_m`
+    /// on strokes and `up_m` elsewhere (by chord lengths, one more per leg), without
+    /// allocating: what a preflight or a parametrisation checks against its budget before
+    /// it samples.
+    pub fn point_estimate(&self, from: &Pose<Base, Tcp>, down_m: f64, up_m: f64) -> f64 {
+        let mut previous = from.translation();
+        let mut total = 0.0;
+        for (index, w) in self.waypoints.iter().enumerate() {
+            let here = w.base_from_tcp.translation();
+            let spacing = match self.leg_kind(index) {
+                LegKind::Stroke => down_m,
+                LegKind::Travel => up_m,
+            };
+            total += ((here - previous).norm() / spacing).ceil() + 1.0;
+            previous = here;
+        }
+        total
+    }
+
     /// The targets (pen poses in `base`) of the leg ending at waypoint `index`, from `from`
     /// (the pen pose where the leg starts), ending with the waypoint itself. The first
     /// waypoint's leg and point-to-point legs are that one target; an index past the end has

@@ -98,6 +98,9 @@ pub struct PathOptions {
     pub travel_grid_m: f64,
     /// The fraction of every limit the profile uses (default 0.95).
     pub margin: f64,
+    /// The most grid points a trajectory may have (default 10 million, about 240 MB of
+    /// profile): estimated from the plan's chords before anything is sampled.
+    pub max_grid_points: usize,
     /// The control period the profile is sampled at, s (default 0.002).
     pub tick_secs: f64,
     /// The middle fraction of a stroke's length drawn at one steady speed (default 0.6): the
@@ -117,6 +120,7 @@ impl Default for PathOptions {
             stroke_grid_m: 0.001,
             travel_grid_m: 0.005,
             margin: 0.95,
+            max_grid_points: 10_000_000,
             tick_secs: 0.002,
             steady_fraction: 0.6,
             steady_cost: 1.14,
@@ -1125,6 +1129,21 @@ pub fn plan_trajectory(
         grid_points: 0,
         min_abs_det_jb: det_body_jacobian(ctx.model, q_start).abs(),
     };
+    let from = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
+    let count = plan.point_estimate(&from, options.stroke_grid_m, options.travel_grid_m);
+    if count > options.max_grid_points as f64 {
+        return Err(PreflightError {
+            waypoint: plan
+                .waypoints
+                .first()
+                .map_or_else(|| "start".to_string(), |w| w.name.clone()),
+            reason: PreflightReason::TooLarge {
+                what: "grid points",
+                count,
+                limit: options.max_grid_points,
+            },
+        });
+    }
     let planned = Scaled::new(limits, options.margin);
     let full = Scaled::new(limits, 1.0);
     let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);

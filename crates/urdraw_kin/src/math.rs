@@ -184,6 +184,17 @@ pub fn skew(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+/// `v` for a message: as written (`0.25`, `1400`) from 1e-4 to 1e6, in exponent form outside
+/// (`1e308`, `1e-12`), so that no number prints as 309 digits.
+pub fn short(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

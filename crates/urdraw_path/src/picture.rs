@@ -45,6 +45,20 @@ pub enum PictureError {
         /// The decoder's error.
         source: image::ImageError,
     },
+    /// The picture has more pixels than allowed.
+    #[error(
+        "picture {path} is {width} × {height} pixels, over the limit of {max_pixels} (raise it with --max-pixels)"
+    )]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+        /// The limit.
+        max_pixels: u64,
+    },
     /// Canny thresholds out of order, not positive or not finite.
     #[error("Canny thresholds must satisfy 0 < low <= high, got low {low}, high {high}")]
     Thresholds {
@@ -55,14 +69,39 @@ pub enum PictureError {
     },
 }
 
-/// Reads a PNG or JPEG as 8-bit grayscale.
-pub fn load_gray(path: &std::path::Path) -> Result<GrayImage, PictureError> {
-    image::open(path)
-        .map(|img| img.to_luma8())
-        .map_err(|source| PictureError::Decode {
+/// The most pixels [`load_gray`] decodes unless told otherwise (16 MP: 4000 × 4000).
+pub const DEFAULT_MAX_PIXELS: u64 = 16_000_000;
+
+/// Reads a PNG or JPEG as 8-bit grayscale, at most `max_pixels` of them: the size is read
+/// from the file's header first, so a small file that decodes to a huge picture (a
+/// decompression bomb) is refused before anything is allocated, and the decoder is held to
+/// that size.
+pub fn load_gray(path: &std::path::Path, max_pixels: u64) -> Result<GrayImage, PictureError> {
+    let decode = |source| PictureError::Decode {
+        path: path.display().to_string(),
+        source,
+    };
+    let open = || {
+        image::ImageReader::open(path)
+            .map_err(|e| decode(image::ImageError::IoError(e)))?
+            .with_guessed_format()
+            .map_err(|e| decode(image::ImageError::IoError(e)))
+    };
+    let (width, height) = open()?.into_dimensions().map_err(decode)?;
+    if u64::from(width) * u64::from(height) > max_pixels {
+        return Err(PictureError::TooLarge {
             path: path.display().to_string(),
-            source,
-        })
+            width,
+            height,
+            max_pixels,
+        });
+    }
+    let mut reader = open()?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(width);
+    limits.max_image_height = Some(height);
+    reader.limits(limits);
+    reader.decode().map(|img| img.to_luma8()).map_err(decode)
 }
 
 /// The binary image (0 or 255) and the threshold used.

@@ -207,17 +207,17 @@ pub fn sample_by_arc_length(curve: &dyn Curve, count: usize) -> Vec<Point3> {
 /// The parameters of [`sample_by_arc_length`]'s samples.
 pub fn arc_length_parameters(curve: &dyn Curve, count: usize) -> Vec<f64> {
     let count = count.max(2);
-    let steps = (2000 * count).max(20_000);
-    let mut u_table = Vec::with_capacity(steps + 1);
+    // 2,000 chords per sample, at most 4,000,000 (32 MB of table, 40 chords per sample at
+    // 100,000 samples): the table's size is bounded whatever is asked.
+    let steps = count.saturating_mul(2000).clamp(20_000, 4_000_000);
+    let u_at = |k: usize| k as f64 / steps as f64;
     let mut s_table = Vec::with_capacity(steps + 1);
     let mut previous = curve.at(0.0);
     let mut s = 0.0;
     for k in 0..=steps {
-        let u = k as f64 / steps as f64;
-        let p = curve.at(u);
+        let p = curve.at(u_at(k));
         s += dist3(&previous, &p);
         previous = p;
-        u_table.push(u);
         s_table.push(s);
     }
     let total = s;
@@ -234,7 +234,7 @@ pub fn arc_length_parameters(curve: &dyn Curve, count: usize) -> Vec<f64> {
         } else {
             0.0
         };
-        out.push(u_table[k] + f * (u_table[k + 1] - u_table[k]));
+        out.push(u_at(k) + f * (u_at(k + 1) - u_at(k)));
     }
     out
 }

@@ -20,6 +20,14 @@ pub enum SvgError {
         /// The error.
         source: std::io::Error,
     },
+    /// It holds more than its limits allow.
+    #[error("SVG {path}: {message}")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// What is over which limit.
+        message: String,
+    },
     /// usvg rejected it.
     #[error("cannot parse SVG {path}: {message}")]
     Parse {
@@ -30,29 +38,133 @@ pub enum SvgError {
     },
 }
 
+/// How much an SVG may hold: checked before and while it is flattened, so that no file makes
+/// urdraw allocate without bound.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SvgLimits {
+    /// The largest file, bytes (read before parsing).
+    pub max_bytes: u64,
+    /// The most path segments (lines, curves, closes), counted after parsing.
+    pub max_segments: usize,
+    /// The most points the flattened strokes may have.
+    pub max_points: usize,
+}
+
+impl Default for SvgLimits {
+    /// 100 MB, 200,000 segments, 1,000,000 points.
+    fn default() -> Self {
+        Self {
+            max_bytes: 100_000_000,
+            max_segments: 200_000,
+            max_points: 1_000_000,
+        }
+    }
+}
+
 /// Reads an SVG file into strokes; `tolerance` is the largest distance (user units) between
 /// a curve and its flattened polyline.
 pub fn load(path: &std::path::Path, tolerance: f64) -> Result<Vec<Vec<Point2>>, SvgError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SvgError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    parse(&text, tolerance).map_err(|message| SvgError::Parse {
-        path: path.display().to_string(),
-        message,
-    })
+    let tree = read_tree(path, &SvgLimits::default())?;
+    flatten(&tree, tolerance, &SvgLimits::default()).map_err(|e| e.at(path))
 }
 
 /// Parses SVG text into strokes (see [`load`]).
 pub fn parse(text: &str, tolerance: f64) -> Result<Vec<Vec<Point2>>, String> {
     let tree = Tree::from_str(text, &Options::default()).map_err(|e| e.to_string())?;
-    Ok(flatten(&tree, tolerance))
+    let limits = SvgLimits::default();
+    count_segments(&tree, &limits).map_err(|e| e.to_string())?;
+    flatten(&tree, tolerance, &limits).map_err(|e| e.to_string())
 }
 
-fn flatten(tree: &Tree, tolerance: f64) -> Vec<Vec<Point2>> {
+/// Reads and parses `path` within `limits` (its size, then its segments).
+fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<Tree, SvgError> {
+    let io = |source| SvgError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let bytes = std::fs::metadata(path).map_err(io)?.len();
+    if bytes > limits.max_bytes {
+        return Err(Budget {
+            what: "bytes",
+            count: bytes as usize,
+            limit: limits.max_bytes as usize,
+            flag: "a smaller file",
+        }
+        .at(path));
+    }
+    let text = std::fs::read_to_string(path).map_err(io)?;
+    let tree = Tree::from_str(&text, &Options::default()).map_err(|e| SvgError::Parse {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    count_segments(&tree, limits).map_err(|e| e.at(path))?;
+    Ok(tree)
+}
+
+/// A count over its limit.
+#[derive(Debug)]
+struct Budget {
+    what: &'static str,
+    count: usize,
+    limit: usize,
+    flag: &'static str,
+}
+
+impl std::fmt::Display for Budget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} {} is over the limit of {} (raise it with {})",
+            self.count, self.what, self.limit, self.flag
+        )
+    }
+}
+
+impl Budget {
+    fn at(self, path: &std::path::Path) -> SvgError {
+        SvgError::TooLarge {
+            path: path.display().to_string(),
+            message: self.to_string(),
+        }
+    }
+}
+
+/// Every visible path's segments, refused over the limit.
+fn count_segments(tree: &Tree, limits: &SvgLimits) -> Result<usize, Budget> {
+    fn count(group: &Group) -> usize {
+        group
+            .children()
+            .iter()
+            .map(|node| match node {
+                Node::Group(child) => count(child),
+                Node::Path(path) if path.is_visible() => path.data().verbs().len(),
+                _ => 0,
+            })
+            .sum()
+    }
+    let segments = count(tree.root());
+    if segments > limits.max_segments {
+        return Err(Budget {
+            what: "path segments",
+            count: segments,
+            limit: limits.max_segments,
+            flag: "--max-segments",
+        });
+    }
+    Ok(segments)
+}
+
+fn flatten(tree: &Tree, tolerance: f64, limits: &SvgLimits) -> Result<Vec<Vec<Point2>>, Budget> {
     let mut out = Vec::new();
-    walk(tree.root(), tolerance.max(1e-6), &mut out);
-    out
+    let mut points = 0;
+    walk(
+        tree.root(),
+        tolerance.max(1e-6),
+        &mut out,
+        &mut points,
+        limits.max_points,
+    )?;
+    Ok(out)
 }
 
 /// Reads an SVG file into strokes flattened within `tolerance_m` of the curves *on the
@@ -63,16 +175,10 @@ pub fn load_fitted(
     path: &std::path::Path,
     pipeline: &crate::drawing::Pipeline,
     tolerance_m: f64,
+    limits: &SvgLimits,
 ) -> Result<Vec<Vec<Point2>>, SvgError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SvgError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    let tree = Tree::from_str(&text, &Options::default()).map_err(|e| SvgError::Parse {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let coarse = crate::drawing::Drawing::new(flatten(&tree, 1.0));
+    let tree = read_tree(path, limits)?;
+    let coarse = crate::drawing::Drawing::new(flatten(&tree, 1.0, limits).map_err(|e| e.at(path))?);
     let scale = match pipeline.scale {
         Some(scale) => scale,
         None => coarse
@@ -84,13 +190,21 @@ pub fn load_fitted(
             )
             .map_or(1.0, |(scale, _)| scale),
     };
-    Ok(flatten(&tree, tolerance_m / scale))
+    flatten(&tree, tolerance_m / scale, limits).map_err(|e| e.at(path))
 }
 
-fn walk(group: &Group, tolerance: f64, out: &mut Vec<Vec<Point2>>) {
+/// Flattens every visible path under `group` into `out`, counting `points` against `max_points`
+/// after every segment (a cubic adds at most 65,536).
+fn walk(
+    group: &Group,
+    tolerance: f64,
+    out: &mut Vec<Vec<Point2>>,
+    points: &mut usize,
+    max_points: usize,
+) -> Result<(), Budget> {
     for node in group.children() {
         match node {
-            Node::Group(child) => walk(child, tolerance, out),
+            Node::Group(child) => walk(child, tolerance, out, points, max_points)?,
             Node::Path(path) if path.is_visible() => {
                 let ts = path.abs_transform();
                 let map = |p: Point| {
@@ -109,6 +223,7 @@ fn walk(group: &Group, tolerance: f64, out: &mut Vec<Vec<Point2>>) {
                     }
                 };
                 for segment in path.data().segments() {
+                    let before = current.len();
                     match segment {
                         PathSegment::MoveTo(a) => {
                             flush(&mut current, out);
@@ -152,12 +267,22 @@ fn walk(group: &Group, tolerance: f64, out: &mut Vec<Vec<Point2>>) {
                             last = start;
                         }
                     }
+                    *points += current.len().saturating_sub(before);
+                    if *points > max_points {
+                        return Err(Budget {
+                            what: "flattened points",
+                            count: *points,
+                            limit: max_points,
+                            flag: "a larger --tolerance-mm",
+                        });
+                    }
                 }
                 flush(&mut current, out);
             }
             _ => {}
         }
     }
+    Ok(())
 }
 
 /// Appends the flattened cubic (without its start point): subdivides at the middle until the

@@ -1,5 +1,7 @@
 //! Single-stroke text from a Hershey font (`.jhf`, as Debian's `hershey-fonts-data` installs
-//! under `/usr/share/hershey-fonts/`).
+//! under `/usr/share/hershey-fonts/`). One, `futural.jhf`, is built in ([`Font::builtin`]),
+//! so text works on any machine; its licence and acknowledgements are in
+//! `fonts/HERSHEY-NOTICE` beside this crate, as the licence asks.
 //!
 //! The format: one glyph per line, ASCII 32 upwards in line order; columns 0–4 a glyph
 //! number (often a placeholder), 5–7 the count of coordinate pairs, then pairs of characters,
@@ -9,8 +11,11 @@
 
 use crate::drawing::Point2;
 
-/// The font urdraw uses unless told otherwise (Debian's `hershey-fonts-data`).
-pub const DEFAULT_FONT: &str = "/usr/share/hershey-fonts/futural.jhf";
+/// The built-in font's name in messages.
+pub const BUILTIN_FONT: &str = "built-in futural";
+
+/// The built-in font's data: Hershey's Futura Light (`futural.jhf`, 3,498 bytes).
+const FUTURAL: &str = include_str!("../fonts/futural.jhf");
 
 /// One glyph.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,9 +39,7 @@ pub struct Font {
 #[non_exhaustive]
 pub enum TextError {
     /// The font file could not be read.
-    #[error(
-        "cannot read Hershey font {path}: {source} (install Debian's hershey-fonts-data, or pass --font FILE.jhf)"
-    )]
+    #[error("cannot read Hershey font {path}: {source} (leave out --font for the built-in one)")]
     Io {
         /// The file.
         path: String,
@@ -71,6 +74,22 @@ impl Font {
             source,
         })?;
         Font::parse(&text, &path.display().to_string())
+    }
+
+    /// The built-in font (Hershey's `futural`, as Debian ships it).
+    pub fn builtin() -> Font {
+        // The built-in data parses (a unit test checks it); an empty font is never reached.
+        Font::parse(FUTURAL, BUILTIN_FONT).unwrap_or(Font { glyphs: Vec::new() })
+    }
+
+    /// How many glyphs the font has.
+    pub fn len(&self) -> usize {
+        self.glyphs.len()
+    }
+
+    /// Whether the font has no glyph.
+    pub fn is_empty(&self) -> bool {
+        self.glyphs.is_empty()
     }
 
     /// Parses `.jhf` text; `name` is used in errors.

@@ -215,7 +215,7 @@ fn traced_pictures_match_their_true_edges() {
         // [x, x+1) × [y, y+1); traced points are pixel indices, so shift by half a pixel.
         let path = dir.join(format!("{}.png", shape.name.replace(' ', "_")));
         render(&shape).save(&path).unwrap();
-        let gray = picture::load_gray(&path).unwrap();
+        let gray = picture::load_gray(&path, picture::DEFAULT_MAX_PIXELS).unwrap();
         let raw = picture::strokes(&gray, &PictureOptions::default()).unwrap();
         let strokes: Vec<Vec<[f64; 2]>> = raw
             .iter()

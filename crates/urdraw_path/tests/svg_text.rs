@@ -1,6 +1,6 @@
 use urdraw_path::drawing::{Drawing, polyline_length};
 use urdraw_path::svg;
-use urdraw_path::text::{DEFAULT_FONT, Font};
+use urdraw_path::text::Font;
 
 fn close(a: [f64; 2], b: [f64; 2], tol: f64) -> bool {
     (a[0] - b[0]).abs() <= tol && (a[1] - b[1]).abs() <= tol
@@ -69,8 +69,12 @@ fn svg_rect_circle_and_transformed_curves() {
 
 #[test]
 fn text_hi_has_the_strokes_of_h_and_i() {
-    let font = Font::load(std::path::Path::new(DEFAULT_FONT))
-        .expect("Debian's hershey-fonts-data (scripts/test installs it)");
+    let font = Font::builtin();
+    // ASCII 32 to 127, every one.
+    assert_eq!(font.len(), 96);
+    // The file it was built from reads the same.
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fonts/futural.jhf");
+    assert_eq!(Font::load(&file).unwrap(), font);
     let strokes = font.layout("HI").unwrap();
     // H: two uprights and a bar; I: one upright.
     assert_eq!(strokes.len(), 4, "{strokes:?}");

@@ -6,7 +6,7 @@
 //! byte-identical to one written before them.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::ser::SerializeMap;
@@ -83,7 +83,55 @@ pub enum RunEvent {
     },
 }
 
+/// The largest time a record may hold, s (about 31 years).
+pub const MAX_TIME_SECS: f64 = 1e9;
+
+/// The largest joint angle a record may hold, rad: sixteen turns, beyond any UR's ±2π.
+pub const MAX_JOINT_RAD: f64 = 100.0;
+
 impl RunEvent {
+    /// What makes the event unusable, if anything: a time that is not finite or beyond
+    /// [`MAX_TIME_SECS`],
+    /// joints that are not finite or beyond [`MAX_JOINT_RAD`], errors that are not finite
+    /// and non-negative.
+    pub fn problem(&self) -> Option<String> {
+        // Times are the robot's clock from the run's start: a controller's states may come a
+        // little before its first command (negative), never a lifetime away.
+        let t = self.t_secs();
+        if !(t.is_finite() && t.abs() <= MAX_TIME_SECS) {
+            return Some(format!(
+                "time {} s is not a time of the run (finite, within ±1e9 s)",
+                urdraw_kin::math::short(t)
+            ));
+        }
+        let joints = match self {
+            RunEvent::Command { q, .. } | RunEvent::State { q, .. } => Some(q),
+            _ => None,
+        };
+        if let Some(q) = joints
+            && let Some((i, v)) = q
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && v.abs() <= MAX_JOINT_RAD))
+        {
+            return Some(format!(
+                "joint {} = {} rad is not a joint angle (finite, within ±{MAX_JOINT_RAD} rad)",
+                i + 1,
+                urdraw_kin::math::short(*v)
+            ));
+        }
+        let sizes: &[f64] = match self {
+            RunEvent::Waypoint { d_so3, d_r3_m, .. } => &[*d_so3, *d_r3_m],
+            RunEvent::Iteration { v_m, w_rad, .. } => &[*v_m, *w_rad],
+            RunEvent::Command { duration_secs, .. } => std::slice::from_ref(duration_secs),
+            _ => &[],
+        };
+        sizes
+            .iter()
+            .find(|v| !(v.is_finite() && **v >= 0.0))
+            .map(|v| format!("{} is not a finite number ≥ 0", urdraw_kin::math::short(*v)))
+    }
+
     /// The event's time on the robot's clock, s.
     pub fn t_secs(&self) -> f64 {
         match self {
@@ -215,12 +263,16 @@ impl Serialize for RunEvent {
     }
 }
 
+/// How many bytes of whole lines a [`RunLog`] holds before it writes them (64 KiB).
+pub const FLUSH_BYTES: usize = 64 * 1024;
+
 /// The sink that writes a run's events to its `run.jsonl` (buffered; call
 /// [`RunLog::finish`]), and keeps them in memory when asked (for a report rendered without
 /// reading the file back).
 pub struct RunLog {
     path: Option<PathBuf>,
-    out: Option<BufWriter<File>>,
+    /// The file and the whole lines not yet written to it.
+    out: Option<(File, Vec<u8>)>,
     error: Option<std::io::Error>,
     kept: Option<Vec<RunEvent>>,
 }
@@ -232,7 +284,7 @@ impl RunLog {
         let file = File::create(path).map_err(|source| RecordError::write(path, source))?;
         Ok(Self {
             path: Some(path.to_path_buf()),
-            out: Some(BufWriter::new(file)),
+            out: Some((file, Vec::with_capacity(FLUSH_BYTES))),
             error: None,
             kept: keep.then(Vec::new),
         })
@@ -258,14 +310,24 @@ impl RunLog {
         }
     }
 
-    /// Records one event.
+    /// Records one event. Lines reach the file whole, at least every [`FLUSH_BYTES`] and at
+    /// every event that is not a state (a waypoint, a message, an error), so a run killed
+    /// midway leaves a file whose every line parses, up to its last waypoint at least.
     pub fn record(&mut self, event: RunEvent) {
-        if let Some(out) = &mut self.out
+        if let Some((file, pending)) = &mut self.out
             && self.error.is_none()
         {
-            let written = serde_json::to_writer(&mut *out, &event)
+            let urgent = !matches!(event, RunEvent::State { .. });
+            let written = serde_json::to_writer(&mut *pending, &event)
                 .map_err(std::io::Error::from)
-                .and_then(|()| out.write_all(b"\n"));
+                .and_then(|()| {
+                    pending.push(b'\n');
+                    if urgent || pending.len() >= FLUSH_BYTES {
+                        file.write_all(pending)?;
+                        pending.clear();
+                    }
+                    Ok(())
+                });
             if let Err(e) = written {
                 self.error = Some(e);
             }
@@ -282,8 +344,10 @@ impl RunLog {
         if let Some(e) = self.error {
             return Err(RecordError::write(&path, e));
         }
-        if let Some(mut out) = self.out {
-            out.flush().map_err(|e| RecordError::write(&path, e))?;
+        if let Some((mut file, pending)) = self.out {
+            file.write_all(&pending)
+                .and_then(|()| file.flush())
+                .map_err(|e| RecordError::write(&path, e))?;
         }
         Ok(self.kept.unwrap_or_default())
     }

@@ -52,12 +52,14 @@
 //! - [`load`] reads every event into memory.
 
 mod event;
+mod fingerprint;
 mod summary;
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
-pub use event::{RunEvent, RunLog};
+pub use event::{FLUSH_BYTES, RunEvent, RunLog};
+pub use fingerprint::Fingerprint;
 pub use summary::{
     DrawingStats, LimitsRecord, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName,
     SafetyRecord, Setup, SplineRecord, Summary, WaypointRecord, joints,
@@ -170,8 +172,12 @@ pub fn read_summary(dir: &Path) -> Result<Summary, RecordError> {
 /// Writes `DIR/summary.json` (pretty-printed, a newline at the end).
 pub fn write_summary(dir: &Path, summary: &Summary) -> Result<(), RecordError> {
     let path = summary_path(dir);
-    std::fs::write(&path, format!("{}\n", to_pretty_json(summary)))
-        .map_err(|e| RecordError::write(&path, e))
+    // Through a temporary file and a rename: a run killed while writing leaves the old
+    // summary whole, never half of a new one.
+    let partial = path.with_extension("json.partial");
+    std::fs::write(&partial, format!("{}\n", to_pretty_json(summary)))
+        .map_err(|e| RecordError::write(&partial, e))?;
+    std::fs::rename(&partial, &path).map_err(|e| RecordError::write(&path, e))
 }
 
 /// The summary as `summary.json` holds it (and `--json` prints it), without the final
@@ -188,6 +194,7 @@ pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
     let mut reader = std::io::BufReader::new(file);
     let mut events = Vec::new();
     let mut line = String::new();
+    let mut last_state_t = f64::NEG_INFINITY;
     for number in 1.. {
         line.clear();
         let n = reader
@@ -197,8 +204,26 @@ pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
             break;
         }
         let complete = line.ends_with('\n');
-        match serde_json::from_str(line.trim_end_matches('\n')) {
-            Ok(event) => events.push(event),
+        match serde_json::from_str::<RunEvent>(line.trim_end_matches('\n')) {
+            Ok(event) => {
+                let problem = event.problem().or_else(|| match &event {
+                    RunEvent::State { t_secs, .. } if *t_secs < last_state_t => Some(format!(
+                        "time goes back from {last_state_t} s to {t_secs} s"
+                    )),
+                    _ => None,
+                });
+                if let Some(message) = problem {
+                    return Err(RecordError::Format {
+                        path: path.to_path_buf(),
+                        line: Some(number),
+                        message,
+                    });
+                }
+                if let RunEvent::State { t_secs, .. } = &event {
+                    last_state_t = *t_secs;
+                }
+                events.push(event);
+            }
             Err(_) if !complete => break,
             Err(e) => {
                 return Err(RecordError::Format {
@@ -220,9 +245,26 @@ pub fn load(dir: &Path) -> Result<Run, RecordError> {
         .runs
         .iter()
         .map(|run| {
+            // The method names a directory: only the three a run writes.
+            if !matches!(run.method.as_str(), "ik" | "rr" | "jt") {
+                return Err(RecordError::Format {
+                    path: summary_path(dir),
+                    line: None,
+                    message: format!("runs: method `{}` is not ik, rr or jt", run.method),
+                });
+            }
+            let path = events_path(dir, &run.method);
+            let events = read_events(&path)?;
+            if events.is_empty() {
+                return Err(RecordError::Format {
+                    path,
+                    line: None,
+                    message: "empty: summary.json lists this run, but it recorded nothing".into(),
+                });
+            }
             Ok(MethodLog {
                 method: run.method.clone(),
-                events: read_events(&events_path(dir, &run.method))?,
+                events,
             })
         })
         .collect::<Result<_, RecordError>>()?;

@@ -23,6 +23,10 @@ pub struct Summary {
     /// Drawing statistics (drawings only: spline, image, svg, text).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub drawing: Option<DrawingStats>,
+    /// What was planned, for `--resume` to check it continues the same drawing (absent in
+    /// runs before it existed, which cannot be resumed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<crate::Fingerprint>,
     /// The model's name as given (`ur5`, a model file's `name`).
     pub model: String,
     /// Every waypoint of the plan, in order.

@@ -42,6 +42,7 @@ fn t_run(method: Method) -> Run {
     let events: Vec<RunEvent> = log.finish().unwrap();
     let summary = Summary {
         drawing: None,
+        fingerprint: None,
         model: "ur5".into(),
         plan: PlanWaypoint::all(&plan),
         preflight: Preflight {

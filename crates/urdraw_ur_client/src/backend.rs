@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 use urdraw_kin::{DhModel, JointVector, KinError};
 use urdraw_robot::{Mode, RobotBackend, RobotState};
 
-use crate::client::{ClientError, RtdeClient};
+use crate::client::{ClientError, RtdeClient, io_text};
 use urdraw_ur::primary::{self, DhTable, Primary};
 use urdraw_ur::rtde::Value;
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
@@ -281,15 +281,6 @@ pub enum UrError {
         /// The value.
         gain: f64,
     },
-}
-
-/// An I/O error's text, with "timed out" for the time-outs a blocking socket reports as
-/// `WouldBlock`.
-fn io_text(e: &std::io::Error) -> String {
-    match e.kind() {
-        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => "timed out".into(),
-        _ => e.to_string(),
-    }
 }
 
 /// One RTDE state package, as the backend uses it.

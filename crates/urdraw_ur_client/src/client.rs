@@ -12,7 +12,7 @@ use urdraw_ur::rtde::{self, DataType, Package, Value};
 #[non_exhaustive]
 pub enum ClientError {
     /// The network failed or timed out.
-    #[error("RTDE connection: {0}")]
+    #[error("RTDE connection: {}", io_text(.0))]
     Io(#[from] std::io::Error),
     /// The controller sent something that is not RTDE.
     #[error("RTDE protocol: {0}")]
@@ -158,5 +158,14 @@ impl RtdeClient {
                 return Ok(rtde::decode_fields(&self.output_types, &payload)?);
             }
         }
+    }
+}
+
+/// An I/O error's text, with "timed out" for the time-outs a blocking socket reports as
+/// `WouldBlock` ("Resource temporarily unavailable (os error 11)" on Linux).
+pub(crate) fn io_text(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => "timed out".into(),
+        _ => e.to_string(),
     }
 }

@@ -11,15 +11,15 @@ use urdraw_control::resume::{self, ResumeError};
 use urdraw_control::session::{MethodRun, Session};
 use urdraw_kin::{DhModel, JointVector, fk};
 use urdraw_record::{
-    LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord, Setup, Summary,
-    joints,
+    Fingerprint, LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord,
+    Setup, Summary, joints,
 };
 use urdraw_robot::RobotBackend;
 use urdraw_robot::sim::{SimConfig, SimRobot};
 use urdraw_ur_client::backend::{DhComparison, UrBackend, compare_dh};
 
 use crate::args::{DrawArgs, DrawTask, RobotTarget, RunArgs, Source};
-use crate::config::{RobotConfig, RunConfig};
+use crate::config::{RobotConfig, RunConfig, short};
 use crate::error::TaskFailure;
 use crate::jobs::{self, Job};
 use crate::output::{self, Printed, RunSink};
@@ -89,6 +89,38 @@ fn connect_ur(
         model.name()
     );
     Ok((backend, Some(controller)))
+}
+
+/// Refuses to resume `dir` unless it planned what this invocation plans (`now`), before
+/// anything connects to a robot: a resume continues by waypoint name, so another drawing, a
+/// moved pose, another model or TCP would skip or redraw the wrong strokes.
+fn check_resume(dir: &Path, now: &Fingerprint, out: Option<&Path>) -> Result<()> {
+    let same = |a: &Path, b: &Path| match (fs::canonicalize(a), fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if out.is_some_and(|out| same(out, dir)) {
+        bail!(
+            "--resume {}: --out is the same directory, which would overwrite the run being resumed: pass another --out",
+            dir.display()
+        );
+    }
+    let summary = urdraw_record::read_summary(dir).map_err(|e| anyhow!("--resume: {e}"))?;
+    let Some(then) = summary.fingerprint else {
+        bail!(
+            "--resume: {} does not record what it planned (an older urdraw wrote it), so it cannot be checked to be the same drawing: nothing sent",
+            dir.display()
+        );
+    };
+    let differences = now.differences(&then);
+    if !differences.is_empty() {
+        bail!(
+            "--resume: {} planned a different drawing ({}): nothing sent",
+            dir.display(),
+            differences.join("; ")
+        );
+    }
+    Ok(())
 }
 
 /// The plan that finishes the interrupted run in `dir` (one method's), from where the robot
@@ -170,6 +202,16 @@ fn open_log(out: Option<&Path>, method: &str, keep: bool) -> Result<RunLog> {
 /// Preflight, then every method (each on a fresh simulator, or one after the other on the
 /// controller); writes the outputs; `Ok(false)` when a run failed.
 pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> {
+    // What is asked for, before the controller's D-H table can change the model.
+    let fingerprint = Fingerprint::new(
+        job.task,
+        &robot.robot.model,
+        &robot.robot.tool0_from_tcp,
+        &job.plan,
+    );
+    if let Some(dir) = &run.resume {
+        check_resume(dir, &fingerprint, run.out.as_deref())?;
+    }
     let (mut ur, controller_model) = match &run.target {
         RobotTarget::Sim => (None, None),
         RobotTarget::Ur(host) => {
@@ -199,6 +241,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     }
     let summary = |runs: Vec<RunRecord>, preflight: Preflight| Summary {
         drawing: job.drawing,
+        fingerprint: Some(fingerprint.clone()),
         model: robot.robot.model.name().to_string(),
         plan: PlanWaypoint::all(plan),
         preflight,
@@ -240,6 +283,14 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         }
     };
     let preflight = prepared.report;
+    if preflight.duration_secs > run.max_duration_secs {
+        return Err(TaskFailure(format!(
+            "the drawing would take {} s, over the limit of {} s: nothing moved (raise it with --max-duration-s)",
+            short(preflight.duration_secs),
+            short(run.max_duration_secs)
+        ))
+        .into());
+    }
     for w in &job.warnings {
         eprintln!("urdraw: warning: {w}");
     }
@@ -255,18 +306,23 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             urdraw_record::write_summary(dir, &summary)?;
         }
         if run.json {
-            println!("{}", urdraw_record::to_pretty_json(&summary));
+            outln!("{}", urdraw_record::to_pretty_json(&summary))?;
         } else {
             let det_margin = run.methods.first().map_or(1e-4, |o| o.det_margin);
-            println!(
+            outln!(
                 "preflight ok: {} waypoints, {} targets checked (IK, safety along every move, |det J_b| >= {det_margin:.1e}, no branch change with the pen down); min |det J_b| {:.3e}; estimated drawing time {:.1} s",
                 plan.waypoints.len(),
                 preflight.targets,
                 preflight.min_abs_det_jb,
                 preflight.duration_secs
-            );
+            )?;
         }
         return Ok(true);
+    }
+    // The summary before anything moves, so that a run killed midway still says what it
+    // planned (and can be resumed); it is written again, with the runs, at the end.
+    if let Some(dir) = out {
+        urdraw_record::write_summary(dir, &summary(Vec::new(), Preflight::passed(&preflight)))?;
     }
     let mut logs = Vec::new();
     let mut runs: Vec<MethodRun> = Vec::new();
@@ -323,14 +379,14 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         })
         .collect();
     if run.json {
-        println!("{}", urdraw_record::to_pretty_json(&summary));
+        outln!("{}", urdraw_record::to_pretty_json(&summary))?;
     } else {
         if job.strokes_on_board.is_some() {
-            output::print_drawing_table(&printed, plan);
+            output::print_drawing_table(&printed, plan)?;
         } else {
-            output::print_t_tables(&printed, plan);
+            output::print_t_tables(&printed, plan)?;
         }
-        output::print_totals(&printed);
+        output::print_totals(&printed)?;
     }
     let mut ok = true;
     for r in &runs {

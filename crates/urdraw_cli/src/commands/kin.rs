@@ -275,6 +275,15 @@ fn print_text(answer: &Answer<'_>, opts: &KinOptions) -> Result<()> {
 }
 
 /// The model and TCP of the kinematics options.
+/// Joints outside the model's limits are still answered (the maths holds), with a warning:
+/// no arm can be there.
+fn warn_outside_limits(opts: &KinOptions, q: &JointVector, what: &str) -> Result<()> {
+    if let Err(e) = robot(opts)?.within_limits(*q, what) {
+        eprintln!("urdraw: warning: {e} (answered all the same)");
+    }
+    Ok(())
+}
+
 fn robot(opts: &KinOptions) -> Result<Robot> {
     Robot::resolve(
         &opts.model,
@@ -288,7 +297,7 @@ fn run_one(query: Query, opts: &KinOptions) -> Result<()> {
     let robot = robot(opts)?;
     let answer = evaluate(&query, &robot, opts);
     if opts.json {
-        println!("{}", answer.to_json());
+        outln!("{}", answer.to_json())?;
     } else {
         print_text(&answer, opts)?;
     }
@@ -315,6 +324,7 @@ pub fn fk(args: FkArgs) -> Result<()> {
         return batch(&args.opts, "fk");
     }
     let q = parse_joints(&args.q, "fk: joint angles", to_rad(args.opts.deg))?;
+    warn_outside_limits(&args.opts, &q, "fk")?;
     run_one(Query::Fk { q }, &args.opts)
 }
 
@@ -352,6 +362,7 @@ pub fn jacobian(args: JacobianArgs) -> Result<()> {
         return batch(&args.opts, "jacobian");
     }
     let q = parse_joints(&args.q, "jacobian: joint angles", to_rad(args.opts.deg))?;
+    warn_outside_limits(&args.opts, &q, "jacobian")?;
     run_one(
         Query::Jacobian {
             q,
@@ -430,40 +441,52 @@ fn parse_query(line: &str, default_cmd: &str, to_rad: f64, frame: FrameArg) -> R
     })
 }
 
-/// `--batch`: one JSON query per stdin line, one JSON answer per stdout line. A bad line is
-/// answered with `{"error": "..."}` and the others still run; the exit status is 2 if any
-/// line failed.
+/// `--batch`: one JSON query per stdin line, one JSON answer per stdout line, written and
+/// flushed as each line is read (so urdraw works as a co-process). A bad line — malformed,
+/// or not UTF-8 — is answered with `{"error": "..."}` and the others still run; the exit
+/// status is 2 if any line failed, 141 when the reader goes away.
 fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
     let robot = robot(opts)?;
-    let stdin = std::io::stdin().lock();
-    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut stdin = std::io::stdin().lock();
+    let mut stdout = std::io::stdout().lock();
     let mut failures = 0usize;
     let mut first_failure = String::new();
-    for (index, line) in stdin.lines().enumerate() {
-        let line = line.context("cannot read stdin")?;
-        // Answer line N on line N: a blank query gets a blank answer.
-        let text = if line.trim().is_empty() {
-            String::new()
-        } else {
-            match parse_query(&line, default_cmd, to_rad(opts.deg), opts.frame) {
-                Ok(q) => evaluate(&q, &robot, opts).to_json(),
-                Err(e) => {
-                    failures += 1;
-                    if first_failure.is_empty() {
-                        first_failure = format!("line {}: {e:#}", index + 1);
-                    }
-                    serde_json::json!({ "error": format!("line {}: {e:#}", index + 1) }).to_string()
-                }
-            }
-        };
-        match writeln!(out, "{text}") {
-            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()), // reader gone
-            other => other?,
+    let mut bytes = Vec::new();
+    for number in 1.. {
+        bytes.clear();
+        if stdin
+            .read_until(b'\n', &mut bytes)
+            .context("cannot read stdin")?
+            == 0
+        {
+            break;
         }
-    }
-    match out.flush() {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()),
-        other => other?,
+        let answer = match std::str::from_utf8(&bytes) {
+            // Answer line N on line N: a blank query gets a blank answer.
+            Ok(line) if line.trim().is_empty() => Ok(String::new()),
+            Ok(line) => parse_query(
+                line.trim_end_matches(['\n', '\r']),
+                default_cmd,
+                to_rad(opts.deg),
+                opts.frame,
+            )
+            .map(|q| evaluate(&q, &robot, opts).to_json()),
+            Err(e) => Err(anyhow::anyhow!(
+                "not UTF-8 (invalid byte at column {})",
+                e.valid_up_to() + 1
+            )),
+        };
+        let text = answer.unwrap_or_else(|e| {
+            failures += 1;
+            let message = format!("line {number}: {e:#}");
+            if first_failure.is_empty() {
+                first_failure.clone_from(&message);
+            }
+            serde_json::json!({ "error": message }).to_string()
+        });
+        writeln!(stdout, "{text}")
+            .and_then(|()| stdout.flush())
+            .map_err(crate::error::Stdout)?;
     }
     if failures > 0 {
         bail!("--batch: {failures} queries failed, the first at {first_failure}");

@@ -84,19 +84,17 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         points: 0,
         strokes: 0,
     });
-    println!("strokes:            {}", stats.strokes);
-    println!("points:             {}", stats.points);
-    println!("pen-down length:    {:.4} m", stats.pen_down_length_m);
-    println!(
+    outln!("strokes:            {}", stats.strokes)?;
+    outln!("points:             {}", stats.points)?;
+    outln!("pen-down length:    {:.4} m", stats.pen_down_length_m)?;
+    outln!(
         "pen-up length:      {:.4} m (on the board, from the start point and between strokes)",
         stats.pen_up_length_m
-    );
-    println!(
-        "pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)"
-    );
+    )?;
+    outln!("pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)")?;
     let preflight_record = match &preflight {
         Ok(r) => {
-            println!(
+            outln!(
                 "est. drawing time:  {:.1} s (joints at most {} rad/s and {} rad/s², pen {} m/s and {} m/s²{})",
                 r.duration_secs,
                 robot.speed_limit_rad_per_s,
@@ -104,7 +102,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
                 robot.tcp_speed_limit_m_per_s,
                 robot.tcp_accel_limit_m_per_s2,
                 time_optimal_secs.map_or(String::new(), |t| format!("; time-optimal {t:.1} s"))
-            );
+            )?;
             Preflight {
                 targets: None,
                 ..Preflight::passed(r)

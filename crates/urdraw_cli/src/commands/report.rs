@@ -10,6 +10,6 @@ pub fn report(args: ReportArgs) -> Result<()> {
     let html = urdraw_report::render(&run)?;
     let path = args.out.unwrap_or_else(|| args.run_dir.join("report.html"));
     std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))?;
-    println!("{}", path.display());
+    outln!("{}", path.display())?;
     Ok(())
 }

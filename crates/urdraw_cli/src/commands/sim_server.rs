@@ -72,24 +72,46 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     let server = SimServer::start(state, config)
         .with_context(|| format!("cannot listen on {}", args.host))?;
     for (name, addr) in &server.addresses {
-        println!("sim-server: {name} listening on {addr}");
+        outln!("sim-server: {name} listening on {addr}")?;
     }
-    println!(
+    outln!(
         "sim-server: {} at {} Hz, controller version {}",
         robot.model.name(),
         if args.cb3 { 125 } else { 500 },
         args.controller_version
-    );
-    println!(
+    )?;
+    outln!(
         "sim-server: type `estop` and Enter to press the emergency stop, `release` to release it"
-    );
+    )?;
     // The console stands in for the pendant's emergency-stop button.
     let server = std::sync::Arc::new(server);
     {
         let server = std::sync::Arc::clone(&server);
         std::thread::spawn(move || {
-            for line in std::io::stdin().lines() {
-                let Ok(line) = line else { break };
+            use std::io::BufRead as _;
+            let mut stdin = std::io::stdin().lock();
+            let mut bytes = Vec::new();
+            // Until stdin ends: a line that is not UTF-8 is refused and the console goes on
+            // (the e-stop must not die of one bad byte).
+            loop {
+                bytes.clear();
+                match stdin.read_until(b'\n', &mut bytes) {
+                    Ok(0) => break,
+                    Ok(_) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(e) => {
+                        eprintln!(
+                            "sim-server: console: cannot read stdin ({e}); the console stops"
+                        );
+                        break;
+                    }
+                }
+                let Ok(line) = std::str::from_utf8(&bytes) else {
+                    eprintln!(
+                        "sim-server: console: a line that is not UTF-8, ignored (estop, release)"
+                    );
+                    continue;
+                };
                 match line.trim() {
                     "estop" => server.emergency_stop(),
                     "release" => server.release_emergency_stop(),

@@ -40,10 +40,10 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                         .cloned()
                         .ok_or_else(|| anyhow!("--joints-file has no line for point `{name}`"))?,
                     None => {
-                        print!(
+                        out!(
                             "joints of `{name}` (6 numbers, {}): ",
                             if args.robot_args.deg { "deg" } else { "rad" }
-                        );
+                        )?;
                         std::io::stdout().flush()?;
                         lines
                             .next()
@@ -61,7 +61,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                 .set_mode(Mode::FreeDrive)
                 .map_err(|e| anyhow!("free-drive: {e}"))?;
             for name in &args.points {
-                println!("Move the arm to `{name}` (free-drive is on), then press Enter.");
+                outln!("Move the arm to `{name}` (free-drive is on), then press Enter.")?;
                 std::io::stdout().flush()?;
                 lines
                     .next()
@@ -69,13 +69,13 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                 let q = backend
                     .read_joints()
                     .map_err(|e| anyhow!("reading the joints: {e}"))?;
-                println!(
+                outln!(
                     "`{name}`: {}",
                     q.iter()
                         .map(|v| format!("{v:.4}"))
                         .collect::<Vec<_>>()
                         .join(", ")
-                );
+                )?;
                 recorded.push((name.clone(), q));
             }
             backend
@@ -84,6 +84,6 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         }
     }
     write_taught(&args.out, &recorded)?;
-    println!("wrote {} points to {}", recorded.len(), args.out.display());
+    outln!("wrote {} points to {}", recorded.len(), args.out.display())?;
     Ok(())
 }
