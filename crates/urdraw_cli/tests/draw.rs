@@ -161,7 +161,15 @@ fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
         let svg = std::fs::read_to_string(dir.join(method).join("drawing.svg")).unwrap();
         let ink = crate::drawings::polylines(&svg, "ink");
         assert_eq!(ink.len(), 2, "{method}: {} ink strokes", ink.len());
-        let mm = |v: Vec3| [v.x * 1e3, v.y * 1e3];
+        // drawing.svg is in board millimetres: the T's board has its x along the bar and its
+        // y away from the stem (the T upright), its origin on the base axis.
+        let rows = &summary["setup"]["base_from_board"];
+        let cell = |i: usize, j: usize| rows[i][j].as_f64().unwrap();
+        let mm = |v: Vec3| {
+            let d = v - Vec3::new(cell(0, 3), cell(1, 3), cell(2, 3));
+            let along = |j: usize| (0..3).map(|i| cell(i, j) * d[i]).sum::<f64>() * 1e3;
+            [along(0), along(1)]
+        };
         let on = |p: &[f64; 2], (a, b): (Vec3, Vec3)| segment_distance(p, &mm(a), &mm(b));
         for (stroke, expected) in ink.iter().zip([bar, stem]) {
             for p in stroke {

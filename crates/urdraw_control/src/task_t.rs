@@ -106,7 +106,9 @@ pub fn t_points(p_start: &Vec3, p_end: &Vec3, lift_m: f64) -> Result<TPoints, Ta
 }
 
 /// The T as a plan: every waypoint with the start's orientation (SPEC §6 step 9), the board
-/// the horizontal plane at the start's height.
+/// the horizontal plane at the start's height, its x axis along the bar and its y axis away
+/// from the stem, so that a drawing of the board shows the T as it is read: bar on top, stem
+/// down (base axes, which the board had before, showed it turned a quarter).
 pub fn plan_t(
     base_from_start: &Pose<Base, Tcp>,
     base_from_end: &Pose<Base, Tcp>,
@@ -138,6 +140,29 @@ pub fn plan_t(
             ])
             .map(|(name, (point, on_board))| at(name, point, on_board))
             .collect(),
-        board: Board::horizontal(p.start.z),
+        board: t_board(&p),
     })
+}
+
+/// The T's board (see [`plan_t`]); base axes for a bar with no horizontal length.
+fn t_board(p: &TPoints) -> Board {
+    let mut along = p.end - p.start;
+    along.z = 0.0;
+    let Some(x) = nalgebra::Unit::try_new(along, 1e-9) else {
+        return Board::horizontal(p.start.z);
+    };
+    let (mut x, mut y) = (x.into_inner(), Vec3::z().cross(&x));
+    if y.dot(&(p.vertical_end - p.middle)) > 0.0 {
+        (x, y) = (-x, -y);
+    }
+    Board {
+        base_from_board: Pose::from_parts(
+            Vec3::new(0.0, 0.0, p.start.z),
+            nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
+                x,
+                y,
+                Vec3::z(),
+            ])),
+        ),
+    }
 }

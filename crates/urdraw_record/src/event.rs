@@ -278,8 +278,8 @@ pub struct RunLog {
 }
 
 impl RunLog {
-    /// A log written to `path` (the file is created or truncated), keeping the events in
-    /// memory too when `keep`.
+    /// A log written to `path` (the file is created or truncated), keeping the events a report
+    /// reads (all but the commands) in memory too when `keep`.
     pub fn create(path: &Path, keep: bool) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(|source| RecordError::write(path, source))?;
         Ok(Self {
@@ -300,7 +300,8 @@ impl RunLog {
         }
     }
 
-    /// A log that only keeps the events in memory (no file).
+    /// A log that only keeps the events a report reads (all but the commands) in memory (no
+    /// file).
     pub fn in_memory() -> Self {
         Self {
             path: None,
@@ -332,7 +333,11 @@ impl RunLog {
                 self.error = Some(e);
             }
         }
-        if let Some(kept) = &mut self.kept {
+        // Kept for a report, which reads everything but the commands (one per tick, as many
+        // as the states).
+        if let Some(kept) = &mut self.kept
+            && !matches!(event, RunEvent::Command { .. })
+        {
             kept.push(event);
         }
     }

@@ -49,7 +49,8 @@
 //!
 //! ## Limitations
 //!
-//! - [`load`] reads every event into memory.
+//! - [`load`] reads every event but the commands into memory (about 120 bytes per state;
+//!   a 54-minute RR drawing with its report peaks at 276 MB).
 
 mod event;
 mod fingerprint;
@@ -190,6 +191,14 @@ pub fn to_pretty_json(summary: &Summary) -> String {
 /// Reads a `run.jsonl`: every line one event. A last line cut short (no newline, not JSON:
 /// the run was killed while writing it) is left out; any other bad line is an error.
 pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
+    read_events_where(path, |_| true)
+}
+
+/// [`read_events`], keeping only the events `keep` accepts (every line is still checked).
+pub fn read_events_where(
+    path: &Path,
+    keep: impl Fn(&RunEvent) -> bool,
+) -> Result<Vec<RunEvent>, RecordError> {
     let file = std::fs::File::open(path).map_err(|e| RecordError::read(path, e))?;
     let mut reader = std::io::BufReader::new(file);
     let mut events = Vec::new();
@@ -222,7 +231,9 @@ pub fn read_events(path: &Path) -> Result<Vec<RunEvent>, RecordError> {
                 if let RunEvent::State { t_secs, .. } = &event {
                     last_state_t = *t_secs;
                 }
-                events.push(event);
+                if keep(&event) {
+                    events.push(event);
+                }
             }
             Err(_) if !complete => break,
             Err(e) => {
@@ -254,7 +265,8 @@ pub fn load(dir: &Path) -> Result<Run, RecordError> {
                 });
             }
             let path = events_path(dir, &run.method);
-            let events = read_events(&path)?;
+            // What a report reads: everything but the commands (one per tick).
+            let events = read_events_where(&path, |e| !matches!(e, RunEvent::Command { .. }))?;
             if events.is_empty() {
                 return Err(RecordError::Format {
                     path,

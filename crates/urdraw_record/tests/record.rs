@@ -30,7 +30,15 @@ fn old_run_directories_load_and_write_back_byte_identical() {
         let out =
             std::env::temp_dir().join(format!("urdraw-record-{name}-{}.jsonl", std::process::id()));
         let mut writer = RunLog::create(&out, false).unwrap();
-        for e in &log.events {
+        // Every event (`load` leaves the commands out: a report does not read them).
+        let all = read_events(&path).unwrap();
+        assert!(all.len() > log.events.len(), "{name}: the commands");
+        assert!(
+            log.events
+                .iter()
+                .all(|e| !matches!(e, RunEvent::Command { .. }))
+        );
+        for e in &all {
             writer.record(e.clone());
         }
         writer.finish().unwrap();

@@ -48,7 +48,7 @@ use urdraw_kin::jacobian::det_body_jacobian;
 use urdraw_kin::{Base, DhModel, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_record::{PlanWaypoint, RecordError, Run, RunEvent, RunRecord, Summary};
 
-use crate::plot::{COLORS, HLine, Plot, Series, escape, line_plot};
+use crate::plot::{COLORS, HLine, Plot, Series, Thinner, escape, line_plot};
 
 /// Why a report cannot be built.
 #[derive(Debug, thiserror::Error)]
@@ -268,15 +268,31 @@ fn scene_data(setup: &Setup, plan: &[(Vec3, bool)]) -> String {
     )
 }
 
+/// `points`, exactly `len` of them, thinned as they come ([`Thinner`]).
+fn thinned(len: usize, points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut thinner = Thinner::new(len);
+    for p in points {
+        thinner.push(p);
+    }
+    thinner.finish()
+}
+
 fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> String {
     let mut out = String::new();
     let names = ["q1", "q2", "q3", "q4", "q5", "q6"];
     let limits = setup.model.limits();
+    // Every series is thinned as it is computed (a long run has millions of states): the
+    // counts of the state pairs and triples whose times rise, the series' lengths.
+    let rising = states.windows(2).filter(|w| w[1].t > w[0].t).count();
+    let rising3 = states
+        .windows(3)
+        .filter(|w| w[1].t > w[0].t && w[2].t > w[1].t)
+        .count();
     let angles: Vec<Series> = (0..6)
         .map(|j| Series {
             name: names[j].into(),
             color: COLORS[j],
-            points: states.iter().map(|s| (s.t, s.q[j])).collect(),
+            points: thinned(states.len(), states.iter().map(|s| (s.t, s.q[j]))),
         })
         .collect();
     out.push_str(&line_plot(
@@ -302,11 +318,13 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         .map(|j| Series {
             name: names[j].into(),
             color: COLORS[j],
-            points: states
-                .windows(2)
-                .filter(|w| w[1].t > w[0].t)
-                .map(|w| (w[1].t, (w[1].q[j] - w[0].q[j]) / (w[1].t - w[0].t)))
-                .collect(),
+            points: thinned(
+                rising,
+                states
+                    .windows(2)
+                    .filter(|w| w[1].t > w[0].t)
+                    .map(|w| (w[1].t, (w[1].q[j] - w[0].q[j]) / (w[1].t - w[0].t))),
+            ),
         })
         .collect();
     let v = setup
@@ -363,10 +381,12 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         .map(|j| Series {
             name: names[j].into(),
             color: COLORS[j],
-            points: states
-                .windows(3)
-                .filter_map(|w| second(w, &|s: &State| s.q[j]))
-                .collect(),
+            points: thinned(
+                rising3,
+                states
+                    .windows(3)
+                    .filter_map(|w| second(w, &|s: &State| s.q[j])),
+            ),
         })
         .collect();
     let accel_limit = setup
@@ -383,29 +403,30 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         &accels,
         &limit_lines(accel_limit, "rad/s²", true),
     ));
-    let pens: Vec<(f64, Vec3)> = states
-        .iter()
-        .map(|s| {
-            (
-                s.t,
-                fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation(),
-            )
-        })
-        .collect();
-    let velocity = |w: &[(f64, Vec3)]| (w[1].1 - w[0].1) / (w[1].0 - w[0].0);
-    let pen_speed: Vec<(f64, f64)> = pens
-        .windows(2)
-        .filter(|w| w[1].0 > w[0].0)
-        .map(|w| (w[1].0, velocity(w).norm()))
-        .collect();
-    let pen_accel: Vec<(f64, f64)> = pens
-        .windows(3)
-        .filter(|w| w[1].0 > w[0].0 && w[2].0 > w[1].0)
-        .map(|w| {
-            let dv = velocity(&w[1..]) - velocity(&w[..2]);
-            (w[1].0, dv.norm() / ((w[2].0 - w[0].0) / 2.0))
-        })
-        .collect();
+    // The pen's speed and acceleration in one pass (one FK per state), over the last three
+    // states' pen positions.
+    let (mut pen_speed, mut pen_accel) = (Thinner::new(rising), Thinner::new(rising3));
+    let mut last: [Option<(f64, Vec3)>; 2] = [None, None];
+    let velocity = |a: (f64, Vec3), b: (f64, Vec3)| (b.1 - a.1) / (b.0 - a.0);
+    for s in states {
+        let here = (
+            s.t,
+            fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation(),
+        );
+        if let Some(b) = last[1]
+            && here.0 > b.0
+        {
+            pen_speed.push((here.0, velocity(b, here).norm()));
+            if let Some(a) = last[0]
+                && b.0 > a.0
+            {
+                let dv = velocity(b, here) - velocity(a, b);
+                pen_accel.push((b.0, dv.norm() / ((here.0 - a.0) / 2.0)));
+            }
+        }
+        last = [last[1], Some(here)];
+    }
+    let (pen_speed, pen_accel) = (pen_speed.finish(), pen_accel.finish());
     out.push_str(&line_plot(
         &Plot {
             title: "Pen speed",
@@ -477,10 +498,12 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             &[],
         ));
     }
-    let det: Vec<(f64, f64)> = states
-        .iter()
-        .map(|s| (s.t, det_body_jacobian(&setup.model, &s.q).abs()))
-        .collect();
+    let det = thinned(
+        states.len(),
+        states
+            .iter()
+            .map(|s| (s.t, det_body_jacobian(&setup.model, &s.q).abs())),
+    );
     out.push_str(&line_plot(
         &Plot {
             title: "Manipulability |det J_b|",
@@ -720,9 +743,9 @@ fn box_corners_mm(setup: &Setup) -> [Vec3; 8] {
     })
 }
 
-/// The viewBoxes of the top, front and side views: the safety box, padded (mm, y up via
-/// negated coordinates in the script).
-fn view_boxes(setup: &Setup) -> [String; 3] {
+/// The viewBoxes (x, y, width, height) of the top, front and side views: the safety box,
+/// padded (mm, y up via negated coordinates in the script).
+fn view_boxes(setup: &Setup) -> [[f64; 4]; 3] {
     let mut lo = Vec3::from_element(f64::INFINITY);
     let mut hi = Vec3::from_element(f64::NEG_INFINITY);
     for b in box_corners_mm(setup) {
@@ -731,14 +754,33 @@ fn view_boxes(setup: &Setup) -> [String; 3] {
     }
     let pad = 100.0;
     [(0, 1), (0, 2), (1, 2)].map(|(i, j)| {
-        format!(
-            "{:.0} {:.0} {:.0} {:.0}",
+        [
             lo[i] - pad,
             -hi[j] - pad,
             hi[i] - lo[i] + 2.0 * pad,
-            hi[j] - lo[j] + 2.0 * pad
-        )
+            hi[j] - lo[j] + 2.0 * pad,
+        ]
+        .map(f64::round)
     })
+}
+
+/// A view's `<svg>`: empty but for a 100 mm scale bar in its lower left corner (the script
+/// draws the arm into it).
+fn view_svg(name: &str, view_box: &[f64; 4]) -> String {
+    let [x, y, w, h] = *view_box;
+    let (x0, y0) = (x + 30.0, y + h - 30.0);
+    format!(
+        "<svg class=\"view view-{name}\" xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{x:.0} {y:.0} {w:.0} {h:.0}\"><g class=\"scale\" stroke=\"#333\" stroke-width=\"3\"><line x1=\"{x0:.0}\" y1=\"{y0:.0}\" x2=\"{:.0}\" y2=\"{y0:.0}\"/><line x1=\"{x0:.0}\" y1=\"{:.0}\" x2=\"{x0:.0}\" y2=\"{:.0}\"/><line x1=\"{:.0}\" y1=\"{:.0}\" x2=\"{:.0}\" y2=\"{:.0}\"/></g><text x=\"{:.0}\" y=\"{:.0}\" font-size=\"24\" text-anchor=\"middle\" fill=\"#333\">100 mm</text></svg>",
+        x0 + 100.0,
+        y0 - 8.0,
+        y0 + 8.0,
+        x0 + 100.0,
+        y0 - 8.0,
+        x0 + 100.0,
+        y0 + 8.0,
+        x0 + 50.0,
+        y0 - 14.0
+    )
 }
 
 /// The whole report as one HTML page.
@@ -809,9 +851,9 @@ pub fn render(run: &Run) -> Result<String, ReportError> {
             for (k, name) in ["top", "front", "side"].iter().enumerate() {
                 let _ = writeln!(
                     html,
-                    "<figure><figcaption>{name} ({})</figcaption><svg class=\"view view-{name}\" xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{}\"></svg></figure>",
+                    "<figure><figcaption>{name} ({})</figcaption>{}</figure>",
                     ["x–y", "x–z", "y–z"][k],
-                    boxes[k]
+                    view_svg(name, &boxes[k])
                 );
             }
             html.push_str("</div>\n<div class=\"controls\"><button type=\"button\">play</button> <input type=\"range\" min=\"0\" max=\"0\" value=\"0\"> <span class=\"time\"></span></div>\n</div>\n");

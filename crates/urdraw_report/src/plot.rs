@@ -42,6 +42,76 @@ pub const COLORS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
 ];
 
+/// [`thin`] as the points come, for a series of a known length: the same buckets, the same
+/// lowest and highest point of each, without holding the whole series (a long run's series
+/// have millions of points).
+pub struct Thinner {
+    /// Points per bucket (1: every point is kept).
+    size: usize,
+    /// Points in the current bucket.
+    filled: usize,
+    bucket: ((f64, f64), (f64, f64)),
+    out: Vec<(f64, f64)>,
+}
+
+impl Thinner {
+    /// A thinner for a series of exactly `len` points.
+    pub fn new(len: usize) -> Self {
+        let size = if len <= MAX_POINTS {
+            1
+        } else {
+            len.div_ceil(MAX_POINTS / 2)
+        };
+        Self {
+            size,
+            filled: 0,
+            bucket: ((0.0, 0.0), (0.0, 0.0)),
+            out: Vec::with_capacity(len.min(MAX_POINTS + 2)),
+        }
+    }
+
+    /// The next point.
+    pub fn push(&mut self, p: (f64, f64)) {
+        if self.size == 1 {
+            self.out.push(p);
+            return;
+        }
+        let (lo, hi) = &mut self.bucket;
+        if self.filled == 0 {
+            (*lo, *hi) = (p, p);
+        } else {
+            if p.1 < lo.1 {
+                *lo = p;
+            }
+            if p.1 > hi.1 {
+                *hi = p;
+            }
+        }
+        self.filled += 1;
+        if self.filled == self.size {
+            self.close();
+        }
+    }
+
+    fn close(&mut self) {
+        if self.filled > 0 {
+            let (lo, hi) = self.bucket;
+            if lo.0 <= hi.0 {
+                self.out.extend([lo, hi]);
+            } else {
+                self.out.extend([hi, lo]);
+            }
+            self.filled = 0;
+        }
+    }
+
+    /// The thinned series.
+    pub fn finish(mut self) -> Vec<(f64, f64)> {
+        self.close();
+        self.out
+    }
+}
+
 fn thin(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     if points.len() <= MAX_POINTS {
         return points.to_vec();
@@ -98,7 +168,16 @@ fn label(v: f64) -> String {
 /// The plot as an SVG element (600 × 260 user units, scales to its container).
 pub fn line_plot(plot: &Plot<'_>, series: &[Series<'_>], hlines: &[HLine]) -> String {
     let (w, h) = (600.0, 260.0);
-    let (left, right, top, bottom) = (62.0, 120.0, 24.0, 36.0);
+    // The legend sits right of the plot, as wide as its longest name (about 6.5 user units a
+    // character at font size 11), so that no name is clipped; limit labels go inside the
+    // plot, above their lines, where they cannot cover the legend.
+    let longest = series
+        .iter()
+        .map(|s| s.name.chars().count())
+        .max()
+        .unwrap_or(0);
+    let right = (32.0 + 6.5 * longest as f64).clamp(60.0, 200.0);
+    let (left, top, bottom) = (62.0, 24.0, 36.0);
     let transform = |y: f64| if plot.log_y { y.log10() } else { y };
     let keep = |y: f64| y.is_finite() && (!plot.log_y || y > 0.0);
     let thinned: Vec<Vec<(f64, f64)>> = series.iter().map(|s| thin(&s.points)).collect();
@@ -196,10 +275,15 @@ pub fn line_plot(plot: &Plot<'_>, series: &[Series<'_>], hlines: &[HLine]) -> St
         let y = py(l.y);
         let _ = writeln!(
             svg,
-            "<line class=\"limit\" x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/><text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\">{}</text>",
+            "<line class=\"limit\" x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/><text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\" text-anchor=\"end\">{}</text>",
             w - right,
-            w - right + 4.0,
-            y + 4.0,
+            w - right - 4.0,
+            // Above the line, or below it when the line is at the top of the plot.
+            if y - 4.0 < top + 11.0 {
+                y + 12.0
+            } else {
+                y - 4.0
+            },
             escape(&l.label)
         );
     }
@@ -220,10 +304,10 @@ pub fn line_plot(plot: &Plot<'_>, series: &[Series<'_>], hlines: &[HLine]) -> St
             let _ = writeln!(
                 svg,
                 "<line x1=\"{:.1}\" y1=\"{ly:.1}\" x2=\"{:.1}\" y2=\"{ly:.1}\" stroke=\"{}\" stroke-width=\"2\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
-                w - right + 40.0,
-                w - right + 54.0,
+                w - right + 8.0,
+                w - right + 22.0,
                 s.color,
-                w - right + 58.0,
+                w - right + 26.0,
                 ly + 4.0,
                 escape(&s.name)
             );

@@ -182,36 +182,61 @@ fn split_goals(html: &str) -> (String, String) {
     )
 }
 
-/// `html` without the plots issue 12 added (joint accelerations, pen speed and
-/// acceleration), which an old run's report now has too.
-fn without_motion_plots(html: &str) -> String {
+/// `html` without its plots, and its arm views without their scale bars: what an old run's
+/// report has in common with the one written then, now that the plots' legends are laid out
+/// anew (issue 14) and issue 12 added three plots. Returns that and the plots' titles.
+fn without_plots(html: &str) -> (String, Vec<String>) {
     let mut out = html.to_string();
-    for title in ["Joint accelerations", "Pen speed", "Pen acceleration"] {
-        let marker = format!("font-weight=\"bold\">{title}</text>");
-        while let Some(at) = out.find(&marker) {
-            let start = out[..at]
-                .rfind("<svg class=\"plot\"")
-                .expect("the plot's start");
-            let mut end = at + out[at..].find("</svg>").expect("the plot's end") + "</svg>".len();
-            if out[end..].starts_with('\n') {
-                end += 1;
-            }
-            out.replace_range(start..end, "");
+    let mut titles = Vec::new();
+    while let Some(start) = out.find("<svg class=\"plot\"") {
+        let mut end = start + out[start..].find("</svg>").expect("the plot's end") + "</svg>".len();
+        if out[end..].starts_with('\n') {
+            end += 1;
         }
+        let plot = &out[start..end];
+        if let Some(t) = plot.split("font-weight=\"bold\">").nth(1) {
+            titles.push(t.split('<').next().unwrap_or_default().to_string());
+        }
+        out.replace_range(start..end, "");
     }
-    out
+    while let Some(start) = out.find("<g class=\"scale\"") {
+        let end = start
+            + out[start..]
+                .find("100 mm</text>")
+                .expect("the scale's label")
+            + "100 mm</text>".len();
+        out.replace_range(start..end, "");
+    }
+    (out, titles)
 }
 
 #[test]
 fn old_run_directories_report_identically() {
-    // Run directories written before the record crate, with the reports written then.
+    // Run directories written before the record crate, with the reports written then: the
+    // same content but for the plots' layout and the scale bars (checked by the plot
+    // snapshots) and the goal frames.
     let fixtures =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../urdraw_record/tests/fixtures");
     for name in ["t-ik", "svg-ik"] {
         let dir = fixtures.join(name);
         let run = urdraw_record::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let html = without_motion_plots(&render(&run).unwrap());
-        let old = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        let rendered = render(&run).unwrap();
+        assert_eq!(
+            rendered.matches("<g class=\"scale\"").count(),
+            3,
+            "{name}: a scale bar per arm view"
+        );
+        let (html, titles) = without_plots(&rendered);
+        let (old, old_titles) =
+            without_plots(&std::fs::read_to_string(dir.join("report.html")).unwrap());
+        // Every plot of then, in order, and the three motion plots of issue 12.
+        let motion = ["Joint accelerations", "Pen speed", "Pen acceleration"];
+        let kept: Vec<&String> = titles
+            .iter()
+            .filter(|t| !motion.contains(&t.as_str()))
+            .collect();
+        assert_eq!(kept, old_titles.iter().collect::<Vec<_>>(), "{name}");
+        assert_eq!(titles.len(), old_titles.len() + 3, "{name}");
         let (html_rest, goals) = split_goals(&html);
         let (old_rest, old_goals) = split_goals(&old);
         assert!(

@@ -41,6 +41,10 @@ use urdraw_ur::primary::{self, DhTable, Primary};
 use urdraw_ur::rtde::Value;
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 
+/// The most recorded states the backend holds for [`RobotBackend::drain_states`] (5 minutes at
+/// 500 Hz): memory stays bounded when nobody drains them.
+pub const MAX_UNDRAINED_STATES: usize = 150_000;
+
 /// Target slots: servo steps are queued up to this deep (24 double registers, 6 joints each).
 const SLOTS: usize = 4;
 /// The longest move a slot's duration register (int32 µs) holds, s.
@@ -884,6 +888,11 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     picked: *picked,
                     idle_in_streams: *idle_in_streams,
                 });
+                // A run drains the states every tick; nobody drains them while `teach` waits
+                // at free-drive, so past 5 minutes of them the oldest half goes.
+                if l.recorded.len() >= MAX_UNDRAINED_STATES {
+                    l.recorded.drain(..MAX_UNDRAINED_STATES / 2);
+                }
                 l.recorded.push(RobotState { t_secs: *t, q });
             }
             Err(e) => {
