@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 work=$(mktemp -d)
 cargo build --release --quiet -p urdraw_cli
 cargo run --release --quiet -p urdraw_bench --example photo -- --dots "$work/dots.png"
-for extra in "--quiet" "--quiet --report $work/report.html"; do
+for extra in "--quiet" "--quiet --report $work/elsewhere.html"; do
   # shellcheck disable=SC2086
   /usr/bin/time -v target/release/urdraw draw image "$work/dots.png" --method rr \
     --out "$work/run" $extra >"$work/stdout" 2>"$work/time"
@@ -15,6 +15,8 @@ for extra in "--quiet" "--quiet --report $work/report.html"; do
   wall=$(grep "Elapsed (wall" "$work/time" | awk '{print $NF}')
   robot=$(python3 -c "import json;print(round(json.load(open('$work/run/summary.json'))['runs'][0]['duration_s']))")
   lines=$(wc -l <"$work/run/rr/run.jsonl")
-  echo "draw image dots.png --method rr $extra: robot time ${robot} s, wall ${wall}, peak RSS $((rss / 1024)) MB, run.jsonl ${lines} lines"
+  echo "draw image dots.png --method rr --out DIR $extra: robot time ${robot} s, wall ${wall}, peak RSS $((rss / 1024)) MB, run.jsonl ${lines} lines"
 done
+/usr/bin/time -v target/release/urdraw report "$work/run" --out "$work/again.html" >/dev/null 2>"$work/time"
+echo "urdraw report DIR: peak RSS $(( $(grep "Maximum resident" "$work/time" | awk '{print $NF}') / 1024 )) MB"
 rm -rf "$work"

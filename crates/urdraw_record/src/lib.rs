@@ -49,8 +49,8 @@
 //!
 //! ## Limitations
 //!
-//! - [`load`] reads every event but the commands into memory (about 120 bytes per state;
-//!   a 54-minute RR drawing with its report peaks at 276 MB).
+//! - [`load`] reads every event but the commands into memory (about 64 bytes per state);
+//!   [`for_each_event`] streams them instead (the report reads a run directory that way).
 
 mod event;
 mod fingerprint;
@@ -199,11 +199,24 @@ pub fn read_events_where(
     path: &Path,
     keep: impl Fn(&RunEvent) -> bool,
 ) -> Result<Vec<RunEvent>, RecordError> {
+    let mut events = Vec::new();
+    for_each_event(path, |event| {
+        if keep(&event) {
+            events.push(event);
+        }
+    })?;
+    Ok(events)
+}
+
+/// Streams a `run.jsonl`: `f` gets every event in order, checked as [`read_events`] checks
+/// them, and nothing is held (a report of a long run reads it this way, twice). Returns how
+/// many events there were.
+pub fn for_each_event(path: &Path, mut f: impl FnMut(RunEvent)) -> Result<usize, RecordError> {
     let file = std::fs::File::open(path).map_err(|e| RecordError::read(path, e))?;
     let mut reader = std::io::BufReader::new(file);
-    let mut events = Vec::new();
     let mut line = String::new();
     let mut last_state_t = f64::NEG_INFINITY;
+    let mut count = 0;
     for number in 1.. {
         line.clear();
         let n = reader
@@ -231,9 +244,8 @@ pub fn read_events_where(
                 if let RunEvent::State { t_secs, .. } = &event {
                     last_state_t = *t_secs;
                 }
-                if keep(&event) {
-                    events.push(event);
-                }
+                count += 1;
+                f(event);
             }
             Err(_) if !complete => break,
             Err(e) => {
@@ -245,7 +257,29 @@ pub fn read_events_where(
             }
         }
     }
-    Ok(events)
+    Ok(count)
+}
+
+/// The `run.jsonl` of `run` in `dir`, once its method is one a run writes (the name is a
+/// directory: `../x` must not leave `dir`).
+pub fn run_events_path(dir: &Path, run: &RunRecord) -> Result<PathBuf, RecordError> {
+    if !matches!(run.method.as_str(), "ik" | "rr" | "jt") {
+        return Err(RecordError::Format {
+            path: summary_path(dir),
+            line: None,
+            message: format!("runs: method `{}` is not ik, rr or jt", run.method),
+        });
+    }
+    Ok(events_path(dir, &run.method))
+}
+
+/// The error for a `run.jsonl` that holds nothing although summary.json lists its run.
+pub fn empty_log(path: &Path) -> RecordError {
+    RecordError::Format {
+        path: path.to_path_buf(),
+        line: None,
+        message: "empty: summary.json lists this run, but it recorded nothing".into(),
+    }
 }
 
 /// Reads a run directory written by `urdraw draw … --out DIR`: the summary and every run's
@@ -256,23 +290,11 @@ pub fn load(dir: &Path) -> Result<Run, RecordError> {
         .runs
         .iter()
         .map(|run| {
-            // The method names a directory: only the three a run writes.
-            if !matches!(run.method.as_str(), "ik" | "rr" | "jt") {
-                return Err(RecordError::Format {
-                    path: summary_path(dir),
-                    line: None,
-                    message: format!("runs: method `{}` is not ik, rr or jt", run.method),
-                });
-            }
-            let path = events_path(dir, &run.method);
+            let path = run_events_path(dir, run)?;
             // What a report reads: everything but the commands (one per tick).
             let events = read_events_where(&path, |e| !matches!(e, RunEvent::Command { .. }))?;
             if events.is_empty() {
-                return Err(RecordError::Format {
-                    path,
-                    line: None,
-                    message: "empty: summary.json lists this run, but it recorded nothing".into(),
-                });
+                return Err(empty_log(&path));
             }
             Ok(MethodLog {
                 method: run.method.clone(),

@@ -20,9 +20,15 @@
 //!
 //! # Example
 //!
+//! [`render_dir`] reads a run directory itself, streaming each `run.jsonl` twice (a census of
+//! its states, then every series thinned as it is computed), so a report's memory does not
+//! grow with the run: 18 MB for a 54-minute RR drawing of 1.6 million states. [`render`]
+//! takes a run already in memory.
+//!
 //! ```no_run
 //! let run = urdraw_record::load(std::path::Path::new("out/t"))?;
 //! let html = urdraw_report::render(&run)?;
+//! assert_eq!(html, urdraw_report::render_dir(std::path::Path::new("out/t"))?);
 //! assert!(html.starts_with("<!DOCTYPE html>"));
 //! std::fs::write("out/t/report.html", html)?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -87,22 +93,102 @@ fn setup(summary: &Summary) -> Result<Option<Setup>, ReportError> {
 }
 
 /// One recorded state.
+#[derive(Clone, Copy)]
 struct State {
     t: f64,
     q: JointVector,
 }
 
-fn states(events: &[RunEvent]) -> Vec<State> {
-    events
-        .iter()
-        .filter_map(|e| match e {
-            RunEvent::State { t_secs, q } => Some(State {
-                t: *t_secs,
-                q: JointVector::from(*q),
-            }),
-            _ => None,
+/// One method's recorded events, read as often as the report needs (twice): in memory, or
+/// its `run.jsonl` streamed from disk, so that the report of a long run holds its thinned
+/// series, not its states.
+enum Source<'a> {
+    Events(&'a [RunEvent]),
+    File(std::path::PathBuf),
+}
+
+impl Source<'_> {
+    /// Every event in order; how many there were.
+    fn each(&self, f: &mut dyn FnMut(&RunEvent)) -> Result<usize, ReportError> {
+        match self {
+            Source::Events(events) => {
+                events.iter().for_each(&mut *f);
+                Ok(events.len())
+            }
+            Source::File(path) => Ok(urdraw_record::for_each_event(path, |e| f(&e))?),
+        }
+    }
+
+    /// Every state in order.
+    fn each_state(&self, f: &mut dyn FnMut(&State)) -> Result<(), ReportError> {
+        self.each(&mut |e| {
+            if let RunEvent::State { t_secs, q } = e {
+                f(&State {
+                    t: *t_secs,
+                    q: JointVector::from(*q),
+                });
+            }
         })
-        .collect()
+        .map(|_| ())
+    }
+}
+
+/// The most legs whose per-iteration errors are kept (the plot shows the first eight with
+/// more than one iteration).
+const MAX_LEGS: usize = 64;
+
+/// The first pass over a method's events: how many states (and rising pairs and triples of
+/// them: the speeds' and accelerations' counts), and the per-iteration errors of the first
+/// legs.
+#[derive(Default)]
+struct Census {
+    states: usize,
+    rising: usize,
+    rising3: usize,
+    legs: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn census(source: &Source<'_>) -> Result<Census, ReportError> {
+    let mut c = Census::default();
+    let mut times: [Option<f64>; 2] = [None, None];
+    let mut legs_full = false;
+    let count = source.each(&mut |e| match e {
+        RunEvent::State { t_secs, .. } => {
+            c.states += 1;
+            if let Some(b) = times[1]
+                && *t_secs > b
+            {
+                c.rising += 1;
+                if times[0].is_some_and(|a| b > a) {
+                    c.rising3 += 1;
+                }
+            }
+            times = [times[1], Some(*t_secs)];
+        }
+        RunEvent::Iteration { waypoint, v_m, .. } if !legs_full => {
+            let legs = c.legs.len();
+            match c.legs.last_mut() {
+                Some((n, pts)) if n == waypoint => pts.push((pts.len() as f64, *v_m)),
+                _ if legs < MAX_LEGS => c.legs.push((waypoint.clone(), vec![(0.0, *v_m)])),
+                _ => legs_full = true,
+            }
+        }
+        _ => {}
+    })?;
+    if count == 0
+        && let Source::File(path) = source
+    {
+        return Err(urdraw_record::empty_log(path).into());
+    }
+    Ok(c)
+}
+
+/// What the report shows of one method, from the second pass over its states: the ink, the
+/// arm's animation frames and the plots.
+struct Digest {
+    ink: svg::Lines,
+    arm: String,
+    plots: String,
 }
 
 /// Indices of at most `n` items spread evenly over `len`, first and last included.
@@ -118,18 +204,24 @@ fn board_mm(board: &urdraw_robot::Board, p: &Vec3) -> [f64; 2] {
     [b.x * 1e3, b.y * 1e3]
 }
 
-/// The ink the pen left: board points (mm) of states within 0.5 mm of the board, split where
-/// the pen is lifted.
-fn ink(setup: &Setup, states: &[State]) -> svg::Lines {
-    let mut trace = urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M);
-    for s in states {
-        trace.add(&fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin());
-    }
+/// The ink the pen left, in board mm, from a trace fed every state.
+fn ink_lines(trace: urdraw_robot::InkTrace) -> svg::Lines {
+    // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
+    // 2,000-stroke picture's panels stay small.
     trace
         .into_lines()
         .into_iter()
-        .map(|line| line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect())
+        .map(|line| {
+            let mm: Vec<[f64; 2]> = line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect();
+            urdraw_path::drawing::rdp(&mm, 0.02)
+        })
         .collect()
+}
+
+/// A trace of the ink: board points of states within 0.5 mm of the board, split where the
+/// pen is lifted.
+fn ink_trace(setup: &Setup) -> urdraw_robot::InkTrace {
+    urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M)
 }
 
 fn plan_points(plan: &[PlanWaypoint]) -> Vec<(Vec3, bool)> {
@@ -146,37 +238,32 @@ pub fn drawing_panel(
     id: &str,
 ) -> Result<String, ReportError> {
     Ok(match setup(summary)? {
-        Some(setup) => panel(
-            &setup,
-            &plan_points(&summary.plan),
-            &states(method_events),
-            id,
-        ),
+        Some(setup) => {
+            let mut trace = ink_trace(&setup);
+            Source::Events(method_events).each_state(&mut |s| {
+                trace.add(&fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin());
+            })?;
+            panel(&setup, &plan_points(&summary.plan), &ink_lines(trace), id)
+        }
         None => NO_SETUP.into(),
     })
 }
 
 const NO_SETUP: &str = "<p>This run's summary.json has no setup: no drawing panel.</p>";
 
-/// [`drawing_panel`] from a parsed setup, plan and states.
-fn panel(setup: &Setup, plan: &[(Vec3, bool)], states: &[State], id: &str) -> String {
+/// [`drawing_panel`] from a parsed setup, plan and ink.
+fn panel(setup: &Setup, plan: &[(Vec3, bool)], ink: &svg::Lines, id: &str) -> String {
     let points: Vec<([f64; 2], bool)> = plan
         .iter()
         .map(|(p, on)| (board_mm(&setup.board, p), *on))
         .collect();
     let (strokes, travel) = svg::planned_layers(&points);
-    // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
-    // 2,000-stroke picture's panels stay small.
-    let ink: svg::Lines = ink(setup, states)
-        .iter()
-        .map(|line| urdraw_path::drawing::rdp(line, 0.02))
-        .collect();
     svg::document_with(
         "planned strokes, pen-up travel (dashed) and ink, board mm",
         &[
             svg::Layer::planned(&strokes),
             svg::Layer::travel(&travel),
-            svg::Layer::ink(&ink),
+            svg::Layer::ink(ink),
         ],
         &format!(" id=\"{id}\" class=\"drawing\""),
     )
@@ -184,19 +271,15 @@ fn panel(setup: &Setup, plan: &[(Vec3, bool)], states: &[State], id: &str) -> St
 
 /// The arm's frames (joint origins and pen, mm, base) for the animation, and the static
 /// scene: safety-box edges, board strokes, goal frames.
-fn arm_data(setup: &Setup, states: &[State]) -> String {
+fn arm_data(setup: &Setup, picked: &[State]) -> String {
     let mut js = String::from("{\"t\":[");
-    let picks = spread(states.len(), 600);
-    let t: Vec<String> = picks
-        .iter()
-        .map(|&i| format!("{:.3}", states[i].t))
-        .collect();
+    let t: Vec<String> = picked.iter().map(|s| format!("{:.3}", s.t)).collect();
     js.push_str(&t.join(","));
     js.push_str("],\"frames\":[");
-    let frames: Vec<String> = picks
+    let frames: Vec<String> = picked
         .iter()
-        .map(|&i| {
-            let chain = fk::chain(&setup.model, &states[i].q);
+        .map(|s| {
+            let chain = fk::chain(&setup.model, &s.q);
             let pen = (chain.base_from_tool0() * setup.tool0_from_tcp).translation();
             let pts: Vec<String> = chain
                 .origin_m
@@ -268,33 +351,91 @@ fn scene_data(setup: &Setup, plan: &[(Vec3, bool)]) -> String {
     )
 }
 
-/// `points`, exactly `len` of them, thinned as they come ([`Thinner`]).
-fn thinned(len: usize, points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
-    let mut thinner = Thinner::new(len);
-    for p in points {
-        thinner.push(p);
-    }
-    thinner.finish()
-}
-
-fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> String {
+/// The second pass over one method's states: the ink, the arm's frames and every plot, each
+/// series thinned as it is computed ([`Thinner`], with the census's counts), so that nothing
+/// grows with the run's length but the ink.
+fn digest(
+    setup: &Setup,
+    source: &Source<'_>,
+    census: &Census,
+    method: &str,
+) -> Result<Digest, ReportError> {
+    let thinners = |len: usize| -> [Thinner; 6] { std::array::from_fn(|_| Thinner::new(len)) };
+    let (mut angles, mut speeds, mut accels) = (
+        thinners(census.states),
+        thinners(census.rising),
+        thinners(census.rising3),
+    );
+    let (mut pen_speed, mut pen_accel) =
+        (Thinner::new(census.rising), Thinner::new(census.rising3));
+    let mut det = Thinner::new(census.states);
+    let arm_picks = spread(census.states, 600);
+    let margin_picks = spread(census.states, 800);
+    let (mut arm, mut margin) = (Vec::with_capacity(arm_picks.len()), Vec::new());
+    let mut trace = ink_trace(setup);
+    let mut index = 0;
+    // The last two states, with their pen positions.
+    let mut last: [Option<(State, Vec3)>; 2] = [None, None];
+    source.each_state(&mut |s| {
+        let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
+        let here = pen.translation();
+        trace.add(&pen.origin());
+        for (j, thinner) in angles.iter_mut().enumerate() {
+            thinner.push((s.t, s.q[j]));
+        }
+        // Speeds and accelerations by finite differences of the recorded states (their own
+        // time stamps), against the working limits.
+        if let Some((b, pb)) = last[1]
+            && s.t > b.t
+        {
+            let h2 = s.t - b.t;
+            for (j, thinner) in speeds.iter_mut().enumerate() {
+                thinner.push((s.t, (s.q[j] - b.q[j]) / h2));
+            }
+            let v2 = (here - pb) / h2;
+            pen_speed.push((s.t, v2.norm()));
+            if let Some((a, pa)) = last[0]
+                && b.t > a.t
+            {
+                let h1 = b.t - a.t;
+                for (j, thinner) in accels.iter_mut().enumerate() {
+                    let second =
+                        ((s.q[j] - b.q[j]) / h2 - (b.q[j] - a.q[j]) / h1) / ((h1 + h2) / 2.0);
+                    thinner.push((b.t, second));
+                }
+                let v1 = (pb - pa) / h1;
+                pen_accel.push((b.t, (v2 - v1).norm() / ((s.t - a.t) / 2.0)));
+            }
+        }
+        det.push((s.t, det_body_jacobian(&setup.model, &s.q).abs()));
+        if arm_picks.get(arm.len()) == Some(&index) {
+            arm.push(*s);
+        }
+        if margin_picks.get(margin.len()) == Some(&index) {
+            margin.push((
+                s.t,
+                setup
+                    .safety
+                    .box_margin_m(&setup.model, &setup.tool0_from_tcp, &s.q),
+            ));
+        }
+        index += 1;
+        last = [last[1], Some((*s, here))];
+    })?;
     let mut out = String::new();
     let names = ["q1", "q2", "q3", "q4", "q5", "q6"];
+    let six = |thinners: [Thinner; 6]| -> Vec<Series> {
+        thinners
+            .into_iter()
+            .enumerate()
+            .map(|(j, t)| Series {
+                name: names[j].into(),
+                color: COLORS[j],
+                points: t.finish(),
+            })
+            .collect()
+    };
     let limits = setup.model.limits();
-    // Every series is thinned as it is computed (a long run has millions of states): the
-    // counts of the state pairs and triples whose times rise, the series' lengths.
-    let rising = states.windows(2).filter(|w| w[1].t > w[0].t).count();
-    let rising3 = states
-        .windows(3)
-        .filter(|w| w[1].t > w[0].t && w[2].t > w[1].t)
-        .count();
-    let angles: Vec<Series> = (0..6)
-        .map(|j| Series {
-            name: names[j].into(),
-            color: COLORS[j],
-            points: thinned(states.len(), states.iter().map(|s| (s.t, s.q[j]))),
-        })
-        .collect();
     out.push_str(&line_plot(
         &Plot {
             title: "Joint angles",
@@ -302,7 +443,7 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             y_label: "rad",
             log_y: false,
         },
-        &angles,
+        &six(angles),
         &[
             HLine {
                 y: limits.position_max_rad[0],
@@ -314,19 +455,6 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             },
         ],
     ));
-    let speeds: Vec<Series> = (0..6)
-        .map(|j| Series {
-            name: names[j].into(),
-            color: COLORS[j],
-            points: thinned(
-                rising,
-                states
-                    .windows(2)
-                    .filter(|w| w[1].t > w[0].t)
-                    .map(|w| (w[1].t, (w[1].q[j] - w[0].q[j]) / (w[1].t - w[0].t))),
-            ),
-        })
-        .collect();
     let v = setup
         .safety
         .config()
@@ -341,7 +469,7 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             y_label: "rad/s",
             log_y: false,
         },
-        &speeds,
+        &six(speeds),
         &[
             HLine {
                 y: v,
@@ -353,8 +481,6 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             },
         ],
     ));
-    // Joint accelerations and the pen's speed and acceleration, by finite differences of the
-    // recorded states (their own time stamps), against the working limits.
     let limit_lines = |limit: Option<f64>, unit: &str, both: bool| -> Vec<HLine> {
         limit.map_or(Vec::new(), |v| {
             let mut lines = vec![HLine {
@@ -370,25 +496,6 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             lines
         })
     };
-    let second = |w: &[State], f: &dyn Fn(&State) -> f64| -> Option<(f64, f64)> {
-        let (h1, h2) = (w[1].t - w[0].t, w[2].t - w[1].t);
-        (h1 > 0.0 && h2 > 0.0).then(|| {
-            let (a, b, c) = (f(&w[0]), f(&w[1]), f(&w[2]));
-            (w[1].t, ((c - b) / h2 - (b - a) / h1) / ((h1 + h2) / 2.0))
-        })
-    };
-    let accels: Vec<Series> = (0..6)
-        .map(|j| Series {
-            name: names[j].into(),
-            color: COLORS[j],
-            points: thinned(
-                rising3,
-                states
-                    .windows(3)
-                    .filter_map(|w| second(w, &|s: &State| s.q[j])),
-            ),
-        })
-        .collect();
     let accel_limit = setup
         .limits
         .as_ref()
@@ -400,33 +507,9 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             y_label: "rad/s²",
             log_y: false,
         },
-        &accels,
+        &six(accels),
         &limit_lines(accel_limit, "rad/s²", true),
     ));
-    // The pen's speed and acceleration in one pass (one FK per state), over the last three
-    // states' pen positions.
-    let (mut pen_speed, mut pen_accel) = (Thinner::new(rising), Thinner::new(rising3));
-    let mut last: [Option<(f64, Vec3)>; 2] = [None, None];
-    let velocity = |a: (f64, Vec3), b: (f64, Vec3)| (b.1 - a.1) / (b.0 - a.0);
-    for s in states {
-        let here = (
-            s.t,
-            fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).translation(),
-        );
-        if let Some(b) = last[1]
-            && here.0 > b.0
-        {
-            pen_speed.push((here.0, velocity(b, here).norm()));
-            if let Some(a) = last[0]
-                && b.0 > a.0
-            {
-                let dv = velocity(b, here) - velocity(a, b);
-                pen_accel.push((b.0, dv.norm() / ((here.0 - a.0) / 2.0)));
-            }
-        }
-        last = [last[1], Some(here)];
-    }
-    let (pen_speed, pen_accel) = (pen_speed.finish(), pen_accel.finish());
     out.push_str(&line_plot(
         &Plot {
             title: "Pen speed",
@@ -437,7 +520,7 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         &[Series {
             name: "|v|".into(),
             color: COLORS[0],
-            points: pen_speed,
+            points: pen_speed.finish(),
         }],
         &limit_lines(
             setup.limits.as_ref().map(|l| l.tcp_speed_m_per_s),
@@ -455,7 +538,7 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         &[Series {
             name: "|a|".into(),
             color: COLORS[1],
-            points: pen_accel,
+            points: pen_accel.finish(),
         }],
         &limit_lines(
             setup.limits.as_ref().map(|l| l.tcp_accel_m_per_s2),
@@ -464,17 +547,8 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         ),
     ));
     // Pose error per iteration, one line per waypoint (the first eight with iterations).
-    let mut legs: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for e in events {
-        let RunEvent::Iteration { waypoint, v_m, .. } = e else {
-            continue;
-        };
-        match legs.last_mut() {
-            Some((n, pts)) if n == waypoint => pts.push((pts.len() as f64, *v_m)),
-            _ => legs.push((waypoint.clone(), vec![(0.0, *v_m)])),
-        }
-    }
-    let error_series: Vec<Series> = legs
+    let error_series: Vec<Series> = census
+        .legs
         .iter()
         .filter(|(_, p)| p.len() > 1)
         .take(8)
@@ -498,12 +572,6 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             &[],
         ));
     }
-    let det = thinned(
-        states.len(),
-        states
-            .iter()
-            .map(|s| (s.t, det_body_jacobian(&setup.model, &s.q).abs())),
-    );
     out.push_str(&line_plot(
         &Plot {
             title: "Manipulability |det J_b|",
@@ -514,24 +582,13 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
         &[Series {
             name: "|det J_b|".into(),
             color: COLORS[0],
-            points: det,
+            points: det.finish(),
         }],
         &[HLine {
             y: 1e-6,
             label: "singular".into(),
         }],
     ));
-    let margin: Vec<(f64, f64)> = spread(states.len(), 800)
-        .iter()
-        .map(|&i| {
-            (
-                states[i].t,
-                setup
-                    .safety
-                    .box_margin_m(&setup.model, &setup.tool0_from_tcp, &states[i].q),
-            )
-        })
-        .collect();
     out.push_str(&line_plot(
         &Plot {
             title: "Distance to the nearest safety-box face",
@@ -549,7 +606,11 @@ fn plots(setup: &Setup, states: &[State], events: &[RunEvent], method: &str) -> 
             label: "box".into(),
         }],
     ));
-    out
+    Ok(Digest {
+        ink: ink_lines(trace),
+        arm: arm_data(setup, &arm),
+        plots: out,
+    })
 }
 
 fn tables(run: &RunRecord) -> String {
@@ -783,9 +844,38 @@ fn view_svg(name: &str, view_box: &[f64; 4]) -> String {
     )
 }
 
-/// The whole report as one HTML page.
+/// The whole report as one HTML page, from a run in memory.
 pub fn render(run: &Run) -> Result<String, ReportError> {
-    let summary = &run.summary;
+    let methods: Vec<(String, Source<'_>)> = run
+        .methods
+        .iter()
+        .map(|m| (m.method.clone(), Source::Events(&m.events)))
+        .collect();
+    render_methods(&run.summary, &methods)
+}
+
+/// The whole report as one HTML page, from a run directory, streaming every `run.jsonl`
+/// twice (a census, then the thinned series), so that its memory does not grow with the
+/// run's length (what `urdraw report` and `urdraw draw --out` use).
+pub fn render_dir(dir: &std::path::Path) -> Result<String, ReportError> {
+    let summary = urdraw_record::read_summary(dir)?;
+    let methods = summary
+        .runs
+        .iter()
+        .map(|run| {
+            Ok((
+                run.method.clone(),
+                Source::File(urdraw_record::run_events_path(dir, run)?),
+            ))
+        })
+        .collect::<Result<Vec<_>, ReportError>>()?;
+    render_methods(&summary, &methods)
+}
+
+fn render_methods(
+    summary: &Summary,
+    methods: &[(String, Source<'_>)],
+) -> Result<String, ReportError> {
     let setup = setup(summary)?;
     let mut html =
         String::from("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
@@ -814,28 +904,34 @@ pub fn render(run: &Run) -> Result<String, ReportError> {
         }
     );
     let mut methods_js = Vec::new();
-    // Parsed once: each method's states, the plan, the three views' frames.
-    let method_states: Vec<Vec<State>> = run.methods.iter().map(|m| states(&m.events)).collect();
+    // Each method's events read twice (a census, then the digest), the plan, the three views'
+    // frames.
+    let mut digests = Vec::new();
+    for (method, source) in methods {
+        let census = census(source)?;
+        digests.push(match &setup {
+            Some(setup) => Some(digest(setup, source, &census, method)?),
+            None => None,
+        });
+    }
     let plan = plan_points(&summary.plan);
     let boxes = setup.as_ref().map(view_boxes);
     // The drawing panels side by side.
     html.push_str("<h2>The drawing</h2>\n<div class=\"row\">\n");
-    for (log, states) in run.methods.iter().zip(&method_states) {
-        let method = &log.method;
+    for ((method, _), digest) in methods.iter().zip(&digests) {
         let _ = writeln!(
             html,
             "<figure><figcaption>{}</figcaption>",
             escape(&method.to_uppercase())
         );
-        html.push_str(&match &setup {
-            Some(setup) => panel(setup, &plan, states, &format!("drawing-{method}")),
-            None => NO_SETUP.into(),
+        html.push_str(&match (&setup, digest) {
+            (Some(setup), Some(d)) => panel(setup, &plan, &d.ink, &format!("drawing-{method}")),
+            _ => NO_SETUP.into(),
         });
         html.push_str("</figure>\n");
     }
     html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n");
-    for (log, states) in run.methods.iter().zip(&method_states) {
-        let method = &log.method;
+    for ((method, _), digest) in methods.iter().zip(&digests) {
         let run_record = summary.runs.iter().find(|r| r.method == *method);
         let _ = writeln!(
             html,
@@ -843,7 +939,7 @@ pub fn render(run: &Run) -> Result<String, ReportError> {
             escape(&method.to_uppercase()),
             run_record.map_or("", status_name)
         );
-        if let (Some(setup), Some(boxes)) = (&setup, &boxes) {
+        if let (Some(boxes), Some(digest)) = (&boxes, digest) {
             let _ = writeln!(
                 html,
                 "<div id=\"arm-{method}\" class=\"arm-panel\">\n<div class=\"row\">"
@@ -858,12 +954,9 @@ pub fn render(run: &Run) -> Result<String, ReportError> {
             }
             html.push_str("</div>\n<div class=\"controls\"><button type=\"button\">play</button> <input type=\"range\" min=\"0\" max=\"0\" value=\"0\"> <span class=\"time\"></span></div>\n</div>\n");
             html.push_str("<p class=\"quiet\">The arm through the D-H frame origins to the pen, in base (mm). Red box: the safety box; blue: the strokes; small frames: goal waypoints (x red, y green, z blue).</p>\n");
-            methods_js.push(format!(
-                "{{\"name\":\"{method}\",\"arm\":{}}}",
-                arm_data(setup, states)
-            ));
+            methods_js.push(format!("{{\"name\":\"{method}\",\"arm\":{}}}", digest.arm));
             html.push_str("<div class=\"row\">\n");
-            html.push_str(&plots(setup, states, &log.events, method));
+            html.push_str(&digest.plots);
             html.push_str("</div>\n");
         }
         if let Some(r) = run_record {

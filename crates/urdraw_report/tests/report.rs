@@ -221,6 +221,11 @@ fn old_run_directories_report_identically() {
         let dir = fixtures.join(name);
         let run = urdraw_record::load(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
         let rendered = render(&run).unwrap();
+        // Streamed from the directory (twice over each run.jsonl), the same page.
+        assert!(
+            urdraw_report::render_dir(&dir).unwrap() == rendered,
+            "{name}: render_dir"
+        );
         assert_eq!(
             rendered.matches("<g class=\"scale\"").count(),
             3,

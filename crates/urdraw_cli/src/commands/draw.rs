@@ -185,8 +185,8 @@ fn resume_plan(
     Ok((resumed.plan, q_now))
 }
 
-/// The run's events go to `DIR/METHOD/run.jsonl` with `--out`, and stay in memory when a
-/// report will be rendered.
+/// The run's events go to `DIR/METHOD/run.jsonl` with `--out`, and stay in memory (but the
+/// commands) when a report is rendered without `--out`.
 fn open_log(out: Option<&Path>, method: &str, keep: bool) -> Result<RunLog> {
     Ok(match out {
         Some(dir) => {
@@ -328,7 +328,10 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     let mut runs: Vec<MethodRun> = Vec::new();
     for o in &run.methods {
         let name = o.method.name();
-        let log = open_log(out, name, run.report.is_some())?;
+        // With --out the report streams the files afterwards; only a report without --out
+        // needs the events kept in memory.
+        let keep = run.report.is_some() && out.is_none();
+        let log = open_log(out, name, keep)?;
         let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len());
         let method_run = match &mut ur {
             None => {
@@ -339,7 +342,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         }
         .map_err(|e| TaskFailure(e.to_string()))?;
         let events = sink.finish().finish()?;
-        if run.report.is_some() {
+        if keep {
             logs.push(MethodLog {
                 method: name.to_string(),
                 events,
@@ -365,10 +368,14 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         urdraw_record::write_summary(dir, &summary)?;
     }
     if let Some(path) = &run.report {
-        let html = urdraw_report::render(&urdraw_record::Run {
-            summary: summary.clone(),
-            methods: logs,
-        })?;
+        let html = match out {
+            // Streamed from the files just written: memory does not grow with the run.
+            Some(dir) => urdraw_report::render_dir(dir)?,
+            None => urdraw_report::render(&urdraw_record::Run {
+                summary: summary.clone(),
+                methods: logs,
+            })?,
+        };
         fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
     }
     let printed: Vec<Printed<'_>> = runs
