@@ -22,6 +22,15 @@ macro_rules! out {
     }};
 }
 
+/// `eprintln!` that never panics: a message that cannot be written to stderr (closed, or a
+/// full disk) is dropped, as there is nowhere left to say so; the exit status still tells.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod args;
 mod commands;
 mod config;
@@ -75,7 +84,7 @@ fn parse_args() -> Result<Cli, ExitCode> {
                 }
                 line.push_str(part);
             }
-            eprintln!("urdraw: error: {line}");
+            errln!("urdraw: error: {line}");
             Err(ExitCode::from(2))
         }
     }

@@ -247,6 +247,29 @@ fn bad_inputs_end_with_one_line_within_the_memory_and_time_bounds() {
         );
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
+    // A stderr that cannot be written is no panic either: the message is dropped, the exit
+    // status stands.
+    for (args, code) in [
+        (vec!["draw", "t", "--speed-limit", "-1"], 2),
+        (vec!["fk", "0", "0", "0", "0", "0", "9"], 0),
+        (vec!["draw", "t", "--method", "ik"], 0),
+    ] {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let status = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(full)
+            .status()
+            .unwrap();
+        assert_eq!(
+            status.code(),
+            Some(code),
+            "{args:?} with stderr on /dev/full"
+        );
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

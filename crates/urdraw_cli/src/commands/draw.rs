@@ -82,7 +82,7 @@ fn connect_ur(
         ))
         .into());
     }
-    eprintln!(
+    errln!(
         "urdraw: using the controller's D-H table ({:.2} mm, {:.2e} rad from the {} model)",
         max_m * 1e3,
         max_rad,
@@ -175,7 +175,7 @@ fn resume_plan(
         other => anyhow!("--resume: {other}"),
     })?;
     let names = &job.plan.waypoints;
-    eprintln!(
+    errln!(
         "urdraw: resuming after {} from waypoint {}",
         resumed
             .last_reached
@@ -292,11 +292,11 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         .into());
     }
     for w in &job.warnings {
-        eprintln!("urdraw: warning: {w}");
+        errln!("urdraw: warning: {w}");
     }
     if run.dry_run {
         if let Some(path) = &run.report_asked {
-            eprintln!(
+            errln!(
                 "urdraw: note: --dry-run moves nothing, so there is no run to report: {} not written",
                 path.display()
             );
@@ -402,9 +402,9 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             let m = failure.to_string();
             let method = r.report.method.name();
             if m.starts_with(method) {
-                eprintln!("urdraw: error: {m}");
+                errln!("urdraw: error: {m}");
             } else {
-                eprintln!("urdraw: error: {method}: {m}");
+                errln!("urdraw: error: {method}: {m}");
             }
         }
     }

@@ -279,7 +279,7 @@ fn print_text(answer: &Answer<'_>, opts: &KinOptions) -> Result<()> {
 /// no arm can be there.
 fn warn_outside_limits(opts: &KinOptions, q: &JointVector, what: &str) -> Result<()> {
     if let Err(e) = robot(opts)?.within_limits(*q, what) {
-        eprintln!("urdraw: warning: {e} (answered all the same)");
+        errln!("urdraw: warning: {e} (answered all the same)");
     }
     Ok(())
 }

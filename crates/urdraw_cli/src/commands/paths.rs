@@ -60,7 +60,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
     let robot = RobotConfig::new(&out.robot)?;
     let job = jobs::source(&source, &robot, ControllerOptions::default().det_threshold)?;
     for w in &job.warnings {
-        eprintln!("urdraw: warning: {w}");
+        errln!("urdraw: warning: {w}");
     }
     let options = [robot.ik_options()];
     let session = Session {
@@ -109,7 +109,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
             }
         }
         Err(e) => {
-            eprintln!("urdraw: warning: {e}");
+            errln!("urdraw: warning: {e}");
             Preflight::failed(e)
         }
     };

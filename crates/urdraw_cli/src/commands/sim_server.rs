@@ -36,7 +36,7 @@ impl log::Log for StderrLog {
     }
     fn log(&self, record: &log::Record<'_>) {
         if self.enabled(record.metadata()) {
-            eprintln!("sim-server: {}", record.args());
+            errln!("sim-server: {}", record.args());
         }
     }
     fn flush(&self) {}
@@ -100,14 +100,12 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
                     Ok(_) => {}
                     Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                     Err(e) => {
-                        eprintln!(
-                            "sim-server: console: cannot read stdin ({e}); the console stops"
-                        );
+                        errln!("sim-server: console: cannot read stdin ({e}); the console stops");
                         break;
                     }
                 }
                 let Ok(line) = std::str::from_utf8(&bytes) else {
-                    eprintln!(
+                    errln!(
                         "sim-server: console: a line that is not UTF-8, ignored (estop, release)"
                     );
                     continue;
@@ -116,9 +114,9 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
                     "estop" => server.emergency_stop(),
                     "release" => server.release_emergency_stop(),
                     "" => {}
-                    other => eprintln!(
-                        "sim-server: console: `{other}` is not a command (estop, release)"
-                    ),
+                    other => {
+                        errln!("sim-server: console: `{other}` is not a command (estop, release)")
+                    }
                 }
             }
         });
@@ -128,9 +126,11 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         std::thread::sleep(Duration::from_secs(1));
         let stats = server.clock_stats();
         if args.clock_stats && stats != reported {
-            eprintln!(
+            errln!(
                 "sim-server: control loop so far: {} late ticks caught up, {} delays over 50 ms, {} program overruns",
-                stats.late_ticks, stats.resyncs, stats.program_overruns
+                stats.late_ticks,
+                stats.resyncs,
+                stats.program_overruns
             );
             reported = stats;
         }
