@@ -69,8 +69,13 @@ pub fn ranged(value: f64, what: &str, lo: f64, hi: f64, unit: &str) -> Result<f6
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(value)
     } else {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
         bail!(
-            "{what} must be within {}–{} {unit}, got {}",
+            "{what} must be within {}–{}{unit}, got {}",
             short(lo),
             short(hi),
             short(value)

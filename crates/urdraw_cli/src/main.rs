@@ -36,6 +36,7 @@ mod commands;
 mod config;
 mod error;
 mod jobs;
+mod lines;
 mod output;
 mod taught;
 

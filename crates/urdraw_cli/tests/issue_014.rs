@@ -108,6 +108,20 @@ fn bad_inputs_end_with_one_line_within_the_memory_and_time_bounds() {
     }
     svg.push_str("\"/></svg>");
     std::fs::write(p("big.svg"), svg).unwrap();
+    // 620 bytes that usvg would expand to 10^8 segments: nine levels of ten <use>s of the
+    // level below.
+    let mut bomb = String::from(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\"><defs><path id=\"l0\" d=\"M0 0 L1 1\" stroke=\"black\"/>",
+    );
+    for level in 1..=8 {
+        bomb.push_str(&format!("<g id=\"l{level}\">"));
+        for _ in 0..10 {
+            bomb.push_str(&format!("<use xlink:href=\"#l{}\"/>", level - 1));
+        }
+        bomb.push_str("</g>");
+    }
+    bomb.push_str("</defs><use xlink:href=\"#l8\"/></svg>");
+    std::fs::write(p("use-bomb.svg"), bomb).unwrap();
     std::fs::write(
         p("pts.txt"),
         "0.40,0.10,0.10\n0.45,0.15,0.10\n0.50,0.10,0.10\n0.55,0.15,0.10\n",
@@ -115,6 +129,7 @@ fn bad_inputs_end_with_one_line_within_the_memory_and_time_bounds() {
     .unwrap();
     let long_text = "A".repeat(100_000);
     let (ok_png, bomb_png, big_svg, pts) = (p("ok.png"), p("bomb.png"), p("big.svg"), p("pts.txt"));
+    let use_bomb = p("use-bomb.svg");
     let out = p("run");
     let cases: Vec<(Vec<&str>, i32, &str)> = vec![
         (
@@ -178,6 +193,21 @@ fn bad_inputs_end_with_one_line_within_the_memory_and_time_bounds() {
         ),
         (vec!["draw", "image", &bomb_png], 2, "20000 × 20000"),
         (vec!["draw", "svg", &big_svg], 2, "--max-segments"),
+        (vec!["draw", "svg", &use_bomb], 2, "<use>"),
+        // The pauses count: 14 waypoints of a 60 s settle are over 10 minutes.
+        (
+            vec![
+                "draw",
+                "text",
+                "HI",
+                "--settle",
+                "60",
+                "--max-duration-s",
+                "600",
+            ],
+            1,
+            "--max-duration-s",
+        ),
         (
             vec!["draw", "svg", &big_svg, "--tolerance-mm", "1e-9"],
             2,
@@ -333,6 +363,48 @@ fn resume_refuses_a_directory_that_planned_something_else() {
         let events = crate::draw::read_jsonl(&first.join("ik").join("run.jsonl"));
         assert!(events.iter().any(|e| e["event"] == "waypoint"), "{what}");
     }
+    // A later dry run of another pose into the directory leaves no log of the old pose under
+    // its summary: resuming the new pose from it finds nothing to continue, and sends nothing.
+    let dry = urdraw(&[
+        "draw",
+        "t",
+        "--end-pose",
+        "0.45,-0.02,0.05",
+        "--dry-run",
+        "--out",
+        resume,
+    ]);
+    assert!(
+        dry.status.success(),
+        "{}",
+        String::from_utf8_lossy(&dry.stderr)
+    );
+    assert!(
+        !first.join("ik").exists(),
+        "the old run's log is still there"
+    );
+    let out = urdraw(&[
+        "draw",
+        "t",
+        "--end-pose",
+        "0.45,-0.02,0.05",
+        "--method",
+        "ik",
+        "--resume",
+        resume,
+        "--out",
+        second_s,
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!second.join("ik").exists(), "a run started");
+    // Restore the first run for the next check.
+    let out = urdraw(&["draw", "t", "--method", "ik", "--out", resume]);
+    assert!(out.status.success());
     // A directory without a fingerprint (an older run) is refused too.
     let mut old = summary.clone();
     old.as_object_mut().unwrap().remove("fingerprint");
@@ -426,6 +498,13 @@ fn batch_answers_each_line_as_it_is_read_and_goes_on_past_a_bad_one() {
     assert!(error.contains("line 2: not UTF-8"), "{error}");
     let again = rx.recv_timeout(Duration::from_secs(10)).unwrap();
     assert_eq!(again, answer);
+    // A line without end (2 MiB before its newline) is refused whole, in bounded memory.
+    stdin.write_all(&vec![b'7'; 2 << 20]).unwrap();
+    stdin.write_all(b"\n{\"q\":[0,0,0,0,0,0]}\n").unwrap();
+    stdin.flush().unwrap();
+    let long = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    assert!(long.contains("line 4: longer than"), "{long}");
+    assert_eq!(rx.recv_timeout(Duration::from_secs(10)).unwrap(), answer);
     drop(stdin);
     assert_eq!(child.wait().unwrap().code(), Some(2));
 }

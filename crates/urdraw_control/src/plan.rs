@@ -86,10 +86,10 @@ impl Plan {
         }
     }
 
-    /// How many points a walk of the whole plan from `from` makes at most, spaced `down_m`
-    /// on strokes and `up_m` elsewhere (by chord lengths, one more per leg), without
-    /// allocating: what a preflight or a parametrisation checks against its budget before
-    /// it samples.
+    /// About how many points a walk of the whole plan from `from` makes, spaced `down_m` on
+    /// strokes and `up_m` elsewhere (by chord lengths, one more per leg; a leg's detour or a
+    /// grid's minimum per piece adds a few), without allocating: what a preflight or a
+    /// parametrisation checks against its budget before it samples.
     pub fn point_estimate(&self, from: &Pose<Base, Tcp>, down_m: f64, up_m: f64) -> f64 {
         let mut previous = from.translation();
         let mut total = 0.0;

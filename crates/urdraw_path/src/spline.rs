@@ -195,8 +195,8 @@ fn dist3(a: &Point3, b: &Point3) -> f64 {
 }
 
 /// `count ≥ 2` points equally spaced by arc length along `curve`, first and last included.
-/// The arc length is tabulated on 2,000 parameter steps per sample (at least 20,000) and
-/// inverted by linear interpolation.
+/// The arc length is tabulated on 2,000 parameter steps per sample (at least 20,000, at most
+/// 4,000,000) and inverted by linear interpolation.
 pub fn sample_by_arc_length(curve: &dyn Curve, count: usize) -> Vec<Point3> {
     arc_length_parameters(curve, count)
         .into_iter()

@@ -88,17 +88,124 @@ fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<Tree, SvgErro
             what: "bytes",
             count: bytes as usize,
             limit: limits.max_bytes as usize,
-            flag: "a smaller file",
+            flag: "a larger SVG file is refused",
         }
         .at(path));
     }
     let text = std::fs::read_to_string(path).map_err(io)?;
-    let tree = Tree::from_str(&text, &Options::default()).map_err(|e| SvgError::Parse {
+    let parse = |message: String| SvgError::Parse {
         path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let xml = usvg::roxmltree::Document::parse_with_options(
+        &text,
+        usvg::roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| parse(e.to_string()))?;
+    // usvg copies every `<use>`'s target (and every marker at every vertex): a small file
+    // can expand a thousandfold per level. Estimated on the XML first, as usvg would expand it.
+    let estimate = expanded_segments(&xml);
+    if estimate > limits.max_segments as f64 {
+        return Err(Budget {
+            what: "path segments (with every <use> and marker expanded)",
+            count: estimate.min(usize::MAX as f64) as usize,
+            limit: limits.max_segments,
+            flag: "raise it with --max-segments",
+        }
+        .at(path));
+    }
+    let tree = Tree::from_xmltree(&xml, &Options::default()).map_err(|e| parse(e.to_string()))?;
     count_segments(&tree, limits).map_err(|e| e.at(path))?;
     Ok(tree)
+}
+
+/// About how many path segments `doc` holds once usvg has expanded it: a path's commands (or
+/// half its numbers, whichever is more), a polyline's points, four for a basic shape, a
+/// `<use>` its target's (by `href` or `xlink:href`), a path with markers its marker's at
+/// every vertex. A `<use>` cycle counts nothing (usvg refuses it).
+fn expanded_segments(doc: &usvg::roxmltree::Document<'_>) -> f64 {
+    use std::collections::HashMap;
+    use usvg::roxmltree::{Node, NodeId};
+    let by_id: HashMap<&str, Node<'_, '_>> = doc
+        .descendants()
+        .filter_map(|n| n.attribute("id").map(|id| (id, n)))
+        .collect();
+    let target = |value: Option<&str>| -> Option<NodeId> {
+        let id = value?.trim().strip_prefix('#')?;
+        by_id.get(id).map(|t| t.id())
+    };
+    fn numbers(text: &str) -> f64 {
+        let mut count = 0usize;
+        let mut in_number = false;
+        for c in text.chars() {
+            let part = c.is_ascii_digit() || c == '.' || c == 'e' || c == 'E';
+            let starts = c.is_ascii_digit() || c == '.' || c == '-' || c == '+';
+            if starts && !in_number {
+                count += 1;
+            }
+            in_number = part || (starts && !in_number);
+        }
+        count as f64
+    }
+    fn weight<'a, 'i>(
+        node: Node<'a, 'i>,
+        doc: &'a usvg::roxmltree::Document<'i>,
+        target: &dyn Fn(Option<&str>) -> Option<NodeId>,
+        memo: &mut HashMap<NodeId, f64>,
+        visiting: &mut Vec<NodeId>,
+    ) -> f64 {
+        if let Some(w) = memo.get(&node.id()) {
+            return *w;
+        }
+        if visiting.contains(&node.id()) || visiting.len() > 1024 {
+            return 0.0;
+        }
+        visiting.push(node.id());
+        let mut own = match node.tag_name().name() {
+            "path" => node.attribute("d").map_or(0.0, |d| {
+                let commands = d
+                    .chars()
+                    .filter(|c| "MmLlHhVvCcSsQqTtAaZz".contains(*c))
+                    .count();
+                (commands as f64).max(numbers(d) / 2.0)
+            }),
+            "polyline" | "polygon" => node.attribute("points").map_or(0.0, |p| numbers(p) / 2.0),
+            "rect" | "circle" | "ellipse" | "line" => 4.0,
+            "use" => {
+                let href = node
+                    .attribute(("http://www.w3.org/1999/xlink", "href"))
+                    .or_else(|| node.attribute("href"));
+                target(href)
+                    .and_then(|id| doc.get_node(id))
+                    .map_or(0.0, |t| weight(t, doc, target, memo, visiting))
+            }
+            _ => 0.0,
+        };
+        // Markers repeat at the vertices.
+        for attribute in ["marker-start", "marker-mid", "marker-end"] {
+            let marker = node
+                .attribute(attribute)
+                .and_then(|v| v.trim().strip_prefix("url(")?.strip_suffix(')'))
+                .and_then(|url| target(Some(url)))
+                .and_then(|id| doc.get_node(id));
+            if let Some(m) = marker {
+                own += (own + 1.0) * weight(m, doc, target, memo, visiting);
+            }
+        }
+        let children: f64 = node
+            .children()
+            .map(|c| weight(c, doc, target, memo, visiting))
+            .sum();
+        visiting.pop();
+        let total = own + children;
+        memo.insert(node.id(), total);
+        total
+    }
+    let mut memo = HashMap::new();
+    weight(doc.root(), doc, &target, &mut memo, &mut Vec::new())
 }
 
 /// A count over its limit.
@@ -114,7 +221,7 @@ impl std::fmt::Display for Budget {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} {} is over the limit of {} (raise it with {})",
+            "{} {} is over the limit of {} ({})",
             self.count, self.what, self.limit, self.flag
         )
     }
@@ -148,7 +255,7 @@ fn count_segments(tree: &Tree, limits: &SvgLimits) -> Result<usize, Budget> {
             what: "path segments",
             count: segments,
             limit: limits.max_segments,
-            flag: "--max-segments",
+            flag: "raise it with --max-segments",
         });
     }
     Ok(segments)
@@ -273,7 +380,7 @@ fn walk(
                             what: "flattened points",
                             count: *points,
                             limit: max_points,
-                            flag: "a larger --tolerance-mm",
+                            flag: "raise it with --max-points, or a larger --tolerance-mm",
                         });
                     }
                 }

@@ -311,14 +311,17 @@ impl RunLog {
         }
     }
 
-    /// Records one event. Lines reach the file whole, at least every [`FLUSH_BYTES`] and at
-    /// every event that is not a state (a waypoint, a message, an error), so a run killed
-    /// midway leaves a file whose every line parses, up to its last waypoint at least.
+    /// Records one event. Lines reach the file whole, every [`FLUSH_BYTES`] and at every
+    /// waypoint, message or error, so a run killed midway leaves a file whose every line
+    /// parses, up to its last waypoint at least.
     pub fn record(&mut self, event: RunEvent) {
         if let Some((file, pending)) = &mut self.out
             && self.error.is_none()
         {
-            let urgent = !matches!(event, RunEvent::State { .. });
+            let urgent = matches!(
+                event,
+                RunEvent::Waypoint { .. } | RunEvent::Message { .. } | RunEvent::Error { .. }
+            );
             let written = serde_json::to_writer(&mut *pending, &event)
                 .map_err(std::io::Error::from)
                 .and_then(|()| {

@@ -305,6 +305,27 @@ pub fn load(dir: &Path) -> Result<Run, RecordError> {
     Ok(Run { summary, methods })
 }
 
+/// How far a run got: what `--resume` needs of its `run.jsonl`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Progress {
+    /// The waypoints reached, in order.
+    pub reached: Vec<String>,
+    /// The joints of the last recorded state, rad.
+    pub last_state: Option<[f64; 6]>,
+}
+
+/// Streams `path` for its [`Progress`] (nothing else is held: a long run's log is read in
+/// constant memory).
+pub fn progress(path: &Path) -> Result<Progress, RecordError> {
+    let mut p = Progress::default();
+    for_each_event(path, |e| match e {
+        RunEvent::Waypoint { name, .. } => p.reached.push(name),
+        RunEvent::State { q, .. } => p.last_state = Some(q),
+        _ => {}
+    })?;
+    Ok(p)
+}
+
 /// The names of the waypoints reached in `events`, in order.
 pub fn reached_waypoints(events: &[RunEvent]) -> Vec<&str> {
     events

@@ -133,9 +133,13 @@ impl Source<'_> {
     }
 }
 
-/// The most legs whose per-iteration errors are kept (the plot shows the first eight with
-/// more than one iteration).
-const MAX_LEGS: usize = 64;
+/// The legs whose per-iteration errors are plotted: the first eight with more than one
+/// iteration.
+const PLOTTED_LEGS: usize = 8;
+
+/// The most iterations of one leg that are kept for its plot (more than any leg makes at the
+/// default `--max-iterations`; the plot thins them to 800 points).
+const MAX_LEG_ITERATIONS: usize = 100_000;
 
 /// The first pass over a method's events: how many states (and rising pairs and triples of
 /// them: the speeds' and accelerations' counts), and the per-iteration errors of the first
@@ -165,14 +169,24 @@ fn census(source: &Source<'_>) -> Result<Census, ReportError> {
             }
             times = [times[1], Some(*t_secs)];
         }
-        RunEvent::Iteration { waypoint, v_m, .. } if !legs_full => {
-            let legs = c.legs.len();
-            match c.legs.last_mut() {
-                Some((n, pts)) if n == waypoint => pts.push((pts.len() as f64, *v_m)),
-                _ if legs < MAX_LEGS => c.legs.push((waypoint.clone(), vec![(0.0, *v_m)])),
-                _ => legs_full = true,
+        RunEvent::Iteration { waypoint, v_m, .. } if !legs_full => match c.legs.last_mut() {
+            Some((n, pts)) if n == waypoint => {
+                if pts.len() < MAX_LEG_ITERATIONS {
+                    pts.push((pts.len() as f64, *v_m));
+                }
             }
-        }
+            _ => {
+                // A leg of one iteration is never plotted: it goes when the next leg starts.
+                if c.legs.last().is_some_and(|(_, pts)| pts.len() < 2) {
+                    c.legs.pop();
+                }
+                if c.legs.len() >= PLOTTED_LEGS {
+                    legs_full = true;
+                } else {
+                    c.legs.push((waypoint.clone(), vec![(0.0, *v_m)]));
+                }
+            }
+        },
         _ => {}
     })?;
     if count == 0
@@ -551,7 +565,7 @@ fn digest(
         .legs
         .iter()
         .filter(|(_, p)| p.len() > 1)
-        .take(8)
+        .take(PLOTTED_LEGS)
         .enumerate()
         .map(|(k, (name, pts))| Series {
             name: name.clone(),

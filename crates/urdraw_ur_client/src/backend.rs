@@ -920,6 +920,10 @@ impl RobotBackend for UrBackend {
     /// soon as the controller has taken target `n − 4` from it, so that `servoj` runs back to back
     /// at the control rate. Longer moves (`movej`) drain the pipeline and wait until done.
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), UrError> {
+        // Checked before anything (the wait's limit below is built from it).
+        if !(0.0..=MAX_MOVE_SECS).contains(&duration_secs) {
+            return Err(UrError::MoveTooLong { duration_secs });
+        }
         self.ready()?;
         let servo = duration_secs <= 0.05;
         let previous = self.seq;

@@ -137,13 +137,8 @@ fn resume_plan(
         // method, so it is the one whose log does not reach the last waypoint.
         let last = job.plan.waypoints.last().map(|w| w.name.as_str());
         let interrupted = run.methods.iter().find(|o| {
-            urdraw_record::read_events(&urdraw_record::events_path(dir, o.method.name())).is_ok_and(
-                |events| {
-                    !urdraw_record::reached_waypoints(&events)
-                        .into_iter()
-                        .any(|n| Some(n) == last)
-                },
-            )
+            urdraw_record::progress(&urdraw_record::events_path(dir, o.method.name()))
+                .is_ok_and(|p| !p.reached.iter().any(|n| Some(n.as_str()) == last))
         });
         match interrupted {
             Some(o) => bail!(
@@ -156,17 +151,18 @@ fn resume_plan(
         }
     };
     let path = urdraw_record::events_path(dir, o.method.name());
-    let events = urdraw_record::read_events(&path).map_err(|e| anyhow!("--resume: {e}"))?;
+    let progress = urdraw_record::progress(&path).map_err(|e| anyhow!("--resume: {e}"))?;
     let q_now = match ur {
         Some(backend) => backend
             .read_joints()
             .map_err(|e| anyhow!("--resume: {e}"))?,
-        None => urdraw_record::last_state(&events)
+        None => progress
+            .last_state
             .map(JointVector::from)
             .ok_or_else(|| anyhow!("--resume: {} has no recorded state", path.display()))?,
     };
     let here = fk::base_from_tcp(session_ctx.model, session_ctx.tool0_from_tcp, &q_now);
-    let reached = urdraw_record::reached_waypoints(&events);
+    let reached: Vec<&str> = progress.reached.iter().map(String::as_str).collect();
     let resumed = resume::resume(&job.plan, &reached, &here).map_err(|e| match e {
         ResumeError::NothingToResume => anyhow!(
             "--resume: {} finished every stroke already; nothing to resume",
@@ -183,6 +179,28 @@ fn resume_plan(
         names[resumed.from_index].name
     );
     Ok((resumed.plan, q_now))
+}
+
+/// Removes what an earlier run left in `dir` (every method's run.jsonl and drawing.svg, the
+/// report), before this run writes its summary there: a run directory describes one
+/// invocation, so a log can never sit under the summary (and fingerprint) of another
+/// drawing, which `--resume` would then trust.
+fn clear_run_dir(dir: &Path) -> Result<()> {
+    let remove = |path: &Path| match fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(anyhow!(
+            "cannot remove {} of an earlier run: {e}",
+            path.display()
+        )),
+        _ => Ok(()),
+    };
+    for method in ["ik", "rr", "jt"] {
+        let sub = dir.join(method);
+        remove(&sub.join("run.jsonl"))?;
+        remove(&sub.join("drawing.svg"))?;
+        // Only if empty: anything else there is the user's.
+        let _ = fs::remove_dir(&sub);
+    }
+    remove(&dir.join("report.html"))
 }
 
 /// The run's events go to `DIR/METHOD/run.jsonl` with `--out`, and stay in memory (but the
@@ -238,6 +256,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     let out = run.out.as_deref();
     if let Some(dir) = out {
         fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        clear_run_dir(dir)?;
     }
     let summary = |runs: Vec<RunRecord>, preflight: Preflight| Summary {
         drawing: job.drawing,
@@ -283,10 +302,17 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         }
     };
     let preflight = prepared.report;
-    if preflight.duration_secs > run.max_duration_secs {
+    // Per method: its estimated drawing time and a pause of --settle at every waypoint.
+    let settle_secs = run
+        .methods
+        .iter()
+        .map(|o| o.settle_secs)
+        .fold(0.0, f64::max);
+    let estimate_secs = preflight.duration_secs + settle_secs * plan.waypoints.len() as f64;
+    if estimate_secs > run.max_duration_secs {
         return Err(TaskFailure(format!(
-            "the drawing would take {} s, over the limit of {} s: nothing moved (raise it with --max-duration-s)",
-            short(preflight.duration_secs),
+            "the drawing would take about {} s per method, over the limit of {} s: nothing moved (raise it with --max-duration-s)",
+            short(estimate_secs),
             short(run.max_duration_secs)
         ))
         .into());

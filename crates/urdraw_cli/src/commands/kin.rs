@@ -3,7 +3,7 @@
 //! Each query is answered as a typed value ([`FkAnswer`], [`IkAnswer`], [`JacobianAnswer`]),
 //! printed as JSON (`--json`, `--batch`) or as text from the same value.
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 
 use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, SMatrix, Translation3, Vector3};
@@ -299,7 +299,11 @@ fn run_one(query: Query, opts: &KinOptions) -> Result<()> {
     if opts.json {
         outln!("{}", answer.to_json())?;
     } else {
-        print_text(&answer, opts)?;
+        // Its writes are stdout's: a closed pipe exits 141 as every other output does.
+        print_text(&answer, opts).map_err(|e| match e.downcast::<std::io::Error>() {
+            Ok(io) => crate::error::Stdout(io).into(),
+            Err(other) => other,
+        })?;
     }
     Ok(())
 }
@@ -453,15 +457,20 @@ fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
     let mut first_failure = String::new();
     let mut bytes = Vec::new();
     for number in 1.. {
-        bytes.clear();
-        if stdin
-            .read_until(b'\n', &mut bytes)
-            .context("cannot read stdin")?
-            == 0
-        {
-            break;
-        }
-        let answer = match std::str::from_utf8(&bytes) {
+        let line = crate::lines::read_line(&mut stdin, &mut bytes).context("cannot read stdin")?;
+        let answer = match (line, std::str::from_utf8(&bytes)) {
+            (crate::lines::Line::End, _) => break,
+            (crate::lines::Line::TooLong, _) => Err(anyhow::anyhow!(
+                "longer than {} bytes: not a query",
+                crate::lines::MAX_LINE_BYTES
+            )),
+            (_, Ok(line)) => Ok(line),
+            (_, Err(e)) => Err(anyhow::anyhow!(
+                "not UTF-8 (invalid byte at column {})",
+                e.valid_up_to() + 1
+            )),
+        };
+        let answer = match answer {
             // Answer line N on line N: a blank query gets a blank answer.
             Ok(line) if line.trim().is_empty() => Ok(String::new()),
             Ok(line) => parse_query(
@@ -471,10 +480,7 @@ fn batch(opts: &KinOptions, default_cmd: &str) -> Result<()> {
                 opts.frame,
             )
             .map(|q| evaluate(&q, &robot, opts).to_json()),
-            Err(e) => Err(anyhow::anyhow!(
-                "not UTF-8 (invalid byte at column {})",
-                e.valid_up_to() + 1
-            )),
+            Err(e) => Err(e),
         };
         let text = answer.unwrap_or_else(|e| {
             failures += 1;

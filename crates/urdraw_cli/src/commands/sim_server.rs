@@ -88,17 +88,18 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     {
         let server = std::sync::Arc::clone(&server);
         std::thread::spawn(move || {
-            use std::io::BufRead as _;
             let mut stdin = std::io::stdin().lock();
             let mut bytes = Vec::new();
             // Until stdin ends: a line that is not UTF-8 is refused and the console goes on
             // (the e-stop must not die of one bad byte).
             loop {
-                bytes.clear();
-                match stdin.read_until(b'\n', &mut bytes) {
-                    Ok(0) => break,
-                    Ok(_) => {}
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                match crate::lines::read_line(&mut stdin, &mut bytes) {
+                    Ok(crate::lines::Line::End) => break,
+                    Ok(crate::lines::Line::Whole) => {}
+                    Ok(crate::lines::Line::TooLong) => {
+                        errln!("sim-server: console: a line over 1 MiB, ignored (estop, release)");
+                        continue;
+                    }
                     Err(e) => {
                         errln!("sim-server: console: cannot read stdin ({e}); the console stops");
                         break;

@@ -44,7 +44,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                             "joints of `{name}` (6 numbers, {}): ",
                             if args.robot_args.deg { "deg" } else { "rad" }
                         )?;
-                        std::io::stdout().flush()?;
+                        std::io::stdout().flush().map_err(crate::error::Stdout)?;
                         lines
                             .next()
                             .ok_or_else(|| anyhow!("no joints given for `{name}`"))??
@@ -62,7 +62,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                 .map_err(|e| anyhow!("free-drive: {e}"))?;
             for name in &args.points {
                 outln!("Move the arm to `{name}` (free-drive is on), then press Enter.")?;
-                std::io::stdout().flush()?;
+                std::io::stdout().flush().map_err(crate::error::Stdout)?;
                 lines
                     .next()
                     .ok_or_else(|| anyhow!("stdin closed before `{name}` was recorded"))??;
