@@ -1,0 +1,442 @@
+//! `urdraw` for Python: the kinematics of `urdraw_kin` over numpy arrays (batched FK, all
+//! eight IK branches, the nearest solution, body and spatial Jacobians), every batch computed
+//! with the GIL released. Built by maturin into the wheel `urdraw` (module `urdraw._urdraw`,
+//! re-exported by `urdraw/__init__.py`).
+//!
+//! Inputs are converted with `numpy.ascontiguousarray(x, dtype=float64)`; a wrong shape, a
+//! value that is not a number, a non-finite number or a matrix that is not a rigid transform
+//! raises `ValueError` naming the argument (and the row of a batch). Nothing panics on input.
+
+use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use urdraw_kin::ik::{self, Branch, Elbow, Shoulder, Wrist};
+use urdraw_kin::jacobian::{body_jacobian, spatial_jacobian};
+use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel, fk};
+
+/// How far a pose matrix may be from a rigid transform (Frobenius norm of RᵀR − I).
+const POSE_TOLERANCE: f64 = 1e-6;
+
+/// The eight branches in code order: bit 2 shoulder left, bit 1 elbow down, bit 0 wrist down.
+const BRANCHES: [&str; 8] = [
+    "shoulder_right/elbow_up/wrist_up",
+    "shoulder_right/elbow_up/wrist_down",
+    "shoulder_right/elbow_down/wrist_up",
+    "shoulder_right/elbow_down/wrist_down",
+    "shoulder_left/elbow_up/wrist_up",
+    "shoulder_left/elbow_up/wrist_down",
+    "shoulder_left/elbow_down/wrist_up",
+    "shoulder_left/elbow_down/wrist_down",
+];
+
+fn code(b: &Branch) -> usize {
+    usize::from(b.shoulder == Shoulder::Left) << 2
+        | usize::from(b.elbow == Elbow::Down) << 1
+        | usize::from(b.wrist == Wrist::Down)
+}
+
+fn value_error(message: impl Into<String>) -> PyErr {
+    PyValueError::new_err(message.into())
+}
+
+/// `x` as a C-contiguous float64 array, or a ValueError naming `what`.
+fn floats<'py>(
+    py: Python<'py>,
+    x: &Bound<'py, PyAny>,
+    what: &str,
+) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
+    // A C-contiguous float64 array as it is (no call into numpy: the fast path of a single
+    // query); anything else through numpy.ascontiguousarray.
+    if let Ok(array) = x.downcast::<PyArrayDyn<f64>>()
+        && array.is_c_contiguous()
+    {
+        let read = array.readonly();
+        if let Some(v) = read.as_slice()?.iter().find(|v| !v.is_finite()) {
+            return Err(value_error(format!("{what}: {v} is not a finite number")));
+        }
+        return Ok(read);
+    }
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    let array = py
+        .import("numpy")?
+        .call_method("ascontiguousarray", (x,), Some(&kwargs))
+        .map_err(|e| value_error(format!("{what}: not an array of numbers ({e})")))?;
+    let array = array
+        .downcast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| value_error(format!("{what}: not a float64 array")))?;
+    let read = array.readonly();
+    if let Some(v) = read.as_slice()?.iter().find(|v| !v.is_finite()) {
+        return Err(value_error(format!("{what}: {v} is not a finite number")));
+    }
+    Ok(read)
+}
+
+/// The rows of a `(k,)` or `(N, k)` array: `(data, N, batched)`.
+fn rows<'a>(
+    a: &'a PyReadonlyArrayDyn<'_, f64>,
+    k: usize,
+    what: &str,
+) -> PyResult<(&'a [f64], usize, bool)> {
+    let shape = a.shape();
+    let data = a.as_slice()?;
+    match shape {
+        [n] if *n == k => Ok((data, 1, false)),
+        [n, m] if *m == k => Ok((data, *n, true)),
+        _ => Err(value_error(format!(
+            "{what}: expected shape ({k},) or (N, {k}), got {shape:?}"
+        ))),
+    }
+}
+
+/// The matrices of a `(4, 4)` or `(N, 4, 4)` array.
+fn matrices<'a>(
+    a: &'a PyReadonlyArrayDyn<'_, f64>,
+    what: &str,
+) -> PyResult<(&'a [f64], usize, bool)> {
+    let shape = a.shape();
+    let data = a.as_slice()?;
+    match shape {
+        [4, 4] => Ok((data, 1, false)),
+        [n, 4, 4] => Ok((data, *n, true)),
+        _ => Err(value_error(format!(
+            "{what}: expected shape (4, 4) or (N, 4, 4), got {shape:?}"
+        ))),
+    }
+}
+
+fn joints(data: &[f64], i: usize) -> JointVector {
+    JointVector::from_column_slice(&data[6 * i..6 * i + 6])
+}
+
+/// Pose `i` of a batch: checked to be a rigid transform within [`POSE_TOLERANCE`] (last row
+/// `[0 0 0 1]`, RᵀR = I, det R > 0) and used as given (the IK is exact for the matrix passed).
+fn pose_of(data: &[f64], i: usize, what: &str, batched: bool) -> PyResult<Pose<Base, Tcp>> {
+    // Row-major (numpy's C order) into nalgebra's column-major matrix.
+    let m = nalgebra::Matrix4::from_row_slice(&data[16 * i..16 * i + 16]);
+    let r: nalgebra::Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let last_row =
+        (m[(3, 0)].abs() + m[(3, 1)].abs() + m[(3, 2)].abs()).max((m[(3, 3)] - 1.0).abs());
+    let orthonormal = (r.transpose() * r - nalgebra::Matrix3::identity()).norm();
+    if last_row > POSE_TOLERANCE || orthonormal > POSE_TOLERANCE || r.determinant() <= 0.0 {
+        // The library's check names what is wrong.
+        return Pose::try_from_matrix(&m, POSE_TOLERANCE).map_err(|e| {
+            let at = if batched {
+                format!("{what}[{i}]")
+            } else {
+                what.to_string()
+            };
+            value_error(format!("{at}: {e}"))
+        });
+    }
+    Ok(Pose::from_parts(
+        nalgebra::Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        nalgebra::Rotation3::from_matrix_unchecked(r),
+    ))
+}
+
+fn push_matrix(out: &mut Vec<f64>, m: &nalgebra::Matrix4<f64>) {
+    for r in 0..4 {
+        for c in 0..4 {
+            out.push(m[(r, c)]);
+        }
+    }
+}
+
+fn array<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    numpy::PyArray1::from_vec(py, data).reshape(shape.to_vec())
+}
+
+/// `ik`'s answer: the solutions and which of them exist.
+type Solutions<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<bool>>);
+
+/// A UR arm: D-H model, joint limits and a TCP.
+#[pyclass(module = "urdraw", frozen)]
+struct Model {
+    model: DhModel,
+    tool0_from_tcp: Pose<Tool0, Tcp>,
+}
+
+#[pymethods]
+impl Model {
+    /// `Model("ur5")` (any built-in model: ur3, ur3e, ur5, ur5e, ur10, ur10e, ur16e, …), or
+    /// `Model(file="arm.toml")` (a urdraw model file), with an optional `tcp` (a 4×4 tool0 →
+    /// TCP matrix; default: the model file's `[tcp]`, or tool0).
+    #[new]
+    #[pyo3(signature = (name = "ur5", *, file = None, tcp = None))]
+    fn new(
+        py: Python<'_>,
+        name: &str,
+        file: Option<std::path::PathBuf>,
+        tcp: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let (model, file_tcp) = match file {
+            Some(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    value_error(format!("file: cannot read {}: {e}", path.display()))
+                })?;
+                DhModel::from_toml_str(&text, &path.display().to_string())
+                    .map_err(|e| value_error(format!("file: {e}")))?
+            }
+            None => (
+                DhModel::ur(
+                    name.parse::<UrModel>()
+                        .map_err(|e| value_error(format!("name: {e}")))?,
+                ),
+                None,
+            ),
+        };
+        let tool0_from_tcp = match tcp {
+            Some(t) => {
+                let a = floats(py, t, "tcp")?;
+                let (data, _, batched) = matrices(&a, "tcp")?;
+                if batched {
+                    return Err(value_error("tcp: expected one (4, 4) matrix"));
+                }
+                let m = nalgebra::Matrix4::from_row_slice(data);
+                Pose::try_from_matrix(&m, POSE_TOLERANCE)
+                    .map_err(|e| value_error(format!("tcp: {e}")))?
+            }
+            None => file_tcp.unwrap_or_else(Pose::identity),
+        };
+        Ok(Self {
+            model,
+            tool0_from_tcp,
+        })
+    }
+
+    /// `Model.from_dh(a, d, alpha, theta_offset=None, name="custom")`: a model from D-H arrays
+    /// (m, rad), with the UR family's joint limits.
+    #[staticmethod]
+    #[pyo3(signature = (a, d, alpha, theta_offset = None, name = "custom"))]
+    fn from_dh(
+        py: Python<'_>,
+        a: &Bound<'_, PyAny>,
+        d: &Bound<'_, PyAny>,
+        alpha: &Bound<'_, PyAny>,
+        theta_offset: Option<&Bound<'_, PyAny>>,
+        name: &str,
+    ) -> PyResult<Self> {
+        let six = |x: &Bound<'_, PyAny>, what: &str| -> PyResult<[f64; 6]> {
+            let arr = floats(py, x, what)?;
+            let (data, _, batched) = rows(&arr, 6, what)?;
+            if batched {
+                return Err(value_error(format!("{what}: expected shape (6,)")));
+            }
+            let mut out = [0.0; 6];
+            out.copy_from_slice(data);
+            Ok(out)
+        };
+        let offsets = match theta_offset {
+            Some(t) => six(t, "theta_offset")?,
+            None => [0.0; 6],
+        };
+        let limits = *DhModel::ur5().limits();
+        let model = DhModel::new(
+            name,
+            six(a, "a")?,
+            six(d, "d")?,
+            six(alpha, "alpha")?,
+            offsets,
+            limits,
+        )
+        .map_err(|e| value_error(e.to_string()))?;
+        Ok(Self {
+            model,
+            tool0_from_tcp: Pose::identity(),
+        })
+    }
+
+    /// The model's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.model.name().to_string()
+    }
+
+    /// The TCP in tool0, a 4×4 matrix.
+    #[getter]
+    fn tcp<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let mut out = Vec::with_capacity(16);
+        push_matrix(&mut out, &self.tool0_from_tcp.to_matrix());
+        array(py, out, &[4, 4])
+    }
+
+    /// `fk(q)`: the TCP pose in `base` for joints `q` (rad), `(6,)` → `(4, 4)` or `(N, 6)` →
+    /// `(N, 4, 4)`.
+    fn fk<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = floats(py, q, "q")?;
+        let (data, n, batched) = rows(&q, 6, "q")?;
+        let out = py.allow_threads(|| {
+            let mut out = Vec::with_capacity(16 * n);
+            for i in 0..n {
+                push_matrix(
+                    &mut out,
+                    &fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &joints(data, i))
+                        .to_matrix(),
+                );
+            }
+            out
+        });
+        let shape = if batched { vec![n, 4, 4] } else { vec![4, 4] };
+        array(py, out, &shape)
+    }
+
+    /// `ik(T, hint=None)`: every solution for TCP poses `T` (`(4, 4)` or `(N, 4, 4)`, in
+    /// `base`): `(q, valid, branch)` with `q` of shape `(N, 8, 6)` (rad, NaN where a branch has
+    /// no solution), `valid` `(N, 8)` and the branch code of each slot in `branch` `(8,)`:
+    /// slot k holds branch `BRANCHES[k]`. `hint` (`(6,)` or `(N, 6)`) supplies the joints a
+    /// singular pose does not determine.
+    #[pyo3(signature = (t, hint = None))]
+    fn ik<'py>(
+        &self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        hint: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Solutions<'py>> {
+        let t = floats(py, t, "T")?;
+        let (data, n, batched) = matrices(&t, "T")?;
+        let hint = hint.map(|h| floats(py, h, "hint")).transpose()?;
+        let hints = match &hint {
+            Some(h) => {
+                let (hd, hn, hb) = rows(h, 6, "hint")?;
+                if hb && hn != n {
+                    return Err(value_error(format!("hint: {hn} rows for {n} poses")));
+                }
+                Some((hd, hb))
+            }
+            None => None,
+        };
+        let poses = (0..n)
+            .map(|i| pose_of(data, i, "T", batched))
+            .collect::<PyResult<Vec<_>>>()?;
+        let (q, valid) = py.allow_threads(|| {
+            let mut q = vec![f64::NAN; n * 48];
+            let mut valid = vec![false; n * 8];
+            for (i, pose) in poses.iter().enumerate() {
+                let h = match hints {
+                    Some((hd, true)) => joints(hd, i),
+                    Some((hd, false)) => joints(hd, 0),
+                    None => JointVector::zeros(),
+                };
+                for s in &ik::ik_tcp(&self.model, &self.tool0_from_tcp, pose, &h) {
+                    let k = code(&s.branch);
+                    valid[8 * i + k] = true;
+                    q[48 * i + 6 * k..48 * i + 6 * k + 6].copy_from_slice(s.q.as_slice());
+                }
+            }
+            (q, valid)
+        });
+        let (qs, vs): (&[usize], &[usize]) = if batched {
+            (&[n, 8, 6], &[n, 8])
+        } else {
+            (&[8, 6], &[8])
+        };
+        let valid = numpy::PyArray1::from_vec(py, valid).reshape(vs.to_vec())?;
+        Ok((array(py, q, qs)?, valid))
+    }
+
+    /// `ik_nearest(T, q_near)`: the solution nearest `q_near` (2π-aware, within the joint
+    /// limits) for each pose, `(6,)` (or `None`) for one pose, `(N, 6)` (NaN rows where none)
+    /// for `N`.
+    fn ik_nearest<'py>(
+        &self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        q_near: &Bound<'py, PyAny>,
+    ) -> PyResult<Option<Bound<'py, PyArrayDyn<f64>>>> {
+        let t = floats(py, t, "T")?;
+        let (data, n, batched) = matrices(&t, "T")?;
+        let near = floats(py, q_near, "q_near")?;
+        let (nd, nn, nb) = rows(&near, 6, "q_near")?;
+        if nb && nn != n {
+            return Err(value_error(format!("q_near: {nn} rows for {n} poses")));
+        }
+        let poses = (0..n)
+            .map(|i| pose_of(data, i, "T", batched))
+            .collect::<PyResult<Vec<_>>>()?;
+        let limits = self.model.limits();
+        let solve = |i: usize, pose: &Pose<Base, Tcp>| {
+            let q0 = joints(nd, if nb { i } else { 0 });
+            let solutions = ik::ik_tcp(&self.model, &self.tool0_from_tcp, pose, &q0);
+            ik::select_nearest(&solutions, &q0, limits, |_| true).map(|(q, _)| q)
+        };
+        if !batched {
+            return match solve(0, &poses[0]) {
+                Some(q) => Ok(Some(array(py, q.as_slice().to_vec(), &[6])?)),
+                None => Ok(None),
+            };
+        }
+        let out = py.allow_threads(|| {
+            let mut out = vec![f64::NAN; 6 * n];
+            for (i, pose) in poses.iter().enumerate() {
+                if let Some(q) = solve(i, pose) {
+                    out[6 * i..6 * i + 6].copy_from_slice(q.as_slice());
+                }
+            }
+            out
+        });
+        Ok(Some(array(py, out, &[n, 6])?))
+    }
+
+    /// `jacobian(q, spatial=False)`: the body Jacobian of the TCP (twist in the TCP frame, v
+    /// then ω), or with `spatial=True` the spatial one (in `base`): `(6, 6)` or `(N, 6, 6)`.
+    #[pyo3(signature = (q, spatial = false))]
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        spatial: bool,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let q = floats(py, q, "q")?;
+        let (data, n, batched) = rows(&q, 6, "q")?;
+        let out = py.allow_threads(|| {
+            let mut out = Vec::with_capacity(36 * n);
+            for i in 0..n {
+                let qi = joints(data, i);
+                let j = if spatial {
+                    spatial_jacobian(&self.model, &qi).0
+                } else {
+                    body_jacobian(&self.model, &self.tool0_from_tcp, &qi).0
+                };
+                for r in 0..6 {
+                    for c in 0..6 {
+                        out.push(j[(r, c)]);
+                    }
+                }
+            }
+            out
+        });
+        let shape = if batched { vec![n, 6, 6] } else { vec![6, 6] };
+        array(py, out, &shape)
+    }
+
+    /// `branch_of(q)`: the IK branch of joints `q` (`(6,)`), as `BRANCHES` names it.
+    fn branch_of(&self, py: Python<'_>, q: &Bound<'_, PyAny>) -> PyResult<&'static str> {
+        let q = floats(py, q, "q")?;
+        let (data, _, batched) = rows(&q, 6, "q")?;
+        if batched {
+            return Err(value_error("q: expected shape (6,)"));
+        }
+        Ok(BRANCHES[code(&ik::branch_of(&self.model, &joints(data, 0)))])
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Model({:?})", self.model.name())
+    }
+}
+
+#[pymodule]
+fn _urdraw(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Model>()?;
+    m.add("BRANCHES", BRANCHES.to_vec())?;
+    Ok(())
+}
