@@ -51,3 +51,13 @@ class Model:
         (6, 6) or (N, 6, 6)."""
     def branch_of(self, q: ArrayLike) -> str:
         """The IK branch of (6,) joints, as ``BRANCHES`` names it."""
+
+def draw_t(
+    method: str = "ik",
+    start_joints: Optional[ArrayLike] = None,
+    end_joints: Optional[ArrayLike] = None,
+    lift_mm: float = 20.0,
+) -> Tuple[dict, Floats]:
+    """The letter T drawn on the built-in simulated UR5 as ``urdraw draw t --method METHOD``
+    draws it: ``(record, states)``, the run's record as summary.json's ``runs[0]`` and the
+    recorded states (N, 7): t (s), q1..q6 (rad)."""
