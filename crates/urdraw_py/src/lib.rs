@@ -112,9 +112,15 @@ fn joints(data: &[f64], i: usize) -> JointVector {
 
 /// Pose `i` of a batch: checked to be a rigid transform within [`POSE_TOLERANCE`] (last row
 /// `[0 0 0 1]`, RᵀR = I, det R > 0) and used as given (the IK is exact for the matrix passed).
-fn pose_of(data: &[f64], i: usize, what: &str, batched: bool) -> PyResult<Pose<Base, Tcp>> {
-    // Row-major (numpy's C order) into nalgebra's column-major matrix.
-    let m = nalgebra::Matrix4::from_row_slice(&data[16 * i..16 * i + 16]);
+fn pose_of(
+    data: &[f64],
+    i: usize,
+    what: &str,
+    batched: bool,
+    base_from_frame: &nalgebra::Matrix4<f64>,
+) -> PyResult<Pose<Base, Tcp>> {
+    // Row-major (numpy's C order) into nalgebra's column-major matrix, then into `base`.
+    let m = base_from_frame * nalgebra::Matrix4::from_row_slice(&data[16 * i..16 * i + 16]);
     let r: nalgebra::Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let last_row =
         (m[(3, 0)].abs() + m[(3, 1)].abs() + m[(3, 2)].abs()).max((m[(3, 3)] - 1.0).abs());
@@ -154,6 +160,22 @@ fn array<'py>(
 
 /// `ik`'s answer: the solutions and which of them exist.
 type Solutions<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<bool>>);
+
+/// `frame → base` for the frames of the CLI's `--frame`: `base` (the controller's), `base_link`
+/// (ROS's, `Rz(π)·base`) and `table` (`Rz(π/4)ᵀ·base_link`).
+fn base_from_frame(frame: &str) -> PyResult<nalgebra::Matrix4<f64>> {
+    use urdraw_kin::frame::{base_link_from_base, table_from_base};
+    Ok(match frame {
+        "base" => nalgebra::Matrix4::identity(),
+        "base_link" => base_link_from_base().inverse().to_matrix(),
+        "table" => table_from_base().inverse().to_matrix(),
+        other => {
+            return Err(value_error(format!(
+                "frame: `{other}` is not base, base_link or table"
+            )));
+        }
+    })
+}
 
 /// A UR arm: D-H model, joint limits and a TCP.
 #[pyclass(module = "urdraw", frozen)]
@@ -266,23 +288,26 @@ impl Model {
         array(py, out, &[4, 4])
     }
 
-    /// `fk(q)`: the TCP pose in `base` for joints `q` (rad), `(6,)` → `(4, 4)` or `(N, 6)` →
-    /// `(N, 4, 4)`.
+    /// `fk(q, frame="base")`: the TCP pose in `frame` (`base`, `base_link` or `table`) for
+    /// joints `q` (rad), `(6,)` → `(4, 4)` or `(N, 6)` → `(N, 4, 4)`.
+    #[pyo3(signature = (q, frame = "base"))]
     fn fk<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
+        frame: &str,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let frame_from_base = base_from_frame(frame)?
+            .try_inverse()
+            .unwrap_or_else(nalgebra::Matrix4::identity);
         let q = floats(py, q, "q")?;
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
             let mut out = Vec::with_capacity(16 * n);
             for i in 0..n {
-                push_matrix(
-                    &mut out,
-                    &fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &joints(data, i))
-                        .to_matrix(),
-                );
+                let base_from_tcp =
+                    fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &joints(data, i));
+                push_matrix(&mut out, &(frame_from_base * base_from_tcp.to_matrix()));
             }
             out
         });
@@ -290,18 +315,19 @@ impl Model {
         array(py, out, &shape)
     }
 
-    /// `ik(T, hint=None)`: every solution for TCP poses `T` (`(4, 4)` or `(N, 4, 4)`, in
-    /// `base`): `(q, valid, branch)` with `q` of shape `(N, 8, 6)` (rad, NaN where a branch has
-    /// no solution), `valid` `(N, 8)` and the branch code of each slot in `branch` `(8,)`:
-    /// slot k holds branch `BRANCHES[k]`. `hint` (`(6,)` or `(N, 6)`) supplies the joints a
-    /// singular pose does not determine.
-    #[pyo3(signature = (t, hint = None))]
+    /// `ik(T, hint=None, frame="base")`: every solution for TCP poses `T` (`(4, 4)` or
+    /// `(N, 4, 4)`, in `frame`): `(q, valid)` with `q` of shape `(N, 8, 6)` (rad, NaN where a
+    /// branch has no solution) and `valid` `(N, 8)`; slot k holds branch `BRANCHES[k]`. `hint`
+    /// (`(6,)` or `(N, 6)`) supplies the joints a singular pose does not determine.
+    #[pyo3(signature = (t, hint = None, frame = "base"))]
     fn ik<'py>(
         &self,
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         hint: Option<&Bound<'py, PyAny>>,
+        frame: &str,
     ) -> PyResult<Solutions<'py>> {
+        let into_base = base_from_frame(frame)?;
         let t = floats(py, t, "T")?;
         let (data, n, batched) = matrices(&t, "T")?;
         let hint = hint.map(|h| floats(py, h, "hint")).transpose()?;
@@ -316,7 +342,7 @@ impl Model {
             None => None,
         };
         let poses = (0..n)
-            .map(|i| pose_of(data, i, "T", batched))
+            .map(|i| pose_of(data, i, "T", batched, &into_base))
             .collect::<PyResult<Vec<_>>>()?;
         let (q, valid) = py.allow_threads(|| {
             let mut q = vec![f64::NAN; n * 48];
@@ -344,15 +370,18 @@ impl Model {
         Ok((array(py, q, qs)?, valid))
     }
 
-    /// `ik_nearest(T, q_near)`: the solution nearest `q_near` (2π-aware, within the joint
-    /// limits) for each pose, `(6,)` (or `None`) for one pose, `(N, 6)` (NaN rows where none)
-    /// for `N`.
+    /// `ik_nearest(T, q_near, frame="base")`: the solution nearest `q_near` (2π-aware, within
+    /// the joint limits) for each pose, `(6,)` (or `None`) for one pose, `(N, 6)` (NaN rows
+    /// where none) for `N`.
+    #[pyo3(signature = (t, q_near, frame = "base"))]
     fn ik_nearest<'py>(
         &self,
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         q_near: &Bound<'py, PyAny>,
+        frame: &str,
     ) -> PyResult<Option<Bound<'py, PyArrayDyn<f64>>>> {
+        let into_base = base_from_frame(frame)?;
         let t = floats(py, t, "T")?;
         let (data, n, batched) = matrices(&t, "T")?;
         let near = floats(py, q_near, "q_near")?;
@@ -361,7 +390,7 @@ impl Model {
             return Err(value_error(format!("q_near: {nn} rows for {n} poses")));
         }
         let poses = (0..n)
-            .map(|i| pose_of(data, i, "T", batched))
+            .map(|i| pose_of(data, i, "T", batched, &into_base))
             .collect::<PyResult<Vec<_>>>()?;
         let limits = self.model.limits();
         let solve = |i: usize, pose: &Pose<Base, Tcp>| {

@@ -49,3 +49,24 @@ def test_draw_t_refuses_bad_arguments():
         urdraw.draw_t(lift_mm=1e308)
     with pytest.raises(ValueError, match="start_joints: joint 1"):
         urdraw.draw_t(start_joints=[9, 0, 0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("frame", ["base", "base_link", "table"])
+def test_frames_are_the_clis(frame):
+    q = [0.3, -1.2, 1.4, -1.6, -1.5, 0.7]
+    out = subprocess.run(
+        [urdraw_binary(), "fk", *map(str, q), "--frame", frame, "--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    cli = np.array(json.loads(out.stdout)["pose"])
+    model = urdraw.Model("ur5")
+    assert np.abs(model.fk(q, frame=frame) - cli).max() < 1e-12
+    # IK of that pose in that frame finds q again.
+    near = model.ik_nearest(cli, q, frame=frame)
+    assert near is not None and np.abs(near - q).max() < 1e-9
+    sols, valid = model.ik(cli, frame=frame)
+    assert np.abs(sols[valid] - q).max(axis=1).min() < 1e-9
+    with pytest.raises(ValueError, match="frame: `world` is not base, base_link or table"):
+        model.fk(q, frame="world")

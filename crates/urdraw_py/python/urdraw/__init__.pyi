@@ -38,12 +38,14 @@ class Model:
     @property
     def tcp(self) -> Floats:
         """The TCP in tool0, (4, 4)."""
-    def fk(self, q: ArrayLike) -> Floats:
-        """TCP pose(s) in base: (6,) → (4, 4), (N, 6) → (N, 4, 4)."""
-    def ik(self, t: ArrayLike, hint: Optional[ArrayLike] = None) -> Tuple[Floats, npt.NDArray[np.bool_]]:
+    def fk(self, q: ArrayLike, frame: str = "base") -> Floats:
+        """TCP pose(s) in ``frame`` (base, base_link or table): (6,) → (4, 4), (N, 6) → (N, 4, 4)."""
+    def ik(
+        self, t: ArrayLike, hint: Optional[ArrayLike] = None, frame: str = "base"
+    ) -> Tuple[Floats, npt.NDArray[np.bool_]]:
         """Every solution of (4, 4) or (N, 4, 4) poses: ``(q, valid)``, q (N, 8, 6) rad with
         NaN where a branch has none, valid (N, 8); slot k is branch ``BRANCHES[k]``."""
-    def ik_nearest(self, t: ArrayLike, q_near: ArrayLike) -> Optional[Floats]:
+    def ik_nearest(self, t: ArrayLike, q_near: ArrayLike, frame: str = "base") -> Optional[Floats]:
         """The solution nearest ``q_near`` (2π-aware, within the joint limits): (6,) or None for
         one pose, (N, 6) with NaN rows for N."""
     def jacobian(self, q: ArrayLike, spatial: bool = False) -> Floats:
