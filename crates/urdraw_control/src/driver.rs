@@ -924,6 +924,31 @@ pub enum PreflightReason {
     },
 }
 
+/// Refuses a plan whose walk from `q_start` at `spacing_m` (pen down, in the air) would make
+/// more than `limit` points of `what` ([`Plan::point_estimate`], nothing allocated), naming its
+/// first waypoint.
+pub fn check_budget(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    q_start: &JointVector,
+    spacing_m: [f64; 2],
+    what: &'static str,
+    limit: usize,
+) -> Result<(), PreflightError> {
+    let from = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
+    let count = plan.point_estimate(&from, spacing_m[0], spacing_m[1]);
+    if count <= limit as f64 {
+        return Ok(());
+    }
+    Err(PreflightError {
+        waypoint: plan
+            .waypoints
+            .first()
+            .map_or_else(|| "start".to_string(), |w| w.name.clone()),
+        reason: PreflightReason::TooLarge { what, count, limit },
+    })
+}
+
 /// The most targets a preflight walks (a straight leg's targets at its spacing): 10 million.
 pub const MAX_PREFLIGHT_TARGETS: usize = 10_000_000;
 
@@ -1013,18 +1038,14 @@ pub fn preflight(
     check_start(ctx, plan, options, q_start)?;
     let walk = preflight_walk(options);
     if let Interpolation::Straight { spacing_m } = walk {
-        let here = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
-        let count = plan.point_estimate(&here, spacing_m, spacing_m);
-        if count > MAX_PREFLIGHT_TARGETS as f64 {
-            return Err(fail(
-                plan.waypoints.first().map_or("start", |w| w.name.as_str()),
-                PreflightReason::TooLarge {
-                    what: "targets",
-                    count,
-                    limit: MAX_PREFLIGHT_TARGETS,
-                },
-            ));
-        }
+        check_budget(
+            ctx,
+            plan,
+            q_start,
+            [spacing_m; 2],
+            "targets",
+            MAX_PREFLIGHT_TARGETS,
+        )?;
     }
     let abs_det = det_body_jacobian(ctx.model, q_start).abs();
     let mut q = *q_start;

@@ -1129,21 +1129,14 @@ pub fn plan_trajectory(
         grid_points: 0,
         min_abs_det_jb: det_body_jacobian(ctx.model, q_start).abs(),
     };
-    let from = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
-    let count = plan.point_estimate(&from, options.stroke_grid_m, options.travel_grid_m);
-    if count > options.max_grid_points as f64 {
-        return Err(PreflightError {
-            waypoint: plan
-                .waypoints
-                .first()
-                .map_or_else(|| "start".to_string(), |w| w.name.clone()),
-            reason: PreflightReason::TooLarge {
-                what: "grid points",
-                count,
-                limit: options.max_grid_points,
-            },
-        });
-    }
+    crate::driver::check_budget(
+        ctx,
+        plan,
+        q_start,
+        [options.stroke_grid_m, options.travel_grid_m],
+        "grid points",
+        options.max_grid_points,
+    )?;
     let planned = Scaled::new(limits, options.margin);
     let full = Scaled::new(limits, 1.0);
     let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);

@@ -106,6 +106,18 @@ fn matrices<'a>(
     }
 }
 
+/// Six numbers of shape `(6,)`, or a ValueError naming `what`.
+fn six(py: Python<'_>, x: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; 6]> {
+    let a = floats(py, x, what)?;
+    let (data, _, batched) = rows(&a, 6, what)?;
+    if batched {
+        return Err(value_error(format!("{what}: expected shape (6,)")));
+    }
+    let mut out = [0.0; 6];
+    out.copy_from_slice(data);
+    Ok(out)
+}
+
 fn joints(data: &[f64], i: usize) -> JointVector {
     JointVector::from_column_slice(&data[6 * i..6 * i + 6])
 }
@@ -117,10 +129,11 @@ fn pose_of(
     i: usize,
     what: &str,
     batched: bool,
-    base_from_frame: &nalgebra::Matrix4<f64>,
+    base_from_frame: Option<&nalgebra::Matrix4<f64>>,
 ) -> PyResult<Pose<Base, Tcp>> {
     // Row-major (numpy's C order) into nalgebra's column-major matrix, then into `base`.
-    let m = base_from_frame * nalgebra::Matrix4::from_row_slice(&data[16 * i..16 * i + 16]);
+    let given = nalgebra::Matrix4::from_row_slice(&data[16 * i..16 * i + 16]);
+    let m = base_from_frame.map_or(given, |b| b * given);
     let r: nalgebra::Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
     let last_row =
         (m[(3, 0)].abs() + m[(3, 1)].abs() + m[(3, 2)].abs()).max((m[(3, 3)] - 1.0).abs());
@@ -161,14 +174,14 @@ fn array<'py>(
 /// `ik`'s answer: the solutions and which of them exist.
 type Solutions<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<bool>>);
 
-/// `frame → base` for the frames of the CLI's `--frame`: `base` (the controller's), `base_link`
-/// (ROS's, `Rz(π)·base`) and `table` (`Rz(π/4)ᵀ·base_link`).
-fn base_from_frame(frame: &str) -> PyResult<nalgebra::Matrix4<f64>> {
+/// `frame ← base` for the frames of the CLI's `--frame`: `base` (the controller's: `None`,
+/// nothing to convert), `base_link` (ROS's, `Rz(π)·base`) and `table` (`Rz(π/4)ᵀ·base_link`).
+fn frame_from_base(frame: &str) -> PyResult<Option<nalgebra::Matrix4<f64>>> {
     use urdraw_kin::frame::{base_link_from_base, table_from_base};
     Ok(match frame {
-        "base" => nalgebra::Matrix4::identity(),
-        "base_link" => base_link_from_base().inverse().to_matrix(),
-        "table" => table_from_base().inverse().to_matrix(),
+        "base" => None,
+        "base_link" => Some(base_link_from_base().to_matrix()),
+        "table" => Some(table_from_base().to_matrix()),
         other => {
             return Err(value_error(format!(
                 "frame: `{other}` is not base, base_link or table"
@@ -244,16 +257,7 @@ impl Model {
         theta_offset: Option<&Bound<'_, PyAny>>,
         name: &str,
     ) -> PyResult<Self> {
-        let six = |x: &Bound<'_, PyAny>, what: &str| -> PyResult<[f64; 6]> {
-            let arr = floats(py, x, what)?;
-            let (data, _, batched) = rows(&arr, 6, what)?;
-            if batched {
-                return Err(value_error(format!("{what}: expected shape (6,)")));
-            }
-            let mut out = [0.0; 6];
-            out.copy_from_slice(data);
-            Ok(out)
-        };
+        let six = |x: &Bound<'_, PyAny>, what: &str| six(py, x, what);
         let offsets = match theta_offset {
             Some(t) => six(t, "theta_offset")?,
             None => [0.0; 6],
@@ -297,9 +301,7 @@ impl Model {
         q: &Bound<'py, PyAny>,
         frame: &str,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let frame_from_base = base_from_frame(frame)?
-            .try_inverse()
-            .unwrap_or_else(nalgebra::Matrix4::identity);
+        let frame_from_base = frame_from_base(frame)?;
         let q = floats(py, q, "q")?;
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
@@ -307,7 +309,8 @@ impl Model {
             for i in 0..n {
                 let base_from_tcp =
                     fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &joints(data, i));
-                push_matrix(&mut out, &(frame_from_base * base_from_tcp.to_matrix()));
+                let m = base_from_tcp.to_matrix();
+                push_matrix(&mut out, &frame_from_base.map_or(m, |f| f * m));
             }
             out
         });
@@ -327,7 +330,8 @@ impl Model {
         hint: Option<&Bound<'py, PyAny>>,
         frame: &str,
     ) -> PyResult<Solutions<'py>> {
-        let into_base = base_from_frame(frame)?;
+        // A rotation about z: its inverse is its transpose.
+        let into_base = frame_from_base(frame)?.map(|f| f.transpose());
         let t = floats(py, t, "T")?;
         let (data, n, batched) = matrices(&t, "T")?;
         let hint = hint.map(|h| floats(py, h, "hint")).transpose()?;
@@ -342,7 +346,7 @@ impl Model {
             None => None,
         };
         let poses = (0..n)
-            .map(|i| pose_of(data, i, "T", batched, &into_base))
+            .map(|i| pose_of(data, i, "T", batched, into_base.as_ref()))
             .collect::<PyResult<Vec<_>>>()?;
         let (q, valid) = py.allow_threads(|| {
             let mut q = vec![f64::NAN; n * 48];
@@ -381,7 +385,8 @@ impl Model {
         q_near: &Bound<'py, PyAny>,
         frame: &str,
     ) -> PyResult<Option<Bound<'py, PyArrayDyn<f64>>>> {
-        let into_base = base_from_frame(frame)?;
+        // A rotation about z: its inverse is its transpose.
+        let into_base = frame_from_base(frame)?.map(|f| f.transpose());
         let t = floats(py, t, "T")?;
         let (data, n, batched) = matrices(&t, "T")?;
         let near = floats(py, q_near, "q_near")?;
@@ -390,7 +395,7 @@ impl Model {
             return Err(value_error(format!("q_near: {nn} rows for {n} poses")));
         }
         let poses = (0..n)
-            .map(|i| pose_of(data, i, "T", batched, &into_base))
+            .map(|i| pose_of(data, i, "T", batched, into_base.as_ref()))
             .collect::<PyResult<Vec<_>>>()?;
         let limits = self.model.limits();
         let solve = |i: usize, pose: &Pose<Base, Tcp>| {
@@ -470,13 +475,7 @@ fn six_joints(
     what: &str,
     default: JointVector,
 ) -> PyResult<JointVector> {
-    let Some(x) = x else { return Ok(default) };
-    let a = floats(py, x, what)?;
-    let (data, _, batched) = rows(&a, 6, what)?;
-    if batched {
-        return Err(value_error(format!("{what}: expected shape (6,)")));
-    }
-    Ok(joints(data, 0))
+    x.map_or(Ok(default), |x| six(py, x, what).map(JointVector::from))
 }
 
 /// `draw_t(method="ik", start_joints=None, end_joints=None, lift_mm=20.0)`: the letter T drawn

@@ -638,10 +638,8 @@ impl UrBackend {
         q: &JointVector,
         duration_secs: f64,
     ) -> Result<(), UrError> {
-        if !(0.0..=MAX_MOVE_SECS).contains(&duration_secs) {
-            return Err(UrError::MoveTooLong { duration_secs });
-        }
-        // In range: at most 2e9 µs, which an i32 holds.
+        // `move_joints` keeps durations within MAX_MOVE_SECS: at most 2e9 µs, which an i32
+        // holds (and the float-to-int cast saturates).
         let micros = (duration_secs * 1e6).round() as i32;
         let mut values = vec![Value::Int32(seq), Value::Int32(kind), Value::Int32(micros)];
         values.extend(q.iter().map(|v| Value::Double(*v)));
