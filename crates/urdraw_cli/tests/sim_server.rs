@@ -475,6 +475,53 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The host stops the controller's process for 30 ms, again and again, while it draws (a
+/// loaded CI machine deschedules it so): controller time is its tick count, so the arm's
+/// motion is the same as without the stalls, and the drawing finishes without a
+/// protective stop. (The control loop once ran a tick without a program that was late by
+/// over 20 ms; the arm stood still for that tick, and its next step read as 55 rad/s².)
+#[test]
+fn a_controller_the_host_stalls_mid_stroke_draws_on() {
+    let _machine = crate::alone();
+    let server = start_at(T_START, &[]);
+    let dir = std::env::temp_dir().join(format!("urdraw-stall-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut child = draw_t_over(&server.host, "ik", &dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let signal = |name: &str| {
+        let status = Command::new("sh")
+            .arg("-c")
+            .arg(format!("kill -{name} {}", server.child.id()))
+            .status()
+            .unwrap();
+        assert!(status.success(), "kill -{name}");
+    };
+    let started = Instant::now();
+    let mut stalls = 0;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "urdraw did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(7 + stalls % 11));
+        signal("STOP");
+        std::thread::sleep(Duration::from_millis(30));
+        signal("CONT");
+        stalls += 1;
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(status.success(), "after {stalls} stalls: {stderr}");
+    assert!(stalls > 50, "only {stalls} stalls");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn teach_records_points_in_the_simulator_and_through_free_drive() {
     let _machine = crate::alone();

@@ -7,7 +7,8 @@
 //!
 //! 1. controller time advances one period (`ControllerState::ticks`);
 //! 2. the running `def` program gets its slice of the tick, and the loop waits until it has
-//!    used it (at most [`PROGRAM_BUDGET`]);
+//!    used it (at most [`PROGRAM_BUDGET`], which only a program that never consumes time
+//!    reaches);
 //! 3. a snapshot of the state is published, and every RTDE stream gets the packages of the
 //!    ticks its frequency selects — every one of them, in order. The loop writes output-only
 //!    streams itself, right after the tick (its `Sink`); a connection that also takes inputs
@@ -30,12 +31,22 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::controller::{ControllerState, Output};
-use crate::util::{lock, send};
+use crate::util::{lock, retry, send};
 use urdraw_ur::rtde::Package;
 
 /// How long the loop waits for the program to finish its slice of a tick before it goes on
 /// without it (the program's next step then lands in a later tick).
-pub const PROGRAM_BUDGET: Duration = Duration::from_millis(20);
+///
+/// A slice is computation only (the interpreter never blocks on I/O) and takes
+/// microseconds, so a slice that takes longer was descheduled by the host, and the loop
+/// waits for it: controller time stands still meanwhile, as it does for the late ticks. A
+/// tick run without the program would hold its arm still for that tick, and the hardware
+/// model would read the arm's next step as a jump of speed — on a loaded CI machine, a
+/// 20 ms budget once turned such a stall into a protective stop at 54.8 rad/s². Only a
+/// program that computes in a loop without ever consuming time outlasts the budget: the
+/// controller then runs one tick a second until it is stopped (the interpreter asks
+/// between statements).
+pub const PROGRAM_BUDGET: Duration = Duration::from_secs(1);
 /// A delay the loop does not catch up.
 pub const RESYNC: Duration = Duration::from_millis(50);
 /// How many published ticks are kept for RTDE connections that woke late (0.5 s at 500 Hz).
@@ -137,7 +148,7 @@ impl Sink {
     fn write_some(&mut self, bytes: &[u8]) -> usize {
         match self.stream.write(bytes) {
             Ok(n) => n,
-            Err(e) if e.kind() == ErrorKind::WouldBlock => 0,
+            Err(e) if retry(&e) => 0,
             Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe | ErrorKind::ConnectionReset) => {
                 self.ended = Some(Ok(()));
                 0
@@ -449,5 +460,44 @@ mod tests {
             "{packages} of {tick} packages arrived: the test should make the sink drop some"
         );
         Ok(())
+    }
+
+    /// A program whose thread the host stalls for 30 ms in every fifth slice (as a loaded
+    /// machine does): the loop waits for it, so it sees every tick, one after another —
+    /// no tick runs without it, in which its arm would stand still.
+    #[test]
+    fn the_loop_waits_for_a_program_the_host_stalls() {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use std::sync::{Arc, Mutex};
+        use std::time::Duration;
+
+        let clock = Arc::new(super::Clock::default());
+        let state = Arc::new(Mutex::new(ControllerState::new(
+            DhModel::ur5(),
+            tool0_from_pen(),
+            JointVector::zeros(),
+            [5, 11, 1, 0],
+        )));
+        let stop = Arc::new(AtomicBool::new(false));
+        let seen = std::thread::scope(|scope| {
+            scope.spawn(|| super::run(&clock, &state, &stop, 0.002));
+            let seen = {
+                let _slot = clock.enter_program();
+                let mut seen = Vec::new();
+                for k in 0..25 {
+                    assert!(clock.next_tick(&|| false), "the loop stopped");
+                    seen.push(super::lock(&state).ticks);
+                    if k % 5 == 4 {
+                        std::thread::sleep(Duration::from_millis(30));
+                    }
+                }
+                seen
+            };
+            stop.store(true, Ordering::Relaxed);
+            seen
+        });
+        let gaps: Vec<u64> = seen.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(gaps.iter().all(|&g| g == 1), "ticks seen: {seen:?}");
+        assert_eq!(clock.stats().program_overruns, 0);
     }
 }

@@ -4,7 +4,7 @@
 //! safety checks of SPEC §5 on every control tick, a violation being a protective stop.
 
 use std::collections::HashMap;
-use std::io::{ErrorKind, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,7 +17,7 @@ use urdraw_kin::{JointVector, Pose, fk, ik};
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
 use crate::shared::Shared;
-use crate::util::{lock, peer, send};
+use crate::util::{lock, peer, retry, send};
 use urdraw_control::trajectory::Trapezoid;
 use urdraw_ur::primary::{self, DhTable, RobotStateData};
 use urdraw_ur::script::{self, Host, SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
@@ -830,7 +830,7 @@ pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
                 }
             }
             Ok(_) => {}
-            Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+            Err(e) if retry(&e) => {}
             Err(_) => return,
         }
         next += period;
@@ -874,7 +874,7 @@ fn read_scripts(
             }
             true
         }
-        Err(e) if e.kind() == ErrorKind::WouldBlock => true,
+        Err(e) if retry(&e) => true,
         Err(_) => false,
     }
 }

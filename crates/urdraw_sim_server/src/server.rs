@@ -19,7 +19,7 @@ use crate::clock::{Clock, ClockStats, Sink};
 use crate::controller::{ControllerState, Output, OutputVar, resolve};
 use crate::shared::Shared;
 pub use crate::shared::{Ports, ServerConfig};
-use crate::util::{lock, peer, send};
+use crate::util::{lock, peer, retry, send};
 use urdraw_ur::rtde::{self, DataType, Direction, Package};
 
 /// The largest package a client may send, bytes (2,048 bytes of names plus headers).
@@ -137,9 +137,7 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>, serve: Serve) {
                 let shared = Arc::clone(&shared);
                 std::thread::spawn(move || serve(stream, shared));
             }
-            Err(e) if e.kind() == ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(5))
-            }
+            Err(e) if retry(&e) => std::thread::sleep(Duration::from_millis(5)),
             Err(e) => {
                 log::error!("accept failed: {e}");
                 std::thread::sleep(Duration::from_millis(50));
@@ -170,7 +168,7 @@ fn serve_dashboard(stream: TcpStream, shared: Arc<Shared>) {
         {
             Ok(0) if line.is_empty() => return,
             Ok(_) => {}
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => continue,
+            Err(e) if retry(&e) => continue,
             Err(_) => return,
         }
         if line.last() != Some(&b'\n') {
@@ -381,7 +379,7 @@ fn serve_rtde(mut stream: TcpStream, shared: Arc<Shared>) {
         match stream.read(&mut chunk) {
             Ok(0) => break Ok(()),
             Ok(n) => buffer.extend_from_slice(&chunk[..n]),
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Err(e) if retry(&e) => {}
             Err(e) if e.kind() == ErrorKind::ConnectionReset => break Ok(()),
             Err(e) => break Err(format!("read failed: {e}")),
         }

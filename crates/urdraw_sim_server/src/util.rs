@@ -17,6 +17,17 @@ pub(crate) fn peer(stream: &TcpStream) -> String {
         .unwrap_or_else(|_| "?".into())
 }
 
+/// Whether a socket call that failed with `e` only has to be tried again: nothing was ready
+/// yet (`WouldBlock`, a time-out), or a signal interrupted it — on Linux a socket call with
+/// a time-out fails so after the process was stopped and continued (`SIGSTOP`, `SIGCONT`),
+/// even without a signal handler (signal(7)).
+pub(crate) fn retry(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+    )
+}
+
 /// Writes all of `bytes` to a non-blocking socket, retrying a full send buffer for up to 2 s.
 pub(crate) fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> {
     // Replies must arrive whole: retry a full send buffer for a while.
@@ -26,7 +37,7 @@ pub(crate) fn send(stream: &mut TcpStream, bytes: &[u8]) -> std::io::Result<()> 
         match stream.write(&bytes[at..]) {
             Ok(0) => return Err(ErrorKind::WriteZero.into()),
             Ok(n) => at += n,
-            Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
+            Err(e) if retry(&e) && Instant::now() < deadline => {
                 std::thread::sleep(Duration::from_micros(200))
             }
             Err(e) => return Err(e),

@@ -778,9 +778,10 @@ fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrE
             break;
         }
         let mut chunk = [0u8; 4096];
-        let n = secondary
-            .read(&mut chunk)
-            .map_err(|source| UrError::Secondary { source })?;
+        let n = match secondary.read(&mut chunk) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            read => read.map_err(|source| UrError::Secondary { source })?,
+        };
         if n == 0 {
             return Err(UrError::Secondary {
                 source: std::io::Error::new(
@@ -819,14 +820,7 @@ fn read_messages(
         let n = match secondary.read(&mut chunk) {
             Ok(0) => return,
             Ok(n) => n,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                continue;
-            }
+            Err(e) if crate::client::retry(&e) => continue,
             Err(_) => return,
         };
         buffer.extend_from_slice(&chunk[..n]);

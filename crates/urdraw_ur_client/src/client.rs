@@ -78,7 +78,11 @@ impl RtdeClient {
                 return Ok(self.buffer.drain(..size).collect());
             }
             let mut chunk = [0u8; 4096];
-            let n = self.stream.read(&mut chunk)?;
+            let n = match self.stream.read(&mut chunk) {
+                // Stopped and continued (Ctrl-Z, `fg`): a read with a time-out fails so.
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                read => read?,
+            };
             if n == 0 {
                 return Err(ClientError::Io(std::io::ErrorKind::UnexpectedEof.into()));
             }
@@ -159,6 +163,18 @@ impl RtdeClient {
             }
         }
     }
+}
+
+/// Whether a socket call that failed with `e` only has to be tried again: nothing was ready
+/// within its time-out, or a signal interrupted it (on Linux a socket call with a time-out
+/// fails so after the process was stopped and continued, even without a handler).
+pub(crate) fn retry(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
 }
 
 /// An I/O error's text, with "timed out" for the time-outs a blocking socket reports as
