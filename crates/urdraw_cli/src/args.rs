@@ -553,10 +553,10 @@ pub struct BoardArgs {
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub every: usize,
     /// The most points (waypoints) a drawing may have after its strokes are cleaned up.
-    #[arg(long, default_value_t = 200_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_control::drawing::MAX_POINTS, value_name = "N")]
     pub max_points: usize,
     /// The most strokes a drawing may have as traced or read (ordering them costs the square of their number).
-    #[arg(long, default_value_t = 20_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_control::drawing::MAX_STROKES, value_name = "N")]
     pub max_strokes: usize,
     /// Pen orientation from these taught joints (default: pen straight into the board).
     #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
@@ -582,7 +582,7 @@ pub struct ImageSource {
     #[arg(long, default_value_t = 3, value_name = "PX")]
     pub smooth_px: usize,
     /// The most pixels (width × height, read from the file's header before decoding) a picture may have.
-    #[arg(long, default_value_t = 16_000_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_path::picture::MAX_PIXELS, value_name = "N")]
     pub max_pixels: u64,
     #[command(flatten)]
     pub board: BoardArgs,
@@ -597,7 +597,7 @@ pub struct SvgSource {
     #[arg(long, default_value_t = 0.1, value_name = "MM")]
     pub tolerance_mm: f64,
     /// The most path segments (lines and curves) an SVG may have.
-    #[arg(long, default_value_t = 200_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_path::svg::MAX_SEGMENTS, value_name = "N")]
     pub max_segments: usize,
     #[command(flatten)]
     pub board: BoardArgs,
@@ -612,7 +612,7 @@ pub struct TextSource {
     #[arg(long, value_name = "FILE.jhf")]
     pub font: Option<PathBuf>,
     /// The most characters a text may have.
-    #[arg(long, default_value_t = 5_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_path::text::MAX_GLYPHS, value_name = "N")]
     pub max_glyphs: usize,
     /// Capital-letter height, mm, the text centred on the board (default: as large as the
     /// board allows).
@@ -641,13 +641,13 @@ pub struct SplineSource {
     #[arg(long, value_name = "MM")]
     pub spacing: Option<f64>,
     /// The most samples --samples or --spacing may ask for.
-    #[arg(long, default_value_t = 100_000, value_name = "N")]
+    #[arg(long, default_value_t = urdraw_path::spline::MAX_SAMPLES, value_name = "N")]
     pub max_samples: usize,
     /// Pen lift before and after the curve, mm.
     #[arg(
         long,
         allow_negative_numbers = true,
-        default_value_t = 20.0,
+        default_value_t = urdraw_control::drawing::PEN_UP_M * 1e3,
         value_name = "MM"
     )]
     pub pen_up_mm: f64,

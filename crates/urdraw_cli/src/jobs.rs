@@ -9,7 +9,8 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow, bail};
 use urdraw_control::controller;
 use urdraw_control::controller::ControlError;
-use urdraw_control::plan::{self, Placement, Plan, SampledCurve};
+use urdraw_control::drawing::{self, DrawingError};
+use urdraw_control::plan::{Placement, Plan, SampledCurve};
 use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3, fk};
 use urdraw_path::drawing::{Drawing, FitError, Pipeline};
@@ -48,17 +49,25 @@ fn taught_joints(
     name: &str,
     det_threshold: f64,
 ) -> Result<JointVector> {
-    controller::taught_joints(&robot.ctx(), pose, near, det_threshold).map_err(|e| {
-        let p = pose.translation();
-        let message = match e {
-            ControlError::Unreachable => format!(
-                "waypoint {name}: unreachable taught pose at ({:.4}, {:.4}, {:.4}) m in base",
-                p.x, p.y, p.z
-            ),
-            _ => format!("waypoint {name}: no IK solution within the joint limits"),
-        };
-        TaskFailure(message).into()
-    })
+    controller::taught_joints(&robot.ctx(), pose, near, det_threshold)
+        .map_err(|e| no_joints(name, pose, &e))
+}
+
+/// Why taught pose `name` has no joints, as the user reads it.
+fn no_joints(name: &str, pose: &Pose<Base, Tcp>, e: &ControlError) -> anyhow::Error {
+    no_joints_at(name, &pose.translation(), e)
+}
+
+/// [`no_joints`] for the pen sought at `p` (m in base).
+fn no_joints_at(name: &str, p: &Vec3, e: &ControlError) -> anyhow::Error {
+    let message = match e {
+        ControlError::Unreachable => format!(
+            "waypoint {name}: unreachable taught pose at ({:.4}, {:.4}, {:.4}) m in base",
+            p.x, p.y, p.z
+        ),
+        _ => format!("waypoint {name}: no IK solution within the joint limits"),
+    };
+    TaskFailure(message).into()
 }
 
 /// The T of SPEC §6 between the taught start and end (joints, poses, a `teach` file, or the
@@ -155,22 +164,17 @@ fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> R
             .split(';')
             .map(|q| Ok(pen_at(&robot.joints(q, "--board-joints")?)))
             .collect::<Result<_>>()?,
-        (None, None) => vec![
-            pen_at(&task_t::default_start_joints()),
-            pen_at(&task_t::default_end_joints()),
-        ],
+        (None, None) => drawing::default_board_points(model, tcp).to_vec(),
     };
-    let board = match points.as_slice() {
-        [o, x] => plan::board_from_points(o, x, None)?,
-        [o, x, y] => plan::board_from_points(o, x, Some(y))?,
-        _ => bail!("--board needs 2 or 3 points, got {}", points.len()),
-    };
+    if !(2..=3).contains(&points.len()) {
+        bail!("--board needs 2 or 3 points, got {}", points.len());
+    }
     let pen_rotation = match &args.pen_joints {
         Some(text) => {
             let q = robot.joints(text, "--pen-joints")?;
-            *fk::base_from_tcp(model, tcp, &q).rotation()
+            Some(*fk::base_from_tcp(model, tcp, &q).rotation())
         }
-        None => plan::pen_down_rotation(&board),
+        None => None,
     };
     let pen_up_m = ranged(
         args.pen_up_mm.unwrap_or(default_pen_up_mm),
@@ -179,30 +183,7 @@ fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> R
         500.0,
         "mm",
     )? * 1e-3;
-    Ok(Placement {
-        board,
-        pen_rotation,
-        pen_up_m,
-    })
-}
-
-/// `--start-joints`, or the safe IK solution for `above` nearest the T's start joints.
-fn start_joints(
-    text: Option<&str>,
-    robot: &RobotConfig,
-    above: &Pose<Base, Tcp>,
-    det_threshold: f64,
-) -> Result<JointVector> {
-    match text {
-        Some(t) => robot.joints(t, "--start-joints"),
-        None => taught_joints(
-            robot,
-            above,
-            &task_t::default_start_joints(),
-            "start",
-            det_threshold,
-        ),
-    }
+    Ok(drawing::placement(&points, pen_rotation, pen_up_m)?)
 }
 
 fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
@@ -240,7 +221,13 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
                 canny_high: canny[1] as f32,
             };
             let strokes = urdraw_path::picture::strokes(&gray, &options)?;
-            (strokes, &s.board, true, 50.0, None)
+            (
+                strokes,
+                &s.board,
+                true,
+                drawing::PICTURE_PEN_UP_M * 1e3,
+                None,
+            )
         }
         Source::Svg(s) => {
             let tolerance_m = ranged(s.tolerance_mm, "--tolerance-mm", 1e-3, 100.0, "mm")? * 1e-3;
@@ -251,7 +238,7 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
                 ..urdraw_path::svg::SvgLimits::default()
             };
             let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m, &limits)?;
-            (strokes, &s.board, true, 20.0, None)
+            (strokes, &s.board, true, drawing::PEN_UP_M * 1e3, None)
         }
         Source::Text(s) => {
             let text = s.text.replace("\\n", "\n");
@@ -274,7 +261,7 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
                 Some(h) => Some((font.cap_height()?, h)),
                 None => None,
             };
-            (strokes, &s.board, true, 20.0, cap)
+            (strokes, &s.board, true, drawing::PEN_UP_M * 1e3, cap)
         }
     };
     if strokes_src.is_empty() {
@@ -293,52 +280,64 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
         "--max-points",
     )?;
     let placement = placement(board_args, robot, default_pen_up_mm)?;
-    let above_origin = placement.pose_at([0.0, 0.0], placement.pen_up_m);
-    let q_start = start_joints(
-        board_args.start_joints.as_deref(),
-        robot,
-        &above_origin,
-        det_threshold,
-    )?;
-    let model = &robot.robot.model;
-    let start_pose = fk::base_from_tcp(model, &robot.robot.tool0_from_tcp, &q_start);
-    let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
+    let q_start = board_args
+        .start_joints
+        .as_deref()
+        .map(|t| robot.joints(t, "--start-joints"))
+        .transpose()?;
     let mut pipe = pipeline(board_args, flip_y)?;
-    pipe.origin_m = [start_on_board.x, start_on_board.y];
     if let Some((cap, height_m)) = cap_height {
         pipe = pipe.with_cap_height(cap, height_m);
     }
-    let drawing = pipe
-        .run(&Drawing::new(strokes_src))
-        .map_err(|e| match (e, source) {
-            (FitError::TooLarge { drawing_m, room_m }, Source::Text(t)) => anyhow!(
-                "--height-mm {}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
-                t.height_mm.unwrap_or_default(),
-                drawing_m[0] * 1e3,
-                drawing_m[1] * 1e3,
-                room_m[0] * 1e3,
-                room_m[1] * 1e3
-            ),
-            _ => anyhow!(
-                "the drawing does not fit: --size-mm {} leaves no room inside --margin-mm {}",
-                board_args.size_mm,
-                board_args.margin_mm
-            ),
-        })?;
+    let placed = drawing::place(
+        &robot.ctx(),
+        &placement,
+        q_start,
+        &pipe,
+        &Drawing::new(strokes_src),
+        det_threshold,
+    )
+    .map_err(|e| match (e, source) {
+        (
+            DrawingError::Start {
+                above_origin_m,
+                error,
+            },
+            _,
+        ) => no_joints_at("start", &above_origin_m, &error),
+        (
+            DrawingError::Fit(FitError::TooLarge { drawing_m, room_m }),
+            Source::Text(t),
+        ) => anyhow!(
+            "--height-mm {}: the text is {:.1} x {:.1} mm, over the {:.1} x {:.1} mm inside the board's margins (--size-mm, --margin-mm)",
+            t.height_mm.unwrap_or_default(),
+            drawing_m[0] * 1e3,
+            drawing_m[1] * 1e3,
+            room_m[0] * 1e3,
+            room_m[1] * 1e3
+        ),
+        _ => anyhow!(
+            "the drawing does not fit: --size-mm {} leaves no room inside --margin-mm {}",
+            board_args.size_mm,
+            board_args.margin_mm
+        ),
+    })?;
     counted(
-        drawing.strokes.iter().map(Vec::len).sum::<usize>() as f64,
+        placed
+            .strokes_on_board_m
+            .iter()
+            .map(Vec::len)
+            .sum::<usize>() as f64,
         &format!("the {}'s points after clean-up", source.task_name()),
         board_args.max_points,
         "--max-points",
     )?;
-    let plan = plan::from_strokes(&placement, &drawing.strokes, &start_pose);
-    let stats = drawing.stats(Some(pipe.origin_m));
     Ok(Job {
         task: source.task_name(),
-        plan,
-        q_start,
-        drawing: Some(drawing_stats(&stats)),
-        strokes_on_board: Some(drawing.strokes),
+        drawing: Some(drawing_stats(&placed.stats)),
+        plan: placed.plan,
+        q_start: placed.q_start,
+        strokes_on_board: Some(placed.strokes_on_board_m),
         spline: None,
         warnings: Vec::new(),
     })
@@ -415,22 +414,16 @@ fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Resu
             ));
         }
     }
-    let curve: Box<dyn spline::Curve> = if s.through {
-        Box::new(spline::interpolating(&control)?)
-    } else {
-        Box::new(spline::bspline_clamped(&control)?)
-    };
+    let curve = spline::curve(&control, s.through)?;
     let count = match s.spacing {
         Some(mm) => {
-            let length = spline::arc_length(curve.as_ref(), 0.0, 1.0);
             let spacing_m = ranged(mm, "--spacing", 0.01, 1000.0, "mm")? * 1e-3;
             counted(
-                (length / spacing_m).round() + 1.0,
+                spline::samples_for_spacing(curve.as_ref(), spacing_m),
                 "--spacing's samples",
                 s.max_samples,
                 "--max-samples",
             )?
-            .max(2)
         }
         None => {
             if s.samples < 2 {
@@ -454,12 +447,16 @@ fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Resu
     let above_first = curve
         .above_first()
         .ok_or_else(|| anyhow!("the spline gives nothing to draw"))?;
-    let q_start = start_joints(
-        s.start_joints.as_deref(),
-        robot,
-        &above_first,
-        det_threshold,
-    )?;
+    let q_start = match s.start_joints.as_deref() {
+        Some(t) => robot.joints(t, "--start-joints")?,
+        None => taught_joints(
+            robot,
+            &above_first,
+            &task_t::default_start_joints(),
+            "start",
+            det_threshold,
+        )?,
+    };
     let start_pose = fk::base_from_tcp(model, tcp, &q_start);
     let on_board = curve.on_board();
     let stats = Drawing::new(vec![on_board.clone()]).stats(None);

@@ -26,6 +26,9 @@
 //! - [`session`]: one plan run by several methods in turn from the same start: the
 //!   preflight for each way they move, the approach, the driver, the ink.
 //! - [`task_t`]: the letter T of SPEC §6.
+//! - [`drawing`]: a drawing's strokes (`urdraw_path`) placed on its board, ordered from where
+//!   the pen starts, and planned — what `draw image|svg|text`, `paths` and the Python
+//!   package share.
 //!
 //! # Example
 //!
@@ -68,6 +71,7 @@
 
 pub mod approach;
 pub mod controller;
+pub mod drawing;
 pub mod driver;
 pub mod plan;
 pub mod resume;

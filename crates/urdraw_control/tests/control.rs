@@ -515,3 +515,70 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     let err = driver::preflight(&ctx, &plan, &options, &singular).unwrap_err();
     assert!(err.reason.to_string().contains("singular"), "{err}");
 }
+
+/// A drawing placed on the default board from the default start: the strokes are fitted
+/// into the rectangle, the first one drawn is the one nearest the pen's start (the board
+/// origin), the plan starts at the start configuration, and every stroke point is a
+/// pen-down waypoint on the board; a start that cannot be reached is named.
+#[test]
+fn a_drawing_is_placed_from_where_the_pen_starts() {
+    use urdraw_control::drawing;
+    use urdraw_path::drawing::{Drawing, Pipeline};
+
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let safety = default_safety();
+    let ctx = StepContext {
+        model: &model,
+        tool0_from_tcp: &pen,
+        safety: &safety,
+    };
+    let points = drawing::default_board_points(&model, &pen);
+    let placement = drawing::placement(&points, None, 0.02).unwrap();
+    // Source units, y down: a far square (bottom right on the board) drawn first in the
+    // source, and a short line near the top left, which is the board origin once y flips.
+    let far = vec![
+        [80.0, 80.0],
+        [90.0, 80.0],
+        [90.0, 90.0],
+        [80.0, 90.0],
+        [80.0, 80.0],
+    ];
+    let near = vec![[0.0, 100.0], [10.0, 100.0]];
+    let source = Drawing::new(vec![far, near]);
+    let placed =
+        drawing::place(&ctx, &placement, None, &Pipeline::default(), &source, 1e-6).unwrap();
+    assert_eq!(placed.strokes_on_board_m.len(), 2);
+    // Fitted at 1 mm per unit, centred: the line is drawn first, from its end at the
+    // board's left margin.
+    assert_eq!(placed.strokes_on_board_m[0].len(), 2, "the line first");
+    let first = placed.strokes_on_board_m[0][0];
+    assert!(
+        (first[0] - 0.005).abs() < 1e-12 && (first[1] - 0.04).abs() < 1e-12,
+        "{first:?}"
+    );
+    for p in placed.strokes_on_board_m.iter().flatten() {
+        assert!((0.005 - 1e-12..=0.095 + 1e-12).contains(&p[0]), "{p:?}");
+        assert!((0.005 - 1e-12..=0.095 + 1e-12).contains(&p[1]), "{p:?}");
+    }
+    let start = fk::base_from_tcp(&model, &pen, &placed.q_start);
+    let above = placement.pose_at([0.0, 0.0], 0.02);
+    assert!((start.translation() - above.translation()).norm() < 1e-9);
+    assert_eq!(placed.plan.waypoints[0].name, "start");
+    let down = placed.plan.waypoints.iter().filter(|w| w.on_board).count();
+    assert_eq!(down, placed.stats.points);
+    // An origin out of reach: the start above it is named with its pose.
+    let far_away = [Vec3::new(3.0, 0.0, 0.2), Vec3::new(3.1, 0.0, 0.2)];
+    let placement = drawing::placement(&far_away, None, 0.02).unwrap();
+    match drawing::place(&ctx, &placement, None, &Pipeline::default(), &source, 1e-6) {
+        Err(drawing::DrawingError::Start {
+            above_origin_m,
+            error,
+        }) => {
+            assert!((above_origin_m.x - 3.0).abs() < 1e-9);
+            assert_eq!(error, ControlError::Unreachable);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(drawing::placement(&points[..1], None, 0.02).is_err());
+}

@@ -72,6 +72,9 @@ pub enum PictureError {
 /// The most pixels [`load_gray`] decodes unless told otherwise (16 MP: 4000 × 4000).
 pub const DEFAULT_MAX_PIXELS: u64 = 16_000_000;
 
+/// The most pixels (width × height) a picture may have by default.
+pub const MAX_PIXELS: u64 = 16_000_000;
+
 /// Reads a PNG or JPEG as 8-bit grayscale, at most `max_pixels` of them: the size is read
 /// from the file's header first, so a small file that decodes to a huge picture (a
 /// decompression bomb) is refused before anything is allocated, and the decoder is held to

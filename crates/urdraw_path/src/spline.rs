@@ -194,6 +194,29 @@ fn dist3(a: &Point3, b: &Point3) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
+/// The most samples a spline may be sampled at by default.
+pub const MAX_SAMPLES: usize = 100_000;
+
+/// The spline of `control`: through every point ([`interpolating`], `through`) or along
+/// them (the clamped B-spline, [`bspline_clamped`]).
+pub fn curve(
+    control: &[Point3],
+    through: bool,
+) -> Result<Box<dyn Curve + Send + Sync>, SplineError> {
+    Ok(if through {
+        Box::new(interpolating(control)?)
+    } else {
+        Box::new(bspline_clamped(control)?)
+    })
+}
+
+/// How many samples one every `spacing_m` along `curve` takes, first and last included (at
+/// least 2): a number to check against a budget before [`sample_by_arc_length`] allocates
+/// them (infinite for a spacing of 0).
+pub fn samples_for_spacing(curve: &dyn Curve, spacing_m: f64) -> f64 {
+    ((arc_length(curve, 0.0, 1.0) / spacing_m).round() + 1.0).max(2.0)
+}
+
 /// `count ≥ 2` points equally spaced by arc length along `curve`, first and last included.
 /// The arc length is tabulated on 2,000 parameter steps per sample (at least 20,000, at most
 /// 4,000,000) and inverted by linear interpolation.

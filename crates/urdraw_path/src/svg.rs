@@ -38,6 +38,9 @@ pub enum SvgError {
     },
 }
 
+/// The most path segments an SVG may have by default.
+pub const MAX_SEGMENTS: usize = 200_000;
+
 /// How much an SVG may hold: checked before and while it is flattened, so that no file makes
 /// urdraw allocate without bound.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -55,7 +58,7 @@ impl Default for SvgLimits {
     fn default() -> Self {
         Self {
             max_bytes: 100_000_000,
-            max_segments: 200_000,
+            max_segments: MAX_SEGMENTS,
             max_points: 1_000_000,
         }
     }

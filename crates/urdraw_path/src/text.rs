@@ -66,6 +66,9 @@ pub enum TextError {
     },
 }
 
+/// The most characters a text may have by default.
+pub const MAX_GLYPHS: usize = 5_000;
+
 impl Font {
     /// Reads a `.jhf` file.
     pub fn load(path: &std::path::Path) -> Result<Font, TextError> {

@@ -7,6 +7,8 @@
 //! value that is not a number, a non-finite number or a matrix that is not a rigid transform
 //! raises `ValueError` naming the argument (and the row of a batch). Nothing panics on input.
 
+mod drawing;
+
 use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -468,122 +470,12 @@ impl Model {
     }
 }
 
-/// Six joints (rad) from an optional argument, or `default`.
-fn six_joints(
-    py: Python<'_>,
-    x: Option<&Bound<'_, PyAny>>,
-    what: &str,
-    default: JointVector,
-) -> PyResult<JointVector> {
-    x.map_or(Ok(default), |x| six(py, x, what).map(JointVector::from))
-}
-
-/// `draw_t(method="ik", start_joints=None, end_joints=None, lift_mm=20.0)`: the letter T drawn
-/// on the built-in simulated UR5 with the pen TCP, as `urdraw draw t --method METHOD` draws it
-/// (tracked motion at the default limits). Returns `(record, states)`: `record` the run's
-/// record as summary.json's `runs[0]` holds it (a dict), `states` an `(N, 7)` array of the
-/// recorded states, `t` (s) then `q1..q6` (rad). A plan the preflight refuses raises
-/// `ValueError` with its reason.
-#[pyfunction]
-#[pyo3(signature = (method = "ik", start_joints = None, end_joints = None, lift_mm = 20.0))]
-fn draw_t<'py>(
-    py: Python<'py>,
-    method: &str,
-    start_joints: Option<&Bound<'py, PyAny>>,
-    end_joints: Option<&Bound<'py, PyAny>>,
-    lift_mm: f64,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArrayDyn<f64>>)> {
-    use urdraw_control::controller::{Method, StepContext};
-    use urdraw_control::driver::DriveOptions;
-    use urdraw_control::safety::{Safety, SafetyConfig};
-    use urdraw_control::session::Session;
-    use urdraw_control::task_t;
-    use urdraw_record::{RunEvent, RunLog, RunRecord};
-    use urdraw_robot::sim::{SimConfig, SimRobot};
-    let method = match method {
-        "ik" => Method::Ik,
-        "rr" => Method::Rr,
-        "jt" => Method::Jt,
-        other => {
-            return Err(value_error(format!(
-                "method: `{other}` is not ik, rr or jt"
-            )));
-        }
-    };
-    if !(lift_mm.is_finite() && (0.1..=500.0).contains(&lift_mm)) {
-        return Err(value_error(format!(
-            "lift_mm: must be within 0.1–500 mm, got {lift_mm}"
-        )));
-    }
-    let model = DhModel::ur5();
-    let pen = urdraw_kin::model::tool0_from_pen();
-    let q_start = six_joints(
-        py,
-        start_joints,
-        "start_joints",
-        task_t::default_start_joints(),
-    )?;
-    let q_end = six_joints(py, end_joints, "end_joints", task_t::default_end_joints())?;
-    for (q, what) in [(&q_start, "start_joints"), (&q_end, "end_joints")] {
-        if let Some((i, v)) = model.limits().first_violation(q) {
-            return Err(value_error(format!(
-                "{what}: joint {} = {v} rad is outside its limits",
-                i + 1
-            )));
-        }
-    }
-    let (record, states) = py
-        .allow_threads(|| -> Result<(String, Vec<f64>), String> {
-            let start = fk::base_from_tcp(&model, &pen, &q_start);
-            let end = fk::base_from_tcp(&model, &pen, &q_end);
-            let plan = task_t::plan_t(&start, &end, lift_mm * 1e-3).map_err(|e| e.to_string())?;
-            let safety = Safety::new(SafetyConfig::default_for(&model));
-            let methods = [DriveOptions::new(method)];
-            let session = Session {
-                ctx: StepContext {
-                    model: &model,
-                    tool0_from_tcp: &pen,
-                    safety: &safety,
-                },
-                plan: &plan,
-                q_start,
-                methods: &methods,
-            };
-            let prepared = session.preflight().map_err(|e| e.to_string())?;
-            let options = &methods[0];
-            let config = SimConfig {
-                speed_limit_rad_per_s: options.speed_limit_rad_per_s,
-                tick_secs: options.tick_secs,
-                ..SimConfig::default()
-            };
-            let mut sim =
-                SimRobot::new(model.clone(), pen, q_start, config).map_err(|e| e.to_string())?;
-            let mut log = RunLog::in_memory();
-            let run = session
-                .run(&prepared, &mut sim, options, &mut log)
-                .map_err(|e| e.to_string())?;
-            let events = log.finish().map_err(|e| e.to_string())?;
-            let mut states = Vec::new();
-            for e in &events {
-                if let RunEvent::State { t_secs, q } = e {
-                    states.push(*t_secs);
-                    states.extend_from_slice(q);
-                }
-            }
-            let record = serde_json::to_string(&RunRecord::new(&run.report, run.ink.len()))
-                .map_err(|e| e.to_string())?;
-            Ok((record, states))
-        })
-        .map_err(value_error)?;
-    let record = py.import("json")?.call_method1("loads", (record,))?;
-    let n = states.len() / 7;
-    Ok((record, array(py, states, &[n, 7])?))
-}
-
 #[pymodule]
 fn _urdraw(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Model>()?;
-    m.add_function(wrap_pyfunction!(draw_t, m)?)?;
+    m.add_function(wrap_pyfunction!(drawing::draw_t, m)?)?;
+    m.add_function(wrap_pyfunction!(drawing::draw, m)?)?;
+    m.add_function(wrap_pyfunction!(drawing::paths, m)?)?;
     m.add("BRANCHES", BRANCHES.to_vec())?;
     Ok(())
 }

@@ -1,7 +1,9 @@
-"""urdraw's kinematics for Python: batched FK, all eight IK branches, the nearest solution,
-body and spatial Jacobians of Universal Robots arms, over numpy arrays (see ``Model``), and the
-letter T drawn on the built-in simulator (``draw_t``)."""
+"""urdraw for Python: the kinematics of Universal Robots arms over numpy arrays (``Model``:
+batched FK, all eight IK branches, the nearest solution, body and spatial Jacobians), the
+stroke pipeline (``paths``: a picture, an SVG, text or a spline → strokes in board mm, as
+``urdraw paths`` gives them) and simulated runs (``draw_t``, ``draw``: the run record and the
+states, as ``urdraw draw`` writes them)."""
 
-from ._urdraw import BRANCHES, Model, draw_t
+from ._urdraw import BRANCHES, Model, draw, draw_t, paths
 
-__all__ = ["BRANCHES", "Model", "draw_t"]
+__all__ = ["BRANCHES", "Model", "draw", "draw_t", "paths"]

@@ -1,7 +1,7 @@
-"""Type stubs for urdraw's Python kinematics."""
+"""Type stubs for urdraw's Python package."""
 
 from os import PathLike
-from typing import Optional, Sequence, Tuple, Union
+from typing import List, Literal, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -63,3 +63,96 @@ def draw_t(
     """The letter T drawn on the built-in simulated UR5 as ``urdraw draw t --method METHOD``
     draws it: ``(record, states)``, the run's record as summary.json's ``runs[0]`` and the
     recorded states (N, 7): t (s), q1..q6 (rad)."""
+
+def draw(
+    strokes: Sequence[ArrayLike],
+    method: str = "ik",
+    *,
+    board: Optional[ArrayLike] = None,
+    pen_up_mm: float = 20.0,
+    start_joints: Optional[ArrayLike] = None,
+    max_points: int = 200_000,
+) -> Tuple[dict, Floats]:
+    """Strokes in board mm (``(K, 2)`` arrays, as ``paths`` gives them) drawn where they are, in
+    the order given, on the built-in simulated UR5 with the pen, as ``urdraw draw`` draws a
+    picture's strokes: ``(record, states)`` as ``draw_t``. ``board``: 2 or 3 points in base, m
+    (default: the T's start and end pen positions); ``start_joints``: rad (default: the safe IK
+    solution above the board origin nearest the T's start)."""
+
+Path = Union[str, PathLike[str]]
+
+@overload
+def paths(
+    kind: Literal["image"],
+    source: Path,
+    *,
+    size_mm: ArrayLike = (100, 100),
+    margin_mm: float = 5.0,
+    simplify_mm: float = 0.1,
+    merge_mm: float = 0.5,
+    every: int = 1,
+    board: Optional[ArrayLike] = None,
+    pen_up_mm: Optional[float] = None,
+    start_joints: Optional[ArrayLike] = None,
+    max_points: int = 200_000,
+    max_strokes: int = 20_000,
+    threshold: Optional[int] = None,
+    canny: Tuple[float, float] = (50.0, 100.0),
+    smooth_px: int = 3,
+    max_pixels: int = 16_000_000,
+) -> List[Floats]: ...
+@overload
+def paths(
+    kind: Literal["svg"],
+    source: Path,
+    *,
+    size_mm: ArrayLike = (100, 100),
+    margin_mm: float = 5.0,
+    simplify_mm: float = 0.1,
+    merge_mm: float = 0.5,
+    every: int = 1,
+    board: Optional[ArrayLike] = None,
+    pen_up_mm: Optional[float] = None,
+    start_joints: Optional[ArrayLike] = None,
+    max_points: int = 200_000,
+    max_strokes: int = 20_000,
+    tolerance_mm: float = 0.1,
+    max_segments: int = 200_000,
+) -> List[Floats]: ...
+@overload
+def paths(
+    kind: Literal["text"],
+    source: str,
+    *,
+    size_mm: ArrayLike = (100, 100),
+    margin_mm: float = 5.0,
+    simplify_mm: float = 0.1,
+    merge_mm: float = 0.5,
+    every: int = 1,
+    board: Optional[ArrayLike] = None,
+    pen_up_mm: Optional[float] = None,
+    start_joints: Optional[ArrayLike] = None,
+    max_points: int = 200_000,
+    max_strokes: int = 20_000,
+    font: Optional[Path] = None,
+    height_mm: Optional[float] = None,
+    max_glyphs: int = 5_000,
+) -> List[Floats]: ...
+@overload
+def paths(
+    kind: Literal["spline"],
+    source: ArrayLike,
+    *,
+    through: bool = False,
+    samples: int = 100,
+    spacing_mm: Optional[float] = None,
+    max_samples: int = 100_000,
+) -> List[Floats]: ...
+def paths(kind: str, source: object, **options: object) -> List[Floats]:
+    """The strokes ``urdraw paths KIND SOURCE --json`` gives, in the same order, as ``(K, 2)``
+    arrays in board mm. ``source`` is a file (image: PNG or JPEG; svg), the text, or the
+    spline's ``(N, 3)`` control points (base, m; the strokes are then the samples' board x, y
+    on the horizontal board through the first). The options are the CLI's flags with ``_``
+    for ``-`` (``--spacing`` is ``spacing_mm``), with its defaults, ranges and budgets; the
+    pen-up height (50 mm for pictures, 20 otherwise) and the start joints only decide where
+    the ordering starts. Bad input raises ``ValueError`` naming the argument."""

@@ -1,0 +1,152 @@
+//! A drawing placed on its board and planned: the strokes of a source (pixels, SVG user
+//! units, font units, board metres) fitted into the drawing's rectangle, cleaned up and
+//! ordered from where the pen starts, then the plan that draws them. This is what
+//! `urdraw draw image|svg|text` runs and `urdraw paths` prints, and what the Python
+//! package's `paths` and `draw` call, so that the three agree stroke for stroke.
+//!
+//! The steps, in order:
+//! 1. the start configuration: the one given, or the safe IK solution for the pen above the
+//!    board origin nearest the T's start joints ([`start_above_origin`]);
+//! 2. where the pen starts on the board (the start configuration's pen, projected on the
+//!    board): the ordering starts there;
+//! 3. the pipeline ([`Pipeline::run`]) with that origin: fit, simplify, merge, order, decimate;
+//! 4. the plan ([`plan::from_strokes`]) from the start configuration's pen pose.
+
+use urdraw_kin::{JointVector, Pose, Tcp, Vec3, fk};
+use urdraw_path::drawing::{Drawing, FitError, Pipeline, Stats};
+
+use crate::controller::{self, ControlError, StepContext};
+use crate::plan::{self, Placement, PlacementError, Plan};
+use crate::task_t;
+
+/// The pen's lift between the strokes of a picture when none is given, m (the original
+/// project's 50 mm).
+pub const PICTURE_PEN_UP_M: f64 = 0.05;
+/// The pen's lift between the strokes of an SVG, a text or a spline when none is given, m.
+pub const PEN_UP_M: f64 = 0.02;
+/// The most points a drawing may have once cleaned up (its waypoints), by default; as
+/// traced or read, before the clean-up, ten times as many.
+pub const MAX_POINTS: usize = 200_000;
+/// The most strokes a drawing may have as traced or read, by default (ordering them costs
+/// the square of their number).
+pub const MAX_STROKES: usize = 20_000;
+
+/// A drawing on its board, planned.
+#[derive(Clone, Debug)]
+pub struct PlacedDrawing {
+    /// The plan from the start configuration.
+    pub plan: Plan,
+    /// Where the robot starts, rad.
+    pub q_start: JointVector,
+    /// The strokes as drawn, board `(x, y)`, m.
+    pub strokes_on_board_m: Vec<Vec<[f64; 2]>>,
+    /// Their statistics, m; the pen-up travel starts where the pen starts.
+    pub stats: Stats,
+}
+
+/// Why a drawing cannot be placed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DrawingError {
+    /// No start configuration for the pen above the board origin.
+    #[error(
+        "no start above the board origin, ({:.4}, {:.4}, {:.4}) m in base: {error}",
+        above_origin_m.x,
+        above_origin_m.y,
+        above_origin_m.z
+    )]
+    Start {
+        /// Where the pen was sought, m in `base`.
+        above_origin_m: Vec3,
+        /// Why IK found none.
+        error: ControlError,
+    },
+    /// The strokes do not fit the rectangle (or there are none).
+    #[error(transparent)]
+    Fit(#[from] FitError),
+}
+
+/// The board points a drawing goes on when none are taught: the pen positions at the T's
+/// start and end joints (a horizontal board, x from the first toward the second).
+pub fn default_board_points(
+    model: &urdraw_kin::DhModel,
+    tool0_from_tcp: &Pose<urdraw_kin::Tool0, Tcp>,
+) -> [Vec3; 2] {
+    [task_t::default_start_joints(), task_t::default_end_joints()]
+        .map(|q| fk::base_from_tcp(model, tool0_from_tcp, &q).translation())
+}
+
+/// The board through taught `points` in `base` (m: origin, x point, optional +y point), the
+/// pen at `pen_rotation` (default: straight into the board), `pen_up_m` above it between
+/// strokes.
+pub fn placement(
+    points: &[Vec3],
+    pen_rotation: Option<nalgebra::Rotation3<f64>>,
+    pen_up_m: f64,
+) -> Result<Placement, PlacementError> {
+    let board = match points {
+        [o, x] => plan::board_from_points(o, x, None)?,
+        [o, x, y] => plan::board_from_points(o, x, Some(y))?,
+        _ => {
+            return Err(PlacementError::Degenerate(format!(
+                "2 or 3 points are needed, got {}",
+                points.len()
+            )));
+        }
+    };
+    Ok(Placement {
+        pen_rotation: pen_rotation.unwrap_or_else(|| plan::pen_down_rotation(&board)),
+        board,
+        pen_up_m,
+    })
+}
+
+/// The start configuration when none is given: the safe IK solution for the pen
+/// `pen_up_m` above the board origin nearest the T's start joints
+/// ([`controller::taught_joints`]).
+pub fn start_above_origin(
+    ctx: &StepContext<'_>,
+    placement: &Placement,
+    det_threshold: f64,
+) -> Result<JointVector, DrawingError> {
+    let above_origin = placement.pose_at([0.0, 0.0], placement.pen_up_m);
+    controller::taught_joints(
+        ctx,
+        &above_origin,
+        &task_t::default_start_joints(),
+        det_threshold,
+    )
+    .map_err(|error| DrawingError::Start {
+        above_origin_m: above_origin.translation(),
+        error,
+    })
+}
+
+/// `source` placed on `placement`'s board by `pipeline` (its `origin_m` is replaced by where
+/// the pen starts) and planned from `q_start` (default: [`start_above_origin`]).
+pub fn place(
+    ctx: &StepContext<'_>,
+    placement: &Placement,
+    q_start: Option<JointVector>,
+    pipeline: &Pipeline,
+    source: &Drawing,
+    det_threshold: f64,
+) -> Result<PlacedDrawing, DrawingError> {
+    let q_start = match q_start {
+        Some(q) => q,
+        None => start_above_origin(ctx, placement, det_threshold)?,
+    };
+    let start_pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_start);
+    let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
+    let pipeline = Pipeline {
+        origin_m: [start_on_board.x, start_on_board.y],
+        ..*pipeline
+    };
+    let drawing = pipeline.run(source)?;
+    Ok(PlacedDrawing {
+        plan: plan::from_strokes(placement, &drawing.strokes, &start_pose),
+        q_start,
+        stats: drawing.stats(Some(pipeline.origin_m)),
+        strokes_on_board_m: drawing.strokes,
+    })
+}
