@@ -433,7 +433,7 @@ pub(crate) fn paths<'py>(
             )
         })
         .map_err(|e| match e {
-            DrawingError::Start { .. } => value_error(format!("start_joints: {e}")),
+            DrawingError::Start { .. } => value_error(format!("board: {e}")),
             e => value_error(format!(
                 "the {kind} does not fit (size_mm, margin_mm, height_mm): {e}"
             )),
@@ -589,7 +589,7 @@ pub(crate) fn draw<'py>(
             let q_start = match q_start {
                 Some(q) => q,
                 None => drawing::start_above_origin(&arm.ctx(), &placement, det_threshold)
-                    .map_err(|e| e.to_string())?,
+                    .map_err(|e| format!("board: {e}"))?,
             };
             let start_pose = fk::base_from_tcp(&arm.model, &arm.pen, &q_start);
             let plan = plan::from_strokes(&placement, &strokes_m, &start_pose);

@@ -194,3 +194,11 @@ def test_bad_arguments_are_named():
         urdraw.draw([])
     with pytest.raises(ValueError, match="method: `xy` is not ik, rr or jt"):
         urdraw.draw([[[0.0, 0.0], [10.0, 0.0]]], "xy")
+
+
+def test_a_board_out_of_reach_is_named():
+    far = [[3.0, 0.0, 0.2], [3.1, 0.0, 0.2]]
+    with pytest.raises(ValueError, match=r"board: no start above the board origin, \(3\.0000, 0\.0000, 0\.2200\) m in base"):
+        urdraw.paths("text", "A", board=far)
+    with pytest.raises(ValueError, match=r"board: no start above the board origin"):
+        urdraw.draw([[[0.0, 0.0], [10.0, 0.0]]], board=far)
