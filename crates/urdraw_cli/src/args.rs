@@ -17,6 +17,8 @@ pub struct Cli {
 
 /// The subcommands.
 #[derive(Subcommand, Debug)]
+// Parsed once at start-up and moved into its command: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// Forward kinematics: the TCP pose of six joint angles.
     Fk(FkArgs),
@@ -334,6 +336,11 @@ pub struct RunArgs {
     /// Pace the simulator in wall time.
     #[arg(long)]
     pub realtime: bool,
+    /// Watch the run in a browser: a live 3-D view with charts and a STOP button at
+    /// http://HOST:PORT/ (127.0.0.1 unless a host is given; port 0 picks a free one). STOP is
+    /// a convenience, not a safety function: the pendant's emergency stop is.
+    #[arg(long, value_name = "[HOST:]PORT", value_parser = parse_listen)]
+    pub live: Option<std::net::SocketAddr>,
     /// The robot: `sim` (the built-in simulator) or `ur://HOST` (a UR controller, URSim or
     /// `urdraw sim-server`).
     #[arg(long = "robot", default_value = "sim", value_parser = parse_robot_target)]
@@ -420,6 +427,23 @@ impl RobotTarget {
 }
 
 /// Parses `sim` or `ur://HOST`.
+/// `PORT` (on 127.0.0.1) or `HOST:PORT` (an address, or a name resolved once, IPv4 first).
+pub fn parse_listen(text: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs as _;
+    if let Ok(port) = text.parse::<u16>() {
+        return Ok(std::net::SocketAddr::from(([127, 0, 0, 1], port)));
+    }
+    let mut found: Vec<std::net::SocketAddr> = text
+        .to_socket_addrs()
+        .map_err(|e| format!("`{text}` is not PORT or HOST:PORT ({e})"))?
+        .collect();
+    found.sort_by_key(|a| !a.is_ipv4());
+    found
+        .first()
+        .copied()
+        .ok_or_else(|| format!("`{text}` resolves to no address"))
+}
+
 pub fn parse_robot_target(text: &str) -> Result<RobotTarget, String> {
     if text == "sim" {
         return Ok(RobotTarget::Sim);

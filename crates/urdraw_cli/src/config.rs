@@ -342,6 +342,8 @@ pub struct RunConfig {
     pub report_asked: Option<PathBuf>,
     /// `--realtime`.
     pub realtime: bool,
+    /// `--live`: where the live view listens.
+    pub live: Option<std::net::SocketAddr>,
     /// `--power-on`.
     pub power_on: bool,
     /// `--use-controller-dh`.
@@ -486,6 +488,7 @@ impl RunConfig {
             dry_run: args.dry_run,
             report_asked: args.report.clone().filter(|_| args.dry_run),
             realtime: args.realtime,
+            live: args.live,
             power_on: args.power_on,
             use_controller_dh: args.use_controller_dh,
             resume: args.resume.clone(),

@@ -175,15 +175,24 @@ pub struct RunSink {
     /// The run record's writer.
     pub log: RunLog,
     progress: Option<indicatif::ProgressBar>,
+    /// The live view's, with `--live`: its STOP cancels the run.
+    live: Option<urdraw_live::LiveSink>,
 }
 
 impl RunSink {
     /// A sink writing to `log`, with a progress bar over `waypoints` on a terminal when
-    /// `progress`.
-    pub fn new(log: RunLog, progress: bool, method: Method, waypoints: usize) -> Self {
+    /// `progress`, and the live view's `live`.
+    pub fn new(
+        log: RunLog,
+        progress: bool,
+        method: Method,
+        waypoints: usize,
+        live: Option<urdraw_live::LiveSink>,
+    ) -> Self {
         Self {
             log,
             progress: progress.then(|| progress_bar(method, waypoints)).flatten(),
+            live,
         }
     }
 
@@ -203,6 +212,15 @@ impl EventSink for RunSink {
             bar.set_message(report.name.clone());
         }
         self.log.event(event);
+        if let Some(live) = &mut self.live {
+            live.event(event);
+        }
+    }
+
+    fn cancelled(&self) -> bool {
+        self.live
+            .as_ref()
+            .is_some_and(urdraw_control::driver::EventSink::cancelled)
     }
 }
 

@@ -7,6 +7,7 @@ mod issue_011;
 mod issue_012;
 mod issue_014;
 mod kin;
+mod live;
 mod report;
 mod sim_server;
 

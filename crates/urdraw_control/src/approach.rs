@@ -31,6 +31,9 @@ pub enum ApproachError {
     /// The joints could not be read.
     #[error("{0}")]
     ReadJoints(BackendError),
+    /// Asked to stop ([`crate::driver::EventSink::cancelled`]); the robot was stopped.
+    #[error("stopped by user on the way to the start configuration")]
+    Stopped,
 }
 
 /// The joint moves `(target, duration s)` from `q_now` to `q_start` (rad): lift, travel above,
@@ -71,13 +74,16 @@ pub fn moves(
 }
 
 /// Brings `backend` to `q_start` by [`moves`]. The states recorded on the way are dropped:
-/// the run that follows starts its log at the start configuration.
+/// the run that follows starts its log at the start configuration. `cancelled` is asked
+/// before every command: when it says so, the robot is stopped and the approach ends with
+/// [`ApproachError::Stopped`].
 pub fn to_start<B: RobotBackend>(
     backend: &mut B,
     ctx: &StepContext<'_>,
     options: &DriveOptions,
     board: &Board,
     q_start: &JointVector,
+    cancelled: &dyn Fn() -> bool,
 ) -> Result<(), ApproachError> {
     let q_now = backend
         .read_joints()
@@ -90,6 +96,12 @@ pub fn to_start<B: RobotBackend>(
     let mut from = q_now;
     for (to, _) in &path {
         for q in crate::trajectory::joint_move(ctx, &from, to, &limits, options.tick_secs) {
+            if cancelled() {
+                backend
+                    .stop()
+                    .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;
+                return Err(ApproachError::Stopped);
+            }
             backend
                 .move_joints(&q, options.tick_secs)
                 .map_err(|e| ApproachError::Robot(BackendError::new(e)))?;

@@ -63,6 +63,13 @@ pub enum Event<'a> {
 pub trait EventSink {
     /// One event.
     fn event(&mut self, event: &Event<'_>);
+
+    /// Whether the run must stop (a user pressed STOP in a live view): asked before every
+    /// command, so the run stops within a tick — the driver then stops the robot and the
+    /// run fails with [`RunError::Stopped`]. A convenience, not a safety function.
+    fn cancelled(&self) -> bool {
+        false
+    }
 }
 
 /// A sink that drops everything.
@@ -301,6 +308,12 @@ pub enum RunError {
     /// the preflight checks the same before anything moves).
     #[error("{0}")]
     Trajectory(PreflightError),
+    /// The sink asked the run to stop ([`EventSink::cancelled`]); the robot was stopped.
+    #[error("stopped by user on the way to waypoint {waypoint}")]
+    Stopped {
+        /// The waypoint.
+        waypoint: String,
+    },
 }
 
 /// A run that stopped early: why, and whether stopping the robot failed too.
@@ -565,6 +578,11 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
         duration_secs: f64,
         waypoint: &str,
     ) -> Result<(), RunError> {
+        if self.sink.cancelled() {
+            return Err(RunError::Stopped {
+                waypoint: waypoint.to_string(),
+            });
+        }
         self.sink.event(&Event::Command {
             t_secs: self.backend.time_secs(),
             q,

@@ -140,7 +140,22 @@ impl Session<'_> {
         options: &DriveOptions,
         sink: &mut dyn EventSink,
     ) -> Result<MethodRun, ApproachError> {
-        approach::to_start(backend, &self.ctx, options, &self.plan.board, &self.q_start)?;
+        let approached = approach::to_start(
+            backend,
+            &self.ctx,
+            options,
+            &self.plan.board,
+            &self.q_start,
+            &|| sink.cancelled(),
+        );
+        if let Err(e @ ApproachError::Stopped) = &approached {
+            let t_secs = backend.time_secs();
+            sink.event(&Event::Error {
+                t_secs,
+                message: &e.to_string(),
+            });
+        }
+        approached?;
         let mut ink = InkSink {
             ctx: &self.ctx,
             trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
@@ -182,5 +197,9 @@ impl EventSink for InkSink<'_, '_> {
             );
         }
         self.inner.event(event);
+    }
+
+    fn cancelled(&self) -> bool {
+        self.inner.cancelled()
     }
 }

@@ -350,15 +350,28 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     if let Some(dir) = out {
         urdraw_record::write_summary(dir, &summary(Vec::new(), Preflight::passed(&preflight)))?;
     }
+    // --live: the page's server, for as long as the runs take.
+    let live = match run.live {
+        Some(addr) => Some(start_live(
+            addr, job, &ctx, plan, &q_start, run, &preflight,
+        )?),
+        None => None,
+    };
     let mut logs = Vec::new();
     let mut runs: Vec<MethodRun> = Vec::new();
     for o in &run.methods {
+        if live.as_ref().is_some_and(|(hub, _)| hub.stop_requested()) {
+            break; // STOP ends the invocation, not only the method it came in
+        }
         let name = o.method.name();
         // With --out the report streams the files afterwards; only a report without --out
         // needs the events kept in memory.
         let keep = run.report.is_some() && out.is_none();
         let log = open_log(out, name, keep)?;
-        let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len());
+        let live_sink = live
+            .as_ref()
+            .map(|(hub, _)| hub.sink(name, model, tcp, &plan.board));
+        let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink);
         let method_run = match &mut ur {
             None => {
                 let mut sim = simulator(robot, q_start, o, run.realtime)?;
@@ -383,6 +396,17 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         runs.push(method_run);
         if failed && ur.is_some() {
             break; // a real robot that failed is not driven on by the next method
+        }
+    }
+    if let Some((hub, _)) = &live {
+        let failure = runs.iter().find_map(|r| match &r.report.status {
+            RunStatus::Failed(f) => Some(f.to_string()),
+            RunStatus::Ok => None,
+        });
+        match failure {
+            None => hub.end("ok", "every method finished"),
+            Some(m) if hub.stop_requested() => hub.end("stopped", &m),
+            Some(m) => hub.end("failed", &m),
         }
     }
     let records = runs
@@ -435,6 +459,44 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         }
     }
     Ok(ok)
+}
+
+/// `--live`: the live view's hub and server for this plan, its address said on stderr.
+fn start_live(
+    addr: std::net::SocketAddr,
+    job: &Job,
+    ctx: &urdraw_control::controller::StepContext<'_>,
+    plan: &Plan,
+    q_start: &JointVector,
+    run: &RunConfig,
+    preflight: &urdraw_control::driver::PreflightReport,
+) -> Result<(
+    std::sync::Arc<urdraw_live::Hub>,
+    urdraw_live::http::LiveServer,
+)> {
+    let names: Vec<&str> = run.methods.iter().map(|o| o.method.name()).collect();
+    let first = run
+        .methods
+        .first()
+        .ok_or_else(|| anyhow!("no method to run"))?;
+    let scene = urdraw_live::Scene::new(
+        job.task,
+        ctx.model,
+        ctx.safety.config(),
+        plan,
+        q_start,
+        first,
+        Some(preflight.duration_secs),
+        &names,
+    );
+    let hub = urdraw_live::Hub::new(&scene);
+    let server = urdraw_live::http::serve(addr, std::sync::Arc::clone(&hub))
+        .map_err(|e| anyhow!("--live {addr}: cannot listen there: {e}"))?;
+    errln!(
+        "urdraw: live view on http://{}/ (its STOP is a convenience, not a safety function: the pendant's emergency stop is)",
+        server.addr
+    );
+    Ok((hub, server))
 }
 
 /// A fresh simulator at `q_start` for one method's run.

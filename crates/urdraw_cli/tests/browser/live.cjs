@@ -1,0 +1,109 @@
+// The live view in a real browser: runs `urdraw draw t --realtime --live 127.0.0.1:0`, opens its
+// page in Debian's headless Chromium (software WebGL 2) over the DevTools protocol
+// (playwright-core), checks that frames arrive, that the canvas is drawn and the ink grows,
+// reloads the page mid-run and checks that the stream resumes with the ink so far, then
+// clicks STOP with a real mouse click and times the run's end. Prints one JSON line of what
+// it measured; the Rust test (tests/live.rs) asserts on it and on run.jsonl.
+//
+// usage: node live.cjs URDRAW_BINARY OUT_DIR CHROMIUM
+
+const { spawn } = require("child_process");
+const { chromium } = require("playwright-core");
+
+const [urdraw, out, chromiumPath] = process.argv.slice(2);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+async function until(what, f, ms = 10000) {
+  const end = Date.now() + ms;
+  for (;;) {
+    const v = await f();
+    if (v) return v;
+    if (Date.now() > end) throw new Error(`timed out waiting for ${what}`);
+    await sleep(25);
+  }
+}
+
+// Pixels of the 3-D view that are not its background (the arm, the board, the box, the ink).
+const litPixels = () => {
+  const c = document.getElementById("view");
+  const copy = document.createElement("canvas");
+  copy.width = c.width;
+  copy.height = c.height;
+  const g = copy.getContext("2d");
+  g.drawImage(c, 0, 0);
+  const d = g.getImageData(0, 0, copy.width, copy.height).data;
+  let lit = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    if (Math.abs(d[i] - 0xf2) + Math.abs(d[i + 1] - 0xf3) + Math.abs(d[i + 2] - 0xf5) > 24) lit += 1;
+  }
+  return { lit, total: d.length / 4 };
+};
+
+(async () => {
+  const result = {};
+  const child = spawn(
+    urdraw,
+    ["draw", "t", "--method", "rr", "--realtime", "--live", "127.0.0.1:0", "--out", out, "--quiet",
+     "--speed-limit", "0.4", "--tcp-speed-limit", "0.04"],
+    { stdio: ["ignore", "ignore", "pipe"] }
+  );
+  let stderr = "";
+  let exited = null;
+  child.on("exit", (code) => (exited = { code, at: Date.now() }));
+  child.stderr.on("data", (d) => (stderr += d));
+  const url = await until("the live view's address", () => (stderr.match(/http:\/\/[0-9.:]+\//) || [])[0]);
+  const browser = await chromium.launch({
+    executablePath: chromiumPath,
+    headless: true,
+    args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+  });
+  try {
+    const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
+    const problems = [];
+    page.on("console", (m) => { if (m.type() === "error" || m.type() === "warning") problems.push(m.text()); });
+    page.on("pageerror", (e) => problems.push(String(e)));
+    const requests = [];
+    page.on("request", (r) => requests.push(r.url()));
+    await page.goto(url);
+    await until("10 frames", () => page.evaluate(() => window.__urdraw.frames >= 10));
+    await until("ink", () => page.evaluate(() => window.__urdraw.inkPoints > 0));
+    await sleep(300); // a few rendered frames with the ink
+    result.pixels = await page.evaluate(litPixels);
+    if (process.env.URDRAW_LIVE_SHOT) await page.screenshot({ path: process.env.URDRAW_LIVE_SHOT });
+    result.ink_first = await page.evaluate(() => window.__urdraw.inkPoints);
+    await sleep(600);
+    result.ink_second = await page.evaluate(() => window.__urdraw.inkPoints);
+    result.rendered = await page.evaluate(() => window.__urdraw.rendered);
+    // Reload mid-run: a new stream, the ink so far in its hello, frames again.
+    const before = await page.evaluate(() => window.__urdraw.inkPoints);
+    await page.reload();
+    const reloaded = Date.now();
+    await until("frames after the reload", () => page.evaluate(() => window.__urdraw.frames >= 5));
+    result.reload_ms = Date.now() - reloaded;
+    result.ink_before_reload = before;
+    result.ink_after_reload = await page.evaluate(() => window.__urdraw.inkPoints);
+    result.hellos = await page.evaluate(() => window.__urdraw.hellos);
+    result.running_before_stop = exited === null;
+    // STOP, a real click on the button.
+    const box = await page.locator("#stop").boundingBox();
+    result.last_frame_t = await page.evaluate(() => window.__urdraw.lastT);
+    const clicked = Date.now();
+    await page.mouse.click(box.x + box.width / 2, box.y + box.height / 2);
+    await until("urdraw to exit", () => exited, 10000);
+    result.exit_code = exited.code;
+    result.exit_after_click_ms = exited.at - clicked;
+    await until("the end on the page", () => page.evaluate(() => window.__urdraw.ended), 3000).catch(() => null);
+    result.page_state = await page.evaluate(() => document.getElementById("state").textContent);
+    result.problems = problems;
+    result.foreign_requests = requests.filter((r) => !r.startsWith(url));
+  } finally {
+    await browser.close();
+    if (exited === null) child.kill();
+  }
+  result.stderr = stderr;
+  console.log(JSON.stringify(result));
+})().catch((e) => {
+  console.log(JSON.stringify({ error: String(e && e.stack ? e.stack : e) }));
+  process.exit(1);
+});

@@ -1,0 +1,211 @@
+//! `--live`: the live view in real headless Chromium, driven over the DevTools protocol
+//! (playwright-core, tests/browser/live.cjs), in a network namespace with only loopback.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use serde_json::Value;
+
+use crate::draw::read_jsonl;
+use crate::kin::urdraw;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// What the browser test needs, each checked with a message naming what installs it.
+fn prerequisites() -> (PathBuf, PathBuf) {
+    let chromium = PathBuf::from(
+        std::env::var("URDRAW_CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into()),
+    );
+    assert!(
+        chromium.exists(),
+        "{} is missing: ./scripts/test installs Debian's chromium",
+        chromium.display()
+    );
+    let modules = repo().join("target/browser-test/node_modules");
+    assert!(
+        modules.join("playwright-core").exists(),
+        "{} has no playwright-core: ./scripts/test installs it (npm ci in target/browser-test)",
+        modules.display()
+    );
+    for (tool, what) in [
+        ("node", "Node.js"),
+        ("unshare", "util-linux"),
+        ("ip", "iproute2"),
+    ] {
+        let found = Command::new("sh")
+            .arg("-c")
+            .arg(format!("command -v {tool}"))
+            .output()
+            .is_ok_and(|o| o.status.success());
+        assert!(found, "`{tool}` is missing: install {what}");
+    }
+    let isolated = Command::new("unshare")
+        .args(["-n", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        isolated,
+        "`unshare -n` cannot make a network namespace here (it needs root or CAP_SYS_ADMIN): the live view's browser test runs Chromium with no network but loopback"
+    );
+    (chromium, modules)
+}
+
+/// Draws the T on the real-time simulator with `--live`, watched by Chromium in a network
+/// namespace that has only loopback: frames arrive and are rendered, the ink grows, a
+/// reload resumes the stream with the ink so far, and a real click on STOP ends the run
+/// with exit 1 within 100 ms, its log ending "stopped by user" with no command after the
+/// click. Then `--resume` finishes the drawing.
+#[test]
+fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
+    let _machine = crate::alone();
+    let (chromium, modules) = prerequisites();
+    let dir = std::env::temp_dir().join(format!("urdraw-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let script = repo().join("crates/urdraw_cli/tests/browser/live.cjs");
+    let output = Command::new("unshare")
+        .args([
+            "-n",
+            "sh",
+            "-c",
+            "ip link set lo up && exec node \"$@\"",
+            "sh",
+        ])
+        .arg(&script)
+        .arg(env!("CARGO_BIN_EXE_urdraw"))
+        .arg(&out)
+        .arg(&chromium)
+        .env("NODE_PATH", &modules)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let result: Value = stdout
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| {
+            panic!(
+                "no result from {}: {stdout}\n{}",
+                script.display(),
+                String::from_utf8_lossy(&output.stderr)
+            )
+        });
+    assert!(result.get("error").is_none(), "{result:#}");
+    // Frames arrived and were rendered; the canvas shows the scene.
+    let lit = result["pixels"]["lit"].as_f64().unwrap();
+    let total = result["pixels"]["total"].as_f64().unwrap();
+    assert!(lit > 0.02 * total, "{lit} of {total} pixels lit");
+    assert!(result["rendered"].as_u64().unwrap() >= 5, "{result:#}");
+    // The ink grows between two reads.
+    assert!(
+        result["ink_second"].as_u64() > result["ink_first"].as_u64(),
+        "{result:#}"
+    );
+    // After a reload: a new stream, frames again, the ink so far.
+    assert!(result["reload_ms"].as_u64().unwrap() < 5000, "{result:#}");
+    assert!(
+        result["ink_after_reload"].as_u64() >= result["ink_before_reload"].as_u64(),
+        "{result:#}"
+    );
+    assert_eq!(result["running_before_stop"], true, "{result:#}");
+    // STOP: exit 1 within 100 ms of the click, the page says so.
+    assert_eq!(result["exit_code"], 1, "{result:#}");
+    let after = result["exit_after_click_ms"].as_u64().unwrap();
+    assert!(after < 100, "urdraw exited {after} ms after the click");
+    assert!(
+        result["stderr"]
+            .as_str()
+            .unwrap()
+            .contains("stopped by user"),
+        "{result:#}"
+    );
+    // No console errors, no request beyond urdraw's page.
+    assert_eq!(result["problems"], serde_json::json!([]), "{result:#}");
+    assert_eq!(
+        result["foreign_requests"],
+        serde_json::json!([]),
+        "{result:#}"
+    );
+    // run.jsonl ends with the stop, and no command was sent after the click: the page's
+    // last frame before it was at robot time `last`, frames come at 60 Hz.
+    let events = read_jsonl(&out.join("rr").join("run.jsonl"));
+    let last = events.last().unwrap();
+    assert_eq!(last["event"], "error");
+    assert!(
+        last["message"]
+            .as_str()
+            .unwrap()
+            .contains("stopped by user"),
+        "{last}"
+    );
+    let clicked_t = result["last_frame_t"].as_f64().unwrap();
+    let late: Vec<f64> = events
+        .iter()
+        .filter(|e| e["event"] == "command")
+        .map(|e| e["t"].as_f64().unwrap())
+        .filter(|t| *t > clicked_t + 0.1)
+        .collect();
+    assert!(
+        late.is_empty(),
+        "{} commands more than 100 ms after the click (robot time {clicked_t} s): {:?}",
+        late.len(),
+        &late[..late.len().min(5)]
+    );
+    // The stopped run resumes and finishes.
+    let finished = dir.join("finished");
+    let o = urdraw(&[
+        "draw",
+        "t",
+        "--method",
+        "rr",
+        "--speed-limit",
+        "0.4",
+        "--tcp-speed-limit",
+        "0.04",
+        "--resume",
+        out.to_str().unwrap(),
+        "--out",
+        finished.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--live` refuses an address it cannot listen on before anything moves, and a bad one
+/// when the flags are read.
+#[test]
+fn live_refuses_a_bad_address() {
+    let _machine = crate::shared();
+    let o = urdraw(&["draw", "t", "--live", "no-such-host.invalid:80"]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("no-such-host.invalid:80"), "{stderr}");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = listener.local_addr().unwrap().to_string();
+    let dir = std::env::temp_dir().join(format!("urdraw-live-taken-{}", std::process::id()));
+    let o = urdraw(&[
+        "draw",
+        "t",
+        "--method",
+        "ik",
+        "--live",
+        &taken,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains(&format!("--live {taken}: cannot listen there")),
+        "{stderr}"
+    );
+    assert!(
+        !dir.join("ik").join("run.jsonl").exists(),
+        "nothing ran: {stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

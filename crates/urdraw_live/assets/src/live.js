@@ -1,0 +1,294 @@
+// urdraw's live view: the arm, the board, the safety box, the planned strokes and the ink in
+// 3-D (three.js), live charts and a STOP button, fed by the server-sent events of /events.
+// Every length is in metres in the robot's `base` frame (z up). Bundled by ../build.sh.
+
+import * as THREE from "three";
+import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
+
+const $ = (id) => document.getElementById(id);
+const status = { frames: 0, rendered: 0, inkPoints: 0, hellos: 0, ended: null };
+window.__urdraw = status;
+
+// --- 3-D scene ------------------------------------------------------------------------
+const canvas = $("view");
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio || 1);
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0xf2f3f5);
+const camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
+camera.up.set(0, 0, 1);
+camera.position.set(1.1, -1.3, 0.9);
+const controls = new OrbitControls(camera, canvas);
+controls.target.set(0, 0, 0.2);
+scene.add(new THREE.HemisphereLight(0xffffff, 0x8890a0, 2.2));
+const sun = new THREE.DirectionalLight(0xffffff, 1.6);
+sun.position.set(1, -1, 2);
+scene.add(sun);
+const grid = new THREE.GridHelper(2, 20, 0xb0b4bc, 0xd4d7dc);
+grid.rotation.x = Math.PI / 2;
+scene.add(grid);
+
+let world = new THREE.Group(); // everything a hello builds
+scene.add(world);
+let arm = null; // { links: [Mesh], radii }
+let inkLines = []; // per line: { line, positions, count }
+let sceneInfo = null;
+
+function resize() {
+  const w = canvas.clientWidth, h = canvas.clientHeight;
+  if (canvas.width !== Math.floor(w * renderer.getPixelRatio()) || canvas.height !== Math.floor(h * renderer.getPixelRatio())) {
+    renderer.setSize(w, h, false);
+    camera.aspect = w / Math.max(h, 1);
+    camera.updateProjectionMatrix();
+  }
+}
+
+function matrixOf(rows) {
+  const m = new THREE.Matrix4();
+  m.set(...rows.flat());
+  return m;
+}
+
+function polyline(points, material) {
+  const g = new THREE.BufferGeometry().setFromPoints(points.map((p) => new THREE.Vector3(...p)));
+  const line = new THREE.Line(g, material);
+  if (material.isLineDashedMaterial) line.computeLineDistances();
+  return line;
+}
+
+function build(info) {
+  scene.remove(world);
+  world = new THREE.Group();
+  scene.add(world);
+  sceneInfo = info;
+  // The board: its extent around the planned strokes, in its own frame.
+  const [[x0, y0], [x1, y1]] = info.board_extent_m;
+  const board = new THREE.Mesh(
+    new THREE.PlaneGeometry(x1 - x0, y1 - y0),
+    new THREE.MeshStandardMaterial({ color: 0xffffff, side: THREE.DoubleSide, roughness: 0.9 })
+  );
+  board.matrixAutoUpdate = false;
+  board.matrix.copy(matrixOf(info.base_from_board)).multiply(
+    new THREE.Matrix4().makeTranslation((x0 + x1) / 2, (y0 + y1) / 2, -0.0005)
+  );
+  world.add(board);
+  // The safety box: the twelve edges of its eight corners (bit k of the index: axis k high).
+  const c = info.box_corners_m;
+  const edges = [];
+  for (let i = 0; i < 8; i++) for (const bit of [1, 2, 4]) if (!(i & bit)) edges.push(...c[i], ...c[i | bit]);
+  const boxGeometry = new THREE.BufferGeometry();
+  boxGeometry.setAttribute("position", new THREE.Float32BufferAttribute(edges, 3));
+  world.add(new THREE.LineSegments(boxGeometry, new THREE.LineBasicMaterial({ color: 0xd08a2c })));
+  // The planned strokes, dashed.
+  const planned = new THREE.LineDashedMaterial({ color: 0x6f8fb8, dashSize: 0.003, gapSize: 0.002 });
+  for (const s of info.strokes_m) if (s.length > 1) world.add(polyline(s, planned));
+  // The arm: a capsule per link between consecutive frame origins, the pen a thin rod.
+  const linkMaterial = new THREE.MeshStandardMaterial({ color: 0x9aa5b1, metalness: 0.3, roughness: 0.45 });
+  const jointMaterial = new THREE.MeshStandardMaterial({ color: 0x2b6cb0, metalness: 0.2, roughness: 0.5 });
+  const penMaterial = new THREE.MeshStandardMaterial({ color: 0x222222 });
+  const radii = [...info.joint_radii_m, 0.006];
+  arm = { links: [], joints: [], radii };
+  for (let i = 0; i < 7; i++) {
+    const link = new THREE.Mesh(new THREE.CapsuleGeometry(radii[i] * 0.8, 1, 4, 16), i === 6 ? penMaterial : linkMaterial);
+    link.visible = false;
+    world.add(link);
+    arm.links.push(link);
+    if (i < 6) {
+      const joint = new THREE.Mesh(new THREE.SphereGeometry(radii[i], 20, 12), jointMaterial);
+      joint.visible = false;
+      world.add(joint);
+      arm.joints.push(joint);
+    }
+  }
+  inkLines = [];
+  status.inkPoints = 0;
+  // Look at the board.
+  const centre = new THREE.Vector3((x0 + x1) / 2, (y0 + y1) / 2, 0).applyMatrix4(matrixOf(info.base_from_board));
+  controls.target.copy(centre);
+  camera.position.copy(centre).add(new THREE.Vector3(0.85, -1.05, 0.75));
+  controls.update();
+  $("task").textContent = `${info.task} · ${info.model}${info.mode === "replay" ? " · replay" : ""}`;
+}
+
+const up = new THREE.Vector3(0, 1, 0);
+function pose(frame) {
+  if (!arm) return;
+  const p = frame.points.map((v) => new THREE.Vector3(...v));
+  for (let i = 0; i < 7; i++) {
+    const a = p[i], b = p[i + 1], link = arm.links[i];
+    const d = new THREE.Vector3().subVectors(b, a);
+    const length = d.length();
+    link.visible = length > 1e-6;
+    if (!link.visible) continue;
+    link.position.copy(a).addScaledVector(d, 0.5);
+    link.quaternion.setFromUnitVectors(up, d.divideScalar(length));
+    // The capsule's straight part is 1 long: scale it to the link (the caps stay round enough).
+    link.scale.set(1, Math.max(length - 2 * arm.radii[i] * 0.8, 1e-4), 1);
+  }
+  for (let i = 0; i < 6; i++) {
+    arm.joints[i].visible = true;
+    arm.joints[i].position.copy(p[i + 1]);
+  }
+}
+
+const inkMaterial = new THREE.LineBasicMaterial({ color: 0x1a2f8a });
+function inkLine(id) {
+  while (inkLines.length <= id) {
+    const positions = new Float32Array(3 * 256);
+    const g = new THREE.BufferGeometry();
+    g.setAttribute("position", new THREE.BufferAttribute(positions, 3));
+    g.setDrawRange(0, 0);
+    const line = new THREE.Line(g, inkMaterial);
+    line.frustumCulled = false;
+    world.add(line);
+    inkLines.push({ line, positions, count: 0 });
+  }
+  return inkLines[id];
+}
+function addInk(id, x, y, z) {
+  const l = inkLine(id);
+  if (3 * (l.count + 1) > l.positions.length) {
+    const bigger = new Float32Array(l.positions.length * 2);
+    bigger.set(l.positions);
+    l.positions = bigger;
+    l.line.geometry.setAttribute("position", new THREE.BufferAttribute(bigger, 3));
+  }
+  // A hair above the board, so that it is not hidden in it.
+  l.positions.set([x, y, z + 0.0004], 3 * l.count);
+  l.count += 1;
+  l.line.geometry.attributes.position.needsUpdate = true;
+  l.line.geometry.setDrawRange(0, l.count);
+  status.inkPoints += 1;
+}
+
+// --- charts ---------------------------------------------------------------------------
+const WINDOW_S = 10;
+let history = [];
+const colours = ["#d1495b", "#edae49", "#66a182", "#00798c", "#30638e", "#6b4e9b"];
+function chart(id, series, lo, hi, limits, unit) {
+  const el = $(id);
+  const w = (el.width = el.clientWidth * (window.devicePixelRatio || 1));
+  const h = (el.height = el.clientHeight * (window.devicePixelRatio || 1));
+  const g = el.getContext("2d");
+  g.clearRect(0, 0, w, h);
+  if (!history.length) return;
+  const t1 = history[history.length - 1].t, t0 = t1 - WINDOW_S;
+  const X = (t) => ((t - t0) / WINDOW_S) * w;
+  const Y = (v) => h - ((v - lo) / (hi - lo)) * h;
+  g.lineWidth = 1;
+  g.strokeStyle = "#c9ccd1";
+  g.beginPath();
+  g.moveTo(0, Y(0));
+  g.lineTo(w, Y(0));
+  g.stroke();
+  g.setLineDash([6, 4]);
+  g.strokeStyle = "#b00020";
+  for (const l of limits) {
+    g.beginPath();
+    g.moveTo(0, Y(l));
+    g.lineTo(w, Y(l));
+    g.stroke();
+  }
+  g.setLineDash([]);
+  g.lineWidth = 1.5 * (window.devicePixelRatio || 1);
+  series.forEach((pick, k) => {
+    g.strokeStyle = colours[k % colours.length];
+    g.beginPath();
+    history.forEach((f, i) => (i ? g.lineTo(X(f.t), Y(pick(f))) : g.moveTo(X(f.t), Y(pick(f)))));
+    g.stroke();
+  });
+  g.fillStyle = "#444";
+  g.font = `${11 * (window.devicePixelRatio || 1)}px sans-serif`;
+  g.fillText(`${hi} ${unit}`, 4, 12 * (window.devicePixelRatio || 1));
+  g.fillText(`${lo}`, 4, h - 4);
+}
+function charts() {
+  if (!sceneInfo) return;
+  const six = [0, 1, 2, 3, 4, 5];
+  const qMax = Math.max(...sceneInfo.joint_limits_rad.map((l) => Math.max(-l[0], l[1])));
+  chart("chart-q", six.map((i) => (f) => f.q[i]), -Math.ceil(qMax), Math.ceil(qMax), [], "rad");
+  const vMax = Math.max(...sceneInfo.joint_speed_limit_rad_per_s);
+  chart("chart-qd", six.map((i) => (f) => f.qd[i]), 0, +(vMax * 1.25).toFixed(2), [vMax], "rad/s");
+  const pMax = sceneInfo.tcp_speed_limit_m_per_s;
+  chart("chart-pen", [(f) => f.pen_speed], 0, +(pMax * 1.25).toFixed(3), [pMax], "m/s");
+}
+
+// --- progress, messages, STOP -----------------------------------------------------------
+function progress(frame) {
+  const n = sceneInfo ? sceneInfo.strokes_m.length : 0;
+  $("stroke").textContent = `stroke ${Math.min(frame.strokes_drawn, n)} of ${n}`;
+  const planned = sceneInfo && sceneInfo.planned_duration_s;
+  $("time").textContent =
+    planned != null ? `${frame.elapsed.toFixed(1)} s of ${planned.toFixed(1)} s · ${Math.max(planned - frame.elapsed, 0).toFixed(1)} s left` : `${frame.elapsed.toFixed(1)} s`;
+  $("waypoint").textContent = frame.waypoint ? `last waypoint: ${frame.waypoint}` : "";
+}
+function say(text, error) {
+  const li = document.createElement("li");
+  li.textContent = text;
+  if (error) li.className = "error";
+  $("messages").prepend(li);
+  while ($("messages").children.length > 8) $("messages").lastChild.remove();
+}
+function ended(end) {
+  status.ended = end;
+  $("state").textContent = end.status === "ok" ? "finished" : end.status === "stopped" ? "stopped by user" : "failed";
+  $("state").className = end.status;
+  if (end.message) say(end.message, end.status !== "ok");
+  $("stop").disabled = true;
+}
+$("stop").addEventListener("click", () => {
+  $("stop").disabled = true;
+  $("stop").textContent = "STOPPING…";
+  fetch("/stop", { method: "POST" }).catch(() => say("STOP could not reach urdraw", true));
+});
+
+// --- the stream -------------------------------------------------------------------------
+function frame(f) {
+  status.frames += 1;
+  status.lastT = f.t;
+  pose(f);
+  for (const [id, x, y, z] of f.ink) addInk(id, x, y, z);
+  history.push(f);
+  while (history.length && history[0].t < f.t - WINDOW_S) history.shift();
+  progress(f);
+}
+const events = new EventSource("/events");
+events.addEventListener("hello", (e) => {
+  const hello = JSON.parse(e.data);
+  status.hellos += 1;
+  build(hello.scene);
+  history = [];
+  hello.ink.forEach((line, id) => line.forEach(([x, y, z]) => addInk(id, x, y, z)));
+  if (hello.method) $("method").textContent = hello.method;
+  if (hello.frame) frame({ ...hello.frame, ink: [] });
+  if (hello.end) ended(hello.end);
+  $("state").textContent = hello.end ? $("state").textContent : "drawing";
+  $("link").textContent = "connected";
+});
+events.addEventListener("frame", (e) => frame(JSON.parse(e.data)));
+events.addEventListener("method", (e) => {
+  const m = JSON.parse(e.data).method;
+  $("method").textContent = m;
+  for (const l of inkLines) world.remove(l.line);
+  inkLines = [];
+  history = [];
+  say(`method ${m}`);
+});
+events.addEventListener("message", (e) => {
+  const m = JSON.parse(e.data);
+  say(m.text, m.error);
+});
+events.addEventListener("end", (e) => ended(JSON.parse(e.data)));
+events.onerror = () => {
+  $("link").textContent = status.ended ? "run over: urdraw has exited" : "reconnecting…";
+};
+
+function loop() {
+  resize();
+  controls.update();
+  renderer.render(scene, camera);
+  status.rendered += 1;
+  charts();
+  requestAnimationFrame(loop);
+}
+requestAnimationFrame(loop);

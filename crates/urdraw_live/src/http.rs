@@ -1,0 +1,173 @@
+//! A std-only HTTP/1.1 server for the live view: `GET /` the page, `GET /events` the
+//! server-sent events, `POST /stop`. One thread per connection, at most [`MAX_CONNECTIONS`]
+//! at once; a request head over [`MAX_HEAD`] bytes, or one that has not arrived within
+//! 5 s, is refused. It binds where it is told (the CLI's default is 127.0.0.1).
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crate::Hub;
+
+/// The page: one self-contained HTML file (three.js inlined), built by `assets/build.sh`.
+pub const PAGE: &str = include_str!("../assets/live.html");
+/// The most connections served at once.
+pub const MAX_CONNECTIONS: usize = 64;
+/// The largest request head, bytes.
+pub const MAX_HEAD: usize = 16 * 1024;
+
+/// The running server; dropping it stops accepting (open event streams end with the hub).
+pub struct LiveServer {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Drop for LiveServer {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Listens on `addr` and serves `hub` until the returned server is dropped.
+pub fn serve(addr: SocketAddr, hub: Arc<Hub>) -> std::io::Result<LiveServer> {
+    let listener = TcpListener::bind(addr)?;
+    listener.set_nonblocking(true)?;
+    let addr = listener.local_addr()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let thread = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || accept_loop(&listener, &hub, &stop))
+    };
+    Ok(LiveServer {
+        addr,
+        stop,
+        thread: Some(thread),
+    })
+}
+
+fn accept_loop(listener: &TcpListener, hub: &Arc<Hub>, stop: &Arc<AtomicBool>) {
+    let open = Arc::new(AtomicUsize::new(0));
+    while !stop.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                if open.load(Ordering::SeqCst) >= MAX_CONNECTIONS {
+                    let mut stream = stream;
+                    let _ = respond(
+                        &mut stream,
+                        "503 Service Unavailable",
+                        "text/plain",
+                        b"busy\n",
+                    );
+                    continue;
+                }
+                open.fetch_add(1, Ordering::SeqCst);
+                let (hub, stop, open) = (Arc::clone(hub), Arc::clone(stop), Arc::clone(&open));
+                std::thread::spawn(move || {
+                    let _ = connection(stream, &hub, &stop);
+                    open.fetch_sub(1, Ordering::SeqCst);
+                });
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    }
+}
+
+/// Reads the request head: `(method, path)`.
+fn request_line(stream: &mut TcpStream) -> std::io::Result<Option<(String, String)>> {
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    let mut head = Vec::new();
+    let mut chunk = [0u8; 2048];
+    while !head.windows(4).any(|w| w == b"\r\n\r\n") {
+        if head.len() > MAX_HEAD {
+            return Ok(None);
+        }
+        match stream.read(&mut chunk) {
+            Ok(0) => return Ok(None),
+            Ok(n) => head.extend_from_slice(&chunk[..n]),
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    let text = String::from_utf8_lossy(&head);
+    let mut parts = text.lines().next().unwrap_or("").split_whitespace();
+    match (parts.next(), parts.next()) {
+        (Some(m), Some(p)) => Ok(Some((m.to_string(), p.to_string()))),
+        _ => Ok(None),
+    }
+}
+
+fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8]) -> std::io::Result<()> {
+    let head = format!(
+        "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n",
+        body.len()
+    );
+    stream.write_all(head.as_bytes())?;
+    stream.write_all(body)?;
+    stream.flush()
+}
+
+fn connection(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::io::Result<()> {
+    let _ = stream.set_nodelay(true);
+    let Some((method, path)) = request_line(&mut stream)? else {
+        return respond(
+            &mut stream,
+            "400 Bad Request",
+            "text/plain",
+            b"bad request\n",
+        );
+    };
+    let path = path.split('?').next().unwrap_or("");
+    match (method.as_str(), path) {
+        ("GET", "/" | "/index.html") => respond(
+            &mut stream,
+            "200 OK",
+            "text/html; charset=utf-8",
+            PAGE.as_bytes(),
+        ),
+        ("GET", "/events") => events(stream, hub, stop),
+        ("POST", "/stop") => {
+            hub.request_stop();
+            respond(
+                &mut stream,
+                "200 OK",
+                "application/json",
+                b"{\"stopping\":true}\n",
+            )
+        }
+        ("GET", "/favicon.ico") => respond(&mut stream, "204 No Content", "text/plain", b""),
+        _ => respond(&mut stream, "404 Not Found", "text/plain", b"not found\n"),
+    }
+}
+
+/// The event stream: `hello`, then every event the hub sends, a comment every second when
+/// there is none (so a closed page is noticed), until the page goes or the server stops.
+fn events(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::io::Result<()> {
+    let (hello, queue) = hub.subscribe();
+    stream.write_all(
+        b"HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\nConnection: keep-alive\r\n\r\nretry: 500\n\n",
+    )?;
+    stream.write_all(hello.as_bytes())?;
+    stream.flush()?;
+    stream.set_write_timeout(Some(Duration::from_secs(5)))?;
+    while !stop.load(Ordering::SeqCst) {
+        match queue.recv_timeout(Duration::from_secs(1)) {
+            Ok(text) => stream.write_all(text.as_bytes())?,
+            Err(RecvTimeoutError::Timeout) => stream.write_all(b": keep-alive\n\n")?,
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        stream.flush()?;
+    }
+    Ok(())
+}
