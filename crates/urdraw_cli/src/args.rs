@@ -765,8 +765,13 @@ pub struct ReportArgs {
     /// A run directory written by `urdraw draw ... --out DIR`.
     pub run_dir: PathBuf,
     /// Where to write the report (default RUN_DIR/report.html).
-    #[arg(long, value_name = "FILE.html")]
+    #[arg(long, value_name = "FILE.html", conflicts_with = "serve")]
     pub out: Option<PathBuf>,
+    /// Instead of writing the report, serve the run in the live view's 3-D page, with a
+    /// time scrubber, at http://HOST:PORT/ (127.0.0.1 unless a host is given; port 0 picks
+    /// a free one) until interrupted.
+    #[arg(long, value_name = "[HOST:]PORT", value_parser = parse_listen)]
+    pub serve: Option<std::net::SocketAddr>,
 }
 
 /// `urdraw sim-server`.

@@ -52,20 +52,15 @@ fn prerequisites() -> (PathBuf, PathBuf) {
     (chromium, modules)
 }
 
-/// Draws the T on the real-time simulator with `--live`, watched by Chromium in a network
-/// namespace that has only loopback: frames arrive and are rendered, the ink grows, a
-/// reload resumes the stream with the ink so far, and a real click on STOP ends the run
-/// with exit 1 within 100 ms, its log ending "stopped by user" with no command after the
-/// click. Then `--resume` finishes the drawing.
-#[test]
-fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
-    let _machine = crate::alone();
-    let (chromium, modules) = prerequisites();
-    let dir = std::env::temp_dir().join(format!("urdraw-live-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let out = dir.join("run");
-    let script = repo().join("crates/urdraw_cli/tests/browser/live.cjs");
+/// Runs `tests/browser/SCRIPT URDRAW DIR CHROMIUM` with Node.js in a network namespace that
+/// has only loopback (urdraw and Chromium both inside it); its last line, as JSON.
+fn in_browser(
+    script: &str,
+    dir: &std::path::Path,
+    chromium: &std::path::Path,
+    modules: &std::path::Path,
+) -> Value {
+    let script = repo().join("crates/urdraw_cli/tests/browser").join(script);
     let output = Command::new("unshare")
         .args([
             "-n",
@@ -76,9 +71,9 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         ])
         .arg(&script)
         .arg(env!("CARGO_BIN_EXE_urdraw"))
-        .arg(&out)
-        .arg(&chromium)
-        .env("NODE_PATH", &modules)
+        .arg(dir)
+        .arg(chromium)
+        .env("NODE_PATH", modules)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -94,6 +89,56 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
             )
         });
     assert!(result.get("error").is_none(), "{result:#}");
+    result
+}
+
+/// `report --serve` shows a finished run in the same page and scrubs it: dragging the time
+/// slider back shows less ink and moves the arm, play advances.
+#[test]
+fn report_serve_shows_a_finished_run_and_scrubs_it() {
+    let _machine = crate::shared();
+    let (chromium, modules) = prerequisites();
+    let dir = std::env::temp_dir().join(format!("urdraw-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = urdraw(&[
+        "draw",
+        "t",
+        "--method",
+        "rr",
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = in_browser("replay.cjs", &dir, &chromium, &modules);
+    let frames = r["frames"].as_u64().unwrap();
+    assert!(frames > 100, "{r:#}");
+    let (late, early) = (&r["late"], &r["early"]);
+    assert!(late["shown"].as_u64() > early["shown"].as_u64(), "{r:#}");
+    assert!(late["ink"].as_u64() > early["ink"].as_u64(), "{r:#}");
+    assert!(early["ink"].as_u64().unwrap() > 0, "{r:#}");
+    assert_ne!(late["pen"], early["pen"], "the arm moved with the slider");
+    assert!(r["played"].as_u64() > early["shown"].as_u64(), "{r:#}");
+    assert_eq!(r["state"], "finished");
+    assert_eq!(r["stop_hidden"], true, "a finished run has no STOP");
+    assert_eq!(r["problems"], serde_json::json!([]), "{r:#}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Draws the T on the real-time simulator with `--live`, watched by Chromium in a network
+/// namespace that has only loopback: frames arrive and are rendered, the ink grows, a
+/// reload resumes the stream with the ink so far, and a real click on STOP ends the run
+/// with exit 1 within 100 ms, its log ending "stopped by user" with no command after the
+/// click. Then `--resume` finishes the drawing.
+#[test]
+fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
+    let _machine = crate::alone();
+    let (chromium, modules) = prerequisites();
+    let dir = std::env::temp_dir().join(format!("urdraw-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let result = in_browser("live.cjs", &out, &chromium, &modules);
     // Frames arrived and were rendered; the canvas shows the scene.
     let lit = result["pixels"]["lit"].as_f64().unwrap();
     let total = result["pixels"]["total"].as_f64().unwrap();

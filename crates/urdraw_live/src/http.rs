@@ -128,8 +128,23 @@ fn connection(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::
             b"bad request\n",
         );
     };
-    let path = path.split('?').next().unwrap_or("");
+    let (path, query) = path.split_once('?').unwrap_or((path.as_str(), ""));
     match (method.as_str(), path) {
+        ("GET", "/replay") => {
+            let wanted = query
+                .split('&')
+                .find_map(|kv| kv.strip_prefix("method="))
+                .unwrap_or("");
+            match hub.replay_of(wanted) {
+                Some(doc) => respond(&mut stream, "200 OK", "application/json", doc.as_bytes()),
+                None => respond(
+                    &mut stream,
+                    "404 Not Found",
+                    "text/plain",
+                    b"no such method\n",
+                ),
+            }
+        }
         ("GET", "/" | "/index.html") => respond(
             &mut stream,
             "200 OK",

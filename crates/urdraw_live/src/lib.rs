@@ -11,7 +11,10 @@
 //!   reloads) first gets a `hello`: the scene, the ink so far and the newest frame.
 //! - [`http::serve`]: a std-only HTTP/1.1 server: `GET /` the page (one self-contained HTML
 //!   file, three.js inlined, no other request), `GET /events` the server-sent events
-//!   (`hello`, `frame`, `method`, `message`, `end`), `POST /stop`.
+//!   (`hello`, `frame`, `method`, `message`, `end`), `POST /stop`, and for a finished run
+//!   `GET /replay?method=M` its frames.
+//! - [`replay::load`]: a finished run directory as a [`Hub`] in replay mode
+//!   (`urdraw report --serve DIR`): the same page, with a time scrubber.
 //!
 //! STOP sets a flag that [`EventSink::cancelled`] reports: the driver asks before every
 //! command, stops the robot and ends the run with "stopped by user". It is a convenience,
@@ -33,6 +36,7 @@
 //! ```
 
 pub mod http;
+pub mod replay;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
@@ -91,17 +95,15 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The scene of `plan` run from `q_start` with `options` (the first method's limits).
-    #[allow(clippy::too_many_arguments)] // the run's parts, each of a different kind
+    /// The scene of `waypoints` (the pen in `base`, m, and whether it touches the board) on
+    /// `board`, for `model` in `safety`'s cell: `mode` live, the model's joint limits and
+    /// speed limits, no start, duration or method yet (set them with struct update syntax).
     pub fn new(
         task: &str,
         model: &DhModel,
         safety: &SafetyConfig,
-        plan: &Plan,
-        q_start: &JointVector,
-        options: &DriveOptions,
-        planned_duration_secs: Option<f64>,
-        methods: &[&str],
+        board: &Board,
+        waypoints: impl IntoIterator<Item = ([f64; 3], bool)>,
     ) -> Scene {
         let base_from_table = table_from_base().inverse();
         let (lo, hi) = (safety.box_min_in_table_m, safety.box_max_in_table_m);
@@ -117,18 +119,17 @@ impl Scene {
             .collect();
         let mut strokes_m: Vec<Vec<[f64; 3]>> = Vec::new();
         let mut previous_down = false;
-        for w in &plan.waypoints {
-            if w.on_board {
+        for (xyz, on_board) in waypoints {
+            if on_board {
                 if !previous_down {
                     strokes_m.push(Vec::new());
                 }
                 if let Some(s) = strokes_m.last_mut() {
-                    s.push(w.base_from_tcp.translation().into());
+                    s.push(xyz);
                 }
             }
-            previous_down = w.on_board;
+            previous_down = on_board;
         }
-        let board = plan.board;
         let on_board: Vec<Vec3> = strokes_m
             .iter()
             .flatten()
@@ -160,14 +161,42 @@ impl Scene {
             base_from_board: std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])),
             board_extent_m: [[x[0], y[0]], [x[1], y[1]]],
             strokes_m,
-            q_start: std::array::from_fn(|i| q_start[i]),
-            joint_speed_limit_rad_per_s: options.speed_limit_rad_per_s,
+            q_start: [0.0; 6],
+            joint_speed_limit_rad_per_s: safety.speed_limit_rad_per_s,
             joint_limits_rad: std::array::from_fn(|i| {
                 [limits.position_min_rad[i], limits.position_max_rad[i]]
             }),
+            tcp_speed_limit_m_per_s: DriveOptions::new(urdraw_control::controller::Method::Ik)
+                .tcp_speed_limit_m_per_s,
+            planned_duration_s: None,
+            methods: Vec::new(),
+        }
+    }
+
+    /// The scene of `plan` run from `q_start` by `methods`, `options` the first's (its
+    /// speed limits), planned to take `planned_duration_secs`.
+    #[allow(clippy::too_many_arguments)] // the run's parts, each of a different kind
+    pub fn of_plan(
+        task: &str,
+        model: &DhModel,
+        safety: &SafetyConfig,
+        plan: &Plan,
+        q_start: &JointVector,
+        options: &DriveOptions,
+        planned_duration_secs: Option<f64>,
+        methods: &[&str],
+    ) -> Scene {
+        let waypoints = plan
+            .waypoints
+            .iter()
+            .map(|w| (w.base_from_tcp.translation().into(), w.on_board));
+        Scene {
+            q_start: std::array::from_fn(|i| q_start[i]),
+            joint_speed_limit_rad_per_s: options.speed_limit_rad_per_s,
             tcp_speed_limit_m_per_s: options.tcp_speed_limit_m_per_s,
             planned_duration_s: planned_duration_secs,
             methods: methods.iter().map(|m| m.to_string()).collect(),
+            ..Scene::new(task, model, safety, &plan.board, waypoints)
         }
     }
 }
@@ -187,6 +216,8 @@ struct Shared {
     last_frame: Option<String>,
     ended: Option<String>,
     pages: Vec<SyncSender<Arc<str>>>,
+    /// A finished run's frames per method (replay mode).
+    replay: Vec<(String, Arc<str>)>,
 }
 
 /// The run as the pages see it; shared by the sinks and the server.
@@ -205,6 +236,30 @@ impl Hub {
             }),
             stop: AtomicBool::new(false),
         })
+    }
+
+    /// A hub that shows the finished run `replay` (nothing to stop).
+    pub fn replay(replay: replay::Replay) -> Arc<Hub> {
+        let hub = Hub::new(&replay.scene);
+        {
+            let mut s = lock(&hub.shared);
+            s.replay = replay
+                .methods
+                .into_iter()
+                .map(|(m, doc)| (m, Arc::from(doc)))
+                .collect();
+            s.ended = Some(json!({"status": "replay", "message": ""}).to_string());
+        }
+        hub
+    }
+
+    /// A finished run's frames of `method` (a JSON document), in replay mode.
+    pub fn replay_of(&self, method: &str) -> Option<Arc<str>> {
+        lock(&self.shared)
+            .replay
+            .iter()
+            .find(|(m, _)| m == method)
+            .map(|(_, doc)| Arc::clone(doc))
     }
 
     /// Whether a page pressed STOP.
@@ -240,21 +295,8 @@ impl Hub {
         self.send("method", json!({ "method": method }).to_string());
         LiveSink {
             hub: Arc::clone(self),
-            model: model.clone(),
-            tool0_from_tcp: *tool0_from_tcp,
-            board: *board,
+            framer: Framer::new(model, tool0_from_tcp, board),
             last_sent: None,
-            previous: None,
-            t_start: None,
-            joint_speed: [0.0; 6],
-            pen_speed: 0.0,
-            new_ink: Vec::new(),
-            pen_down: false,
-            last_ink: None,
-            line: 0,
-            lines: 0,
-            waypoint: String::new(),
-            waypoints_reached: 0,
         }
     }
 
@@ -301,13 +343,13 @@ impl Hub {
     }
 }
 
-/// One method's run as frames for the pages: an [`EventSink`] beside the run's log.
-pub struct LiveSink {
-    hub: Arc<Hub>,
+/// A run's states made into frames: the arm's frame origins and pen tip (FK), the largest
+/// joint and pen speeds since the last frame, the ink since then (thinned), progress.
+pub(crate) struct Framer {
     model: DhModel,
     tool0_from_tcp: Pose<Tool0, Tcp>,
     board: Board,
-    last_sent: Option<Instant>,
+    /// The newest state: `(t s, q rad, pen in base m)`.
     previous: Option<(f64, JointVector, Vec3)>,
     t_start: Option<f64>,
     /// The largest joint speeds since the last frame, rad/s.
@@ -324,10 +366,29 @@ pub struct LiveSink {
     waypoints_reached: usize,
 }
 
-impl LiveSink {
-    fn state(&mut self, t_secs: f64, q: &JointVector) {
-        let chain = fk::chain(&self.model, q);
-        let pen = (chain.base_from_tool0() * self.tool0_from_tcp).translation();
+impl Framer {
+    pub(crate) fn new(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, board: &Board) -> Framer {
+        Framer {
+            model: model.clone(),
+            tool0_from_tcp: *tool0_from_tcp,
+            board: *board,
+            previous: None,
+            t_start: None,
+            joint_speed: [0.0; 6],
+            pen_speed: 0.0,
+            new_ink: Vec::new(),
+            pen_down: false,
+            last_ink: None,
+            line: 0,
+            lines: 0,
+            waypoint: String::new(),
+            waypoints_reached: 0,
+        }
+    }
+
+    /// The state at `t_secs`.
+    pub(crate) fn add(&mut self, t_secs: f64, q: &JointVector) {
+        let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, q).translation();
         self.t_start.get_or_insert(t_secs);
         if let Some((t0, q0, p0)) = &self.previous {
             let dt = t_secs - t0;
@@ -357,27 +418,25 @@ impl LiveSink {
             }
         }
         self.pen_down = down;
-        let due = self
-            .last_sent
-            .is_none_or(|t| t.elapsed() >= Duration::from_secs_f64(1.0 / FRAMES_PER_S));
-        if due {
-            self.publish(t_secs, q, &chain, pen);
-        }
     }
 
-    /// Sends the frame of the state at `t_secs` (with the ink since the last frame), and
-    /// keeps its ink for pages that connect later — both under one lock, so that a page's
-    /// `hello` holds exactly the ink of the frames before it.
-    fn publish(&mut self, t_secs: f64, q: &JointVector, chain: &fk::Chain, pen: Vec3) {
-        self.last_sent = Some(Instant::now());
+    pub(crate) fn reached(&mut self, waypoint: &str) {
+        self.waypoint = waypoint.to_string();
+        self.waypoints_reached += 1;
+    }
+
+    /// The frame of the newest state (JSON) and the ink it carries; the speeds start
+    /// afresh. None before the first state.
+    pub(crate) fn frame(&mut self) -> Option<(String, Vec<[f64; 4]>)> {
+        let (t_secs, q, pen) = self.previous?;
         let mut points: Vec<[f64; 3]> = vec![[0.0; 3]];
         points.extend(
-            chain
-                .joint_origins()
+            fk::joint_origins(&self.model, &q)
                 .iter()
                 .map(|p| <[f64; 3]>::from(p.coords)),
         );
         points.push(pen.into());
+        let ink = std::mem::take(&mut self.new_ink);
         let frame = json!({
             "t": t_secs,
             "elapsed": t_secs - self.t_start.unwrap_or(t_secs),
@@ -385,7 +444,7 @@ impl LiveSink {
             "qd": self.joint_speed,
             "pen_speed": self.pen_speed,
             "points": points,
-            "ink": self.new_ink,
+            "ink": ink,
             "strokes_drawn": self.lines,
             "waypoint": self.waypoint,
             "waypoints_reached": self.waypoints_reached,
@@ -393,8 +452,28 @@ impl LiveSink {
         .to_string();
         self.joint_speed = [0.0; 6];
         self.pen_speed = 0.0;
+        Some((frame, ink))
+    }
+}
+
+/// One method's run as frames for the pages: an [`EventSink`] beside the run's log.
+pub struct LiveSink {
+    hub: Arc<Hub>,
+    framer: Framer,
+    last_sent: Option<Instant>,
+}
+
+impl LiveSink {
+    /// Sends the frame of the newest state (with the ink since the last frame), and keeps
+    /// its ink for pages that connect later — both under one lock, so that a page's `hello`
+    /// holds exactly the ink of the frames before it.
+    fn publish(&mut self) {
+        let Some((frame, ink)) = self.framer.frame() else {
+            return;
+        };
+        self.last_sent = Some(Instant::now());
         let mut s = lock(&self.hub.shared);
-        for [line, x, y, z] in std::mem::take(&mut self.new_ink) {
+        for [line, x, y, z] in ink {
             if s.ink_points >= MAX_INK_POINTS {
                 break;
             }
@@ -414,21 +493,23 @@ impl Drop for LiveSink {
     /// The run's last state and ink, even when the last frame went out less than a
     /// sixtieth of a second before.
     fn drop(&mut self) {
-        if let Some((t_secs, q, pen)) = self.previous {
-            let chain = fk::chain(&self.model, &q);
-            self.publish(t_secs, &q, &chain, pen);
-        }
+        self.publish();
     }
 }
 
 impl EventSink for LiveSink {
     fn event(&mut self, event: &Event<'_>) {
         match event {
-            Event::State(state) => self.state(state.t_secs, &state.q),
-            Event::Waypoint { report, .. } => {
-                self.waypoint.clone_from(&report.name);
-                self.waypoints_reached += 1;
+            Event::State(state) => {
+                self.framer.add(state.t_secs, &state.q);
+                let due = self
+                    .last_sent
+                    .is_none_or(|t| t.elapsed() >= Duration::from_secs_f64(1.0 / FRAMES_PER_S));
+                if due {
+                    self.publish();
+                }
             }
+            Event::Waypoint { report, .. } => self.framer.reached(&report.name),
             Event::Message { text, .. } => self
                 .hub
                 .send("message", json!({ "text": text }).to_string()),

@@ -479,7 +479,7 @@ fn start_live(
         .methods
         .first()
         .ok_or_else(|| anyhow!("no method to run"))?;
-    let scene = urdraw_live::Scene::new(
+    let scene = urdraw_live::Scene::of_plan(
         job.task,
         ctx.model,
         ctx.safety.config(),

@@ -113,6 +113,7 @@ function build(info) {
 const up = new THREE.Vector3(0, 1, 0);
 function pose(frame) {
   if (!arm) return;
+  status.pen = frame.points[frame.points.length - 1];
   const p = frame.points.map((v) => new THREE.Vector3(...v));
   for (let i = 0; i < 7; i++) {
     const a = p[i], b = p[i + 1], link = arm.links[i];
@@ -230,6 +231,7 @@ function say(text, error) {
   while ($("messages").children.length > 8) $("messages").lastChild.remove();
 }
 function ended(end) {
+  if (end.status === "replay") return;
   status.ended = end;
   $("state").textContent = end.status === "ok" ? "finished" : end.status === "stopped" ? "stopped by user" : "failed";
   $("state").className = end.status;
@@ -240,6 +242,89 @@ $("stop").addEventListener("click", () => {
   $("stop").disabled = true;
   $("stop").textContent = "STOPPING…";
   fetch("/stop", { method: "POST" }).catch(() => say("STOP could not reach urdraw", true));
+});
+
+// --- replay: a finished run, scrubbed (urdraw report --serve) ------------------------------
+let replay = null; // { frames, k, playing }
+function clearInk() {
+  for (const l of inkLines) world.remove(l.line);
+  inkLines = [];
+  status.inkPoints = 0;
+}
+function firstAtOrAfter(frames, t) {
+  let lo = 0, hi = frames.length;
+  while (lo < hi) {
+    const mid = (lo + hi) >> 1;
+    if (frames[mid].t < t) lo = mid + 1;
+    else hi = mid;
+  }
+  return lo;
+}
+function show(k) {
+  const frames = replay.frames;
+  k = Math.max(0, Math.min(k, frames.length - 1));
+  if (k < replay.k) {
+    clearInk();
+    replay.k = -1;
+  }
+  for (let i = replay.k + 1; i <= k; i++) for (const [id, x, y, z] of frames[i].ink) addInk(id, x, y, z);
+  replay.k = k;
+  const f = frames[k];
+  pose(f);
+  progress(f);
+  history = frames.slice(firstAtOrAfter(frames, f.t - WINDOW_S), k + 1);
+  $("scrub").value = String(k);
+  $("scrub-time").textContent = `${f.elapsed.toFixed(2)} s of ${frames[frames.length - 1].elapsed.toFixed(2)} s`;
+  status.shown = k;
+}
+async function loadReplay(method) {
+  const doc = await (await fetch(`/replay?method=${encodeURIComponent(method)}`)).json();
+  replay = { frames: doc.frames, k: -1, playing: false };
+  status.replayFrames = doc.frames.length;
+  $("method").textContent = method;
+  $("scrub").max = String(Math.max(doc.frames.length - 1, 0));
+  for (const b of $("replay-methods").children) b.className = b.textContent === method ? "on" : "";
+  clearInk();
+  if (doc.frames.length) show(0);
+  $("state").textContent = doc.status === "ok" ? "finished" : "failed";
+  $("state").className = doc.status === "ok" ? "ok" : "failed";
+  if (doc.error) say(doc.error, true);
+}
+function startReplay(info) {
+  $("replay").hidden = false;
+  $("stop").hidden = true;
+  $("stop-note").hidden = true;
+  $("replay-methods").replaceChildren(
+    ...info.methods.map((m) => {
+      const b = document.createElement("button");
+      b.type = "button";
+      b.textContent = m;
+      b.addEventListener("click", () => loadReplay(m));
+      return b;
+    })
+  );
+  if (info.methods.length) loadReplay(info.methods[0]);
+}
+$("scrub").addEventListener("input", () => replay && show(+$("scrub").value));
+$("play").addEventListener("click", () => {
+  if (!replay || !replay.frames.length) return;
+  replay.playing = !replay.playing;
+  $("play").textContent = replay.playing ? "pause" : "play";
+  if (!replay.playing) return;
+  if (replay.k >= replay.frames.length - 1) show(0);
+  const t0 = replay.frames[replay.k].t, wall0 = performance.now();
+  const tick = () => {
+    if (!replay.playing) return;
+    const k = firstAtOrAfter(replay.frames, t0 + (performance.now() - wall0) / 1000);
+    show(k);
+    if (k >= replay.frames.length - 1) {
+      replay.playing = false;
+      $("play").textContent = "play";
+      return;
+    }
+    requestAnimationFrame(tick);
+  };
+  requestAnimationFrame(tick);
 });
 
 // --- the stream -------------------------------------------------------------------------
@@ -264,6 +349,11 @@ events.addEventListener("hello", (e) => {
   if (hello.end) ended(hello.end);
   $("state").textContent = hello.end ? $("state").textContent : "drawing";
   $("link").textContent = "connected";
+  if (hello.scene.mode === "replay") {
+    events.close(); // everything is in the replay
+    $("link").textContent = "a finished run";
+    startReplay(hello.scene);
+  }
 });
 events.addEventListener("frame", (e) => frame(JSON.parse(e.data)));
 events.addEventListener("method", (e) => {
