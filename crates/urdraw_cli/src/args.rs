@@ -805,6 +805,11 @@ pub struct SimServerArgs {
     /// program overran.
     #[arg(long)]
     pub clock_stats: bool,
+    /// A virtual pendant in the browser at http://HOST:PORT/ (127.0.0.1 unless a host is
+    /// given; port 0 picks a free one): the arm in 3-D, jog (held down, a 200 ms dead-man),
+    /// free-drive, speed slider, power and brakes, protective-stop reset, emergency stop.
+    #[arg(long, value_name = "[HOST:]PORT", value_parser = parse_listen)]
+    pub pendant: Option<std::net::SocketAddr>,
     #[command(flatten)]
     pub robot: RobotArgs,
 }

@@ -52,11 +52,11 @@ fn prerequisites() -> (PathBuf, PathBuf) {
     (chromium, modules)
 }
 
-/// Runs `tests/browser/SCRIPT URDRAW DIR CHROMIUM` with Node.js in a network namespace that
-/// has only loopback (urdraw and Chromium both inside it); its last line, as JSON.
+/// Runs `tests/browser/SCRIPT URDRAW ARG CHROMIUM` with Node.js in a network namespace that
+/// has only loopback (urdraw, Chromium and any client all inside it); its last line, as JSON.
 fn in_browser(
     script: &str,
-    dir: &std::path::Path,
+    arg: &std::path::Path,
     chromium: &std::path::Path,
     modules: &std::path::Path,
 ) -> Value {
@@ -71,7 +71,7 @@ fn in_browser(
         ])
         .arg(&script)
         .arg(env!("CARGO_BIN_EXE_urdraw"))
-        .arg(dir)
+        .arg(arg)
         .arg(chromium)
         .env("NODE_PATH", modules)
         .output()
@@ -253,4 +253,81 @@ fn live_refuses_a_bad_address() {
         "nothing ran: {stderr}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `sim-server --pendant`, driven in Chromium and read back with ur-rtde (all in a network
+/// namespace with only loopback): held J1+ moves the arm and letting go stops it within
+/// 250 ms; a jog whose heartbeats stop without a release stops within the dead-man's 200 ms
+/// (plus the ramp); the e-stop button gives ur-rtde safety mode 7; release, power on and
+/// brake release recover.
+#[test]
+fn the_pendant_jogs_with_a_dead_man_and_its_emergency_stop_reaches_ur_rtde() {
+    let _machine = crate::alone();
+    let (chromium, modules) = prerequisites();
+    let python = crate::sim_server::python();
+    let r = in_browser("pendant.cjs", &python, &chromium, &modules);
+    let at = |key: &str| r["actions"][key].as_f64().unwrap();
+    let samples: Vec<&Value> = r["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s.get("t").is_some())
+        .collect();
+    let t = |s: &Value| s["t"].as_f64().unwrap();
+    let q = |s: &Value, i: usize| s["q"][i].as_f64().unwrap();
+    let moving = |s: &Value| {
+        s["qd"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v.as_f64().unwrap().abs() > 1e-9)
+    };
+    let nearest = |time: f64| {
+        *samples
+            .iter()
+            .min_by(|a, b| (t(a) - time).abs().total_cmp(&(t(b) - time).abs()))
+            .unwrap()
+    };
+    // The jog moved joint 1 (0.3 rad/s for 0.8 s, less the ramps) and nothing else.
+    let (down, up) = (nearest(at("jog_down")), nearest(at("jog_up") + 300.0));
+    let moved = q(up, 0) - q(down, 0);
+    assert!((0.15..0.3).contains(&moved), "J1 moved {moved} rad");
+    for i in 1..6 {
+        assert!(
+            (q(up, i) - q(down, i)).abs() < 1e-9,
+            "joint {} moved",
+            i + 1
+        );
+    }
+    // Letting go stopped it within 250 ms.
+    let last_moving = samples
+        .iter()
+        .filter(|s| t(s) > at("jog_up") && t(s) < at("estop") && moving(s))
+        .map(|s| t(s) - at("jog_up"))
+        .fold(0.0, f64::max);
+    assert!(
+        last_moving < 250.0,
+        "still moving {last_moving} ms after letting go"
+    );
+    // A lone jog (no heartbeat after it) stops within the dead-man, 200 ms, and the ramp.
+    let lone: Vec<f64> = samples
+        .iter()
+        .filter(|s| t(s) > at("lone_jog") && moving(s))
+        .map(|s| t(s) - at("lone_jog"))
+        .collect();
+    assert!(!lone.is_empty(), "the lone jog did not move the arm");
+    let stopped_after = lone.iter().copied().fold(0.0, f64::max);
+    assert!(stopped_after < 350.0, "a lone jog ran {stopped_after} ms");
+    // E-stop: ur-rtde reads safety mode 7; after release and power on, normal and running.
+    assert!(
+        samples
+            .iter()
+            .any(|s| t(s) > at("estop") && t(s) < at("release") && s["safety"] == 7),
+        "ur-rtde never read safety mode 7 after the e-stop"
+    );
+    let end = nearest(at("end"));
+    assert_eq!(end["safety"], 1, "{end}");
+    assert_eq!(end["robot"], 7, "{end}");
+    assert_eq!(r["page_robot_mode"], "RUNNING");
+    assert_eq!(r["problems"], serde_json::json!([]), "{r:#}");
 }

@@ -152,6 +152,20 @@ fn connection(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::
             PAGE.as_bytes(),
         ),
         ("GET", "/events") => events(stream, hub, stop),
+        ("POST", "/pendant") => match hub.pendant_act(query) {
+            Ok(reply) => respond(
+                &mut stream,
+                "200 OK",
+                "application/json",
+                serde_json::json!({ "reply": reply }).to_string().as_bytes(),
+            ),
+            Err(why) => respond(
+                &mut stream,
+                "400 Bad Request",
+                "application/json",
+                serde_json::json!({ "error": why }).to_string().as_bytes(),
+            ),
+        },
         ("POST", "/stop") => {
             hub.request_stop();
             respond(

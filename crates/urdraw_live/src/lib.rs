@@ -36,6 +36,7 @@
 //! ```
 
 pub mod http;
+pub mod pendant;
 pub mod replay;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -218,6 +219,10 @@ struct Shared {
     pages: Vec<SyncSender<Arc<str>>>,
     /// A finished run's frames per method (replay mode).
     replay: Vec<(String, Arc<str>)>,
+    /// The controller's status, for the pendant (a JSON object).
+    status: Option<String>,
+    /// The controller a pendant page drives.
+    pendant: Option<Arc<dyn pendant::Pendant>>,
 }
 
 /// The run as the pages see it; shared by the sinks and the server.
@@ -251,6 +256,28 @@ impl Hub {
             s.ended = Some(json!({"status": "replay", "message": ""}).to_string());
         }
         hub
+    }
+
+    /// The controller the pendant's page drives.
+    pub fn set_pendant(&self, pendant: Arc<dyn pendant::Pendant>) {
+        lock(&self.shared).pendant = Some(pendant);
+    }
+
+    /// The controller's status changed (a JSON object): to every page, and kept for later ones.
+    pub fn set_status(&self, status: &str) {
+        let mut s = lock(&self.shared);
+        s.status = Some(status.to_string());
+        Hub::send_locked(&mut s, "status", status);
+    }
+
+    /// A pendant action from a page: the reply, or why it cannot be done.
+    pub fn pendant_act(&self, query: &str) -> Result<String, String> {
+        let action = pendant::Action::parse(query)?;
+        let pendant = lock(&self.shared)
+            .pendant
+            .clone()
+            .ok_or("this page has no pendant (urdraw sim-server --pendant)")?;
+        pendant.act(&action)
     }
 
     /// A finished run's frames of `method` (a JSON document), in replay mode.
@@ -327,12 +354,13 @@ impl Hub {
         let mut s = lock(&self.shared);
         s.pages.push(tx);
         let hello = format!(
-            "{{\"scene\":{},\"method\":{},\"ink\":{},\"frame\":{},\"end\":{}}}",
+            "{{\"scene\":{},\"method\":{},\"ink\":{},\"frame\":{},\"end\":{},\"status\":{}}}",
             s.scene_json,
             serde_json::to_string(&s.method).unwrap_or_else(|_| "null".into()),
             serde_json::to_string(&s.ink).unwrap_or_else(|_| "[]".into()),
             s.last_frame.as_deref().unwrap_or("null"),
             s.ended.as_deref().unwrap_or("null"),
+            s.status.as_deref().unwrap_or("null"),
         );
         (format!("event: hello\ndata: {hello}\n\n"), rx)
     }

@@ -357,7 +357,15 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
         }
         clock.begin(tick);
         clock.wait_for_program(tick);
-        let snapshot = lock(state).clone();
+        let program_runs = lock(&clock.ticks).program.is_some();
+        let snapshot = {
+            let mut s = lock(state);
+            // A pendant's jog moves the arm when no program does (or by hand in free-drive).
+            if !program_runs || s.free_drive {
+                crate::motion::jog_tick(&mut s, period);
+            }
+            s.clone()
+        };
         clock.publish(tick, snapshot);
     }
 }

@@ -148,6 +148,10 @@ pub struct ControllerState {
     /// The controller's own safety box in `table` (min, max), m; `None` is SPEC §5's default
     /// cell. A controller may be configured stricter than urdraw's cell.
     pub safety_box_in_table_m: Option<([f64; 3], [f64; 3])>,
+    /// A jog from the pendant, while its dead-man is held ([`crate::motion::Jog`]).
+    pub jog: Option<crate::motion::Jog>,
+    /// The jog's joint speeds at the last tick, rad/s (it ramps up and down).
+    pub jog_qd: JointVector,
 }
 
 impl ControllerState {
@@ -180,6 +184,8 @@ impl ControllerState {
             version,
             free_drive: false,
             safety_box_in_table_m: None,
+            jog: None,
+            jog_qd: JointVector::zeros(),
         }
     }
 

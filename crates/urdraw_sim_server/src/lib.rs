@@ -54,7 +54,7 @@
 
 pub mod clock;
 pub mod controller;
-mod motion;
+pub mod motion;
 pub mod program;
 pub mod server;
 mod shared;

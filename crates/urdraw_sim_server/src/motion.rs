@@ -29,6 +29,8 @@ use std::collections::VecDeque;
 
 use urdraw_kin::JointVector;
 
+use crate::controller::ControllerState;
+
 /// `servoj`'s filter between calls.
 #[derive(Clone, Debug)]
 pub(crate) struct ServoFilter {
@@ -119,6 +121,124 @@ pub(crate) fn ramp_speed(
     } else {
         current + change * (most / largest)
     }
+}
+
+/// How fast a jog's speed changes, rad/s² on the leading joint: from the jog's top speed to
+/// rest in well under 250 ms.
+pub const JOG_ACCEL_RAD_PER_S2: f64 = 4.0;
+/// A joint jog's speed at 100% on the speed slider, rad/s.
+pub const JOG_JOINT_SPEED_RAD_PER_S: f64 = 0.3;
+/// A Cartesian jog's pen speed at 100%, m/s (and rad/s about an axis).
+pub const JOG_TCP_SPEED_M_PER_S: f64 = 0.05;
+/// How long a jog goes on after the pendant's last heartbeat: its dead-man.
+pub const JOG_DEADMAN_SECS: f64 = 0.2;
+
+/// A pendant's jog: one joint, or the TCP along or about one of `base`'s axes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jog {
+    /// What moves.
+    pub axis: JogAxis,
+    /// +1 or −1.
+    pub direction: f64,
+    /// The controller tick after which it stops (the last heartbeat's plus the dead-man).
+    pub until_tick: u64,
+}
+
+/// What a jog moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JogAxis {
+    /// Joint `0..6`.
+    Joint(usize),
+    /// The TCP along `base`'s x, y or z (`0..3`).
+    Linear(usize),
+    /// The TCP about `base`'s x, y or z (`0..3`), about the TCP point.
+    Angular(usize),
+}
+
+impl Jog {
+    /// The joint speeds it asks for at `q` (rad/s), before the ramp: a joint at its speed,
+    /// or the TCP's twist through the inverse spatial Jacobian (damped near singularities),
+    /// scaled so that no joint goes over its hardware speed.
+    pub fn joint_speeds(&self, s: &ControllerState) -> JointVector {
+        let scale = s.speed_slider.clamp(0.0, 1.0) * self.direction.signum();
+        let qd = match self.axis {
+            JogAxis::Joint(i) => {
+                let mut qd = JointVector::zeros();
+                if i < 6 {
+                    qd[i] = JOG_JOINT_SPEED_RAD_PER_S * scale;
+                }
+                qd
+            }
+            JogAxis::Linear(k) | JogAxis::Angular(k) => {
+                let p =
+                    urdraw_kin::fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q).translation();
+                let mut v = urdraw_kin::Vec3::zeros();
+                let mut w = urdraw_kin::Vec3::zeros();
+                match self.axis {
+                    JogAxis::Linear(_) if k < 3 => v[k] = JOG_TCP_SPEED_M_PER_S * scale,
+                    JogAxis::Angular(_) if k < 3 => w[k] = JOG_TCP_SPEED_M_PER_S * 4.0 * scale,
+                    _ => {}
+                }
+                // The spatial twist of a body whose point p moves at v while turning at w.
+                let twist = nalgebra::Vector6::new(
+                    v.x - (w.cross(&p)).x,
+                    v.y - (w.cross(&p)).y,
+                    v.z - (w.cross(&p)).z,
+                    w.x,
+                    w.y,
+                    w.z,
+                );
+                let j = urdraw_kin::jacobian::spatial_jacobian(&s.model, &s.q).0;
+                let damping = 1e-4;
+                let jt = j.transpose();
+                let a = j * jt + nalgebra::Matrix6::identity() * damping;
+                match a.lu().solve(&twist) {
+                    Some(x) => jt * x,
+                    None => JointVector::zeros(),
+                }
+            }
+        };
+        let limits = s.model.limits();
+        let over = (0..6)
+            .map(|i| qd[i].abs() / limits.speed_max_rad_per_s[i])
+            .fold(1.0, f64::max);
+        qd / over
+    }
+}
+
+/// One tick of a jog on `s` (when no program moves the arm, or in free-drive): the speed
+/// ramps toward the jog's while its dead-man holds, then to rest; a step that would leave
+/// the joint limits stops it. True while the arm moves.
+pub fn jog_tick(s: &mut ControllerState, period_secs: f64) -> bool {
+    use crate::controller::{RobotMode, SafetyMode};
+    let able = s.robot_mode == RobotMode::Running && s.safety_mode == SafetyMode::Normal;
+    let goal = match s.jog {
+        Some(j) if able && s.ticks <= j.until_tick => j.joint_speeds(s),
+        _ => JointVector::zeros(),
+    };
+    if !able {
+        s.jog = None;
+        s.jog_qd = JointVector::zeros();
+        return false;
+    }
+    let qd = ramp_speed(&s.jog_qd, &goal, JOG_ACCEL_RAD_PER_S2, period_secs);
+    if qd.amax() == 0.0 {
+        s.jog_qd = qd;
+        if s.jog.is_some_and(|j| s.ticks > j.until_tick) {
+            s.jog = None;
+        }
+        return false;
+    }
+    let q = s.q + qd * period_secs;
+    if s.model.limits().first_violation(&q).is_some() {
+        s.jog = None;
+        s.jog_qd = JointVector::zeros();
+        return false;
+    }
+    s.q = q;
+    s.qd = qd;
+    s.jog_qd = qd;
+    true
 }
 
 #[cfg(test)]

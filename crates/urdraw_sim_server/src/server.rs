@@ -112,6 +112,34 @@ impl SimServer {
         crate::program::release_emergency_stop(&self.shared);
     }
 
+    /// The pendant's jog of `axis` in `direction` (±1): starts it, or — called again within
+    /// [`crate::motion::JOG_DEADMAN_SECS`], a heartbeat — keeps it going; it ramps to rest
+    /// once the heartbeats stop. Only while the arm is running, in normal safety, and no
+    /// program moves it (or in free-drive).
+    pub fn jog(&self, axis: crate::motion::JogAxis, direction: f64) {
+        let mut s = lock(&self.shared.state);
+        let until_tick = s.ticks + (crate::motion::JOG_DEADMAN_SECS / s.period_secs).ceil() as u64;
+        s.jog = Some(crate::motion::Jog {
+            axis,
+            direction,
+            until_tick,
+        });
+    }
+
+    /// The pendant's jog button released: the arm ramps to rest now.
+    pub fn stop_jog(&self) {
+        let mut s = lock(&self.shared.state);
+        if let Some(j) = &mut s.jog {
+            j.until_tick = 0;
+        }
+    }
+
+    /// A dashboard command, as on port 29999 (`power on`, `brake release`, `unlock
+    /// protective stop`, …): its reply.
+    pub fn dashboard(&self, command: &str) -> String {
+        lock(&self.shared.state).dashboard(command).0
+    }
+
     /// Changes the state (tests inject faults this way).
     pub fn with_state<R>(&self, f: impl FnOnce(&mut ControllerState) -> R) -> R {
         f(&mut lock(&self.shared.state))

@@ -85,6 +85,10 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     )?;
     // The console stands in for the pendant's emergency-stop button.
     let server = std::sync::Arc::new(server);
+    let _pendant = match args.pendant {
+        Some(addr) => Some(start_pendant(addr, &server)?),
+        None => None,
+    };
     {
         let server = std::sync::Arc::clone(&server);
         std::thread::spawn(move || {
@@ -136,4 +140,113 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
             reported = stats;
         }
     }
+}
+
+/// The virtual controller as the pendant's page drives it.
+struct ServerPendant(std::sync::Arc<SimServer>);
+
+impl urdraw_live::pendant::Pendant for ServerPendant {
+    fn joints(&self) -> (f64, JointVector) {
+        self.0.with_state(|s| (s.timestamp_secs(), s.q))
+    }
+
+    fn status(&self) -> serde_json::Value {
+        self.0.with_state(|s| {
+            serde_json::json!({
+                "robot_mode": s.robot_mode.name(),
+                "safety_mode": s.safety_mode.name(),
+                "program": format!("{:?}", s.program),
+                "speed_slider": s.speed_slider,
+                "free_drive": s.free_drive,
+                "jogging": s.jog_qd.amax() > 0.0,
+            })
+        })
+    }
+
+    fn act(&self, action: &urdraw_live::pendant::Action) -> Result<String, String> {
+        use urdraw_live::pendant::Action;
+        use urdraw_sim_server::motion::JogAxis;
+        let server = &self.0;
+        Ok(match action {
+            Action::Jog { axis, direction } => {
+                let axis = match axis.as_str() {
+                    "x" => JogAxis::Linear(0),
+                    "y" => JogAxis::Linear(1),
+                    "z" => JogAxis::Linear(2),
+                    "rx" => JogAxis::Angular(0),
+                    "ry" => JogAxis::Angular(1),
+                    "rz" => JogAxis::Angular(2),
+                    j => match j.strip_prefix('j').and_then(|n| n.parse::<usize>().ok()) {
+                        Some(n @ 1..=6) => JogAxis::Joint(n - 1),
+                        _ => return Err(format!("`{j}` is not j1…j6, x, y, z, rx, ry or rz")),
+                    },
+                };
+                server.jog(axis, *direction);
+                "jogging".into()
+            }
+            Action::Release => {
+                server.stop_jog();
+                "released".into()
+            }
+            Action::EmergencyStop => {
+                server.emergency_stop();
+                "emergency stop".into()
+            }
+            Action::ReleaseEmergencyStop => {
+                server.release_emergency_stop();
+                "emergency stop released: power on and release the brakes".into()
+            }
+            Action::PowerOn => server.dashboard("power on"),
+            Action::PowerOff => server.dashboard("power off"),
+            Action::BrakeRelease => server.dashboard("brake release"),
+            Action::UnlockProtectiveStop => server.dashboard("unlock protective stop"),
+            Action::SpeedSlider(f) => {
+                server.with_state(|s| s.speed_slider = *f);
+                format!("speed {:.0}%", f * 100.0)
+            }
+            Action::FreeDrive(on) => {
+                server.with_state(|s| s.free_drive = *on);
+                if *on {
+                    "free-drive on"
+                } else {
+                    "free-drive off"
+                }
+                .into()
+            }
+        })
+    }
+}
+
+/// `--pendant`: the page's server and the loop that feeds it, for as long as the server runs.
+fn start_pendant(
+    addr: std::net::SocketAddr,
+    server: &std::sync::Arc<SimServer>,
+) -> Result<urdraw_live::http::LiveServer> {
+    let (model, tcp, safety_box) =
+        server.with_state(|s| (s.model.clone(), s.tool0_from_tcp, s.safety_box_in_table_m));
+    let mut safety = urdraw_control::safety::SafetyConfig::default_for(&model);
+    if let Some((lo, hi)) = safety_box {
+        safety.box_min_in_table_m = lo.into();
+        safety.box_max_in_table_m = hi.into();
+    }
+    let board = urdraw_robot::Board::horizontal(0.0);
+    let scene = urdraw_live::Scene {
+        mode: "pendant".into(),
+        q_start: server.with_state(|s| std::array::from_fn(|i| s.q[i])),
+        ..urdraw_live::Scene::new("sim-server", &model, &safety, &board, [])
+    };
+    let hub = urdraw_live::Hub::new(&scene);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    urdraw_live::pendant::watch(
+        &hub,
+        std::sync::Arc::new(ServerPendant(std::sync::Arc::clone(server))),
+        &model,
+        &tcp,
+        &board,
+        stop,
+    );
+    let live = urdraw_live::http::serve(addr, hub)
+        .map_err(|e| anyhow::anyhow!("--pendant {addr}: cannot listen there: {e}"))?;
+    outln!("sim-server: pendant on http://{}/", live.addr)?;
+    Ok(live)
 }

@@ -327,6 +327,66 @@ $("play").addEventListener("click", () => {
   requestAnimationFrame(tick);
 });
 
+// --- pendant: the virtual controller (urdraw sim-server --pendant) --------------------------
+const act = (query) =>
+  fetch(`/pendant?${query}`, { method: "POST" })
+    .then((r) => r.json())
+    .then((r) => (r.error ? say(r.error, true) : null))
+    .catch(() => say("the pendant cannot reach the sim-server", true));
+let controllerStatus = null;
+function showStatus(st) {
+  controllerStatus = st;
+  $("robot-mode").textContent = st.robot_mode;
+  $("safety-mode").textContent = st.safety_mode;
+  $("freedrive").className = st.free_drive ? "on" : "";
+  status.controller = st;
+}
+function startPendant() {
+  $("pendant").hidden = false;
+  $("stop").hidden = true;
+  $("stop-note").textContent =
+    "This is the virtual controller's pendant. Its emergency stop stops the simulation only; a real cell's is the red button on its pendant.";
+  $("state").textContent = "pendant";
+  for (const b of document.querySelectorAll("#pendant [data-action]"))
+    b.addEventListener("click", () => act(`action=${b.dataset.action}`));
+  $("freedrive").addEventListener("click", () => act(`action=freedrive&on=${controllerStatus && controllerStatus.free_drive ? 0 : 1}`));
+  $("speed").addEventListener("input", () => {
+    $("speed-value").textContent = `${$("speed").value}%`;
+    act(`action=speed&fraction=${$("speed").value / 100}`);
+  });
+  const jog = $("jog");
+  jog.replaceChildren();
+  for (const axis of ["j1", "j2", "j3", "j4", "j5", "j6", "x", "y", "z", "rx", "ry", "rz"]) {
+    const label = document.createElement("span");
+    label.textContent = axis.toUpperCase();
+    jog.append(label);
+    for (const direction of [-1, 1]) {
+      const b = document.createElement("button");
+      b.type = "button";
+      b.id = `jog-${axis}${direction > 0 ? "+" : "-"}`;
+      b.textContent = direction > 0 ? "+" : "−";
+      // Held down: a heartbeat every 50 ms; the controller stops 200 ms after the last.
+      let beat = null;
+      const stop = () => {
+        if (beat === null) return;
+        clearInterval(beat);
+        beat = null;
+        act("action=release");
+      };
+      b.addEventListener("pointerdown", (e) => {
+        e.preventDefault();
+        if (beat !== null) return;
+        const send = () => act(`action=jog&axis=${axis}&direction=${direction}`);
+        send();
+        beat = setInterval(send, 50);
+      });
+      for (const ev of ["pointerup", "pointerleave", "pointercancel", "blur"]) b.addEventListener(ev, stop);
+      jog.append(b);
+    }
+  }
+}
+window.addEventListener("blur", () => act("action=release"));
+
 // --- the stream -------------------------------------------------------------------------
 function frame(f) {
   status.frames += 1;
@@ -349,6 +409,8 @@ events.addEventListener("hello", (e) => {
   if (hello.end) ended(hello.end);
   $("state").textContent = hello.end ? $("state").textContent : "drawing";
   $("link").textContent = "connected";
+  if (hello.scene.mode === "pendant" && $("pendant").hidden) startPendant();
+  if (hello.status) showStatus(hello.status);
   if (hello.scene.mode === "replay") {
     events.close(); // everything is in the replay
     $("link").textContent = "a finished run";
@@ -369,6 +431,7 @@ events.addEventListener("message", (e) => {
   say(m.text, m.error);
 });
 events.addEventListener("end", (e) => ended(JSON.parse(e.data)));
+events.addEventListener("status", (e) => showStatus(JSON.parse(e.data)));
 events.onerror = () => {
   $("link").textContent = status.ended ? "run over: urdraw has exited" : "reconnecting…";
 };
