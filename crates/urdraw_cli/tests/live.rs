@@ -149,6 +149,15 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         result["ink_second"].as_u64() > result["ink_first"].as_u64(),
         "{result:#}"
     );
+    // A second page at the same time gets frames, and the ink drawn before it came.
+    assert!(
+        result["second_page_frames"].as_u64().unwrap() >= 5,
+        "{result:#}"
+    );
+    assert!(
+        result["second_page_ink"].as_u64().unwrap() > 0,
+        "{result:#}"
+    );
     // After a reload: a new stream, frames again, the ink so far.
     assert!(result["reload_ms"].as_u64().unwrap() < 5000, "{result:#}");
     assert!(
@@ -209,7 +218,7 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         "--speed-limit",
         "0.4",
         "--tcp-speed-limit",
-        "0.04",
+        "0.02",
         "--resume",
         out.to_str().unwrap(),
         "--out",

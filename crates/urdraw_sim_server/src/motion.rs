@@ -245,6 +245,69 @@ pub fn jog_tick(s: &mut ControllerState, period_secs: f64) -> bool {
 mod tests {
     use super::*;
 
+    /// A Cartesian jog moves the pen along base's axis only, at the jog's speed once ramped
+    /// up; a joint jog turns one joint; either ramps to rest after the dead-man, within
+    /// 250 ms; nothing moves while the arm is not running.
+    #[test]
+    #[allow(clippy::approx_constant)] // 1.5708 rad is the T's taught joint, not π/2
+    fn a_jog_moves_along_its_axis_and_stops_after_its_dead_man() {
+        use crate::controller::{ControllerState, RobotMode};
+        use urdraw_kin::{DhModel, fk, model::tool0_from_pen};
+
+        let period = 0.002;
+        let start = JointVector::from([2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626]);
+        let mut s = ControllerState::new(DhModel::ur5(), tool0_from_pen(), start, [5, 11, 1, 0]);
+        let pen = |s: &ControllerState| {
+            fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q).translation()
+        };
+        s.jog = Some(Jog {
+            axis: JogAxis::Linear(0),
+            direction: 1.0,
+            until_tick: u64::MAX,
+        });
+        assert!(!jog_tick(&mut s, period), "powered off: no motion");
+        s.robot_mode = RobotMode::Running;
+        s.jog = Some(Jog {
+            axis: JogAxis::Linear(0),
+            direction: 1.0,
+            until_tick: 500,
+        });
+        let p0 = pen(&s);
+        for tick in 0..500 {
+            s.ticks = tick;
+            jog_tick(&mut s, period);
+        }
+        let moved = pen(&s) - p0;
+        // 1 s at 50 mm/s, less the ramp (its length differs by joint speed scale).
+        assert!((0.04..0.0505).contains(&moved.x), "{moved:?}");
+        assert!(moved.y.abs() < 2e-4 && moved.z.abs() < 2e-4, "{moved:?}");
+        // The dead-man: no heartbeat after tick 500, at rest within 250 ms.
+        let mut still_at = None;
+        for tick in 500..1000 {
+            s.ticks = tick;
+            if !jog_tick(&mut s, period) && still_at.is_none() {
+                still_at = Some(tick);
+            }
+        }
+        let stopped_ms = (still_at.unwrap() - 500) as f64 * period * 1e3;
+        assert!(stopped_ms < 250.0, "{stopped_ms} ms");
+        assert_eq!(s.jog, None);
+        // A joint jog: joint 3 only.
+        let q0 = s.q;
+        s.jog = Some(Jog {
+            axis: JogAxis::Joint(2),
+            direction: -1.0,
+            until_tick: 1250,
+        });
+        for tick in 1000..1250 {
+            s.ticks = tick;
+            jog_tick(&mut s, period);
+        }
+        let dq = s.q - q0;
+        assert!(dq[2] < -0.05, "{dq:?}");
+        assert!((0..6).filter(|&i| i != 2).all(|i| dq[i] == 0.0), "{dq:?}");
+    }
+
     #[test]
     fn the_servo_filter_follows_a_ramp_and_settles_on_a_still_target() {
         let period = 0.002;

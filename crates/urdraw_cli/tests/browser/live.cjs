@@ -44,7 +44,7 @@ const litPixels = () => {
   const child = spawn(
     urdraw,
     ["draw", "t", "--method", "rr", "--realtime", "--live", "127.0.0.1:0", "--out", out, "--quiet",
-     "--speed-limit", "0.4", "--tcp-speed-limit", "0.04"],
+     "--speed-limit", "0.4", "--tcp-speed-limit", "0.02"],
     { stdio: ["ignore", "ignore", "pipe"] }
   );
   let stderr = "";
@@ -75,6 +75,13 @@ const litPixels = () => {
     await sleep(600);
     result.ink_second = await page.evaluate(() => window.__urdraw.inkPoints);
     result.rendered = await page.evaluate(() => window.__urdraw.rendered);
+    // A second browser watching at the same time.
+    const second = await browser.newPage({ viewport: { width: 800, height: 600 } });
+    await second.goto(url);
+    await until("frames on a second page", () => second.evaluate(() => window.__urdraw.frames >= 5));
+    result.second_page_frames = await second.evaluate(() => window.__urdraw.frames);
+    result.second_page_ink = await second.evaluate(() => window.__urdraw.inkPoints);
+    await second.close();
     // Reload mid-run: a new stream, the ink so far in its hello, frames again.
     const before = await page.evaluate(() => window.__urdraw.inkPoints);
     await page.reload();
