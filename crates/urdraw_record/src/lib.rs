@@ -212,6 +212,13 @@ pub fn read_events_where(
 /// them, and nothing is held (a report of a long run reads it this way, twice). Returns how
 /// many events there were.
 pub fn for_each_event(path: &Path, mut f: impl FnMut(RunEvent)) -> Result<usize, RecordError> {
+    for_each_event_dyn(path, &mut f)
+}
+
+/// [`for_each_event`], compiled once: the JSON parsing is not copied into every caller
+/// (a copy per closure cost the binary about 40 KB each).
+#[inline(never)]
+fn for_each_event_dyn(path: &Path, f: &mut dyn FnMut(RunEvent)) -> Result<usize, RecordError> {
     let file = std::fs::File::open(path).map_err(|e| RecordError::read(path, e))?;
     let mut reader = std::io::BufReader::new(file);
     let mut line = String::new();
