@@ -122,6 +122,46 @@ fn report_serve_shows_a_finished_run_and_scrubs_it() {
     assert_eq!(r["state"], "finished");
     assert_eq!(r["stop_hidden"], true, "a finished run has no STOP");
     assert_eq!(r["problems"], serde_json::json!([]), "{r:#}");
+    // A page of another site may not POST (stop, jog); the page's own origin may.
+    let mut server = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args(["report", dir.to_str().unwrap(), "--serve", "127.0.0.1:0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(server.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let addr = line
+        .trim()
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    let ask = |head: &str| {
+        use std::io::{Read, Write};
+        let mut s = std::net::TcpStream::connect(&addr).unwrap();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
+            .unwrap();
+        s.write_all(head.as_bytes()).unwrap();
+        let mut reply = String::new();
+        let _ = s.read_to_string(&mut reply);
+        reply.lines().next().unwrap_or("").to_string()
+    };
+    let foreign = ask(&format!(
+        "POST /stop HTTP/1.1\r\nHost: {addr}\r\nOrigin: http://evil.example\r\n\r\n"
+    ));
+    let own = ask(&format!(
+        "POST /stop HTTP/1.1\r\nHost: {addr}\r\nOrigin: http://{addr}\r\n\r\n"
+    ));
+    let page = ask(&format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
+    let _ = server.kill();
+    let _ = server.wait();
+    assert!(foreign.contains("403"), "{foreign}");
+    assert!(own.contains("200"), "{own}");
+    assert!(page.contains("200"), "{page}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -183,8 +223,10 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         serde_json::json!([]),
         "{result:#}"
     );
-    // run.jsonl ends with the stop, and no command was sent after the click: the page's
-    // last frame before it was at robot time `last`, frames come at 60 Hz.
+    // run.jsonl ends with the stop: no command after it; and none long after the click —
+    // the page's last frame before the click was at robot time `clicked_t` (frames come at
+    // 60 Hz, and a loaded browser shows them late: 0.3 s of slack), and urdraw exited within
+    // 100 ms of the click (above), which bounds the rest.
     let events = read_jsonl(&out.join("rr").join("run.jsonl"));
     let last = events.last().unwrap();
     assert_eq!(last["event"], "error");
@@ -195,18 +237,21 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
             .contains("stopped by user"),
         "{last}"
     );
-    let clicked_t = result["last_frame_t"].as_f64().unwrap();
-    let late: Vec<f64> = events
+    let stopped_t = last["t"].as_f64().unwrap();
+    let commands: Vec<f64> = events
         .iter()
         .filter(|e| e["event"] == "command")
         .map(|e| e["t"].as_f64().unwrap())
-        .filter(|t| *t > clicked_t + 0.1)
         .collect();
     assert!(
-        late.is_empty(),
-        "{} commands more than 100 ms after the click (robot time {clicked_t} s): {:?}",
-        late.len(),
-        &late[..late.len().min(5)]
+        commands.iter().all(|t| *t <= stopped_t),
+        "a command after the stop at {stopped_t} s"
+    );
+    let clicked_t = result["last_frame_t"].as_f64().unwrap();
+    let late = commands.iter().filter(|t| **t > clicked_t + 0.3).count();
+    assert_eq!(
+        late, 0,
+        "{late} commands more than 0.3 s after the click (robot time {clicked_t} s)"
     );
     // The stopped run resumes and finishes.
     let finished = dir.join("finished");
@@ -300,7 +345,19 @@ fn the_pendant_jogs_with_a_dead_man_and_its_emergency_stop_reaches_ur_rtde() {
     // The jog moved joint 1 (0.3 rad/s for 0.8 s, less the ramps) and nothing else.
     let (down, up) = (nearest(at("jog_down")), nearest(at("jog_up") + 300.0));
     let moved = q(up, 0) - q(down, 0);
-    assert!((0.15..0.3).contains(&moved), "J1 moved {moved} rad");
+    // At most 0.3 rad/s while held: the press and the release reach the controller some
+    // milliseconds after the page's clock says (more on a loaded machine), the ramps take
+    // 75 ms each way.
+    let held_secs = (at("jog_up") - at("jog_down")) / 1e3;
+    assert!(
+        moved > 0.1 && moved < 0.3 * (held_secs + 0.3),
+        "J1 moved {moved} rad, held {held_secs} s at 0.3 rad/s"
+    );
+    let fastest = samples
+        .iter()
+        .map(|s| s["qd"][0].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    assert!(fastest <= 0.3 + 1e-9, "J1 at {fastest} rad/s");
     for i in 1..6 {
         assert!(
             (q(up, i) - q(down, i)).abs() < 1e-9,

@@ -84,8 +84,17 @@ fn accept_loop(listener: &TcpListener, hub: &Arc<Hub>, stop: &Arc<AtomicBool>) {
     }
 }
 
-/// Reads the request head: `(method, path)`.
-fn request_line(stream: &mut TcpStream) -> std::io::Result<Option<(String, String)>> {
+/// A request's head: its method, its path and whether it came from another site's page.
+struct Request {
+    method: String,
+    path: String,
+    /// An `Origin` header that is not `http://` + the `Host` header: a page of another site
+    /// (which a browser lets POST here) — its actions are refused.
+    foreign: bool,
+}
+
+/// Reads the request head.
+fn request_line(stream: &mut TcpStream) -> std::io::Result<Option<Request>> {
     stream.set_read_timeout(Some(Duration::from_secs(5)))?;
     let mut head = Vec::new();
     let mut chunk = [0u8; 2048];
@@ -102,10 +111,27 @@ fn request_line(stream: &mut TcpStream) -> std::io::Result<Option<(String, Strin
     }
     let text = String::from_utf8_lossy(&head);
     let mut parts = text.lines().next().unwrap_or("").split_whitespace();
-    match (parts.next(), parts.next()) {
-        (Some(m), Some(p)) => Ok(Some((m.to_string(), p.to_string()))),
-        _ => Ok(None),
-    }
+    let (Some(method), Some(path)) = (parts.next(), parts.next()) else {
+        return Ok(None);
+    };
+    let header = |name: &str| {
+        text.lines().skip(1).find_map(|l| {
+            let (k, v) = l.split_once(':')?;
+            k.trim()
+                .eq_ignore_ascii_case(name)
+                .then(|| v.trim().to_string())
+        })
+    };
+    let foreign = match (header("origin"), header("host")) {
+        (Some(origin), Some(host)) => origin != format!("http://{host}"),
+        (Some(_), None) => true,
+        (None, _) => false,
+    };
+    Ok(Some(Request {
+        method: method.to_string(),
+        path: path.to_string(),
+        foreign,
+    }))
 }
 
 fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8]) -> std::io::Result<()> {
@@ -120,7 +146,7 @@ fn respond(stream: &mut TcpStream, status: &str, kind: &str, body: &[u8]) -> std
 
 fn connection(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::io::Result<()> {
     let _ = stream.set_nodelay(true);
-    let Some((method, path)) = request_line(&mut stream)? else {
+    let Some(request) = request_line(&mut stream)? else {
         return respond(
             &mut stream,
             "400 Bad Request",
@@ -128,8 +154,17 @@ fn connection(mut stream: TcpStream, hub: &Arc<Hub>, stop: &AtomicBool) -> std::
             b"bad request\n",
         );
     };
-    let (path, query) = path.split_once('?').unwrap_or((path.as_str(), ""));
-    match (method.as_str(), path) {
+    let (method, path) = (request.method.as_str(), request.path.as_str());
+    if method == "POST" && request.foreign {
+        return respond(
+            &mut stream,
+            "403 Forbidden",
+            "text/plain",
+            b"refused: a page of another site may not stop or jog the robot\n",
+        );
+    }
+    let (path, query) = path.split_once('?').unwrap_or((path, ""));
+    match (method, path) {
         ("GET", "/replay") => {
             let wanted = query
                 .split('&')

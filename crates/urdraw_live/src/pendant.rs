@@ -23,15 +23,22 @@ use crate::Hub;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
     /// Jog `axis` (`j1`…`j6`, `x`, `y`, `z`, `rx`, `ry`, `rz`) in `direction` (±1); sent again
-    /// every 50 ms while held.
+    /// every 50 ms while held. `press` numbers the button press: a heartbeat that arrives
+    /// after its press's release (requests travel on separate connections, and may overtake
+    /// each other) must be ignored.
     Jog {
         /// The axis's name.
         axis: String,
         /// +1 or −1.
         direction: f64,
+        /// Which press this heartbeat belongs to (increasing), if the page numbers them.
+        press: Option<u64>,
     },
-    /// The jog button let go.
-    Release,
+    /// The jog button let go (of press `press`, if numbered).
+    Release {
+        /// The press released.
+        press: Option<u64>,
+    },
     /// The emergency-stop button.
     EmergencyStop,
     /// Its release.
@@ -51,9 +58,9 @@ pub enum Action {
 }
 
 impl Action {
-    /// The action of a query string: `action=jog&axis=j1&direction=1`, `action=estop`,
+    /// The action of a query string: `action=jog&axis=j1&direction=1&press=7`, `action=estop`,
     /// `action=estop-release`, `action=power-on`, `action=power-off`, `action=brake-release`,
-    /// `action=unlock-protective-stop`, `action=release`, `action=speed&fraction=0.5`,
+    /// `action=unlock-protective-stop`, `action=release&press=7`, `action=speed&fraction=0.5`,
     /// `action=freedrive&on=1`.
     pub fn parse(query: &str) -> Result<Action, String> {
         let get = |key: &str| {
@@ -68,6 +75,14 @@ impl Action {
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| format!("`{key}={text}` is not a number"))
         };
+        let press = || -> Result<Option<u64>, String> {
+            get("press")
+                .map(|p| {
+                    p.parse::<u64>()
+                        .map_err(|_| format!("`press={p}` is not a count"))
+                })
+                .transpose()
+        };
         Ok(match get("action").unwrap_or("") {
             "jog" => {
                 let axis = get("axis").ok_or("`axis` is missing")?.to_string();
@@ -75,9 +90,13 @@ impl Action {
                 if direction.abs() != 1.0 {
                     return Err(format!("direction {direction} is not 1 or -1"));
                 }
-                Action::Jog { axis, direction }
+                Action::Jog {
+                    axis,
+                    direction,
+                    press: press()?,
+                }
             }
-            "release" => Action::Release,
+            "release" => Action::Release { press: press()? },
             "estop" => Action::EmergencyStop,
             "estop-release" => Action::ReleaseEmergencyStop,
             "power-on" => Action::PowerOn,

@@ -142,8 +142,8 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     }
 }
 
-/// The virtual controller as the pendant's page drives it.
-struct ServerPendant(std::sync::Arc<SimServer>);
+/// The virtual controller as the pendant's page drives it, and the newest jog press released.
+struct ServerPendant(std::sync::Arc<SimServer>, std::sync::atomic::AtomicU64);
 
 impl urdraw_live::pendant::Pendant for ServerPendant {
     fn joints(&self) -> (f64, JointVector) {
@@ -168,7 +168,15 @@ impl urdraw_live::pendant::Pendant for ServerPendant {
         use urdraw_sim_server::motion::JogAxis;
         let server = &self.0;
         Ok(match action {
-            Action::Jog { axis, direction } => {
+            Action::Jog {
+                axis,
+                direction,
+                press,
+            } => {
+                use std::sync::atomic::Ordering;
+                if press.is_some_and(|p| p <= self.1.load(Ordering::SeqCst)) {
+                    return Ok("released already".into()); // a heartbeat that came late
+                }
                 let axis = match axis.as_str() {
                     "x" => JogAxis::Linear(0),
                     "y" => JogAxis::Linear(1),
@@ -184,7 +192,10 @@ impl urdraw_live::pendant::Pendant for ServerPendant {
                 server.jog(axis, *direction);
                 "jogging".into()
             }
-            Action::Release => {
+            Action::Release { press } => {
+                if let Some(p) = press {
+                    self.1.fetch_max(*p, std::sync::atomic::Ordering::SeqCst);
+                }
                 server.stop_jog();
                 "released".into()
             }
@@ -239,7 +250,10 @@ fn start_pendant(
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     urdraw_live::pendant::watch(
         &hub,
-        std::sync::Arc::new(ServerPendant(std::sync::Arc::clone(server))),
+        std::sync::Arc::new(ServerPendant(
+            std::sync::Arc::clone(server),
+            std::sync::atomic::AtomicU64::new(0),
+        )),
         &model,
         &tcp,
         &board,

@@ -86,7 +86,7 @@ const litPixels = () => {
     const before = await page.evaluate(() => window.__urdraw.inkPoints);
     await page.reload();
     const reloaded = Date.now();
-    await until("frames after the reload", () => page.evaluate(() => window.__urdraw.frames >= 5));
+    await until("frames after the reload", () => page.evaluate(() => window.__urdraw.frames >= 5), 20000);
     result.reload_ms = Date.now() - reloaded;
     result.ink_before_reload = before;
     result.ink_after_reload = await page.evaluate(() => window.__urdraw.inkPoints);

@@ -40,7 +40,9 @@ function resize() {
     renderer.setSize(w, h, false);
     camera.aspect = w / Math.max(h, 1);
     camera.updateProjectionMatrix();
+    return true;
   }
+  return false;
 }
 
 function matrixOf(rows) {
@@ -57,6 +59,7 @@ function polyline(points, material) {
 }
 
 function build(info) {
+  dirty = true;
   scene.remove(world);
   world = new THREE.Group();
   scene.add(world);
@@ -112,6 +115,7 @@ function build(info) {
 
 const up = new THREE.Vector3(0, 1, 0);
 function pose(frame) {
+  dirty = true;
   if (!arm) return;
   status.pen = frame.points[frame.points.length - 1];
   const p = frame.points.map((v) => new THREE.Vector3(...v));
@@ -160,6 +164,7 @@ function addInk(id, x, y, z) {
   l.line.geometry.attributes.position.needsUpdate = true;
   l.line.geometry.setDrawRange(0, l.count);
   status.inkPoints += 1;
+  dirty = true;
 }
 
 // --- charts ---------------------------------------------------------------------------
@@ -334,6 +339,7 @@ const act = (query) =>
     .then((r) => (r.error ? say(r.error, true) : null))
     .catch(() => say("the pendant cannot reach the sim-server", true));
 let controllerStatus = null;
+let press = Math.floor(Date.now()); // increasing across reloads too
 function showStatus(st) {
   controllerStatus = st;
   $("robot-mode").textContent = st.robot_mode;
@@ -366,17 +372,21 @@ function startPendant() {
       b.id = `jog-${axis}${direction > 0 ? "+" : "-"}`;
       b.textContent = direction > 0 ? "+" : "−";
       // Held down: a heartbeat every 50 ms; the controller stops 200 ms after the last.
+      // Each press is numbered: a heartbeat overtaken by its release is ignored.
       let beat = null;
+      let mine = 0;
       const stop = () => {
         if (beat === null) return;
         clearInterval(beat);
         beat = null;
-        act("action=release");
+        act(`action=release&press=${mine}`);
       };
       b.addEventListener("pointerdown", (e) => {
         e.preventDefault();
         if (beat !== null) return;
-        const send = () => act(`action=jog&axis=${axis}&direction=${direction}`);
+        press += 1;
+        mine = press;
+        const send = () => act(`action=jog&axis=${axis}&direction=${direction}&press=${mine}`);
         send();
         beat = setInterval(send, 50);
       });
@@ -385,7 +395,7 @@ function startPendant() {
     }
   }
 }
-window.addEventListener("blur", () => act("action=release"));
+window.addEventListener("blur", () => act(`action=release&press=${press}`));
 
 // --- the stream -------------------------------------------------------------------------
 function frame(f) {
@@ -436,12 +446,19 @@ events.onerror = () => {
   $("link").textContent = status.ended ? "run over: urdraw has exited" : "reconnecting…";
 };
 
+// Rendered only when something changed (a frame, a scrub, the camera, the window): a page
+// beside a cell should not keep a laptop's CPU busy, nor take it from urdraw.
+let dirty = true;
+controls.addEventListener("change", () => (dirty = true));
+window.addEventListener("resize", () => (dirty = true));
 function loop() {
-  resize();
-  controls.update();
-  renderer.render(scene, camera);
-  status.rendered += 1;
-  charts();
+  const sized = resize();
+  if (dirty || sized) {
+    dirty = false;
+    renderer.render(scene, camera);
+    status.rendered += 1;
+    charts();
+  }
   requestAnimationFrame(loop);
 }
 requestAnimationFrame(loop);
