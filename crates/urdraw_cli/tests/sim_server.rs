@@ -929,3 +929,61 @@ fn sim_server_rejects_an_inverted_safety_box() {
     assert!(stderr.contains("--safety-box"), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
 }
+
+/// Universal Robots' C++ client library's examples, unmodified (`scripts/build-urcl` builds
+/// them under target/urcl), against the sim-server in a network namespace with only
+/// loopback: the RTDE client with URCL's full recipes (every variable known, each of UR's
+/// type), the dashboard example through load/play/pause/stop/saveLog, the primary pipeline,
+/// and send_script — its primary commands from POWER_OFF, its programs run to their end
+/// (movej, get_target_tcp_pose, pose_trans, movel), and its bad script's runtime exception.
+#[test]
+fn urcl_examples_run_against_the_sim_server() {
+    let _machine = crate::alone();
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let urcl = repo.join("target/urcl");
+    assert!(
+        urcl.join("build/examples/send_script").exists(),
+        "{} has no URCL build: ./scripts/test runs scripts/build-urcl (cmake, g++)",
+        urcl.display()
+    );
+    let dir = std::env::temp_dir().join(format!("urdraw-urcl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Command::new("unshare")
+        .arg("-n")
+        .arg("bash")
+        .arg(repo.join("crates/urdraw_cli/tests/urcl_examples.sh"))
+        .arg(env!("CARGO_BIN_EXE_urdraw"))
+        .arg(urcl.join("src"))
+        .arg(urcl.join("build"))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "`unshare -n` failed (it needs root or CAP_SYS_ADMIN): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for example in [
+        "rtde_client_example",
+        "dashboard_example",
+        "primary_pipeline_example",
+        "send_script",
+    ] {
+        assert!(
+            text.contains(&format!("EXAMPLE {example} exit=0")),
+            "{example} failed:\n{text}"
+        );
+    }
+    for said in [
+        "Exiting RTDE read/write example.",
+        "Power off command success: 1",
+        "Script with name example_fun executed successfully",
+        "Caught expected runtime exception from sendScriptBlocking",
+        "variable `current_pos` is not defined",
+    ] {
+        assert!(text.contains(said), "no `{said}` in:\n{text}");
+    }
+    assert!(!text.contains("NOT_FOUND"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

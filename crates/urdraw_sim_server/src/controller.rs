@@ -148,6 +148,10 @@ pub struct ControllerState {
     /// The controller's own safety box in `table` (min, max), m; `None` is SPEC §5's default
     /// cell. A controller may be configured stricter than urdraw's cell.
     pub safety_box_in_table_m: Option<([f64; 3], [f64; 3])>,
+    /// The dashboard's user role (`PROGRAMMER`, `OPERATOR`, …).
+    pub user_role: String,
+    /// The operational mode the dashboard set (`MANUAL`, `AUTOMATIC`), if any.
+    pub operational_mode: Option<String>,
     /// A jog from the pendant, while its dead-man is held ([`crate::motion::Jog`]).
     pub jog: Option<crate::motion::Jog>,
     /// The jog's joint speeds at the last tick, rad/s (it ramps up and down).
@@ -184,6 +188,8 @@ impl ControllerState {
             version,
             free_drive: false,
             safety_box_in_table_m: None,
+            user_role: "PROGRAMMER".into(),
+            operational_mode: None,
             jog: None,
             jog_qd: JointVector::zeros(),
         }
@@ -256,6 +262,13 @@ impl ControllerState {
                 OutputVar::InputDouble(i) => Value::Double(self.input_double[i]),
                 OutputVar::InputBit(i) => Value::Bool(self.input_bits >> i & 1 == 1),
                 OutputVar::False => Value::Bool(false),
+                OutputVar::ConstInt32(v) => Value::Int32(v),
+                OutputVar::ConstUint32(v) => Value::Uint32(v),
+                OutputVar::ConstUint8(v) => Value::Uint8(v),
+                OutputVar::ConstUint64(v) => Value::Uint64(v),
+                OutputVar::TcpOffset => Value::Vector6d(ur_pose(&self.tool0_from_tcp)),
+                OutputVar::Gravity => Value::Vector3d([0.0, 0.0, 9.82]),
+                OutputVar::ControlStep => Value::Uint64(self.ticks),
             })
             .collect()
     }
@@ -310,6 +323,53 @@ impl ControllerState {
             _ => return false,
         }
         true
+    }
+
+    /// The dashboard commands that take an argument (`load`, `popup`, `setUserRole`, …),
+    /// matched on `lower` with the argument taken from `command` as sent.
+    fn dashboard_with_argument(&mut self, command: &str, lower: &str) -> String {
+        let argument = |prefix: &str| {
+            lower
+                .starts_with(prefix)
+                .then(|| command[prefix.len()..].trim().to_string())
+        };
+        if let Some(file) = argument("load installation ") {
+            // An installation is not a program: the loaded program stays.
+            format!("Loading installation: {file}")
+        } else if let Some(program) = argument("load ") {
+            self.loaded_program = program.clone();
+            format!("Loading program: {program}")
+        } else if argument("popup ").is_some() {
+            "showing popup".to_string()
+        } else if argument("addtolog ").is_some() {
+            "Added log message".to_string()
+        } else if let Some(role) = argument("setuserrole ") {
+            let upper = role.to_ascii_uppercase();
+            if ["PROGRAMMER", "OPERATOR", "NONE", "LOCKED", "RESTRICTED"].contains(&upper.as_str())
+            {
+                self.user_role = upper;
+                format!("Setting user role: {role}")
+            } else {
+                format!("Failed setting user role: {role}")
+            }
+        } else if let Some(mode) = argument("set operational mode ") {
+            let upper = mode.to_ascii_uppercase();
+            if upper == "MANUAL" || upper == "AUTOMATIC" {
+                self.operational_mode = Some(upper.clone());
+                format!("Operational mode {upper} is set")
+            } else {
+                format!("Failed to execute: set operational mode {mode}")
+            }
+        } else if argument("generate flight report ").is_some() {
+            format!(
+                "Flight Report generated with id: {}",
+                1000 + self.ticks % 9000
+            )
+        } else if let Some(dir) = argument("generate support file ") {
+            format!("Completed successfully: {dir}/ur_support_file.zip")
+        } else {
+            format!("could not understand: '{command}'")
+        }
     }
 
     fn version_string(&self) -> String {
@@ -394,14 +454,17 @@ impl ControllerState {
             }
             "quit" => return ("Disconnected".to_string(), true),
             "shutdown" => return ("Shutting down".to_string(), true),
-            _ => {
-                if let Some(program) = command.strip_prefix("load ") {
-                    self.loaded_program = program.trim().to_string();
-                    format!("Loading program: {}", program.trim())
-                } else {
-                    format!("could not understand: '{command}'")
-                }
+            "savelog" => "Log saved to disk".to_string(),
+            "close popup" => "closing popup".to_string(),
+            "isprogramsaved" => format!("true {}", self.loaded_program),
+            "getuserrole" => self.user_role.clone(),
+            "get operational mode" => self.operational_mode.clone().unwrap_or("NONE".into()),
+            "clear operational mode" => {
+                self.operational_mode = None;
+                "No longer controlling the operational mode. Current operational mode: 'NONE'."
+                    .to_string()
             }
+            _ => self.dashboard_with_argument(command, &lower),
         };
         (reply, false)
     }
@@ -472,6 +535,20 @@ pub enum OutputVar {
     InputBit(usize),
     /// A false BOOL.
     False,
+    /// A constant INT32.
+    ConstInt32(i32),
+    /// A constant UINT32.
+    ConstUint32(u32),
+    /// A constant UINT8.
+    ConstUint8(u8),
+    /// A constant UINT64.
+    ConstUint64(u64),
+    /// `tcp_offset`: the TCP in tool0, x, y, z and rotation vector.
+    TcpOffset,
+    /// `target_gravity`: the gravity vector the controller uses, m/s² in base.
+    Gravity,
+    /// `control_step`: the control ticks since boot.
+    ControlStep,
 }
 
 /// Resolves an output variable name, `None` for a name the controller does not have.
@@ -486,13 +563,49 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "target_current"
         | "target_moment"
         | "actual_current"
+        | "actual_current_window"
         | "actual_current_as_torque"
         | "joint_control_output"
         | "actual_TCP_speed"
         | "actual_TCP_force"
         | "target_TCP_speed"
+        | "actual_TCP_acceleration"
+        | "target_TCP_acceleration"
         | "ft_raw_wrench"
+        | "wrench_calc_from_currents"
+        | "target_base_acceleration"
+        | "target_base_wrench"
         | "payload_inertia" => Zeros6,
+        "tcp_offset" => TcpOffset,
+        "target_gravity" => Gravity,
+        "control_step" => ControlStep,
+        "actual_configurable_digital_input_bits" | "actual_configurable_digital_output_bits" => {
+            ConstUint64(0)
+        }
+        "analog_io_types"
+        | "tool_mode"
+        | "tool_analog_input_types"
+        | "euromap67_input_bits"
+        | "euromap67_output_bits"
+        | "script_control_line" => ConstUint32(0),
+        "tool_output_voltage" | "encoder0_raw" | "encoder1_raw" | "time_scale_source" => {
+            ConstInt32(0)
+        }
+        "tool_output_mode"
+        | "tool_digital_output0_mode"
+        | "tool_digital_output1_mode"
+        | "tool_digital_output_mask"
+        | "tool_digital_output" => ConstUint8(0),
+        "target_execution_time" => Constant(0.1),
+        "tool_temperature" => Constant(25.0),
+        "tool_output_current"
+        | "actual_robot_energy_consumed"
+        | "actual_robot_braking_energy_dissipated"
+        | "euromap67_24V_voltage"
+        | "euromap67_24V_current"
+        | "tcp_force_scalar"
+        | "joint_position_deviation_ratio"
+        | "collision_detection_ratio" => Constant(0.0),
         "actual_TCP_pose" | "target_TCP_pose" => TcpPose,
         "joint_temperatures" => JointTemperatures,
         "actual_joint_voltage" => JointVoltage,
@@ -513,8 +626,7 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "standard_analog_input1"
         | "io_current"
         | "tool_analog_input0"
-        | "tool_analog_input1"
-        | "tool_output_voltage" => Constant(0.0),
+        | "tool_analog_input1" => Constant(0.0),
         "actual_main_voltage" => Constant(48.0),
         "actual_robot_voltage" => RobotVoltage,
         "standard_analog_output0" => AnalogOutput(0),
@@ -558,5 +670,124 @@ impl Output {
     pub(crate) fn selects(&self, tick: u64) -> bool {
         let count = |n: u64| (n as f64 * self.per_tick + 1e-9).floor();
         count(tick) > count(tick.saturating_sub(1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use urdraw_ur::rtde::{DataType, Direction};
+
+    /// Every output variable URCL (c5d1e26, `rtde/data_package.cpp`) knows, with UR's type —
+    /// the registers aside: the controller has it, announces that type, and sends a value
+    /// of that type.
+    #[test]
+    fn every_output_variable_of_urs_table_has_its_type() {
+        use DataType::*;
+        let state = ControllerState::new(
+            DhModel::ur5(),
+            urdraw_kin::model::tool0_from_pen(),
+            JointVector::zeros(),
+            [5, 11, 1, 0],
+        );
+        let table = [
+            ("timestamp", Double),
+            ("target_q", Vector6d),
+            ("target_qd", Vector6d),
+            ("target_qdd", Vector6d),
+            ("target_current", Vector6d),
+            ("target_moment", Vector6d),
+            ("actual_q", Vector6d),
+            ("actual_qd", Vector6d),
+            ("actual_current", Vector6d),
+            ("actual_current_window", Vector6d),
+            ("actual_current_as_torque", Vector6d),
+            ("joint_control_output", Vector6d),
+            ("actual_TCP_pose", Vector6d),
+            ("actual_TCP_speed", Vector6d),
+            ("actual_TCP_force", Vector6d),
+            ("target_TCP_pose", Vector6d),
+            ("target_TCP_speed", Vector6d),
+            ("tcp_offset", Vector6d),
+            ("actual_TCP_acceleration", Vector6d),
+            ("target_TCP_acceleration", Vector6d),
+            ("actual_digital_input_bits", Uint64),
+            ("actual_configurable_digital_input_bits", Uint64),
+            ("joint_temperatures", Vector6d),
+            ("actual_execution_time", Double),
+            ("target_execution_time", Double),
+            ("robot_mode", Int32),
+            ("joint_mode", Vector6Int32),
+            ("safety_mode", Int32),
+            ("safety_status", Int32),
+            ("actual_tool_accelerometer", Vector3d),
+            ("speed_scaling", Double),
+            ("target_speed_fraction", Double),
+            ("actual_momentum", Double),
+            ("actual_main_voltage", Double),
+            ("actual_robot_voltage", Double),
+            ("actual_robot_current", Double),
+            ("actual_joint_voltage", Vector6d),
+            ("actual_digital_output_bits", Uint64),
+            ("actual_configurable_digital_output_bits", Uint64),
+            ("runtime_state", Uint32),
+            ("elbow_position", Vector3d),
+            ("elbow_velocity", Vector3d),
+            ("robot_status_bits", Uint32),
+            ("safety_status_bits", Uint32),
+            ("analog_io_types", Uint32),
+            ("standard_analog_input0", Double),
+            ("standard_analog_input1", Double),
+            ("standard_analog_output0", Double),
+            ("standard_analog_output1", Double),
+            ("io_current", Double),
+            ("output_bit_registers0_to_31", Uint32),
+            ("output_bit_registers32_to_63", Uint32),
+            ("actual_robot_energy_consumed", Double),
+            ("actual_robot_braking_energy_dissipated", Double),
+            ("encoder0_raw", Int32),
+            ("encoder1_raw", Int32),
+            ("euromap67_input_bits", Uint32),
+            ("euromap67_output_bits", Uint32),
+            ("euromap67_24V_voltage", Double),
+            ("euromap67_24V_current", Double),
+            ("tool_mode", Uint32),
+            ("tool_analog_input_types", Uint32),
+            ("tool_analog_input0", Double),
+            ("tool_analog_input1", Double),
+            ("tool_output_voltage", Int32),
+            ("tool_output_current", Double),
+            ("tool_temperature", Double),
+            ("tool_output_mode", Uint8),
+            ("tool_digital_output0_mode", Uint8),
+            ("tool_digital_output1_mode", Uint8),
+            ("tcp_force_scalar", Double),
+            ("joint_position_deviation_ratio", Double),
+            ("collision_detection_ratio", Double),
+            ("ft_raw_wrench", Vector6d),
+            ("wrench_calc_from_currents", Vector6d),
+            ("payload", Double),
+            ("payload_cog", Vector3d),
+            ("payload_inertia", Vector6d),
+            ("script_control_line", Uint32),
+            ("time_scale_source", Int32),
+            ("target_gravity", Vector3d),
+            ("target_base_acceleration", Vector6d),
+            ("control_step", Uint64),
+            ("target_base_wrench", Vector6d),
+            ("tool_digital_output_mask", Uint8),
+            ("tool_digital_output", Uint8),
+        ];
+        let mut wrong = Vec::new();
+        for (name, t) in table {
+            let announced = urdraw_ur::rtde::variable_type(name, Direction::Output);
+            let sent = resolve(name).map(|v| state.values(&[v])[0].data_type());
+            if announced != Some(t) || sent != Some(t) {
+                wrong.push(format!(
+                    "{name}: UR {t:?}, announced {announced:?}, sent {sent:?}"
+                ));
+            }
+        }
+        assert!(wrong.is_empty(), "{wrong:#?}");
     }
 }

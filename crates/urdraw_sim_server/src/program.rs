@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::safety::{Safety, SafetyConfig};
-use urdraw_kin::{JointVector, Pose, fk, ik};
+use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 
 use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
@@ -137,15 +137,28 @@ pub(crate) fn release_emergency_stop(shared: &Shared) {
 
 /// Runs or rejects a received script (or a primary interface command).
 pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
+    // The primary interface's own commands (UR's "primary commands", which URCL's
+    // PrimaryClient sends), not URScript.
     let command = text.trim();
-    let interface = match command {
-        "power on" => Some("power on"),
-        "power off" => Some("power off"),
-        "set robotmode run" => Some("brake release"),
+    let interface: Option<&[&str]> = match command {
+        "power on" => Some(&["power on"]),
+        "power off" => Some(&["power off"]),
+        // From POWER_OFF too: power on, then release the brakes, as a controller does.
+        "set robotmode run" => Some(&["power on", "brake release"]),
+        "set unlock protective stop" => Some(&["unlock protective stop"]),
+        "stop program" => Some(&["stop"]),
         _ => None,
     };
-    if let Some(c) = interface {
-        lock(&shared.state).dashboard(c);
+    if let Some(commands) = interface {
+        if command == "stop program"
+            && let Some((stop, _)) = lock(&shared.program).as_ref()
+        {
+            stop.store(true, Ordering::Relaxed);
+        }
+        let mut s = lock(&shared.state);
+        for c in commands {
+            s.dashboard(c);
+        }
         return;
     }
     let program = match script::parse(text) {
@@ -263,6 +276,11 @@ fn six(args: &[Value], index: usize, name: &str) -> Result<[f64; 6], String> {
         .ok_or_else(|| format!("`{name}` is missing"))?;
     v.six()
         .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))
+}
+
+/// Joints as URScript's list of six numbers.
+fn joint_list(q: &JointVector) -> Value {
+    Value::List(q.iter().map(|v| Value::Number(*v)).collect())
 }
 
 fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
@@ -711,12 +729,69 @@ impl Host for Runner {
                 let pose = pose_of(&six(args, 0, "pose")?);
                 lock(&self.shared.state).tool0_from_tcp = pose;
             }
-            "get_actual_joint_positions" => {
+            // The arm follows its target within a tick: the target is where it is.
+            "get_actual_joint_positions" | "get_target_joint_positions" => {
                 let q = lock(&self.shared.state).q;
-                return Ok(Value::List(q.iter().map(|v| Value::Number(*v)).collect()));
+                return Ok(joint_list(&q));
             }
-            "get_actual_tcp_pose" => {
+            "get_actual_tcp_pose" | "get_target_tcp_pose" => {
                 return Ok(Value::Pose(lock(&self.shared.state).tcp_pose()));
+            }
+            "get_steptime" => return Ok(Value::Number(self.period())),
+            // p_from ∘ p_from_to: p_from_to expressed in p_from's frame.
+            "pose_trans" => {
+                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
+                let b: Pose<Tcp, Tcp> = pose_of(&six(args, 1, "p_from_to")?);
+                return Ok(Value::Pose(ur_pose(&(a * b))));
+            }
+            "pose_inv" => {
+                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
+                return Ok(Value::Pose(ur_pose(&a.inverse())));
+            }
+            // get_forward_kin(q=actual, tcp=active): the TCP pose of q.
+            "get_forward_kin" => {
+                let s = lock(&self.shared.state);
+                let q = match kw.get("q").or_else(|| args.first()) {
+                    Some(v) => JointVector::from(
+                        v.six()
+                            .ok_or_else(|| format!("`q` needs six numbers, got {v}"))?,
+                    ),
+                    None => s.q,
+                };
+                let tcp = match kw.get("tcp").or_else(|| args.get(1)) {
+                    Some(v) => pose_of(
+                        &v.six()
+                            .ok_or_else(|| format!("`tcp` needs six numbers, got {v}"))?,
+                    ),
+                    None => s.tool0_from_tcp,
+                };
+                return Ok(Value::Pose(ur_pose(&fk::base_from_tcp(&s.model, &tcp, &q))));
+            }
+            // get_inverse_kin(x, qnear=actual, maxPositionError, maxOrientationError, tcp): the
+            // solution within the joint limits nearest qnear; an error when there is none.
+            "get_inverse_kin" => {
+                let s = lock(&self.shared.state);
+                let x: Pose<Base, Tcp> = pose_of(&six(args, 0, "x")?);
+                let near = match kw.get("qnear").or_else(|| args.get(1)) {
+                    Some(v) => JointVector::from(
+                        v.six()
+                            .ok_or_else(|| format!("`qnear` needs six numbers, got {v}"))?,
+                    ),
+                    None => s.q,
+                };
+                let tcp = match kw.get("tcp").or_else(|| args.get(4)) {
+                    Some(v) => pose_of(
+                        &v.six()
+                            .ok_or_else(|| format!("`tcp` needs six numbers, got {v}"))?,
+                    ),
+                    None => s.tool0_from_tcp,
+                };
+                let solutions = ik::ik_tcp(&s.model, &tcp, &x, &near);
+                return ik::select_nearest(&solutions, &near, s.model.limits(), |_| true)
+                    .map(|(q, _)| joint_list(&q))
+                    .ok_or_else(|| {
+                        "get_inverse_kin: no solution within the joint limits".to_string()
+                    });
             }
             "read_input_float_register"
             | "read_input_integer_register"

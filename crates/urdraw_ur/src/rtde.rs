@@ -289,7 +289,41 @@ pub fn variable_type(name: &str, direction: Direction) -> Option<DataType> {
         | "io_current"
         | "tool_analog_input0"
         | "tool_analog_input1"
-        | "tool_output_voltage" => Some(Double),
+        | "target_execution_time"
+        | "tool_output_current"
+        | "tool_temperature"
+        | "actual_robot_energy_consumed"
+        | "actual_robot_braking_energy_dissipated"
+        | "euromap67_24V_voltage"
+        | "euromap67_24V_current"
+        | "tcp_force_scalar"
+        | "joint_position_deviation_ratio"
+        | "collision_detection_ratio" => Some(Double),
+        "tool_output_voltage" | "encoder0_raw" | "encoder1_raw" | "time_scale_source" => {
+            Some(Int32)
+        }
+        "analog_io_types"
+        | "tool_mode"
+        | "tool_analog_input_types"
+        | "euromap67_input_bits"
+        | "euromap67_output_bits"
+        | "script_control_line" => Some(Uint32),
+        "tool_output_mode"
+        | "tool_digital_output0_mode"
+        | "tool_digital_output1_mode"
+        | "tool_digital_output_mask"
+        | "tool_digital_output" => Some(Uint8),
+        "actual_configurable_digital_input_bits"
+        | "actual_configurable_digital_output_bits"
+        | "control_step" => Some(Uint64),
+        "target_gravity" => Some(Vector3d),
+        "actual_current_window"
+        | "actual_TCP_acceleration"
+        | "target_TCP_acceleration"
+        | "tcp_offset"
+        | "wrench_calc_from_currents"
+        | "target_base_acceleration"
+        | "target_base_wrench" => Some(Vector6d),
         "target_q"
         | "target_qd"
         | "target_qdd"
