@@ -987,3 +987,79 @@ fn urcl_examples_run_against_the_sim_server() {
     assert!(!text.contains("NOT_FOUND"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The kinematics builtins against their documented results, computed again here with
+/// urdraw_kin: a program sent on 30001 writes `get_forward_kin`, `get_inverse_kin` (with
+/// `qnear`), `pose_trans` and `pose_inv` into output registers, read back over RTDE.
+#[test]
+fn urscript_kinematics_builtins_give_their_documented_results() {
+    use std::io::Write;
+    use urdraw_kin::{DhModel, JointVector, Pose, fk, model::tool0_from_pen};
+    let _machine = crate::alone();
+    let server = start(&[]);
+    let host = server.host.as_str();
+    let q = [0.3, -1.3, 1.4, -1.7, -1.5, 0.4];
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let program = format!(
+        "def kin():\n  q = [{q}]\n  x = get_forward_kin(q)\n  qi = get_inverse_kin(x, qnear=q)\n  y = pose_trans(x, p[0.01, 0.02, 0.03, 0, 0, 0.5])\n  z = pose_inv(x)\n  i = 0\n  while i < 6:\n    write_output_float_register(i, x[i])\n    write_output_float_register(6 + i, qi[i])\n    write_output_float_register(12 + i, y[i])\n    write_output_float_register(18 + i, z[i])\n    i = i + 1\n  end\n  write_output_integer_register(0, 1)\nend\n",
+        q = list(&q)
+    );
+    let mut c = RtdeClient::connect(
+        format!("{host}:30004").parse().unwrap(),
+        Duration::from_secs(2),
+    )
+    .unwrap();
+    let names: Vec<String> = (0..24)
+        .map(|i| format!("output_double_register_{i}"))
+        .chain(["output_int_register_0".to_string()])
+        .collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    c.setup_outputs(125.0, &names).unwrap();
+    c.start().unwrap();
+    let mut script = std::net::TcpStream::connect(format!("{host}:30001")).unwrap();
+    script.write_all(program.as_bytes()).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let values = loop {
+        let v = c.receive().unwrap();
+        if v[24] == rtde::Value::Int32(1) {
+            break v;
+        }
+        assert!(Instant::now() < deadline, "the program did not finish");
+    };
+    let got = |k: usize| -> [f64; 6] {
+        std::array::from_fn(|i| match values[6 * k + i] {
+            rtde::Value::Double(d) => d,
+            ref other => panic!("{other:?}"),
+        })
+    };
+    // The sim-server's arm: the UR5 with the pen (its default TCP).
+    let model = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let x = fk::base_from_tcp(&model, &pen, &JointVector::from(q));
+    let ur = |p: &Pose<urdraw_kin::Base, urdraw_kin::Tcp>| -> [f64; 6] {
+        let t = p.translation();
+        let r = urdraw_kin::se3::rotation_log(p.rotation());
+        [t.x, t.y, t.z, r.x, r.y, r.z]
+    };
+    let close = |a: [f64; 6], b: [f64; 6], what: &str| {
+        for i in 0..6 {
+            assert!((a[i] - b[i]).abs() < 1e-9, "{what}: {a:?} vs {b:?}");
+        }
+    };
+    close(got(0), ur(&x), "get_forward_kin");
+    close(got(1), q, "get_inverse_kin with qnear = q gives q");
+    let step: Pose<urdraw_kin::Tcp, urdraw_kin::Tcp> = Pose::from_parts(
+        nalgebra::Vector3::new(0.01, 0.02, 0.03),
+        nalgebra::Rotation3::from_scaled_axis(nalgebra::Vector3::new(0.0, 0.0, 0.5)),
+    );
+    close(got(2), ur(&(x * step)), "pose_trans(x, step) = x·step");
+    let inv = x.inverse();
+    let t = inv.translation();
+    let r = urdraw_kin::se3::rotation_log(inv.rotation());
+    close(got(3), [t.x, t.y, t.z, r.x, r.y, r.z], "pose_inv");
+}
