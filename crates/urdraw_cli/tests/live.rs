@@ -15,14 +15,7 @@ fn repo() -> PathBuf {
 
 /// What the browser test needs, each checked with a message naming what installs it.
 fn prerequisites() -> (PathBuf, PathBuf) {
-    let chromium = PathBuf::from(
-        std::env::var("URDRAW_CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into()),
-    );
-    assert!(
-        chromium.exists(),
-        "{} is missing: ./scripts/test installs Debian's chromium",
-        chromium.display()
-    );
+    let chromium = crate::report::chromium();
     let modules = repo().join("target/browser-test/node_modules");
     assert!(
         modules.join("playwright-core").exists(),

@@ -6,7 +6,7 @@ use std::process::Command;
 
 use crate::kin::urdraw;
 
-fn chromium() -> PathBuf {
+pub fn chromium() -> PathBuf {
     let path = PathBuf::from(
         std::env::var("URDRAW_CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into()),
     );

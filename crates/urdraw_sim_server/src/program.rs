@@ -278,6 +278,23 @@ fn six(args: &[Value], index: usize, name: &str) -> Result<[f64; 6], String> {
         .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))
 }
 
+/// Six numbers given by keyword `name` or at position `index`, if given.
+fn optional_six(
+    args: &[Value],
+    kwargs: &HashMap<String, Value>,
+    index: usize,
+    name: &str,
+) -> Result<Option<[f64; 6]>, String> {
+    kwargs
+        .get(name)
+        .or_else(|| args.get(index))
+        .map(|v| {
+            v.six()
+                .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))
+        })
+        .transpose()
+}
+
 /// Joints as URScript's list of six numbers.
 fn joint_list(q: &JointVector) -> Value {
     Value::List(q.iter().map(|v| Value::Number(*v)).collect())
@@ -751,20 +768,9 @@ impl Host for Runner {
             // get_forward_kin(q=actual, tcp=active): the TCP pose of q.
             "get_forward_kin" => {
                 let s = lock(&self.shared.state);
-                let q = match kw.get("q").or_else(|| args.first()) {
-                    Some(v) => JointVector::from(
-                        v.six()
-                            .ok_or_else(|| format!("`q` needs six numbers, got {v}"))?,
-                    ),
-                    None => s.q,
-                };
-                let tcp = match kw.get("tcp").or_else(|| args.get(1)) {
-                    Some(v) => pose_of(
-                        &v.six()
-                            .ok_or_else(|| format!("`tcp` needs six numbers, got {v}"))?,
-                    ),
-                    None => s.tool0_from_tcp,
-                };
+                let q = optional_six(args, kw, 0, "q")?.map_or(s.q, JointVector::from);
+                let tcp =
+                    optional_six(args, kw, 1, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
                 return Ok(Value::Pose(ur_pose(&fk::base_from_tcp(&s.model, &tcp, &q))));
             }
             // get_inverse_kin(x, qnear=actual, maxPositionError, maxOrientationError, tcp): the
@@ -772,20 +778,9 @@ impl Host for Runner {
             "get_inverse_kin" => {
                 let s = lock(&self.shared.state);
                 let x: Pose<Base, Tcp> = pose_of(&six(args, 0, "x")?);
-                let near = match kw.get("qnear").or_else(|| args.get(1)) {
-                    Some(v) => JointVector::from(
-                        v.six()
-                            .ok_or_else(|| format!("`qnear` needs six numbers, got {v}"))?,
-                    ),
-                    None => s.q,
-                };
-                let tcp = match kw.get("tcp").or_else(|| args.get(4)) {
-                    Some(v) => pose_of(
-                        &v.six()
-                            .ok_or_else(|| format!("`tcp` needs six numbers, got {v}"))?,
-                    ),
-                    None => s.tool0_from_tcp,
-                };
+                let near = optional_six(args, kw, 1, "qnear")?.map_or(s.q, JointVector::from);
+                let tcp =
+                    optional_six(args, kw, 4, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
                 let solutions = ik::ik_tcp(&s.model, &tcp, &x, &near);
                 return ik::select_nearest(&solutions, &near, s.model.limits(), |_| true)
                     .map(|(q, _)| joint_list(&q))

@@ -8,20 +8,10 @@
 // usage: node live.cjs URDRAW_BINARY OUT_DIR CHROMIUM
 
 const { spawn } = require("child_process");
-const { chromium } = require("playwright-core");
+const { sleep, until, launch, problemsOf, report } = require("./common.cjs");
 
 const [urdraw, out, chromiumPath] = process.argv.slice(2);
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
-async function until(what, f, ms = 10000) {
-  const end = Date.now() + ms;
-  for (;;) {
-    const v = await f();
-    if (v) return v;
-    if (Date.now() > end) throw new Error(`timed out waiting for ${what}`);
-    await sleep(25);
-  }
-}
 
 // Pixels of the 3-D view that are not its background (the arm, the board, the box, the ink).
 const litPixels = () => {
@@ -39,7 +29,7 @@ const litPixels = () => {
   return { lit, total: d.length / 4 };
 };
 
-(async () => {
+report(async () => {
   const result = {};
   const child = spawn(
     urdraw,
@@ -52,17 +42,10 @@ const litPixels = () => {
   child.on("exit", (code) => (exited = { code, at: Date.now() }));
   child.stderr.on("data", (d) => (stderr += d));
   const url = await until("the live view's address", () => (stderr.match(/http:\/\/[0-9.:]+\//) || [])[0]);
-  const browser = await chromium.launch({
-    executablePath: chromiumPath,
-    headless: true,
-    args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  });
+  const browser = await launch(chromiumPath);
   try {
     const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-    const problems = [];
-    page.on("console", (m) => { if (m.type() === "error" || m.type() === "warning") problems.push(m.text()); });
-    page.on("pageerror", (e) => problems.push(String(e)));
+    const problems = problemsOf(page);
     const requests = [];
     page.on("request", (r) => requests.push(r.url()));
     await page.goto(url);
@@ -109,8 +92,5 @@ const litPixels = () => {
     if (exited === null) child.kill();
   }
   result.stderr = stderr;
-  console.log(JSON.stringify(result));
-})().catch((e) => {
-  console.log(JSON.stringify({ error: String(e && e.stack ? e.stack : e) }));
-  process.exit(1);
+  return result;
 });

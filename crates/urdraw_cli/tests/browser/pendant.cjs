@@ -8,21 +8,11 @@
 
 const { spawn } = require("child_process");
 const path = require("path");
-const { chromium } = require("playwright-core");
+const { sleep, until, launch, problemsOf, report } = require("./common.cjs");
 
 const [urdraw, python, chromiumPath] = process.argv.slice(2);
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(what, f, ms = 15000) {
-  const end = Date.now() + ms;
-  for (;;) {
-    const v = await f();
-    if (v) return v;
-    if (Date.now() > end) throw new Error(`timed out waiting for ${what}`);
-    await sleep(20);
-  }
-}
 
-(async () => {
+report(async () => {
   const result = { actions: {} };
   const server = spawn(urdraw, ["sim-server", "--pendant", "127.0.0.1:0"], { stdio: ["pipe", "pipe", "pipe"] });
   let out = "";
@@ -40,18 +30,11 @@ async function until(what, f, ms = 15000) {
     for (const l of lines) if (l.trim()) samples.push(JSON.parse(l));
   });
   await until("ur-rtde", () => samples.length > 5);
-  const browser = await chromium.launch({
-    executablePath: chromiumPath,
-    headless: true,
-    args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  });
+  const browser = await launch(chromiumPath);
   const last = () => samples[samples.length - 1];
   try {
     const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
-    const problems = [];
-    page.on("console", (m) => { if (m.type() === "error" || m.type() === "warning") problems.push(m.text()); });
-    page.on("pageerror", (e) => problems.push(String(e)));
+    const problems = problemsOf(page);
     await page.goto(url);
     await until("the pendant", () => page.evaluate(() => window.__urdraw.controller));
     const click = async (selector) => {
@@ -97,8 +80,5 @@ async function until(what, f, ms = 15000) {
   }
   result.samples = samples;
   result.recorder_stderr = recorderErr;
-  console.log(JSON.stringify(result));
-})().catch((e) => {
-  console.log(JSON.stringify({ error: String(e && e.stack ? e.stack : e) }));
-  process.exit(1);
+  return result;
 });

@@ -5,37 +5,20 @@
 // usage: node replay.cjs URDRAW_BINARY RUN_DIR CHROMIUM
 
 const { spawn } = require("child_process");
-const { chromium } = require("playwright-core");
+const { sleep, until, launch, problemsOf, report } = require("./common.cjs");
 
 const [urdraw, dir, chromiumPath] = process.argv.slice(2);
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(what, f, ms = 10000) {
-  const end = Date.now() + ms;
-  for (;;) {
-    const v = await f();
-    if (v) return v;
-    if (Date.now() > end) throw new Error(`timed out waiting for ${what}`);
-    await sleep(25);
-  }
-}
 
-(async () => {
+report(async () => {
   const result = {};
   const server = spawn(urdraw, ["report", dir, "--serve", "127.0.0.1:0"], { stdio: ["ignore", "pipe", "pipe"] });
   let stdout = "";
   server.stdout.on("data", (d) => (stdout += d));
   const url = await until("the server's address", () => (stdout.match(/http:\/\/[0-9.:]+\//) || [])[0]);
-  const browser = await chromium.launch({
-    executablePath: chromiumPath,
-    headless: true,
-    args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-  });
+  const browser = await launch(chromiumPath);
   try {
     const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-    const problems = [];
-    page.on("console", (m) => { if (m.type() === "error" || m.type() === "warning") problems.push(m.text()); });
-    page.on("pageerror", (e) => problems.push(String(e)));
+    const problems = problemsOf(page);
     await page.goto(url);
     result.frames = await until("the replay", () => page.evaluate(() => window.__urdraw.replayFrames));
     // Drags the slider's thumb from where it is to `fraction` of the way, as a hand would.
@@ -65,8 +48,5 @@ async function until(what, f, ms = 10000) {
     await browser.close();
     server.kill();
   }
-  console.log(JSON.stringify(result));
-})().catch((e) => {
-  console.log(JSON.stringify({ error: String(e && e.stack ? e.stack : e) }));
-  process.exit(1);
+  return result;
 });
