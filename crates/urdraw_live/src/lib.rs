@@ -364,11 +364,6 @@ impl Hub {
         );
         (format!("event: hello\ndata: {hello}\n\n"), rx)
     }
-
-    /// How many pages are connected.
-    pub fn pages(&self) -> usize {
-        lock(&self.shared).pages.len()
-    }
 }
 
 /// A run's states made into frames: the arm's frame origins and pen tip (FK), the largest

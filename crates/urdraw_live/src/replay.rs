@@ -88,16 +88,12 @@ pub fn load(dir: &Path) -> Result<Replay, ReplayError> {
         if pending && let Some((frame, _)) = framer.frame() {
             frames.push(frame);
         }
-        let document = json!({
-            "status": run.status,
-            "error": run.error,
-            "duration_s": run.duration_secs,
-        })
-        .to_string();
-        // The frames are JSON already: spliced in, not parsed again.
+        // The frames are JSON already: joined in, not parsed again.
         let document = format!(
-            "{},\"frames\":[{}]}}",
-            document.trim_end_matches('}'),
+            "{{\"status\":{},\"error\":{},\"duration_s\":{},\"frames\":[{}]}}",
+            json!(run.status),
+            json!(run.error),
+            json!(run.duration_secs),
             frames.join(",")
         );
         methods.push((run.method.clone(), document));

@@ -289,20 +289,20 @@ impl Clock {
         self.handoff.notify_all();
     }
 
-    /// Waits until the program (if any) has used its slice of `tick`.
-    fn wait_for_program(&self, tick: u64) {
+    /// Waits until the program (if any) has used its slice of `tick`; whether there is one.
+    fn wait_for_program(&self, tick: u64) -> bool {
         let deadline = Instant::now() + PROGRAM_BUDGET;
         let mut t = lock(&self.ticks);
         loop {
             match t.program {
-                None => return,
-                Some(Place::Parked(done)) if done >= tick => return,
+                None => return false,
+                Some(Place::Parked(done)) if done >= tick => return true,
                 _ => {}
             }
             let now = Instant::now();
             if now >= deadline {
                 t.stats.program_overruns += 1;
-                return;
+                return true;
             }
             t = self
                 .handoff
@@ -356,8 +356,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
             s.qd = urdraw_kin::JointVector::zeros();
         }
         clock.begin(tick);
-        clock.wait_for_program(tick);
-        let program_runs = lock(&clock.ticks).program.is_some();
+        let program_runs = clock.wait_for_program(tick);
         let snapshot = {
             let mut s = lock(state);
             // A pendant's jog moves the arm when no program does (or by hand in free-drive).

@@ -211,6 +211,9 @@ impl Jog {
 /// the joint limits stops it. True while the arm moves.
 pub fn jog_tick(s: &mut ControllerState, period_secs: f64) -> bool {
     use crate::controller::{RobotMode, SafetyMode};
+    if s.jog.is_none() && s.jog_qd.amax() == 0.0 {
+        return false;
+    }
     let able = s.robot_mode == RobotMode::Running && s.safety_mode == SafetyMode::Normal;
     let goal = match s.jog {
         Some(j) if able && s.ticks <= j.until_tick => j.joint_speeds(s),
@@ -289,7 +292,8 @@ mod tests {
                 still_at = Some(tick);
             }
         }
-        let stopped_ms = (still_at.unwrap() - 500) as f64 * period * 1e3;
+        // Never at rest in the 1 s watched: 1000 ms, which the assertion refuses.
+        let stopped_ms = (still_at.unwrap_or(1000) - 500) as f64 * period * 1e3;
         assert!(stopped_ms < 250.0, "{stopped_ms} ms");
         assert_eq!(s.jog, None);
         // A joint jog: joint 3 only.

@@ -150,11 +150,8 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
         _ => None,
     };
     if let Some(commands) = interface {
-        if command == "stop program"
-            && let Some((stop, _)) = lock(&shared.program).as_ref()
-        {
-            stop.store(true, Ordering::Relaxed);
-        }
+        // `stop` sets the program state STOPPED, which the running program's interpreter
+        // asks between statements.
         let mut s = lock(&shared.state);
         for c in commands {
             s.dashboard(c);
