@@ -221,6 +221,103 @@ fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
     assert_eq!(v["remote"], true);
 }
 
+/// Runs a Python client script with `args`, killed after `limit`; its stdout as JSON.
+fn run_python(script: &str, args: &[&str], limit: Duration) -> Value {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join(script);
+    let mut child = Command::new(python())
+        .arg(path)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let end = Instant::now() + limit;
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > end {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{script} failed ({:?}): {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn ur_rtdes_control_interface_drives_the_sim_server() {
+    let _machine = crate::alone();
+    let server = start_at(T_START, &[]);
+    let v = run_python(
+        "ur_rtde_control.py",
+        &[server.host.as_str()],
+        Duration::from_secs(120),
+    );
+    let f = |k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} is not a number: {v}"))
+    };
+    let yes = |k: &str| assert_eq!(v[k], true, "{k}: {v}");
+    // Its control program (1,175 lines, threads, nested functions) is accepted and runs:
+    // the constructor returns once it signals ready.
+    assert!(f("construct_secs") < 5.0, "{v}");
+    yes("running_after_construct");
+    // The moves arrive, read back with RTDEReceiveInterface.
+    yes("movej_ok");
+    assert!(f("movej_joint_error") <= 1e-4, "{v}");
+    yes("movel_ok");
+    assert!(f("movel_tcp_error_m") <= 1e-4, "moveL 5 cm: {v}");
+    assert!(f("ik_joint_error") <= 1e-9, "getInverseKinematics: {v}");
+    // 1,251 servoJ commands at 500 Hz: the arm follows the stream through servoj's filter
+    // (lagging it mid-stream, as a UR does) and settles on its last target.
+    assert_eq!(v["servoj_commands"], 1251);
+    assert!(f("servoj_joint_error") <= 1e-4, "{v}");
+    assert!(
+        f("servoj_lag_max") > 1e-4 && f("servoj_lag_max") < 0.05,
+        "{v}"
+    );
+    // speedJ turns the wrist at the commanded 0.2 rad/s; speedStop brings it to rest.
+    assert!((f("speedj_speed") - 0.2).abs() < 1e-6, "{v}");
+    assert!(
+        (0.15..0.25).contains(&f("speedj_moved")),
+        "about 1 s at 0.2 rad/s: {v}"
+    );
+    assert!(f("speed_after_speed_stop") < 1e-9, "{v}");
+    // stopJ ends an asynchronous moveJ short of its target, at rest.
+    assert!(f("speed_after_stopj") < 1e-9, "{v}");
+    assert!((0.05..0.9).contains(&f("stopj_fraction_of_move")), "{v}");
+    yes("program_running");
+    assert_eq!(
+        v["joint_torques"],
+        serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        "{v}"
+    );
+    // Force mode is entered and left (a kinematic arm meets no force: it holds still).
+    yes("force_mode_ok");
+    yes("force_mode_stop_ok");
+    assert!(f("force_mode_drift") <= 1e-12, "{v}");
+    // setTcp and setPayload change what RTDE publishes.
+    yes("set_tcp_ok");
+    yes("set_payload_ok");
+    assert_eq!(f("payload"), 1.5);
+    assert_eq!(v["payload_cog"], serde_json::json!([0.0, 0.0, 0.05]));
+    assert_eq!(
+        v["tcp_offset"],
+        serde_json::json!([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
+    );
+    // disconnect(), then a second RTDEControlInterface: its program replaces the first.
+    yes("second_construct_running");
+    yes("second_movej_ok");
+    assert!(f("second_movej_joint_error") <= 1e-4, "{v}");
+}
+
 #[test]
 fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
     let _machine = crate::alone();

@@ -50,7 +50,7 @@ pub const PROGRAM_BUDGET: Duration = Duration::from_secs(1);
 /// A delay the loop does not catch up.
 pub const RESYNC: Duration = Duration::from_millis(50);
 /// How many published ticks are kept for RTDE connections that woke late (0.5 s at 500 Hz).
-const HISTORY: usize = 250;
+pub(crate) const HISTORY: usize = 250;
 
 /// What the loop counted since the server started.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -354,6 +354,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
             let mut s = lock(state);
             s.ticks = tick;
             s.qd = urdraw_kin::JointVector::zeros();
+            s.check_watchdogs();
         }
         clock.begin(tick);
         let program_runs = clock.wait_for_program(tick);

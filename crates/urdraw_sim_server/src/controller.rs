@@ -156,6 +156,109 @@ pub struct ControllerState {
     pub jog: Option<crate::motion::Jog>,
     /// The jog's joint speeds at the last tick, rad/s (it ramps up and down).
     pub jog_qd: JointVector,
+    /// What programs set that is not motion: payload, gravity, force mode, F/T sensor,
+    /// RTDE watchdogs.
+    pub settings: ProgramSettings,
+    /// `external_force_torque` as last written over RTDE (N, Nm; in base).
+    pub external_wrench: [f64; 6],
+}
+
+/// A program's `force_mode(task_frame, selection_vector, wrench, type, limits)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForceMode {
+    /// The force frame in base (UR's pose form).
+    pub task_frame: [f64; 6],
+    /// 1 for a compliant axis, 0 for a rigid one.
+    pub selection: [f64; 6],
+    /// The wrench the arm applies along the compliant axes, N and Nm.
+    pub wrench: [f64; 6],
+    /// UR's force frame type, 1–3.
+    pub frame_type: i32,
+    /// Speed limits of the compliant axes (m/s, rad/s) and deviations of the rigid ones (m, rad).
+    pub limits: [f64; 6],
+}
+
+/// What an RTDE watchdog does when its input is not written often enough.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WatchdogAction {
+    /// Nothing.
+    Ignore,
+    /// Pause the program.
+    Pause,
+    /// Stop the program.
+    Stop,
+}
+
+/// `rtde_set_watchdog(variable_name, min_frequency, action)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Watchdog {
+    /// The RTDE input it watches.
+    pub variable: String,
+    /// How often a client must write it, Hz.
+    pub min_frequency_hz: f64,
+    /// What happens when it does not.
+    pub action: WatchdogAction,
+    /// The tick it was last written (or the watchdog set).
+    pub last_write_tick: u64,
+}
+
+/// An F/T sensor other than the built-in one (`enable_external_ft_sensor`,
+/// `ft_rtde_input_enable`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExternalFtSensor {
+    /// Its readings come from RTDE's `external_force_torque`.
+    pub via_rtde: bool,
+    /// Its mass, kg.
+    pub mass_kg: f64,
+    /// Its measuring point in tool0, m.
+    pub measuring_offset_m: [f64; 3],
+    /// Its centre of gravity in tool0, m.
+    pub cog_m: [f64; 3],
+}
+
+/// The settings URScript programs change without moving the arm. A kinematic arm meets no
+/// forces: the built-in F/T sensor reads zero (after `zero_ftsensor` too), `tool_contact`
+/// finds none, and force mode, which would push along its compliant axes until it met a
+/// surface, holds the arm still (it is a state a program can enter and leave).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProgramSettings {
+    /// Payload mass, kg.
+    pub payload_mass_kg: f64,
+    /// Payload centre of gravity in tool0, m.
+    pub payload_cog_m: [f64; 3],
+    /// Payload inertia about its centre of gravity: Ixx, Iyy, Izz, Ixy, Ixz, Iyz, kg·m².
+    pub payload_inertia_kg_m2: [f64; 6],
+    /// Gravity in base, m/s² (pointing up, as UR writes it: `[0, 0, 9.82]` on a table).
+    pub gravity_in_base_m_per_s2: [f64; 3],
+    /// Force mode, while on.
+    pub force_mode: Option<ForceMode>,
+    /// `force_mode_set_damping`, 0–1.
+    pub force_damping: f64,
+    /// `force_mode_set_gain_scaling`, 0–2.
+    pub force_gain_scaling: f64,
+    /// Times `zero_ftsensor` was called.
+    pub ft_zeroed: u32,
+    /// An external F/T sensor, when enabled.
+    pub external_ft: Option<ExternalFtSensor>,
+    /// RTDE watchdogs of the running program.
+    pub watchdogs: Vec<Watchdog>,
+}
+
+impl Default for ProgramSettings {
+    fn default() -> Self {
+        Self {
+            payload_mass_kg: 0.0,
+            payload_cog_m: [0.0; 3],
+            payload_inertia_kg_m2: [0.0; 6],
+            gravity_in_base_m_per_s2: [0.0, 0.0, 9.82],
+            force_mode: None,
+            force_damping: 0.005,
+            force_gain_scaling: 1.0,
+            ft_zeroed: 0,
+            external_ft: None,
+            watchdogs: Vec::new(),
+        }
+    }
 }
 
 impl ControllerState {
@@ -192,6 +295,35 @@ impl ControllerState {
             operational_mode: None,
             jog: None,
             jog_qd: JointVector::zeros(),
+            settings: ProgramSettings::default(),
+            external_wrench: [0.0; 6],
+        }
+    }
+
+    /// Fires the RTDE watchdogs whose input was not written within its period: `pause`
+    /// pauses the running program, `stop` stops it (and removes the watchdogs). Called once
+    /// a tick.
+    pub fn check_watchdogs(&mut self) {
+        if self.program != ProgramState::Playing {
+            return;
+        }
+        let now = self.ticks;
+        let period = self.period_secs;
+        let mut fired = None;
+        for w in &mut self.settings.watchdogs {
+            let silent_secs = now.saturating_sub(w.last_write_tick) as f64 * period;
+            if w.action != WatchdogAction::Ignore && silent_secs > 1.0 / w.min_frequency_hz {
+                w.last_write_tick = now;
+                fired = Some(w.action);
+            }
+        }
+        match fired {
+            Some(WatchdogAction::Pause) => self.program = ProgramState::Paused,
+            Some(WatchdogAction::Stop) => {
+                self.program = ProgramState::Stopped;
+                self.settings.watchdogs.clear();
+            }
+            _ => {}
         }
     }
 
@@ -267,7 +399,10 @@ impl ControllerState {
                 OutputVar::ConstUint8(v) => Value::Uint8(v),
                 OutputVar::ConstUint64(v) => Value::Uint64(v),
                 OutputVar::TcpOffset => Value::Vector6d(ur_pose(&self.tool0_from_tcp)),
-                OutputVar::Gravity => Value::Vector3d([0.0, 0.0, 9.82]),
+                OutputVar::Gravity => Value::Vector3d(self.settings.gravity_in_base_m_per_s2),
+                OutputVar::Payload => Value::Double(self.settings.payload_mass_kg),
+                OutputVar::PayloadCog => Value::Vector3d(self.settings.payload_cog_m),
+                OutputVar::PayloadInertia => Value::Vector6d(self.settings.payload_inertia_kg_m2),
                 OutputVar::ControlStep => Value::Uint64(self.ticks),
             })
             .collect()
@@ -275,6 +410,15 @@ impl ControllerState {
 
     /// Applies a written input; returns false for a name that is not an input.
     pub fn set_input(&mut self, name: &str, value: &Value) -> bool {
+        let now = self.ticks;
+        for w in self
+            .settings
+            .watchdogs
+            .iter_mut()
+            .filter(|w| w.variable == name)
+        {
+            w.last_write_tick = now;
+        }
         // The register a name writes, if it is one: int and double 0–47, bits 64–127.
         let int = register_index(name, "input_int_register_").filter(|&i| i < 48);
         let double = register_index(name, "input_double_register_").filter(|&i| i < 48);
@@ -318,8 +462,8 @@ impl ControllerState {
             | ("configurable_digital_output_mask", _)
             | ("tool_digital_output_mask", _)
             | ("standard_analog_output_mask", _)
-            | ("standard_analog_output_type", _)
-            | ("external_force_torque", _) => {}
+            | ("standard_analog_output_type", _) => {}
+            ("external_force_torque", Value::Vector6d(w)) => self.external_wrench = *w,
             _ => return false,
         }
         true
@@ -549,6 +693,12 @@ pub enum OutputVar {
     Gravity,
     /// `control_step`: the control ticks since boot.
     ControlStep,
+    /// `payload`, kg.
+    Payload,
+    /// `payload_cog`, m in tool0.
+    PayloadCog,
+    /// `payload_inertia`, kg·m².
+    PayloadInertia,
 }
 
 /// Resolves an output variable name, `None` for a name the controller does not have.
@@ -574,8 +724,9 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "ft_raw_wrench"
         | "wrench_calc_from_currents"
         | "target_base_acceleration"
-        | "target_base_wrench"
-        | "payload_inertia" => Zeros6,
+        | "target_base_wrench" => Zeros6,
+        "payload_inertia" => PayloadInertia,
+        "payload" => Payload,
         "tcp_offset" => TcpOffset,
         "target_gravity" => Gravity,
         "control_step" => ControlStep,
@@ -616,12 +767,12 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         "joint_mode" => JointMode,
         "safety_mode" | "safety_status" => SafetyMode,
         "actual_tool_accelerometer" => Accelerometer,
-        "payload_cog" | "elbow_velocity" => Zeros3,
+        "payload_cog" => PayloadCog,
+        "elbow_velocity" => Zeros3,
         "elbow_position" => Elbow,
         "speed_scaling" | "target_speed_fraction" | "speed_slider_fraction" => SpeedFraction,
         "actual_momentum"
         | "actual_robot_current"
-        | "payload"
         | "standard_analog_input0"
         | "standard_analog_input1"
         | "io_current"

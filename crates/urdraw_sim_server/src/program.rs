@@ -6,15 +6,15 @@
 use std::collections::HashMap;
 use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 
-use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
+use crate::controller::{ProgramState, RobotMode, SafetyMode, Watchdog, WatchdogAction, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
 use crate::shared::Shared;
 use crate::util::{lock, peer, retry, send};
@@ -191,6 +191,7 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
 }
 
 fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBool>) {
+    let ended_by_replacement = Arc::clone(&stop);
     let t = now_ms(&shared);
     broadcast(
         &shared,
@@ -208,17 +209,23 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
         config.box_min_in_table_m = lo.into();
         config.box_max_in_table_m = hi.into();
     }
-    let mut runner = Runner {
-        safety: Safety::new(config),
-        shared: Arc::clone(&shared),
-        stop: Arc::clone(&stop),
-        secondary: program.secondary,
-        last_step: None,
-        servo: None,
-    };
-    // A `def` program moves with the control loop: it runs in the loop's ticks.
+    let program = Arc::new(program);
+    let arm = Arc::new(Mutex::new(ArmMotion::default()));
+    let runner_shared = Arc::clone(&shared);
+    let secondary = program.secondary;
+    let new_host: Arc<script::NewHost> = Arc::new(move |gate| {
+        Box::new(Runner {
+            safety: Safety::new(config.clone()),
+            shared: Arc::clone(&runner_shared),
+            stop: Arc::clone(&stop),
+            secondary,
+            gate,
+            arm: Arc::clone(&arm),
+        })
+    });
+    // A `def` program moves with the control loop: its threads run in the loop's ticks.
     let slot = (!program.secondary).then(|| shared.clock.enter_program());
-    let outcome = script::run(&program, &mut runner);
+    let outcome = script::run(Arc::clone(&program), new_host);
     drop(slot);
     if let Err(e) = outcome {
         let t = now_ms(&shared);
@@ -228,10 +235,15 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
             primary::encode_runtime_exception(t, e.line as i32, e.column as i32, &e.message),
         );
     }
-    if !program.secondary && !stop.load(Ordering::Relaxed) {
+    if !program.secondary {
         let mut s = lock(&shared.state);
-        s.program = ProgramState::Stopped;
-        s.qd = JointVector::zeros();
+        // What a program set for its own run ends with it.
+        s.settings.force_mode = None;
+        s.settings.watchdogs.clear();
+        if !ended_by_replacement.load(Ordering::Relaxed) {
+            s.program = ProgramState::Stopped;
+            s.qd = JointVector::zeros();
+        }
     }
     let t = now_ms(&shared);
     broadcast(
@@ -240,16 +252,32 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
     );
 }
 
+/// The arm's motion from one control tick to the next, shared by the threads of a program
+/// (only one of them runs at a time, and one moves the arm in a tick).
+#[derive(Default)]
+struct ArmMotion {
+    /// The tick of the arm's last step and its speed then, rad/s: the acceleration of the
+    /// next step is measured from it (from rest when the arm stood still in between).
+    last_step: Option<(u64, JointVector)>,
+    /// `servoj`'s filter while a stream runs (or the arm still settles on its last target).
+    /// The thread streaming it is the first.
+    servo: Option<(u64, ServoFilter)>,
+    /// `speedl`'s tool speed at the last step: v (m/s) and w (rad/s) in base.
+    tool_speed: [f64; 6],
+    /// The target of the newest `movej`/`movel` (its TCP in base, UR's pose form):
+    /// `get_target_waypoint`.
+    waypoint: Option<[f64; 6]>,
+}
+
+/// The host of one thread of a program.
 struct Runner {
     shared: Arc<Shared>,
     stop: Arc<AtomicBool>,
     safety: Safety,
     secondary: bool,
-    /// The tick of the arm's last step and its speed then, rad/s: the acceleration of the
-    /// next step is measured from it (from rest when the arm stood still in between).
-    last_step: Option<(u64, JointVector)>,
-    /// `servoj`'s filter while a stream runs (or the arm still settles on its last target).
-    servo: Option<ServoFilter>,
+    /// The thread's place in the program's schedule.
+    gate: script::Gate,
+    arm: Arc<Mutex<ArmMotion>>,
 }
 
 fn number(
@@ -354,12 +382,13 @@ impl Runner {
     /// Uses up one control tick: a `def` program ends its slice of the control loop's tick
     /// and waits for the next one; a `sec` program (which cannot move) sleeps one period.
     /// False when the program must end.
+    /// The other threads of the program get their slices of the tick meanwhile.
     fn tick(&self) -> bool {
-        if self.secondary {
-            std::thread::sleep(Duration::from_secs_f64(self.period()));
-            return !self.should_stop();
-        }
-        self.shared.clock.next_tick(&|| self.should_stop()) && !self.should_stop()
+        self.gate.tick(&|| self.wait_tick()) && !self.should_stop()
+    }
+
+    fn arm(&self) -> std::sync::MutexGuard<'_, ArmMotion> {
+        lock(&self.arm)
     }
 
     /// Waits out a pause, tick by tick; false when the program must end. The arm holds
@@ -393,28 +422,37 @@ impl Runner {
             return Ok(false);
         }
         let q = lock(&self.shared.state).q;
-        let Some(servo) = &mut self.servo else {
-            return Ok(true);
+        let next = {
+            let mut arm = self.arm();
+            // Only the thread whose stream it is settles it.
+            let Some((owner, servo)) = arm.servo.as_mut().map(|s| (s.0, &mut s.1)) else {
+                return Ok(true);
+            };
+            if owner != self.gate.id() {
+                return Ok(true);
+            }
+            if servo.settled(&q) {
+                arm.servo = None;
+                return Ok(true);
+            }
+            let target = *servo.target();
+            servo.next(&q, &target)
         };
-        if servo.settled(&q) {
-            self.servo = None;
-            return Ok(true);
-        }
-        let target = *servo.target();
-        let next = servo.next(&q, &target);
         self.step(next)?;
         Ok(true)
     }
 
     /// The arm at rest where it is: no servo stream, no speed.
     fn rest(&mut self) {
-        self.servo = None;
-        self.last_step = None;
+        let mut arm = self.arm();
+        arm.servo = None;
+        arm.last_step = None;
+        arm.tool_speed = [0.0; 6];
     }
 
     /// The arm's speed in the tick before this one, rad/s (zero if it stood still).
     fn speed_before(&self, tick: u64) -> JointVector {
-        match self.last_step {
+        match self.arm().last_step {
             Some((t, qd)) if t + 1 == tick => qd,
             _ => JointVector::zeros(),
         }
@@ -426,6 +464,9 @@ impl Runner {
     fn step(&mut self, q: JointVector) -> Result<(), String> {
         let period = self.period();
         let mut s = lock(&self.shared.state);
+        if self.arm().last_step.is_some_and(|(t, _)| t == s.ticks) {
+            return Err("two threads moved the robot in one control tick".into());
+        }
         let limits = *s.model.limits();
         let qd = (q - s.q) / period;
         let before = self.speed_before(s.ticks);
@@ -460,7 +501,7 @@ impl Runner {
         }
         s.q = q;
         s.qd = qd;
-        self.last_step = Some((s.ticks, qd));
+        self.arm().last_step = Some((s.ticks, qd));
         Ok(())
     }
 
@@ -504,7 +545,7 @@ impl Runner {
         let dq = target - q0;
         let profile = Trapezoid::new(dq.amax(), v, a, t);
         self.check_command(&q0, &target, profile.duration_secs)?;
-        self.servo = None;
+        self.arm().servo = None;
         for fraction in profile.tick_fractions(self.period(), self.scaling()) {
             if !self.next_tick() {
                 return Ok(());
@@ -531,7 +572,7 @@ impl Runner {
         let start = fk::base_from_tcp(&model, &tcp, &q0);
         let distance = (goal.translation() - start.translation()).norm();
         let profile = Trapezoid::new(distance, v, a, t);
-        self.servo = None;
+        self.arm().servo = None;
         let (r0, r1) = (
             nalgebra::UnitQuaternion::from_rotation_matrix(start.rotation()),
             nalgebra::UnitQuaternion::from_rotation_matrix(goal.rotation()),
@@ -571,14 +612,25 @@ impl Runner {
         let scaling = self.scaling();
         let q_now = lock(&self.shared.state).q;
         // The command's own speed: from the stream's last target (the arm lags it).
-        let from = self.servo.as_ref().map_or(q_now, |f| *f.target());
+        let me = self.gate.id();
+        // A stream of another thread (killed, say) is not this one's.
+        let from = {
+            let mut arm = self.arm();
+            if arm.servo.as_ref().is_some_and(|(owner, _)| *owner != me) {
+                arm.servo = None;
+            }
+            arm.servo.as_ref().map_or(q_now, |(_, f)| *f.target())
+        };
         self.check_command(&from, &target, t)?;
-        let filter = self
-            .servo
-            .get_or_insert_with(|| ServoFilter::new(q_now, lookahead, gain, period));
-        filter.tune(lookahead, gain, period);
         let ticks = (t.max(period) / scaling / period).round().max(1.0) as u64;
-        let step = filter.retarget(target, ticks);
+        let step = {
+            let mut arm = self.arm();
+            let (_, filter) = arm
+                .servo
+                .get_or_insert_with(|| (me, ServoFilter::new(q_now, lookahead, gain, period)));
+            filter.tune(lookahead, gain, period);
+            filter.retarget(target, ticks)
+        };
         for k in 1..=ticks {
             if !self.next_tick() {
                 return Ok(());
@@ -589,10 +641,10 @@ impl Runner {
                 from + step * k as f64
             };
             let q = lock(&self.shared.state).q;
-            let Some(filter) = &mut self.servo else {
-                return Ok(());
+            let next = match self.arm().servo.as_mut() {
+                Some((_, filter)) => filter.next(&q, &reference),
+                None => return Ok(()),
             };
-            let next = filter.next(&q, &reference);
             self.step(next)?;
         }
         Ok(())
@@ -602,7 +654,7 @@ impl Runner {
     /// rest of `t` (one tick when none is given).
     fn speed(&mut self, qd: JointVector, a: f64, t: f64) -> Result<(), String> {
         self.ready_to_move()?;
-        self.servo = None;
+        self.arm().servo = None;
         let period = self.period();
         let ticks = (t / period).round().max(1.0) as u64;
         for _ in 0..ticks {
@@ -621,7 +673,7 @@ impl Runner {
 
     /// `stopj`/`stopl`: the arm slows to rest at `a` (rad/s²).
     fn stop_moving(&mut self, a: f64) -> Result<(), String> {
-        self.servo = None;
+        self.arm().servo = None;
         if self.secondary {
             return Ok(());
         }
@@ -669,6 +721,418 @@ impl Runner {
     }
 }
 
+/// A joint target given as joints, or as a pose reached by IK nearest the arm's joints.
+fn joint_target(runner: &Runner, v: &Value, name: &str) -> Result<JointVector, String> {
+    let six = v
+        .six()
+        .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))?;
+    match v {
+        Value::Pose(_) => {
+            let s = lock(&runner.shared.state);
+            let goal: Pose<Base, Tcp> = pose_of(&six);
+            let solutions = ik::ik_tcp(&s.model, &s.tool0_from_tcp, &goal, &s.q);
+            ik::select_nearest(&solutions, &s.q, s.model.limits(), |_| true)
+                .map(|(q, _)| q)
+                .ok_or_else(|| format!("no joint solution within the limits reaches {v}"))
+        }
+        _ => Ok(JointVector::from(six)),
+    }
+}
+
+/// A tool target given as a pose, or as joints whose forward kinematics it is.
+fn pose_target(runner: &Runner, v: &Value, name: &str) -> Result<Pose<Base, Tcp>, String> {
+    let six = v
+        .six()
+        .ok_or_else(|| format!("`{name}` needs six numbers, got {v}"))?;
+    match v {
+        Value::Pose(_) => Ok(pose_of(&six)),
+        _ => {
+            let s = lock(&runner.shared.state);
+            Ok(fk::base_from_tcp(
+                &s.model,
+                &s.tool0_from_tcp,
+                &JointVector::from(six),
+            ))
+        }
+    }
+}
+
+/// Three numbers given by keyword `name` or at position `index`, or `default`.
+fn three(
+    args: &[Value],
+    kw: &HashMap<String, Value>,
+    index: usize,
+    name: &str,
+    default: [f64; 3],
+) -> Result<[f64; 3], String> {
+    match kw.get(name).or_else(|| args.get(index)) {
+        None => Ok(default),
+        Some(Value::List(l)) if l.len() == 3 => {
+            let v: Option<Vec<f64>> = l.iter().map(Value::number).collect();
+            v.and_then(|v| v.try_into().ok())
+                .ok_or_else(|| format!("`{name}` needs three numbers"))
+        }
+        Some(v) => Err(format!("`{name}` needs three numbers, got {v}")),
+    }
+}
+
+fn list_of<const N: usize>(v: [f64; N]) -> Value {
+    Value::List(v.iter().map(|x| Value::Number(*x)).collect())
+}
+
+/// The TCP's twist in base for joint speeds `qd`: v (m/s) of the TCP point and w (rad/s),
+/// both in base, as UR's `get_actual_tcp_speed` gives it; with the matrix that maps `qd` to it.
+fn tcp_twist(
+    s: &crate::controller::ControllerState,
+    qd: &JointVector,
+) -> ([f64; 6], urdraw_kin::math::Mat6) {
+    let (base_from_tcp, body) =
+        urdraw_kin::jacobian::fk_with_body_jacobian(&s.model, &s.tool0_from_tcp, &s.q);
+    let r = *base_from_tcp.rotation_matrix();
+    let mut rotate = urdraw_kin::math::Mat6::zeros();
+    rotate.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    rotate.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+    let in_base = rotate * body.0;
+    let twist = in_base * qd;
+    (std::array::from_fn(|i| twist[i]), in_base)
+}
+
+impl Runner {
+    /// `speedl`: the tool's speed in base moves to `xd` (m/s, rad/s) at `a` (m/s²) and `a_rot`
+    /// (rad/s²), then holds for the rest of `t` (one tick when none is given); the joints
+    /// follow by the inverse of the TCP's Jacobian in base.
+    fn speed_tool(&mut self, xd: [f64; 6], a: f64, a_rot: f64, t: f64) -> Result<(), String> {
+        self.ready_to_move()?;
+        self.arm().servo = None;
+        let period = self.period();
+        let ticks = (t / period).round().max(1.0) as u64;
+        for _ in 0..ticks {
+            if !self.next_tick() {
+                return Ok(());
+            }
+            let (q, tick, jacobian) = {
+                let s = lock(&self.shared.state);
+                (s.q, s.ticks, tcp_twist(&s, &JointVector::zeros()).1)
+            };
+            let before = if self.speed_before(tick).amax() == 0.0 {
+                [0.0; 6]
+            } else {
+                self.arm().tool_speed
+            };
+            let mut now = [0.0; 6];
+            for (part, limit) in [(0..3, a), (3..6, a_rot)] {
+                let delta: Vec<f64> = part.clone().map(|i| xd[i] - before[i]).collect();
+                let norm = delta.iter().map(|d| d * d).sum::<f64>().sqrt();
+                let k = if norm > limit * period {
+                    limit * period / norm
+                } else {
+                    1.0
+                };
+                for (j, i) in part.enumerate() {
+                    now[i] = before[i] + delta[j] * k;
+                }
+            }
+            let Some(qd) = jacobian.lu().solve(&nalgebra::Vector6::from(now)) else {
+                self.rest();
+                return Err(self.protective_stop("speedl: the arm is at a singularity".into()));
+            };
+            self.step(q + qd * period)?;
+            self.arm().tool_speed = now;
+        }
+        Ok(())
+    }
+
+    /// The settings, force and state builtins (no motion); `None` for a name that is none
+    /// of them.
+    fn call_settings(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        kw: &HashMap<String, Value>,
+    ) -> Option<Result<Value, String>> {
+        let run = || -> Result<Value, String> {
+            let mut s = lock(&self.shared.state);
+            let settings = &mut s.settings;
+            match name {
+                "force_mode" => {
+                    let task_frame = six(args, 0, "task_frame")?;
+                    let selection = six(args, 1, "selection_vector")?;
+                    let wrench = six(args, 2, "wrench")?;
+                    let frame_type = number(args, kw, 3, "type", 2.0)?;
+                    let limits = six(args, 4, "limits")?;
+                    if selection.iter().any(|v| *v != 0.0 && *v != 1.0) {
+                        return Err(format!("selection_vector holds 0 or 1, got {selection:?}"));
+                    }
+                    if ![1.0, 2.0, 3.0].contains(&frame_type) {
+                        return Err(format!("type is 1, 2 or 3, got {frame_type}"));
+                    }
+                    settings.force_mode = Some(crate::controller::ForceMode {
+                        task_frame,
+                        selection,
+                        wrench,
+                        frame_type: frame_type as i32,
+                        limits,
+                    });
+                }
+                "end_force_mode" => settings.force_mode = None,
+                "force_mode_set_damping" => {
+                    let d = number(args, kw, 0, "damping", 0.005)?;
+                    if !(0.0..=1.0).contains(&d) {
+                        return Err(format!("damping is 0–1, got {d}"));
+                    }
+                    settings.force_damping = d;
+                }
+                "force_mode_set_gain_scaling" => {
+                    let g = number(args, kw, 0, "scaling", 1.0)?;
+                    if !(0.0..=2.0).contains(&g) {
+                        return Err(format!("scaling is 0–2, got {g}"));
+                    }
+                    settings.force_gain_scaling = g;
+                }
+                "zero_ftsensor" => settings.ft_zeroed += 1,
+                "enable_external_ft_sensor" | "ft_rtde_input_enable" => {
+                    let enable = kw
+                        .get("enable")
+                        .or_else(|| args.first())
+                        .is_some_and(|v| v.number().is_some_and(|n| n != 0.0));
+                    let mass_kg = number(args, kw, 1, "sensor_mass", 0.0)?;
+                    let measuring_offset_m =
+                        three(args, kw, 2, "sensor_measuring_offset", [0.0; 3])?;
+                    let cog_m = three(args, kw, 3, "sensor_cog", [0.0; 3])?;
+                    settings.external_ft = enable.then_some(crate::controller::ExternalFtSensor {
+                        via_rtde: name == "ft_rtde_input_enable",
+                        mass_kg,
+                        measuring_offset_m,
+                        cog_m,
+                    });
+                }
+                // A kinematic arm touches nothing: no contact, ever.
+                "tool_contact" => return Ok(Value::Number(0.0)),
+                // The built-in sensor reads zero; an external one over RTDE what it was sent.
+                "get_tcp_force" => {
+                    let via_rtde = settings.external_ft.as_ref().is_some_and(|f| f.via_rtde);
+                    let wrench = if via_rtde {
+                        s.external_wrench
+                    } else {
+                        [0.0; 6]
+                    };
+                    return Ok(list_of(wrench));
+                }
+                "set_payload" | "set_target_payload" | "set_payload_mass" => {
+                    let m = number(args, kw, 0, "m", 0.0)?;
+                    if !(m.is_finite() && m >= 0.0) {
+                        return Err(format!("the mass is a number ≥ 0 kg, got {m}"));
+                    }
+                    settings.payload_mass_kg = m;
+                    if name != "set_payload_mass" {
+                        settings.payload_cog_m = three(args, kw, 1, "cog", settings.payload_cog_m)?;
+                    }
+                    if name == "set_target_payload" {
+                        settings.payload_inertia_kg_m2 =
+                            optional_six(args, kw, 2, "inertia")?.unwrap_or([0.0; 6]);
+                    }
+                }
+                "set_payload_cog" => {
+                    settings.payload_cog_m = three(args, kw, 0, "CoG", settings.payload_cog_m)?;
+                }
+                "get_target_payload" => return Ok(Value::Number(settings.payload_mass_kg)),
+                "get_target_payload_cog" => return Ok(list_of(settings.payload_cog_m)),
+                "get_target_payload_inertia" => return Ok(list_of(settings.payload_inertia_kg_m2)),
+                "set_gravity" => {
+                    settings.gravity_in_base_m_per_s2 = three(args, kw, 0, "d", [0.0, 0.0, 9.82])?;
+                }
+                "rtde_set_watchdog" => {
+                    let variable = match kw.get("variable_name").or_else(|| args.first()) {
+                        Some(Value::Str(v)) => v.clone(),
+                        other => {
+                            return Err(format!(
+                                "variable_name is a string, got {}",
+                                other.map_or("nothing".into(), |v| v.to_string())
+                            ));
+                        }
+                    };
+                    if urdraw_ur::rtde::variable_type(&variable, urdraw_ur::rtde::Direction::Input)
+                        .is_none()
+                    {
+                        return Err(format!("`{variable}` is not an RTDE input"));
+                    }
+                    let hz = number(args, kw, 1, "min_frequency", 0.0)?;
+                    let action = match kw.get("action").or_else(|| args.get(2)) {
+                        None => WatchdogAction::Pause,
+                        Some(Value::Str(a)) if a == "ignore" => WatchdogAction::Ignore,
+                        Some(Value::Str(a)) if a == "pause" => WatchdogAction::Pause,
+                        Some(Value::Str(a)) if a == "stop" => WatchdogAction::Stop,
+                        Some(other) => {
+                            return Err(format!(
+                                "action is \"ignore\", \"pause\" or \"stop\", got {other}"
+                            ));
+                        }
+                    };
+                    let now = s.ticks;
+                    let dogs = &mut s.settings.watchdogs;
+                    dogs.retain(|w| w.variable != variable);
+                    // A frequency of 0 removes the watchdog.
+                    if hz > 0.0 {
+                        dogs.push(Watchdog {
+                            variable,
+                            min_frequency_hz: hz,
+                            action,
+                            last_write_tick: now,
+                        });
+                    } else if hz < 0.0 {
+                        return Err(format!("min_frequency is ≥ 0 Hz, got {hz}"));
+                    }
+                }
+                _ => return Err(String::new()),
+            }
+            Ok(Value::None)
+        };
+        match run() {
+            Err(e) if e.is_empty() => None,
+            other => Some(other),
+        }
+    }
+
+    /// The arm's state and kinematics builtins; `None` for a name that is none of them.
+    fn call_state(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        kw: &HashMap<String, Value>,
+    ) -> Option<Result<Value, String>> {
+        let s = lock(&self.shared.state);
+        let in_tcp = |p: &[f64; 6]| -> Pose<Tcp, Tcp> { pose_of(p) };
+        Some((|| match name {
+            // The arm follows its target within a tick: the target is where it is.
+            "get_actual_joint_positions" | "get_target_joint_positions" => Ok(joint_list(&s.q)),
+            "get_actual_joint_speeds" | "get_target_joint_speeds" => Ok(joint_list(&s.qd)),
+            "get_actual_tcp_pose" | "get_target_tcp_pose" => Ok(Value::Pose(s.tcp_pose())),
+            "get_actual_tcp_speed" | "get_target_tcp_speed" => {
+                Ok(Value::Pose(tcp_twist(&s, &s.qd).0))
+            }
+            "get_actual_tool_flange_pose" => {
+                Ok(Value::Pose(ur_pose(&fk::base_from_tool0(&s.model, &s.q))))
+            }
+            "get_tcp_offset" => Ok(Value::Pose(ur_pose(&s.tool0_from_tcp))),
+            "get_target_waypoint" => Ok(Value::Pose(
+                self.arm().waypoint.unwrap_or_else(|| s.tcp_pose()),
+            )),
+            // The external torques: a kinematic arm meets no forces.
+            "get_joint_torques" => Ok(list_of([0.0; 6])),
+            "get_freedrive_status" => Ok(Value::Number(f64::from(u8::from(s.free_drive)))),
+            "is_steady" => Ok(Value::Bool(
+                s.qd.amax() < 1e-9 && self.arm().last_step.is_none_or(|(t, _)| t + 1 < s.ticks),
+            )),
+            "get_steptime" => Ok(Value::Number(self.period())),
+            "get_actual_joint_positions_history" => {
+                let steps = number(args, kw, 0, "steps", 0.0)?;
+                if !(steps >= 0.0 && steps.fract() == 0.0) {
+                    return Err(format!("steps is a whole number ≥ 0, got {steps}"));
+                }
+                let steps = steps as u64;
+                if steps == 0 {
+                    return Ok(joint_list(&s.q));
+                }
+                let wanted = s.ticks.saturating_sub(steps);
+                self.shared
+                    .clock
+                    .snapshots_after(wanted.saturating_sub(1))
+                    .first()
+                    .filter(|(tick, _)| *tick == wanted)
+                    .map(|(_, state)| joint_list(&state.q))
+                    .ok_or_else(|| {
+                        format!(
+                            "the controller keeps {} steps of history, asked {steps}",
+                            crate::clock::HISTORY
+                        )
+                    })
+            }
+            "is_within_safety_limits" => {
+                let v = args.first().ok_or("`pose` is missing")?;
+                let six = v
+                    .six()
+                    .ok_or_else(|| format!("needs six numbers, got {v}"))?;
+                let q = match v {
+                    Value::Pose(_) => {
+                        let goal: Pose<Base, Tcp> = pose_of(&six);
+                        let solutions = ik::ik_tcp(&s.model, &s.tool0_from_tcp, &goal, &s.q);
+                        match ik::select_nearest(&solutions, &s.q, s.model.limits(), |_| true) {
+                            Some((q, _)) => q,
+                            None => return Ok(Value::Bool(false)),
+                        }
+                    }
+                    _ => JointVector::from(six),
+                };
+                let safe = s.model.limits().first_violation(&q).is_none()
+                    && self
+                        .safety
+                        .check_configuration(&s.model, &s.tool0_from_tcp, &q)
+                        .is_empty();
+                Ok(Value::Bool(safe))
+            }
+            // p_from ∘ p_from_to: p_from_to expressed in p_from's frame.
+            "pose_trans" => {
+                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
+                Ok(Value::Pose(ur_pose(
+                    &(a * in_tcp(&six(args, 1, "p_from_to")?)),
+                )))
+            }
+            "pose_inv" => {
+                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
+                Ok(Value::Pose(ur_pose(&a.inverse())))
+            }
+            // UR's pose_add: positions added, rotations composed (R1·R2); pose_sub: positions
+            // subtracted, R_to·R_from⁻¹.
+            "pose_add" | "pose_sub" => {
+                let (a, b) = (six(args, 0, "p_1")?, six(args, 1, "p_2")?);
+                let (ra, rb) = (
+                    Rotation3::from_scaled_axis(Vector3::new(a[3], a[4], a[5])),
+                    Rotation3::from_scaled_axis(Vector3::new(b[3], b[4], b[5])),
+                );
+                let (sign, r) = if name == "pose_add" {
+                    (1.0, ra * rb)
+                } else {
+                    (-1.0, ra * rb.inverse())
+                };
+                let w = r.scaled_axis();
+                Ok(Value::Pose([
+                    a[0] + sign * b[0],
+                    a[1] + sign * b[1],
+                    a[2] + sign * b[2],
+                    w.x,
+                    w.y,
+                    w.z,
+                ]))
+            }
+            // get_forward_kin(q=actual, tcp=active): the TCP pose of q.
+            "get_forward_kin" => {
+                let q = optional_six(args, kw, 0, "q")?.map_or(s.q, JointVector::from);
+                let tcp =
+                    optional_six(args, kw, 1, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
+                Ok(Value::Pose(ur_pose(&fk::base_from_tcp(&s.model, &tcp, &q))))
+            }
+            // get_inverse_kin(x, qnear=actual, maxPositionError, maxOrientationError, tcp): the
+            // solution within the joint limits nearest qnear; an error when there is none.
+            // get_inverse_kin_has_solution: whether there is one.
+            "get_inverse_kin" | "get_inverse_kin_has_solution" => {
+                let x: Pose<Base, Tcp> = pose_of(&six(args, 0, "x")?);
+                let near = optional_six(args, kw, 1, "qnear")?.map_or(s.q, JointVector::from);
+                let tcp =
+                    optional_six(args, kw, 4, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
+                let solutions = ik::ik_tcp(&s.model, &tcp, &x, &near);
+                let best = ik::select_nearest(&solutions, &near, s.model.limits(), |_| true);
+                if name == "get_inverse_kin_has_solution" {
+                    return Ok(Value::Bool(best.is_some()));
+                }
+                best.map(|(q, _)| joint_list(&q))
+                    .ok_or_else(|| "no solution within the joint limits".to_string())
+            }
+            _ => Err(String::new()),
+        })())
+        .filter(|r| !matches!(r, Err(e) if e.is_empty()))
+    }
+}
+
 impl Host for Runner {
     fn should_stop(&self) -> bool {
         if self.stop.load(Ordering::Relaxed) || self.shared.stop.load(Ordering::Relaxed) {
@@ -679,25 +1143,54 @@ impl Host for Runner {
             && (s.program == ProgramState::Stopped || s.safety_mode != SafetyMode::Normal)
     }
 
+    /// A `def` program's ticks are the control loop's; a `sec` program (which cannot move)
+    /// sleeps one period.
+    fn wait_tick(&self) -> bool {
+        if self.secondary {
+            std::thread::sleep(Duration::from_secs_f64(self.period()));
+            return !self.should_stop();
+        }
+        self.shared.clock.next_tick(&|| self.should_stop())
+    }
+
     fn call(
         &mut self,
         name: &str,
         args: &[Value],
         kw: &HashMap<String, Value>,
     ) -> Result<Value, String> {
+        if let Some(result) = self.call_state(name, args, kw) {
+            return result;
+        }
+        if let Some(result) = self.call_settings(name, args, kw) {
+            if self.secondary && name == "force_mode" {
+                return Err("a secondary program cannot enter force mode".into());
+            }
+            return result;
+        }
         match name {
             "movej" => {
-                let q = six(args, 0, "q")?;
+                let q = joint_target(self, args.first().ok_or("`q` is missing")?, "q")?;
                 let a = number(args, kw, 1, "a", 1.4)?;
                 let v = number(args, kw, 2, "v", 1.05)?;
                 let t = number(args, kw, 3, "t", 0.0)?;
-                self.move_joints(JointVector::from(q), v, a, t)?;
+                self.arm().waypoint = {
+                    let s = lock(&self.shared.state);
+                    Some(ur_pose(&fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &q)))
+                };
+                self.move_joints(q, v, a, t)?;
             }
-            "movel" => {
-                let goal = pose_of(&six(args, 0, "pose")?);
+            // movep and servoc move as movel does (without blending into a next move).
+            "movel" | "movep" | "servoc" => {
+                let goal = pose_target(self, args.first().ok_or("`pose` is missing")?, "pose")?;
                 let a = number(args, kw, 1, "a", 1.2)?;
                 let v = number(args, kw, 2, "v", 0.25)?;
-                let t = number(args, kw, 3, "t", 0.0)?;
+                let t = if name == "movel" {
+                    number(args, kw, 3, "t", 0.0)?
+                } else {
+                    0.0
+                };
+                self.arm().waypoint = Some(ur_pose(&goal));
                 self.move_line(goal, v, a, t)?;
             }
             "servoj" => {
@@ -706,12 +1199,10 @@ impl Host for Runner {
                 let lookahead = number(args, kw, 4, "lookahead_time", 0.1)?;
                 let gain = number(args, kw, 5, "gain", 300.0)?;
                 if !SERVOJ_LOOKAHEAD_RANGE_SECS.contains(&lookahead) {
-                    return Err(format!(
-                        "servoj: lookahead_time {lookahead} is outside 0.03–0.2"
-                    ));
+                    return Err(format!("lookahead_time {lookahead} is outside 0.03–0.2"));
                 }
                 if !SERVOJ_GAIN_RANGE.contains(&gain) {
-                    return Err(format!("servoj: gain {gain} is outside 100–2000"));
+                    return Err(format!("gain {gain} is outside 100–2000"));
                 }
                 self.servo(JointVector::from(q), t, lookahead, gain)?;
             }
@@ -721,6 +1212,13 @@ impl Host for Runner {
                 let t = number(args, kw, 2, "t", 0.0)?;
                 self.speed(JointVector::from(qd), a, t)?;
             }
+            "speedl" => {
+                let xd = six(args, 0, "xd")?;
+                let a = number(args, kw, 1, "a", 1.2)?;
+                let t = number(args, kw, 2, "t", 0.0)?;
+                let a_rot = number(args, kw, 3, "aRot", a)?;
+                self.speed_tool(xd, a, a_rot, t)?;
+            }
             "stopj" | "stopl" => {
                 let a = number(args, kw, 0, "a", 2.0)?;
                 self.stop_moving(a)?;
@@ -728,6 +1226,9 @@ impl Host for Runner {
             "sleep" => self.sleep(number(args, kw, 0, "t", 0.0)?)?,
             "sync" => {
                 self.idle_tick()?;
+            }
+            "protective_stop" => {
+                return Err(self.protective_stop("the program called protective_stop()".into()));
             }
             "textmsg" | "popup" => {
                 let text: Vec<String> = args.iter().map(|a| a.to_string()).collect();
@@ -742,48 +1243,6 @@ impl Host for Runner {
             "set_tcp" => {
                 let pose = pose_of(&six(args, 0, "pose")?);
                 lock(&self.shared.state).tool0_from_tcp = pose;
-            }
-            // The arm follows its target within a tick: the target is where it is.
-            "get_actual_joint_positions" | "get_target_joint_positions" => {
-                let q = lock(&self.shared.state).q;
-                return Ok(joint_list(&q));
-            }
-            "get_actual_tcp_pose" | "get_target_tcp_pose" => {
-                return Ok(Value::Pose(lock(&self.shared.state).tcp_pose()));
-            }
-            "get_steptime" => return Ok(Value::Number(self.period())),
-            // p_from ∘ p_from_to: p_from_to expressed in p_from's frame.
-            "pose_trans" => {
-                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
-                let b: Pose<Tcp, Tcp> = pose_of(&six(args, 1, "p_from_to")?);
-                return Ok(Value::Pose(ur_pose(&(a * b))));
-            }
-            "pose_inv" => {
-                let a: Pose<Base, Tcp> = pose_of(&six(args, 0, "p_from")?);
-                return Ok(Value::Pose(ur_pose(&a.inverse())));
-            }
-            // get_forward_kin(q=actual, tcp=active): the TCP pose of q.
-            "get_forward_kin" => {
-                let s = lock(&self.shared.state);
-                let q = optional_six(args, kw, 0, "q")?.map_or(s.q, JointVector::from);
-                let tcp =
-                    optional_six(args, kw, 1, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
-                return Ok(Value::Pose(ur_pose(&fk::base_from_tcp(&s.model, &tcp, &q))));
-            }
-            // get_inverse_kin(x, qnear=actual, maxPositionError, maxOrientationError, tcp): the
-            // solution within the joint limits nearest qnear; an error when there is none.
-            "get_inverse_kin" => {
-                let s = lock(&self.shared.state);
-                let x: Pose<Base, Tcp> = pose_of(&six(args, 0, "x")?);
-                let near = optional_six(args, kw, 1, "qnear")?.map_or(s.q, JointVector::from);
-                let tcp =
-                    optional_six(args, kw, 4, "tcp")?.map_or(s.tool0_from_tcp, |p| pose_of(&p));
-                let solutions = ik::ik_tcp(&s.model, &tcp, &x, &near);
-                return ik::select_nearest(&solutions, &near, s.model.limits(), |_| true)
-                    .map(|(q, _)| joint_list(&q))
-                    .ok_or_else(|| {
-                        "get_inverse_kin: no solution within the joint limits".to_string()
-                    });
             }
             "read_input_float_register"
             | "read_input_integer_register"

@@ -832,3 +832,52 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
     assert!(message.contains("waypoint end"), "{message}");
     s.shutdown();
 }
+
+#[test]
+fn an_rtde_watchdog_stops_the_program_when_its_input_goes_quiet() {
+    let _serial = serial();
+    use urdraw_sim_server::controller::ProgramState;
+    let s = server(false);
+    power_up(&s);
+    // A client writes input_int_register_0 at about 50 Hz.
+    let mut io = Client::connect(&s);
+    io.send(&Package::RequestProtocolVersion(2));
+    assert_eq!(io.recv(), Package::ProtocolVersionReply(true));
+    io.send(&Package::SetupInputs(vec!["input_int_register_0".into()]));
+    assert!(matches!(io.recv(), Package::InputsReply { recipe: 1, .. }));
+    let write = |io: &mut Client, v: i32| {
+        let mut payload = Vec::new();
+        Value::Int32(v).encode(&mut payload);
+        io.send(&Package::Data { recipe: 1, payload });
+    };
+    write(&mut io, 1);
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send(
+        "def guarded():\n  rtde_set_watchdog(\"input_int_register_0\", 10, \"stop\")\n  while True:\n    sync()\n  end\nend\n",
+    );
+    let playing = Instant::now() + Duration::from_secs(2);
+    while s.state().program != ProgramState::Playing && Instant::now() < playing {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // Written in time (every 20 ms, the watchdog wants 100 ms): the program goes on.
+    for k in 0..25 {
+        write(&mut io, k);
+        std::thread::sleep(Duration::from_millis(20));
+        assert_eq!(s.state().program, ProgramState::Playing, "write {k}");
+    }
+    // Quiet: within 100 ms of controller time (and some host slack), the program stops.
+    let quiet = Instant::now();
+    while s.state().program == ProgramState::Playing && quiet.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(s.state().program, ProgramState::Stopped);
+    let stopped_after = quiet.elapsed();
+    assert!(
+        stopped_after >= Duration::from_millis(60) && stopped_after < Duration::from_millis(600),
+        "stopped {stopped_after:?} after the last write"
+    );
+    // A watchdog with an action it does not know, or on a name that is no input, is refused.
+    c.send("rtde_set_watchdog(\"actual_q\", 10, \"stop\")\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    assert!(format!("{e:?}").contains("not an RTDE input"), "{e:?}");
+}
