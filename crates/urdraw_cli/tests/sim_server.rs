@@ -1052,6 +1052,8 @@ fn urcl_examples_run_against_the_sim_server() {
         .arg(env!("CARGO_BIN_EXE_urdraw"))
         .arg(urcl.join("src"))
         .arg(urcl.join("build"))
+        .arg(python())
+        .arg(repo.join("crates/urdraw_cli/tests/browser/rtde_recorder.py"))
         .current_dir(&dir)
         .output()
         .unwrap();
@@ -1066,6 +1068,7 @@ fn urcl_examples_run_against_the_sim_server() {
         "dashboard_example",
         "primary_pipeline_example",
         "send_script",
+        "driver_example",
     ] {
         assert!(
             text.contains(&format!("EXAMPLE {example} exit=0")),
@@ -1082,6 +1085,37 @@ fn urcl_examples_run_against_the_sim_server() {
         assert!(text.contains(said), "no `{said}` in:\n{text}");
     }
     assert!(!text.contains("NOT_FOUND"), "{text}");
+    // URCL's UrDriver: its external_control.urscript (threads, sockets back to the driver's
+    // reverse, trajectory and script-command servers) runs, and the arm follows full_driver's
+    // servoj stream: the wrist from its start up past 2 rad and back to 0, at 0.0005 rad a
+    // 2 ms cycle (0.25 rad/s).
+    assert!(
+        text.contains("Robot connected to reverse interface"),
+        "no reverse connection:\n{text}"
+    );
+    let states: Vec<Value> = std::fs::read_to_string(dir.join("driver_states.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .filter(|v: &Value| v.get("q").is_some())
+        .collect();
+    let wrist: Vec<f64> = states.iter().map(|v| v["q"][5].as_f64().unwrap()).collect();
+    let speed = states
+        .iter()
+        .map(|v| v["qd"][5].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    let (first, last) = (wrist[0], wrist[wrist.len() - 1]);
+    let top = wrist.iter().copied().fold(f64::MIN, f64::max);
+    assert!(
+        (first - -1.9626).abs() < 1e-3,
+        "starts at the T's wrist: {first}"
+    );
+    assert!((2.0..2.1).contains(&top), "turns up past 2 rad: {top}");
+    assert!((-0.1..=0.0).contains(&last), "and back to 0: {last}");
+    assert!(
+        (speed - 0.25).abs() < 0.03,
+        "at full_driver's 0.25 rad/s: peak {speed}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -1159,4 +1193,50 @@ fn urscript_kinematics_builtins_give_their_documented_results() {
     let t = inv.translation();
     let r = urdraw_kin::se3::rotation_log(inv.rotation());
     close(got(3), [t.x, t.y, t.z, r.x, r.y, r.z], "pose_inv");
+}
+
+#[test]
+fn sim_server_exits_within_a_second_on_sigint_and_sigterm_while_serving() {
+    let _machine = crate::alone();
+    for signal in ["INT", "TERM"] {
+        let mut server = start_at(T_START, &[]);
+        let host = server.host.clone();
+        // A streaming RTDE client and a running program.
+        let mut c = RtdeClient::connect(
+            format!("{host}:30004").parse().unwrap(),
+            Duration::from_secs(2),
+        )
+        .unwrap();
+        c.setup_outputs(500.0, &["timestamp", "actual_q"]).unwrap();
+        c.start().unwrap();
+        c.receive().unwrap();
+        let mut primary = std::net::TcpStream::connect(format!("{host}:30001")).unwrap();
+        std::io::Write::write_all(
+            &mut primary,
+            b"def forever():\n  while True:\n    sync()\n  end\nend\n",
+        )
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+        let sent = Instant::now();
+        let status = Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(server.child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let mut exited = None;
+        while sent.elapsed() < Duration::from_secs(3) {
+            if let Some(s) = server.child.try_wait().unwrap() {
+                exited = Some(s);
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let took = sent.elapsed();
+        assert!(exited.is_some(), "SIG{signal}: still running after 3 s");
+        assert!(
+            took < Duration::from_secs(1),
+            "SIG{signal}: exited after {took:?}"
+        );
+    }
 }

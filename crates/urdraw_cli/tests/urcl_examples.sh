@@ -5,10 +5,12 @@
 # they like; fresh, because an example leaves the controller as it likes — rtde_client's
 # speed slider anywhere, dashboard_example powered off), waits for its ports, runs the example
 # from URCL's source root (their recipes are relative paths) with a time-out, and prints
-# `EXAMPLE name exit=N` after its output.
-# usage: urcl_examples.sh URDRAW URCL_SRC URCL_BUILD
+# `EXAMPLE name exit=N` after its output. While URCL's `driver_example` (its full_driver.cpp:
+# UrDriver, the core of UR's ROS 2 driver) runs, ur_rtde's receive interface records the arm's
+# state into driver_states.jsonl (tests/browser/rtde_recorder.py, with PYTHON).
+# usage: urcl_examples.sh URDRAW URCL_SRC URCL_BUILD PYTHON RECORDER
 set -u
-urdraw="$1"; src="$2"; build="$3"
+urdraw="$1"; src="$2"; build="$3"; python="$4"; recorder="$5"
 log="$(pwd)/sim-server.log"
 ip link set lo up
 run() {
@@ -19,8 +21,22 @@ run() {
     [ "$(grep -c "listening on" "$log")" -ge 5 ] && break
     sleep 0.05
   done
-  (cd "$src" && timeout 30 stdbuf -oL -eL "$build/examples/$name" "$@" 2>&1)
+  local recording=""
+  if [ "$name" = driver_example ]; then
+    "$python" "$recorder" 127.0.0.1 > driver_states.jsonl 2> recorder.log &
+    recording=$!
+    for _ in $(seq 100); do
+      grep -q ready driver_states.jsonl 2>/dev/null && break
+      sleep 0.05
+    done
+  fi
+  (cd "$src" && timeout 90 stdbuf -oL -eL "$build/examples/$name" "$@" 2>&1)
   echo "EXAMPLE $name exit=$?"
+  if [ -n "$recording" ]; then
+    sleep 0.2
+    kill "$recording"
+    wait "$recording" 2>/dev/null
+  fi
   kill "$server"
   wait "$server" 2>/dev/null
   sed "s/^/sim-server($name): /" "$log"
@@ -29,4 +45,5 @@ run rtde_client_example 127.0.0.1 2
 run dashboard_example 127.0.0.1
 run primary_pipeline_example 127.0.0.1 1
 run send_script 127.0.0.1
+run driver_example 127.0.0.1
 exit 0

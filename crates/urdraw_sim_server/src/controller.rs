@@ -161,6 +161,8 @@ pub struct ControllerState {
     pub settings: ProgramSettings,
     /// `external_force_torque` as last written over RTDE (N, Nm; in base).
     pub external_wrench: [f64; 6],
+    /// The tool connector's supply, V (`set_tool_voltage`: 0, 12 or 24).
+    pub tool_voltage_v: i32,
 }
 
 /// A program's `force_mode(task_frame, selection_vector, wrench, type, limits)`.
@@ -297,6 +299,7 @@ impl ControllerState {
             jog_qd: JointVector::zeros(),
             settings: ProgramSettings::default(),
             external_wrench: [0.0; 6],
+            tool_voltage_v: 0,
         }
     }
 
@@ -401,6 +404,7 @@ impl ControllerState {
                 OutputVar::TcpOffset => Value::Vector6d(ur_pose(&self.tool0_from_tcp)),
                 OutputVar::Gravity => Value::Vector3d(self.settings.gravity_in_base_m_per_s2),
                 OutputVar::Payload => Value::Double(self.settings.payload_mass_kg),
+                OutputVar::ToolVoltage => Value::Int32(self.tool_voltage_v),
                 OutputVar::PayloadCog => Value::Vector3d(self.settings.payload_cog_m),
                 OutputVar::PayloadInertia => Value::Vector6d(self.settings.payload_inertia_kg_m2),
                 OutputVar::ControlStep => Value::Uint64(self.ticks),
@@ -695,6 +699,8 @@ pub enum OutputVar {
     ControlStep,
     /// `payload`, kg.
     Payload,
+    /// `tool_output_voltage`, V.
+    ToolVoltage,
     /// `payload_cog`, m in tool0.
     PayloadCog,
     /// `payload_inertia`, kg·m².
@@ -739,9 +745,8 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "euromap67_input_bits"
         | "euromap67_output_bits"
         | "script_control_line" => ConstUint32(0),
-        "tool_output_voltage" | "encoder0_raw" | "encoder1_raw" | "time_scale_source" => {
-            ConstInt32(0)
-        }
+        "tool_output_voltage" => ToolVoltage,
+        "encoder0_raw" | "encoder1_raw" | "time_scale_source" => ConstInt32(0),
         "tool_output_mode"
         | "tool_digital_output0_mode"
         | "tool_digital_output1_mode"

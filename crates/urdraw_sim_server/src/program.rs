@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 use std::io::{Read, Write};
-use std::net::TcpStream;
+use std::net::{IpAddr, SocketAddr, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -62,6 +62,30 @@ fn robot_state(shared: &Shared) -> Vec<u8> {
             alpha_rad: *m.alpha_rad(),
             theta_offset_rad: *m.theta_offset_rad(),
         },
+        joint_limits: {
+            let l = m.limits();
+            std::array::from_fn(|i| {
+                (
+                    l.position_min_rad[i],
+                    l.position_max_rad[i],
+                    l.speed_max_rad_per_s[i],
+                    l.accel_max_rad_per_s2[i],
+                )
+            })
+        },
+        // URCL's robot types: UR3 1, UR5 2, UR10 3, UR16 4, UR20 7, UR30 8; other models 2.
+        robot_type: match m.name().trim_end_matches('e') {
+            "ur3" => 1,
+            "ur10" => 3,
+            "ur16" => 4,
+            "ur20" => 7,
+            "ur30" => 8,
+            _ => 2,
+        },
+        safety_mode: s.safety_mode.code() as u8,
+        digital_outputs: (s.digital_outputs & 0xffff) as u32,
+        analog_outputs: s.analog_outputs,
+        tool_output_voltage_v: s.tool_voltage_v as u8,
     })
 }
 
@@ -136,7 +160,7 @@ pub(crate) fn release_emergency_stop(shared: &Shared) {
 }
 
 /// Runs or rejects a received script (or a primary interface command).
-pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
+pub(crate) fn submit(shared: &Arc<Shared>, text: &str, client: Option<IpAddr>) {
     // The primary interface's own commands (UR's "primary commands", which URCL's
     // PrimaryClient sends), not URScript.
     let command = text.trim();
@@ -174,7 +198,7 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
     let runner_shared = Arc::clone(shared);
     let runner_stop = Arc::clone(&stop);
     if program.secondary {
-        std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
+        std::thread::spawn(move || run_program(runner_shared, program, runner_stop, client));
         return;
     }
     // A new `def` program replaces the running one. The slot stays locked from the old
@@ -186,11 +210,17 @@ pub(crate) fn submit(shared: &Arc<Shared>, text: &str) {
         old.store(true, Ordering::Relaxed);
         let _ = thread.join();
     }
-    let thread = std::thread::spawn(move || run_program(runner_shared, program, runner_stop));
+    let thread =
+        std::thread::spawn(move || run_program(runner_shared, program, runner_stop, client));
     *slot = Some((stop, thread));
 }
 
-fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBool>) {
+fn run_program(
+    shared: Arc<Shared>,
+    program: script::Program,
+    stop: Arc<AtomicBool>,
+    client: Option<IpAddr>,
+) {
     let ended_by_replacement = Arc::clone(&stop);
     let t = now_ms(&shared);
     broadcast(
@@ -211,6 +241,7 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
     }
     let program = Arc::new(program);
     let arm = Arc::new(Mutex::new(ArmMotion::default()));
+    let sockets = Arc::new(Mutex::new(HashMap::new()));
     let runner_shared = Arc::clone(&shared);
     let secondary = program.secondary;
     let new_host: Arc<script::NewHost> = Arc::new(move |gate| {
@@ -221,6 +252,8 @@ fn run_program(shared: Arc<Shared>, program: script::Program, stop: Arc<AtomicBo
             secondary,
             gate,
             arm: Arc::clone(&arm),
+            sockets: Arc::clone(&sockets),
+            client,
         })
     });
     // A `def` program moves with the control loop: its threads run in the loop's ticks.
@@ -278,7 +311,23 @@ struct Runner {
     /// The thread's place in the program's schedule.
     gate: script::Gate,
     arm: Arc<Mutex<ArmMotion>>,
+    /// The program's sockets by name (URScript's `socket_name`), shared by its threads.
+    sockets: Arc<Mutex<HashMap<String, ScriptSocket>>>,
+    /// The address of the client that sent the program: the only one its sockets may reach.
+    client: Option<IpAddr>,
 }
+
+/// A socket a program opened to its client (`socket_open`).
+struct ScriptSocket {
+    stream: TcpStream,
+    /// Bytes received and not yet read by the program.
+    received: Vec<u8>,
+}
+
+/// Sockets a program may have open at once.
+pub const MAX_SOCKETS: usize = 8;
+/// How long `socket_open` waits for the client to accept.
+pub const SOCKET_CONNECT_TIMEOUT: Duration = Duration::from_millis(500);
 
 fn number(
     args: &[Value],
@@ -565,12 +614,104 @@ impl Runner {
         t: f64,
     ) -> Result<(), String> {
         self.ready_to_move()?;
+        let start = self.tcp_pose_now();
+        let distance = (goal.translation() - start.translation()).norm();
+        let (p0, p1) = (start.translation(), goal.translation());
+        self.move_tool(
+            &start,
+            &goal,
+            distance,
+            &|f| p0 + (p1 - p0) * f,
+            true,
+            v,
+            a,
+            t,
+        )
+    }
+
+    /// `movec`: rest to rest along the circle through the arm's TCP, `via` and `to`, a
+    /// trapezoid of the arc length under `v` and `a`; the orientation turns from the start's
+    /// to `to`'s (`mode` 0) or stays the start's (`mode` 1).
+    fn move_circle(
+        &mut self,
+        via: Pose<Base, Tcp>,
+        to: Pose<Base, Tcp>,
+        v: f64,
+        a: f64,
+        fixed_orientation: bool,
+    ) -> Result<(), String> {
+        self.ready_to_move()?;
+        let start = self.tcp_pose_now();
+        let (p0, p1, p2) = (start.translation(), via.translation(), to.translation());
+        // The circle's centre: in the plane of the three points, equidistant from them.
+        let (u, w) = (p1 - p0, p2 - p0);
+        let normal = u.cross(&w);
+        if normal.norm() < 1e-9 {
+            return Err("the start, via and to points are on one line: no circle".into());
+        }
+        let centre = p0
+            + (w.cross(&normal) * u.norm_squared() + normal.cross(&u) * w.norm_squared())
+                / (2.0 * normal.norm_squared());
+        let radius = (p0 - centre).norm();
+        let (e1, axis) = ((p0 - centre) / radius, normal.normalize());
+        let e2 = axis.cross(&e1);
+        let angle_of = |p: Vector3<f64>| {
+            let d = p - centre;
+            let a = d.dot(&e2).atan2(d.dot(&e1));
+            if a < 0.0 {
+                a + std::f64::consts::TAU
+            } else {
+                a
+            }
+        };
+        // The arc from the start through `via` to `to` turns about `axis` (via lies on it).
+        let sweep = angle_of(p2);
+        let distance = radius * sweep;
+        let point = move |f: f64| {
+            let angle = sweep * f;
+            centre + (e1 * angle.cos() + e2 * angle.sin()) * radius
+        };
+        let goal = if fixed_orientation {
+            Pose::from_parts(p2, *start.rotation())
+        } else {
+            to
+        };
+        self.move_tool(
+            &start,
+            &goal,
+            distance,
+            &point,
+            !fixed_orientation,
+            v,
+            a,
+            0.0,
+        )
+    }
+
+    fn tcp_pose_now(&self) -> Pose<Base, Tcp> {
+        let s = lock(&self.shared.state);
+        fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &s.q)
+    }
+
+    /// The tool from `start` to `goal` along `point(f)` (f from 0 to 1, `distance` m long), a
+    /// rest-to-rest trapezoid under `v` and `a` or in `t`, the orientation slerped from the
+    /// start's to the goal's (or kept), by IK every tick.
+    #[allow(clippy::too_many_arguments)]
+    fn move_tool(
+        &mut self,
+        start: &Pose<Base, Tcp>,
+        goal: &Pose<Base, Tcp>,
+        distance: f64,
+        point: &dyn Fn(f64) -> Vector3<f64>,
+        turn: bool,
+        v: f64,
+        a: f64,
+        t: f64,
+    ) -> Result<(), String> {
         let (model, tcp, q0) = {
             let s = lock(&self.shared.state);
             (s.model.clone(), s.tool0_from_tcp, s.q)
         };
-        let start = fk::base_from_tcp(&model, &tcp, &q0);
-        let distance = (goal.translation() - start.translation()).norm();
         let profile = Trapezoid::new(distance, v, a, t);
         self.arm().servo = None;
         let (r0, r1) = (
@@ -579,14 +720,14 @@ impl Runner {
         );
         let mut q = q0;
         for f in profile.tick_fractions(self.period(), self.scaling()) {
-            let p = start.translation() + (goal.translation() - start.translation()) * f;
-            let target = Pose::from_parts(p, r0.slerp(&r1, f).to_rotation_matrix());
+            let rotation = if turn { r0.slerp(&r1, f) } else { r0 };
+            let target = Pose::from_parts(point(f), rotation.to_rotation_matrix());
             let solutions = ik::ik_tcp(&model, &tcp, &target, &q);
             let Some((next, _)) = ik::select_nearest(&solutions, &q, model.limits(), |_| true)
             else {
                 self.rest();
                 return Err(
-                    self.protective_stop("movel: the line leaves the reachable workspace".into())
+                    self.protective_stop("the tool path leaves the reachable workspace".into())
                 );
             };
             if !self.next_tick() {
@@ -757,6 +898,15 @@ fn pose_target(runner: &Runner, v: &Value, name: &str) -> Result<Pose<Base, Tcp>
     }
 }
 
+/// `optimovej`/`optimovel`'s fractions, in (0, 1].
+fn fractions(a: f64, v: f64) -> Result<(), String> {
+    if a > 0.0 && a <= 1.0 && v > 0.0 && v <= 1.0 {
+        Ok(())
+    } else {
+        Err(format!("a and v are fractions in (0, 1], got a={a}, v={v}"))
+    }
+}
+
 /// Three numbers given by keyword `name` or at position `index`, or `default`.
 fn three(
     args: &[Value],
@@ -840,6 +990,152 @@ impl Runner {
             self.arm().tool_speed = now;
         }
         Ok(())
+    }
+
+    /// `socket_open`, `socket_close`, `socket_send_int`, `socket_send_string`,
+    /// `socket_send_line`, `socket_read_binary_integer`: sandboxed, a program reaches only the
+    /// address of the client that sent it; reads consume ticks while they wait. `None` for a
+    /// name that is none of them.
+    fn call_socket(
+        &mut self,
+        name: &str,
+        args: &[Value],
+        kw: &HashMap<String, Value>,
+    ) -> Option<Result<Value, String>> {
+        let text = |k: &str, i: usize, default: &str| -> Result<String, String> {
+            match kw.get(k).or_else(|| args.get(i)) {
+                None => Ok(default.to_string()),
+                Some(Value::Str(s)) => Ok(s.clone()),
+                Some(v) => Err(format!("`{k}` is a string, got {v}")),
+            }
+        };
+        Some((|| match name {
+            "socket_open" => {
+                let address = text("address", 0, "")?;
+                let port = number(args, kw, 1, "port", -1.0)?;
+                let socket_name = text("socket_name", 2, "socket_0")?;
+                if !(1.0..=65535.0).contains(&port) || port.fract() != 0.0 {
+                    return Err(format!("port {port} is not a TCP port"));
+                }
+                let ip: IpAddr = match address.parse() {
+                    Ok(ip) => ip,
+                    Err(_) => {
+                        log::warn!("socket_open: `{address}` is not an IP address; refused");
+                        return Ok(Value::Bool(false));
+                    }
+                };
+                if self.client != Some(ip) {
+                    log::warn!(
+                        "socket_open: {address} is not the address of the client that sent the program; refused"
+                    );
+                    return Ok(Value::Bool(false));
+                }
+                let mut sockets = lock(&self.sockets);
+                if !sockets.contains_key(&socket_name) && sockets.len() >= MAX_SOCKETS {
+                    return Err(format!("at most {MAX_SOCKETS} sockets are open at once"));
+                }
+                let addr = SocketAddr::new(ip, port as u16);
+                let opened = TcpStream::connect_timeout(&addr, SOCKET_CONNECT_TIMEOUT)
+                    .and_then(|stream| {
+                        stream.set_nodelay(true)?;
+                        stream.set_nonblocking(true)?;
+                        Ok(stream)
+                    });
+                Ok(Value::Bool(match opened {
+                    Ok(stream) => {
+                        sockets.insert(
+                            socket_name,
+                            ScriptSocket {
+                                stream,
+                                received: Vec::new(),
+                            },
+                        );
+                        true
+                    }
+                    Err(_) => false,
+                }))
+            }
+            "socket_close" => {
+                let socket_name = text("socket_name", 0, "socket_0")?;
+                if let Some(s) = lock(&self.sockets).remove(&socket_name) {
+                    let _ = s.stream.shutdown(std::net::Shutdown::Both);
+                }
+                Ok(Value::None)
+            }
+            "socket_send_int" | "socket_send_string" | "socket_send_line" => {
+                let value = args.first().ok_or("`value` is missing")?;
+                let socket_name = text("socket_name", 1, "socket_0")?;
+                let bytes = match (name, value) {
+                    ("socket_send_int", v) => {
+                        let n = v.number().ok_or_else(|| format!("`value` is a number, got {v}"))?;
+                        (n as i32).to_be_bytes().to_vec()
+                    }
+                    ("socket_send_line", v) => format!("{v}\n").into_bytes(),
+                    (_, v) => v.to_string().into_bytes(),
+                };
+                let mut sockets = lock(&self.sockets);
+                let Some(s) = sockets.get_mut(&socket_name) else {
+                    return Ok(Value::Bool(false));
+                };
+                Ok(Value::Bool(send(&mut s.stream, &bytes).is_ok()))
+            }
+            // A list: the count read, then the integers (big-endian int32); `[0, …]` when
+            // `timeout` (s) passed first; 0 waits without end.
+            "socket_read_binary_integer" => {
+                let count = number(args, kw, 0, "number", 1.0)?;
+                if !(1.0..=30.0).contains(&count) || count.fract() != 0.0 {
+                    return Err(format!("number is 1–30, got {count}"));
+                }
+                let count = count as usize;
+                let socket_name = text("socket_name", 1, "socket_0")?;
+                let timeout_secs = number(args, kw, 2, "timeout", 2.0)?;
+                let ticks = (timeout_secs > 0.0).then(|| (timeout_secs / self.period()).ceil() as u64);
+                let failed = || Value::List(vec![Value::Number(0.0); count + 1]);
+                let mut waited = 0u64;
+                loop {
+                    {
+                        let mut sockets = lock(&self.sockets);
+                        let Some(s) = sockets.get_mut(&socket_name) else {
+                            return Ok(failed());
+                        };
+                        let mut chunk = [0u8; 4096];
+                        loop {
+                            match s.stream.read(&mut chunk) {
+                                Ok(0) => {
+                                    sockets.remove(&socket_name);
+                                    return Ok(failed());
+                                }
+                                Ok(n) => s.received.extend_from_slice(&chunk[..n]),
+                                Err(e) if retry(&e) => break,
+                                Err(_) => {
+                                    sockets.remove(&socket_name);
+                                    return Ok(failed());
+                                }
+                            }
+                            if s.received.len() > 1 << 16 {
+                                break;
+                            }
+                        }
+                        if s.received.len() >= 4 * count {
+                            let mut out = vec![Value::Number(count as f64)];
+                            out.extend(s.received.drain(..4 * count).collect::<Vec<u8>>().chunks(4).map(|b| {
+                                Value::Number(f64::from(i32::from_be_bytes([b[0], b[1], b[2], b[3]])))
+                            }));
+                            return Ok(Value::List(out));
+                        }
+                    }
+                    if ticks.is_some_and(|t| waited >= t) {
+                        return Ok(failed());
+                    }
+                    waited += 1;
+                    if !self.idle_tick()? {
+                        return Ok(failed());
+                    }
+                }
+            }
+            _ => Err(String::new()),
+        })())
+        .filter(|r| !matches!(r, Err(e) if e.is_empty()))
     }
 
     /// The settings, force and state builtins (no motion); `None` for a name that is none
@@ -1004,7 +1300,9 @@ impl Runner {
         let in_tcp = |p: &[f64; 6]| -> Pose<Tcp, Tcp> { pose_of(p) };
         Some((|| match name {
             // The arm follows its target within a tick: the target is where it is.
-            "get_actual_joint_positions" | "get_target_joint_positions" => Ok(joint_list(&s.q)),
+            "get_actual_joint_positions" | "get_target_joint_positions" | "get_joint_positions" => {
+                Ok(joint_list(&s.q))
+            }
             "get_actual_joint_speeds" | "get_target_joint_speeds" => Ok(joint_list(&s.qd)),
             "get_actual_tcp_pose" | "get_target_tcp_pose" => Ok(Value::Pose(s.tcp_pose())),
             "get_actual_tcp_speed" | "get_target_tcp_speed" => {
@@ -1162,6 +1460,9 @@ impl Host for Runner {
         if let Some(result) = self.call_state(name, args, kw) {
             return result;
         }
+        if let Some(result) = self.call_socket(name, args, kw) {
+            return result;
+        }
         if let Some(result) = self.call_settings(name, args, kw) {
             if self.secondary && name == "force_mode" {
                 return Err("a secondary program cannot enter force mode".into());
@@ -1180,11 +1481,39 @@ impl Host for Runner {
                 };
                 self.move_joints(q, v, a, t)?;
             }
-            // movep and servoc move as movel does (without blending into a next move).
-            "movel" | "movep" | "servoc" => {
+            // optimovej(q, a, v, r): a and v are fractions (0, 1] of the hardware's joint
+            // acceleration and speed (the slowest joint's).
+            "optimovej" => {
+                let q = joint_target(self, args.first().ok_or("`q` is missing")?, "q")?;
+                let (a, v) = (
+                    number(args, kw, 1, "a", 0.3)?,
+                    number(args, kw, 2, "v", 0.3)?,
+                );
+                fractions(a, v)?;
+                let limits = *lock(&self.shared.state).model.limits();
+                let slowest = |l: &[f64; 6]| l.iter().copied().fold(f64::INFINITY, f64::min);
+                self.arm().waypoint = {
+                    let s = lock(&self.shared.state);
+                    Some(ur_pose(&fk::base_from_tcp(&s.model, &s.tool0_from_tcp, &q)))
+                };
+                self.move_joints(
+                    q,
+                    v * slowest(&limits.speed_max_rad_per_s),
+                    a * slowest(&limits.accel_max_rad_per_s2),
+                    0.0,
+                )?;
+            }
+            // movep and servoc move as movel does (without blending into a next move);
+            // optimovel's a and v are fractions of 10 m/s² and 1 m/s (a UR5's tool maximum).
+            "movel" | "movep" | "servoc" | "optimovel" => {
                 let goal = pose_target(self, args.first().ok_or("`pose` is missing")?, "pose")?;
-                let a = number(args, kw, 1, "a", 1.2)?;
-                let v = number(args, kw, 2, "v", 0.25)?;
+                let optimal = name == "optimovel";
+                let mut a = number(args, kw, 1, "a", if optimal { 0.3 } else { 1.2 })?;
+                let mut v = number(args, kw, 2, "v", if optimal { 0.3 } else { 0.25 })?;
+                if optimal {
+                    fractions(a, v)?;
+                    (a, v) = (a * 10.0, v * 1.0);
+                }
                 let t = if name == "movel" {
                     number(args, kw, 3, "t", 0.0)?
                 } else {
@@ -1192,6 +1521,33 @@ impl Host for Runner {
                 };
                 self.arm().waypoint = Some(ur_pose(&goal));
                 self.move_line(goal, v, a, t)?;
+            }
+            "movec" => {
+                let via = args.first().ok_or("`pose_via` is missing")?;
+                let via = pose_target(self, via, "pose_via")?;
+                let to = pose_target(self, args.get(1).ok_or("`pose_to` is missing")?, "pose_to")?;
+                let a = number(args, kw, 2, "a", 1.2)?;
+                let v = number(args, kw, 3, "v", 0.25)?;
+                let mode = number(args, kw, 5, "mode", 0.0)?;
+                if mode != 0.0 && mode != 1.0 {
+                    return Err(format!(
+                        "mode is 0 (unconstrained) or 1 (fixed), got {mode}"
+                    ));
+                }
+                self.arm().waypoint = Some(ur_pose(&to));
+                self.move_circle(via, to, v, a, mode == 1.0)?;
+            }
+            "direct_torque" => {
+                return Err(
+                    "the virtual controller's arm is kinematic: it has no torque control".into(),
+                );
+            }
+            "set_tool_voltage" => {
+                let v = number(args, kw, 0, "voltage", 0.0)?;
+                if ![0.0, 12.0, 24.0].contains(&v) {
+                    return Err(format!("the tool voltage is 0, 12 or 24 V, got {v}"));
+                }
+                lock(&self.shared.state).tool_voltage_v = v as i32;
             }
             "servoj" => {
                 let q = six(args, 0, "q")?;
@@ -1368,6 +1724,10 @@ pub(crate) fn serve_realtime(mut stream: TcpStream, shared: Arc<Shared>) {
     }
 }
 
+fn client_ip(stream: &TcpStream) -> Option<IpAddr> {
+    stream.peer_addr().ok().map(|a| a.ip())
+}
+
 /// Reads what arrived; submits complete scripts. False when the connection is over.
 fn read_scripts(
     stream: &mut TcpStream,
@@ -1382,7 +1742,7 @@ fn read_scripts(
             if !pending.trim().is_empty() {
                 pending.push('\n');
                 for s in take_scripts(pending) {
-                    submit(shared, &s);
+                    submit(shared, &s, client_ip(stream));
                 }
             }
             false
@@ -1396,7 +1756,7 @@ fn read_scripts(
                 return false;
             }
             for s in take_scripts(pending) {
-                submit(shared, &s);
+                submit(shared, &s, client_ip(stream));
             }
             true
         }

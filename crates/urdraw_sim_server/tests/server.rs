@@ -881,3 +881,137 @@ fn an_rtde_watchdog_stops_the_program_when_its_input_goes_quiet() {
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
     assert!(format!("{e:?}").contains("not an RTDE input"), "{e:?}");
 }
+
+/// Waits (bounded) until the program is no longer playing.
+fn wait_program_end(s: &SimServer, limit: Duration) {
+    use urdraw_sim_server::controller::ProgramState;
+    let deadline = Instant::now() + limit;
+    // It starts first.
+    while s.state().program != ProgramState::Playing && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    while s.state().program == ProgramState::Playing && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_ne!(s.state().program, ProgramState::Playing, "still running");
+}
+
+#[test]
+fn a_programs_sockets_reach_only_the_client_that_sent_it() {
+    let _serial = serial();
+    let s = server(false);
+    power_up(&s);
+    let driver = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let other = std::net::TcpListener::bind("127.0.0.2:0").unwrap();
+    other.set_nonblocking(true).unwrap();
+    let (p1, p2) = (
+        driver.local_addr().unwrap().port(),
+        other.local_addr().unwrap().port(),
+    );
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send(&format!(
+        "def sockets():
+  ok_other = socket_open(\"127.0.0.2\", {p2}, \"other\")
+  ok = socket_open(\"127.0.0.1\", {p1}, \"driver\")
+  socket_send_int(42, \"driver\")
+  got = socket_read_binary_integer(2, \"driver\", 1.0)
+  late = socket_read_binary_integer(1, \"driver\", 0.05)
+  write_output_integer_register(0, ok_other)
+  write_output_integer_register(1, ok)
+  write_output_integer_register(2, got[0])
+  write_output_integer_register(3, got[1] * 10 + got[2])
+  write_output_integer_register(4, late[0])
+  socket_close(\"driver\")
+  write_output_integer_register(5, socket_send_int(1, \"driver\"))
+end
+"
+    ));
+    let (mut conn, _) = driver.accept().unwrap();
+    conn.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+    let mut word = [0u8; 4];
+    conn.read_exact(&mut word).unwrap();
+    assert_eq!(
+        i32::from_be_bytes(word),
+        42,
+        "socket_send_int: big-endian int32"
+    );
+    // Two integers, the second one a moment later (the read waits for both, tick by tick).
+    conn.write_all(&7i32.to_be_bytes()).unwrap();
+    std::thread::sleep(Duration::from_millis(30));
+    conn.write_all(&(-3i32).to_be_bytes()).unwrap();
+    wait_program_end(&s, Duration::from_secs(5));
+    let out = s.state().output_int;
+    assert_eq!(
+        out[0], 0,
+        "socket_open to another address than the client's is refused"
+    );
+    assert!(
+        matches!(other.accept(), Err(e) if e.kind() == std::io::ErrorKind::WouldBlock),
+        "nothing connected to 127.0.0.2"
+    );
+    assert_eq!(out[1], 1, "socket_open to the client succeeds");
+    assert_eq!((out[2], out[3]), (2, 67), "[count, 7, -3]");
+    assert_eq!(out[4], 0, "a read that times out returns [0, …]");
+    assert_eq!(out[5], 0, "a closed socket sends nothing");
+}
+
+#[test]
+fn movec_follows_the_circle_through_its_via_point() {
+    let _serial = serial();
+    use urdraw_kin::fk;
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let mut state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(q0),
+        [5, 11, 1, 108_318],
+    );
+    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+        cb3: false,
+        ports: Ports::any(),
+    };
+    let s = SimServer::start(state, config).unwrap();
+    power_up(&s);
+    let tcp_of = |q: &JointVector| fk::base_from_tcp(&DhModel::ur5(), &tool0_from_pen(), q);
+    let start = tcp_of(&JointVector::from(q0));
+    let mut c = PrimaryClient::connect(&s, "primary");
+    // Through start + (2, 2, 0) cm to start + (4, 0, 0) cm, orientation fixed (mode 1): a
+    // half circle of radius 2 cm about start + (2, 0, 0) cm.
+    c.send(
+        "def arc():
+  start = get_actual_tcp_pose()
+  movec(pose_add(start, p[0.02, 0.02, 0, 0, 0, 0]), pose_add(start, p[0.04, 0, 0, 0, 0, 0]), a=0.5, v=0.05, r=0, mode=1)
+end
+",
+    );
+    let centre = start.translation() + nalgebra::Vector3::new(0.02, 0.0, 0.0);
+    let mut worst: f64 = 0.0;
+    let mut samples = 0;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    use urdraw_sim_server::controller::ProgramState;
+    while s.state().program != ProgramState::Playing && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    while s.state().program == ProgramState::Playing && Instant::now() < deadline {
+        let p = tcp_of(&s.state().q).translation();
+        worst = worst.max(((p - centre).norm() - 0.02).abs());
+        worst = worst.max((p.z - start.translation().z).abs());
+        samples += 1;
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let end = tcp_of(&s.state().q);
+    let want = start.translation() + nalgebra::Vector3::new(0.04, 0.0, 0.0);
+    assert!(
+        samples > 100,
+        "the arc takes over 0.2 s at 5 cm/s: {samples} samples"
+    );
+    assert!(worst < 1e-6, "off the circle by {worst} m");
+    assert!((end.translation() - want).norm() < 1e-9, "ends at pose_to");
+    let turned = (end.rotation().transpose() * start.rotation()).angle();
+    assert!(
+        turned < 1e-9,
+        "mode 1 keeps the orientation: turned {turned} rad"
+    );
+}

@@ -20,6 +20,12 @@ pub mod sub {
     pub const CARTESIAN_INFO: u8 = 4;
     /// KinematicsInfo.
     pub const KINEMATICS_INFO: u8 = 5;
+    /// ToolData.
+    pub const TOOL_DATA: u8 = 2;
+    /// MasterboardData.
+    pub const MASTERBOARD_DATA: u8 = 3;
+    /// ConfigurationData.
+    pub const CONFIGURATION_DATA: u8 = 6;
 }
 
 /// ROBOT_MESSAGE types.
@@ -65,6 +71,20 @@ pub struct RobotStateData {
     pub tcp_offset: [f64; 6],
     /// The controller's (calibrated) D-H table.
     pub dh: DhTable,
+    /// Joint position limits (min, max), rad, and motion limits (speed rad/s, acceleration
+    /// rad/s²), for ConfigurationData.
+    pub joint_limits: [(f64, f64, f64, f64); 6],
+    /// UR's robot type (UR3 1, UR5 2, UR10 3, …) for ConfigurationData.
+    pub robot_type: i32,
+    /// Safety mode code (1 normal, 3 protective stop, 7 robot emergency stop), for
+    /// MasterboardData.
+    pub safety_mode: u8,
+    /// Standard digital outputs (bits 0–7) and configurable ones (8–15).
+    pub digital_outputs: u32,
+    /// Standard analog outputs.
+    pub analog_outputs: [f64; 2],
+    /// The tool connector's output voltage, V (0, 12 or 24).
+    pub tool_output_voltage_v: u8,
 }
 
 /// A D-H table as the KinematicsInfo sub-package carries it (on the wire: the six joint
@@ -153,7 +173,73 @@ pub fn encode_robot_state(s: &RobotStateData) -> Vec<u8> {
     }
     kin.extend(1u32.to_be_bytes()); // calibrated
     body.extend(package(sub::KINEMATICS_INFO, &kin));
+    body.extend(package(sub::TOOL_DATA, &tool(s)));
+    body.extend(package(sub::MASTERBOARD_DATA, &masterboard(s)));
+    body.extend(package(sub::CONFIGURATION_DATA, &configuration(s)));
     package(kind::ROBOT_STATE, &body)
+}
+
+/// ToolData: the tool connector's analog inputs, supply and temperature.
+fn tool(s: &RobotStateData) -> Vec<u8> {
+    let mut t = vec![0u8, 0]; // analog input ranges 2 and 3
+    push_f64s(&mut t, &[0.0, 0.0]); // analog inputs 2 and 3
+    let supply = if s.power_on { 48.0f32 } else { 0.0 };
+    t.extend(supply.to_be_bytes());
+    t.push(s.tool_output_voltage_v);
+    for f in [0.0f32, 25.0] {
+        t.extend(f.to_be_bytes()); // current, temperature
+    }
+    t.push(253); // tool mode: running
+    t
+}
+
+/// MasterboardData (e-Series layout, no Euromap67 interface).
+fn masterboard(s: &RobotStateData) -> Vec<u8> {
+    let mut m = Vec::new();
+    m.extend(0u32.to_be_bytes()); // digital inputs
+    m.extend(s.digital_outputs.to_be_bytes());
+    m.extend([0u8, 0]); // analog input ranges
+    push_f64s(&mut m, &[0.0, 0.0]); // analog inputs
+    m.extend([0u8, 0]); // analog output domains: current
+    push_f64s(&mut m, &s.analog_outputs);
+    let (voltage, current) = if s.power_on {
+        (48.0f32, 0.5f32)
+    } else {
+        (0.0, 0.0)
+    };
+    for f in [35.0f32, voltage, current, 0.0] {
+        m.extend(f.to_be_bytes()); // board temperature, 48 V, robot current, I/O current
+    }
+    m.push(s.safety_mode);
+    m.push(0); // not in reduced mode
+    m.push(0); // no Euromap67 interface
+    m.extend(0u32.to_be_bytes()); // reserved
+    m.push(0); // operational mode selector input
+    m.push(0); // three-position enabling device input
+    m.push(0); // reserved
+    m
+}
+
+/// ConfigurationData: joint limits, the movej/movel defaults, the D-H table, the robot type.
+fn configuration(s: &RobotStateData) -> Vec<u8> {
+    let mut c = Vec::new();
+    for (min, max, _, _) in s.joint_limits {
+        push_f64s(&mut c, &[min, max]);
+    }
+    for (_, _, speed, acceleration) in s.joint_limits {
+        push_f64s(&mut c, &[speed, acceleration]);
+    }
+    // movej's v and a, movel's v and a; the equivalent radius.
+    push_f64s(&mut c, &[1.05, 1.4, 0.25, 1.2, 0.0]);
+    push_f64s(&mut c, &s.dh.a_m);
+    push_f64s(&mut c, &s.dh.d_m);
+    push_f64s(&mut c, &s.dh.alpha_rad);
+    push_f64s(&mut c, &s.dh.theta_offset_rad);
+    for v in [3i32, 5, s.robot_type, 0] {
+        c.extend(v.to_be_bytes()); // masterboard version, controller box (e-Series), type, subtype
+    }
+    c.extend([0u8; 4]); // reserved
+    c
 }
 
 fn robot_message(timestamp_ms: u64, message_type: u8, payload: &[u8]) -> Vec<u8> {

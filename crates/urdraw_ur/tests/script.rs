@@ -226,7 +226,7 @@ end
 }
 
 #[test]
-fn join_waits_for_a_thread_and_critical_sections_keep_the_turn() {
+fn join_waits_for_a_thread_and_a_critical_section_lets_others_run_only_where_time_passes() {
     let (lines, outcome) = run_text(
         "def p():
   global n = 0
@@ -261,14 +261,17 @@ end
     outcome.unwrap();
     let got: Vec<(u64, &str)> = lines.iter().map(|(t, _, s)| (*t, s.as_str())).collect();
     // The worker sleeps 3 ticks from tick 0 and ends in tick 3, after the program's slice:
-    // join returns in tick 4. The other thread, started at tick 4 right before the critical
-    // section, does not run in it (ticks 5 and 6); it runs in tick 6 once the program's
-    // slice is over, and never after it is killed in tick 7.
+    // join returns in tick 4. The other thread, started at tick 4, runs wherever the program
+    // consumes time — inside its critical section too (ticks 4 and 5), as URCL's driver needs
+    // — but never between two of its statements that take no time; killed in tick 7, it
+    // never runs again.
     assert_eq!(
         got,
         [
             (3, "worker done"),
             (4, "joined"),
+            (4, "other"),
+            (5, "other"),
             (6, "critical"),
             (6, "other"),
             (8, "end")

@@ -4,8 +4,12 @@
 //! control tick every live thread runs in turn (the program's own first, then the others in
 //! the order they were started) until it consumes time (a motion step, `sync()`, `sleep`),
 //! and only one runs at any moment. The last thread to finish its slice waits for the next
-//! tick ([`Host::wait_tick`]). A thread in a critical section (`enter_critical`) keeps the
-//! turn, also across ticks it consumes, until `exit_critical`. `kill` ends a thread at once
+//! tick ([`Host::wait_tick`]). A thread switch happens only where a thread consumes time, so
+//! the statements between two such calls are never interleaved with another thread's: that
+//! is what `enter_critical`/`exit_critical` guarantee, and they need no further effect. A
+//! thread that consumes time inside a critical section lets the others run meanwhile, as on
+//! the controller — URCL's driver relies on it (its servo thread calls `servoj`, its main
+//! loop waits on a socket, each inside a critical section). `kill` ends a thread at once
 //! (it never runs again); `join` consumes ticks until the thread has ended. When the
 //! program's own thread ends, halts or fails, every thread ends; an error in any thread
 //! ends the program with that error.
@@ -34,8 +38,6 @@ struct State {
     live: Vec<u64>,
     /// The live threads that have not yet used their slice of this tick, the turn first.
     pending: VecDeque<u64>,
-    /// A thread in a critical section, and how deep.
-    critical: Option<(u64, u32)>,
     /// The program is over: every thread ends.
     over: bool,
     /// The first error of any thread.
@@ -60,7 +62,6 @@ impl Sched {
                 turn: 0,
                 live: vec![0],
                 pending: VecDeque::from([0]),
-                critical: None,
                 over: false,
                 error: None,
                 next_id: 1,
@@ -133,9 +134,6 @@ impl Sched {
         let mut s = lock(&self.state);
         let had_turn = s.turn == id && s.live.contains(&id);
         s.live.retain(|&t| t != id);
-        if s.critical.is_some_and(|(c, _)| c == id) {
-            s.critical = None;
-        }
         if had_turn && !s.over {
             drop(self.pass_turn(s, id, wait_tick));
         } else {
@@ -161,14 +159,6 @@ impl Gate {
         let s = lock(&self.sched.state);
         if s.over || !s.live.contains(&self.id) {
             return false;
-        }
-        if s.critical.is_some_and(|(c, _)| c == self.id) {
-            drop(s);
-            let go_on = wait_tick();
-            if !go_on {
-                self.sched.end_program(None);
-            }
-            return go_on;
         }
         let s = self.sched.pass_turn(s, self.id, wait_tick);
         self.sched.wait_turn(s, self.id)
@@ -202,6 +192,8 @@ struct Thread {
     host: Box<dyn Host>,
     id: u64,
     depth: usize,
+    /// How many critical sections the thread is in.
+    critical_depth: u32,
 }
 
 /// Runs `program`; `new_host` makes the [`Host`] of each of its threads (the program's own
@@ -224,6 +216,7 @@ pub fn run(program: Arc<Program>, new_host: Arc<NewHost>) -> Result<(), ScriptEr
         host,
         id: 0,
         depth: 0,
+        critical_depth: 0,
     };
     let mut locals = HashMap::new();
     let outcome = main.exec(&program.body, &mut locals);
@@ -352,12 +345,6 @@ impl Thread {
                 }
                 Stmt::Join(e, at) => {
                     let h = self.handle(e, locals).map_err(|x| placed(x, *at))?;
-                    if lock(&self.rt.sched.state)
-                        .critical
-                        .is_some_and(|(c, _)| c == self.id)
-                    {
-                        return Err(err(*at, "`join` inside a critical section".into()));
-                    }
                     while h != self.id && lock(&self.rt.sched.state).live.contains(&h) {
                         if self.must_end() {
                             return Ok(Flow::End);
@@ -373,25 +360,14 @@ impl Thread {
                     self.rt.sched.end_program(None);
                     return Ok(Flow::End);
                 }
-                Stmt::EnterCritical => {
-                    let mut s = lock(&self.rt.sched.state);
-                    s.critical = match s.critical {
-                        Some((c, depth)) if c == self.id => Some((c, depth + 1)),
-                        _ => Some((self.id, 1)),
-                    };
-                }
+                // Switches happen only where time is consumed: the depth is kept to check
+                // that every exit has its entry.
+                Stmt::EnterCritical => self.critical_depth += 1,
                 Stmt::ExitCritical(at) => {
-                    let mut s = lock(&self.rt.sched.state);
-                    s.critical = match s.critical {
-                        Some((c, depth)) if c == self.id && depth > 1 => Some((c, depth - 1)),
-                        Some((c, _)) if c == self.id => None,
-                        _ => {
-                            return Err(err(
-                                *at,
-                                "`exit_critical` without `enter_critical`".into(),
-                            ));
-                        }
-                    };
+                    if self.critical_depth == 0 {
+                        return Err(err(*at, "`exit_critical` without `enter_critical`".into()));
+                    }
+                    self.critical_depth -= 1;
                 }
             }
         }
@@ -405,9 +381,6 @@ impl Thread {
         }
         s.live.retain(|&t| t != h);
         s.pending.retain(|&t| t != h);
-        if s.critical.is_some_and(|(c, _)| c == h) {
-            s.critical = None;
-        }
         self.rt.sched.turn_changed.notify_all();
     }
 
@@ -628,6 +601,7 @@ fn thread_main(rt: Arc<Runtime>, id: u64, func: usize) {
         host,
         id,
         depth: 0,
+        critical_depth: 0,
     };
     let mut locals = HashMap::new();
     match thread.exec(&program.funcs[func].body, &mut locals) {

@@ -36,6 +36,9 @@ pub const BUILTINS: &[&str] = &[
     "movej",
     "movel",
     "movep",
+    "movec",
+    "optimovej",
+    "optimovel",
     "servoj",
     "servoc",
     "speedj",
@@ -45,6 +48,8 @@ pub const BUILTINS: &[&str] = &[
     "sleep",
     "sync",
     "protective_stop",
+    // Known, and a runtime error when called: a kinematic arm has no torque control.
+    "direct_torque",
     // Modes, force and the F/T sensor.
     "teach_mode",
     "end_teach_mode",
@@ -71,6 +76,7 @@ pub const BUILTINS: &[&str] = &[
     "get_target_payload_cog",
     "get_target_payload_inertia",
     "set_gravity",
+    "set_tool_voltage",
     // The arm's state.
     "get_actual_joint_positions",
     "get_actual_joint_positions_history",
@@ -79,6 +85,7 @@ pub const BUILTINS: &[&str] = &[
     "get_actual_tcp_speed",
     "get_actual_tool_flange_pose",
     "get_target_joint_positions",
+    "get_joint_positions",
     "get_target_joint_speeds",
     "get_target_tcp_pose",
     "get_target_tcp_speed",
@@ -103,6 +110,13 @@ pub const BUILTINS: &[&str] = &[
     "write_output_integer_register",
     "write_output_boolean_register",
     "rtde_set_watchdog",
+    // Sockets, to the client that sent the program only.
+    "socket_open",
+    "socket_close",
+    "socket_send_int",
+    "socket_send_string",
+    "socket_send_line",
+    "socket_read_binary_integer",
     // Messages.
     "textmsg",
     "popup",

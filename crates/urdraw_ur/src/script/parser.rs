@@ -109,6 +109,8 @@ pub(super) enum Stmt {
 pub(super) struct Func {
     pub(super) name: String,
     pub(super) params: Vec<String>,
+    /// The parameters' default values (`def f(a, b=1)`), resolved in the program's scope.
+    pub(super) defaults: Vec<Option<Expr>>,
     pub(super) body: Vec<Stmt>,
     pub(super) thread: bool,
     pub(super) at: Place,
@@ -493,6 +495,7 @@ impl Parser {
         let (name, _) = self.name("a name")?;
         self.expect("(")?;
         let mut params = Vec::new();
+        let mut defaults = Vec::new();
         if !self.eat(")") {
             loop {
                 let (p, _) = self.name("a parameter name")?;
@@ -500,6 +503,13 @@ impl Parser {
                     return Err(self.err(format!("parameter `{p}` is given twice")));
                 }
                 params.push(p);
+                if self.eat("=") {
+                    defaults.push(Some(self.expr()?));
+                } else if defaults.last().is_some_and(Option::is_some) {
+                    return Err(self.err("a parameter without a default after one with"));
+                } else {
+                    defaults.push(None);
+                }
                 if self.eat(")") {
                     break;
                 }
@@ -528,6 +538,7 @@ impl Parser {
         self.funcs.push(Func {
             name,
             params,
+            defaults,
             body,
             thread: keyword == "thread",
             at,
@@ -747,10 +758,18 @@ fn assigned(body: &[Stmt], out: &mut Vec<(String, Qualifier)>) {
     }
 }
 
+/// What a call needs to know of a function of the program.
+struct Signature {
+    index: usize,
+    thread: bool,
+    params: Vec<String>,
+    defaults: Vec<Option<Expr>>,
+}
+
 struct Names<'a> {
     globals: &'a HashSet<String>,
     locals: HashSet<String>,
-    funcs: &'a HashMap<String, (usize, bool, usize)>,
+    funcs: &'a HashMap<String, Signature>,
 }
 
 impl Names<'_> {
@@ -794,22 +813,40 @@ impl Names<'_> {
                     message,
                 };
                 match self.funcs.get(name.as_str()) {
-                    Some(&(_, true, _)) => {
+                    Some(f) if f.thread => {
                         return Err(place(format!(
                             "`{name}` is a thread: start it with `run {name}()`"
                         )));
                     }
-                    Some(&(index, false, arity)) => {
-                        if !kwargs.is_empty() {
-                            return Err(place(format!("`{name}` takes no keyword arguments")));
-                        }
-                        if args.len() != arity {
+                    Some(f) => {
+                        if args.len() > f.params.len() {
                             return Err(place(format!(
-                                "`{name}` takes {arity} argument(s), given {}",
+                                "`{name}` takes {} argument(s), given {}",
+                                f.params.len(),
                                 args.len()
                             )));
                         }
-                        *callee = Callee::Func(index);
+                        // Keyword arguments and defaults become positional ones.
+                        let mut given: HashMap<String, Expr> =
+                            std::mem::take(kwargs).into_iter().collect();
+                        for i in args.len()..f.params.len() {
+                            let param = &f.params[i];
+                            match (given.remove(param), &f.defaults[i]) {
+                                (Some(e), _) => args.push(e),
+                                (None, Some(default)) => args.push(default.clone()),
+                                (None, None) => {
+                                    return Err(place(format!(
+                                        "`{name}` takes {} argument(s), given {}: `{param}` is missing",
+                                        f.params.len(),
+                                        args.len()
+                                    )));
+                                }
+                            }
+                        }
+                        if let Some(k) = given.keys().next() {
+                            return Err(place(format!("`{name}` has no parameter `{k}`")));
+                        }
+                        *callee = Callee::Func(f.index);
                     }
                     None if BUILTINS.contains(&name.as_str()) => *callee = Callee::Builtin,
                     None => return Err(place(format!("unknown function `{name}`"))),
@@ -818,8 +855,8 @@ impl Names<'_> {
                 kwargs.iter_mut().try_for_each(|(_, v)| self.expr(v))
             }
             Expr::Run { name, func, at } => match self.funcs.get(name.as_str()) {
-                Some(&(index, true, _)) => {
-                    *func = index;
+                Some(f) if f.thread => {
+                    *func = f.index;
                     Ok(())
                 }
                 _ => Err(ScriptError {
@@ -875,15 +912,9 @@ impl Names<'_> {
 /// Resolves every variable to its scope and every call to its function, or says what is
 /// missing and where.
 fn resolve(program: &mut Program) -> Result<(), ScriptError> {
-    let funcs: HashMap<String, (usize, bool, usize)> = program
-        .funcs
-        .iter()
-        .enumerate()
-        .map(|(i, f)| (f.name.clone(), (i, f.thread, f.params.len())))
-        .collect();
     let mut main_assigned = Vec::new();
     assigned(&program.body, &mut main_assigned);
-    let mut globals: HashSet<String> = main_assigned.into_iter().map(|(n, _)| n).collect();
+    let mut globals: HashSet<String> = main_assigned.iter().map(|(n, _)| n.clone()).collect();
     let mut func_assigned = Vec::new();
     for f in &program.funcs {
         let mut a = Vec::new();
@@ -894,6 +925,28 @@ fn resolve(program: &mut Program) -> Result<(), ScriptError> {
                 .map(|(n, _)| n.clone()),
         );
         func_assigned.push(a);
+    }
+    // Defaults are values of the program's scope.
+    let no_funcs = HashMap::new();
+    let mut funcs: HashMap<String, Signature> = HashMap::new();
+    for (index, f) in program.funcs.iter_mut().enumerate() {
+        let program_scope = Names {
+            globals: &globals,
+            locals: HashSet::new(),
+            funcs: &no_funcs,
+        };
+        for d in f.defaults.iter_mut().flatten() {
+            program_scope.expr(d)?;
+        }
+        funcs.insert(
+            f.name.clone(),
+            Signature {
+                index,
+                thread: f.thread,
+                params: f.params.clone(),
+                defaults: f.defaults.clone(),
+            },
+        );
     }
     Names {
         globals: &globals,
