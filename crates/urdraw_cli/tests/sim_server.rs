@@ -290,6 +290,12 @@ fn ur_rtdes_control_interface_drives_the_sim_server() {
         "about 1 s at 0.2 rad/s: {v}"
     );
     assert!(f("speed_after_speed_stop") < 1e-9, "{v}");
+    // speedL moves the TCP along its line at the commanded speed (RTDE's TCP speed is the
+    // twist in base), through the Jacobian: 0.5 s at 2 cm/s, less the ramps. (The speed read
+    // back is the twist at the joints after the step: 0.05% off at 2 ms steps.)
+    assert!((f("speedl_tcp_speed_z") - 0.02).abs() < 1e-5, "{v}");
+    assert!((0.008..0.011).contains(&f("speedl_rise_m")), "{v}");
+    assert!(f("speedl_drift_m") < 1e-4, "a straight line: {v}");
     // stopJ ends an asynchronous moveJ short of its target, at rest.
     assert!(f("speed_after_stopj") < 1e-9, "{v}");
     assert!((0.05..0.9).contains(&f("stopj_fraction_of_move")), "{v}");

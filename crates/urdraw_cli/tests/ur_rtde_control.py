@@ -86,6 +86,17 @@ time.sleep(0.2)
 out["speedj_moved"] = r.getActualQ()[5] - q_before[5]
 out["speed_after_speed_stop"] = max(abs(v) for v in r.getActualQd())
 
+# speedL: 2 cm/s straight up for 0.5 s, then speedStop: the TCP rises about 1 cm along z.
+p_before = r.getActualTCPPose()
+c.speedL([0.0, 0.0, 0.02, 0.0, 0.0, 0.0], 0.5, 0.002)
+time.sleep(0.5)
+out["speedl_tcp_speed_z"] = r.getActualTCPSpeed()[2]
+c.speedStop(2.0)
+time.sleep(0.2)
+p_after = r.getActualTCPPose()
+out["speedl_rise_m"] = p_after[2] - p_before[2]
+out["speedl_drift_m"] = math.dist(p_after[:2], p_before[:2])
+
 # An asynchronous moveJ, stopped by stopJ half-way: the arm decelerates and stays short of
 # the target.
 q_from = r.getActualQ()

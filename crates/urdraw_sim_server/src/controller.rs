@@ -344,6 +344,21 @@ impl ControllerState {
         ))
     }
 
+    /// The TCP's twist in base for joint speeds `qd`: v (m/s) of the TCP point and w (rad/s),
+    /// both in base, as UR's `actual_TCP_speed` and `get_actual_tcp_speed` give it; with the
+    /// matrix that maps `qd` to it (the body Jacobian turned into base).
+    pub fn tcp_twist(&self, qd: &JointVector) -> ([f64; 6], urdraw_kin::math::Mat6) {
+        let (base_from_tcp, body) =
+            urdraw_kin::jacobian::fk_with_body_jacobian(&self.model, &self.tool0_from_tcp, &self.q);
+        let r = *base_from_tcp.rotation_matrix();
+        let mut rotate = urdraw_kin::math::Mat6::zeros();
+        rotate.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        rotate.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+        let in_base = rotate * body.0;
+        let twist = in_base * qd;
+        (std::array::from_fn(|i| twist[i]), in_base)
+    }
+
     /// The value of output variable `name` (UR's type), `None` for a name it does not have.
     pub fn output(&self, name: &str) -> Option<Value> {
         resolve(name).map(|v| self.values(&[v])[0])
@@ -405,6 +420,11 @@ impl ControllerState {
                 OutputVar::Gravity => Value::Vector3d(self.settings.gravity_in_base_m_per_s2),
                 OutputVar::Payload => Value::Double(self.settings.payload_mass_kg),
                 OutputVar::ToolVoltage => Value::Int32(self.tool_voltage_v),
+                OutputVar::TcpSpeed => Value::Vector6d(if self.qd.amax() == 0.0 {
+                    [0.0; 6]
+                } else {
+                    self.tcp_twist(&self.qd).0
+                }),
                 OutputVar::PayloadCog => Value::Vector3d(self.settings.payload_cog_m),
                 OutputVar::PayloadInertia => Value::Vector6d(self.settings.payload_inertia_kg_m2),
                 OutputVar::ControlStep => Value::Uint64(self.ticks),
@@ -701,6 +721,8 @@ pub enum OutputVar {
     Payload,
     /// `tool_output_voltage`, V.
     ToolVoltage,
+    /// `actual_TCP_speed`, `target_TCP_speed`: the TCP's twist in base.
+    TcpSpeed,
     /// `payload_cog`, m in tool0.
     PayloadCog,
     /// `payload_inertia`, kg·m².
@@ -722,9 +744,7 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "actual_current_window"
         | "actual_current_as_torque"
         | "joint_control_output"
-        | "actual_TCP_speed"
         | "actual_TCP_force"
-        | "target_TCP_speed"
         | "actual_TCP_acceleration"
         | "target_TCP_acceleration"
         | "ft_raw_wrench"
@@ -734,6 +754,7 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         "payload_inertia" => PayloadInertia,
         "payload" => Payload,
         "tcp_offset" => TcpOffset,
+        "actual_TCP_speed" | "target_TCP_speed" => TcpSpeed,
         "target_gravity" => Gravity,
         "control_step" => ControlStep,
         "actual_configurable_digital_input_bits" | "actual_configurable_digital_output_bits" => {

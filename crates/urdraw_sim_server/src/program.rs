@@ -794,6 +794,19 @@ impl Runner {
     /// `speedj`: the joint speeds move to `qd` (rad/s) at `a` (rad/s²), then hold for the
     /// rest of `t` (one tick when none is given).
     fn speed(&mut self, qd: JointVector, a: f64, t: f64) -> Result<(), String> {
+        let period = self.period();
+        self.hold_speed(t, &mut |runner, tick| {
+            Ok(ramp_speed(&runner.speed_before(tick), &qd, a, period))
+        })
+    }
+
+    /// The loop of `speedj` and `speedl`: for `t` (one tick when none is given), each tick
+    /// the arm moves one period at the joint speed `next_qd(self, tick)` gives (rad/s).
+    fn hold_speed(
+        &mut self,
+        t: f64,
+        next_qd: &mut dyn FnMut(&mut Runner, u64) -> Result<JointVector, String>,
+    ) -> Result<(), String> {
         self.ready_to_move()?;
         self.arm().servo = None;
         let period = self.period();
@@ -806,8 +819,8 @@ impl Runner {
                 let s = lock(&self.shared.state);
                 (s.q, s.ticks)
             };
-            let v = ramp_speed(&self.speed_before(tick), &qd, a, period);
-            self.step(q + v * period)?;
+            let qd = next_qd(self, tick)?;
+            self.step(q + qd * period)?;
         }
         Ok(())
     }
@@ -930,44 +943,20 @@ fn list_of<const N: usize>(v: [f64; N]) -> Value {
     Value::List(v.iter().map(|x| Value::Number(*x)).collect())
 }
 
-/// The TCP's twist in base for joint speeds `qd`: v (m/s) of the TCP point and w (rad/s),
-/// both in base, as UR's `get_actual_tcp_speed` gives it; with the matrix that maps `qd` to it.
-fn tcp_twist(
-    s: &crate::controller::ControllerState,
-    qd: &JointVector,
-) -> ([f64; 6], urdraw_kin::math::Mat6) {
-    let (base_from_tcp, body) =
-        urdraw_kin::jacobian::fk_with_body_jacobian(&s.model, &s.tool0_from_tcp, &s.q);
-    let r = *base_from_tcp.rotation_matrix();
-    let mut rotate = urdraw_kin::math::Mat6::zeros();
-    rotate.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
-    rotate.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
-    let in_base = rotate * body.0;
-    let twist = in_base * qd;
-    (std::array::from_fn(|i| twist[i]), in_base)
-}
-
 impl Runner {
     /// `speedl`: the tool's speed in base moves to `xd` (m/s, rad/s) at `a` (m/s²) and `a_rot`
     /// (rad/s²), then holds for the rest of `t` (one tick when none is given); the joints
     /// follow by the inverse of the TCP's Jacobian in base.
     fn speed_tool(&mut self, xd: [f64; 6], a: f64, a_rot: f64, t: f64) -> Result<(), String> {
-        self.ready_to_move()?;
-        self.arm().servo = None;
         let period = self.period();
-        let ticks = (t / period).round().max(1.0) as u64;
-        for _ in 0..ticks {
-            if !self.next_tick() {
-                return Ok(());
-            }
-            let (q, tick, jacobian) = {
-                let s = lock(&self.shared.state);
-                (s.q, s.ticks, tcp_twist(&s, &JointVector::zeros()).1)
-            };
-            let before = if self.speed_before(tick).amax() == 0.0 {
+        self.hold_speed(t, &mut |runner, tick| {
+            let jacobian = lock(&runner.shared.state)
+                .tcp_twist(&JointVector::zeros())
+                .1;
+            let before = if runner.speed_before(tick).amax() == 0.0 {
                 [0.0; 6]
             } else {
-                self.arm().tool_speed
+                runner.arm().tool_speed
             };
             let mut now = [0.0; 6];
             for (part, limit) in [(0..3, a), (3..6, a_rot)] {
@@ -983,13 +972,13 @@ impl Runner {
                 }
             }
             let Some(qd) = jacobian.lu().solve(&nalgebra::Vector6::from(now)) else {
-                self.rest();
-                return Err(self.protective_stop("speedl: the arm is at a singularity".into()));
+                runner.rest();
+                return Err(runner.protective_stop("speedl: the arm is at a singularity".into()));
             };
-            self.step(q + qd * period)?;
-            self.arm().tool_speed = now;
-        }
-        Ok(())
+            // A failing step rests the arm, which zeroes this again.
+            runner.arm().tool_speed = now;
+            Ok(qd)
+        })
     }
 
     /// `socket_open`, `socket_close`, `socket_send_int`, `socket_send_string`,
@@ -1306,7 +1295,7 @@ impl Runner {
             "get_actual_joint_speeds" | "get_target_joint_speeds" => Ok(joint_list(&s.qd)),
             "get_actual_tcp_pose" | "get_target_tcp_pose" => Ok(Value::Pose(s.tcp_pose())),
             "get_actual_tcp_speed" | "get_target_tcp_speed" => {
-                Ok(Value::Pose(tcp_twist(&s, &s.qd).0))
+                Ok(Value::Pose(s.tcp_twist(&s.qd).0))
             }
             "get_actual_tool_flange_pose" => {
                 Ok(Value::Pose(ur_pose(&fk::base_from_tool0(&s.model, &s.q))))

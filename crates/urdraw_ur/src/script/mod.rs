@@ -7,7 +7,7 @@
 //! `while`, `if/elif/else`, `break`, `continue`, `halt`, `enter_critical`/`exit_critical`;
 //! numbers, booleans, strings, lists, `p[...]` poses, indexing and element assignment
 //! (`a[i] = …`), `+ - * / %` (element-wise on lists and poses), comparisons, `and or xor
-//! not`; calls with keyword arguments to the builtins in [`BUILTINS`] and to the program's
+//! not`; calls with keyword arguments to the builtins ([`is_builtin`]) and to the program's
 //! own functions. Every name is resolved before the program starts: anything unknown is an
 //! error with its line and column, and nothing runs. Threads run as UR schedules them, one
 //! at a time on the controller's tick ([`interp`]).
@@ -29,8 +29,13 @@ pub const SERVOJ_LOOKAHEAD_RANGE_SECS: std::ops::RangeInclusive<f64> = 0.03..=0.
 /// UR's range for `servoj`'s `gain` (the URScript manual: 100–2000).
 pub const SERVOJ_GAIN_RANGE: std::ops::RangeInclusive<f64> = 100.0..=2000.0;
 
-/// The functions a program may call: [`PURE_BUILTINS`] (computed here) and the ones its
-/// [`Host`] answers.
+/// Whether a program may call builtin `name`: one of [`BUILTINS`] or [`PURE_BUILTINS`].
+pub fn is_builtin(name: &str) -> bool {
+    BUILTINS.contains(&name) || PURE_BUILTINS.contains(&name)
+}
+
+/// The builtins a program's [`Host`] answers (the pure ones, [`PURE_BUILTINS`], are computed
+/// here).
 pub const BUILTINS: &[&str] = &[
     // Motion.
     "movej",
@@ -120,31 +125,6 @@ pub const BUILTINS: &[&str] = &[
     // Messages.
     "textmsg",
     "popup",
-    // Computed without the host: see PURE_BUILTINS.
-    "norm",
-    "pose_dist",
-    "point_dist",
-    "sqrt",
-    "sin",
-    "cos",
-    "tan",
-    "asin",
-    "acos",
-    "atan",
-    "atan2",
-    "pow",
-    "log",
-    "floor",
-    "ceil",
-    "d2r",
-    "r2d",
-    "length",
-    "get_list_length",
-    "to_str",
-    "to_num",
-    "str_cat",
-    "str_len",
-    "str_empty",
 ];
 
 /// A script error with its place (1-based line and column).

@@ -16,7 +16,7 @@
 use std::collections::{HashMap, HashSet};
 
 use super::lexer::{Tok, Token, tokenize};
-use super::{BUILTINS, ScriptError, Value};
+use super::{ScriptError, Value, is_builtin};
 
 /// A place in the text (1-based).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -848,7 +848,7 @@ impl Names<'_> {
                         }
                         *callee = Callee::Func(f.index);
                     }
-                    None if BUILTINS.contains(&name.as_str()) => *callee = Callee::Builtin,
+                    None if is_builtin(name) => *callee = Callee::Builtin,
                     None => return Err(place(format!("unknown function `{name}`"))),
                 }
                 args.iter_mut().try_for_each(|a| self.expr(a))?;
