@@ -1015,3 +1015,181 @@ end
         "mode 1 keeps the orientation: turned {turned} rad"
     );
 }
+
+#[test]
+fn state_settings_and_kinematics_builtins_give_their_documented_results() {
+    let _serial = serial();
+    use urdraw_kin::{Pose, fk};
+    use urdraw_sim_server::controller::SafetyMode;
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let s = server_at(false, q0);
+    power_up(&s);
+    s.with_state(|st| st.external_wrench = [1.0, -2.0, 3.0, 0.1, 0.2, 0.3]);
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send(
+        "def builtins():
+  a = p[0.1, 0.2, 0.3, 0, 0, 0.5]
+  b = p[0.01, 0.02, 0.03, 0.2, 0, 0]
+  added = pose_add(a, b)
+  back = pose_sub(added, b)
+  flange = get_actual_tool_flange_pose()
+  offset = get_tcp_offset()
+  i = 0
+  while i < 6:
+    write_output_float_register(i, added[i])
+    write_output_float_register(6 + i, back[i])
+    write_output_float_register(12 + i, flange[i])
+    write_output_float_register(18 + i, offset[i])
+    i = i + 1
+  end
+  write_output_integer_register(0, get_inverse_kin_has_solution(get_actual_tcp_pose()))
+  write_output_integer_register(1, get_inverse_kin_has_solution(p[3, 0, 0, 0, 0, 0]))
+  write_output_integer_register(2, is_within_safety_limits(get_actual_joint_positions()))
+  write_output_integer_register(3, is_within_safety_limits([7, -1.0955, 1.668, 0.9983, 1.5708, -1.9626]))
+  sync()
+  write_output_integer_register(4, is_steady())
+  q = get_actual_joint_positions()
+  q[0] = q[0] + 0.05
+  movej(q, a=1.4, v=1.05)
+  write_output_integer_register(5, is_steady())
+  sync()
+  sync()
+  write_output_integer_register(6, is_steady())
+  write_output_float_register(24, get_actual_joint_positions_history(100)[0])
+  write_output_float_register(25, get_actual_joint_positions_history(0)[0] - q[0])
+  w = get_target_waypoint()
+  i = 0
+  while i < 6:
+    write_output_float_register(26 + i, w[i])
+    i = i + 1
+  end
+  set_tool_voltage(24)
+  set_target_payload(1.25, [0, 0, 0.04], [0.001, 0.002, 0.003, 0, 0, 0])
+  set_gravity([0, 9.82, 0])
+  ft_rtde_input_enable(True)
+  f = get_tcp_force()
+  i = 0
+  while i < 6:
+    write_output_float_register(32 + i, f[i])
+    i = i + 1
+  end
+  write_output_integer_register(7, tool_contact(direction=p[0, 0, -1, 0, 0, 0]))
+  write_output_float_register(38, norm(get_joint_torques()))
+  write_output_integer_register(8, 1)
+end
+",
+    );
+    wait_program_end(&s, Duration::from_secs(5));
+    let st = s.state();
+    assert_eq!(st.output_int[8], 1, "the program ran to its end");
+    let six = |from: usize| -> [f64; 6] { std::array::from_fn(|i| st.output_double[from + i]) };
+    let close = |a: [f64; 6], b: [f64; 6], what: &str| {
+        for i in 0..6 {
+            assert!((a[i] - b[i]).abs() < 1e-9, "{what}: {a:?} vs {b:?}");
+        }
+    };
+    let ur = |t: nalgebra::Vector3<f64>, r: &nalgebra::Rotation3<f64>| -> [f64; 6] {
+        let w = r.scaled_axis();
+        [t.x, t.y, t.z, w.x, w.y, w.z]
+    };
+    // pose_add: positions added, rotations composed; pose_sub undoes it.
+    let (ra, rb) = (
+        nalgebra::Rotation3::from_scaled_axis(nalgebra::Vector3::new(0.0, 0.0, 0.5)),
+        nalgebra::Rotation3::from_scaled_axis(nalgebra::Vector3::new(0.2, 0.0, 0.0)),
+    );
+    close(
+        six(0),
+        ur(nalgebra::Vector3::new(0.11, 0.22, 0.33), &(ra * rb)),
+        "pose_add",
+    );
+    close(
+        six(6),
+        [0.1, 0.2, 0.3, 0.0, 0.0, 0.5],
+        "pose_sub(pose_add(a, b), b) = a",
+    );
+    let flange = fk::base_from_tool0(&DhModel::ur5(), &JointVector::from(q0));
+    close(
+        six(12),
+        ur(flange.translation(), flange.rotation()),
+        "get_actual_tool_flange_pose",
+    );
+    let pen: Pose<urdraw_kin::Tool0, urdraw_kin::Tcp> = tool0_from_pen();
+    close(
+        six(18),
+        ur(pen.translation(), pen.rotation()),
+        "get_tcp_offset",
+    );
+    assert_eq!(
+        &st.output_int[0..4],
+        [1, 0, 1, 0],
+        "IK has a solution / 3 m away has none; in the limits and cell / joint 1 at 7 rad is not"
+    );
+    assert_eq!(
+        &st.output_int[4..7],
+        [1, 0, 1],
+        "steady at rest, not right after a move, steady two ticks later"
+    );
+    // 100 ticks ago the 0.38 s movej of 0.05 rad was under way.
+    let (from, to) = (q0[0], q0[0] + 0.05);
+    assert!(
+        st.output_double[24] > from + 1e-3 && st.output_double[24] < to - 1e-3,
+        "{}",
+        st.output_double[24]
+    );
+    assert!(st.output_double[25].abs() < 1e-12, "history(0) is now");
+    let mut q1 = q0;
+    q1[0] = to;
+    let target = fk::base_from_tcp(&DhModel::ur5(), &pen, &JointVector::from(q1));
+    close(
+        six(26),
+        ur(target.translation(), target.rotation()),
+        "get_target_waypoint: the movej's target",
+    );
+    assert_eq!(st.tool_voltage_v, 24);
+    assert_eq!(st.settings.payload_mass_kg, 1.25);
+    assert_eq!(st.settings.payload_cog_m, [0.0, 0.0, 0.04]);
+    assert_eq!(
+        st.settings.payload_inertia_kg_m2,
+        [0.001, 0.002, 0.003, 0.0, 0.0, 0.0]
+    );
+    assert_eq!(st.settings.gravity_in_base_m_per_s2, [0.0, 9.82, 0.0]);
+    close(
+        six(32),
+        [1.0, -2.0, 3.0, 0.1, 0.2, 0.3],
+        "get_tcp_force from an RTDE-fed sensor",
+    );
+    assert_eq!(st.output_int[7], 0, "no contact");
+    assert_eq!(st.output_double[38], 0.0, "no external joint torques");
+    // What RTDE publishes follows.
+    assert_eq!(st.output("payload"), Some(Value::Double(1.25)));
+    assert_eq!(st.output("tool_output_voltage"), Some(Value::Int32(24)));
+    assert_eq!(
+        st.output("target_gravity"),
+        Some(Value::Vector3d([0.0, 9.82, 0.0]))
+    );
+
+    // Bad arguments and unavailable functions are runtime errors with their place.
+    for (program, says) in [
+        (
+            "force_mode(p[0, 0, 0, 0, 0, 0], [2, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0], 2, [1, 1, 1, 1, 1, 1])\n",
+            "selection_vector",
+        ),
+        ("direct_torque([0, 0, 0, 0, 0, 0])\n", "no torque control"),
+        ("set_tool_voltage(5)\n", "0, 12 or 24"),
+        (
+            "optimovej(get_actual_joint_positions(), a=2, v=0.5)\n",
+            "fractions",
+        ),
+    ] {
+        c.send(program);
+        let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+        assert!(format!("{e:?}").contains(says), "{program}: {e:?}");
+    }
+    // protective_stop() stops the arm in a protective stop.
+    c.send("protective_stop()\n");
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while s.state().safety_mode != SafetyMode::ProtectiveStop && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(s.state().safety_mode, SafetyMode::ProtectiveStop);
+}
