@@ -172,6 +172,7 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("run");
     let result = in_browser("live.cjs", &out, &chromium, &modules);
+    eprintln!("live view: {result}");
     // Frames arrived and were rendered; the canvas shows the scene.
     let lit = result["pixels"]["lit"].as_f64().unwrap();
     let total = result["pixels"]["total"].as_f64().unwrap();
@@ -198,10 +199,14 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         "{result:#}"
     );
     assert_eq!(result["running_before_stop"], true, "{result:#}");
-    // STOP: exit 1 within 100 ms of the click, the page says so.
+    // STOP: exit 1 within 100 ms of the click reaching the page, the page says so.
     assert_eq!(result["exit_code"], 1, "{result:#}");
     let after = result["exit_after_click_ms"].as_u64().unwrap();
-    assert!(after < 100, "urdraw exited {after} ms after the click");
+    assert!(
+        after < 100,
+        "urdraw exited {after} ms after the click reached the page (the test's click took {} ms to get there)",
+        result["click_dispatch_ms"]
+    );
     assert!(
         result["stderr"]
             .as_str()

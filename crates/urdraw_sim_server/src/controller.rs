@@ -141,6 +141,9 @@ pub struct ControllerState {
     pub output_int: [i32; 48],
     /// `output_double_register_0..47`.
     pub output_double: [f64; 48],
+    /// The output bit registers a program writes (`write_output_boolean_register`): 0–63
+    /// (the `output_bit_registers…` words) and 64–127 (`output_bit_register_N`).
+    pub output_bits: u128,
     /// major, minor, bugfix, build.
     pub version: [u32; 4],
     /// Free-drive / teach mode is on.
@@ -290,6 +293,7 @@ impl ControllerState {
             analog_outputs: [0.0; 2],
             output_int: [0; 48],
             output_double: [0.0; 48],
+            output_bits: 0,
             version,
             free_drive: false,
             safety_box_in_table_m: None,
@@ -403,7 +407,9 @@ impl ControllerState {
                     // Robot emergency stop, and "emergency stopped".
                     SafetyMode::RobotEmergencyStop => 1 << 6 | 1 << 7,
                 }),
-                OutputVar::ZeroWord => Value::Uint32(0),
+                OutputVar::OutputBitsLow => Value::Uint32(self.output_bits as u32),
+                OutputVar::OutputBitsHigh => Value::Uint32((self.output_bits >> 32) as u32),
+                OutputVar::OutputBit(i) => Value::Bool(self.output_bits >> i & 1 == 1),
                 OutputVar::InputBitsLow => Value::Uint32(self.input_bits as u32),
                 OutputVar::InputBitsHigh => Value::Uint32((self.input_bits >> 32) as u32),
                 OutputVar::OutputInt(i) => Value::Int32(self.output_int[i]),
@@ -411,7 +417,6 @@ impl ControllerState {
                 OutputVar::InputInt(i) => Value::Int32(self.input_int[i]),
                 OutputVar::InputDouble(i) => Value::Double(self.input_double[i]),
                 OutputVar::InputBit(i) => Value::Bool(self.input_bits >> i & 1 == 1),
-                OutputVar::False => Value::Bool(false),
                 OutputVar::ConstInt32(v) => Value::Int32(v),
                 OutputVar::ConstUint32(v) => Value::Uint32(v),
                 OutputVar::ConstUint8(v) => Value::Uint8(v),
@@ -685,8 +690,12 @@ pub enum OutputVar {
     RobotStatusBits,
     /// `safety_status_bits`.
     SafetyStatusBits,
-    /// A zero UINT32.
-    ZeroWord,
+    /// `output_bit_registers0_to_31`.
+    OutputBitsLow,
+    /// `output_bit_registers32_to_63`.
+    OutputBitsHigh,
+    /// `output_bit_register_N` (64–127).
+    OutputBit(usize),
     /// `input_bit_registers0_to_31`.
     InputBitsLow,
     /// `input_bit_registers32_to_63`.
@@ -701,8 +710,6 @@ pub enum OutputVar {
     InputDouble(usize),
     /// `input_bit_register_N` (read back).
     InputBit(usize),
-    /// A false BOOL.
-    False,
     /// A constant INT32.
     ConstInt32(i32),
     /// A constant UINT32.
@@ -811,7 +818,8 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         "runtime_state" => RuntimeState,
         "robot_status_bits" => RobotStatusBits,
         "safety_status_bits" => SafetyStatusBits,
-        "output_bit_registers0_to_31" | "output_bit_registers32_to_63" => ZeroWord,
+        "output_bit_registers0_to_31" => OutputBitsLow,
+        "output_bit_registers32_to_63" => OutputBitsHigh,
         "input_bit_registers0_to_31" => InputBitsLow,
         "input_bit_registers32_to_63" => InputBitsHigh,
         _ => {
@@ -825,8 +833,8 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
                 InputDouble(i)
             } else if let Some(i) = reg("input_bit_register_").filter(|i| (64..128).contains(i)) {
                 InputBit(i)
-            } else if reg("output_bit_register_").is_some_and(|i| (64..128).contains(&i)) {
-                False
+            } else if let Some(i) = reg("output_bit_register_").filter(|i| (64..128).contains(i)) {
+                OutputBit(i)
             } else {
                 return None;
             }

@@ -1088,7 +1088,8 @@ impl Runner {
                             return Ok(failed());
                         };
                         let mut chunk = [0u8; 4096];
-                        loop {
+                        // At most 64 KiB waits here; beyond it the client is held back by TCP.
+                        while s.received.len() < 1 << 16 {
                             match s.stream.read(&mut chunk) {
                                 Ok(0) => {
                                     sockets.remove(&socket_name);
@@ -1100,9 +1101,6 @@ impl Runner {
                                     sockets.remove(&socket_name);
                                     return Ok(failed());
                                 }
-                            }
-                            if s.received.len() > 1 << 16 {
-                                break;
                             }
                         }
                         if s.received.len() >= 4 * count {
@@ -1612,7 +1610,13 @@ impl Host for Runner {
                 match name {
                     "write_output_float_register" if i < 48 => s.output_double[i] = v,
                     "write_output_integer_register" if i < 48 => s.output_int[i] = v as i32,
-                    "write_output_boolean_register" if i < 128 => {}
+                    "write_output_boolean_register" if i < 128 => {
+                        if v != 0.0 {
+                            s.output_bits |= 1 << i;
+                        } else {
+                            s.output_bits &= !(1 << i);
+                        }
+                    }
                     _ => return Err(format!("register {i} does not exist")),
                 }
             }

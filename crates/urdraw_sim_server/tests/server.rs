@@ -734,12 +734,16 @@ fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
     }
     // The motion program carries servoj's parameters.
     use urdraw_ur_client::backend::{ServoSettings, servo_program};
-    let program = servo_program(&ServoSettings {
-        lookahead_time_secs: 0.05,
-        gain: 1000.0,
-    });
+    let program = servo_program(
+        &ServoSettings {
+            lookahead_time_secs: 0.05,
+            gain: 1000.0,
+        },
+        7,
+    );
     assert!(
-        program.contains("servoj(q, t=t, lookahead_time=0.05, gain=1000.0)"),
+        program.contains("servoj(q, t=t, lookahead_time=0.05, gain=1000.0)")
+            && program.contains("write_output_integer_register(27, 7)"),
         "{program}"
     );
     assert!(urdraw_ur::script::parse(&program).is_ok(), "{program}");
@@ -876,6 +880,16 @@ fn an_rtde_watchdog_stops_the_program_when_its_input_goes_quiet() {
         stopped_after >= Duration::from_millis(60) && stopped_after < Duration::from_millis(600),
         "stopped {stopped_after:?} after the last write"
     );
+    // `pause`: a program whose input goes quiet is paused (and goes on when played again).
+    c.send(
+        "def paused():\n  rtde_set_watchdog(\"input_int_register_0\", 10, \"pause\")\n  while True:\n    sync()\n  end\nend\n",
+    );
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while s.state().program != ProgramState::Paused && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(s.state().program, ProgramState::Paused);
+    s.with_state(|st| st.dashboard("stop"));
     // A watchdog with an action it does not know, or on a name that is no input, is refused.
     c.send("rtde_set_watchdog(\"actual_q\", 10, \"stop\")\n");
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
@@ -1192,4 +1206,107 @@ end
         std::thread::sleep(Duration::from_millis(1));
     }
     assert_eq!(s.state().safety_mode, SafetyMode::ProtectiveStop);
+}
+
+#[test]
+fn motion_register_and_sensor_builtins_reach_their_documented_state() {
+    let _serial = serial();
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let mut state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(q0),
+        [5, 11, 1, 108_318],
+    );
+    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+        cb3: false,
+        ports: Ports::any(),
+    };
+    let s = SimServer::start(state, config).unwrap();
+    power_up(&s);
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send(
+        "def more():
+  start_q = get_actual_joint_positions()
+  start = get_actual_tcp_pose()
+  up = pose_add(start, p[0, 0, 0.03, 0, 0, 0])
+  movep(up, a=1.2, v=0.1, r=0)
+  write_output_float_register(0, pose_dist(get_actual_tcp_pose(), up))
+  servoc(start, a=1.2, v=0.1, r=0)
+  write_output_float_register(1, pose_dist(get_actual_tcp_pose(), start))
+  optimovel(up, a=0.2, v=0.1)
+  write_output_float_register(2, pose_dist(get_actual_tcp_pose(), up))
+  optimovej(start_q, a=0.2, v=0.2)
+  write_output_float_register(3, norm(get_actual_joint_positions() - start_q))
+  speedj([0.2, 0, 0, 0, 0, 0], a=1.0, t=0.3)
+  write_output_float_register(4, get_actual_joint_speeds()[0])
+  stopl(2.0)
+  write_output_float_register(5, norm(get_actual_joint_speeds()))
+  write_output_boolean_register(70, True)
+  write_output_boolean_register(3, True)
+  write_output_boolean_register(3, False)
+  set_payload_mass(2.0)
+  set_payload_cog([0.01, 0, 0.02])
+  write_output_float_register(6, get_target_payload())
+  write_output_float_register(7, get_target_payload_cog()[2])
+  zero_ftsensor()
+  enable_external_ft_sensor(True, 0.3, [0, 0, 0.01], [0, 0, 0.02])
+  write_output_float_register(8, norm(get_tcp_force()))
+  force_mode_set_damping(0.5)
+  force_mode_set_gain_scaling(1.5)
+  end_force_mode()
+  textmsg(\"done \", 1)
+  write_output_integer_register(0, 1)
+end
+",
+    );
+    let text = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::Text(_)));
+    assert_eq!(
+        text,
+        urdraw_ur::primary::Primary::Text("done 1".into()),
+        "textmsg"
+    );
+    wait_program_end(&s, Duration::from_secs(10));
+    let st = s.state();
+    assert_eq!(st.output_int[0], 1, "the program ran to its end");
+    let d = &st.output_double;
+    assert!(d[0] < 1e-9, "movep reaches its pose: {} m", d[0]);
+    assert!(d[1] < 1e-9, "servoc reaches its pose: {} m", d[1]);
+    assert!(d[2] < 1e-9, "optimovel reaches its pose: {} m", d[2]);
+    assert!(d[3] < 1e-9, "optimovej reaches its joints: {} rad", d[3]);
+    assert!(
+        (d[4] - 0.2).abs() < 1e-9,
+        "speedj turns at 0.2 rad/s: {}",
+        d[4]
+    );
+    assert_eq!(d[5], 0.0, "stopl brings the arm to rest");
+    assert_eq!(st.output_bits, 1 << 70, "bit 70 set, bit 3 set and cleared");
+    assert_eq!(st.output("output_bit_register_70"), Some(Value::Bool(true)));
+    assert_eq!(
+        st.output("output_bit_registers0_to_31"),
+        Some(Value::Uint32(0))
+    );
+    assert_eq!((d[6], d[7]), (2.0, 0.02), "payload mass and CoG read back");
+    assert_eq!(st.settings.payload_cog_m, [0.01, 0.0, 0.02]);
+    assert_eq!(st.settings.ft_zeroed, 1);
+    let ft = st
+        .settings
+        .external_ft
+        .as_ref()
+        .expect("the external sensor is on");
+    assert_eq!(
+        (ft.via_rtde, ft.mass_kg, ft.cog_m),
+        (false, 0.3, [0.0, 0.0, 0.02])
+    );
+    assert_eq!(d[8], 0.0, "a sensor with nothing to touch reads zero");
+    assert_eq!(
+        (st.settings.force_damping, st.settings.force_gain_scaling),
+        (0.5, 1.5)
+    );
+    assert_eq!(st.settings.force_mode, None);
+    c.send("force_mode_set_damping(1.5)\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    assert!(format!("{e:?}").contains("damping is 0–1"), "{e:?}");
 }

@@ -2,14 +2,16 @@
 //! [`urdraw_robot::RobotBackend`].
 //!
 //! - **State** from RTDE (30004) at the controller's rate: `timestamp, actual_q, actual_qd,
-//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..26`, read by a
+//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..27`, read by a
 //!   thread that keeps the newest package and every state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
 //!   takes its targets from RTDE input registers in four rotating slots — slot `n % 4`
 //!   holds target `n`: `input_int_register_24 + 3·slot` its sequence number, `25 + 3·slot` its
 //!   kind (0 `servoj` continuing a stream, 2 `servoj` starting one, 1 `movej`), `26 + 3·slot`
 //!   its duration in µs, `input_double_register_24 + 6·slot` … `+ 5` the joints — and reports
-//!   in `output_int_register_25` the target it took, in `_24` the one it finished and in
+//!   in `output_int_register_25` the target it took, in `_24` the one it finished, in `_27`
+//!   the run id the client gave this upload (so that it never mistakes the program it replaces
+//!   for the new one), and in
 //!   `_26` the ticks it idled inside streams (a late client:
 //!   [`RobotBackend::late_commands`]). Servo steps are pipelined four deep (the next three
 //!   targets are written while the current one runs: 6 ms of slack at 500 Hz for a client or
@@ -92,12 +94,13 @@ impl ServoSettings {
 }
 
 /// The motion program the backend uploads, with `servo`'s parameters in its `servoj`.
-pub fn servo_program(servo: &ServoSettings) -> String {
+pub fn servo_program(servo: &ServoSettings, run: i32) -> String {
     format!(
         "def urdraw_servo():
   write_output_integer_register(24, 0)
   write_output_integer_register(25, 0)
   write_output_integer_register(26, 0)
+  write_output_integer_register(27, {run})
   done = 0
   idle = 0
   late = 0
@@ -131,6 +134,20 @@ end
 ",
         servo.lookahead_time_secs, servo.gain
     )
+}
+
+/// A number for each upload of the motion program, new for every client and upload: the
+/// program reports it in `output_int_register_27` once it runs and has reset its counts, so a
+/// client never takes the previous program (still playing while the new one is on its way)
+/// for its own.
+fn next_run_id(previous: i32) -> i32 {
+    if previous != 0 {
+        return previous.wrapping_add(1).max(1);
+    }
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.subsec_nanos());
+    ((nanos ^ std::process::id().rotate_left(16)) & 0x3fff_ffff).max(1) as i32
 }
 
 /// The free-drive program for a controller of `version`: `freedrive_mode()` from 5.10 on (as
@@ -302,6 +319,8 @@ struct Sample {
     picked: i32,
     /// The control ticks the program idled between two steps of one servo stream.
     idle_in_streams: i32,
+    /// The run id of the program that reports these counts (`output_int_register_27`).
+    run: i32,
 }
 
 /// The newest state, and the states recorded since the last drain.
@@ -423,8 +442,10 @@ pub struct UrBackend {
     t0: f64,
     /// What the controller said about itself.
     pub info: ControllerInfo,
-    /// The motion program (with the servo settings).
-    program: String,
+    /// The motion program's servo settings.
+    servo: ServoSettings,
+    /// The run id of the motion program uploaded last ([`next_run_id`]).
+    run_id: i32,
     /// How long the state stream may pause before a move stops with
     /// [`UrError::Stalled`].
     stream_timeout: Duration,
@@ -557,6 +578,7 @@ impl UrBackend {
                 "output_int_register_24",
                 "output_int_register_25",
                 "output_int_register_26",
+                "output_int_register_27",
             ],
         )?;
         outputs.start()?;
@@ -599,7 +621,8 @@ impl UrBackend {
             late: 0,
             t0: 0.0,
             info,
-            program: servo_program(&servo),
+            servo,
+            run_id: 0,
             stream_timeout: DEFAULT_STREAM_TIMEOUT,
         };
         let first = backend.wait_state(Duration::from_secs(2))?;
@@ -620,11 +643,17 @@ impl UrBackend {
         self.seq = 0;
         self.commanded = None;
         std::thread::sleep(Duration::from_millis(20));
-        let program = self.program.clone();
+        self.run_id = next_run_id(self.run_id);
+        let program = servo_program(&self.servo, self.run_id);
         self.upload(&program)?;
         self.wait_playing()?;
-        // The program has reset its acknowledgements to 0.
-        self.wait_for(|s| s.ack == 0 && s.picked == 0, Duration::from_secs(2), 0.0)
+        // This program runs (not the one it replaces) and has reset its acknowledgements.
+        let run = self.run_id;
+        self.wait_for(
+            |s| s.run == run && s.ack == 0 && s.picked == 0,
+            Duration::from_secs(2),
+            0.0,
+        )
     }
 
     /// Writes target `seq` into `slot`: its kind (0: a servo step continuing a stream,
@@ -853,6 +882,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     Some(Value::Int32(ack)),
                     Some(Value::Int32(picked)),
                     Some(Value::Int32(idle_in_streams)),
+                    Some(Value::Int32(run)),
                 ) = (
                     values.first(),
                     values.get(1),
@@ -862,6 +892,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     values.get(7),
                     values.get(8),
                     values.get(9),
+                    values.get(10),
                 )
                 else {
                     lock(&latest).closed = Some("unexpected data package".into());
@@ -879,6 +910,7 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     ack: *ack,
                     picked: *picked,
                     idle_in_streams: *idle_in_streams,
+                    run: *run,
                 });
                 // A run drains the states every tick; nobody drains them while `teach` waits
                 // at free-drive, so past 5 minutes of them the oldest half goes.

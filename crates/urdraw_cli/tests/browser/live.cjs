@@ -78,11 +78,21 @@ report(async () => {
     // STOP, a real click on the button.
     const box = await page.locator("#stop").boundingBox();
     result.last_frame_t = await page.evaluate(() => window.__urdraw.lastT);
+    // When the click reaches the page (the browser and this script share the clock): the
+    // run's end is timed from there, not from when the test asked Chromium to click, which
+    // a busy machine can delay by tens of ms (reported as click_dispatch_ms).
+    await page.evaluate(() => {
+      window.__stopClickAt = null;
+      const stop = document.getElementById("stop");
+      stop.addEventListener("click", () => (window.__stopClickAt = Date.now()), { capture: true });
+    });
     const clicked = Date.now();
     await page.mouse.click(box.x + box.width / 2, box.y + box.height / 2);
     await until("urdraw to exit", () => exited, 10000);
     result.exit_code = exited.code;
-    result.exit_after_click_ms = exited.at - clicked;
+    const reached = await page.evaluate(() => window.__stopClickAt);
+    result.click_dispatch_ms = reached === null ? null : reached - clicked;
+    result.exit_after_click_ms = exited.at - (reached === null ? clicked : reached);
     await until("the end on the page", () => page.evaluate(() => window.__urdraw.ended), 3000).catch(() => null);
     result.page_state = await page.evaluate(() => document.getElementById("state").textContent);
     result.problems = problems;
