@@ -911,6 +911,30 @@ fn pose_target(runner: &Runner, v: &Value, name: &str) -> Result<Pose<Base, Tcp>
     }
 }
 
+/// The bit of `digital_outputs` that digital output `n` of setter `name` is: standard 0–7
+/// (bits 0–7), configurable 0–7 (8–15), tool 0–1 (16–17); `set_digital_out` numbers the
+/// standard outputs 0–7 and the tool's 8–9, as on a CB3.
+fn output_bit(name: &str, n: f64) -> Result<u32, String> {
+    let (count, base) = match name {
+        "set_standard_digital_out" => (8.0, 0),
+        "set_configurable_digital_out" => (8.0, 8),
+        "set_tool_digital_out" => (2.0, 16),
+        _ => (10.0, 0),
+    };
+    if !(n >= 0.0 && n < count && n.fract() == 0.0) {
+        return Err(format!(
+            "digital output {n} does not exist (0–{})",
+            count - 1.0
+        ));
+    }
+    let n = n as u32;
+    Ok(if name == "set_digital_out" && n >= 8 {
+        16 + n - 8
+    } else {
+        base + n
+    })
+}
+
 /// `optimovej`/`optimovel`'s fractions, in (0, 1].
 fn fractions(a: f64, v: f64) -> Result<(), String> {
     if a > 0.0 && a <= 1.0 && v > 0.0 && v <= 1.0 {
@@ -1299,6 +1323,30 @@ impl Runner {
                 Ok(Value::Pose(ur_pose(&fk::base_from_tool0(&s.model, &s.q))))
             }
             "get_tcp_offset" => Ok(Value::Pose(ur_pose(&s.tool0_from_tcp))),
+            "get_standard_digital_out"
+            | "get_configurable_digital_out"
+            | "get_tool_digital_out"
+            | "get_digital_out" => {
+                let setter = name.replacen("get_", "set_", 1);
+                let bit = output_bit(&setter, number(args, kw, 0, "n", -1.0)?)?;
+                Ok(Value::Bool(s.digital_outputs >> bit & 1 == 1))
+            }
+            // Nothing is wired to the virtual controller's inputs.
+            "get_standard_digital_in"
+            | "get_configurable_digital_in"
+            | "get_tool_digital_in"
+            | "get_digital_in" => {
+                let setter = name.replacen("get_", "set_", 1).replace("_in", "_out");
+                output_bit(&setter, number(args, kw, 0, "n", -1.0)?)?;
+                Ok(Value::Bool(false))
+            }
+            "get_standard_analog_in" | "get_analog_in" | "get_tool_analog_in" => {
+                let n = number(args, kw, 0, "n", -1.0)?;
+                if n != 0.0 && n != 1.0 {
+                    return Err(format!("analog input {n} does not exist (0 or 1)"));
+                }
+                Ok(Value::Number(0.0))
+            }
             "get_target_waypoint" => Ok(Value::Pose(
                 self.arm().waypoint.unwrap_or_else(|| s.tcp_pose()),
             )),
@@ -1586,6 +1634,36 @@ impl Host for Runner {
             "set_tcp" => {
                 let pose = pose_of(&six(args, 0, "pose")?);
                 lock(&self.shared.state).tool0_from_tcp = pose;
+            }
+            "set_standard_digital_out"
+            | "set_configurable_digital_out"
+            | "set_tool_digital_out"
+            | "set_digital_out" => {
+                let bit = output_bit(name, number(args, kw, 0, "n", -1.0)?)?;
+                let on = args
+                    .get(1)
+                    .or_else(|| kw.get("b"))
+                    .ok_or("`b` is missing")?
+                    .truthy();
+                let mut s = lock(&self.shared.state);
+                if on {
+                    s.digital_outputs |= 1 << bit;
+                } else {
+                    s.digital_outputs &= !(1 << bit);
+                }
+            }
+            "set_standard_analog_out" | "set_analog_out" => {
+                let n = number(args, kw, 0, "n", -1.0)?;
+                let f = number(args, kw, 1, "f", 0.0)?;
+                if n != 0.0 && n != 1.0 {
+                    return Err(format!("analog output {n} does not exist (0 or 1)"));
+                }
+                if !(0.0..=1.0).contains(&f) {
+                    return Err(format!(
+                        "the output is a fraction 0–1 of its range, got {f}"
+                    ));
+                }
+                lock(&self.shared.state).analog_outputs[n as usize] = f;
             }
             "read_input_float_register"
             | "read_input_integer_register"

@@ -1257,6 +1257,16 @@ fn motion_register_and_sensor_builtins_reach_their_documented_state() {
   force_mode_set_damping(0.5)
   force_mode_set_gain_scaling(1.5)
   end_force_mode()
+  set_standard_digital_out(2, True)
+  set_configurable_digital_out(1, True)
+  set_tool_digital_out(1, True)
+  set_digital_out(8, True)
+  set_digital_out(8, False)
+  set_standard_analog_out(0, 0.25)
+  write_output_integer_register(1, get_standard_digital_out(2))
+  write_output_integer_register(2, get_configurable_digital_out(1))
+  write_output_integer_register(3, get_standard_digital_in(0))
+  write_output_float_register(9, get_standard_analog_in(1))
   textmsg(\"done \", 1)
   write_output_integer_register(0, 1)
 end
@@ -1306,6 +1316,22 @@ end
         (0.5, 1.5)
     );
     assert_eq!(st.settings.force_mode, None);
+    // Outputs: standard 2 (bit 2), configurable 1 (bit 9), tool 1 (bit 17); set_digital_out's
+    // 8 is tool 0 (bit 16), set and cleared. Inputs read 0: nothing is wired.
+    assert_eq!(st.digital_outputs, 1 << 2 | 1 << 9 | 1 << 17);
+    assert_eq!(
+        st.output("actual_digital_output_bits"),
+        Some(Value::Uint64(1 << 2 | 1 << 9 | 1 << 17))
+    );
+    assert_eq!(st.analog_outputs[0], 0.25);
+    assert_eq!(&st.output_int[1..4], [1, 1, 0]);
+    assert_eq!(d[9], 0.0);
+    c.send("set_standard_digital_out(8, True)\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    assert!(
+        format!("{e:?}").contains("digital output 8 does not exist"),
+        "{e:?}"
+    );
     c.send("force_mode_set_damping(1.5)\n");
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
     assert!(format!("{e:?}").contains("damping is 0–1"), "{e:?}");

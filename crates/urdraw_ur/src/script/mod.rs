@@ -107,6 +107,24 @@ pub const BUILTINS: &[&str] = &[
     "pose_inv",
     "pose_add",
     "pose_sub",
+    // I/O: the digital and analog outputs (RTDE and primary publish them); inputs read 0.
+    "set_standard_digital_out",
+    "set_configurable_digital_out",
+    "set_tool_digital_out",
+    "set_digital_out",
+    "get_standard_digital_out",
+    "get_configurable_digital_out",
+    "get_tool_digital_out",
+    "get_digital_out",
+    "get_standard_digital_in",
+    "get_configurable_digital_in",
+    "get_tool_digital_in",
+    "get_digital_in",
+    "set_standard_analog_out",
+    "set_analog_out",
+    "get_standard_analog_in",
+    "get_analog_in",
+    "get_tool_analog_in",
     // Registers and the RTDE watchdog.
     "read_input_float_register",
     "read_input_integer_register",
@@ -187,7 +205,8 @@ impl Value {
             _ => None,
         }
     }
-    pub(crate) fn truthy(&self) -> bool {
+    /// As URScript tests it (`if v:`): False, 0 and None are false, everything else true.
+    pub fn truthy(&self) -> bool {
         match self {
             Value::Bool(b) => *b,
             Value::Number(n) => *n != 0.0,
