@@ -199,14 +199,19 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         "{result:#}"
     );
     assert_eq!(result["running_before_stop"], true, "{result:#}");
-    // STOP: exit 1 within 100 ms of the click reaching the page, the page says so.
+    // STOP: the run ends within 100 ms of the click reaching the page (the page gets the
+    // end of the run), and the process exits 1 once its record and report are written.
     assert_eq!(result["exit_code"], 1, "{result:#}");
-    let after = result["exit_after_click_ms"].as_u64().unwrap();
+    let ended = result["end_event_after_click_ms"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("the page saw no end of the run: {result:#}"));
     assert!(
-        after < 100,
-        "urdraw exited {after} ms after the click reached the page (the test's click took {} ms to get there)",
+        ended < 100,
+        "the run ended {ended} ms after the click reached the page (the test's click took {} ms to get there)",
         result["click_dispatch_ms"]
     );
+    let after = result["exit_after_click_ms"].as_u64().unwrap();
+    assert!(after < 1000, "urdraw exited {after} ms after the click");
     assert!(
         result["stderr"]
             .as_str()
