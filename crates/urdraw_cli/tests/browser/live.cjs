@@ -85,13 +85,14 @@ report(async () => {
       window.__stopClickAt = null;
       const stop = document.getElementById("stop");
       stop.addEventListener("click", () => (window.__stopClickAt = Date.now()), { capture: true });
+      // When the page shows the run's end (its state line changes to it).
       window.__endedAt = null;
-      const poll = setInterval(() => {
-        if (window.__urdraw.ended && window.__endedAt === null) {
+      const state = document.getElementById("state");
+      new MutationObserver(() => {
+        if (window.__endedAt === null && /stopped/.test(state.textContent)) {
           window.__endedAt = Date.now();
-          clearInterval(poll);
         }
-      }, 1);
+      }).observe(state, { childList: true, characterData: true, subtree: true });
     });
     const clicked = Date.now();
     await page.mouse.click(box.x + box.width / 2, box.y + box.height / 2);
@@ -100,9 +101,9 @@ report(async () => {
     const reached = await page.evaluate(() => window.__stopClickAt);
     result.click_dispatch_ms = reached === null ? null : reached - clicked;
     result.exit_after_click_ms = exited.at - (reached === null ? clicked : reached);
+    await until("the end on the page", () => page.evaluate(() => window.__urdraw.ended), 3000).catch(() => null);
     const endedAt = await page.evaluate(() => window.__endedAt);
     result.end_event_after_click_ms = endedAt === null || reached === null ? null : endedAt - reached;
-    await until("the end on the page", () => page.evaluate(() => window.__urdraw.ended), 3000).catch(() => null);
     result.page_state = await page.evaluate(() => document.getElementById("state").textContent);
     result.problems = problems;
     result.foreign_requests = requests.filter((r) => !r.startsWith(url));
