@@ -776,6 +776,21 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("pass --method rr"), "{stderr}");
     assert!(!second.join("rr").exists(), "nothing ran");
+    // Refused before connecting: the controller is still off, and no program was sent.
+    let mut c = RtdeClient::connect(
+        format!("{host}:30004").parse().unwrap(),
+        Duration::from_secs(2),
+    )
+    .unwrap();
+    c.setup_outputs(125.0, &["robot_mode", "runtime_state"])
+        .unwrap();
+    c.start().unwrap();
+    assert_eq!(
+        c.receive().unwrap(),
+        [rtde::Value::Int32(3), rtde::Value::Uint32(1)],
+        "POWER_OFF, no program"
+    );
+    drop(c);
     let out = draw_t_over(host, "rr", &second)
         .args(["--resume", first.to_str().unwrap()])
         .output()

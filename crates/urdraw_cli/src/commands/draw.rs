@@ -123,15 +123,9 @@ fn check_resume(dir: &Path, now: &Fingerprint, out: Option<&Path>) -> Result<()>
     Ok(())
 }
 
-/// The plan that finishes the interrupted run in `dir` (one method's), from where the robot
-/// stands, and the joints it starts from.
-fn resume_plan(
-    dir: &Path,
-    job: &Job,
-    run: &RunConfig,
-    session_ctx: &urdraw_control::controller::StepContext<'_>,
-    ur: Option<&mut UrBackend>,
-) -> Result<(Plan, JointVector)> {
+/// The one method a resume continues, or the error naming the one to pass: checked before
+/// anything connects to a robot.
+fn resumed_method<'a>(dir: &Path, job: &Job, run: &'a RunConfig) -> Result<&'a DriveOptions> {
     let [o] = run.methods.as_slice() else {
         // Name the run that was interrupted: a robot that fails is not driven on by the next
         // method, so it is the one whose log does not reach the last waypoint.
@@ -150,6 +144,19 @@ fn resume_plan(
             None => bail!("--resume continues one method at a time: pass --method ik, rr or jt"),
         }
     };
+    Ok(o)
+}
+
+/// The plan that finishes the interrupted run in `dir` (one method's), from where the robot
+/// stands, and the joints it starts from.
+fn resume_plan(
+    dir: &Path,
+    job: &Job,
+    run: &RunConfig,
+    session_ctx: &urdraw_control::controller::StepContext<'_>,
+    ur: Option<&mut UrBackend>,
+) -> Result<(Plan, JointVector)> {
+    let o = resumed_method(dir, job, run)?;
     let path = urdraw_record::events_path(dir, o.method.name());
     let progress = urdraw_record::progress(&path).map_err(|e| anyhow!("--resume: {e}"))?;
     let q_now = match ur {
@@ -229,6 +236,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     );
     if let Some(dir) = &run.resume {
         check_resume(dir, &fingerprint, run.out.as_deref())?;
+        resumed_method(dir, job, run)?;
     }
     let (mut ur, controller_model) = match &run.target {
         RobotTarget::Sim => (None, None),
