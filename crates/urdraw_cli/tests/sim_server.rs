@@ -145,18 +145,7 @@ pub fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
 pub const STREAM_TIMEOUT: [&str; 2] = ["--stream-timeout-ms", "2000"];
 
 fn run_clients(host: &str) -> Value {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ur_clients.py");
-    let out = Command::new(python())
-        .arg(script)
-        .arg(host)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "ur-rtde clients failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    run_python("ur_clients.py", &[host], Duration::from_secs(60))
 }
 
 #[test]

@@ -368,11 +368,13 @@ impl ControllerState {
         resolve(name).map(|v| self.values(&[v])[0])
     }
 
-    /// The values of resolved output variables, in order (the TCP pose is computed once).
+    /// The values of resolved output variables, in order (the TCP pose and twist are computed
+    /// once).
     pub fn values(&self, vars: &[OutputVar]) -> Vec<Value> {
         let v6 = |v: &JointVector| Value::Vector6d(std::array::from_fn(|i| v[i]));
         let powered = self.robot_mode != RobotMode::PowerOff;
         let mut tcp: Option<[f64; 6]> = None;
+        let mut twist: Option<[f64; 6]> = None;
         vars.iter()
             .map(|var| match *var {
                 OutputVar::Timestamp => Value::Double(self.timestamp_secs()),
@@ -425,11 +427,14 @@ impl ControllerState {
                 OutputVar::Gravity => Value::Vector3d(self.settings.gravity_in_base_m_per_s2),
                 OutputVar::Payload => Value::Double(self.settings.payload_mass_kg),
                 OutputVar::ToolVoltage => Value::Int32(self.tool_voltage_v),
-                OutputVar::TcpSpeed => Value::Vector6d(if self.qd.amax() == 0.0 {
-                    [0.0; 6]
-                } else {
-                    self.tcp_twist(&self.qd).0
-                }),
+                // Computed once for `actual_TCP_speed` and `target_TCP_speed` (ur_rtde asks both).
+                OutputVar::TcpSpeed => Value::Vector6d(*twist.get_or_insert_with(|| {
+                    if self.qd.amax() == 0.0 {
+                        [0.0; 6]
+                    } else {
+                        self.tcp_twist(&self.qd).0
+                    }
+                })),
                 OutputVar::PayloadCog => Value::Vector3d(self.settings.payload_cog_m),
                 OutputVar::PayloadInertia => Value::Vector6d(self.settings.payload_inertia_kg_m2),
                 OutputVar::ControlStep => Value::Uint64(self.ticks),

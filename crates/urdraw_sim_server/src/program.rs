@@ -317,6 +317,10 @@ struct Runner {
     client: Option<IpAddr>,
 }
 
+/// What a group of builtins (`Runner::call_state`, `call_socket`, `call_settings`) answers
+/// for a name that is not one of its own, so that the next group is asked.
+const UNHANDLED: &str = "\0not this group's builtin";
+
 /// A socket a program opened to its client (`socket_open`).
 struct ScriptSocket {
     stream: TcpStream,
@@ -1144,9 +1148,9 @@ impl Runner {
                     }
                 }
             }
-            _ => Err(String::new()),
+            _ => Err(UNHANDLED.into()),
         })())
-        .filter(|r| !matches!(r, Err(e) if e.is_empty()))
+        .filter(|r| !matches!(r, Err(e) if e == UNHANDLED))
     }
 
     /// The settings, force and state builtins (no motion); `None` for a name that is none
@@ -1290,14 +1294,11 @@ impl Runner {
                         return Err(format!("min_frequency is ≥ 0 Hz, got {hz}"));
                     }
                 }
-                _ => return Err(String::new()),
+                _ => return Err(UNHANDLED.into()),
             }
             Ok(Value::None)
         };
-        match run() {
-            Err(e) if e.is_empty() => None,
-            other => Some(other),
-        }
+        Some(run()).filter(|r| !matches!(r, Err(e) if e == UNHANDLED))
     }
 
     /// The arm's state and kinematics builtins; `None` for a name that is none of them.
@@ -1460,9 +1461,9 @@ impl Runner {
                 best.map(|(q, _)| joint_list(&q))
                     .ok_or_else(|| "no solution within the joint limits".to_string())
             }
-            _ => Err(String::new()),
+            _ => Err(UNHANDLED.into()),
         })())
-        .filter(|r| !matches!(r, Err(e) if e.is_empty()))
+        .filter(|r| !matches!(r, Err(e) if e == UNHANDLED))
     }
 }
 
@@ -1492,18 +1493,6 @@ impl Host for Runner {
         args: &[Value],
         kw: &HashMap<String, Value>,
     ) -> Result<Value, String> {
-        if let Some(result) = self.call_state(name, args, kw) {
-            return result;
-        }
-        if let Some(result) = self.call_socket(name, args, kw) {
-            return result;
-        }
-        if let Some(result) = self.call_settings(name, args, kw) {
-            if self.secondary && name == "force_mode" {
-                return Err("a secondary program cannot enter force mode".into());
-            }
-            return result;
-        }
         match name {
             "movej" => {
                 let q = joint_target(self, args.first().ok_or("`q` is missing")?, "q")?;
@@ -1698,7 +1687,18 @@ impl Host for Runner {
                     _ => return Err(format!("register {i} does not exist")),
                 }
             }
-            other => return Err(format!("`{other}` is not available")),
+            // Motion comes first (a `servoj` or `sync` every tick takes no detour); the state,
+            // socket and settings builtins after it.
+            other => {
+                if self.secondary && other == "force_mode" {
+                    return Err("a secondary program cannot enter force mode".into());
+                }
+                return self
+                    .call_state(other, args, kw)
+                    .or_else(|| self.call_socket(other, args, kw))
+                    .or_else(|| self.call_settings(other, args, kw))
+                    .unwrap_or_else(|| Err(format!("`{other}` is not available")));
+            }
         }
         Ok(Value::None)
     }

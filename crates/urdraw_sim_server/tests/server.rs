@@ -42,6 +42,24 @@ fn server_at(cb3: bool, q: [f64; 6]) -> SimServer {
     SimServer::start(state, config).expect("bind on loopback")
 }
 
+/// [`server_at`] an e-Series controller whose safety box is as large as the arm's reach
+/// (the program moves where it likes).
+fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
+    let mut state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(q),
+        [5, 11, 1, 108_318],
+    );
+    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+        cb3: false,
+        ports: Ports::any(),
+    };
+    SimServer::start(state, config).expect("bind on loopback")
+}
+
 fn addr(s: &SimServer, name: &str) -> std::net::SocketAddr {
     s.addresses.iter().find(|(n, _)| *n == name).unwrap().1
 }
@@ -974,19 +992,7 @@ fn movec_follows_the_circle_through_its_via_point() {
     let _serial = serial();
     use urdraw_kin::fk;
     let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
-    let mut state = ControllerState::new(
-        DhModel::ur5(),
-        tool0_from_pen(),
-        JointVector::from(q0),
-        [5, 11, 1, 108_318],
-    );
-    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
-    let config = ServerConfig {
-        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
-        cb3: false,
-        ports: Ports::any(),
-    };
-    let s = SimServer::start(state, config).unwrap();
+    let s = server_in_a_large_cell(q0);
     power_up(&s);
     let tcp_of = |q: &JointVector| fk::base_from_tcp(&DhModel::ur5(), &tool0_from_pen(), q);
     let start = tcp_of(&JointVector::from(q0));
@@ -1212,19 +1218,7 @@ end
 fn motion_register_and_sensor_builtins_reach_their_documented_state() {
     let _serial = serial();
     let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
-    let mut state = ControllerState::new(
-        DhModel::ur5(),
-        tool0_from_pen(),
-        JointVector::from(q0),
-        [5, 11, 1, 108_318],
-    );
-    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
-    let config = ServerConfig {
-        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
-        cb3: false,
-        ports: Ports::any(),
-    };
-    let s = SimServer::start(state, config).unwrap();
+    let s = server_in_a_large_cell(q0);
     power_up(&s);
     let mut c = PrimaryClient::connect(&s, "primary");
     c.send(

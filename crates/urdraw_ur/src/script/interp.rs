@@ -104,7 +104,10 @@ impl Sched {
             let go_on = wait_tick();
             s = lock(&self.state);
             if go_on {
-                s.pending = s.live.iter().copied().collect();
+                // A new round in the same buffer (no allocation a tick).
+                let State { live, pending, .. } = &mut *s;
+                pending.clear();
+                pending.extend(live.iter().copied());
                 s.turn = s.pending.front().copied().unwrap_or(id);
             } else {
                 s.over = true;

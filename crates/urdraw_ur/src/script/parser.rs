@@ -697,7 +697,6 @@ pub fn parse(text: &str) -> Result<Program, ScriptError> {
     };
     let first = p.peek_name().map(str::to_string);
     let start = p.place();
-    let mut body = Vec::new();
     let mut program_def = None;
     if let Some(keyword @ ("def" | "sec")) = first.as_deref() {
         p.at += 1;
@@ -706,7 +705,7 @@ pub fn parse(text: &str) -> Result<Program, ScriptError> {
             program_def = Some(index);
         }
     }
-    body.extend(p.block(&[], None)?);
+    let body = p.block(&[], None)?;
     let mut funcs = p.funcs;
     // A program sent as one `def`/`sec` block runs that block.
     let (name, body) = match program_def {
