@@ -168,7 +168,7 @@ impl Robot {
     ) -> Result<Robot> {
         let (model, file_tcp) = match model_file {
             Some(path) => {
-                let text = std::fs::read_to_string(path)
+                let text = crate::files::read_to_string(path)
                     .with_context(|| format!("cannot read model file {}", path.display()))?;
                 DhModel::from_toml_str(&text, &path.display().to_string())?
             }

@@ -26,3 +26,17 @@ impl std::fmt::Display for Stdout {
 }
 
 impl std::error::Error for Stdout {}
+
+/// The command was interrupted by SIGINT or SIGTERM before it finished (what it holds), and
+/// cleaned up after itself: exit status 128 + the signal's number, as a shell reports a
+/// process the signal ended.
+#[derive(Debug)]
+pub struct Interrupted(pub &'static str);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted by {}", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}

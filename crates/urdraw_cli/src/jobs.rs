@@ -3,10 +3,9 @@
 //! The geometry is the libraries' (`task_t`, `plan`, `select`, `urdraw_path`); this module
 //! reads files and arguments into their inputs.
 
-use std::fs;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use urdraw_control::controller;
 use urdraw_control::controller::ControlError;
 use urdraw_control::drawing::{self, DrawingError};
@@ -354,8 +353,7 @@ fn drawing_stats(s: &urdraw_path::drawing::Stats) -> DrawingStats {
 
 /// The non-blank, non-comment lines of a file, with their 1-based numbers.
 fn read_lines(path: &Path) -> Result<Vec<(usize, String)>> {
-    let text =
-        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::files::read_to_string(path)?;
     Ok(text
         .lines()
         .enumerate()

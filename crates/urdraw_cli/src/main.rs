@@ -35,9 +35,11 @@ mod args;
 mod commands;
 mod config;
 mod error;
+mod files;
 mod jobs;
 mod lines;
 mod output;
+mod signals;
 mod taught;
 
 use std::io::Write as _;
@@ -121,7 +123,9 @@ fn main() -> ExitCode {
             let message = message.replace('\n', " ");
             // stderr may be gone too: nothing is left to tell then.
             let _ = writeln!(std::io::stderr(), "urdraw: error: {message}");
-            if e.downcast_ref::<error::TaskFailure>().is_some() {
+            if let Some(error::Interrupted(signal)) = e.downcast_ref::<error::Interrupted>() {
+                ExitCode::from(signals::exit_status(signal))
+            } else if e.downcast_ref::<error::TaskFailure>().is_some() {
                 ExitCode::from(1)
             } else {
                 ExitCode::from(2)

@@ -217,10 +217,13 @@ impl EventSink for RunSink {
         }
     }
 
+    /// STOP on a live view, or SIGINT/SIGTERM ([`crate::signals`]).
     fn cancelled(&self) -> bool {
-        self.live
-            .as_ref()
-            .is_some_and(urdraw_control::driver::EventSink::cancelled)
+        crate::signals::received().is_some()
+            || self
+                .live
+                .as_ref()
+                .is_some_and(urdraw_control::driver::EventSink::cancelled)
     }
 }
 

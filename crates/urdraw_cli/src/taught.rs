@@ -13,13 +13,12 @@ pub fn write_taught(path: &Path, points: &[(String, JointVector)]) -> Result<()>
         let values: Vec<String> = q.iter().map(|v| format!("{v}")).collect();
         text.push_str(&format!("{name} = [{}]\n", values.join(", ")));
     }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    crate::files::write(path, text)
 }
 
 /// Reads `[points] NAME = [6 numbers]` from a file written by `urdraw teach`.
 pub fn read_taught(path: &Path, name: &str) -> Result<JointVector> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::files::read_to_string(path)?;
     let table: toml::Table = text
         .parse()
         .with_context(|| format!("{}: not TOML", path.display()))?;

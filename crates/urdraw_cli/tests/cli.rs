@@ -1,15 +1,17 @@
 //! End-to-end runs of the `urdraw` binary.
-// Test helpers unwrap freely; 1.5708 rad is a taught joint value from the issue, not π/2.
+// Test helpers unwrap freely; 1.5708 rad is a taught joint value of the original project, not π/2.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
+mod bounded_inputs;
 mod draw;
 mod drawings;
-mod issue_011;
-mod issue_012;
-mod issue_014;
 mod kin;
 mod live;
+mod motion_limits;
+mod preflight_and_report;
 mod report;
+mod resume;
 mod sim_server;
+mod support;
 
 use std::sync::{PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
 

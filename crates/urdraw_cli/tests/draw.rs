@@ -1,4 +1,4 @@
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 use urdraw_control::plan::distance_to_segment_m;
@@ -7,13 +7,8 @@ use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, Vec3, fk};
 use urdraw_path::drawing::segment_distance;
 
-use crate::kin::urdraw;
+use crate::support::urdraw;
 
-fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("urdraw-draw-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 pub fn read_jsonl(path: &Path) -> Vec<Value> {
     std::fs::read_to_string(path)
@@ -36,7 +31,7 @@ fn xyz(v: &Value) -> Vec3 {
 #[test]
 fn draw_t_all_methods_reach_every_waypoint_with_straight_strokes() {
     let _machine = crate::shared();
-    let dir = out_dir("all");
+    let dir = crate::support::out_dir("all");
     let out = urdraw(&[
         "draw",
         "t",
@@ -254,7 +249,7 @@ fn assert_fails_naming(args: &[&str], needles: &[&str]) -> String {
 fn bad_taught_poses_fail_before_any_command() {
     let _machine = crate::shared();
     // Unreachable.
-    let dir = out_dir("unreachable");
+    let dir = crate::support::out_dir("unreachable");
     assert_fails_naming(
         &[
             "draw",
@@ -267,7 +262,7 @@ fn bad_taught_poses_fail_before_any_command() {
         &["start", "unreachable"],
     );
     // Unsafe: the pen below the table top.
-    let dir = out_dir("unsafe");
+    let dir = crate::support::out_dir("unsafe");
     assert_fails_naming(
         &[
             "draw",
@@ -283,7 +278,7 @@ fn bad_taught_poses_fail_before_any_command() {
     );
     assert_no_commands(&dir);
     // A T whose bar runs out of the box through x_min.
-    let dir = out_dir("leaves");
+    let dir = crate::support::out_dir("leaves");
     assert_fails_naming(
         &[
             "draw",
@@ -301,7 +296,7 @@ fn bad_taught_poses_fail_before_any_command() {
     // A T whose stem swings the arm over its shoulder: with the pen straight down the
     // elbow's frame reaches the box's x_max face on the way (the branch flip beyond it is
     // the control tests' case).
-    let dir2 = out_dir("branch");
+    let dir2 = crate::support::out_dir("branch");
     let end = format!(
         "{},{},0.05",
         0.35 + 0.5 * 2f64.cos(),
@@ -326,7 +321,7 @@ fn bad_taught_poses_fail_before_any_command() {
     assert_no_commands(&dir2);
     let _ = std::fs::remove_dir_all(&dir2);
     // A singular start (wrist: θ5 = 0).
-    let dir = out_dir("singular");
+    let dir = crate::support::out_dir("singular");
     assert_fails_naming(
         &[
             "draw",
@@ -350,7 +345,7 @@ fn bad_taught_poses_fail_before_any_command() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
     }
     for d in ["unreachable", "unsafe", "leaves", "singular"] {
-        let _ = std::fs::remove_dir_all(out_dir(d));
+        let _ = std::fs::remove_dir_all(crate::support::out_dir(d));
     }
 }
 
@@ -358,7 +353,7 @@ fn bad_taught_poses_fail_before_any_command() {
 fn iteration_cap_stops_the_robot_and_says_so() {
     let _machine = crate::shared();
     // Regulation (`--motion straight`): the cap is on the steps to one target.
-    let dir = out_dir("cap");
+    let dir = crate::support::out_dir("cap");
     let stderr = assert_fails_naming(
         &[
             "draw",

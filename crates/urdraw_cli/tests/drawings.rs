@@ -1,17 +1,11 @@
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 
 use urdraw_path::drawing::segment_distance;
 
-use crate::kin::urdraw;
+use crate::support::urdraw;
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("urdraw-drawings-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 pub fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
     let tag = format!("class=\"{class}\"");
@@ -103,7 +97,7 @@ fn write_picture(path: &Path) {
 #[test]
 fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
     let _machine = crate::shared();
-    let d = dir("image");
+    let d = crate::support::out_dir("image");
     let png = d.join("shapes.png");
     write_picture(&png);
     let out = d.join("run");
@@ -137,7 +131,7 @@ fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
 #[test]
 fn svg_and_text_are_drawn_by_rr() {
     let _machine = crate::shared();
-    let d = dir("svg");
+    let d = crate::support::out_dir("svg");
     let file = d.join("shapes.svg");
     std::fs::write(
         &file,
@@ -202,7 +196,7 @@ fn svg_and_text_are_drawn_by_rr() {
     );
     // ...and a Y point on the right of the X direction (seen from above) would turn the
     // board face down: refused, not silently turned over.
-    crate::kin::assert_fails(
+    crate::support::assert_fails(
         &[
             "paths",
             "text",
@@ -218,7 +212,7 @@ fn svg_and_text_are_drawn_by_rr() {
 #[test]
 fn splines_through_taught_points() {
     let _machine = crate::shared();
-    let d = dir("spline");
+    let d = crate::support::out_dir("spline");
     let pts = d.join("points.csv");
     std::fs::write(&pts, "# x,y,z in base (m)\n0.44,-0.11,0.05\n0.46,-0.08,0.05\n0.43,-0.05,0.05\n0.45,-0.02,0.05\n0.47,0.0,0.05\n").unwrap();
     let out = d.join("run");
@@ -287,7 +281,7 @@ fn splines_through_taught_points() {
 #[test]
 fn paths_writes_strokes_and_statistics() {
     let _machine = crate::shared();
-    let d = dir("paths");
+    let d = crate::support::out_dir("paths");
     let png = d.join("shapes.png");
     write_picture(&png);
     let (svg, json) = (d.join("plan.svg"), d.join("plan.json"));
@@ -338,7 +332,7 @@ fn paths_writes_strokes_and_statistics() {
 #[test]
 fn preflight_rejects_a_drawing_partly_outside_the_box() {
     let _machine = crate::shared();
-    let d = dir("preflight");
+    let d = crate::support::out_dir("preflight");
     let out = d.join("run");
     // A board near the box's x_min face (table x = −0.6 m): along 200 mm of "HI" the wrist
     // swings out of the box on the fourth stroke. The first three strokes are fine; the error
@@ -425,7 +419,7 @@ fn a_reader_that_goes_away_ends_urdraw_quietly() {
 #[test]
 fn text_height_sets_the_capital_height_and_is_refused_when_it_does_not_fit() {
     let _machine = crate::shared();
-    let d = dir("text-height");
+    let d = crate::support::out_dir("text-height");
     let json = d.join("hi.json");
     ok(&[
         "paths",
@@ -447,9 +441,70 @@ fn text_height_sets_the_capital_height_and_is_refused_when_it_does_not_fit() {
     let height = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
         - ys.iter().copied().fold(f64::INFINITY, f64::min);
     assert!((height - 0.010).abs() < 1e-9, "H and I are {height} m tall");
-    crate::kin::assert_fails(
+    crate::support::assert_fails(
         &["paths", "text", "HELLO WORLD", "--height-mm", "30"],
         "--height-mm 30: the text is",
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_dash_as_a_file_name_is_standard_output_or_input() {
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("dash");
+    // `--json -` and `--svg -` write to standard output, and no file named `-` appears.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args(["paths", "text", "HI", "--json", "-"])
+        .current_dir(&*d)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let json_at = stdout.find("{\n").expect("the JSON document on stdout");
+    let doc: serde_json::Value = serde_json::from_str(&stdout[json_at..]).unwrap();
+    assert!(!doc["strokes_m"].as_array().unwrap().is_empty());
+    assert!(!d.join("-").exists(), "a file named - was written");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args(["paths", "text", "HI", "--svg", "-"])
+        .current_dir(&*d)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("<svg"));
+    assert!(!d.join("-").exists());
+    // An SVG, a spline's points and a picture read from standard input.
+    let from_stdin = |args: &[&str], input: &[u8]| {
+        use std::io::Write as _;
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_urdraw"))
+            .args(args)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        child.stdin.take().unwrap().write_all(input).unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let at = stdout.find("{\n").expect("JSON on stdout");
+        serde_json::from_str::<serde_json::Value>(&stdout[at..]).unwrap()
+    };
+    let svg = br#"<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100"><path d="M10 10 L90 10 L90 90" stroke="black" fill="none"/></svg>"#;
+    let doc = from_stdin(&["paths", "svg", "-", "--json", "-"], svg);
+    assert_eq!(doc["strokes_m"].as_array().unwrap().len(), 1);
+    let points = b"0.40,-0.12,0.05\n0.42,-0.10,0.05\n0.44,-0.12,0.05\n0.46,-0.10,0.05\n";
+    let doc = from_stdin(&["paths", "spline", "--points", "-", "--json", "-"], points);
+    assert_eq!(doc["strokes_m"].as_array().unwrap().len(), 1);
+    let mut png = Vec::new();
+    image::GrayImage::from_fn(64, 64, |x, y| {
+        image::Luma([if (16..48).contains(&x) && (16..48).contains(&y) { 0 } else { 255 }])
+    })
+    .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+    .unwrap();
+    let doc = from_stdin(&["paths", "image", "-", "--json", "-"], &png);
+    assert!(!doc["strokes_m"].as_array().unwrap().is_empty());
 }

@@ -1,24 +1,9 @@
 use std::io::Write;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
+
+use crate::support::{assert_fails, json_of, urdraw};
 
 use serde_json::Value;
-
-pub fn urdraw(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_urdraw"))
-        .args(args)
-        .output()
-        .expect("run urdraw")
-}
-
-pub fn json_of(args: &[&str]) -> Value {
-    let out = urdraw(args);
-    assert!(
-        out.status.success(),
-        "urdraw {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
-}
 
 fn numbers(v: &Value) -> Vec<f64> {
     v.as_array()
@@ -29,22 +14,6 @@ fn numbers(v: &Value) -> Vec<f64> {
             _ => vec![x.as_f64().unwrap()],
         })
         .collect()
-}
-
-/// Asserts a failure with exit status 2 and a single-line message containing `needle`.
-pub fn assert_fails(args: &[&str], needle: &str) {
-    let out = urdraw(args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "urdraw {args:?}: {stderr}");
-    assert!(
-        stderr.contains(needle),
-        "urdraw {args:?}: `{stderr}` lacks `{needle}`"
-    );
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "not one line: {stderr}"
-    );
 }
 
 const START: [&str; 6] = ["2.7498", "-1.0955", "1.6680", "0.9983", "1.5708", "-1.9626"];
@@ -253,7 +222,7 @@ fn bad_input_is_one_line_and_exit_2() {
 #[test]
 fn model_file_is_used_and_its_errors_name_the_line() {
     let _machine = crate::shared();
-    let dir = std::env::temp_dir().join(format!("urdraw-cli-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("cli");
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("ur5.toml");
     std::fs::write(

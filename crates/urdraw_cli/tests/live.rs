@@ -7,7 +7,7 @@ use std::process::Command;
 use serde_json::Value;
 
 use crate::draw::read_jsonl;
-use crate::kin::urdraw;
+use crate::support::urdraw;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -91,7 +91,7 @@ fn in_browser(
 fn report_serve_shows_a_finished_run_and_scrubs_it() {
     let _machine = crate::shared();
     let (chromium, modules) = prerequisites();
-    let dir = std::env::temp_dir().join(format!("urdraw-replay-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("replay");
     let _ = std::fs::remove_dir_all(&dir);
     let o = urdraw(&[
         "draw",
@@ -167,7 +167,7 @@ fn report_serve_shows_a_finished_run_and_scrubs_it() {
 fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
     let _machine = crate::alone();
     let (chromium, modules) = prerequisites();
-    let dir = std::env::temp_dir().join(format!("urdraw-live-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("live");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("run");
@@ -288,7 +288,7 @@ fn live_refuses_a_bad_address() {
     assert!(stderr.contains("no-such-host.invalid:80"), "{stderr}");
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let taken = listener.local_addr().unwrap().to_string();
-    let dir = std::env::temp_dir().join(format!("urdraw-live-taken-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("live-taken");
     let o = urdraw(&[
         "draw",
         "t",

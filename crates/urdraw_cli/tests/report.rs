@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::kin::urdraw;
+use crate::support::urdraw;
 
 pub fn chromium() -> PathBuf {
     let path = PathBuf::from(
@@ -50,7 +50,7 @@ fn browse(url: &str, args: &[&str], profile: &Path) -> (String, Vec<String>) {
 #[test]
 fn the_t_report_opens_in_chromium_without_errors_and_animates() {
     let _machine = crate::shared();
-    let dir = std::env::temp_dir().join(format!("urdraw-report-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("report");
     let _ = std::fs::remove_dir_all(&dir);
     let out = urdraw(&[
         "draw",
@@ -148,7 +148,7 @@ fn write_dots(path: &Path) {
 #[test]
 fn a_two_thousand_stroke_report_stays_under_five_megabytes() {
     let _machine = crate::shared();
-    let dir = std::env::temp_dir().join(format!("urdraw-report-dots-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("report-dots");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("dots.png");

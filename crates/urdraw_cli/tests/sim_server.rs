@@ -12,7 +12,7 @@ use urdraw_ur::rtde;
 use urdraw_ur_client::client::RtdeClient;
 
 use crate::draw::read_jsonl;
-use crate::kin::urdraw;
+use crate::support::urdraw;
 
 /// The T's default start joints (inside the default safety cell).
 pub const T_START: &str = "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626";
@@ -65,8 +65,21 @@ fn loopback_host() -> String {
 }
 
 /// Starts `urdraw sim-server` on `host`; `Err` when it cannot listen there (it exits).
-fn start_on(host: &str, joints: &str, extra: &[&str]) -> Result<Server, String> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+fn start_on(
+    host: &str,
+    joints: &str,
+    extra: &[&str],
+    ignoring_sigint: bool,
+) -> Result<Server, String> {
+    let mut command = if ignoring_sigint {
+        // As a shell starts a background job: SIGINT ignored, inherited through exec.
+        let mut c = Command::new("sh");
+        c.args(["-c", "trap '' INT; exec \"$0\" \"$@\"", env!("CARGO_BIN_EXE_urdraw")]);
+        c
+    } else {
+        Command::new(env!("CARGO_BIN_EXE_urdraw"))
+    };
+    let mut child = command
         .args(["sim-server", "--host", host, "--initial-joints", joints])
         .args(extra)
         .stdin(Stdio::piped())
@@ -110,9 +123,14 @@ fn start_on(host: &str, joints: &str, extra: &[&str]) -> Result<Server, String> 
 
 /// Starts `urdraw sim-server` at `joints` on a loopback address whose UR ports are free.
 pub fn start_at(joints: &str, extra: &[&str]) -> Server {
+    start_at_ignoring_sigint(joints, extra, false)
+}
+
+/// [`start_at`], the server started with SIGINT ignored when `ignoring_sigint`.
+fn start_at_ignoring_sigint(joints: &str, extra: &[&str], ignoring_sigint: bool) -> Server {
     let mut last = String::new();
     for _ in 0..20 {
-        match start_on(&loopback_host(), joints, extra) {
+        match start_on(&loopback_host(), joints, extra, ignoring_sigint) {
             Ok(server) => return server,
             Err(e) => last = e,
         }
@@ -379,7 +397,7 @@ fn draw_t_over_the_network_with_each_method() {
     let out = urdraw(&["draw", "t", "--robot", &robot, "--method", "ik"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--power-on"));
-    let dir = std::env::temp_dir().join(format!("urdraw-net-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("net");
     let _ = std::fs::remove_dir_all(&dir);
     // Every method tracked at urdraw's defaults (RR with servoj tuned as UR's defaults,
     // JT with the original project's tolerances and point-to-point regulation).
@@ -525,7 +543,7 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
     let mut server = start_at(T_START, &[]);
     let host = server.host.clone();
     let host = host.as_str();
-    let dir = std::env::temp_dir().join(format!("urdraw-kill-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("kill");
     let _ = std::fs::remove_dir_all(&dir);
     let mut child = draw_t_over(host, "rr", &dir)
         .stdout(Stdio::null())
@@ -576,7 +594,7 @@ fn killing_the_controller_mid_stroke_stops_the_run_and_names_the_waypoint() {
 fn a_controller_the_host_stalls_mid_stroke_draws_on() {
     let _machine = crate::alone();
     let server = start_at(T_START, &[]);
-    let dir = std::env::temp_dir().join(format!("urdraw-stall-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("stall");
     let _ = std::fs::remove_dir_all(&dir);
     let mut child = draw_t_over(&server.host, "ik", &dir)
         .stdout(Stdio::null())
@@ -618,7 +636,7 @@ fn a_controller_the_host_stalls_mid_stroke_draws_on() {
 fn teach_records_points_in_the_simulator_and_through_free_drive() {
     let _machine = crate::alone();
     use std::io::Write;
-    let dir = std::env::temp_dir().join(format!("urdraw-teach-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("teach");
     std::fs::create_dir_all(&dir).unwrap();
     // Simulator: joints typed in.
     let file = dir.join("taught.toml");
@@ -719,7 +737,7 @@ fn resume_finishes_an_interrupted_drawing_without_redrawing_a_stroke() {
     let _machine = crate::alone();
     let mut server = start_at(T_START, &[]);
     let first_host = server.host.clone();
-    let base = std::env::temp_dir().join(format!("urdraw-resume-{}", std::process::id()));
+    let base = crate::support::TempDir::new("resume");
     let _ = std::fs::remove_dir_all(&base);
     let (first, second) = (base.join("first"), base.join("second"));
     let mut child = draw_t_over(&first_host, "rr", &first)
@@ -887,7 +905,7 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
     c.send_inputs(recipe, &[rtde::Value::Uint32(1), rtde::Value::Double(1.0)])
         .unwrap();
     // A picture over the network.
-    let dir = std::env::temp_dir().join(format!("urdraw-net-pic-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("net-pic");
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("square.png");
     image::GrayImage::from_fn(120, 120, |x, y| {
@@ -917,7 +935,7 @@ fn a_protective_stop_on_the_controller_stops_the_drawing_and_names_the_waypoint(
     // protective-stops mid-stroke while urdraw's own checks still pass.
     let server = start_at(T_START, &["--safety-box=-0.42,-0.2,0,0.14,0.8,1.0"]);
     let host = server.host.as_str();
-    let dir = std::env::temp_dir().join(format!("urdraw-pstop-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("pstop");
     let _ = std::fs::remove_dir_all(&dir);
     let out = draw_t_over(host, "ik", &dir).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -955,7 +973,7 @@ fn an_emergency_stop_mid_stroke_stops_the_drawing_and_names_the_waypoint() {
     let mut server = start_at(T_START, &[]);
     let host = server.host.clone();
     let host = host.as_str();
-    let dir = std::env::temp_dir().join(format!("urdraw-estop-{}", std::process::id()));
+    let dir = crate::support::TempDir::new("estop");
     let _ = std::fs::remove_dir_all(&dir);
     let child = draw_t_over(host, "rr", &dir)
         .stdout(Stdio::null())
@@ -1050,11 +1068,12 @@ fn urcl_examples_run_against_the_sim_server() {
     let urcl = repo.join("target/urcl");
     assert!(
         urcl.join("build/examples/send_script").exists(),
-        "{} has no URCL build: ./scripts/test runs scripts/build-urcl (cmake, g++)",
+        "{} has no URCL build: scripts/build-urcl builds it (cmake, g++) from $URCL_TARBALL, \
+         shared/thirdparty/ beside the repository, or UR's repository where a network is there \
+         (it says which it found, or how to get one)",
         urcl.display()
     );
-    let dir = std::env::temp_dir().join(format!("urdraw-urcl-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = crate::support::TempDir::new("urcl");
     let out = Command::new("unshare")
         .arg("-n")
         .arg("bash")
@@ -1208,8 +1227,10 @@ fn urscript_kinematics_builtins_give_their_documented_results() {
 #[test]
 fn sim_server_exits_within_a_second_on_sigint_and_sigterm_while_serving() {
     let _machine = crate::alone();
-    for signal in ["INT", "TERM"] {
-        let mut server = start_at(T_START, &[]);
+    // Started as a shell's background job starts it (SIGINT ignored) and as a foreground one;
+    // a program running and an RTDE client that stopped reading its 500 Hz stream.
+    for (signal, ignoring_sigint) in [("INT", true), ("TERM", true), ("INT", false)] {
+        let mut server = start_at_ignoring_sigint(T_START, &[], ignoring_sigint);
         let host = server.host.clone();
         // A streaming RTDE client and a running program.
         let mut c = RtdeClient::connect(
@@ -1247,6 +1268,16 @@ fn sim_server_exits_within_a_second_on_sigint_and_sigterm_while_serving() {
         assert!(
             took < Duration::from_secs(1),
             "SIG{signal}: exited after {took:?}"
+        );
+        let status = exited.unwrap();
+        let mut stderr = String::new();
+        if let Some(e) = server.child.stderr.as_mut() {
+            let _ = std::io::Read::read_to_string(e, &mut stderr);
+        }
+        assert!(status.success(), "SIG{signal}: {status}: {stderr}");
+        assert!(
+            stderr.contains(&format!("SIG{signal}: stopping the arm")) && stderr.contains("stopped"),
+            "SIG{signal}: {stderr}"
         );
     }
 }

@@ -42,6 +42,7 @@
 //!   of up to 400 strokes, and the neighbour lists are O(n²) to build.
 
 pub mod drawing;
+mod input;
 #[cfg(feature = "image")]
 pub mod picture;
 pub mod spline;

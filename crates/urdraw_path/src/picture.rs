@@ -69,13 +69,17 @@ pub enum PictureError {
     },
 }
 
+/// A picture's bytes: a file or standard input.
+trait ReadSeek: std::io::BufRead + std::io::Seek {}
+impl<T: std::io::BufRead + std::io::Seek> ReadSeek for T {}
+
 /// The most pixels [`load_gray`] decodes unless told otherwise (16 MP: 4000 × 4000).
 pub const DEFAULT_MAX_PIXELS: u64 = 16_000_000;
 
 /// The most pixels (width × height) a picture may have by default.
 pub const MAX_PIXELS: u64 = 16_000_000;
 
-/// Reads a PNG or JPEG as 8-bit grayscale, at most `max_pixels` of them: the size is read
+/// Reads a PNG or JPEG (`-`: standard input) as 8-bit grayscale, at most `max_pixels` of them: the size is read
 /// from the file's header first, so a small file that decodes to a huge picture (a
 /// decompression bomb) is refused before anything is allocated, and the decoder is held to
 /// that size.
@@ -84,9 +88,24 @@ pub fn load_gray(path: &std::path::Path, max_pixels: u64) -> Result<GrayImage, P
         path: path.display().to_string(),
         source,
     };
-    let open = || {
-        image::ImageReader::open(path)
-            .map_err(|e| decode(image::ImageError::IoError(e)))?
+    // `-`: standard input, read whole (at most a 16-bit-per-channel RGBA picture of
+    // `max_pixels`, the most an uncompressed one can need) and decoded from memory.
+    let stdin = if crate::input::is_stdin(path) {
+        Some(
+            crate::input::read_stdin(max_pixels.saturating_mul(8).saturating_add(1 << 20))
+                .map_err(|e| decode(image::ImageError::IoError(e)))?,
+        )
+    } else {
+        None
+    };
+    let open = || -> Result<image::ImageReader<Box<dyn ReadSeek + '_>>, PictureError> {
+        let source: Box<dyn ReadSeek + '_> = match &stdin {
+            Some(bytes) => Box::new(std::io::Cursor::new(bytes.as_slice())),
+            None => Box::new(std::io::BufReader::new(
+                std::fs::File::open(path).map_err(|e| decode(image::ImageError::IoError(e)))?,
+            )),
+        };
+        image::ImageReader::new(source)
             .with_guessed_format()
             .map_err(|e| decode(image::ImageError::IoError(e)))
     };

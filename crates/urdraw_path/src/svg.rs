@@ -85,6 +85,22 @@ fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<Tree, SvgErro
         path: path.display().to_string(),
         source,
     };
+    let text = if crate::input::is_stdin(path) {
+        // `-`: standard input, held to the same size.
+        let bytes = crate::input::read_stdin(limits.max_bytes).map_err(io)?;
+        String::from_utf8(bytes).map_err(|e| io(std::io::Error::other(e)))?
+    } else {
+        read_file(path, limits)?
+    };
+    parse_tree(path, &text, limits)
+}
+
+/// The SVG file's text, refused when it is larger than `limits` allow.
+fn read_file(path: &std::path::Path, limits: &SvgLimits) -> Result<String, SvgError> {
+    let io = |source| SvgError::Io {
+        path: path.display().to_string(),
+        source,
+    };
     let bytes = std::fs::metadata(path).map_err(io)?.len();
     if bytes > limits.max_bytes {
         return Err(Budget {
@@ -95,13 +111,17 @@ fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<Tree, SvgErro
         }
         .at(path));
     }
-    let text = std::fs::read_to_string(path).map_err(io)?;
+    std::fs::read_to_string(path).map_err(io)
+}
+
+/// Parses the SVG `text` read from `path` within `limits` (its segments).
+fn parse_tree(path: &std::path::Path, text: &str, limits: &SvgLimits) -> Result<Tree, SvgError> {
     let parse = |message: String| SvgError::Parse {
         path: path.display().to_string(),
         message,
     };
     let xml = usvg::roxmltree::Document::parse_with_options(
-        &text,
+        text,
         usvg::roxmltree::ParsingOptions {
             allow_dtd: true,
             ..Default::default()

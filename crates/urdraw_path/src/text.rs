@@ -70,12 +70,18 @@ pub enum TextError {
 pub const MAX_GLYPHS: usize = 5_000;
 
 impl Font {
-    /// Reads a `.jhf` file.
+    /// Reads a `.jhf` file (`-`: standard input, at most 16 MB).
     pub fn load(path: &std::path::Path) -> Result<Font, TextError> {
-        let text = std::fs::read_to_string(path).map_err(|source| TextError::Io {
+        let io = |source| TextError::Io {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        let text = if crate::input::is_stdin(path) {
+            let bytes = crate::input::read_stdin(16 << 20).map_err(io)?;
+            String::from_utf8(bytes).map_err(|e| io(std::io::Error::other(e)))?
+        } else {
+            std::fs::read_to_string(path).map_err(io)?
+        };
         Font::parse(&text, &path.display().to_string())
     }
 

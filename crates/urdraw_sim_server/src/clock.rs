@@ -18,10 +18,15 @@
 //! not real-time: this 2-core VM wakes a sleeping thread more than 1 ms late about once in
 //! 200 wake-ups, 3 ms late at p99.9 (a 2 ms periodic sleep, with or without `SCHED_FIFO`). A
 //! loop on the host's clock would skip a program step whenever the program's thread woke
-//! late. This one waits for the program, then runs the delayed ticks back to back, so a
-//! program sees every tick, and a `servoj` stream whose targets arrive in time runs one step
-//! per tick. A delay over [`RESYNC`] (the process was stopped, say) is not caught up: the
-//! clock resumes from the present. Both are counted in [`ClockStats`].
+//! late. This one waits for the program, so a program sees every tick, and a `servoj` stream
+//! whose targets arrive in time runs one step per tick. While a program runs, a late tick is
+//! not caught up: the clock resumes from the present, so each tick keeps its period of the
+//! host's time for the program's clients to answer in (URCL's driver extrapolates a target
+//! it has not received by the next tick, and ticks run back to back after a stall made it
+//! extrapolate a dozen times, then step back: a protective stop at 66.7 rad/s² under load).
+//! Without a program, delayed ticks run back to back (RTDE's rate keeps the host's time); a
+//! delay over [`RESYNC`] (the process was stopped, say) is not caught up. Both are counted
+//! in [`ClockStats`].
 
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Write};
@@ -332,6 +337,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
     let mut tick = lock(state).ticks;
     // Tick `base + k` is due at `origin + k·period`.
     let (mut origin, mut base) = (Instant::now(), tick);
+    let mut program_ran = false;
     while !stop.load(Ordering::Relaxed) {
         tick += 1;
         let due = origin + Duration::from_secs_f64(period * (tick - base) as f64);
@@ -346,6 +352,12 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
                     (origin, base) = (now, tick);
                 } else if behind.as_secs_f64() > period {
                     t.stats.late_ticks += 1;
+                    if program_ran {
+                        // Not caught up while a program runs: its clients answer each tick
+                        // in the host's time, and ticks run back to back would leave them
+                        // no time to (URCL's driver then extrapolates its targets).
+                        (origin, base) = (now, tick);
+                    }
                 }
             }
         }
@@ -358,6 +370,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
         }
         clock.begin(tick);
         let program_runs = clock.wait_for_program(tick);
+        program_ran = program_runs;
         let snapshot = {
             let mut s = lock(state);
             // A pendant's jog moves the arm when no program does (or by hand in free-drive).
@@ -494,7 +507,7 @@ mod tests {
                 let mut seen = Vec::new();
                 for k in 0..25 {
                     assert!(clock.next_tick(&|| false), "the loop stopped");
-                    seen.push(super::lock(&state).ticks);
+                    seen.push((super::lock(&state).ticks, std::time::Instant::now()));
                     if k % 5 == 4 {
                         std::thread::sleep(Duration::from_millis(30));
                     }
@@ -504,8 +517,18 @@ mod tests {
             stop.store(true, Ordering::Relaxed);
             seen
         });
-        let gaps: Vec<u64> = seen.windows(2).map(|w| w[1] - w[0]).collect();
+        let gaps: Vec<u64> = seen.windows(2).map(|w| w[1].0 - w[0].0).collect();
         assert!(gaps.iter().all(|&g| g == 1), "ticks seen: {seen:?}");
         assert_eq!(clock.stats().program_overruns, 0);
+        // After a stall the program's ticks are not run back to back to catch up: each keeps
+        // (about) its period of the host's time, so a client that answers every tick can
+        // (URCL's driver extrapolated every caught-up tick it could not answer, and the
+        // target then stepped back by what it had extrapolated: a protective stop).
+        let least = seen
+            .windows(2)
+            .map(|w| w[1].1 - w[0].1)
+            .min()
+            .unwrap_or_default();
+        assert!(least >= Duration::from_micros(1_500), "ticks {least:?} apart");
     }
 }

@@ -1268,11 +1268,19 @@ impl Runner {
                         return Err(format!("`{variable}` is not an RTDE input"));
                     }
                     let hz = number(args, kw, 1, "min_frequency", 0.0)?;
+                    // UR's string options are taken in any case ("PAUSE", as UR's own
+                    // RTDE examples write it).
                     let action = match kw.get("action").or_else(|| args.get(2)) {
                         None => WatchdogAction::Pause,
-                        Some(Value::Str(a)) if a == "ignore" => WatchdogAction::Ignore,
-                        Some(Value::Str(a)) if a == "pause" => WatchdogAction::Pause,
-                        Some(Value::Str(a)) if a == "stop" => WatchdogAction::Stop,
+                        Some(Value::Str(a)) if a.eq_ignore_ascii_case("ignore") => {
+                            WatchdogAction::Ignore
+                        }
+                        Some(Value::Str(a)) if a.eq_ignore_ascii_case("pause") => {
+                            WatchdogAction::Pause
+                        }
+                        Some(Value::Str(a)) if a.eq_ignore_ascii_case("stop") => {
+                            WatchdogAction::Stop
+                        }
                         Some(other) => {
                             return Err(format!(
                                 "action is \"ignore\", \"pause\" or \"stop\", got {other}"

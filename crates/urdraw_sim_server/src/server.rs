@@ -145,13 +145,22 @@ impl SimServer {
         f(&mut lock(&self.shared.state))
     }
 
-    /// Stops every thread and closes the ports.
-    pub fn shutdown(self) {
+    /// Stops the arm and the server without waiting for its threads: the running program
+    /// ends (the arm holds where it is, a jog ends), the control loop and the listeners stop,
+    /// and every connection closes within its next poll (5–100 ms). What a signal does
+    /// (`urdraw sim-server`), where the threads are left to the process's exit.
+    pub fn stop(&self) {
+        self.stop_jog();
         self.shared.stop.store(true, Ordering::Relaxed);
         if let Some((stop, thread)) = lock(&self.shared.program).take() {
             stop.store(true, Ordering::Relaxed);
             let _ = thread.join();
         }
+    }
+
+    /// Stops every thread and closes the ports.
+    pub fn shutdown(self) {
+        self.stop();
         for t in self.threads {
             let _ = t.join();
         }

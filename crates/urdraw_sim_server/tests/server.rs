@@ -908,6 +908,21 @@ fn an_rtde_watchdog_stops_the_program_when_its_input_goes_quiet() {
     }
     assert_eq!(s.state().program, ProgramState::Paused);
     s.with_state(|st| st.dashboard("stop"));
+    // UR's own RTDE examples write the action in capitals: taken as the controller does.
+    c.send(
+        "def paused_in_capitals():\n  rtde_set_watchdog(\"input_int_register_0\", 1, \"PAUSE\")\n  while True:\n    sync()\n  end\nend\n",
+    );
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while s.state().program != ProgramState::Playing && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let quiet = Instant::now();
+    while s.state().program == ProgramState::Playing && quiet.elapsed() < Duration::from_secs(4) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(s.state().program, ProgramState::Paused, "PAUSE");
+    assert!(quiet.elapsed() >= Duration::from_millis(700), "paused after {:?}", quiet.elapsed());
+    s.with_state(|st| st.dashboard("stop"));
     // A watchdog with an action it does not know, or on a name that is no input, is refused.
     c.send("rtde_set_watchdog(\"actual_q\", 10, \"stop\")\n");
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
@@ -1329,4 +1344,47 @@ end
     c.send("force_mode_set_damping(1.5)\n");
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
     assert!(format!("{e:?}").contains("damping is 0–1"), "{e:?}");
+}
+
+/// The test process's resident memory, bytes (Linux).
+fn resident_bytes() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let kb: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmRSS in /proc/self/status");
+    kb * 1024
+}
+
+#[test]
+fn a_program_that_grows_a_string_without_end_is_stopped_naming_its_line() {
+    let _serial = serial();
+    use urdraw_sim_server::controller::ProgramState;
+    let s = server(false);
+    power_up(&s);
+    let before = resident_bytes();
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send("def grow():\n  x = \"ab\"\n  while True:\n    x = str_cat(x, x)\n  end\nend\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    let text = format!("{e:?}");
+    assert!(text.contains("over the limit"), "{text}");
+    // The line of the assignment that would have grown it past the bound.
+    let urdraw_ur::primary::Primary::RuntimeException(line, _, _) = &e else {
+        unreachable!()
+    };
+    assert_eq!(*line, 4, "{text}");
+    let grown = resident_bytes().saturating_sub(before);
+    assert!(grown < 100 << 20, "the server grew by {} MB", grown >> 20);
+    wait_program_end(&s, Duration::from_secs(2));
+    assert_eq!(s.state().program, ProgramState::Stopped);
+    // The controller is unharmed: the next program runs.
+    c.send("def next():\n  textmsg(\"still here\")\nend\n");
+    let _ = c.wait_for(|p| format!("{p:?}").contains("still here"));
+    // A list that nests itself is bounded the same way.
+    c.send("def nest():\n  x = [1, 2]\n  while True:\n    x = [x, x]\n  end\nend\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    assert!(format!("{e:?}").contains("over the limit"), "{e:?}");
+    assert!(resident_bytes().saturating_sub(before) < 100 << 20);
+    s.shutdown();
 }

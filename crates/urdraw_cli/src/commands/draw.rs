@@ -365,11 +365,18 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         )?),
         None => None,
     };
+    // From here on SIGINT and SIGTERM stop the run as STOP does (the robot stopped, the
+    // record and the report written, exit 1), also in a background job that ignores SIGINT.
+    crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
     let mut logs = Vec::new();
     let mut runs: Vec<MethodRun> = Vec::new();
     for o in &run.methods {
         if live.as_ref().is_some_and(|(hub, _)| hub.stop_requested()) {
             break; // STOP ends the invocation, not only the method it came in
+        }
+        if let Some(signal) = crate::signals::received() {
+            errln!("urdraw: {signal}: the run stopped");
+            break;
         }
         let name = o.method.name();
         // With --out the report streams the files afterwards; only a report without --out
@@ -434,7 +441,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
                 methods: logs,
             })?,
         };
-        fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
+        crate::files::write(path, html)?;
     }
     let printed: Vec<Printed<'_>> = runs
         .iter()

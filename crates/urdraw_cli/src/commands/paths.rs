@@ -114,8 +114,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         }
     };
     if let Some(path) = &out.svg {
-        std::fs::write(path, output::paths_svg(strokes))
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        crate::files::write(path, output::paths_svg(strokes))?;
     }
     if let Some(path) = &out.json {
         let board = &job.plan.board.base_from_board;
@@ -139,8 +138,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
             task: source.task_name(),
         };
         let text = serde_json::to_string_pretty(&doc).context("paths --json")?;
-        std::fs::write(path, format!("{text}\n"))
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        crate::files::write(path, format!("{text}\n"))?;
     }
     Ok(())
 }

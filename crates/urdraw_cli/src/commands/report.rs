@@ -19,13 +19,18 @@ pub fn report(args: ReportArgs) -> Result<()> {
             args.run_dir.display(),
             server.addr
         );
+        crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
         loop {
-            std::thread::sleep(std::time::Duration::from_secs(3600));
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            if let Some(signal) = crate::signals::received() {
+                errln!("urdraw: {signal}: the server stops");
+                return Ok(());
+            }
         }
     }
     let html = urdraw_report::render_dir(&args.run_dir)?;
     let path = args.out.unwrap_or_else(|| args.run_dir.join("report.html"));
-    std::fs::write(&path, html).with_context(|| format!("cannot write {}", path.display()))?;
+    crate::files::write(&path, html)?;
     outln!("{}", path.display())?;
     Ok(())
 }

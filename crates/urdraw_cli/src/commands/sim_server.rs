@@ -44,11 +44,32 @@ impl log::Log for StderrLog {
 
 static STDERR_LOG: StderrLog = StderrLog;
 
-/// Runs until killed.
+/// Stops the arm and the server on SIGINT or SIGTERM, within 1 s: the program ends, the
+/// control loop, the listeners and every connection stop (a client that stopped reading its
+/// RTDE stream included: the loop never blocks on a socket), and the process exits 0.
+fn stop_on_signal(server: &std::sync::Arc<SimServer>, signal: &str) -> Result<()> {
+    errln!("sim-server: {signal}: stopping the arm and closing every connection");
+    let (done, stopped) = std::sync::mpsc::channel();
+    let stopping = std::sync::Arc::clone(server);
+    std::thread::spawn(move || {
+        stopping.stop();
+        let _ = done.send(());
+    });
+    if stopped.recv_timeout(Duration::from_millis(800)).is_err() {
+        errln!("sim-server: the program did not end within 0.8 s; exiting all the same");
+    }
+    // Connections notice the stop within their next poll (at most 100 ms).
+    std::thread::sleep(Duration::from_millis(120));
+    errln!("sim-server: stopped");
+    Ok(())
+}
+
+/// Runs until SIGINT or SIGTERM.
 pub fn sim_server(args: SimServerArgs) -> Result<()> {
     if log::set_logger(&STDERR_LOG).is_ok() {
         log::set_max_level(log::LevelFilter::Info);
     }
+    crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
     let config = RobotConfig::new(&args.robot)?;
     let q: JointVector = match &args.initial_joints {
         Some(text) => config.joints(text, "--initial-joints")?,
@@ -127,8 +148,16 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         });
     }
     let mut reported = ClockStats::default();
+    let mut next_report = std::time::Instant::now() + Duration::from_secs(1);
     loop {
-        std::thread::sleep(Duration::from_secs(1));
+        std::thread::sleep(Duration::from_millis(20));
+        if let Some(signal) = crate::signals::received() {
+            return stop_on_signal(&server, signal);
+        }
+        if std::time::Instant::now() < next_report {
+            continue;
+        }
+        next_report += Duration::from_secs(1);
         let stats = server.clock_stats();
         if args.clock_stats && stats != reported {
             errln!(

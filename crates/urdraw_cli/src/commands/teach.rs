@@ -17,15 +17,14 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         bail!("--points needs at least one name");
     }
     let robot = RobotConfig::new(&args.robot_args)?;
-    let stdin = std::io::stdin();
-    let mut lines = stdin.lock().lines();
     let mut recorded = Vec::new();
     match args.robot {
         RobotTarget::Sim => {
+            let stdin = std::io::stdin();
+            let mut lines = stdin.lock().lines();
             let from_file: Option<Vec<String>> = match &args.joints_file {
                 Some(p) => Some(
-                    std::fs::read_to_string(p)
-                        .with_context(|| format!("cannot read {}", p.display()))?
+                    crate::files::read_to_string(p)?
                         .lines()
                         .filter(|l| !l.trim().is_empty())
                         .map(str::to_string)
@@ -60,12 +59,37 @@ pub fn teach(args: TeachArgs) -> Result<()> {
             backend
                 .set_mode(Mode::FreeDrive)
                 .map_err(|e| anyhow!("free-drive: {e}"))?;
+            // The arm is in free-drive until the points are taken: SIGINT or SIGTERM
+            // leaves free-drive before urdraw exits. Enter is read on a thread of its own, so
+            // that a signal is seen within 50 ms while waiting for it.
+            crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
+            let enter = enter_presses();
             for name in &args.points {
                 outln!("Move the arm to `{name}` (free-drive is on), then press Enter.")?;
                 std::io::stdout().flush().map_err(crate::error::Stdout)?;
-                lines
-                    .next()
-                    .ok_or_else(|| anyhow!("stdin closed before `{name}` was recorded"))??;
+                let pressed = loop {
+                    if let Some(signal) = crate::signals::received() {
+                        let left = backend.set_mode(Mode::Program);
+                        errln!(
+                            "urdraw: {signal}: {}; nothing written",
+                            match left {
+                                Ok(()) => "free-drive left".to_string(),
+                                Err(e) => format!("leaving free-drive failed: {e}"),
+                            }
+                        );
+                        return Err(crate::error::Interrupted(signal).into());
+                    }
+                    match enter.recv_timeout(std::time::Duration::from_millis(50)) {
+                        Ok(line) => break Some(line),
+                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break None,
+                    }
+                };
+                if pressed.is_none() {
+                    // Free-drive is left before the error is told.
+                    let _ = backend.set_mode(Mode::Program);
+                    bail!("stdin closed before `{name}` was recorded");
+                }
                 let q = backend
                     .read_joints()
                     .map_err(|e| anyhow!("reading the joints: {e}"))?;
@@ -86,4 +110,19 @@ pub fn teach(args: TeachArgs) -> Result<()> {
     write_taught(&args.out, &recorded)?;
     outln!("wrote {} points to {}", recorded.len(), args.out.display())?;
     Ok(())
+}
+
+/// The lines of standard input as they come, read on a thread of their own (it ends with
+/// stdin, or when a line cannot be read).
+fn enter_presses() -> std::sync::mpsc::Receiver<String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
 }

@@ -20,6 +20,7 @@
 //! thread", so `kill 0` does nothing, as the idiom `thrd = 0 … kill thrd` needs).
 
 use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -30,6 +31,23 @@ use super::{Host, NewHost, ScriptError, Value};
 pub const MAX_THREADS: usize = 64;
 /// Calls of user functions a thread may have under way at once.
 pub const MAX_CALL_DEPTH: usize = 64;
+/// The most memory one value may hold ([`Value::size_bytes`]): a string of about a million
+/// characters, a list of about 30,000 numbers. Building a larger one is a runtime error.
+pub const MAX_VALUE_BYTES: usize = 1 << 20;
+/// The most memory a program's variables may hold together, every thread's and every call's
+/// locals and the globals: over it, the assignment is a runtime error and the program ends.
+pub const MAX_PROGRAM_VALUE_BYTES: usize = 16 << 20;
+
+/// A value no larger than [`MAX_VALUE_BYTES`], or the error naming its size.
+fn bounded(v: Value) -> Result<Value, ScriptError> {
+    let n = v.size_bytes();
+    if n > MAX_VALUE_BYTES {
+        return Err(unplaced(format!(
+            "a value of {n} bytes is over the limit of {MAX_VALUE_BYTES} bytes"
+        )));
+    }
+    Ok(v)
+}
 
 struct State {
     /// The thread whose turn it is.
@@ -179,6 +197,8 @@ struct Runtime {
     sched: Arc<Sched>,
     new_host: Arc<NewHost>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    /// What the program's variables hold now, bytes ([`MAX_PROGRAM_VALUE_BYTES`]).
+    held_bytes: AtomicUsize,
 }
 
 enum Flow {
@@ -209,6 +229,7 @@ pub fn run(program: Arc<Program>, new_host: Arc<NewHost>) -> Result<(), ScriptEr
         sched: Arc::clone(&sched),
         new_host: Arc::clone(&new_host),
         threads: Mutex::new(Vec::new()),
+        held_bytes: AtomicUsize::new(0),
     });
     let host = new_host(Gate {
         sched: Arc::clone(&sched),
@@ -284,7 +305,8 @@ impl Thread {
                 } => {
                     let v = self.eval(value, locals).map_err(|e| placed(e, target.at))?;
                     if indices.is_empty() {
-                        self.store(target, v, locals);
+                        self.store(target, v, locals)
+                            .map_err(|e| placed(e, target.at))?;
                     } else {
                         let at: Vec<usize> = indices
                             .iter()
@@ -295,7 +317,9 @@ impl Thread {
                             .load(target, locals)
                             .map_err(|e| placed(e, target.at))?;
                         set_element(&mut whole, &at, v).map_err(|m| err(target.at, m))?;
-                        self.store(target, whole, locals);
+                        let whole = bounded(whole).map_err(|e| placed(e, target.at))?;
+                        self.store(target, whole, locals)
+                            .map_err(|e| placed(e, target.at))?;
                     }
                 }
                 Stmt::Expr(e, at) => {
@@ -423,15 +447,45 @@ impl Thread {
         })
     }
 
-    fn store(&self, var: &Var, v: Value, locals: &mut HashMap<String, Value>) {
-        match var.scope {
-            Scope::Local => {
-                locals.insert(var.name.clone(), v);
-            }
-            Scope::Global => {
-                lock(&self.rt.globals).insert(var.name.clone(), v);
-            }
+    /// Assigns `v` (no larger than [`MAX_VALUE_BYTES`]) to `var`, refused when the program's
+    /// variables would then hold more than [`MAX_PROGRAM_VALUE_BYTES`].
+    fn store(
+        &self,
+        var: &Var,
+        v: Value,
+        locals: &mut HashMap<String, Value>,
+    ) -> Result<(), ScriptError> {
+        let v = bounded(v)?;
+        let added = v.size_bytes();
+        let old = match var.scope {
+            Scope::Local => locals.insert(var.name.clone(), v),
+            Scope::Global => lock(&self.rt.globals).insert(var.name.clone(), v),
+        };
+        self.hold(added, old.as_ref().map_or(0, Value::size_bytes))
+    }
+
+    /// Counts `added` bytes more and `freed` fewer in the program's variables.
+    fn hold(&self, added: usize, freed: usize) -> Result<(), ScriptError> {
+        let held = &self.rt.held_bytes;
+        let now = held.fetch_add(added, Ordering::Relaxed) + added;
+        held.fetch_sub(freed.min(now), Ordering::Relaxed);
+        let now = now.saturating_sub(freed);
+        if now > MAX_PROGRAM_VALUE_BYTES {
+            return Err(unplaced(format!(
+                "the program's variables would hold {now} bytes, over the limit of \
+                 {MAX_PROGRAM_VALUE_BYTES} bytes"
+            )));
         }
+        Ok(())
+    }
+
+    /// Forgets the locals of a call or a thread that has ended.
+    fn release(&self, locals: &HashMap<String, Value>) {
+        let freed: usize = locals.values().map(Value::size_bytes).sum();
+        let held = &self.rt.held_bytes;
+        let _ = held.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |h| {
+            Some(h.saturating_sub(freed))
+        });
     }
 
     fn start(&mut self, func: usize, name: &str) -> Result<Value, String> {
@@ -488,11 +542,14 @@ impl Thread {
         let program = Arc::clone(&self.rt.program);
         let f = &program.funcs[func];
         let mut locals: HashMap<String, Value> = f.params.iter().cloned().zip(args).collect();
+        let passed: usize = locals.values().map(Value::size_bytes).sum();
+        self.hold(passed, 0).map_err(|e| placed(e, at))?;
         self.depth += 1;
         let flow = self.exec(&f.body, &mut locals);
         self.depth -= 1;
+        self.release(&locals);
         Ok(match flow? {
-            Flow::Return(v) => v,
+            Flow::Return(v) => bounded(v).map_err(|e| placed(e, at))?,
             _ => Value::None,
         })
     }
@@ -505,12 +562,23 @@ impl Thread {
         Ok(match e {
             Expr::Lit(v) => v.clone(),
             Expr::Var(var) => self.load(var, locals)?,
-            Expr::List(items) => Value::List(
-                items
-                    .iter()
-                    .map(|i| self.eval(i, locals))
-                    .collect::<Result<_, _>>()?,
-            ),
+            Expr::List(items) => {
+                // Bounded as it is built: `[x, x, x]` of a large `x` is refused on the way.
+                let mut size = std::mem::size_of::<Value>();
+                let mut list = Vec::with_capacity(items.len());
+                for i in items {
+                    let v = self.eval(i, locals)?;
+                    size += v.size_bytes();
+                    if size > MAX_VALUE_BYTES {
+                        return Err(unplaced(format!(
+                            "a list of over {size} bytes is over the limit of {MAX_VALUE_BYTES} \
+                             bytes"
+                        )));
+                    }
+                    list.push(v);
+                }
+                Value::List(list)
+            }
             Expr::Pose(items) => {
                 let v: Vec<f64> = items
                     .iter()
@@ -571,15 +639,22 @@ impl Thread {
                     Callee::Func(f) => self.call_func(*f, args, *at)?,
                     Callee::Builtin => {
                         if let Some(r) = super::pure::call(name, &args) {
-                            return r.map_err(|m| err(*at, format!("{name}: {m}")));
+                            return r
+                                .map_err(|m| err(*at, format!("{name}: {m}")))
+                                .and_then(|v| {
+                                    bounded(v)
+                                        .map_err(|e| err(*at, format!("{name}: {}", e.message)))
+                                });
                         }
                         let mut kw = HashMap::new();
                         for (k, v) in kwargs {
                             kw.insert(k.clone(), self.eval(v, locals)?);
                         }
-                        self.host
+                        let v = self
+                            .host
                             .call(name, &args, &kw)
-                            .map_err(|m| err(*at, format!("{name}: {m}")))?
+                            .map_err(|m| err(*at, format!("{name}: {m}")))?;
+                        bounded(v).map_err(|e| err(*at, format!("{name}: {}", e.message)))?
                     }
                 }
             }
@@ -607,7 +682,9 @@ fn thread_main(rt: Arc<Runtime>, id: u64, func: usize) {
         critical_depth: 0,
     };
     let mut locals = HashMap::new();
-    match thread.exec(&program.funcs[func].body, &mut locals) {
+    let outcome = thread.exec(&program.funcs[func].body, &mut locals);
+    thread.release(&locals);
+    match outcome {
         Ok(_) => sched.finish(id, &|| thread.host.wait_tick()),
         Err(e) => {
             sched.finish(id, &|| false);

@@ -20,7 +20,7 @@ mod lexer;
 mod parser;
 mod pure;
 
-pub use interp::{Gate, MAX_CALL_DEPTH, MAX_THREADS, run};
+pub use interp::{Gate, MAX_CALL_DEPTH, MAX_PROGRAM_VALUE_BYTES, MAX_THREADS, MAX_VALUE_BYTES, run};
 pub use parser::{Program, parse};
 pub use pure::PURE_BUILTINS;
 
@@ -204,6 +204,16 @@ impl Value {
             }
             _ => None,
         }
+    }
+    /// The memory the value holds, bytes: its own slot, a string's text, a list's items. What
+    /// [`MAX_VALUE_BYTES`] and [`MAX_PROGRAM_VALUE_BYTES`] bound.
+    pub fn size_bytes(&self) -> usize {
+        std::mem::size_of::<Value>()
+            + match self {
+                Value::Str(s) => s.len(),
+                Value::List(l) => l.iter().map(Value::size_bytes).sum(),
+                _ => 0,
+            }
     }
     /// As URScript tests it (`if v:`): False, 0 and None are false, everything else true.
     pub fn truthy(&self) -> bool {

@@ -1,20 +1,15 @@
-//! Issue 12 (motion a real arm can follow): measured from the recorded 500 Hz states by an
+//! Motion a real arm can follow: measured from the recorded 500 Hz states by an
 //! independent check (`motion_check.py`: numpy forward kinematics from summary.json's D-H
 //! numbers, and TOPP-RA from PyPI's `toppra` for the time-optimal bound of each exact stroke),
 //! not from the planner's own numbers.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 
-use crate::kin::urdraw;
+use crate::support::urdraw;
 use crate::sim_server::python;
 
-fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("urdraw-issue12-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// `motion_check.py RUN_DIR METHOD [--circle]`'s measures.
 fn check(run: &Path, method: &str, circle: bool) -> Value {
@@ -55,7 +50,7 @@ fn assert_within_limits(m: &Value, what: &str) {
 #[test]
 fn every_method_draws_the_t_within_the_limits_steadily_and_near_the_time_optimal_bound() {
     let _machine = crate::shared();
-    let dir = out_dir("t");
+    let dir = crate::support::out_dir("t");
     let out = urdraw(&["draw", "t", "--quiet", "--out", dir.to_str().unwrap()]);
     assert!(
         out.status.success(),
@@ -95,7 +90,7 @@ fn every_method_draws_the_t_within_the_limits_steadily_and_near_the_time_optimal
 #[test]
 fn a_filled_disk_is_one_stroke_near_its_circle_and_its_time_optimal_duration() {
     let _machine = crate::shared();
-    let dir = out_dir("disk");
+    let dir = crate::support::out_dir("disk");
     std::fs::create_dir_all(&dir).unwrap();
     let png = dir.join("disk.png");
     // A disk of 60 px radius on 200 × 200 px.

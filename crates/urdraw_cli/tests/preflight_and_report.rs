@@ -1,19 +1,14 @@
-//! Issue 11 (one owner for the run record): the bugs it named, and the record's formats.
+//! The preflight checks the moves that run (the matlab preset's joint-space bar), and a run
+//! with the controller's D-H table is reported from that table.
 
-use std::path::PathBuf;
 
 use serde_json::Value;
 
 use crate::draw::read_jsonl;
 use crate::drawings::{dist_to, polylines};
-use crate::kin::urdraw;
+use crate::support::urdraw;
 use crate::sim_server::{T_START, draw_t_over, start_at};
 
-fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("urdraw-issue11-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// Under `--preset matlab` IK moves point to point in joint space. The preflight used to walk
 /// straight legs instead, so it checked a path other than the one that runs; here the joint-
@@ -31,7 +26,7 @@ fn the_matlab_preflight_checks_the_joint_space_moves_that_run() {
         "--end-pose",
         "0.3564,0.4837,0.05",
     ];
-    let dir = out_dir("matlab");
+    let dir = crate::support::out_dir("matlab");
     let mut args = t.to_vec();
     args.extend([
         "--preset",
@@ -86,7 +81,7 @@ fn the_matlab_preflight_checks_the_joint_space_moves_that_run() {
 #[test]
 fn with_the_controllers_dh_the_report_draws_the_ink_from_its_table() {
     let _machine = crate::alone();
-    let dir = out_dir("controller-dh");
+    let dir = crate::support::out_dir("controller-dh");
     std::fs::create_dir_all(&dir).unwrap();
     // A UR5 calibrated 4 mm longer in the upper arm (a2) and 2 mm in d4.
     let model = dir.join("calibrated.toml");
