@@ -37,7 +37,11 @@ pub fn read_to_string(path: &Path) -> Result<String> {
     } else {
         std::fs::File::open(path).and_then(|f| f.take(MAX_TEXT_BYTES + 1).read_to_end(&mut bytes))
     };
-    let name = if is_std(path) { "standard input".to_string() } else { path.display().to_string() };
+    let name = if is_std(path) {
+        "standard input".to_string()
+    } else {
+        path.display().to_string()
+    };
     read.with_context(|| format!("cannot read {name}"))?;
     if bytes.len() as u64 > MAX_TEXT_BYTES {
         anyhow::bail!("{name} holds over {MAX_TEXT_BYTES} bytes: refused");

@@ -10,7 +10,6 @@ use serde_json::Value;
 
 use crate::support::urdraw;
 
-
 /// Runs urdraw under `ulimit -v 2000000` (2 GB of address space), killed after 20 s; returns
 /// the exit code (`None`: killed) and stderr.
 fn bounded(args: &[&str], stdout: Stdio) -> (Option<i32>, String) {

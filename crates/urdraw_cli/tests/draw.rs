@@ -9,7 +9,6 @@ use urdraw_path::drawing::segment_distance;
 
 use crate::support::urdraw;
 
-
 pub fn read_jsonl(path: &Path) -> Vec<Value> {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))

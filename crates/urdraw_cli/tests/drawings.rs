@@ -6,7 +6,6 @@ use urdraw_path::drawing::segment_distance;
 
 use crate::support::urdraw;
 
-
 pub fn polylines(svg: &str, class: &str) -> Vec<Vec<[f64; 2]>> {
     let tag = format!("class=\"{class}\"");
     svg.lines()
@@ -458,7 +457,11 @@ fn a_dash_as_a_file_name_is_standard_output_or_input() {
         .current_dir(&*d)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     let json_at = stdout.find("{\n").expect("the JSON document on stdout");
     let doc: serde_json::Value = serde_json::from_str(&stdout[json_at..]).unwrap();
@@ -501,7 +504,11 @@ fn a_dash_as_a_file_name_is_standard_output_or_input() {
     assert_eq!(doc["strokes_m"].as_array().unwrap().len(), 1);
     let mut png = Vec::new();
     image::GrayImage::from_fn(64, 64, |x, y| {
-        image::Luma([if (16..48).contains(&x) && (16..48).contains(&y) { 0 } else { 255 }])
+        image::Luma([if (16..48).contains(&x) && (16..48).contains(&y) {
+            0
+        } else {
+            255
+        }])
     })
     .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
     .unwrap();

@@ -7,9 +7,8 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::support::urdraw;
 use crate::sim_server::python;
-
+use crate::support::urdraw;
 
 /// `motion_check.py RUN_DIR METHOD [--circle]`'s measures.
 fn check(run: &Path, method: &str, circle: bool) -> Value {

@@ -1,14 +1,12 @@
 //! The preflight checks the moves that run (the matlab preset's joint-space bar), and a run
 //! with the controller's D-H table is reported from that table.
 
-
 use serde_json::Value;
 
 use crate::draw::read_jsonl;
 use crate::drawings::{dist_to, polylines};
-use crate::support::urdraw;
 use crate::sim_server::{T_START, draw_t_over, start_at};
-
+use crate::support::urdraw;
 
 /// Under `--preset matlab` IK moves point to point in joint space. The preflight used to walk
 /// straight legs instead, so it checked a path other than the one that runs; here the joint-

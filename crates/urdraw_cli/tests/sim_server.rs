@@ -74,7 +74,11 @@ fn start_on(
     let mut command = if ignoring_sigint {
         // As a shell starts a background job: SIGINT ignored, inherited through exec.
         let mut c = Command::new("sh");
-        c.args(["-c", "trap '' INT; exec \"$0\" \"$@\"", env!("CARGO_BIN_EXE_urdraw")]);
+        c.args([
+            "-c",
+            "trap '' INT; exec \"$0\" \"$@\"",
+            env!("CARGO_BIN_EXE_urdraw"),
+        ]);
         c
     } else {
         Command::new(env!("CARGO_BIN_EXE_urdraw"))
@@ -1276,7 +1280,8 @@ fn sim_server_exits_within_a_second_on_sigint_and_sigterm_while_serving() {
         }
         assert!(status.success(), "SIG{signal}: {status}: {stderr}");
         assert!(
-            stderr.contains(&format!("SIG{signal}: stopping the arm")) && stderr.contains("stopped"),
+            stderr.contains(&format!("SIG{signal}: stopping the arm"))
+                && stderr.contains("stopped"),
             "SIG{signal}: {stderr}"
         );
     }

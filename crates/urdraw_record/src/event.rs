@@ -91,8 +91,8 @@ pub const MAX_JOINT_RAD: f64 = 100.0;
 
 impl RunEvent {
     /// What makes the event unusable, if anything: a time that is not finite or beyond
-    /// [`MAX_TIME_SECS`],
-    /// joints that are not finite or beyond [`MAX_JOINT_RAD`], errors that are not finite
+    /// `MAX_TIME_SECS` (10⁹ s),
+    /// joints that are not finite or beyond `MAX_JOINT_RAD` (100 rad), errors that are not finite
     /// and non-negative.
     pub fn problem(&self) -> Option<String> {
         // Times are the robot's clock from the run's start: a controller's states may come a

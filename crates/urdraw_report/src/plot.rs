@@ -42,7 +42,7 @@ pub const COLORS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
 ];
 
-/// [`thin`] as the points come, for a series of a known length: the same buckets, the same
+/// `thin` as the points come, for a series of a known length: the same buckets, the same
 /// lowest and highest point of each, without holding the whole series (a long run's series
 /// have millions of points).
 pub struct Thinner {

@@ -529,6 +529,9 @@ mod tests {
             .map(|w| w[1].1 - w[0].1)
             .min()
             .unwrap_or_default();
-        assert!(least >= Duration::from_micros(1_500), "ticks {least:?} apart");
+        assert!(
+            least >= Duration::from_micros(1_500),
+            "ticks {least:?} apart"
+        );
     }
 }

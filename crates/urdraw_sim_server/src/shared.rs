@@ -50,7 +50,7 @@ impl Default for Ports {
 }
 
 impl Ports {
-    /// Ports of the operating system's choosing (0 for each; [`SimServer::addresses`] says
+    /// Ports of the operating system's choosing (0 for each; [`SimServer::addresses`](crate::server::SimServer::addresses) says
     /// which it chose). For tests and for several servers on one address; UR's own clients
     /// expect [`Ports::default`].
     pub fn any() -> Self {

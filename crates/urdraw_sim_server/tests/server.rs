@@ -921,7 +921,11 @@ fn an_rtde_watchdog_stops_the_program_when_its_input_goes_quiet() {
         std::thread::sleep(Duration::from_millis(1));
     }
     assert_eq!(s.state().program, ProgramState::Paused, "PAUSE");
-    assert!(quiet.elapsed() >= Duration::from_millis(700), "paused after {:?}", quiet.elapsed());
+    assert!(
+        quiet.elapsed() >= Duration::from_millis(700),
+        "paused after {:?}",
+        quiet.elapsed()
+    );
     s.with_state(|st| st.dashboard("stop"));
     // A watchdog with an action it does not know, or on a name that is no input, is refused.
     c.send("rtde_set_watchdog(\"actual_q\", 10, \"stop\")\n");

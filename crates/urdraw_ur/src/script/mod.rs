@@ -1,7 +1,7 @@
 //! URScript, sandboxed: parser and interpreter. No file, socket or process access exists
 //! in it; everything a program does to the world goes through its [`Host`].
 //!
-//! The grammar is the controller's ([`parser`]): statements in one token stream (line breaks
+//! The grammar is the controller's (`parser`): statements in one token stream (line breaks
 //! carry no meaning), `def`/`sec` programs and statements sent without one, nested `def`
 //! with parameters and `return`, `thread` with `run`/`join`/`kill`, `local`/`global`,
 //! `while`, `if/elif/else`, `break`, `continue`, `halt`, `enter_critical`/`exit_critical`;
@@ -10,7 +10,7 @@
 //! not`; calls with keyword arguments to the builtins ([`is_builtin`]) and to the program's
 //! own functions. Every name is resolved before the program starts: anything unknown is an
 //! error with its line and column, and nothing runs. Threads run as UR schedules them, one
-//! at a time on the controller's tick ([`interp`]).
+//! at a time on the controller's tick (`interp`).
 
 use std::collections::HashMap;
 use std::fmt;
@@ -20,7 +20,9 @@ mod lexer;
 mod parser;
 mod pure;
 
-pub use interp::{Gate, MAX_CALL_DEPTH, MAX_PROGRAM_VALUE_BYTES, MAX_THREADS, MAX_VALUE_BYTES, run};
+pub use interp::{
+    Gate, MAX_CALL_DEPTH, MAX_PROGRAM_VALUE_BYTES, MAX_THREADS, MAX_VALUE_BYTES, run,
+};
 pub use parser::{Program, parse};
 pub use pure::PURE_BUILTINS;
 

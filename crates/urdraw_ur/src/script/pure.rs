@@ -3,7 +3,7 @@
 
 use super::Value;
 
-/// The builtins [`call`] answers; the interpreter asks it before the host.
+/// The builtins `call` answers; the interpreter asks it before the host.
 pub const PURE_BUILTINS: &[&str] = &[
     "norm",
     "pose_dist",
