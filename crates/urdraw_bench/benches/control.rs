@@ -8,13 +8,14 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use urdraw_bench::{dots_picture, synthetic_photo};
 use urdraw_control::controller::{self, ControllerOptions, Method, StepContext};
-use urdraw_control::driver::{DriveOptions, NullSink, RunStatus};
 use urdraw_control::plan::{self, Placement};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::session::Session;
 use urdraw_control::task_t;
 use urdraw_control::tracking;
-use urdraw_control::trajectory::{self, MotionLimits, PathOptions, Sampler};
+use urdraw_control::trajectory::{self, Sampler};
+use urdraw_control::{DriveOptions, NullSink, RunStatus};
+use urdraw_control::{MotionLimits, PathOptions};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, Pose, Vec3, fk, ik};
 use urdraw_path::drawing::{Drawing, Pipeline};
@@ -77,7 +78,7 @@ fn control(c: &mut Criterion) {
         &ctx,
         &plan_t,
         &q,
-        &drive.motion_limits(),
+        &drive.limits,
         &drive.path_options(),
         drive.det_margin,
     )

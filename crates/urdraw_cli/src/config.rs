@@ -8,9 +8,9 @@ use std::str::FromStr;
 use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
-use urdraw_control::driver::DriveOptions;
 use urdraw_control::plan::Interpolation;
 use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_control::{DriveOptions, MotionLimits};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
@@ -216,14 +216,9 @@ pub struct RobotConfig {
     pub robot: Robot,
     /// The safety cell (SPEC §5) at the working joint speed limit.
     pub safety: Safety,
-    /// The working joint speed limit, rad/s.
-    pub speed_limit_rad_per_s: f64,
-    /// The pen speed limit, m/s.
-    pub tcp_speed_limit_m_per_s: f64,
-    /// The working joint acceleration limit, rad/s².
-    pub accel_limit_rad_per_s2: f64,
-    /// The pen acceleration limit, m/s².
-    pub tcp_accel_limit_m_per_s2: f64,
+    /// The working limits (`--speed-limit`, `--accel-limit`, `--tcp-speed-limit`,
+    /// `--tcp-accel-limit`), the same for every joint.
+    pub limits: MotionLimits,
     /// Joint angles and R,P,Y in the arguments: the factor to radians.
     pub to_rad: f64,
 }
@@ -277,10 +272,12 @@ impl RobotConfig {
         Ok(Self {
             robot,
             safety: Safety::new(safety_config),
-            speed_limit_rad_per_s: speed,
-            tcp_speed_limit_m_per_s: tcp_speed,
-            accel_limit_rad_per_s2: accel,
-            tcp_accel_limit_m_per_s2: tcp_accel,
+            limits: MotionLimits {
+                joint_speed_rad_per_s: [speed; 6],
+                joint_accel_rad_per_s2: [accel; 6],
+                tcp_speed_m_per_s: tcp_speed,
+                tcp_accel_m_per_s2: tcp_accel,
+            },
             to_rad,
         })
     }
@@ -308,10 +305,7 @@ impl RobotConfig {
 
     /// Sets the working limits in `options`.
     pub fn apply_limits(&self, options: &mut DriveOptions) {
-        options.speed_limit_rad_per_s = [self.speed_limit_rad_per_s; 6];
-        options.tcp_speed_limit_m_per_s = self.tcp_speed_limit_m_per_s;
-        options.accel_limit_rad_per_s2 = [self.accel_limit_rad_per_s2; 6];
-        options.tcp_accel_limit_m_per_s2 = self.tcp_accel_limit_m_per_s2;
+        options.limits = self.limits;
     }
 }
 

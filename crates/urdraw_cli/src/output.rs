@@ -2,8 +2,8 @@
 //! drawing tables, the totals, `drawing.svg`, progress bars.
 
 use urdraw_control::controller::Method;
-use urdraw_control::driver::{Event, EventSink, RunReport, RunStatus, WaypointReport};
 use urdraw_control::plan::Plan;
+use urdraw_control::{Event, EventSink, RunReport, RunStatus, WaypointReport};
 use urdraw_record::RunLog;
 use urdraw_report::svg as svg_out;
 
@@ -223,7 +223,7 @@ impl EventSink for RunSink {
             || self
                 .live
                 .as_ref()
-                .is_some_and(urdraw_control::driver::EventSink::cancelled)
+                .is_some_and(urdraw_control::EventSink::cancelled)
     }
 }
 

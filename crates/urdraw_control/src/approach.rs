@@ -7,9 +7,10 @@ use urdraw_kin::{JointVector, fk};
 use urdraw_robot::{Board, RobotBackend};
 
 use crate::controller::{ControlError, StepContext};
-use crate::driver::{BackendError, DriveOptions, join_violations, move_duration_secs};
+use crate::options::{DriveOptions, move_duration_secs};
 use crate::plan::lifted;
-use crate::safety::Violation;
+use crate::run::BackendError;
+use crate::safety::{Violation, join_violations};
 
 /// How far the pen is lifted off the board before it travels to a start (and on `--resume`),
 /// m.
@@ -31,7 +32,7 @@ pub enum ApproachError {
     /// The joints could not be read.
     #[error("{0}")]
     ReadJoints(BackendError),
-    /// Asked to stop ([`crate::driver::EventSink::cancelled`]); the robot was stopped.
+    /// Asked to stop ([`crate::run::EventSink::cancelled`]); the robot was stopped.
     #[error("stopped by user on the way to the start configuration")]
     Stopped,
 }
@@ -92,10 +93,10 @@ pub fn to_start<B: RobotBackend>(
     if path.is_empty() {
         return Ok(());
     }
-    let limits = options.motion_limits();
+    let limits = options.limits;
     let mut from = q_now;
     for (to, _) in &path {
-        for q in crate::trajectory::joint_move(ctx, &from, to, &limits, options.tick_secs) {
+        for q in crate::joint_move::joint_move(ctx, &from, to, &limits, options.tick_secs) {
             if cancelled() {
                 backend
                     .stop()

@@ -421,3 +421,23 @@ pub fn distance_to_segment_m(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     };
     (p - (a + ab * s)).norm()
 }
+
+/// The planned pen-down and pen-up path lengths, m (straight legs, lifts included).
+pub fn planned_lengths_m(plan: &Plan, interpolation: &Interpolation) -> (f64, f64) {
+    let mut down = 0.0;
+    let mut up = 0.0;
+    for i in 1..plan.waypoints.len() {
+        let from = plan.waypoints[i - 1].base_from_tcp;
+        let mut previous = from.translation();
+        let mut length = 0.0;
+        for t in plan.leg_targets(i, &from, interpolation) {
+            length += (t.translation() - previous).norm();
+            previous = t.translation();
+        }
+        match plan.leg_kind(i) {
+            LegKind::Stroke => down += length,
+            LegKind::Travel => up += length,
+        }
+    }
+    (down, up)
+}

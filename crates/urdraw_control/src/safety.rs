@@ -371,3 +371,9 @@ impl Safety {
         Ok(())
     }
 }
+
+/// `a; b; c`: the violations of one check, each naming body, face and distance.
+pub(crate) fn join_violations(violations: &[Violation]) -> String {
+    let text: Vec<String> = violations.iter().map(Violation::to_string).collect();
+    text.join("; ")
+}

@@ -1,17 +1,75 @@
-//! One drawing run by one or more methods in turn, each from the same start configuration:
-//! the preflight for every way the methods move, then per method the approach to the start,
-//! the driver, and the ink from the recorded states.
+//! The top of the crate: [`run`], the one place that chooses tracked or regulated motion,
+//! and [`Session`], one drawing run by one or more methods in turn, each from the same start
+//! configuration: the preflight for every way the methods move, then per method the approach
+//! to the start, the run, and the ink from the recorded states.
 
 use urdraw_kin::{JointVector, fk};
 use urdraw_robot::{DEFAULT_INK_DISTANCE_M, InkTrace, RobotBackend};
 
 use crate::approach::{self, ApproachError};
 use crate::controller::StepContext;
-use crate::driver::{
-    self, DriveOptions, Event, EventSink, PreflightError, PreflightReport, RunReport,
-};
+use crate::joint_move::MotionLimits;
+use crate::options::{DriveOptions, PathOptions};
 use crate::plan::{Interpolation, Plan};
+use crate::preflight::{self, PreflightError, PreflightReport};
+use crate::run::{BackendError, Event, EventSink, RunError, RunReport, Runner};
 use crate::trajectory::{self, Trajectory};
+use crate::{regulation, tracking};
+
+/// Runs `plan` on `backend` with `options.method`, from wherever the robot stands: tracked
+/// ([`Interpolation::Tracked`]: the plan time-parametrised from the robot's joints, then
+/// followed tick by tick) or regulated (straight or point-to-point legs).
+///
+/// Never panics and never returns early without a report: a failure stops the robot and is
+/// recorded in [`RunReport::status`] and as an [`Event::Error`].
+pub fn run<B: RobotBackend>(
+    backend: &mut B,
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    options: &DriveOptions,
+    sink: &mut dyn EventSink,
+) -> RunReport {
+    drive(backend, ctx, plan, options, None, sink)
+}
+
+/// [`run`], following `trajectory` when the preflight already parametrised it.
+fn drive<B: RobotBackend>(
+    backend: &mut B,
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    options: &DriveOptions,
+    trajectory: Option<&Trajectory>,
+    sink: &mut dyn EventSink,
+) -> RunReport {
+    let Interpolation::Tracked { .. } = options.interpolation else {
+        return regulation::run(backend, ctx, plan, options, sink);
+    };
+    if let Some(t) = trajectory {
+        return tracking::run(backend, ctx, plan, t, options, sink);
+    }
+    let planned = backend
+        .read_joints()
+        .map_err(|e| RunError::ReadJoints(BackendError::new(e)))
+        .and_then(|q0| {
+            trajectory::plan_trajectory(
+                ctx,
+                plan,
+                &q0,
+                &options.limits,
+                &options.path_options(),
+                options.det_margin,
+            )
+            .map_err(RunError::Trajectory)
+        });
+    match planned {
+        Ok(t) => tracking::run(backend, ctx, plan, &t, options, sink),
+        Err(error) => {
+            let mut runner = Runner::new(backend, ctx, plan, options, sink);
+            runner.fail(error);
+            runner.report
+        }
+    }
+}
 
 /// What the preflight found, and the trajectories it parametrised (tracked motion), which
 /// the runs then follow.
@@ -37,15 +95,15 @@ impl Prepared {
 /// What a trajectory depends on besides the plan and the start.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TrajectoryKey {
-    limits: trajectory::MotionLimits,
-    path: trajectory::PathOptions,
+    limits: MotionLimits,
+    path: PathOptions,
     det_margin: f64,
 }
 
 impl TrajectoryKey {
     fn of(options: &DriveOptions) -> Self {
         Self {
-            limits: options.motion_limits(),
+            limits: options.limits,
             path: options.path_options(),
             det_margin: options.det_margin,
         }
@@ -77,8 +135,8 @@ pub struct Session<'a> {
 impl Session<'_> {
     /// Checks the plan before anything moves, once for every distinct way the methods move:
     /// tracked motion by parametrising its trajectory ([`trajectory::plan_trajectory`],
-    /// kept for the runs), regulation by [`driver::preflight`]'s IK walk
-    /// ([`driver::preflight_walk`]: IK point to point in joint space, the rest along straight
+    /// kept for the runs), regulation by [`preflight::preflight`]'s IK walk
+    /// ([`preflight::preflight_walk`]: IK point to point in joint space, the rest along straight
     /// lines). Returns the first method's report, or the first failure.
     pub fn preflight(&self) -> Result<Prepared, PreflightError> {
         let mut first = None;
@@ -91,12 +149,12 @@ impl Session<'_> {
                     first.get_or_insert(report_of(t, &self.q_start));
                     continue;
                 }
-                driver::check_start(&self.ctx, self.plan, options, &self.q_start)?;
+                preflight::check_start(&self.ctx, self.plan, options, &self.q_start)?;
                 let t = trajectory::plan_trajectory(
                     &self.ctx,
                     self.plan,
                     &self.q_start,
-                    &options.motion_limits(),
+                    &options.limits,
                     &options.path_options(),
                     options.det_margin,
                 )?;
@@ -104,14 +162,14 @@ impl Session<'_> {
                 trajectories.push((key, t));
                 continue;
             }
-            let walk = driver::preflight_walk(options);
+            let walk = preflight::preflight_walk(options);
             // One walk per kind of motion, with the first method of that kind's options.
             let kind = std::mem::discriminant(&walk);
             if walked.contains(&kind) {
                 continue;
             }
             walked.push(kind);
-            let report = driver::preflight(&self.ctx, self.plan, options, &self.q_start)?;
+            let report = preflight::preflight(&self.ctx, self.plan, options, &self.q_start)?;
             first.get_or_insert(report);
         }
         Ok(Prepared {
@@ -131,7 +189,7 @@ impl Session<'_> {
 
     /// Runs the plan with `options` on `backend`: first brings the robot to the start
     /// configuration ([`approach::to_start`]: lift, travel above, lower) unless it is there,
-    /// then [`driver::run`], every event going to `sink`. The ink is taken from the recorded
+    /// then [`run`]s it, every event going to `sink`. The ink is taken from the recorded
     /// states, as the pen leaves it ([`InkTrace`], [`DEFAULT_INK_DISTANCE_M`]).
     pub fn run<B: RobotBackend>(
         &self,
@@ -161,10 +219,8 @@ impl Session<'_> {
             trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
             inner: sink,
         };
-        let report = match prepared.trajectory(options) {
-            Some(t) => crate::tracking::run(backend, &self.ctx, self.plan, t, options, &mut ink),
-            None => driver::run(backend, &self.ctx, self.plan, options, &mut ink),
-        };
+        let trajectory = prepared.trajectory(options);
+        let report = drive(backend, &self.ctx, self.plan, options, trajectory, &mut ink);
         Ok(MethodRun {
             report,
             ink: ink.trace.into_lines(),

@@ -22,10 +22,11 @@ use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::RobotBackend;
 
 use crate::controller::{ControlError, Method, PoseError, StepContext, rr_solve};
-use crate::driver::{
-    BackendError, DriveOptions, Event, EventSink, Leg, RunError, RunReport, Runner, WaypointReport,
-};
+use crate::options::DriveOptions;
 use crate::plan::{Plan, distance_to_segment_m};
+use crate::run::{
+    BackendError, Event, EventSink, Leg, RunError, RunReport, Runner, WaypointReport,
+};
 use crate::trajectory::{Reference, Sampler, Trajectory};
 
 /// JT stops iterating within this of the tick's reference: linear, m. (What is left is
@@ -164,9 +165,9 @@ pub fn jt_tick(
 }
 
 /// Runs `trajectory` (parametrised from `plan` at the robot's joints) on `backend` with
-/// `options.method`, one command per tick. Like [`crate::driver::run`], it never panics and
+/// `options.method`, one command per tick. Like [`crate::run`], it never panics and
 /// always returns a report; a failure stops the robot.
-pub fn run<B: RobotBackend>(
+pub(crate) fn run<B: RobotBackend>(
     backend: &mut B,
     ctx: &StepContext<'_>,
     plan: &Plan,

@@ -1,9 +1,9 @@
 use urdraw_control::controller::{
     self, ControlError, ControllerOptions, Method, SingularityPolicy, Step, StepContext,
 };
-use urdraw_control::driver::{self, DriveOptions, Event, EventSink, RunStatus};
 use urdraw_control::safety::{Body, Face, Safety, SafetyConfig, Violation};
 use urdraw_control::task_t::{self, t_points};
+use urdraw_control::{DriveOptions, Event, EventSink, RunStatus};
 use urdraw_kin::frame::table_from_base;
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::se3::pose_errors;
@@ -354,10 +354,10 @@ fn the_default_t_is_drawn_straight_by_every_method() {
     let ctx = ctx(&model, &pen, &safety);
     for method in [Method::Ik, Method::Rr, Method::Jt] {
         let options = DriveOptions::new(method);
-        driver::preflight(&ctx, &plan, &options, &task_t::default_start_joints()).unwrap();
+        urdraw_control::preflight(&ctx, &plan, &options, &task_t::default_start_joints()).unwrap();
         let mut robot = sim(&model, &plan);
         let mut sink = Recorder::default();
-        let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+        let report = urdraw_control::run(&mut robot, &ctx, &plan, &options, &mut sink);
         assert_eq!(report.status, RunStatus::Ok, "{method:?}");
         assert_eq!(report.waypoints.len(), 6);
         for (w, planned) in report.waypoints.iter().zip(&plan.waypoints) {
@@ -410,12 +410,12 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
     };
     let mut robot = sim(&model, &plan);
     let mut sink = Recorder::default();
-    let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+    let report = urdraw_control::run(&mut robot, &ctx, &plan, &options, &mut sink);
     let RunStatus::Failed(failure) = &report.status else {
         panic!("should fail")
     };
     assert!(
-        matches!(&failure.error, driver::RunError::IterationCap { cap: 50, waypoint, .. } if waypoint == "end"),
+        matches!(&failure.error, urdraw_control::RunError::IterationCap { cap: 50, waypoint, .. } if waypoint == "end"),
         "{failure:?}"
     );
     let message = failure.to_string();
@@ -436,14 +436,14 @@ fn the_iteration_cap_stops_the_run_and_says_so() {
     };
     let mut robot = sim(&model, &plan);
     let mut sink = Recorder::default();
-    let report = driver::run(&mut robot, &ctx, &plan, &options, &mut sink);
+    let report = urdraw_control::run(&mut robot, &ctx, &plan, &options, &mut sink);
     let RunStatus::Failed(failure) = &report.status else {
         panic!("should fail")
     };
     assert!(
         matches!(
             &failure.error,
-            driver::RunError::IterationCap { cap: 3, .. }
+            urdraw_control::RunError::IterationCap { cap: 3, .. }
         ),
         "{failure:?}"
     );
@@ -473,12 +473,15 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     )
     .unwrap()
     .0;
-    let err = driver::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
+    let err = urdraw_control::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
     assert_eq!(err.waypoint, "vertical_end", "{err}");
     // The stem passes over the shoulder singularity: the wrist centre crosses x1 = 0, which
     // flips the shoulder branch with the pen down.
     assert!(
-        matches!(err.reason, driver::PreflightReason::BranchChange { .. }),
+        matches!(
+            err.reason,
+            urdraw_control::PreflightReason::BranchChange { .. }
+        ),
         "{err:?}"
     );
     assert!(
@@ -500,7 +503,7 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     )
     .unwrap()
     .0;
-    let err = driver::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
+    let err = urdraw_control::preflight(&ctx, &plan, &options, &q_start).unwrap_err();
     assert_eq!(err.waypoint, "end", "{err}");
     assert!(
         err.reason
@@ -512,7 +515,7 @@ fn preflight_rejects_unsafe_and_singular_plans_before_anything_moves() {
     let (_, _, plan) = t_setup();
     let mut singular = q0;
     singular[4] = 0.0;
-    let err = driver::preflight(&ctx, &plan, &options, &singular).unwrap_err();
+    let err = urdraw_control::preflight(&ctx, &plan, &options, &singular).unwrap_err();
     assert!(err.reason.to_string().contains("singular"), "{err}");
 }
 

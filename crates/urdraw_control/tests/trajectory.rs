@@ -2,12 +2,13 @@
 //! IK of the sampled reference (an independent measure of what the planner promises).
 
 use rand::{Rng, SeedableRng};
+use urdraw_control::PreflightReason;
 use urdraw_control::controller::StepContext;
-use urdraw_control::driver::PreflightReason;
 use urdraw_control::plan::{self, Placement};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
-use urdraw_control::trajectory::{self, MotionLimits, MoveKind, PathOptions, Sampler, Trajectory};
+use urdraw_control::trajectory::{self, MoveKind, Sampler, Trajectory};
+use urdraw_control::{MotionLimits, PathOptions};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, Vec3, fk, ik};
 
@@ -400,18 +401,18 @@ fn a_resumed_travel_that_turns_the_pen_slightly_moves_smoothly() {
 
 #[test]
 fn trapezoids_reach_their_end_at_their_duration() {
-    let t = trajectory::Trapezoid::new(1.0, 1.05, 1.4, 0.0);
+    let t = urdraw_control::Trapezoid::new(1.0, 1.05, 1.4, 0.0);
     assert!((t.duration_secs - (1.0 / 1.05 + 1.05 / 1.4)).abs() < 1e-12);
     assert!((t.fraction_at(t.duration_secs) - 1.0).abs() < 1e-12);
     assert!(t.fraction_at(0.0) == 0.0);
     // A short move never reaches v: a triangle.
-    let t = trajectory::Trapezoid::new(0.1, 1.05, 1.4, 0.0);
+    let t = urdraw_control::Trapezoid::new(0.1, 1.05, 1.4, 0.0);
     assert!((t.duration_secs - 2.0 * (0.1f64 / 1.4).sqrt()).abs() < 1e-12);
     // With t given, the move takes t.
-    let t = trajectory::Trapezoid::new(0.5, 1.05, 1.4, 2.0);
+    let t = urdraw_control::Trapezoid::new(0.5, 1.05, 1.4, 2.0);
     assert!((t.duration_secs - 2.0).abs() < 1e-12);
     assert!((t.fraction_at(1.0) - 0.5).abs() < 1e-12);
-    let t = trajectory::Trapezoid::new(0.5, 1.05, 1.4, 0.05);
+    let t = urdraw_control::Trapezoid::new(0.5, 1.05, 1.4, 0.05);
     assert!((t.fraction_at(0.05) - 1.0).abs() < 1e-12);
 }
 

@@ -46,9 +46,9 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use serde_json::json;
-use urdraw_control::driver::{DriveOptions, Event, EventSink};
 use urdraw_control::plan::Plan;
 use urdraw_control::safety::SafetyConfig;
+use urdraw_control::{DriveOptions, Event, EventSink, MotionLimits};
 use urdraw_kin::frame::table_from_base;
 use urdraw_kin::{DhModel, JointVector, Point, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_robot::{Board, DEFAULT_INK_DISTANCE_M};
@@ -167,8 +167,7 @@ impl Scene {
             joint_limits_rad: std::array::from_fn(|i| {
                 [limits.position_min_rad[i], limits.position_max_rad[i]]
             }),
-            tcp_speed_limit_m_per_s: DriveOptions::new(urdraw_control::controller::Method::Ik)
-                .tcp_speed_limit_m_per_s,
+            tcp_speed_limit_m_per_s: MotionLimits::default().tcp_speed_m_per_s,
             planned_duration_s: None,
             methods: Vec::new(),
         }
@@ -193,8 +192,8 @@ impl Scene {
             .map(|w| (w.base_from_tcp.translation().into(), w.on_board));
         Scene {
             q_start: std::array::from_fn(|i| q_start[i]),
-            joint_speed_limit_rad_per_s: options.speed_limit_rad_per_s,
-            tcp_speed_limit_m_per_s: options.tcp_speed_limit_m_per_s,
+            joint_speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
+            tcp_speed_limit_m_per_s: options.limits.tcp_speed_m_per_s,
             planned_duration_s: planned_duration_secs,
             methods: methods.iter().map(|m| m.to_string()).collect(),
             ..Scene::new(task, model, safety, &plan.board, waypoints)

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use urdraw_control::driver::{Event, EventSink};
+use urdraw_control::{Event, EventSink};
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0};
 use urdraw_robot::{Board, RobotState};
 

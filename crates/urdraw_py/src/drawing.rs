@@ -11,7 +11,7 @@ use numpy::{PyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use urdraw_control::controller::{Method, StepContext};
 use urdraw_control::drawing::{self, DrawingError, PlacedDrawing};
-use urdraw_control::driver::DriveOptions;
+use urdraw_control::DriveOptions;
 use urdraw_control::plan::{self, Placement, Plan};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::session::Session;
@@ -135,7 +135,7 @@ impl Arm {
         let prepared = session.preflight().map_err(|e| e.to_string())?;
         let options = &methods[0];
         let config = SimConfig {
-            speed_limit_rad_per_s: options.speed_limit_rad_per_s,
+            speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
             tick_secs: options.tick_secs,
             ..SimConfig::default()
         };

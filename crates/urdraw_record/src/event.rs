@@ -1,5 +1,5 @@
-//! `run.jsonl`: one event per line, in time order, as the driver emits them
-//! ([`urdraw_control::driver::Event`]), and [`RunLog`], the sink that writes them.
+//! `run.jsonl`: one event per line, in time order, as a run emits them
+//! ([`urdraw_control::Event`]), and [`RunLog`], the sink that writes them.
 //!
 //! Each line's keys are in alphabetical order (`{"duration_s":…,"event":"command","q":[…],"t":…}`),
 //! as the files have always been written: a run written through these types is
@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize, Serializer};
-use urdraw_control::driver::{Event, EventSink};
+use urdraw_control::{Event, EventSink};
 
 use crate::RecordError;
 use crate::summary::joints;

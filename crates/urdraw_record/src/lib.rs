@@ -5,7 +5,7 @@
 //! A run directory holds `summary.json` ([`Summary`]) and, per method, `METHOD/run.jsonl`
 //! (one [`RunEvent`] per line) and `METHOD/drawing.svg`. The CLI writes the summary through
 //! [`write_summary`] and the events through [`RunLog`], an
-//! [`urdraw_control::driver::EventSink`]; the report, `--resume` and the tests read them
+//! [`urdraw_control::EventSink`]; the report, `--resume` and the tests read them
 //! through [`load`] and [`read_events`]. So the files have one owner: a misspelt key is a
 //! compile error here, and a file that does not match (a missing section, a joint vector of
 //! five numbers, an unknown key) is a [`RecordError`] naming the file and line, not a report
@@ -18,7 +18,7 @@
 //! # Example
 //!
 //! ```
-//! use urdraw_control::{controller::{Method, StepContext}, driver, safety, task_t};
+//! use urdraw_control::{controller::{Method, StepContext}, safety, task_t};
 //! use urdraw_kin::{DhModel, fk, model::tool0_from_pen};
 //! use urdraw_record::{RunLog, RunEvent};
 //! use urdraw_robot::sim::{SimConfig, SimRobot};
@@ -33,7 +33,7 @@
 //! let ctx = StepContext { model: &model, tool0_from_tcp: &pen, safety: &safety };
 //! let mut robot = SimRobot::new(model.clone(), pen, q0, SimConfig::default())?;
 //! let mut log = RunLog::in_memory();
-//! driver::run(&mut robot, &ctx, &plan, &driver::DriveOptions::new(Method::Ik), &mut log);
+//! urdraw_control::run(&mut robot, &ctx, &plan, &urdraw_control::DriveOptions::new(Method::Ik), &mut log);
 //! let events = log.finish()?;
 //! let reached = events.iter().filter(|e| matches!(e, RunEvent::Waypoint { .. })).count();
 //! assert_eq!(reached, 6);

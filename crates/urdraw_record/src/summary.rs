@@ -8,9 +8,9 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3};
 use serde::{Deserialize, Serialize};
-use urdraw_control::driver::{DriveOptions, PreflightError, PreflightReport, RunReport, RunStatus};
 use urdraw_control::plan::{Interpolation, Plan};
 use urdraw_control::safety::SafetyConfig;
+use urdraw_control::{DriveOptions, PreflightError, PreflightReport, RunReport, RunStatus};
 use urdraw_kin::{DhModel, JointLimits, JointVector, Pose, Tcp, Tool0, Vec3};
 use urdraw_robot::Board;
 
@@ -227,7 +227,7 @@ impl RunRecord {
             RunStatus::Ok => (RunStatusName::Ok, None),
             RunStatus::Failed(failure) => (RunStatusName::Failed, Some(failure.to_string())),
         };
-        let max = |f: fn(&urdraw_control::driver::WaypointReport) -> f64| {
+        let max = |f: fn(&urdraw_control::WaypointReport) -> f64| {
             report
                 .waypoints
                 .iter()
@@ -373,11 +373,11 @@ impl LimitsRecord {
         };
         Self {
             corner_tolerance_m,
-            joint_accel_rad_per_s2: options.accel_limit_rad_per_s2,
-            joint_speed_rad_per_s: options.speed_limit_rad_per_s,
+            joint_accel_rad_per_s2: options.limits.joint_accel_rad_per_s2,
+            joint_speed_rad_per_s: options.limits.joint_speed_rad_per_s,
             motion: options.interpolation.name().to_string(),
-            tcp_accel_m_per_s2: options.tcp_accel_limit_m_per_s2,
-            tcp_speed_m_per_s: options.tcp_speed_limit_m_per_s,
+            tcp_accel_m_per_s2: options.limits.tcp_accel_m_per_s2,
+            tcp_speed_m_per_s: options.limits.tcp_speed_m_per_s,
         }
     }
 }

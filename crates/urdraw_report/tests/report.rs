@@ -1,5 +1,5 @@
 use urdraw_control::controller::{Method, StepContext};
-use urdraw_control::driver::{self, DriveOptions};
+use urdraw_control::{DriveOptions};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
 use urdraw_kin::model::tool0_from_pen;
@@ -32,7 +32,7 @@ fn t_run(method: Method) -> Run {
     };
     let mut robot = SimRobot::new(model.clone(), pen, q0, config).unwrap();
     let mut log = RunLog::in_memory();
-    let report = driver::run(
+    let report = urdraw_control::run(
         &mut robot,
         &ctx,
         &plan,

@@ -5,10 +5,10 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
-use urdraw_control::driver::{DriveOptions, RunStatus};
 use urdraw_control::plan::Plan;
 use urdraw_control::resume::{self, ResumeError};
 use urdraw_control::session::{MethodRun, Session};
+use urdraw_control::{DriveOptions, RunStatus};
 use urdraw_kin::{DhModel, JointVector, fk};
 use urdraw_record::{
     Fingerprint, LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord,
@@ -484,7 +484,7 @@ fn start_live(
     plan: &Plan,
     q_start: &JointVector,
     run: &RunConfig,
-    preflight: &urdraw_control::driver::PreflightReport,
+    preflight: &urdraw_control::PreflightReport,
 ) -> Result<(
     std::sync::Arc<urdraw_live::Hub>,
     urdraw_live::http::LiveServer,
@@ -522,7 +522,7 @@ fn simulator(
     realtime: bool,
 ) -> Result<SimRobot> {
     let config = SimConfig {
-        speed_limit_rad_per_s: options.speed_limit_rad_per_s,
+        speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
         tick_secs: options.tick_secs,
         realtime,
         ..SimConfig::default()

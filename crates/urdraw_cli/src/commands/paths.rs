@@ -5,7 +5,6 @@
 use anyhow::{Context, Result};
 use serde::Serialize;
 use urdraw_control::controller::ControllerOptions;
-use urdraw_control::driver;
 use urdraw_control::session::Session;
 use urdraw_record::{DrawingStats, Preflight, SplineRecord};
 
@@ -76,7 +75,8 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         .and_then(|p| p.trajectory(&options[0]))
         .map(|t| t.time_optimal_secs());
     let preflight = prepared.map(|p| p.report);
-    let (pen_down, pen_up) = driver::planned_lengths_m(&job.plan, &options[0].interpolation);
+    let (pen_down, pen_up) =
+        urdraw_control::plan::planned_lengths_m(&job.plan, &options[0].interpolation);
     let strokes = job.strokes_on_board.as_deref().unwrap_or_default();
     let stats = job.drawing.unwrap_or(DrawingStats {
         pen_down_length_m: 0.0,
@@ -97,10 +97,10 @@ pub fn paths(args: PathsArgs) -> Result<()> {
             outln!(
                 "est. drawing time:  {:.1} s (joints at most {} rad/s and {} rad/s², pen {} m/s and {} m/s²{})",
                 r.duration_secs,
-                robot.speed_limit_rad_per_s,
-                robot.accel_limit_rad_per_s2,
-                robot.tcp_speed_limit_m_per_s,
-                robot.tcp_accel_limit_m_per_s2,
+                robot.limits.joint_speed_rad_per_s[0],
+                robot.limits.joint_accel_rad_per_s2[0],
+                robot.limits.tcp_speed_m_per_s,
+                robot.limits.tcp_accel_m_per_s2,
                 time_optimal_secs.map_or(String::new(), |t| format!("; time-optimal {t:.1} s"))
             )?;
             Preflight {

@@ -1,0 +1,667 @@
+//! The constraints along a move's grid and the TOPP-RA-style passes that give its profile.
+
+use urdraw_kin::JointVector;
+
+use super::path::PathPoint;
+use super::sampling::{Sampled, leg_of};
+use super::{Move, MoveKind, Profile, TrajectoryError, WaypointMark};
+use crate::controller::{ControlError, StepContext};
+use crate::joint_move::MotionLimits;
+use crate::options::PathOptions;
+use crate::plan::Plan;
+use crate::preflight::{PreflightError, PreflightReason};
+
+/// What the limits ask at one grid point: the pen's `|p'|` and curvature, and `q'`, `q''`
+/// — on both sides at a boundary between pieces, where `q''` jumps with the curvature.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Constraint {
+    /// `|p'|`.
+    pub(super) c: f64,
+    /// Curvature, 1/m.
+    pub(super) kappa: f64,
+    pub(super) dq: JointVector,
+    /// `q''` before and after the grid point (equal inside a piece).
+    pub(super) ddq: [JointVector; 2],
+    /// The largest `x` the acceleration limits alone allow, at margin 1. Every acceleration
+    /// constraint is homogeneous of degree one in `(s̈, ṡ²)`, so at margin `m` it is
+    /// `m·accel_x`: one search serves every margin.
+    pub(super) accel_x: f64,
+}
+
+impl Constraint {
+    /// The distinct `q''` (one inside a piece, two at a boundary).
+    pub(super) fn ddqs(&self) -> &[JointVector] {
+        if self.ddq[0] == self.ddq[1] {
+            &self.ddq[..1]
+        } else {
+            &self.ddq
+        }
+    }
+
+    /// The `u = s̈` interval feasible at this grid point with `x = ṡ²`, or `None`.
+    pub(super) fn interval(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        let mut lo = f64::NEG_INFINITY;
+        let mut hi = f64::INFINITY;
+        for ddq in self.ddqs() {
+            for j in 0..6 {
+                let (a, b) = (self.dq[j], ddq[j] * x);
+                let amax = lim.joint_accel[j];
+                if a.abs() < 1e-12 {
+                    if b.abs() > amax {
+                        return None;
+                    }
+                    continue;
+                }
+                let (l, h) = ((-amax - b) / a, (amax - b) / a);
+                let (l, h) = if l <= h { (l, h) } else { (h, l) };
+                lo = lo.max(l);
+                hi = hi.min(h);
+            }
+        }
+        if self.c > 0.0 {
+            let centripetal = self.kappa * self.c * self.c * x;
+            let room = lim.tcp_accel * lim.tcp_accel - centripetal * centripetal;
+            if room < 0.0 {
+                return None;
+            }
+            let tangential = room.sqrt() / self.c;
+            lo = lo.max(-tangential);
+            hi = hi.min(tangential);
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    /// The largest fraction of a speed limit of `lim` the pen or a joint reaches at `ṡ`.
+    pub(super) fn speed_fraction(&self, s_dot: f64, lim: &Scaled) -> f64 {
+        let mut f = self.c * s_dot / lim.tcp_speed;
+        for j in 0..6 {
+            f = f.max(self.dq[j].abs() * s_dot / lim.joint_speed[j]);
+        }
+        f
+    }
+
+    /// The largest `x` the speed limits allow.
+    pub(super) fn speed_bound(&self, lim: &Scaled) -> f64 {
+        let mut x = f64::INFINITY;
+        if self.c > 0.0 {
+            x = x.min((lim.tcp_speed / self.c).powi(2));
+        }
+        for j in 0..6 {
+            if self.dq[j].abs() > 1e-12 {
+                x = x.min((lim.joint_speed[j] / self.dq[j]).powi(2));
+            }
+        }
+        x
+    }
+
+    /// The maximum velocity curve: the largest `x` the speed limits allow and with a
+    /// feasible `u`.
+    pub(super) fn max_x(&self, lim: &Scaled) -> f64 {
+        self.speed_bound(lim).min(lim.margin * self.accel_x)
+    }
+
+    /// The largest `x` with a feasible `u` under `lim`'s accelerations (at most 10⁶), in
+    /// closed form. Each joint row `|a·u + b·x| ≤ A` bounds `u` between two lines in `x`,
+    /// `l(x) ≤ u ≤ h(x)`; the pen's acceleration bounds `|u| ≤ w(x) = √(a² − (κc²x)²)/c`.
+    /// Every such condition holds on an interval `[0, sᵢ]` (the feasible set is convex and
+    /// holds `x = 0`), so the answer is the least `sᵢ`: of every pair `lᵢ ≤ hⱼ` (linear),
+    /// every `lᵢ ≤ w` and `−w ≤ hⱼ` (quadratic), and `w` being defined.
+    pub(super) fn accel_bound(&self, lim: &Scaled) -> f64 {
+        let mut best: f64 = 1e6;
+        // The lines l and h: (value at 0, slope).
+        let mut lows: [(f64, f64); 12] = [(0.0, 0.0); 12];
+        let mut highs: [(f64, f64); 12] = [(0.0, 0.0); 12];
+        let mut n = 0;
+        for ddq in self.ddqs() {
+            for j in 0..6 {
+                let (a, b, amax) = (self.dq[j], ddq[j], lim.joint_accel[j]);
+                if a.abs() < 1e-12 {
+                    if b.abs() > 1e-12 {
+                        best = best.min(amax / b.abs());
+                    }
+                    continue;
+                }
+                // u = (±A − b·x)/a.
+                let (p1, p2, r) = (-amax / a, amax / a, -b / a);
+                let (pl, ph) = if a > 0.0 { (p1, p2) } else { (p2, p1) };
+                lows[n] = (pl, r);
+                highs[n] = (ph, r);
+                n += 1;
+            }
+        }
+        let (lows, highs) = (&lows[..n], &highs[..n]);
+        for &(pl, rl) in lows {
+            for &(ph, rh) in highs {
+                // (pl − ph) + (rl − rh)·x ≤ 0, with pl ≤ ph.
+                if rl - rh > 0.0 {
+                    best = best.min((ph - pl) / (rl - rh));
+                }
+            }
+        }
+        if self.c > 0.0 {
+            let (c, amax) = (self.c, lim.tcp_accel);
+            let k2 = (self.kappa * c) * (self.kappa * c);
+            if self.kappa > 0.0 {
+                best = best.min(amax / (self.kappa * c * c));
+            }
+            // m(x) = p + r·x ≤ w(x) for m = l and m = −h: m − w is convex and ≤ 0 at 0, so
+            // where m ≤ 0 at the end of w's domain it holds all along; otherwise it ends
+            // where m = w > 0, the quadratic's larger root.
+            let x_w = if self.kappa > 0.0 {
+                amax / (self.kappa * c * c)
+            } else {
+                f64::INFINITY
+            };
+            let mut under_w = |p: f64, r: f64| {
+                if !x_w.is_finite() {
+                    // No curvature: w = a/c, a linear condition (the quadratic would cancel
+                    // catastrophically for a joint that hardly moves, |p| ~ 10⁹).
+                    if r > 0.0 {
+                        best = best.min(((amax / c - p) / r).max(0.0));
+                    }
+                    return;
+                }
+                let at_end = p + r * x_w;
+                if at_end <= 0.0 {
+                    return;
+                }
+                // (r² + κ²c²)x² + 2pr·x + p² − a²/c² ≤ 0: its larger root.
+                let (qa, qb, qc) = (r * r + k2, 2.0 * p * r, p * p - amax * amax / (c * c));
+                if qa <= 0.0 {
+                    return;
+                }
+                let disc = qb * qb - 4.0 * qa * qc;
+                let root = if disc > 0.0 {
+                    (-qb + disc.sqrt()) / (2.0 * qa)
+                } else {
+                    0.0
+                };
+                best = best.min(root.max(0.0));
+            };
+            for &(p, r) in lows {
+                under_w(p, r);
+            }
+            for &(p, r) in highs {
+                under_w(-p, -r);
+            }
+        }
+        best.max(0.0)
+    }
+}
+
+/// The limits times a margin.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Scaled {
+    pub(super) joint_speed: [f64; 6],
+    pub(super) joint_accel: [f64; 6],
+    pub(super) tcp_speed: f64,
+    pub(super) tcp_accel: f64,
+    /// The fraction of the limits.
+    pub(super) margin: f64,
+}
+
+impl Scaled {
+    pub(super) fn new(l: &MotionLimits, margin: f64) -> Self {
+        Self {
+            margin,
+            joint_speed: l.joint_speed_rad_per_s.map(|v| v * margin),
+            joint_accel: l.joint_accel_rad_per_s2.map(|v| v * margin),
+            tcp_speed: l.tcp_speed_m_per_s * margin,
+            tcp_accel: l.tcp_accel_m_per_s2 * margin,
+        }
+    }
+}
+
+/// One interval of the grid, from point `k` to `k + 1`, `ds` long: the values `y = ṡ²` at
+/// `k + 1` that a step from `x = ṡ²` at `k` can reach with the constant `u = (y − x)/(2·ds)`
+/// feasible at *both* ends (TOPP-RA's first-order interpolation scheme). Every joint row
+/// `|p·y + q·x| ≤ A` (an end's `q'·u + q''·ṡ²`, in `x` and `y`) is kept as `(1/p, q)`, so that
+/// each of the many evaluations a search makes is a few multiplications.
+#[derive(Clone, Debug)]
+pub(super) struct Step {
+    /// `(1/p, q, joint)`; `1/p = 0` marks a row with `p = 0` (a bound on `x` alone).
+    pub(super) rows: Vec<(f64, f64, usize)>,
+    /// `k = 1/(2·ds)`.
+    pub(super) k: f64,
+    /// The pen at the two ends: `(|p'|, κ)`.
+    pub(super) a: (f64, f64),
+    pub(super) b: (f64, f64),
+}
+
+impl Step {
+    pub(super) fn new(a: &Constraint, b: &Constraint, ds: f64) -> Self {
+        let k = 1.0 / (2.0 * ds);
+        let mut rows = Vec::with_capacity(24);
+        let mut row = |p: f64, q: f64, j: usize| {
+            let inv = if p.abs() < 1e-12 { 0.0 } else { 1.0 / p };
+            rows.push((inv, q, j));
+        };
+        for j in 0..6 {
+            // q'_k·u + q''_k·x, with u = (y − x)·k.
+            for ddq in a.ddqs() {
+                row(a.dq[j] * k, ddq[j] - a.dq[j] * k, j);
+            }
+            // q'_{k+1}·u + q''_{k+1}·y.
+            for ddq in b.ddqs() {
+                row(b.dq[j] * k + ddq[j], -b.dq[j] * k, j);
+            }
+        }
+        Self {
+            rows,
+            k,
+            a: (a.c, a.kappa),
+            b: (b.c, b.kappa),
+        }
+    }
+
+    /// The feasible `y` from `x`, or `None`.
+    pub(super) fn interval(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        self.bounds(x, lim).filter(|(lo, hi)| lo <= hi)
+    }
+
+    /// [`Step::interval`]'s bounds before they are checked to overlap (`lo > hi` where the
+    /// step is infeasible: by how much is the search's measure); `None` where a single
+    /// constraint allows no `y` at all.
+    pub(super) fn bounds(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        let mut lo = 0.0_f64;
+        let mut hi = f64::INFINITY;
+        for &(inv, q, j) in &self.rows {
+            let amax = lim.joint_accel[j];
+            let t = q * x;
+            if inv == 0.0 {
+                if t.abs() > amax {
+                    return None;
+                }
+                continue;
+            }
+            let (l, h) = ((-amax - t) * inv, (amax - t) * inv);
+            let (l, h) = if inv > 0.0 { (l, h) } else { (h, l) };
+            lo = lo.max(l);
+            hi = hi.min(h);
+        }
+        let amax = lim.tcp_accel;
+        let k = self.k;
+        let (c, kappa) = self.a;
+        if c > 0.0 {
+            let centripetal = kappa * c * c * x;
+            let room = amax * amax - centripetal * centripetal;
+            if room < 0.0 {
+                return None;
+            }
+            let w = room.sqrt() / c;
+            lo = lo.max(x - w / k);
+            hi = hi.min(x + w / k);
+        }
+        let (c, kappa) = self.b;
+        if c > 0.0 {
+            // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
+            let (c2, kc2) = (c * c, kappa * c * c);
+            let qa = c2 * k * k + kc2 * kc2;
+            let qb = -2.0 * x * c2 * k * k;
+            let qc = x * x * c2 * k * k - amax * amax;
+            let disc = qb * qb - 4.0 * qa * qc;
+            if disc < 0.0 {
+                return None;
+            }
+            let root = disc.sqrt();
+            lo = lo.max((-qb - root) / (2.0 * qa));
+            hi = hi.min((-qb + root) / (2.0 * qa));
+        }
+        Some((lo, hi))
+    }
+}
+
+/// The largest `x` in `[good, bad]` with `g(x) ≤ 0`, to a part in 10³ (of ṡ²: 5·10⁻⁴ of the speed; the answer is always a feasible value), for a convex `g`
+/// with `g(good) ≤ 0 < g(bad)` (`+∞` where undefined): the Illinois variant of regula falsi,
+/// halving the bracket instead where `g` is infinite.
+pub(super) fn convex_root(g: impl Fn(f64) -> f64, good: (f64, f64), bad: (f64, f64)) -> f64 {
+    let ((mut a, mut fa), (mut b, mut fb)) = (good, bad);
+    let mut kept_bad = 0;
+    for _ in 0..200 {
+        if b - a <= 1e-3 * b {
+            break;
+        }
+        let mut c = if fb.is_finite() && fa.is_finite() && fb > fa {
+            (a * fb - b * fa) / (fb - fa)
+        } else {
+            0.5 * (a + b)
+        };
+        if !(c > a && c < b) {
+            c = 0.5 * (a + b);
+        }
+        let fc = g(c);
+        if fc <= 0.0 {
+            (a, fa) = (c, fc);
+            kept_bad += 1;
+            // The bad end stayed twice in a row: halve its value (Illinois).
+            if kept_bad >= 2 && fb.is_finite() {
+                fb *= 0.5;
+            }
+        } else {
+            (b, fb) = (c, fc);
+            kept_bad = 0;
+        }
+    }
+    a
+}
+
+/// The strongest deceleration `|s̈|` the pen's acceleration allows at a grid point, m/s² of
+/// path parameter (unbounded where the pen does not move).
+pub(super) fn brake_bound(c: &Constraint, lim: &Scaled) -> f64 {
+    if c.c > 0.0 {
+        lim.tcp_accel / c.c
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The fastest `ṡ` profile on a grid, rest to rest, and the times at the grid points:
+/// the maximum velocity curve, then a backward pass (from rest at the end, the most `ṡ²` from
+/// which each step can still reach what follows) and a forward pass (from rest at the start,
+/// the most `ṡ²` each step can reach), every step feasible at both of its ends.
+pub(super) fn integrate(
+    s: &[f64],
+    cons: &[Constraint],
+    steps: &[Step],
+    stops: &[bool],
+    lim: &Scaled,
+) -> (Vec<f64>, Vec<f64>) {
+    let n = s.len();
+    let mvc: Vec<f64> = cons
+        .iter()
+        .zip(stops)
+        .map(|(c, stop)| if *stop { 0.0 } else { c.max_x(lim) })
+        .collect();
+    let mut back = vec![0.0; n];
+    for k in (0..n - 1).rev() {
+        let ds = s[k + 1] - s[k];
+        let limit = back[k + 1];
+        // g(x) = lo(x) − min(hi(x), back[k+1]) over the next point's reachable `y`: feasible
+        // where g ≤ 0. lo is convex in x and hi concave (the constraints are slabs and
+        // ellipses in (x, y)), so g is convex and has one root above a feasible x.
+        let step = &steps[k];
+        let g = |x: f64| match step.bounds(x, lim) {
+            Some((lo, hi)) => lo - hi.min(limit),
+            None => f64::INFINITY,
+        };
+        let mut x = if k == 0 { 0.0 } else { mvc[k] };
+        let gx = g(x);
+        if gx > 0.0 {
+            // The braking bound: no more than `back[k+1]` plus what the strongest
+            // deceleration the pen allows takes off over `ds` (a bracket much tighter than
+            // the maximum velocity curve where the pen brakes).
+            let (mut good, mut bad) = ((0.0, g(0.0)), (x, gx));
+            let probe = |at: f64, good: &mut (f64, f64), bad: &mut (f64, f64)| {
+                if at > good.0 && at < bad.0 {
+                    let value = g(at);
+                    if value > 0.0 {
+                        *bad = (at, value);
+                    } else {
+                        *good = (at, value);
+                    }
+                }
+            };
+            probe(
+                limit + 2.0 * ds * brake_bound(&cons[k], lim),
+                &mut good,
+                &mut bad,
+            );
+            // The point the hardest braking at k + 1 comes from: within a part in a
+            // thousand of the root where the constraints change little over one step.
+            if let Some((lo, _)) = cons[k + 1].interval(limit, lim) {
+                let guess = limit - 2.0 * ds * lo.min(0.0);
+                probe(guess, &mut good, &mut bad);
+                let side = if guess <= good.0 {
+                    1.0 + 1e-3
+                } else {
+                    1.0 - 1e-3
+                };
+                probe(guess * side, &mut good, &mut bad);
+            }
+            x = convex_root(g, good, bad);
+        }
+        back[k] = x;
+    }
+    let mut fwd = vec![0.0; n];
+    for k in 0..n - 1 {
+        let ds = s[k + 1] - s[k];
+        fwd[k + 1] = match steps[k].interval(fwd[k], lim) {
+            Some((lo, hi)) if lo <= back[k + 1] => hi.min(back[k + 1]).max(0.0),
+            // Not expected (the backward pass made every x up to `back` feasible): brake as
+            // hard as the start of the step allows.
+            _ => {
+                let brake = cons[k].interval(fwd[k], lim).map_or(0.0, |(lo, _)| lo);
+                (fwd[k] + 2.0 * ds * brake).clamp(0.0, back[k + 1])
+            }
+        };
+    }
+    let v: Vec<f64> = fwd.iter().map(|x| x.max(0.0).sqrt()).collect();
+    let mut t = vec![0.0; n];
+    for k in 0..n - 1 {
+        let ds = s[k + 1] - s[k];
+        let sum = v[k] + v[k + 1];
+        // An interval between two stops (every other interval can speed up from rest) takes
+        // the time of a rest-to-rest move at a tenth of the pen's acceleration, never no
+        // time; `Profile::at` samples it so.
+        t[k + 1] = t[k]
+            + if sum > 0.0 {
+                2.0 * ds / sum
+            } else {
+                2.0 * (ds / (0.1 * lim.tcp_accel)).sqrt()
+            };
+    }
+    (v, t)
+}
+
+/// One move's constraints along its grid and its time parametrisation: the planned profile
+/// (at the margin, steady on a stroke when that costs little), the time-optimal bound, the
+/// times its waypoints are passed.
+pub(super) fn profile_move(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    sampled: Sampled,
+    planned: &Scaled,
+    full: &Scaled,
+    options: &PathOptions,
+) -> Result<Move, TrajectoryError> {
+    let Sampled {
+        kind,
+        waypoint_of,
+        path,
+        marks,
+        reversals,
+        s_grid,
+        tags,
+        points,
+        qs,
+        q_end,
+    } = sampled;
+    let n = s_grid.len();
+    let fail = |s: f64, reason: PreflightReason| PreflightError {
+        waypoint: plan.waypoints[leg_of(&marks, &waypoint_of, s)].name.clone(),
+        reason,
+    };
+    // The path's own p' and curvature (the larger of the two pieces' at a boundary), and
+    // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
+    // unit of path — exact at every grid point, and on both sides of a boundary between
+    // pieces, where the path's second derivative (and with it q'') jumps.
+    let mut cons: Vec<Constraint> = Vec::with_capacity(n);
+    for k in 0..n {
+        let here = &points[k];
+        let before = tags[k]
+            .ends
+            .map(|i| path.pieces[i].at(path.pieces[i].length));
+        let derivatives = joint_derivatives(ctx, &qs[k], here, before.as_ref())
+            .ok_or_else(|| fail(s_grid[k], ControlError::NotInvertible.into()))?;
+        let mut constraint = Constraint {
+            c: here.tangent.norm(),
+            kappa: before.map_or(here.curvature, |b| here.curvature.max(b.curvature)),
+            dq: derivatives.0,
+            ddq: derivatives.1,
+            accel_x: 0.0,
+        };
+        constraint.accel_x = constraint.accel_bound(full);
+        cons.push(constraint);
+    }
+    let steps: Vec<Step> = (0..n.saturating_sub(1))
+        .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k]))
+        .collect();
+    // The pen comes to rest where the path turns back on itself.
+    let stops: Vec<bool> = {
+        let mut stop = vec![false; n];
+        for &vertex in &reversals {
+            let s = marks[vertex];
+            if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
+                stop[k] = true;
+            }
+        }
+        stop
+    };
+    // The time-optimal profile under the full limits; the planned one is it slowed down in
+    // time by λ (speeds over λ, accelerations over λ²): λ = 1/√m brings every acceleration
+    // within the margin m, and λ = r/m every speed, r being the largest fraction of a speed
+    // limit the optimal profile reaches. Where no speed limit binds this is exactly the
+    // optimum at margin m (every acceleration constraint is homogeneous in (s̈, ṡ²)); where
+    // one does, a little slower than it.
+    let (mut v, mut t) = if n >= 2 {
+        integrate(&s_grid, &cons, &steps, &stops, full)
+    } else {
+        (vec![0.0; n], vec![0.0; n])
+    };
+    let time_optimal_secs = t.last().copied().unwrap_or(0.0);
+    let speed_fraction = (0..n)
+        .map(|k| cons[k].speed_fraction(v[k], full))
+        .fold(0.0, f64::max);
+    let slow_down = (1.0 / planned.margin.sqrt()).max(speed_fraction / planned.margin);
+    // The accelerations alone would allow the optimal profile at √m of its speed: what a
+    // steady stroke may cruise at (its own pass then holds the speed limits).
+    let accel_scaled: Vec<f64> = v.iter().map(|v| v * planned.margin.sqrt()).collect();
+    v.iter_mut().for_each(|v| *v /= slow_down);
+    t.iter_mut().for_each(|t| *t *= slow_down);
+    // A steady stroke: the pen speed capped at the slowest the fastest profile goes in
+    // the middle of the stroke, so that it speeds up before and slows after it only.
+    if kind == MoveKind::Stroke && options.steady_fraction > 0.0 && n >= 2 {
+        let f = options.steady_fraction.min(1.0);
+        let (lo, hi) = (path.length * (1.0 - f) / 2.0, path.length * (1.0 + f) / 2.0);
+        let cruise = (0..n)
+            .filter(|&k| (lo..=hi).contains(&s_grid[k]))
+            .map(|k| accel_scaled[k] * cons[k].c)
+            .fold(f64::INFINITY, f64::min);
+        // The cruise alone, over the middle, would take longer than the cost allows:
+        // no need to try.
+        let too_slow = f * path.length / cruise > options.steady_cost * time_optimal_secs;
+        if cruise.is_finite() && cruise > 0.0 && !too_slow {
+            let steady = Scaled {
+                tcp_speed: planned.tcp_speed.min(cruise),
+                ..*planned
+            };
+            let (v2, t2) = integrate(&s_grid, &cons, &steps, &stops, &steady);
+            if t2[n - 1] <= options.steady_cost * time_optimal_secs {
+                (v, t) = (v2, t2);
+            }
+        }
+    }
+    // Stretched in time to a whole number of ticks (speeds scale by 1/f, accelerations
+    // by 1/f², f ≥ 1): every tick of the move is a whole control period, the last one
+    // ends at rest at its end.
+    let duration = t.last().copied().unwrap_or(0.0);
+    if duration > 0.0 {
+        let ticks = ((duration / options.tick_secs) * (1.0 - 1e-12))
+            .ceil()
+            .max(1.0);
+        let f = ticks * options.tick_secs / duration;
+        t.iter_mut().for_each(|t| *t *= f);
+        v.iter_mut().for_each(|v| *v /= f);
+        if let Some(last) = t.last_mut() {
+            *last = ticks * options.tick_secs;
+        }
+    }
+    let profile = Profile { s: s_grid, v, t };
+    let mut waypoints = Vec::new();
+    let mut interval = 0;
+    for (vertex, w) in waypoint_of.iter().enumerate() {
+        if let Some(index) = w {
+            let s = marks[vertex];
+            // The time the profile passes s.
+            let t_secs = time_at(&profile, s, &mut interval);
+            waypoints.push(WaypointMark {
+                index: *index,
+                s,
+                t_secs,
+            });
+        }
+    }
+    Ok(Move {
+        kind,
+        path,
+        profile,
+        waypoints,
+        time_optimal_secs,
+        q_end,
+    })
+}
+
+/// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
+/// the path (and, at a boundary between pieces, `before`: the same point as the end of the
+/// previous piece; inside a piece the two `q''` are one).
+pub(super) fn joint_derivatives(
+    ctx: &StepContext<'_>,
+    q: &JointVector,
+    here: &PathPoint,
+    before: Option<&PathPoint>,
+) -> Option<(JointVector, [JointVector; 2])> {
+    use urdraw_kin::jacobian::fk_with_body_jacobian;
+    let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, q);
+    let rt = pose.rotation_matrix().transpose();
+    let lu = jb.0.lu();
+    let twist = |p: &PathPoint| {
+        let (v, w) = (rt * p.tangent, rt * p.angular);
+        nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
+    };
+    let dq = lu.solve(&twist(here))?;
+    // J̇_b·q' by a finite difference along q'.
+    let eps = 1e-6 / dq.amax().max(1.0);
+    let (_, jb_ahead) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &(q + dq * eps));
+    let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
+    let ddq = |p: &PathPoint| -> Option<JointVector> {
+        // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
+        let a = rt * (p.bend - p.angular.cross(&p.tangent));
+        let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
+        lu.solve(&rhs)
+    };
+    let after = ddq(here)?;
+    let before = match before {
+        Some(p) => ddq(p)?,
+        None => after,
+    };
+    Some((dq, [before, after]))
+}
+
+/// The time at which `profile` reaches parameter `s`.
+pub(super) fn time_at(profile: &Profile, s: f64, interval: &mut usize) -> f64 {
+    let n = profile.s.len();
+    if n < 2 {
+        return 0.0;
+    }
+    while *interval + 2 < n && profile.s[*interval + 1] < s {
+        *interval += 1;
+    }
+    let i = *interval;
+    let (s0, s1) = (profile.s[i], profile.s[i + 1]);
+    let ds = s1 - s0;
+    if ds <= 0.0 || s <= s0 {
+        return profile.t[i];
+    }
+    if s >= s1 {
+        return profile.t[i + 1];
+    }
+    let (v0, v1) = (profile.v[i], profile.v[i + 1]);
+    let a = (v1 * v1 - v0 * v0) / (2.0 * ds);
+    let d = s - s0;
+    let tau = if a.abs() < 1e-12 {
+        if v0 > 0.0 { d / v0 } else { 0.0 }
+    } else {
+        ((v0 * v0 + 2.0 * a * d).max(0.0).sqrt() - v0) / a
+    };
+    profile.t[i] + tau
+}
