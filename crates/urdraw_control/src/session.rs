@@ -4,6 +4,7 @@
 //! to the start, the run, and the ink from the recorded states.
 
 use urdraw_kin::{JointVector, fk};
+use urdraw_robot::sim::{SimConfig, SimError, SimRobot};
 use urdraw_robot::{DEFAULT_INK_DISTANCE_M, InkTrace, RobotBackend};
 
 use crate::approach::{self, ApproachError};
@@ -185,6 +186,24 @@ impl Session<'_> {
             }),
             trajectories,
         })
+    }
+
+    /// A fresh simulator at the session's start for one method's run: its joint speed limit
+    /// and tick are `options`', in real time (`realtime`) or as fast as it computes. What
+    /// `urdraw draw` and the Python package run on.
+    pub fn simulator(&self, options: &DriveOptions, realtime: bool) -> Result<SimRobot, SimError> {
+        let config = SimConfig {
+            speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
+            tick_secs: options.tick_secs,
+            realtime,
+            ..SimConfig::default()
+        };
+        SimRobot::new(
+            self.ctx.model.clone(),
+            *self.ctx.tool0_from_tcp,
+            self.q_start,
+            config,
+        )
     }
 
     /// Runs the plan with `options` on `backend`: first brings the robot to the start

@@ -20,7 +20,6 @@ use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_path::drawing::{Drawing, Pipeline};
 use urdraw_path::{picture, spline, svg, text};
 use urdraw_record::{RunEvent, RunLog, RunRecord};
-use urdraw_robot::sim::{SimConfig, SimRobot};
 
 use urdraw_kin::math::short;
 
@@ -134,12 +133,8 @@ impl Arm {
         };
         let prepared = session.preflight().map_err(|e| e.to_string())?;
         let options = &methods[0];
-        let config = SimConfig {
-            speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
-            tick_secs: options.tick_secs,
-            ..SimConfig::default()
-        };
-        let mut sim = SimRobot::new(self.model.clone(), self.pen, q_start, config)
+        let mut sim = session
+            .simulator(options, false)
             .map_err(|e| e.to_string())?;
         let mut log = RunLog::in_memory();
         let run = session

@@ -6,7 +6,9 @@
 //! (one [`RunEvent`] per line) and `METHOD/drawing.svg`. The CLI writes the summary through
 //! [`write_summary`] and the events through [`RunLog`], an
 //! [`urdraw_control::EventSink`]; the report, `--resume` and the tests read them
-//! through [`load`] and [`read_events`]. So the files have one owner: a misspelt key is a
+//! through [`load`] and [`read_events`], and [`resume`] continues an interrupted run from
+//! them. The file names are spelt here only ([`summary_path`], [`events_path`],
+//! [`drawing_path`], [`report_path`]). So the files have one owner: a misspelt key is a
 //! compile error here, and a file that does not match (a missing section, a joint vector of
 //! five numbers, an unknown key) is a [`RecordError`] naming the file and line, not a report
 //! with a panel missing.
@@ -54,6 +56,7 @@
 
 mod event;
 mod fingerprint;
+pub mod resume;
 mod summary;
 
 use std::io::BufRead;
@@ -156,6 +159,16 @@ pub fn summary_path(dir: &Path) -> PathBuf {
 /// `DIR/METHOD/run.jsonl`.
 pub fn events_path(dir: &Path, method: &str) -> PathBuf {
     dir.join(method).join("run.jsonl")
+}
+
+/// `DIR/METHOD/drawing.svg`: the ink of one method's run.
+pub fn drawing_path(dir: &Path, method: &str) -> PathBuf {
+    dir.join(method).join("drawing.svg")
+}
+
+/// `DIR/report.html`: where `urdraw report DIR` and `draw --report` write by default.
+pub fn report_path(dir: &Path) -> PathBuf {
+    dir.join("report.html")
 }
 
 /// Reads `DIR/summary.json`.

@@ -4,18 +4,17 @@
 use std::fs;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
+use urdraw_control::RunStatus;
 use urdraw_control::plan::Plan;
-use urdraw_control::resume::{self, ResumeError};
 use urdraw_control::session::{MethodRun, Session};
-use urdraw_control::{DriveOptions, RunStatus};
-use urdraw_kin::{DhModel, JointVector, fk};
+use urdraw_kin::{DhModel, JointVector};
+use urdraw_record::resume;
 use urdraw_record::{
     Fingerprint, LimitsRecord, MethodLog, PlanWaypoint, Preflight, RunEvent, RunLog, RunRecord,
     Setup, Summary, joints,
 };
 use urdraw_robot::RobotBackend;
-use urdraw_robot::sim::{SimConfig, SimRobot};
 use urdraw_ur_client::backend::{DhComparison, UrBackend, compare_dh};
 
 use crate::args::{DrawArgs, DrawTask, RobotTarget, RunArgs, Source};
@@ -91,103 +90,6 @@ fn connect_ur(
     Ok((backend, Some(controller)))
 }
 
-/// Refuses to resume `dir` unless it planned what this invocation plans (`now`), before
-/// anything connects to a robot: a resume continues by waypoint name, so another drawing, a
-/// moved pose, another model or TCP would skip or redraw the wrong strokes.
-fn check_resume(dir: &Path, now: &Fingerprint, out: Option<&Path>) -> Result<()> {
-    let same = |a: &Path, b: &Path| match (fs::canonicalize(a), fs::canonicalize(b)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => a == b,
-    };
-    if out.is_some_and(|out| same(out, dir)) {
-        bail!(
-            "--resume {}: --out is the same directory, which would overwrite the run being resumed: pass another --out",
-            dir.display()
-        );
-    }
-    let summary = urdraw_record::read_summary(dir).map_err(|e| anyhow!("--resume: {e}"))?;
-    let Some(then) = summary.fingerprint else {
-        bail!(
-            "--resume: {} does not record what it planned (an older urdraw wrote it), so it cannot be checked to be the same drawing: nothing sent",
-            dir.display()
-        );
-    };
-    let differences = now.differences(&then);
-    if !differences.is_empty() {
-        bail!(
-            "--resume: {} planned a different drawing ({}): nothing sent",
-            dir.display(),
-            differences.join("; ")
-        );
-    }
-    Ok(())
-}
-
-/// The one method a resume continues, or the error naming the one to pass: checked before
-/// anything connects to a robot.
-fn resumed_method<'a>(dir: &Path, job: &Job, run: &'a RunConfig) -> Result<&'a DriveOptions> {
-    let [o] = run.methods.as_slice() else {
-        // Name the run that was interrupted: a robot that fails is not driven on by the next
-        // method, so it is the one whose log does not reach the last waypoint.
-        let last = job.plan.waypoints.last().map(|w| w.name.as_str());
-        let interrupted = run.methods.iter().find(|o| {
-            urdraw_record::progress(&urdraw_record::events_path(dir, o.method.name()))
-                .is_ok_and(|p| !p.reached.iter().any(|n| Some(n.as_str()) == last))
-        });
-        match interrupted {
-            Some(o) => bail!(
-                "--resume continues one method at a time: in {} the {} run did not finish, so pass --method {}",
-                dir.display(),
-                o.method.name(),
-                o.method.name()
-            ),
-            None => bail!("--resume continues one method at a time: pass --method ik, rr or jt"),
-        }
-    };
-    Ok(o)
-}
-
-/// The plan that finishes the interrupted run in `dir` (one method's), from where the robot
-/// stands, and the joints it starts from.
-fn resume_plan(
-    dir: &Path,
-    job: &Job,
-    run: &RunConfig,
-    session_ctx: &urdraw_control::controller::StepContext<'_>,
-    ur: Option<&mut UrBackend>,
-) -> Result<(Plan, JointVector)> {
-    let o = resumed_method(dir, job, run)?;
-    let path = urdraw_record::events_path(dir, o.method.name());
-    let progress = urdraw_record::progress(&path).map_err(|e| anyhow!("--resume: {e}"))?;
-    let q_now = match ur {
-        Some(backend) => backend
-            .read_joints()
-            .map_err(|e| anyhow!("--resume: {e}"))?,
-        None => progress
-            .last_state
-            .map(JointVector::from)
-            .ok_or_else(|| anyhow!("--resume: {} has no recorded state", path.display()))?,
-    };
-    let here = fk::base_from_tcp(session_ctx.model, session_ctx.tool0_from_tcp, &q_now);
-    let reached: Vec<&str> = progress.reached.iter().map(String::as_str).collect();
-    let resumed = resume::resume(&job.plan, &reached, &here).map_err(|e| match e {
-        ResumeError::NothingToResume => anyhow!(
-            "--resume: {} finished every stroke already; nothing to resume",
-            path.display()
-        ),
-        other => anyhow!("--resume: {other}"),
-    })?;
-    let names = &job.plan.waypoints;
-    errln!(
-        "urdraw: resuming after {} from waypoint {}",
-        resumed
-            .last_reached
-            .map_or("nothing", |i| names[i].name.as_str()),
-        names[resumed.from_index].name
-    );
-    Ok((resumed.plan, q_now))
-}
-
 /// Removes what an earlier run left in `dir` (every method's run.jsonl and drawing.svg, the
 /// report), before this run writes its summary there: a run directory describes one
 /// invocation, so a log can never sit under the summary (and fingerprint) of another
@@ -201,13 +103,12 @@ fn clear_run_dir(dir: &Path) -> Result<()> {
         _ => Ok(()),
     };
     for method in ["ik", "rr", "jt"] {
-        let sub = dir.join(method);
-        remove(&sub.join("run.jsonl"))?;
-        remove(&sub.join("drawing.svg"))?;
+        remove(&urdraw_record::events_path(dir, method))?;
+        remove(&urdraw_record::drawing_path(dir, method))?;
         // Only if empty: anything else there is the user's.
-        let _ = fs::remove_dir(&sub);
+        let _ = fs::remove_dir(dir.join(method));
     }
-    remove(&dir.join("report.html"))
+    remove(&urdraw_record::report_path(dir))
 }
 
 /// The run's events go to `DIR/METHOD/run.jsonl` with `--out`, and stay in memory (but the
@@ -215,9 +116,12 @@ fn clear_run_dir(dir: &Path) -> Result<()> {
 fn open_log(out: Option<&Path>, method: &str, keep: bool) -> Result<RunLog> {
     Ok(match out {
         Some(dir) => {
-            let dir = dir.join(method);
-            fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-            RunLog::create(&dir.join("run.jsonl"), keep)?
+            let path = urdraw_record::events_path(dir, method);
+            if let Some(sub) = path.parent() {
+                fs::create_dir_all(sub)
+                    .with_context(|| format!("cannot create {}", sub.display()))?;
+            }
+            RunLog::create(&path, keep)?
         }
         None if keep => RunLog::in_memory(),
         None => RunLog::discard(),
@@ -235,8 +139,8 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         &job.plan,
     );
     if let Some(dir) = &run.resume {
-        check_resume(dir, &fingerprint, run.out.as_deref())?;
-        resumed_method(dir, job, run)?;
+        resume::check_same_drawing(dir, &fingerprint, run.out.as_deref())?;
+        resume::method_to_resume(dir, &job.plan, &run.methods)?;
     }
     let (mut ur, controller_model) = match &run.target {
         RobotTarget::Sim => (None, None),
@@ -255,10 +159,27 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     };
     let resumed = match &run.resume {
         None => None,
-        Some(dir) => Some(resume_plan(dir, job, run, &ctx, ur.as_mut())?),
+        Some(dir) => {
+            let o = resume::method_to_resume(dir, &job.plan, &run.methods)?;
+            let q_now = match ur.as_mut() {
+                Some(backend) => Some(
+                    backend
+                        .read_joints()
+                        .map_err(|e| anyhow!("--resume: {e}"))?,
+                ),
+                None => None,
+            };
+            let r = resume::resume_plan(dir, &job.plan, o.method, &ctx, q_now)?;
+            errln!(
+                "urdraw: resuming after {} from waypoint {}",
+                r.after.as_deref().unwrap_or("nothing"),
+                r.from
+            );
+            Some(r)
+        }
     };
     let (plan, q_start) = match &resumed {
-        Some((p, q)) => (p, *q),
+        Some(r) => (&r.plan, r.q_start),
         None => (&job.plan, job.q_start),
     };
     let out = run.out.as_deref();
@@ -389,7 +310,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink);
         let method_run = match &mut ur {
             None => {
-                let mut sim = simulator(robot, q_start, o, run.realtime)?;
+                let mut sim = session.simulator(o, run.realtime)?;
                 session.run(&prepared, &mut sim, o, &mut sink)
             }
             Some(backend) => session.run(&prepared, backend, o, &mut sink),
@@ -403,7 +324,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             });
         }
         if let Some(dir) = out {
-            let path = dir.join(name).join("drawing.svg");
+            let path = urdraw_record::drawing_path(dir, name);
             fs::write(&path, output::drawing_svg(plan, &method_run.ink))
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
@@ -512,25 +433,4 @@ fn start_live(
         server.addr
     );
     Ok((hub, server))
-}
-
-/// A fresh simulator at `q_start` for one method's run.
-fn simulator(
-    robot: &RobotConfig,
-    q_start: JointVector,
-    options: &DriveOptions,
-    realtime: bool,
-) -> Result<SimRobot> {
-    let config = SimConfig {
-        speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
-        tick_secs: options.tick_secs,
-        realtime,
-        ..SimConfig::default()
-    };
-    Ok(SimRobot::new(
-        robot.robot.model.clone(),
-        robot.robot.tool0_from_tcp,
-        q_start,
-        config,
-    )?)
 }
