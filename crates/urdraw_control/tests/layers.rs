@@ -169,11 +169,12 @@ fn module_edges(src: &Path) -> BTreeMap<String, BTreeMap<String, BTreeSet<String
         };
         let text = std::fs::read_to_string(file).expect("readable source");
         for path in references(&text, "crate") {
-            if let Some(target) = path.first() {
-                if target != top && modules.contains(&vec![target.clone()]) {
-                    let g = graphs.entry("crate".into()).or_default();
-                    g.entry(top.clone()).or_default().insert(target.clone());
-                }
+            if let Some(target) = path.first()
+                && target != top
+                && modules.contains(std::slice::from_ref(target))
+            {
+                let g = graphs.entry("crate".into()).or_default();
+                g.entry(top.clone()).or_default().insert(target.clone());
             }
         }
         if module.len() >= 2 {

@@ -1,5 +1,5 @@
+use urdraw_control::DriveOptions;
 use urdraw_control::controller::{Method, StepContext};
-use urdraw_control::{DriveOptions};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::task_t;
 use urdraw_kin::model::tool0_from_pen;

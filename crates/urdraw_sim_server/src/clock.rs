@@ -375,7 +375,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
             let mut s = lock(state);
             // A pendant's jog moves the arm when no program does (or by hand in free-drive).
             if !program_runs || s.free_drive {
-                crate::motion::jog_tick(&mut s, period);
+                crate::controller::jog::jog_tick(&mut s, period);
             }
             s.clone()
         };

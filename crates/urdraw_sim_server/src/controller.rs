@@ -1,4 +1,7 @@
 //! The virtual controller's state, and the dashboard's line protocol over it (port 29999).
+//! A pendant's jog of that state is [`jog`].
+
+pub mod jog;
 
 use urdraw_kin::se3::rotation_log;
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};

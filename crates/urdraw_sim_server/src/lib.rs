@@ -5,16 +5,31 @@
 //! # Overview
 //!
 //! - [`controller`]: the controller state a client sees (joints, modes, registers, I/O) and
-//!   the dashboard's line protocol (port 29999) over it, with its state changes.
+//!   the dashboard's line protocol (port 29999) over it, with its state changes;
+//!   [`controller::jog`]: a pendant's jog on that state, the joint speeds it asks for and its
+//!   tick.
+//! - [`motion`]: how the arm moves between commands: `servoj`'s filter, the speed ramps of
+//!   `speedj` and `stopj`, a jog's types and numbers. It needs no controller state.
 //! - [`clock`]: the control loop, which owns controller time: each tick the running program
-//!   takes its step, then the tick's state is published to RTDE.
+//!   takes its step (or a jog moves the arm), then the tick's state is published to RTDE.
 //! - [`server`]: [`server::SimServer`], the dashboard, primary/secondary, realtime and RTDE on
 //!   `std::net` threads: several clients at once, inputs accepted before `S`, streaming at
 //!   the requested rate without ever blocking, bad packages closing only their own
 //!   connection.
 //! - [`program`]: URScript programs received on 30001–30003, executed in step with the
 //!   control loop under the joint limits, the hardware's speed and acceleration and SPEC
-//!   §5's safety cell (a violation is a protective stop), and the emergency stop.
+//!   §5's safety cell (a violation is a protective stop), and the emergency stop. Its files:
+//!   `program/serve.rs`, the connections that stream state and receive scripts;
+//!   `program/runner.rs`, what runs a script — the primary interface's commands, a program
+//!   replacing the running one, the host of each of its threads stepping the arm tick by
+//!   tick, the protective and emergency stops; `program/builtins/`, the URScript builtins,
+//!   one file per group (`motion`, `io`, `state`, `socket`, `settings`, asked in that order
+//!   by `builtins/mod.rs`; a group answers `None` for a name that is not its own) and the
+//!   arguments they share (`args`).
+//!
+//! No module imports one that imports it back: `motion` imports nothing of the crate,
+//! `controller` only `motion`; within `program`, the builtins import the runner, the
+//! connections the runner, and the runner neither.
 //!
 //! It logs through the `log` facade (targets under `urdraw_sim_server::`, its module paths):
 //! connections closed for bad packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`

@@ -779,9 +779,9 @@ fn free_drive_uses_freedrive_mode_from_5_10_and_teach_mode_before() {
 fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
     let _serial = serial();
     use urdraw_control::controller::{Method, StepContext};
-    use urdraw_control::driver::{self, DriveOptions, NullSink, RunStatus};
     use urdraw_control::safety::{Safety, SafetyConfig};
     use urdraw_control::task_t;
+    use urdraw_control::{DriveOptions, NullSink, RunStatus};
     use urdraw_kin::fk;
     let q0 = task_t::default_start_joints();
     let state = ControllerState::new(DhModel::ur5(), tool0_from_pen(), q0, [5, 11, 1, 108_318]);
@@ -832,7 +832,7 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
     // Run the drawing on another thread; inject the stop from this one.
     let handle = std::thread::scope(|scope| {
         let run = scope.spawn(|| {
-            driver::run(
+            urdraw_control::run(
                 &mut backend,
                 &ctx,
                 &plan,

@@ -67,6 +67,7 @@ use urdraw_kin::jacobian::det_body_jacobian;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3};
 
 use crate::controller::StepContext;
+use crate::joint_move::MotionLimits;
 use crate::options::PathOptions;
 use crate::plan::Plan;
 use crate::preflight::PreflightError;
@@ -74,8 +75,6 @@ use crate::preflight::PreflightError;
 pub use path::{Path, PathPoint, ROTATION_LEVER_M};
 use profile::{Scaled, profile_move};
 use sampling::{Sampled, sample_moves};
-// TEMP: until the sim-server names the joint-move layer.
-pub use crate::joint_move::{MotionLimits, Trapezoid};
 
 /// A stroke or a travel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
