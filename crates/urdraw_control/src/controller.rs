@@ -3,7 +3,7 @@
 //! A step looks at the current joints and the goal pose of the TCP and either says the goal
 //! is reached ([`Step::Converged`]) or proposes the next joints ([`Step::Move`]). Everything
 //! else — move durations, the safety gate, the iteration cap, logging — belongs to the one
-//! run ([`crate::run`], [`crate::regulation`], [`crate::tracking`]).
+//! run ([`crate::run`](mod@crate::run), regulation, [`crate::tracking`]).
 
 use urdraw_kin::ik::{self, Branch};
 use urdraw_kin::jacobian::{det_body_jacobian, fk_with_body_jacobian};

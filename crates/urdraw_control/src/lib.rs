@@ -13,10 +13,10 @@
 //!   poses and the approach to a start use too.
 //! - [`plan`]: waypoints on and above a board, the straight-line targets between them (lift
 //!   first, lower last), plans for strokes on a board and for a curve sampled in 3-D.
-//! - [`joint_move`]: the working limits ([`MotionLimits`], the one type every layer, the CLI
+//! - [`joint_move`](mod@joint_move): the working limits ([`MotionLimits`], the one type every layer, the CLI
 //!   and the live view take), the rest-to-rest [`Trapezoid`] and the tick-by-tick joint move.
 //! - [`options`]: what a run is asked to do ([`DriveOptions`], [`PathOptions`]).
-//! - [`preflight`]: a whole plan checked before anything moves; its typed errors
+//! - [`preflight`](mod@preflight): a whole plan checked before anything moves; its typed errors
 //!   ([`PreflightError`], [`PreflightReason`]) and the size budget.
 //! - [`trajectory`]: the plan as one path per move (pen down: a stroke; pen up: lift, travel
 //!   and lower as one move), corners blended, time-parametrised rest to rest under the

@@ -1,6 +1,6 @@
 //! What every run shares, tracked or regulated: its events and the sink they go to, its
 //! report and errors, and the engine that sends commands, drains states and measures them
-//! ([`Runner`]).
+//! (`Runner`).
 
 use urdraw_kin::jacobian::det_body_jacobian;
 use urdraw_kin::{JointVector, fk};

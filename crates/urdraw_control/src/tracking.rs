@@ -165,7 +165,7 @@ pub fn jt_tick(
 }
 
 /// Runs `trajectory` (parametrised from `plan` at the robot's joints) on `backend` with
-/// `options.method`, one command per tick. Like [`crate::run`], it never panics and
+/// `options.method`, one command per tick. Like [`crate::run()`], it never panics and
 /// always returns a report; a failure stops the robot.
 pub(crate) fn run<B: RobotBackend>(
     backend: &mut B,

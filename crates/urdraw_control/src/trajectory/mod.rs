@@ -56,8 +56,8 @@
 //! - this module: the result ([`Trajectory`], its [`Move`]s) and [`Sampler`], which reads it
 //!   tick by tick.
 //!
-//! Joint-space moves ([`crate::joint_move`]) are the layer below; this one builds on it and on
-//! the preflight's errors ([`crate::preflight`]).
+//! Joint-space moves ([`crate::joint_move`](mod@crate::joint_move)) are the layer below; this one builds on it and on
+//! the preflight's errors ([`crate::preflight`](mod@crate::preflight)).
 
 mod path;
 mod profile;
