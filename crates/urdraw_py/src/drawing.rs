@@ -9,9 +9,9 @@
 
 use numpy::{PyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use urdraw_control::DriveOptions;
 use urdraw_control::controller::{Method, StepContext};
 use urdraw_control::drawing::{self, DrawingError, PlacedDrawing};
-use urdraw_control::DriveOptions;
 use urdraw_control::plan::{self, Placement, Plan};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::session::Session;
