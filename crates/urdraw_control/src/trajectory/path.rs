@@ -52,6 +52,7 @@ pub struct PathPoint {
 }
 
 impl Piece {
+    #[inline]
     pub(super) fn at(&self, sigma: f64) -> PathPoint {
         let frac = if self.length > 0.0 {
             (sigma / self.length).clamp(0.0, 1.0)
@@ -102,11 +103,13 @@ pub struct Path {
 
 impl Path {
     /// The parameter length, m.
+    #[inline]
     pub fn length(&self) -> f64 {
         self.length
     }
 
     /// The piece containing `s` (the last one at the end).
+    #[inline]
     pub(super) fn piece_index(&self, s: f64, hint: usize) -> usize {
         let n = self.pieces.len();
         let mut i = hint.min(n.saturating_sub(1));
@@ -120,10 +123,12 @@ impl Path {
     }
 
     /// The pen at parameter `s` (clamped to the path).
+    #[inline]
     pub fn at(&self, s: f64) -> PathPoint {
         self.at_hinted(s, 0).0
     }
 
+    #[inline]
     pub(super) fn at_hinted(&self, s: f64, hint: usize) -> (PathPoint, usize) {
         let s = s.clamp(0.0, self.length);
         let i = self.piece_index(s, hint);
