@@ -239,17 +239,22 @@ fn the_cycle_finder_sees_a_circle_through_braces_and_super() {
     assert_eq!(find_cycle(&edges), None);
 }
 
+/// Every crate's Rust files under its folder `sub` (`src`, `tests`).
+fn crate_files(sub: &str) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(crates_dir()).expect("crates/").flatten() {
+        rust_files(&entry.path().join(sub), &mut files);
+    }
+    files
+}
+
 #[test]
 fn no_library_source_file_is_over_1200_lines() {
     let mut long = Vec::new();
-    for entry in std::fs::read_dir(crates_dir()).expect("crates/").flatten() {
-        let mut files = Vec::new();
-        rust_files(&entry.path().join("src"), &mut files);
-        for f in files {
-            let lines = std::fs::read_to_string(&f).map_or(0, |t| t.lines().count());
-            if lines > 1200 {
-                long.push(format!("{} ({lines} lines)", f.display()));
-            }
+    for f in crate_files("src") {
+        let lines = std::fs::read_to_string(&f).map_or(0, |t| t.lines().count());
+        if lines > 1200 {
+            long.push(format!("{} ({lines} lines)", f.display()));
         }
     }
     assert!(long.is_empty(), "over 1,200 lines: {long:?}");
@@ -257,18 +262,16 @@ fn no_library_source_file_is_over_1200_lines() {
 
 #[test]
 fn no_test_file_is_named_after_an_issue_number() {
-    let mut named = Vec::new();
-    for entry in std::fs::read_dir(crates_dir()).expect("crates/").flatten() {
-        let mut files = Vec::new();
-        rust_files(&entry.path().join("tests"), &mut files);
-        for f in files {
-            let stem = f.file_stem().map(|s| s.to_string_lossy().to_lowercase());
-            if stem.is_some_and(|s| {
-                s.starts_with("issue") || s.chars().all(|c| c.is_ascii_digit() || c == '_')
-            }) {
-                named.push(f.display().to_string());
-            }
-        }
-    }
+    let named: Vec<String> = crate_files("tests")
+        .into_iter()
+        .filter(|f| {
+            f.file_stem()
+                .map(|s| s.to_string_lossy().to_lowercase())
+                .is_some_and(|s| {
+                    s.starts_with("issue") || s.chars().all(|c| c.is_ascii_digit() || c == '_')
+                })
+        })
+        .map(|f| f.display().to_string())
+        .collect();
     assert!(named.is_empty(), "named after an issue: {named:?}");
 }
