@@ -83,7 +83,7 @@ pub enum PreflightReason {
 /// Refuses a plan whose walk from `q_start` at `spacing_m` (pen down, in the air) would make
 /// more than `limit` points of `what` ([`Plan::point_estimate`], nothing allocated), naming its
 /// first waypoint.
-pub fn check_budget(
+pub(crate) fn check_budget(
     ctx: &StepContext<'_>,
     plan: &Plan,
     q_start: &JointVector,
@@ -120,7 +120,7 @@ pub struct PreflightError {
 
 /// The start configuration is safe and not singular, or the error naming the plan's first
 /// waypoint.
-pub fn check_start(
+pub(crate) fn check_start(
     ctx: &StepContext<'_>,
     plan: &Plan,
     options: &DriveOptions,
