@@ -266,7 +266,7 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         "--speed-limit",
         "0.4",
         "--tcp-speed-limit",
-        "0.02",
+        "0.01",
         "--resume",
         out.to_str().unwrap(),
         "--out",

@@ -31,10 +31,13 @@ const litPixels = () => {
 
 report(async () => {
   const result = {};
+  // The pen at 1 cm/s: a 34 s run, which STOP ends long before. At 2 cm/s (17 s) a loaded
+  // machine's Chromium (software WebGL) sometimes took that long to reach the reload, and the
+  // run had ended (1 in 3 on this 2-core VM).
   const child = spawn(
     urdraw,
     ["draw", "t", "--method", "rr", "--realtime", "--live", "127.0.0.1:0", "--out", out, "--quiet",
-     "--speed-limit", "0.4", "--tcp-speed-limit", "0.02"],
+     "--speed-limit", "0.4", "--tcp-speed-limit", "0.01"],
     { stdio: ["ignore", "ignore", "pipe"] }
   );
   let stderr = "";
