@@ -126,6 +126,7 @@ fn control(c: &mut Criterion) {
         board,
         pen_rotation: plan::pen_down_rotation(&board),
         pen_up_m: 0.05,
+        height_map: None,
     };
     let (limits, paths) = (MotionLimits::default(), PathOptions::default());
     let mut group = c.benchmark_group("trajectory");

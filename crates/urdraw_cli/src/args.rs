@@ -37,6 +37,77 @@ pub enum Command {
     SimServer(SimServerArgs),
     /// Record named points: free-drive, move the arm, press Enter (or type joints in the simulator).
     Teach(TeachArgs),
+    /// Touch off a board with the pen: fit its plane (and height map), write a board file.
+    Calibrate(CalibrateArgs),
+}
+
+/// `urdraw calibrate`.
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// What to calibrate.
+    #[command(subcommand)]
+    pub what: CalibrateWhat,
+}
+
+/// What `urdraw calibrate` calibrates.
+#[derive(Subcommand, Debug)]
+pub enum CalibrateWhat {
+    /// Probe a grid of points on the board along its normal until contact, fit a plane by
+    /// least squares (and from 9 points a height map), print it; --json and --out write it.
+    Board(CalibrateBoardArgs),
+}
+
+/// `urdraw calibrate board`.
+#[derive(Args, Debug)]
+pub struct CalibrateBoardArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// The nominal board's taught points in base, m: ORIGIN;X_POINT[;Y_POINT] (`X,Y,Z` each;
+    /// default: the T's start and end pen positions), where the pen is while it draws.
+    #[arg(
+        long,
+        value_name = "P;P[;P]",
+        allow_hyphen_values = true,
+        conflicts_with = "board_joints"
+    )]
+    pub board: Option<String>,
+    /// The nominal board's points as taught joints: Q1,...,Q6;Q1,...,Q6[;...].
+    #[arg(long, value_name = "Q;Q[;Q]", allow_hyphen_values = true)]
+    pub board_joints: Option<String>,
+    /// Probe points, a grid over --size-mm from the board origin (3–400).
+    #[arg(long, default_value_t = 9, value_name = "N")]
+    pub points: usize,
+    /// The probed rectangle on the board, mm (from its origin along x and y).
+    #[arg(long, default_value = "100,100", value_name = "W,H")]
+    pub size_mm: String,
+    /// The probe's speed along the board normal, mm/s (0.5–50).
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "MM_PER_S",
+        allow_negative_numbers = true
+    )]
+    pub probe_speed_mm_s: f64,
+    /// How far each probe goes before it gives up, mm; it starts half this above the surface
+    /// the nominal board implies (1–200).
+    #[arg(
+        long,
+        default_value_t = 20.0,
+        value_name = "MM",
+        allow_negative_numbers = true
+    )]
+    pub probe_depth_mm: f64,
+    /// Write the calibration as JSON here (`-`: standard output).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the board file here (`--board FILE.toml` of every draw and paths command).
+    #[arg(long, value_name = "FILE.toml")]
+    pub out: Option<PathBuf>,
+    /// The robot: `sim` (the built-in simulator, its surface set by --surface).
+    #[arg(long = "robot", default_value = "sim", value_parser = parse_robot_target)]
+    pub robot_target: RobotTarget,
 }
 
 /// The frame a pose is expressed in (SPEC §1).
@@ -300,11 +371,52 @@ pub struct RobotArgs {
     pub tcp_accel_limit: f64,
 }
 
+/// The surface the built-in robot's pen really meets, and the pen (shared by `draw`,
+/// `calibrate board`, `teach` and `sim-server`).
+#[derive(Args, Debug, Clone)]
+pub struct SurfaceArgs {
+    /// The true surface, relative to the one the default board implies (or
+    /// --surface-board's): comma-separated key=value of offset_mm (along the normal, + toward
+    /// the pen), tilt_deg and tilt_axis_deg (about an axis in the board plane through its
+    /// origin, at that angle from x toward y), bow_mm and bow_radius_mm (the surface rises
+    /// bow·(1 − d²/R²) at distance d from the origin; R default 100). Default: the surface the
+    /// drawing's board implies, where the plan believes it is.
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub surface: Option<String>,
+    /// The board --surface is relative to: ORIGIN;X_POINT[;Y_POINT] in base, m (`X,Y,Z`
+    /// each; default: the default board, through the T's start and end pen positions).
+    #[arg(long, value_name = "P;P[;P]", allow_hyphen_values = true)]
+    pub surface_board: Option<String>,
+    /// How far the pen is pressed into the surface while it draws, mm: board points and
+    /// taught poses are where the tip is then, so the surface they imply is this much above
+    /// them (0–20).
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "MM",
+        allow_negative_numbers = true
+    )]
+    pub press_mm: f64,
+    /// The pen's holder: TRAVEL_MM,N_PER_MM (a spring; rigid beyond its travel) or `rigid`.
+    #[arg(long, default_value = "5,0.5", value_name = "TRAVEL_MM,N_PER_MM|rigid")]
+    pub pen_spring: String,
+    /// Over this contact force the controller makes a protective stop, N (0.5–500).
+    #[arg(
+        long,
+        default_value_t = 20.0,
+        value_name = "N",
+        allow_negative_numbers = true
+    )]
+    pub max_contact_force_n: f64,
+}
+
 /// How the run is controlled and what it writes.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
     #[command(flatten)]
     pub robot: RobotArgs,
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
     /// Control method.
     #[arg(long, value_enum, default_value = "all")]
     pub method: MethodArg,

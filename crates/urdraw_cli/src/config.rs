@@ -9,15 +9,18 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
 use urdraw_control::plan::Interpolation;
+use urdraw_control::plan::board_from_points;
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::{DriveOptions, MotionLimits};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
+use urdraw_robot::Board;
+use urdraw_robot::contact::{Contact, ContactSettings, PenSpring, SurfaceSpec};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 use urdraw_ur_client::backend::ServoSettings;
 
 use crate::args::{
-    MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg,
+    MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg, SurfaceArgs,
 };
 
 /// The factor to radians of angles given in degrees (`--deg`) or radians.
@@ -346,6 +349,76 @@ pub struct RunConfig {
     pub resume: Option<PathBuf>,
     /// `--max-duration-s`: the longest drawing a run starts, s.
     pub max_duration_secs: f64,
+    /// The built-in robot's world: `--surface`, `--press-mm`, `--pen-spring`,
+    /// `--max-contact-force-n`.
+    pub world: World,
+}
+
+/// The surface the built-in robot's pen meets, and the pen: checked `SurfaceArgs`.
+#[derive(Clone, Copy, Debug)]
+pub struct World {
+    /// The SPEC, press, pen and stop force.
+    pub contact: ContactSettings,
+    /// The board a SPEC is relative to (`--surface-board`, or the default board).
+    pub reference: Board,
+}
+
+impl World {
+    /// `--surface`, `--surface-board`, `--press-mm`, `--pen-spring`, `--max-contact-force-n`.
+    pub fn new(args: &SurfaceArgs, robot: &RobotConfig) -> Result<Self> {
+        let spec = args
+            .surface
+            .as_deref()
+            .map(|text| {
+                text.parse::<SurfaceSpec>()
+                    .map_err(|e| anyhow!("--surface `{text}`: {e}"))
+            })
+            .transpose()?;
+        let points: Vec<Vector3<f64>> = match &args.surface_board {
+            Some(text) => text
+                .split(';')
+                .map(|p| Ok(Vector3::from(parse_exact::<3>(p, "--surface-board")?)))
+                .collect::<Result<_>>()?,
+            None => urdraw_control::drawing::default_board_points(
+                &robot.robot.model,
+                &robot.robot.tool0_from_tcp,
+            )
+            .to_vec(),
+        };
+        let reference = match points.as_slice() {
+            [o, x] => board_from_points(o, x, None),
+            [o, x, y] => board_from_points(o, x, Some(y)),
+            _ => bail!(
+                "--surface-board needs 2 or 3 points ORIGIN;X_POINT[;Y_POINT], got {}",
+                points.len()
+            ),
+        }
+        .map_err(|e| anyhow!("--surface-board: {e}"))?;
+        let pen = args
+            .pen_spring
+            .parse::<PenSpring>()
+            .map_err(|e| anyhow!("--pen-spring `{}`: {e}", args.pen_spring))?;
+        Ok(Self {
+            contact: ContactSettings {
+                spec,
+                press_m: ranged(args.press_mm, "--press-mm", 0.0, 20.0, "mm")? * 1e-3,
+                pen,
+                max_force_n: ranged(
+                    args.max_contact_force_n,
+                    "--max-contact-force-n",
+                    0.5,
+                    500.0,
+                    "N",
+                )?,
+            },
+            reference,
+        })
+    }
+
+    /// The contact of a drawing on `board`.
+    pub fn contact(&self, board: &Board) -> Contact {
+        self.contact.contact(board, &self.reference)
+    }
 }
 
 impl RunConfig {
@@ -487,6 +560,7 @@ impl RunConfig {
             use_controller_dh: args.use_controller_dh,
             resume: args.resume.clone(),
             max_duration_secs: args.max_duration_s,
+            world: World::new(&args.surface, robot)?,
         })
     }
 }

@@ -9,7 +9,7 @@ use anyhow::{Result, anyhow, bail};
 use urdraw_control::controller;
 use urdraw_control::controller::ControlError;
 use urdraw_control::drawing::{self, DrawingError};
-use urdraw_control::plan::{Placement, Plan, SampledCurve};
+use urdraw_control::plan::{HeightMap, Placement, Plan, SampledCurve};
 use urdraw_control::task_t;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3, fk};
 use urdraw_path::drawing::{Drawing, FitError, Pipeline};
@@ -153,11 +153,66 @@ fn parse_points(text: &str, what: &str) -> Result<Vec<Vec3>> {
         .collect()
 }
 
-fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> Result<Placement> {
+/// A board file of `urdraw calibrate board` (`--board FILE.toml`): its touched surface,
+/// the pen pressed `press_m` into it.
+fn board_file(path: &str, press_m: f64) -> Result<(urdraw_robot::Board, Option<HeightMap>)> {
+    let path = std::path::Path::new(path);
+    let text = crate::files::read_to_string(path)?;
+    let record = urdraw_record::board_file::CalibrationRecord::from_toml(&text, path)?;
+    Ok(record.board(press_m))
+}
+
+fn placement(
+    args: &BoardArgs,
+    robot: &RobotConfig,
+    default_pen_up_mm: f64,
+    press_m: f64,
+) -> Result<Placement> {
+    let model = &robot.robot.model;
+    let tcp = &robot.robot.tool0_from_tcp;
+    let pen_up_m = ranged(
+        args.pen_up_mm.unwrap_or(default_pen_up_mm),
+        "--pen-up-mm",
+        0.1,
+        500.0,
+        "mm",
+    )? * 1e-3;
+    if let Some(path) = args.board.as_deref().filter(|b| is_board_file(b)) {
+        if args.pen_joints.is_some() {
+            bail!(
+                "--pen-joints cannot be combined with a board file: the pen is held along its normal"
+            );
+        }
+        let (board, height_map) = board_file(path, press_m)?;
+        return Ok(Placement {
+            pen_rotation: urdraw_control::plan::pen_down_rotation(&board),
+            board,
+            pen_up_m,
+            height_map,
+        });
+    }
+    let points = board_points(args.board.as_deref(), args.board_joints.as_deref(), robot)?;
+    let pen_rotation = match &args.pen_joints {
+        Some(text) => {
+            let q = robot.joints(text, "--pen-joints")?;
+            Some(*fk::base_from_tcp(model, tcp, &q).rotation())
+        }
+        None => None,
+    };
+    Ok(drawing::placement(&points, pen_rotation, pen_up_m)?)
+}
+
+/// The board points of `--board` or `--board-joints` (the pen tip at each), or the default
+/// board's: 2 or 3 points in `base`, m.
+pub fn board_points(
+    board: Option<&str>,
+    board_joints: Option<&str>,
+    robot: &RobotConfig,
+) -> Result<Vec<Vec3>> {
     let model = &robot.robot.model;
     let tcp = &robot.robot.tool0_from_tcp;
     let pen_at = |q: &JointVector| fk::base_from_tcp(model, tcp, q).translation();
-    let points: Vec<Vec3> = match (&args.board, &args.board_joints) {
+    let points: Vec<Vec3> = match (board, board_joints) {
         (Some(text), _) => parse_points(text, "--board")?,
         (None, Some(text)) => text
             .split(';')
@@ -168,21 +223,12 @@ fn placement(args: &BoardArgs, robot: &RobotConfig, default_pen_up_mm: f64) -> R
     if !(2..=3).contains(&points.len()) {
         bail!("--board needs 2 or 3 points, got {}", points.len());
     }
-    let pen_rotation = match &args.pen_joints {
-        Some(text) => {
-            let q = robot.joints(text, "--pen-joints")?;
-            Some(*fk::base_from_tcp(model, tcp, &q).rotation())
-        }
-        None => None,
-    };
-    let pen_up_m = ranged(
-        args.pen_up_mm.unwrap_or(default_pen_up_mm),
-        "--pen-up-mm",
-        0.1,
-        500.0,
-        "mm",
-    )? * 1e-3;
-    Ok(drawing::placement(&points, pen_rotation, pen_up_m)?)
+    Ok(points)
+}
+
+/// Whether `--board`'s value names a board file (`….toml`) rather than points.
+pub fn is_board_file(text: &str) -> bool {
+    text.to_ascii_lowercase().ends_with(".toml")
 }
 
 fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
@@ -207,7 +253,14 @@ fn pipeline(args: &BoardArgs, flip_y: bool) -> Result<Pipeline> {
 }
 
 /// A drawing source placed on its board and planned.
-pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Result<Job> {
+/// The job of a picture, SVG, text or spline source; a board file's pen-down paths press
+/// `press_m` into its surface.
+pub fn source(
+    source: &Source,
+    robot: &RobotConfig,
+    det_threshold: f64,
+    press_m: f64,
+) -> Result<Job> {
     let (strokes_src, board_args, flip_y, default_pen_up_mm, cap_height) = match source {
         Source::Spline(s) => return spline_job(s, robot, det_threshold),
         Source::Image(s) => {
@@ -278,7 +331,7 @@ pub fn source(source: &Source, robot: &RobotConfig, det_threshold: f64) -> Resul
         board_args.max_points.saturating_mul(10),
         "--max-points",
     )?;
-    let placement = placement(board_args, robot, default_pen_up_mm)?;
+    let placement = placement(board_args, robot, default_pen_up_mm, press_m)?;
     let q_start = board_args
         .start_joints
         .as_deref()

@@ -60,6 +60,7 @@ fn run(cli: Cli) -> anyhow::Result<bool> {
         Command::Report(args) => commands::report::report(args).map(|()| true),
         Command::SimServer(args) => commands::sim_server::sim_server(args).map(|()| true),
         Command::Teach(args) => commands::teach::teach(args).map(|()| true),
+        Command::Calibrate(args) => commands::calibrate::calibrate(args).map(|()| true),
     }
 }
 

@@ -115,6 +115,15 @@ pub fn print_totals(reports: &[Printed<'_>]) -> Result<(), Stdout> {
             counted(p.ink_strokes, "ink stroke"),
             counted(r.safety_violations.len(), "safety violation")
         )?;
+        if let Some(c) = &r.contact {
+            outln!(
+                "  contact: ink covers {:.1}% of the strokes; contact force {:.2}–{:.2} N on them; contact lost over {:.1} mm",
+                c.ink_coverage * 100.0,
+                c.min_contact_force_n,
+                c.max_contact_force_n,
+                c.contact_lost_m * 1e3
+            )?;
+        }
         for m in &r.messages {
             outln!("  note: {m}")?;
         }

@@ -12,6 +12,7 @@ mod report;
 mod resume;
 mod sim_server;
 mod support;
+mod surface_contact;
 
 use std::sync::{PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
 

@@ -98,6 +98,7 @@ pub fn placement(
         pen_rotation: pen_rotation.unwrap_or_else(|| plan::pen_down_rotation(&board)),
         board,
         pen_up_m,
+        height_map: None,
     })
 }
 

@@ -80,6 +80,7 @@
 //!   constant pen down (it always is in drawings).
 
 pub mod approach;
+pub mod calibrate;
 pub mod controller;
 pub mod drawing;
 pub mod joint_move;
@@ -101,8 +102,8 @@ pub use options::{DriveOptions, PathOptions};
 pub use plan::{Interpolation, Plan, Waypoint};
 pub use preflight::{PreflightError, PreflightReason, PreflightReport, preflight};
 pub use run::{
-    BackendError, Event, EventSink, MotionMeasures, NullSink, RunError, RunFailure, RunReport,
-    RunStatus, WaypointReport,
+    BackendError, ContactMeasures, Event, EventSink, MotionMeasures, NullSink, RunError,
+    RunFailure, RunReport, RunStatus, WaypointReport,
 };
 pub use safety::{Safety, SafetyConfig, Violation};
 pub use session::{MethodRun, Prepared, Session, run};

@@ -219,7 +219,31 @@ pub struct Placement {
     pub pen_rotation: nalgebra::Rotation3<f64>,
     /// How high the pen travels above the board between strokes, m.
     pub pen_up_m: f64,
+    /// A calibrated surface's height over the board plane (`urdraw calibrate board`): every
+    /// waypoint follows it, pen down and up, and pen-down segments are split to at most
+    /// [`HEIGHT_MAP_SPACING_M`] so that they follow it between the points too.
+    pub height_map: Option<HeightMap>,
 }
+
+/// The height of a surface over a plane: `c0 + c1 x + c2 y + c3 x² + c4 x y + c5 y²` at plane
+/// coordinates (x, y), m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeightMap {
+    /// The coefficients, m and 1/m.
+    pub coefficients: [f64; 6],
+}
+
+impl HeightMap {
+    /// The height at plane coordinates (x, y), m.
+    pub fn height_m(&self, x: f64, y: f64) -> f64 {
+        let c = &self.coefficients;
+        c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * x * y + c[5] * y * y
+    }
+}
+
+/// The longest pen-down segment on a board with a height map, m: a 1.5 mm bow over 100 mm
+/// sags 4 µm from a 5 mm chord.
+pub const HEIGHT_MAP_SPACING_M: f64 = 0.005;
 
 /// Why a board cannot be placed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -284,11 +308,38 @@ pub fn pen_down_rotation(board: &Board) -> nalgebra::Rotation3<f64> {
 }
 
 impl Placement {
-    /// The pen pose at board point `(x, y)` (m), `height_m` above the board.
+    /// The pen pose at board point `(x, y)` (m), `height_m` above the board (above the
+    /// height map's surface, when there is one).
     pub fn pose_at(&self, xy: [f64; 2], height_m: f64) -> Pose<Base, Tcp> {
+        let surface = self.height_map.map_or(0.0, |m| m.height_m(xy[0], xy[1]));
         let p = self.board.base_from_board
-            * urdraw_kin::Point::<urdraw_kin::Board>::xyz(xy[0], xy[1], height_m);
+            * urdraw_kin::Point::<urdraw_kin::Board>::xyz(xy[0], xy[1], height_m + surface);
         Pose::from_parts(p.coords, self.pen_rotation)
+    }
+
+    /// `stroke`'s points, with points added between those more than
+    /// [`HEIGHT_MAP_SPACING_M`] apart when there is a height map.
+    fn followed(&self, stroke: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        if self.height_map.is_none() {
+            return stroke.to_vec();
+        }
+        let mut out = Vec::with_capacity(stroke.len());
+        for (i, p) in stroke.iter().enumerate() {
+            if let Some(prev) = i.checked_sub(1).map(|j| stroke[j]) {
+                let length = (p[0] - prev[0]).hypot(p[1] - prev[1]);
+                // Bounded: strokes lie on a board under 2 m, so at most 400 pieces.
+                let pieces = (length / HEIGHT_MAP_SPACING_M).ceil().clamp(1.0, 400.0) as usize;
+                for k in 1..pieces {
+                    let u = k as f64 / pieces as f64;
+                    out.push([
+                        prev[0] + (p[0] - prev[0]) * u,
+                        prev[1] + (p[1] - prev[1]) * u,
+                    ]);
+                }
+            }
+            out.push(*p);
+        }
+        out
     }
 }
 
@@ -313,7 +364,7 @@ pub fn from_strokes(
             base_from_tcp: placement.pose_at(stroke[0], placement.pen_up_m),
             on_board: false,
         });
-        for (j, p) in stroke.iter().enumerate() {
+        for (j, p) in placement.followed(stroke).iter().enumerate() {
             waypoints.push(Waypoint {
                 name: format!("stroke {} point {}", k + 1, j + 1),
                 base_from_tcp: placement.pose_at(*p, 0.0),

@@ -267,7 +267,81 @@ pub struct RunReport {
     /// Commands that reached a streaming robot after it had run out of them
     /// ([`RobotBackend::late_commands`]): each a tick the arm was not fed.
     pub late_commands: usize,
+    /// The pen's contact over the pen-down states, when the robot reported a contact force.
+    pub contact: Option<ContactMeasures>,
 }
+
+/// The pen's contact over the states recorded on strokes (pen down), from the contact force
+/// the robot reported with each.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactMeasures {
+    /// Inked length (the pen tip's path between consecutive pen-down states that both
+    /// pressed with at least [`urdraw_robot::contact::INK_FORCE_N`]) over the planned
+    /// pen-down length, at most 1.
+    pub ink_coverage: f64,
+    /// The smallest contact force over the pen-down states, N.
+    pub min_contact_force_n: f64,
+    /// The largest, N.
+    pub max_contact_force_n: f64,
+    /// The tip's pen-down path where it did not ink, m.
+    pub contact_lost_m: f64,
+}
+
+/// Sums the contact measures state by state.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ContactMeter {
+    /// The last pen-down state's tip and whether it inked.
+    last: Option<(urdraw_kin::Vec3, bool)>,
+    inked_m: f64,
+    lost_m: f64,
+    min_n: f64,
+    max_n: f64,
+    states: usize,
+}
+
+impl ContactMeter {
+    /// A state with its tip at `pen` and contact force `force_n`; `on_stroke` when the plan
+    /// has the pen down there.
+    pub(crate) fn add(&mut self, pen: urdraw_kin::Vec3, force_n: f64, on_stroke: bool) {
+        if !on_stroke {
+            self.last = None;
+            return;
+        }
+        let inks = force_n >= urdraw_robot::contact::INK_FORCE_N;
+        if let Some((p, inked)) = self.last {
+            let d = (pen - p).norm();
+            if inked && inks {
+                self.inked_m += d;
+            } else {
+                self.lost_m += d;
+            }
+        }
+        if self.states == 0 {
+            (self.min_n, self.max_n) = (force_n, force_n);
+        }
+        self.min_n = self.min_n.min(force_n);
+        self.max_n = self.max_n.max(force_n);
+        self.states += 1;
+        self.last = Some((pen, inks));
+    }
+
+    /// The measures, against the planned pen-down length; `None` without a pen-down state.
+    pub(crate) fn measures(&self, pen_down_length_m: f64) -> Option<ContactMeasures> {
+        (self.states > 0).then(|| ContactMeasures {
+            ink_coverage: if pen_down_length_m > 0.0 {
+                (self.inked_m / pen_down_length_m).min(1.0)
+            } else {
+                1.0
+            },
+            min_contact_force_n: self.min_n,
+            max_contact_force_n: self.max_n,
+            contact_lost_m: self.lost_m,
+        })
+    }
+}
+
+/// Below this ink coverage a run says so, with its numbers.
+pub const MIN_INK_COVERAGE: f64 = 0.99;
 
 /// The largest speeds and accelerations in the recorded states, by finite differences of
 /// consecutive states (their own time stamps).
@@ -317,6 +391,7 @@ impl MotionMeter {
 }
 
 /// A leg of the plan: its kind and the straight segment it follows.
+#[derive(Clone)]
 pub(crate) struct Leg {
     pub(crate) kind: LegKind,
     pub(crate) from: urdraw_kin::Vec3,
@@ -382,6 +457,9 @@ pub(crate) struct Runner<'a, 'c, B: RobotBackend> {
     /// The plan's waypoint positions in `base`, m.
     pub(crate) positions: Vec<urdraw_kin::Vec3>,
     pub(crate) meter: MotionMeter,
+    pub(crate) contact: ContactMeter,
+    /// The leg of the last states drained: the one a failure's last states belong to.
+    pub(crate) last_leg: Leg,
 }
 
 impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
@@ -416,6 +494,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 motion: MotionMeasures::default(),
                 inner_iterations: 0,
                 late_commands: 0,
+                contact: None,
             },
             damping_reported: false,
             late_before: backend_late,
@@ -425,10 +504,15 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 .map(|w| w.base_from_tcp.translation())
                 .collect(),
             meter: MotionMeter::default(),
+            contact: ContactMeter::default(),
+            last_leg: Leg::idle(),
         }
     }
 
     pub(crate) fn drain(&mut self, leg: &Leg) {
+        if leg.kind != self.last_leg.kind || leg.to != self.last_leg.to {
+            self.last_leg = leg.clone();
+        }
         for state in self.backend.drain_states() {
             self.sink.event(&Event::State(&state));
             let abs_det = det_body_jacobian(self.ctx.model, &state.q).abs();
@@ -436,6 +520,9 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             let pen =
                 fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).translation();
             self.meter.add(state.t_secs, state.q, pen);
+            if let Some(f) = state.contact_force_n {
+                self.contact.add(pen, f, leg.kind == LegKind::Stroke);
+            }
             if leg.kind == LegKind::Stroke {
                 let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
                 if let Some((first, last)) = leg.stroke {
@@ -505,10 +592,27 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             self.report.min_abs_det_jb = det_body_jacobian(self.ctx.model, q).abs();
         }
         self.report.motion = self.meter.measures;
+        self.report.contact = self.contact.measures(self.report.pen_down_length_m);
+        if let Some(c) = self.report.contact
+            && c.ink_coverage < MIN_INK_COVERAGE
+        {
+            self.report.messages.push(format!(
+                "the ink covers {:.1}% of the planned pen-down length ({:.1} of {:.1} mm): contact was lost over {:.1} mm (contact force {:.2}–{:.2} N on the strokes)",
+                c.ink_coverage * 100.0,
+                c.ink_coverage * self.report.pen_down_length_m * 1e3,
+                self.report.pen_down_length_m * 1e3,
+                c.contact_lost_m * 1e3,
+                c.min_contact_force_n,
+                c.max_contact_force_n
+            ));
+        }
         self.report
     }
 
     pub(crate) fn fail(&mut self, error: RunError) {
+        // The states up to the failure (a protective stop's last tick among them) first.
+        let leg = self.last_leg.clone();
+        self.drain(&leg);
         let t_secs = self.backend.time_secs();
         self.sink.event(&Event::Error {
             t_secs,

@@ -4,6 +4,7 @@
 //! to the start, the run, and the ink from the recorded states.
 
 use urdraw_kin::{JointVector, fk};
+use urdraw_robot::contact::Contact;
 use urdraw_robot::sim::{SimConfig, SimError, SimRobot};
 use urdraw_robot::{DEFAULT_INK_DISTANCE_M, InkTrace, RobotBackend};
 
@@ -189,13 +190,20 @@ impl Session<'_> {
     }
 
     /// A fresh simulator at the session's start for one method's run: its joint speed limit
-    /// and tick are `options`', in real time (`realtime`) or as fast as it computes. What
-    /// `urdraw draw` and the Python package run on.
-    pub fn simulator(&self, options: &DriveOptions, realtime: bool) -> Result<SimRobot, SimError> {
+    /// and tick are `options`', in real time (`realtime`) or as fast as it computes, the pen
+    /// meeting `contact` (a surface and the pen's spring; `None`: no contact is modelled, ink
+    /// within 0.5 mm of the plan's board). What `urdraw draw` and the Python package run on.
+    pub fn simulator(
+        &self,
+        options: &DriveOptions,
+        realtime: bool,
+        contact: Option<Contact>,
+    ) -> Result<SimRobot, SimError> {
         let config = SimConfig {
             speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
             tick_secs: options.tick_secs,
             realtime,
+            contact,
             ..SimConfig::default()
         };
         SimRobot::new(
@@ -209,7 +217,9 @@ impl Session<'_> {
     /// Runs the plan with `options` on `backend`: first brings the robot to the start
     /// configuration ([`approach::to_start`]: lift, travel above, lower) unless it is there,
     /// then [`run`]s it, every event going to `sink`. The ink is taken from the recorded
-    /// states, as the pen leaves it ([`InkTrace`], [`DEFAULT_INK_DISTANCE_M`]).
+    /// states, as the pen leaves it ([`InkTrace`]: where the contact force is at least
+    /// [`urdraw_robot::contact::INK_FORCE_N`] when the backend reports one, within
+    /// [`DEFAULT_INK_DISTANCE_M`] of the board otherwise).
     pub fn run<B: RobotBackend>(
         &self,
         prepared: &Prepared,
@@ -267,8 +277,9 @@ struct InkSink<'a, 'c> {
 impl EventSink for InkSink<'_, '_> {
     fn event(&mut self, event: &Event<'_>) {
         if let Event::State(state) = event {
-            self.trace.add(
+            self.trace.add_state(
                 &fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).origin(),
+                state.contact_force_n,
             );
         }
         self.inner.event(event);

@@ -585,3 +585,51 @@ fn a_drawing_is_placed_from_where_the_pen_starts() {
     }
     assert!(drawing::placement(&points[..1], None, 0.02).is_err());
 }
+
+/// Without `--surface` the simulated surface is the one the plan's board implies: every
+/// method reaches the same waypoints with the same errors as without a contact model, and
+/// leaves the same ink (the contact rule starts it where the tip comes within 0.6 mm instead
+/// of 0.5 mm, on the vertical lowering: the same board points).
+#[test]
+fn the_implied_surface_changes_neither_waypoint_errors_nor_ink() {
+    use urdraw_robot::contact::ContactSettings;
+    let (model, pen, plan) = t_setup();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    for method in [Method::Ik, Method::Rr, Method::Jt] {
+        let options = DriveOptions::new(method);
+        let run = |contact: bool| {
+            let config = SimConfig {
+                board: Some(plan.board),
+                contact: contact
+                    .then(|| ContactSettings::default().contact(&plan.board, &plan.board)),
+                ..SimConfig::default()
+            };
+            let mut robot =
+                SimRobot::new(model.clone(), pen, task_t::default_start_joints(), config).unwrap();
+            let report =
+                urdraw_control::run(&mut robot, &ctx, &plan, &options, &mut Recorder::default());
+            (report, robot.ink().to_vec())
+        };
+        let (before, ink_before) = run(false);
+        let (after, ink_after) = run(true);
+        assert_eq!(after.status, RunStatus::Ok, "{method:?}");
+        assert_eq!(before.waypoints, after.waypoints, "{method:?}");
+        assert_eq!(before.max_stroke_deviation_m, after.max_stroke_deviation_m);
+        assert!(before.contact.is_none());
+        let contact = after.contact.unwrap();
+        assert!(contact.ink_coverage > 0.995, "{method:?}: {contact:?}");
+        assert_eq!(ink_before.len(), ink_after.len(), "{method:?}");
+        for (a, b) in ink_before.iter().zip(&ink_after) {
+            // The same states inked, and a few more where the pen comes down and lifts.
+            assert!(
+                b.len() >= a.len() && b.len() <= a.len() + 40,
+                "{} {}",
+                a.len(),
+                b.len()
+            );
+            let i = b.iter().position(|p| p == &a[0]).unwrap();
+            assert_eq!(&b[i..i + a.len()], &a[..], "{method:?}");
+        }
+    }
+}

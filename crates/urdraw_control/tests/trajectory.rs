@@ -106,6 +106,7 @@ fn placement(model: &DhModel) -> Placement {
         board,
         pen_rotation: plan::pen_down_rotation(&board),
         pen_up_m: 0.02,
+        height_map: None,
     }
 }
 

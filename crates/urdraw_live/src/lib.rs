@@ -408,8 +408,8 @@ impl Framer {
         }
     }
 
-    /// The state at `t_secs`.
-    pub(crate) fn add(&mut self, t_secs: f64, q: &JointVector) {
+    /// The state at `t_secs`, with its contact force when the backend knows it.
+    pub(crate) fn add(&mut self, t_secs: f64, q: &JointVector, contact_force_n: Option<f64>) {
         let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, q).translation();
         self.t_start.get_or_insert(t_secs);
         if let Some((t0, q0, p0)) = &self.previous {
@@ -424,7 +424,10 @@ impl Framer {
         self.previous = Some((t_secs, *q, pen));
         // The ink, as the run's trace sees it, thinned for the pages.
         let on_board = self.board.to_board(&Point::new(pen)).coords;
-        let down = on_board.z.abs() <= DEFAULT_INK_DISTANCE_M;
+        let down = match contact_force_n {
+            Some(f) => f >= urdraw_robot::contact::INK_FORCE_N,
+            None => on_board.z.abs() <= DEFAULT_INK_DISTANCE_M,
+        };
         if down {
             let new_line = !self.pen_down;
             if new_line {
@@ -523,7 +526,8 @@ impl EventSink for LiveSink {
     fn event(&mut self, event: &Event<'_>) {
         match event {
             Event::State(state) => {
-                self.framer.add(state.t_secs, &state.q);
+                self.framer
+                    .add(state.t_secs, &state.q, state.contact_force_n);
                 let due = self
                     .last_sent
                     .is_none_or(|t| t.elapsed() >= Duration::from_secs_f64(1.0 / FRAMES_PER_S));

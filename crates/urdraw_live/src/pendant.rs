@@ -145,7 +145,11 @@ pub fn watch(
         let mut polls = 0u64;
         while !stop.load(Ordering::SeqCst) {
             let (t_secs, q) = pendant.joints();
-            sink.event(&Event::State(&RobotState { t_secs, q }));
+            sink.event(&Event::State(&RobotState {
+                t_secs,
+                q,
+                contact_force_n: None,
+            }));
             polls += 1;
             if polls.is_multiple_of(6) {
                 let status = pendant.status().to_string();

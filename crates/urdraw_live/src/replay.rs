@@ -71,8 +71,8 @@ pub fn load(dir: &Path) -> Result<Replay, ReplayError> {
         let mut pending = false;
         let path = urdraw_record::events_path(dir, &run.method);
         urdraw_record::for_each_event(&path, |event| match event {
-            RunEvent::State { t_secs, q } => {
-                framer.add(t_secs, &q.into());
+            RunEvent::State { t_secs, q, f_n } => {
+                framer.add(t_secs, &q.into(), f_n);
                 pending = true;
                 if t_secs - last_t >= step_secs && frames.len() < MAX_FRAMES {
                     if let Some((frame, _)) = framer.frame() {

@@ -20,6 +20,7 @@ use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_path::drawing::{Drawing, Pipeline};
 use urdraw_path::{picture, spline, svg, text};
 use urdraw_record::{RunEvent, RunLog, RunRecord};
+use urdraw_robot::contact::ContactSettings;
 
 use urdraw_kin::math::short;
 
@@ -134,7 +135,11 @@ impl Arm {
         let prepared = session.preflight().map_err(|e| e.to_string())?;
         let options = &methods[0];
         let mut sim = session
-            .simulator(options, false)
+            .simulator(
+                options,
+                false,
+                Some(ContactSettings::default().contact(&plan.board, &plan.board)),
+            )
             .map_err(|e| e.to_string())?;
         let mut log = RunLog::in_memory();
         let run = session
@@ -143,7 +148,7 @@ impl Arm {
         let events = log.finish().map_err(|e| e.to_string())?;
         let mut states = Vec::new();
         for e in &events {
-            if let RunEvent::State { t_secs, q } = e {
+            if let RunEvent::State { t_secs, q, .. } = e {
                 states.push(*t_secs);
                 states.extend_from_slice(q);
             }

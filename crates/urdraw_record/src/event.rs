@@ -38,6 +38,10 @@ pub enum RunEvent {
         t_secs: f64,
         /// The joints, rad.
         q: [f64; 6],
+        /// The pen's contact force, N, when the robot models or measures one (absent
+        /// otherwise, and in runs before it was recorded).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        f_n: Option<f64>,
     },
     /// A waypoint reached.
     Waypoint {
@@ -123,6 +127,7 @@ impl RunEvent {
         let sizes: &[f64] = match self {
             RunEvent::Waypoint { d_so3, d_r3_m, .. } => &[*d_so3, *d_r3_m],
             RunEvent::Iteration { v_m, w_rad, .. } => &[*v_m, *w_rad],
+            RunEvent::State { f_n: Some(f), .. } => std::slice::from_ref(f),
             RunEvent::Command { duration_secs, .. } => std::slice::from_ref(duration_secs),
             _ => &[],
         };
@@ -152,6 +157,11 @@ fn recorded_joints(q: &urdraw_kin::JointVector) -> [f64; 6] {
     joints(q).map(|v| (v * 1e10).round() / 1e10)
 }
 
+/// A force as recorded: rounded to a micronewton.
+fn recorded_force(f: f64) -> f64 {
+    (f * 1e6).round() / 1e6
+}
+
 /// A time as recorded: rounded to a nanosecond (a tick's multiple then prints short).
 fn recorded_time(t: f64) -> f64 {
     (t * 1e9).round() / 1e9
@@ -172,6 +182,7 @@ impl From<&Event<'_>> for RunEvent {
             Event::State(s) => RunEvent::State {
                 t_secs: recorded_time(s.t_secs),
                 q: recorded_joints(&s.q),
+                f_n: s.contact_force_n.map(recorded_force),
             },
             Event::Waypoint { t_secs, report } => RunEvent::Waypoint {
                 t_secs: recorded_time(*t_secs),
@@ -217,8 +228,11 @@ impl Serialize for RunEvent {
                 map.serialize_entry("q", q)?;
                 map.serialize_entry("t", t_secs)?;
             }
-            RunEvent::State { t_secs, q } => {
+            RunEvent::State { t_secs, q, f_n } => {
                 map.serialize_entry("event", "state")?;
+                if let Some(f) = f_n {
+                    map.serialize_entry("f_n", f)?;
+                }
                 map.serialize_entry("q", q)?;
                 map.serialize_entry("t", t_secs)?;
             }

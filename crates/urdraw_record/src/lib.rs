@@ -54,6 +54,7 @@
 //! - [`load`] reads every event but the commands into memory (about 64 bytes per state);
 //!   [`for_each_event`] streams them instead (the report reads a run directory that way).
 
+pub mod board_file;
 mod event;
 mod fingerprint;
 pub mod resume;

@@ -152,11 +152,19 @@ pub enum RunStatusName {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunRecord {
+    /// The pen tip's pen-down path where it left no ink, m (absent when no contact force was
+    /// recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_lost_m: Option<f64>,
     /// Robot time from the first command to the end, s.
     #[serde(rename = "duration_s")]
     pub duration_secs: f64,
     /// Why it stopped early (`null` when it finished).
     pub error: Option<String>,
+    /// Inked length over the planned pen-down length, at most 1 (absent when no contact
+    /// force was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ink_coverage: Option<f64>,
     /// Ink polylines the pen left.
     pub ink_strokes: usize,
     /// JT's inner iterations in total, when tracking (absent otherwise).
@@ -168,6 +176,9 @@ pub struct RunRecord {
     /// none did).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub late_commands: Option<usize>,
+    /// The largest contact force over the pen-down states, N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_contact_force_n: Option<f64>,
     /// The largest `d_R3` over the reached waypoints, m.
     pub max_d_r3_m: f64,
     /// The largest `d_SO3` over the reached waypoints.
@@ -193,6 +204,9 @@ pub struct RunRecord {
     pub method: String,
     /// The smallest `|det J_b|` over the recorded states.
     pub min_abs_det_jb: f64,
+    /// The smallest contact force over the pen-down states, N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_contact_force_n: Option<f64>,
     /// Pen-down length of the planned drawing, m.
     pub pen_down_length_m: f64,
     /// Pen-up length of the planned drawing, m.
@@ -235,15 +249,19 @@ impl RunRecord {
                 .map(f)
                 .fold(0.0, f64::max)
         };
+        let contact = report.contact;
         Self {
+            contact_lost_m: contact.map(|c| c.contact_lost_m),
             duration_secs: report.duration_secs,
             error,
+            ink_coverage: contact.map(|c| c.ink_coverage),
             ink_strokes,
             inner_iterations: report
                 .planned_duration_secs
                 .map(|_| report.inner_iterations),
             iterations: report.iterations,
             late_commands: (report.late_commands > 0).then_some(report.late_commands),
+            max_contact_force_n: contact.map(|c| c.max_contact_force_n),
             max_d_r3_m: max(|w| w.d_r3_m),
             max_d_so3: max(|w| w.d_so3),
             max_joint_accel_rad_per_s2: Some(report.motion.max_joint_accel_rad_per_s2),
@@ -254,6 +272,7 @@ impl RunRecord {
             messages: report.messages.clone(),
             method: report.method.name().to_string(),
             min_abs_det_jb: report.min_abs_det_jb,
+            min_contact_force_n: contact.map(|c| c.min_contact_force_n),
             pen_down_length_m: report.pen_down_length_m,
             pen_up_length_m: report.pen_up_length_m,
             planned_duration_secs: report.planned_duration_secs,

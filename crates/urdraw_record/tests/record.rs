@@ -120,10 +120,22 @@ fn a_file_that_is_not_a_run_is_refused_naming_file_and_line() {
     let line = serde_json::to_string(&RunEvent::State {
         t_secs: 0.002,
         q: [0.0, -1.5, 1.0, 0.0, 1.5, 0.25],
+        f_n: None,
     })
     .unwrap();
     assert_eq!(
         line,
         r#"{"event":"state","q":[0.0,-1.5,1.0,0.0,1.5,0.25],"t":0.002}"#
+    );
+    // With a contact force, `f_n` in its alphabetical place.
+    let line = serde_json::to_string(&RunEvent::State {
+        t_secs: 0.002,
+        q: [0.0, -1.5, 1.0, 0.0, 1.5, 0.25],
+        f_n: Some(0.5),
+    })
+    .unwrap();
+    assert_eq!(
+        line,
+        r#"{"event":"state","f_n":0.5,"q":[0.0,-1.5,1.0,0.0,1.5,0.25],"t":0.002}"#
     );
 }

@@ -97,6 +97,8 @@ fn setup(summary: &Summary) -> Result<Option<Setup>, ReportError> {
 struct State {
     t: f64,
     q: JointVector,
+    /// The contact force, N, when recorded.
+    f_n: Option<f64>,
 }
 
 /// One method's recorded events, read as often as the report needs (twice): in memory, or
@@ -122,10 +124,11 @@ impl Source<'_> {
     /// Every state in order.
     fn each_state(&self, f: &mut dyn FnMut(&State)) -> Result<(), ReportError> {
         self.each(&mut |e| {
-            if let RunEvent::State { t_secs, q } = e {
+            if let RunEvent::State { t_secs, q, f_n } = e {
                 f(&State {
                     t: *t_secs,
                     q: JointVector::from(*q),
+                    f_n: *f_n,
                 });
             }
         })
@@ -255,7 +258,10 @@ pub fn drawing_panel(
         Some(setup) => {
             let mut trace = ink_trace(&setup);
             Source::Events(method_events).each_state(&mut |s| {
-                trace.add(&fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin());
+                trace.add_state(
+                    &fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin(),
+                    s.f_n,
+                );
             })?;
             panel(&setup, &plan_points(&summary.plan), &ink_lines(trace), id)
         }
@@ -383,6 +389,7 @@ fn digest(
     let (mut pen_speed, mut pen_accel) =
         (Thinner::new(census.rising), Thinner::new(census.rising3));
     let mut det = Thinner::new(census.states);
+    let mut force = Thinner::new(census.states);
     let arm_picks = spread(census.states, 600);
     let margin_picks = spread(census.states, 800);
     let (mut arm, mut margin) = (Vec::with_capacity(arm_picks.len()), Vec::new());
@@ -393,7 +400,10 @@ fn digest(
     source.each_state(&mut |s| {
         let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
         let here = pen.translation();
-        trace.add(&pen.origin());
+        trace.add_state(&pen.origin(), s.f_n);
+        if let Some(f) = s.f_n {
+            force.push((s.t, f));
+        }
         for (j, thinner) in angles.iter_mut().enumerate() {
             thinner.push((s.t, s.q[j]));
         }
@@ -603,6 +613,26 @@ fn digest(
             label: "singular".into(),
         }],
     ));
+    let force = force.finish();
+    if !force.is_empty() {
+        out.push_str(&line_plot(
+            &Plot {
+                title: "Pen contact force (ink where it is at least 0.2 N)",
+                x_label: "time (s)",
+                y_label: "N",
+                log_y: false,
+            },
+            &[Series {
+                name: "contact force".into(),
+                color: COLORS[3],
+                points: force,
+            }],
+            &[HLine {
+                y: urdraw_robot::contact::INK_FORCE_N,
+                label: "ink".into(),
+            }],
+        ));
+    }
     out.push_str(&line_plot(
         &Plot {
             title: "Distance to the nearest safety-box face",

@@ -10,8 +10,11 @@
 //!   interpolation in joint space over its duration, refuses moves that would break a joint
 //!   speed or position limit, or change the joints' speed from the previous move's by more
 //!   than the hardware's acceleration limit allows over one tick, records its state at
-//!   500 Hz of simulated time, and leaves ink where the pen tip is within 0.5 mm of the
-//!   [`Board`].
+//!   500 Hz of simulated time, and — with a [`contact::Contact`] — computes the pen's contact
+//!   force on a surface that need not be where the plan believes (ink where the force is at
+//!   least [`contact::INK_FORCE_N`], a protective stop over its limit); without one, ink is
+//!   where the pen tip is within 0.5 mm of the [`Board`].
+//! - [`contact`]: the true surface (`--surface`), the pen's spring, the contact force.
 //!
 //! # Example
 //!
@@ -40,9 +43,11 @@
 //!
 //! ## Limitations
 //!
-//! - The simulator is kinematic: no dynamics, no collisions other than the ink test against
-//!   the board plane; its acceleration model is the speed change between consecutive moves.
+//! - The simulator is kinematic: no dynamics, no collisions other than the pen's contact with
+//!   the surface; its acceleration model is the speed change between consecutive moves. The
+//!   contact does not push the arm back: the pen's spring takes the difference.
 
+pub mod contact;
 pub mod sim;
 
 use urdraw_kin::{Base, Board as BoardFrame, JointVector, Point, Pose};
@@ -63,6 +68,9 @@ pub struct RobotState {
     pub t_secs: f64,
     /// Joint positions, rad.
     pub q: JointVector,
+    /// The pen's contact force along the surface normal, N, when the backend models or
+    /// measures one (`None` otherwise).
+    pub contact_force_n: Option<f64>,
 }
 
 /// The robot interface (SPEC §8). Every call either does what it says or returns an error;
@@ -170,10 +178,20 @@ impl InkTrace {
         }
     }
 
-    /// The pen tip is now at `pen_in_base`.
+    /// The pen tip is now at `pen_in_base`: ink within the trace's distance of the board.
     pub fn add(&mut self, pen_in_base: &Point<Base>) {
+        self.add_state(pen_in_base, None);
+    }
+
+    /// The pen tip is now at `pen_in_base`, pressing with `contact_force_n` when known: ink
+    /// where that force is at least [`contact::INK_FORCE_N`], or, without a force, where
+    /// the tip is within the trace's distance of the board.
+    pub fn add_state(&mut self, pen_in_base: &Point<Base>, contact_force_n: Option<f64>) {
         let p = self.board.to_board(pen_in_base).coords;
-        let down = p.z.abs() <= self.distance_m;
+        let down = match contact_force_n {
+            Some(f) => f >= contact::INK_FORCE_N,
+            None => p.z.abs() <= self.distance_m,
+        };
         if down {
             if !self.down {
                 self.lines.push(Vec::new());

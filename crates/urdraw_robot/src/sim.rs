@@ -4,6 +4,7 @@ use std::time::{Duration, Instant};
 
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
 
+use crate::contact::Contact;
 use crate::{Board, DEFAULT_INK_DISTANCE_M, InkTrace, Mode, RobotBackend, RobotState};
 
 /// How the simulator behaves.
@@ -20,8 +21,13 @@ pub struct SimConfig {
     /// The drawing board, if any: ink is left where the pen tip is within
     /// `ink_distance_m` of it.
     pub board: Option<Board>,
-    /// How close to the board the pen tip must be to leave ink, m (default 0.5 mm).
+    /// How close to the board the pen tip must be to leave ink, m (default 0.5 mm), when
+    /// there is no `contact`.
     pub ink_distance_m: f64,
+    /// The surface the pen really meets and the pen's spring: every state then carries its
+    /// contact force, ink is where it is at least [`crate::contact::INK_FORCE_N`], and over
+    /// its `max_force_n` the arm makes a protective stop (`None`: no contact is modelled).
+    pub contact: Option<Contact>,
 }
 
 impl Default for SimConfig {
@@ -32,6 +38,7 @@ impl Default for SimConfig {
             realtime: false,
             board: None,
             ink_distance_m: DEFAULT_INK_DISTANCE_M,
+            contact: None,
         }
     }
 }
@@ -93,6 +100,19 @@ pub enum SimError {
     /// A move while the arm is in free-drive.
     #[error("move refused: the arm is in free-drive")]
     FreeDrive,
+    /// The pen pressed harder than the contact's limit: the arm stopped at that tick and
+    /// refuses every move after it.
+    #[error(
+        "protective stop: the pen's contact force reached {force_n:.1} N, over the limit {limit_n:.1} N (at t = {t_secs:.3} s)"
+    )]
+    ProtectiveStop {
+        /// The force at the tick it stopped, N.
+        force_n: f64,
+        /// The limit, N.
+        limit_n: f64,
+        /// When, s.
+        t_secs: f64,
+    },
 }
 
 /// A kinematic UR with a simulated clock. See the crate docs.
@@ -112,6 +132,8 @@ pub struct SimRobot {
     states: Vec<RobotState>,
     /// The ink, when there is a board.
     ink: Option<InkTrace>,
+    /// The protective stop the arm is in, if any (every move is refused).
+    stopped: Option<SimError>,
     wall_start: Instant,
 }
 
@@ -164,9 +186,15 @@ impl SimRobot {
             qd: JointVector::zeros(),
             states: Vec::new(),
             ink,
+            stopped: None,
             wall_start: Instant::now(),
         };
         robot.record(0.0, q0);
+        if let Some(e) = robot.stopped.take() {
+            return Err(SimError::Config(format!(
+                "the start configuration already presses the pen too hard: {e}"
+            )));
+        }
         Ok(robot)
     }
 
@@ -180,10 +208,38 @@ impl SimRobot {
         self.ink.as_ref().map_or(&[], InkTrace::lines)
     }
 
+    /// The protective stop the arm is in, if any.
+    pub fn protective_stop(&self) -> Option<&SimError> {
+        self.stopped.as_ref()
+    }
+
+    /// The state at `t_secs` recorded: its contact force, its ink; a force over the limit
+    /// puts the arm in a protective stop (the caller stops at this tick).
     fn record(&mut self, t_secs: f64, q: JointVector) {
-        self.states.push(RobotState { t_secs, q });
-        if let Some(ink) = &mut self.ink {
-            ink.add(&fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &q).origin());
+        let contact = self.config.contact;
+        let needs_tip = self.ink.is_some() || contact.is_some();
+        let tip =
+            needs_tip.then(|| fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &q).origin());
+        let contact_force_n = match (contact, tip) {
+            (Some(c), Some(tip)) => Some(c.force_n(&tip)),
+            _ => None,
+        };
+        self.states.push(RobotState {
+            t_secs,
+            q,
+            contact_force_n,
+        });
+        if let (Some(ink), Some(tip)) = (&mut self.ink, tip) {
+            ink.add_state(&tip, contact_force_n);
+        }
+        if let (Some(c), Some(f)) = (contact, contact_force_n)
+            && f > c.max_force_n
+        {
+            self.stopped = Some(SimError::ProtectiveStop {
+                force_n: f,
+                limit_n: c.max_force_n,
+                t_secs,
+            });
         }
     }
 }
@@ -209,6 +265,9 @@ impl RobotBackend for SimRobot {
     }
 
     fn move_joints(&mut self, q: &JointVector, duration_secs: f64) -> Result<(), SimError> {
+        if let Some(e) = &self.stopped {
+            return Err(e.clone());
+        }
         if self.mode == Mode::FreeDrive {
             return Err(SimError::FreeDrive);
         }
@@ -283,7 +342,15 @@ impl RobotBackend for SimRobot {
                 1.0
             };
             self.tick = next;
-            self.record(t, q0 + dq * s);
+            let q_t = q0 + dq * s;
+            self.record(t, q_t);
+            if let Some(e) = &self.stopped {
+                // Stopped at this tick: the arm stays here, still.
+                self.q = q_t;
+                self.qd = JointVector::zeros();
+                self.t_secs = t;
+                return Err(e.clone());
+            }
         }
         self.q = *q;
         self.t_secs = t1;

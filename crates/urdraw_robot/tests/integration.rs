@@ -1,5 +1,8 @@
-//! The simulated robot's contract: limits refused, states at 500 Hz, ink on the board.
+//! The simulated robot's contract: limits refused, states at 500 Hz, ink on the board, the
+//! pen's contact.
 #![allow(clippy::unwrap_used, clippy::approx_constant)]
+
+mod contact;
 
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, fk};

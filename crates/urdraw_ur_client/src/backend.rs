@@ -917,7 +917,11 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                 if l.recorded.len() >= MAX_UNDRAINED_STATES {
                     l.recorded.drain(..MAX_UNDRAINED_STATES / 2);
                 }
-                l.recorded.push(RobotState { t_secs: *t, q });
+                l.recorded.push(RobotState {
+                    t_secs: *t,
+                    q,
+                    contact_force_n: None,
+                });
             }
             Err(e) => {
                 lock(&latest).closed = Some(e.to_string());
@@ -1046,7 +1050,7 @@ impl RobotBackend for UrBackend {
             .into_iter()
             .map(|s| RobotState {
                 t_secs: s.t_secs - t0,
-                q: s.q,
+                ..s
             })
             .collect()
     }

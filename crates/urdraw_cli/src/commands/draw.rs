@@ -43,7 +43,12 @@ pub fn draw(args: DrawArgs) -> Result<bool> {
 fn draw_source(source: &Source, args: &RunArgs) -> Result<bool> {
     let robot = RobotConfig::new(&args.robot)?;
     let run = RunConfig::new(args, &robot)?;
-    let job = jobs::source(source, &robot, det_threshold(&run))?;
+    let job = jobs::source(
+        source,
+        &robot,
+        det_threshold(&run),
+        run.world.contact.press_m,
+    )?;
     execute(&job, &robot, &run)
 }
 
@@ -310,7 +315,8 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink);
         let method_run = match &mut ur {
             None => {
-                let mut sim = session.simulator(o, run.realtime)?;
+                let contact = run.world.contact(&plan.board);
+                let mut sim = session.simulator(o, run.realtime, Some(contact))?;
                 session.run(&prepared, &mut sim, o, &mut sink)
             }
             Some(backend) => session.run(&prepared, backend, o, &mut sink),

@@ -1,6 +1,7 @@
 //! One module per command. They share the argument declarations (`args`), the validated
 //! configuration (`config`), the jobs (`jobs`), the taught-points file (`taught`) and the
 //! output (`output`), never each other.
+pub mod calibrate;
 pub mod draw;
 pub mod kin;
 pub mod paths;

@@ -57,7 +57,12 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         PathsSource::Spline { source, out } => (Source::Spline(source), out),
     };
     let robot = RobotConfig::new(&out.robot)?;
-    let job = jobs::source(&source, &robot, ControllerOptions::default().det_threshold)?;
+    let job = jobs::source(
+        &source,
+        &robot,
+        ControllerOptions::default().det_threshold,
+        urdraw_robot::contact::DEFAULT_PRESS_M,
+    )?;
     for w in &job.warnings {
         errln!("urdraw: warning: {w}");
     }
@@ -84,17 +89,23 @@ pub fn paths(args: PathsArgs) -> Result<()> {
         points: 0,
         strokes: 0,
     });
-    outln!("strokes:            {}", stats.strokes)?;
-    outln!("points:             {}", stats.points)?;
-    outln!("pen-down length:    {:.4} m", stats.pen_down_length_m)?;
-    outln!(
+    // With `--json -` or `--svg -` standard output is the document: the figures go to stderr.
+    let mut lines = vec![format!("strokes:            {}", stats.strokes)];
+    lines.push(format!("points:             {}", stats.points));
+    lines.push(format!(
+        "pen-down length:    {:.4} m",
+        stats.pen_down_length_m
+    ));
+    lines.push(format!(
         "pen-up length:      {:.4} m (on the board, from the start point and between strokes)",
         stats.pen_up_length_m
-    )?;
-    outln!("pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)")?;
+    ));
+    lines.push(format!(
+        "pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)"
+    ));
     let preflight_record = match &preflight {
         Ok(r) => {
-            outln!(
+            lines.push(format!(
                 "est. drawing time:  {:.1} s (joints at most {} rad/s and {} rad/s², pen {} m/s and {} m/s²{})",
                 r.duration_secs,
                 robot.limits.joint_speed_rad_per_s[0],
@@ -102,7 +113,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
                 robot.limits.tcp_speed_m_per_s,
                 robot.limits.tcp_accel_m_per_s2,
                 time_optimal_secs.map_or(String::new(), |t| format!("; time-optimal {t:.1} s"))
-            )?;
+            ));
             Preflight {
                 targets: None,
                 ..Preflight::passed(r)
@@ -113,6 +124,17 @@ pub fn paths(args: PathsArgs) -> Result<()> {
             Preflight::failed(e)
         }
     };
+    let document_on_stdout = [&out.json, &out.svg]
+        .into_iter()
+        .flatten()
+        .any(|p| crate::files::is_std(p));
+    for line in &lines {
+        if document_on_stdout {
+            errln!("{line}");
+        } else {
+            outln!("{line}")?;
+        }
+    }
     if let Some(path) = &out.svg {
         crate::files::write(path, output::paths_svg(strokes))?;
     }

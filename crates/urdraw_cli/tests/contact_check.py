@@ -1,0 +1,147 @@
+"""Independent measures of the pen's contact in a urdraw run directory, for the CLI tests.
+
+usage: contact_check.py RUN_DIR METHOD [--surface SPEC] [--press-mm P] [--pen-spring S]
+                        [--max-force-n F] [--reference-board JSON]
+
+From the recorded 500 Hz states alone (this file's and motion_check.py's numpy forward
+kinematics from summary.json's D-H numbers) and the SPEC as the CLI documents it — the true
+surface relative to the surface the reference board implies (the board of summary.json's
+setup, or --reference-board's: a 4x4 base_from_board, or `urdraw paths --json`'s board), offset along its normal, tilted about an
+axis in its plane through its origin, bowed by bow*(1 - d^2/R^2) — it computes each state's
+contact force through the pen's spring (TRAVEL_MM,N_PER_MM, rigid 100 N/mm beyond; or
+`rigid`) and prints one JSON object:
+- max_force_error_n: the largest difference from the recorded f_n;
+- coverage: inked pen-tip path (consecutive stroke states both at >= 0.2 N) over the planned
+  pen-down length; contact_lost_m; min_force_n / max_force_n over the stroke states, and
+  min_force_after_contact_n (each stroke's states from its first inking one on);
+- first_over_max: the index of the first state over --max-force-n (null if none), states,
+  and commands_after_last_state (commands logged after the last recorded state's time).
+"""
+
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from motion_check import Arm, load, states_of, strokes_of  # noqa: E402
+
+INK_N = 0.2
+RIGID = 100_000.0
+
+
+def arg(name, default):
+    if name in sys.argv:
+        return sys.argv[sys.argv.index(name) + 1]
+    return default
+
+
+def parse_spec(text):
+    spec = {"offset_mm": 0.0, "tilt_deg": 0.0, "tilt_axis_deg": 0.0, "bow_mm": 0.0, "bow_radius_mm": 100.0}
+    for pair in filter(None, (p.strip() for p in text.split(","))):
+        k, v = pair.split("=")
+        spec[k.strip()] = float(v)
+    return spec
+
+
+def rotation(axis, angle):
+    """Rodrigues: a right-handed rotation by angle about the unit axis."""
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
+
+
+def spring_force(pen, x):
+    if x <= 0:
+        return 0.0
+    if pen == "rigid":
+        return RIGID * x
+    travel, k = pen
+    return k * x if x <= travel else k * travel + RIGID * (x - travel)
+
+
+def main():
+    run_dir, method = sys.argv[1], sys.argv[2]
+    spec = parse_spec(arg("--surface", ""))
+    press = float(arg("--press-mm", "1")) * 1e-3
+    spring = arg("--pen-spring", "5,0.5")
+    pen = "rigid" if spring == "rigid" else tuple(
+        v * s for v, s in zip(map(float, spring.split(",")), (1e-3, 1e3))
+    )
+    max_force = float(arg("--max-force-n", "20"))
+    summary, events = load(run_dir, method)
+    setup = summary["setup"]
+    arm = Arm(setup)
+    reference = json.loads(arg("--reference-board", json.dumps(setup["base_from_board"])))
+    if isinstance(reference, dict):  # `urdraw paths --json`'s board
+        r0 = np.column_stack([reference["x_axis"], reference["y_axis"], reference["normal"]])
+        o0 = np.array(reference["origin_m"])
+    else:
+        reference = np.array(reference)
+        r0, o0 = reference[:3, :3], reference[:3, 3]
+    # The implied surface: the reference plane moved press along its normal; then the SPEC.
+    axis_angle = math.radians(spec["tilt_axis_deg"])
+    axis = np.array([math.cos(axis_angle), math.sin(axis_angle), 0.0])
+    r = r0 @ rotation(axis, math.radians(spec["tilt_deg"]))
+    o = o0 + r0[:, 2] * (press + spec["offset_mm"] * 1e-3)
+    bow, radius = spec["bow_mm"] * 1e-3, spec["bow_radius_mm"] * 1e-3
+
+    def force(tip):
+        p = r.T @ (tip - o)
+        height = bow * (1 - (p[0] ** 2 + p[1] ** 2) / radius**2)
+        return spring_force(pen, height - p[2])
+
+    t, q = states_of(events)
+    recorded = [e.get("f_n") for e in events if e["event"] == "state"]
+    tips = np.array([arm.pen(x) for x in q])
+    forces = np.array([force(p) for p in tips])
+    errors = [abs(f - g) for f, g in zip(forces, recorded) if g is not None]
+    first_over = next((i for i, f in enumerate(forces) if f > max_force), None)
+    t_last = float(t[-1])
+    commands_after = sum(1 for e in events if e["event"] == "command" and e["t"] > t_last + 1e-9)
+
+    strokes = strokes_of(summary, events)
+    planned = sum(
+        float(np.linalg.norm(np.diff(s["points"], axis=0), axis=1).sum()) for s in strokes
+    )
+    # Strokes the run never reached count as planned, not inked.
+    planned = max(planned, summary["runs"][0]["pen_down_length_m"] if summary["runs"] else 0.0)
+    inked = lost = 0.0
+    down_forces, after_contact = [], []
+    for s in strokes:
+        idx = np.nonzero((t >= s["t0"] - 1e-9) & (t <= s["t1"] + 1e-9))[0]
+        touched = False
+        for a, b in zip(idx[:-1], idx[1:]):
+            d = float(np.linalg.norm(tips[b] - tips[a]))
+            if forces[a] >= INK_N and forces[b] >= INK_N:
+                inked += d
+            else:
+                lost += d
+        for i in idx:
+            down_forces.append(forces[i])
+            touched = touched or forces[i] >= INK_N
+            if touched:
+                after_contact.append(forces[i])
+    print(
+        json.dumps(
+            {
+                "max_force_error_n": max(errors) if errors else None,
+                "recorded_states_with_force": len(errors),
+                "states": len(t),
+                "coverage": inked / planned if planned > 0 else None,
+                "contact_lost_m": lost,
+                "min_force_n": min(down_forces) if down_forces else None,
+                "max_force_n": max(down_forces) if down_forces else None,
+                "min_force_after_contact_n": min(after_contact) if after_contact else None,
+                "max_force_after_contact_n": max(after_contact) if after_contact else None,
+                "first_over_max": first_over,
+                "max_force_any_n": float(forces.max()),
+                "commands_after_last_state": commands_after,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
