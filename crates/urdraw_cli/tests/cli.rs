@@ -1,6 +1,7 @@
 //! End-to-end runs of the `urdraw` binary.
 // Test helpers unwrap freely; 1.5708 rad is a taught joint value of the original project, not π/2.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
+mod board_calibration;
 mod bounded_inputs;
 mod draw;
 mod drawings;

@@ -107,22 +107,57 @@ def main():
     )
     # Strokes the run never reached count as planned, not inked.
     planned = max(planned, summary["runs"][0]["pen_down_length_m"] if summary["runs"] else 0.0)
+    # Ink measured along the plan: each stroke state placed on its planned polyline by
+    # projection (arc length from the stroke's start); the planned length between two
+    # consecutive states is inked when both press with at least 0.2 N.
     inked = lost = 0.0
     down_forces, after_contact = [], []
+    per_stroke = []
     for s in strokes:
+        pts = s["points"]
+        seg = np.diff(pts, axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+
+        # The pen goes along the stroke: each state is projected onto the segments from the
+        # last one's onward (a few ahead), so a stroke that crosses itself is not confused.
+        current = [0]
+
+        def along(p):
+            window = range(current[0], min(current[0] + 50, len(seg)))
+            found = []
+            for j in window:
+                a, d, n = pts[j], seg[j], lengths[j]
+                u = 0.0 if n == 0 else min(max((p - a) @ d / (n * n), 0.0), 1.0)
+                found.append((float(np.linalg.norm(a + d * u - p)), j, starts[j] + u * n))
+            if not found:
+                return float(lengths.sum())
+            nearest = min(f[0] for f in found)
+            # The first segment within a micrometre of the nearest: a stroke that returns to
+            # a point it passed (a closed loop) is taken where the pen is now.
+            _, at, pos = next(f for f in found if f[0] <= nearest + 1e-6)
+            current[0] = at
+            return pos
+
         idx = np.nonzero((t >= s["t0"] - 1e-9) & (t <= s["t1"] + 1e-9))[0]
         touched = False
-        for a, b in zip(idx[:-1], idx[1:]):
-            d = float(np.linalg.norm(tips[b] - tips[a]))
-            if forces[a] >= INK_N and forces[b] >= INK_N:
-                inked += d
-            else:
-                lost += d
+        stroke_inked = 0.0
+        previous = None
         for i in idx:
+            here = along(tips[i])
+            if previous is not None:
+                d = abs(here - previous[0])
+                if previous[1] >= INK_N and forces[i] >= INK_N:
+                    inked += d
+                    stroke_inked += d
+                else:
+                    lost += d
+            previous = (here, forces[i])
             down_forces.append(forces[i])
             touched = touched or forces[i] >= INK_N
             if touched:
                 after_contact.append(forces[i])
+        per_stroke.append((float(lengths.sum()), stroke_inked))
     print(
         json.dumps(
             {
@@ -138,6 +173,7 @@ def main():
                 "first_over_max": first_over,
                 "max_force_any_n": float(forces.max()),
                 "commands_after_last_state": commands_after,
+                "per_stroke_planned_inked_m": per_stroke,
             }
         )
     )

@@ -1,6 +1,6 @@
 """Independent measures of a urdraw run directory, for the CLI tests (issue 12).
 
-usage: motion_check.py RUN_DIR METHOD [--circle]
+usage: motion_check.py RUN_DIR METHOD [--circle | --limits-only]
 
 Reads summary.json and METHOD/run.jsonl and prints one JSON object:
 - the largest joint speed and acceleration over all recorded states, and the largest pen
@@ -212,7 +212,8 @@ def main():
         "max_pen_accel_down_m_per_s2": float(np.linalg.norm(pa[down_a], axis=1).max()),
         "strokes": [],
     }
-    for s in strokes:
+    # --limits-only: the speeds and accelerations alone (strokes of any shape).
+    for s in [] if "--limits-only" in sys.argv else strokes:
         inside = (t >= s["t0"] - 1e-9) & (t <= s["t1"] + 1e-9)
         ts, ps, qs = t[inside], pens[inside], q[inside]
         deviation = max(dist_to_polyline(p, s["points"]) for p in ps)

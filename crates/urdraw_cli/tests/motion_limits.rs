@@ -11,14 +11,25 @@ use crate::sim_server::python;
 use crate::support::urdraw;
 
 /// `motion_check.py RUN_DIR METHOD [--circle]`'s measures.
-fn check(run: &Path, method: &str, circle: bool) -> Value {
+pub fn check(run: &Path, method: &str, circle: bool) -> Value {
+    measure(run, method, if circle { &["--circle"] } else { &[] })
+}
+
+/// `motion_check.py RUN_DIR METHOD --limits-only`: the speeds and accelerations alone, for
+/// strokes of any shape.
+pub fn check_limits(run: &Path, method: &str) -> Value {
+    measure(run, method, &["--limits-only"])
+}
+
+fn measure(run: &Path, method: &str, flags: &[&str]) -> Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/motion_check.py");
-    let mut command = std::process::Command::new(python());
-    command.arg(&script).arg(run).arg(method);
-    if circle {
-        command.arg("--circle");
-    }
-    let out = command.output().unwrap();
+    let out = std::process::Command::new(python())
+        .arg(&script)
+        .arg(run)
+        .arg(method)
+        .args(flags)
+        .output()
+        .unwrap();
     assert!(
         out.status.success(),
         "motion_check.py failed (./scripts/test installs numpy and toppra==0.6.10 in .venv): {}",
@@ -34,7 +45,7 @@ fn f(v: &Value, key: &str) -> f64 {
 }
 
 /// The working limits (URScript's defaults) in the recorded states.
-fn assert_within_limits(m: &Value, what: &str) {
+pub fn assert_within_limits(m: &Value, what: &str) {
     for (key, limit) in [
         ("max_joint_speed_rad_per_s", 1.0),
         ("max_joint_accel_rad_per_s2", 1.4),

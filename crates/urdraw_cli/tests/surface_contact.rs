@@ -10,7 +10,7 @@ use crate::sim_server::python;
 use crate::support::{assert_fails, out_dir, urdraw};
 
 /// `contact_check.py RUN_DIR METHOD ARGS…`'s measures.
-fn check(run: &Path, method: &str, args: &[&str]) -> Value {
+pub fn check(run: &Path, method: &str, args: &[&str]) -> Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/contact_check.py");
     let out = std::process::Command::new(python())
         .arg(&script)
@@ -27,7 +27,7 @@ fn check(run: &Path, method: &str, args: &[&str]) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-fn f(v: &Value, key: &str) -> f64 {
+pub fn f(v: &Value, key: &str) -> f64 {
     v[key]
         .as_f64()
         .unwrap_or_else(|| panic!("{key} missing in {v}"))
@@ -35,12 +35,12 @@ fn f(v: &Value, key: &str) -> f64 {
 
 /// The default board (the one a drawing uses without `--board`) as `paths --json` reports
 /// it: what a SPEC is relative to.
-fn default_board() -> String {
+pub fn default_board() -> String {
     let doc = crate::support::json_of(&["paths", "text", "I", "--json", "-"]);
     doc["board"].to_string()
 }
 
-fn summary(dir: &Path) -> Value {
+pub fn summary(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 

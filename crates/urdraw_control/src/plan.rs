@@ -126,7 +126,13 @@ impl Plan {
             Interpolation::PointToPoint => return vec![to.base_from_tcp],
         };
         let p0 = from.translation();
-        let corners = self.corners(&p0, &to.base_from_tcp.translation());
+        // A stroke is straight from point to point, also where a height map makes its ends'
+        // heights differ; travel lifts first and lowers last.
+        let corners = if self.leg_kind(index) == LegKind::Stroke {
+            vec![p0, to.base_from_tcp.translation()]
+        } else {
+            self.corners(&p0, &to.base_from_tcp.translation())
+        };
         let q0 = UnitQuaternion::from_rotation_matrix(from.rotation());
         let q1 = UnitQuaternion::from_rotation_matrix(to.base_from_tcp.rotation());
         let total: f64 = corners.windows(2).map(|w| (w[1] - w[0]).norm()).sum();

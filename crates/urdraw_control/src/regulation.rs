@@ -136,6 +136,7 @@ pub(crate) fn run<B: RobotBackend>(
             to: waypoint.base_from_tcp.translation(),
             // Regulation stops at every waypoint: its own segment is the measure.
             stroke: None,
+            index,
         };
         debug_assert!(index == 0 || Leg::of(plan, index).to == leg.to);
         let t_leg = runner.backend.time_secs();

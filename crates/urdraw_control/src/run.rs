@@ -275,24 +275,29 @@ pub struct RunReport {
 /// the robot reported with each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactMeasures {
-    /// Inked length (the pen tip's path between consecutive pen-down states that both
-    /// pressed with at least [`urdraw_robot::contact::INK_FORCE_N`]) over the planned
-    /// pen-down length, at most 1.
+    /// Inked length over the planned pen-down length, at most 1: the planned strokes'
+    /// length between consecutive pen-down states (each placed on its stroke by projection)
+    /// that both pressed with at least [`urdraw_robot::contact::INK_FORCE_N`].
     pub ink_coverage: f64,
     /// The smallest contact force over the pen-down states, N.
     pub min_contact_force_n: f64,
     /// The largest, N.
     pub max_contact_force_n: f64,
-    /// The tip's pen-down path where it did not ink, m.
+    /// The planned strokes' length, measured the same way, where the pen did not ink, m.
     pub contact_lost_m: f64,
 }
 
-/// Sums the contact measures state by state.
+/// Sums the contact measures state by state. Each pen-down state is placed on the planned
+/// stroke by projection onto its leg (m along the plan's pen-down legs from the start), so
+/// that the covered length is measured along the plan: a corner the tracked path blends
+/// within its tolerance is no shorter for it.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ContactMeter {
-    /// The last pen-down state's tip and whether it inked.
-    last: Option<(urdraw_kin::Vec3, bool)>,
-    inked_m: f64,
+    /// The pen-down length of the plan before each waypoint's leg ends, m (index: waypoint).
+    planned_at_m: Vec<f64>,
+    /// The last pen-down state: where along the plan, whether it inked.
+    last: Option<(f64, bool)>,
+    covered_m: f64,
     lost_m: f64,
     min_n: f64,
     max_n: f64,
@@ -300,18 +305,47 @@ pub(crate) struct ContactMeter {
 }
 
 impl ContactMeter {
-    /// A state with its tip at `pen` and contact force `force_n`; `on_stroke` when the plan
-    /// has the pen down there.
-    pub(crate) fn add(&mut self, pen: urdraw_kin::Vec3, force_n: f64, on_stroke: bool) {
-        if !on_stroke {
+    /// For `plan`.
+    pub(crate) fn new(plan: &Plan) -> Self {
+        let mut planned_at_m = Vec::with_capacity(plan.waypoints.len());
+        let mut total = 0.0;
+        for i in 0..plan.waypoints.len() {
+            if i > 0 && plan.leg_kind(i) == LegKind::Stroke {
+                total += (plan.waypoints[i].base_from_tcp.translation()
+                    - plan.waypoints[i - 1].base_from_tcp.translation())
+                .norm();
+            }
+            planned_at_m.push(total);
+        }
+        Self {
+            planned_at_m,
+            ..Self::default()
+        }
+    }
+
+    /// A state with its tip at `pen` and contact force `force_n`, on `leg`.
+    pub(crate) fn add(&mut self, pen: urdraw_kin::Vec3, force_n: f64, leg: &Leg) {
+        let start = leg
+            .index
+            .checked_sub(1)
+            .and_then(|i| self.planned_at_m.get(i));
+        let (LegKind::Stroke, Some(&start)) = (leg.kind, start) else {
             self.last = None;
             return;
-        }
+        };
+        let segment = leg.to - leg.from;
+        let length = segment.norm();
+        let along = if length > 0.0 {
+            ((pen - leg.from).dot(&segment) / length).clamp(0.0, length)
+        } else {
+            0.0
+        };
+        let here = start + along;
         let inks = force_n >= urdraw_robot::contact::INK_FORCE_N;
-        if let Some((p, inked)) = self.last {
-            let d = (pen - p).norm();
+        if let Some((before, inked)) = self.last {
+            let d = (here - before).abs();
             if inked && inks {
-                self.inked_m += d;
+                self.covered_m += d;
             } else {
                 self.lost_m += d;
             }
@@ -322,14 +356,14 @@ impl ContactMeter {
         self.min_n = self.min_n.min(force_n);
         self.max_n = self.max_n.max(force_n);
         self.states += 1;
-        self.last = Some((pen, inks));
+        self.last = Some((here, inks));
     }
 
     /// The measures, against the planned pen-down length; `None` without a pen-down state.
     pub(crate) fn measures(&self, pen_down_length_m: f64) -> Option<ContactMeasures> {
         (self.states > 0).then(|| ContactMeasures {
             ink_coverage: if pen_down_length_m > 0.0 {
-                (self.inked_m / pen_down_length_m).min(1.0)
+                (self.covered_m / pen_down_length_m).min(1.0)
             } else {
                 1.0
             },
@@ -401,6 +435,8 @@ pub(crate) struct Leg {
     /// commands that reported them: a state is measured against the stroke's polyline, not
     /// the one segment clamped at its ends.
     pub(crate) stroke: Option<(usize, usize)>,
+    /// The waypoint it ends at (0: no leg).
+    pub(crate) index: usize,
 }
 
 impl Leg {
@@ -411,6 +447,7 @@ impl Leg {
             from: urdraw_kin::Vec3::zeros(),
             to: urdraw_kin::Vec3::zeros(),
             stroke: None,
+            index: 0,
         }
     }
 
@@ -437,6 +474,7 @@ impl Leg {
                     from,
                     to,
                     stroke,
+                    index,
                 }
             }
             _ => Leg::idle(),
@@ -504,13 +542,13 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 .map(|w| w.base_from_tcp.translation())
                 .collect(),
             meter: MotionMeter::default(),
-            contact: ContactMeter::default(),
+            contact: ContactMeter::new(plan),
             last_leg: Leg::idle(),
         }
     }
 
     pub(crate) fn drain(&mut self, leg: &Leg) {
-        if leg.kind != self.last_leg.kind || leg.to != self.last_leg.to {
+        if leg.index != self.last_leg.index || leg.kind != self.last_leg.kind {
             self.last_leg = leg.clone();
         }
         for state in self.backend.drain_states() {
@@ -521,7 +559,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).translation();
             self.meter.add(state.t_secs, state.q, pen);
             if let Some(f) = state.contact_force_n {
-                self.contact.add(pen, f, leg.kind == LegKind::Stroke);
+                self.contact.add(pen, f, leg);
             }
             if leg.kind == LegKind::Stroke {
                 let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
