@@ -64,7 +64,7 @@ pub struct CalibrateBoardArgs {
     pub robot: RobotArgs,
     #[command(flatten)]
     pub surface: SurfaceArgs,
-    /// The nominal board's taught points in base, m: ORIGIN;X_POINT[;Y_POINT] (`X,Y,Z` each;
+    /// The nominal board's taught points in base, m: `ORIGIN;X_POINT[;Y_POINT]` (`X,Y,Z` each;
     /// default: the T's start and end pen positions), where the pen is while it draws.
     #[arg(
         long,
@@ -383,7 +383,7 @@ pub struct SurfaceArgs {
     /// drawing's board implies, where the plan believes it is.
     #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
     pub surface: Option<String>,
-    /// The board --surface is relative to: ORIGIN;X_POINT[;Y_POINT] in base, m (`X,Y,Z`
+    /// The board --surface is relative to: `ORIGIN;X_POINT[;Y_POINT]` in base, m (`X,Y,Z`
     /// each; default: the default board, through the T's start and end pen positions).
     #[arg(long, value_name = "P;P[;P]", allow_hyphen_values = true)]
     pub surface_board: Option<String>,

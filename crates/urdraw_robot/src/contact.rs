@@ -1,7 +1,7 @@
 //! The surface the pen really meets, and the pen that meets it.
 //!
 //! A plan believes in a board: the plane through the taught points, where the pen tip is
-//! *while it draws*, pressed into the surface by [`Contact::press_m`]. The surface that plan
+//! *while it draws*, pressed into the surface by [`ContactSettings::press_m`]. The surface that plan
 //! implies lies `press_m` above those points along the board normal ([`Surface::implied`]).
 //! The world may differ: a [`SurfaceSpec`] (`--surface offset_mm=…,tilt_deg=…,bow_mm=…`)
 //! places the true surface relative to the surface a *reference* board implies, and stays put
