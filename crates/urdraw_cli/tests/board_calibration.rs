@@ -8,12 +8,7 @@ use crate::support::{out_dir, urdraw};
 use crate::surface_contact::{check, default_board, f, summary};
 
 fn vector(v: &Value) -> [f64; 3] {
-    let a: Vec<f64> = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let a = crate::support::floats(v);
     [a[0], a[1], a[2]]
 }
 

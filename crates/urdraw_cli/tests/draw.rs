@@ -18,12 +18,7 @@ pub fn read_jsonl(path: &Path) -> Vec<Value> {
 }
 
 fn xyz(v: &Value) -> Vec3 {
-    let a: Vec<f64> = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let a = crate::support::floats(v);
     Vec3::new(a[0], a[1], a[2])
 }
 

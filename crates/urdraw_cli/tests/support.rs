@@ -6,6 +6,15 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
+/// A JSON array of numbers.
+pub fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("{v} is not an array"))
+        .iter()
+        .map(|x| x.as_f64().unwrap_or_else(|| panic!("{x} is not a number")))
+        .collect()
+}
+
 /// Runs `urdraw ARGS` to its end.
 pub fn urdraw(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_urdraw"))

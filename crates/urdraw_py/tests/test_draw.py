@@ -31,6 +31,8 @@ def test_draw_t_equals_the_cli_run(method, tmp_path):
     cli = json.loads((out / "summary.json").read_text())["runs"][0]
     assert record == cli
     assert record["status"] == "ok" and record["ink_strokes"] == 2
+    # The pen pressed 1 mm into the surface its board implies: 0.5 N, every stroke inked.
+    assert record["ink_coverage"] > 0.995 and 0.45 < record["min_contact_force_n"] <= 0.5
     cli_states = np.array(
         [
             [e["t"], *e["q"]]
