@@ -497,7 +497,10 @@ fn draw_t_over_the_network_with_each_method() {
         assert!(events.iter().any(|e| e["event"] == "state"));
         assert!(events.iter().all(|e| e["event"] != "error"));
         // The ink from the controller's states matches the in-process simulator's within 1 mm
-        // (the same options; over the network servoj's filter lags the stream).
+        // (the same options; over the network servoj's filter lags the stream). The
+        // controller reports no contact force, so its ink is where the tip is within 0.5 mm
+        // above the board or pressed into it; the simulator's pen inks from 0.2 N, which a
+        // 0.4 N/mm spring pressed 1 mm reaches at the same 0.5 mm.
         {
             let sim_dir = dir.join(format!("{label}-sim"));
             let mut args = vec![
@@ -505,6 +508,8 @@ fn draw_t_over_the_network_with_each_method() {
                 "t",
                 "--method",
                 method,
+                "--pen-spring",
+                "5,0.4",
                 "--out",
                 sim_dir.to_str().unwrap(),
             ];

@@ -192,7 +192,7 @@ impl Session<'_> {
     /// A fresh simulator at the session's start for one method's run: its joint speed limit
     /// and tick are `options`', in real time (`realtime`) or as fast as it computes, the pen
     /// meeting `contact` (a surface and the pen's spring; `None`: no contact is modelled, ink
-    /// within 0.5 mm of the plan's board). What `urdraw draw` and the Python package run on.
+    /// within 0.5 mm above the plan's board or pressed into it). What `urdraw draw` and the Python package run on.
     pub fn simulator(
         &self,
         options: &DriveOptions,
@@ -219,7 +219,7 @@ impl Session<'_> {
     /// then [`run`]s it, every event going to `sink`. The ink is taken from the recorded
     /// states, as the pen leaves it ([`InkTrace`]: where the contact force is at least
     /// [`urdraw_robot::contact::INK_FORCE_N`] when the backend reports one, within
-    /// [`DEFAULT_INK_DISTANCE_M`] of the board otherwise).
+    /// [`DEFAULT_INK_DISTANCE_M`] above the board or pressed into it otherwise).
     pub fn run<B: RobotBackend>(
         &self,
         prepared: &Prepared,

@@ -426,7 +426,7 @@ impl Framer {
         let on_board = self.board.to_board(&Point::new(pen)).coords;
         let down = match contact_force_n {
             Some(f) => f >= urdraw_robot::contact::INK_FORCE_N,
-            None => on_board.z.abs() <= DEFAULT_INK_DISTANCE_M,
+            None => urdraw_robot::inks_at_height(on_board.z, DEFAULT_INK_DISTANCE_M),
         };
         if down {
             let new_line = !self.pen_down;

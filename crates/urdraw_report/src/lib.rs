@@ -235,7 +235,8 @@ fn ink_lines(trace: urdraw_robot::InkTrace) -> svg::Lines {
         .collect()
 }
 
-/// A trace of the ink: board points of states within 0.5 mm of the board, split where the
+/// A trace of the ink: board points of states that press (by their recorded force, or within
+/// 0.5 mm above the board or into it), split where the
 /// pen is lifted.
 fn ink_trace(setup: &Setup) -> urdraw_robot::InkTrace {
     urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M)

@@ -13,7 +13,7 @@
 //!   500 Hz of simulated time, and — with a [`contact::Contact`] — computes the pen's contact
 //!   force on a surface that need not be where the plan believes (ink where the force is at
 //!   least [`contact::INK_FORCE_N`], a protective stop over its limit); without one, ink is
-//!   where the pen tip is within 0.5 mm of the [`Board`].
+//!   where the pen tip is within 0.5 mm above the [`Board`] or pressed into it.
 //! - [`contact`]: the true surface (`--surface`), the pen's spring, the contact force.
 //!
 //! # Example
@@ -153,11 +153,23 @@ impl Board {
     }
 }
 
-/// How close to the board the pen tip must be to leave ink, m.
+/// How close to the board the pen tip must be to leave ink when no contact force is known,
+/// m.
 pub const DEFAULT_INK_DISTANCE_M: f64 = 0.0005;
 
-/// The ink a pen leaves on a board: the pen tip's successive positions within `distance_m`
-/// of it, as polylines in board coordinates (x, y), metres. A new polyline starts each time
+/// How far below the board plane a tip still counts as pressing (and inking) when no contact
+/// force is known, m: the default spring's travel. Deeper is not a pen on a board.
+pub const INK_MAX_DEPTH_M: f64 = 0.005;
+
+/// Whether a tip `height_m` above the board (negative: pressed into it) leaves ink when no
+/// contact force is known: within `distance_m` above it, or pressed in by up to
+/// [`INK_MAX_DEPTH_M`].
+pub fn inks_at_height(height_m: f64, distance_m: f64) -> bool {
+    (-INK_MAX_DEPTH_M..=distance_m).contains(&height_m)
+}
+
+/// The ink a pen leaves on a board: the pen tip's successive positions where it presses (by
+/// force, or within `distance_m` above the board without one), as polylines in board coordinates (x, y), metres. A new polyline starts each time
 /// the pen comes down.
 #[derive(Clone, Debug)]
 pub struct InkTrace {
@@ -185,12 +197,12 @@ impl InkTrace {
 
     /// The pen tip is now at `pen_in_base`, pressing with `contact_force_n` when known: ink
     /// where that force is at least [`contact::INK_FORCE_N`], or, without a force, where
-    /// the tip is within the trace's distance of the board.
+    /// [`inks_at_height`] says so.
     pub fn add_state(&mut self, pen_in_base: &Point<Base>, contact_force_n: Option<f64>) {
         let p = self.board.to_board(pen_in_base).coords;
         let down = match contact_force_n {
             Some(f) => f >= contact::INK_FORCE_N,
-            None => p.z.abs() <= self.distance_m,
+            None => inks_at_height(p.z, self.distance_m),
         };
         if down {
             if !self.down {
