@@ -410,6 +410,16 @@ pub struct SurfaceArgs {
     pub max_contact_force_n: f64,
 }
 
+/// How the pen holds contact while it draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ContactArg {
+    /// The planned press into the surface, the spring absorbing what is left.
+    Position,
+    /// Pen-down strokes in force mode along the board normal at --pen-force-n, each starting
+    /// when contact is confirmed (tracked motion, on the built-in simulator).
+    Force,
+}
+
 /// How the run is controlled and what it writes.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -417,6 +427,18 @@ pub struct RunArgs {
     pub robot: RobotArgs,
     #[command(flatten)]
     pub surface: SurfaceArgs,
+    /// How the pen holds contact while it draws.
+    #[arg(long, value_enum, default_value = "position")]
+    pub contact: ContactArg,
+    /// `--contact force`: the force to press with, N (0.1–50, and under 90% of the spring's
+    /// full force).
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "N",
+        allow_negative_numbers = true
+    )]
+    pub pen_force_n: f64,
     /// Control method.
     #[arg(long, value_enum, default_value = "all")]
     pub method: MethodArg,

@@ -11,7 +11,7 @@ use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
 use urdraw_control::plan::Interpolation;
 use urdraw_control::plan::board_from_points;
 use urdraw_control::safety::{Safety, SafetyConfig};
-use urdraw_control::{DriveOptions, MotionLimits};
+use urdraw_control::{DriveOptions, ForceControl, MotionLimits};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel};
 use urdraw_robot::Board;
@@ -20,7 +20,8 @@ use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS};
 use urdraw_ur_client::backend::ServoSettings;
 
 use crate::args::{
-    MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg, SurfaceArgs,
+    ContactArg, MethodArg, MotionArg, PresetArg, RobotArgs, RobotTarget, RunArgs, SingularityArg,
+    SurfaceArgs,
 };
 
 /// The factor to radians of angles given in degrees (`--deg`) or radians.
@@ -354,6 +355,52 @@ pub struct RunConfig {
     pub world: World,
 }
 
+/// `--contact force --pen-force-n N`, checked: tracked motion on the simulator, a force the
+/// spring holds, an admittance gain the pen's stiffness keeps stable.
+fn force_control(args: &RunArgs, world: &World, motion: MotionArg) -> Result<ForceControl> {
+    if motion != MotionArg::Tracked {
+        bail!(
+            "--contact force tracks the strokes' x/y as planned: it needs --motion tracked, this run's motion is {}",
+            motion_name(motion)
+        );
+    }
+    if let RobotTarget::Ur(host) = &args.robot_target {
+        bail!(
+            "--contact force needs the pen's contact force, which ur://{host} does not report yet: use --contact position"
+        );
+    }
+    let target_n = ranged(args.pen_force_n, "--pen-force-n", 0.1, 50.0, "N")?;
+    let max = world.contact.max_force_n;
+    if target_n >= 0.5 * max {
+        bail!(
+            "--pen-force-n {} N must be under half of --max-contact-force-n ({} N)",
+            short(target_n),
+            short(max)
+        );
+    }
+    let stiffness_n_per_m = match world.contact.pen {
+        PenSpring::Spring { travel_m, n_per_m } => {
+            let full = travel_m * n_per_m;
+            if target_n >= 0.9 * full {
+                bail!(
+                    "--pen-force-n {} N must be under 90% of the spring's full force ({} N at {} mm): beyond it the pen is rigid",
+                    short(target_n),
+                    short(full),
+                    short(travel_m * 1e3)
+                );
+            }
+            n_per_m
+        }
+        PenSpring::Rigid => urdraw_robot::contact::RIGID_N_PER_M,
+    };
+    let mut control = ForceControl::new(target_n);
+    // A stable admittance: the force changes by at most 5% of its error per 2 ms tick.
+    control.gain_m_per_s_per_n = control
+        .gain_m_per_s_per_n
+        .min(0.05 / (stiffness_n_per_m * 0.002));
+    Ok(control)
+}
+
 /// The surface the built-in robot's pen meets, and the pen: checked `SurfaceArgs`.
 #[derive(Clone, Copy, Debug)]
 pub struct World {
@@ -492,6 +539,11 @@ impl RunConfig {
                 motion_name(motion)
             );
         }
+        let world = World::new(&args.surface, robot)?;
+        let force = match args.contact {
+            ContactArg::Position => None,
+            ContactArg::Force => Some(force_control(args, &world, motion)?),
+        };
         let methods = methods
             .iter()
             .map(|&method| {
@@ -530,6 +582,7 @@ impl RunConfig {
                 }
                 o.max_iterations = args.max_iterations;
                 o.settle_secs = args.settle;
+                o.force = force;
                 o
             })
             .collect();
@@ -560,7 +613,7 @@ impl RunConfig {
             use_controller_dh: args.use_controller_dh,
             resume: args.resume.clone(),
             max_duration_secs: args.max_duration_s,
-            world: World::new(&args.surface, robot)?,
+            world,
         })
     }
 }

@@ -1,7 +1,7 @@
 """Independent measures of the pen's contact in a urdraw run directory, for the CLI tests.
 
 usage: contact_check.py RUN_DIR METHOD [--surface SPEC] [--press-mm P] [--pen-spring S]
-                        [--max-force-n F] [--reference-board JSON]
+                        [--max-force-n F] [--reference-board JSON] [--pen-force-n F]
 
 From the recorded 500 Hz states alone (this file's and motion_check.py's numpy forward
 kinematics from summary.json's D-H numbers) and the SPEC as the CLI documents it — the true
@@ -14,6 +14,9 @@ contact force through the pen's spring (TRAVEL_MM,N_PER_MM, rigid 100 N/mm beyon
 - coverage: inked pen-tip path (consecutive stroke states both at >= 0.2 N) over the planned
   pen-down length; contact_lost_m; min_force_n / max_force_n over the stroke states, and
   min_force_after_contact_n (each stroke's states from its first inking one on);
+- force_within_0_3_n_fraction (with --pen-force-n F): over the stroke states from each
+  stroke's first one within 0.3 N of F (where force mode confirms contact), the fraction
+  within 0.3 N of F;
 - first_over_max: the index of the first state over --max-force-n (null if none), states,
   and commands_after_last_state (commands logged after the last recorded state's time).
 """
@@ -111,6 +114,9 @@ def main():
     # projection (arc length from the stroke's start); the planned length between two
     # consecutive states is inked when both press with at least 0.2 N.
     inked = lost = 0.0
+    pen_force = float(arg("--pen-force-n", "nan"))
+    pen_force = None if math.isnan(pen_force) else pen_force
+    held_total = held_within = 0
     down_forces, after_contact = [], []
     per_stroke = []
     for s in strokes:
@@ -140,6 +146,13 @@ def main():
             return pos
 
         idx = np.nonzero((t >= s["t0"] - 1e-9) & (t <= s["t1"] + 1e-9))[0]
+        if pen_force is not None:
+            # Force mode: the stroke starts where contact is confirmed, its first tick within
+            # the tolerance of the force asked for.
+            near = [i for i in idx if abs(forces[i] - pen_force) <= 0.3]
+            held_idx = [i for i in idx if near and i >= near[0]]
+            held_total += len(held_idx)
+            held_within += sum(1 for i in held_idx if abs(forces[i] - pen_force) <= 0.3)
         touched = False
         stroke_inked = 0.0
         previous = None
@@ -174,6 +187,7 @@ def main():
                 "max_force_any_n": float(forces.max()),
                 "commands_after_last_state": commands_after,
                 "per_stroke_planned_inked_m": per_stroke,
+                "force_within_0_3_n_fraction": held_within / held_total if held_total else None,
             }
         )
     )

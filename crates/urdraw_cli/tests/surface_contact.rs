@@ -74,6 +74,8 @@ fn the_surface_the_plan_implies_is_inked_with_the_spring_half_pressed() {
     assert!((f(run, "max_contact_force_n") - f(&m, "max_force_n")).abs() < 1e-5);
     assert_eq!(run["ink_strokes"], 2);
     assert_eq!(run["messages"], serde_json::json!([]), "{run}");
+    let report = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(!report.contains("class=\"missing\"") && report.contains("Pen contact force"));
 }
 
 #[test]
@@ -119,6 +121,10 @@ fn a_board_3_mm_low_and_tilted_1_degree_is_barely_inked_and_the_run_says_so() {
         "{run}"
     );
     assert!(stdout.contains("note: the ink covers"), "{stdout}");
+    // The report marks in red where the pen was down without ink: the bar and the stem.
+    let report = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert_eq!(report.matches("class=\"missing\"").count(), 2);
+    assert!(report.contains("Pen contact force"));
 }
 
 #[test]
@@ -169,6 +175,58 @@ fn a_board_6_mm_high_makes_a_protective_stop_at_the_tick_the_force_passes_the_li
         last.contains("\"event\":\"error\"") && last.contains("protective stop"),
         "{last}"
     );
+}
+
+#[test]
+fn force_mode_holds_the_pen_force_on_a_board_that_is_low_tilted_and_bowed() {
+    let _machine = crate::shared();
+    let spec = "offset_mm=-2,tilt_deg=1,tilt_axis_deg=30,bow_mm=1.5";
+    let reference = default_board();
+    for (method, source) in [("ik", vec!["text", "urdraw"]), ("rr", vec!["t"])] {
+        let dir = out_dir("contact-force");
+        let mut args = vec!["draw"];
+        args.extend(&source);
+        args.extend([
+            "--method",
+            method,
+            "--quiet",
+            "--contact",
+            "force",
+            "--pen-force-n",
+            "1",
+            "--surface",
+            spec,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let out = urdraw(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let m = check(
+            &dir,
+            method,
+            &[
+                "--surface",
+                spec,
+                "--reference-board",
+                &reference,
+                "--pen-force-n",
+                "1",
+            ],
+        );
+        assert!(f(&m, "max_force_error_n") < 1e-5, "{m}");
+        // From each stroke's confirmed contact on: within ±0.3 N of 1 N.
+        assert!(
+            f(&m, "force_within_0_3_n_fraction") >= 0.95,
+            "{method}: {m}"
+        );
+        assert!(f(&m, "coverage") >= 0.99, "{method}: {m}");
+        let limits = crate::motion_limits::check_limits(&dir, method);
+        crate::motion_limits::assert_within_limits(&limits, method);
+    }
 }
 
 #[test]

@@ -29,6 +29,49 @@ pub struct DriveOptions {
     /// Preflight: every target must keep `|det J_b|` at least this (default 1e-4, a hundred
     /// times the singular threshold).
     pub det_margin: f64,
+    /// Pen-down strokes in force mode along the board normal (`--contact force`; tracked
+    /// motion on a robot that reports the contact force), `None`: position (default).
+    pub force: Option<ForceControl>,
+}
+
+/// Force mode along the board normal: the stroke's x/y tracked as planned, the pen's height
+/// an admittance toward the target force. Each stroke starts when contact is confirmed: the
+/// arm holds the stroke's first point and moves along the normal until the force is there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ForceControl {
+    /// The force to press with, N (`--pen-force-n`, default 1).
+    pub target_n: f64,
+    /// The admittance: normal speed per newton of force error, m/s/N (default 0.04).
+    pub gain_m_per_s_per_n: f64,
+    /// The largest normal speed of the admittance while drawing, m/s (default 0.01).
+    pub max_speed_m_per_s: f64,
+    /// The largest normal acceleration while drawing, m/s² (default 0.03: the tracked
+    /// trajectory keeps 5% of the limits, and this stays within it).
+    pub max_accel_m_per_s2: f64,
+    /// The largest normal acceleration while confirming contact (the arm otherwise at rest),
+    /// m/s² (default 0.5).
+    pub touch_accel_m_per_s2: f64,
+    /// The largest normal acceleration returning to the planned height in the air, m/s²
+    /// (default 0.005: the lifts run at 95% of the limits; what is left at the next stroke
+    /// its touch takes up).
+    pub return_accel_m_per_s2: f64,
+    /// How far from the planned height the pen may go looking for contact, m (default 0.01).
+    pub max_depth_m: f64,
+}
+
+impl ForceControl {
+    /// Pressing with `target_n`, the other settings their defaults.
+    pub fn new(target_n: f64) -> Self {
+        Self {
+            target_n,
+            gain_m_per_s_per_n: 0.04,
+            max_speed_m_per_s: 0.01,
+            max_accel_m_per_s2: 0.03,
+            touch_accel_m_per_s2: 0.5,
+            return_accel_m_per_s2: 0.005,
+            max_depth_m: 0.01,
+        }
+    }
 }
 
 impl DriveOptions {
@@ -61,6 +104,7 @@ impl DriveOptions {
             limits: MotionLimits::default(),
             settle_secs: 0.0,
             det_margin: 1e-4,
+            force: None,
         }
     }
 

@@ -203,6 +203,22 @@ pub enum RunError {
     /// the preflight checks the same before anything moves).
     #[error("{0}")]
     Trajectory(PreflightError),
+    /// Force mode: no contact within the search depth at a stroke's start; the arm stopped
+    /// there.
+    #[error(
+        "no contact within {depth_mm:.1} mm of the planned height at waypoint {waypoint} (--contact force); robot stopped"
+    )]
+    NoContact {
+        /// The stroke's first waypoint.
+        waypoint: String,
+        /// How far it searched, mm.
+        depth_mm: f64,
+    },
+    /// Force mode on a robot that reports no contact force.
+    #[error(
+        "--contact force needs a robot that reports the pen's contact force (the built-in simulator does); nothing was sent"
+    )]
+    NoForceSensing,
     /// The sink asked the run to stop ([`EventSink::cancelled`]); the robot was stopped.
     #[error("stopped by user on the way to waypoint {waypoint}")]
     Stopped {
@@ -498,6 +514,8 @@ pub(crate) struct Runner<'a, 'c, B: RobotBackend> {
     pub(crate) contact: ContactMeter,
     /// The leg of the last states drained: the one a failure's last states belong to.
     pub(crate) last_leg: Leg,
+    /// The contact force of the last state drained, N, when the robot reports one.
+    pub(crate) last_force_n: Option<f64>,
 }
 
 impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
@@ -544,6 +562,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             meter: MotionMeter::default(),
             contact: ContactMeter::new(plan),
             last_leg: Leg::idle(),
+            last_force_n: None,
         }
     }
 
@@ -561,6 +580,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             if let Some(f) = state.contact_force_n {
                 self.contact.add(pen, f, leg);
             }
+            self.last_force_n = state.contact_force_n;
             if leg.kind == LegKind::Stroke {
                 let mut d = distance_to_segment_m(&pen, &leg.from, &leg.to);
                 if let Some((first, last)) = leg.stroke {

@@ -22,12 +22,12 @@ use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_robot::RobotBackend;
 
 use crate::controller::{ControlError, Method, PoseError, StepContext, rr_solve};
-use crate::options::DriveOptions;
+use crate::options::{DriveOptions, ForceControl};
 use crate::plan::{Plan, distance_to_segment_m};
 use crate::run::{
     BackendError, Event, EventSink, Leg, RunError, RunReport, Runner, WaypointReport,
 };
-use crate::trajectory::{Reference, Sampler, Trajectory};
+use crate::trajectory::{MoveKind, Reference, Sampler, Trajectory};
 
 /// JT stops iterating within this of the tick's reference: linear, m. (What is left is
 /// tick-to-tick noise: 1e-9 m over a 2 ms tick² is 2.5e-4 m/s² of acceleration.)
@@ -58,6 +58,199 @@ fn error_of(ctx: &StepContext<'_>, q: &JointVector, r: &Reference) -> PoseError 
         d_r3_m,
         v_m: xi.v.norm(),
         w_rad: xi.w.norm(),
+    }
+}
+
+/// The method's step toward `target` from `q` (the last two joints for JT, the last
+/// reference for RR).
+#[allow(clippy::too_many_arguments)]
+fn propose(
+    ctx: &StepContext<'_>,
+    options: &DriveOptions,
+    q: &JointVector,
+    q_before: &JointVector,
+    q_before2: &JointVector,
+    last_ref: &Reference,
+    target: &Reference,
+    waypoint: &str,
+) -> Result<Proposal, RunError> {
+    let control = |error| RunError::Control {
+        method: options.method,
+        waypoint: waypoint.to_string(),
+        error,
+    };
+    Ok(match options.method {
+        Method::Ik => ik_tick(ctx, q, target).map_err(control)?,
+        Method::Rr => rr_tick(ctx, options, q, last_ref, target).map_err(control)?,
+        Method::Jt => match jt_tick(ctx, options, q, q_before, q_before2, target) {
+            Ok((p, _)) => p,
+            Err((_, err)) => {
+                return Err(RunError::IterationCap {
+                    method: options.method,
+                    cap: options.max_iterations,
+                    waypoint: waypoint.to_string(),
+                    v_m: err.v_m,
+                    w_rad: err.w_rad,
+                });
+            }
+        },
+    })
+}
+
+/// Force mode's normal offset: an admittance toward the target force while drawing, back to
+/// the planned height in the air, its speed and acceleration bounded.
+struct Admittance {
+    control: ForceControl,
+    /// The board normal in `base` (toward the pen).
+    normal: urdraw_kin::Vec3,
+    /// How far the reference is moved along the normal, m (negative: into the board).
+    offset_m: f64,
+    /// Its rate, m/s.
+    speed_m_per_s: f64,
+}
+
+/// Force mode's touch ends when the force is within this of the target, N, and the pen
+/// moves slower than [`TOUCH_SETTLED_M_PER_S`].
+const TOUCH_FORCE_TOLERANCE_N: f64 = 0.05;
+/// … m/s.
+const TOUCH_SETTLED_M_PER_S: f64 = 2e-4;
+
+impl Admittance {
+    fn new(control: ForceControl, normal: urdraw_kin::Vec3) -> Self {
+        Self {
+            control,
+            normal,
+            offset_m: 0.0,
+            speed_m_per_s: 0.0,
+        }
+    }
+
+    /// One tick toward `desired` speed under `accel`.
+    fn advance(&mut self, desired: f64, accel: f64, tick: f64) {
+        let dv = (desired - self.speed_m_per_s).clamp(-accel * tick, accel * tick);
+        self.speed_m_per_s += dv;
+        self.offset_m += self.speed_m_per_s * tick;
+    }
+
+    /// The admittance's speed at `force_n`: away from the board when pressing too hard.
+    fn toward_force(&self, force_n: f64) -> f64 {
+        let c = &self.control;
+        (c.gain_m_per_s_per_n * (force_n - c.target_n))
+            .clamp(-c.max_speed_m_per_s, c.max_speed_m_per_s)
+    }
+
+    /// A tick of a move: on a stroke toward the force, in the air back to the plan.
+    fn step_drawing(
+        &mut self,
+        on_stroke: bool,
+        force_n: Option<f64>,
+        tick: f64,
+    ) -> Result<(), RunError> {
+        if on_stroke {
+            let desired = self.toward_force(force_n.ok_or(RunError::NoForceSensing)?);
+            self.advance(desired, self.control.max_accel_m_per_s2, tick);
+        } else {
+            // Back to the plan at the slow acceleration, braking in time to stop there.
+            let a = self.control.return_accel_m_per_s2;
+            let stopping = (2.0 * a * self.offset_m.abs()).sqrt();
+            let v = self.control.max_speed_m_per_s.min(stopping);
+            self.advance(-self.offset_m.signum() * v, a, tick);
+        }
+        Ok(())
+    }
+
+    /// `r` moved along the normal by the offset.
+    fn shifted(&self, r: &Reference) -> Reference {
+        Reference {
+            pose: Pose::from_parts(
+                r.pose.translation() + self.normal * self.offset_m,
+                *r.pose.rotation(),
+            ),
+            velocity: r.velocity + self.normal * self.speed_m_per_s,
+            angular_velocity: r.angular_velocity,
+        }
+    }
+
+    /// Holds the stroke's first point (`start`) and moves along the normal until the force
+    /// is the target and the pen at rest; returns the last reference sent.
+    #[allow(clippy::too_many_arguments)]
+    fn touch<B: RobotBackend>(
+        &mut self,
+        runner: &mut Runner<'_, '_, B>,
+        q: &mut JointVector,
+        q_before: &mut JointVector,
+        q_before2: &mut JointVector,
+        start: &Reference,
+        waypoint: &str,
+    ) -> Result<Reference, RunError> {
+        let tick = runner.options.tick_secs;
+        let mut last = self.shifted(start);
+        // Bounded: at the slowest a search of max_depth at a tenth of the speed.
+        let max_ticks = (10.0 * self.control.max_depth_m / (self.control.max_speed_m_per_s * tick))
+            .ceil()
+            .min(1e6) as usize;
+        for _ in 0..max_ticks {
+            let force = runner.last_force_n.ok_or(RunError::NoForceSensing)?;
+            if (force - self.control.target_n).abs() <= TOUCH_FORCE_TOLERANCE_N
+                && self.speed_m_per_s.abs() <= TOUCH_SETTLED_M_PER_S
+            {
+                return Ok(last);
+            }
+            if self.offset_m < -self.control.max_depth_m {
+                return Err(RunError::NoContact {
+                    waypoint: waypoint.to_string(),
+                    depth_mm: self.control.max_depth_m * 1e3,
+                });
+            }
+            self.advance(
+                self.toward_force(force),
+                self.control.touch_accel_m_per_s2,
+                tick,
+            );
+            let target = self.shifted(start);
+            let proposal = propose(
+                runner.ctx,
+                runner.options,
+                q,
+                q_before,
+                q_before2,
+                &last,
+                &target,
+                waypoint,
+            )?;
+            if let Err((at, violations)) = runner.ctx.safety.check_move(
+                runner.ctx.model,
+                runner.ctx.tool0_from_tcp,
+                q,
+                &proposal.q,
+                tick,
+            ) {
+                runner
+                    .report
+                    .safety_violations
+                    .extend(violations.iter().cloned());
+                return Err(RunError::Unsafe {
+                    waypoint: waypoint.to_string(),
+                    at_fraction: at,
+                    violations,
+                });
+            }
+            runner.command(&proposal.q, tick, waypoint)?;
+            runner.report.iterations += 1;
+            // Not yet the stroke: the touch is the end of the lowering.
+            runner.drain(&Leg::idle());
+            *q_before2 = *q_before;
+            *q_before = *q;
+            *q = runner
+                .backend
+                .read_joints()
+                .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
+            last = target;
+        }
+        Err(RunError::NoContact {
+            waypoint: waypoint.to_string(),
+            depth_mm: self.control.max_depth_m * 1e3,
+        })
     }
 }
 
@@ -283,6 +476,9 @@ fn track<B: RobotBackend>(
         waypoint_report(runner, plan, 0, q, None, 0, leg_start);
         reported = Some(0);
     }
+    let mut admittance = options
+        .force
+        .map(|control| Admittance::new(control, plan.board.normal()));
     for mv in &trajectory.moves {
         let mut sampler = Sampler::new(mv);
         let duration = mv.profile.duration_secs();
@@ -297,33 +493,38 @@ fn track<B: RobotBackend>(
             .iter()
             .filter(move |m| already.is_none_or(|r| m.index > r))
             .peekable();
-        let mut last_ref = sampler.at(0.0);
+        // Where the last tick left the reference (force mode: moved by its offset).
+        let mut last_ref = match &admittance {
+            Some(a) => a.shifted(&sampler.at(0.0)),
+            None => sampler.at(0.0),
+        };
         let mut leg = Leg::of(plan, next_index(reported));
+        // Force mode: a stroke starts where contact is confirmed.
+        if let (Some(a), MoveKind::Stroke) = (&mut admittance, mv.kind) {
+            last_ref = a.touch(
+                runner,
+                q,
+                &mut q_before,
+                &mut q_before2,
+                &sampler.at(0.0),
+                label(reported),
+            )?;
+        }
         for k in 1..=ticks {
             let t = (k as f64 * tick).min(duration);
             let waypoint = label(reported);
             let target = sampler.at(t);
-            let control = |error| RunError::Control {
-                method: options.method,
-                waypoint: waypoint.to_string(),
-                error,
+            let target = match &mut admittance {
+                Some(a) => {
+                    let on_stroke = mv.kind == MoveKind::Stroke;
+                    a.step_drawing(on_stroke, runner.last_force_n, tick)?;
+                    a.shifted(&target)
+                }
+                None => target,
             };
-            let proposal = match options.method {
-                Method::Ik => ik_tick(ctx, q, &target).map_err(control)?,
-                Method::Rr => rr_tick(ctx, options, q, &last_ref, &target).map_err(control)?,
-                Method::Jt => match jt_tick(ctx, options, q, &q_before, &q_before2, &target) {
-                    Ok((p, _)) => p,
-                    Err((_, err)) => {
-                        return Err(RunError::IterationCap {
-                            method: options.method,
-                            cap: options.max_iterations,
-                            waypoint: waypoint.to_string(),
-                            v_m: err.v_m,
-                            w_rad: err.w_rad,
-                        });
-                    }
-                },
-            };
+            let proposal = propose(
+                ctx, options, q, &q_before, &q_before2, &last_ref, &target, waypoint,
+            )?;
             runner.report.inner_iterations += proposal.inner;
             if proposal.damping > 0.0 && !runner.damping_reported {
                 runner.damping_reported = true;

@@ -204,6 +204,7 @@ fn census(source: &Source<'_>) -> Result<Census, ReportError> {
 /// arm's animation frames and the plots.
 struct Digest {
     ink: svg::Lines,
+    missing: svg::Lines,
     arm: String,
     plots: String,
 }
@@ -264,7 +265,14 @@ pub fn drawing_panel(
                     s.f_n,
                 );
             })?;
-            panel(&setup, &plan_points(&summary.plan), &ink_lines(trace), id)
+            let missing = missing_ink(&setup, &summary.plan, &Source::Events(method_events))?;
+            panel(
+                &setup,
+                &plan_points(&summary.plan),
+                &ink_lines(trace),
+                &missing,
+                id,
+            )
         }
         None => NO_SETUP.into(),
     })
@@ -273,21 +281,79 @@ pub fn drawing_panel(
 const NO_SETUP: &str = "<p>This run's summary.json has no setup: no drawing panel.</p>";
 
 /// [`drawing_panel`] from a parsed setup, plan and ink.
-fn panel(setup: &Setup, plan: &[(Vec3, bool)], ink: &svg::Lines, id: &str) -> String {
+fn panel(
+    setup: &Setup,
+    plan: &[(Vec3, bool)],
+    ink: &svg::Lines,
+    missing: &svg::Lines,
+    id: &str,
+) -> String {
     let points: Vec<([f64; 2], bool)> = plan
         .iter()
         .map(|(p, on)| (board_mm(&setup.board, p), *on))
         .collect();
     let (strokes, travel) = svg::planned_layers(&points);
-    svg::document_with(
-        "planned strokes, pen-up travel (dashed) and ink, board mm",
-        &[
-            svg::Layer::planned(&strokes),
-            svg::Layer::travel(&travel),
-            svg::Layer::ink(ink),
-        ],
-        &format!(" id=\"{id}\" class=\"drawing\""),
-    )
+    let mut layers = vec![svg::Layer::planned(&strokes), svg::Layer::travel(&travel)];
+    let title = if missing.is_empty() {
+        "planned strokes, pen-up travel (dashed) and ink, board mm"
+    } else {
+        layers.push(svg::Layer::missing(missing));
+        "planned strokes, pen-up travel (dashed), ink, and in red where the pen was down without ink, board mm"
+    };
+    layers.push(svg::Layer::ink(ink));
+    svg::document_with(title, &layers, &format!(" id=\"{id}\" class=\"drawing\""))
+}
+
+/// The most board points the missing-ink layer keeps (before thinning).
+const MAX_MISSING_POINTS: usize = 1_000_000;
+
+/// Where the plan had the pen down but the recorded contact force was under the ink force:
+/// polylines in board mm, from the states between a pen-down waypoint and the next (the
+/// waypoint events say which leg each state is on). Empty for a run without forces.
+fn missing_ink(
+    setup: &Setup,
+    plan: &[PlanWaypoint],
+    source: &Source<'_>,
+) -> Result<svg::Lines, ReportError> {
+    let index: std::collections::HashMap<&str, usize> = plan
+        .iter()
+        .enumerate()
+        .map(|(i, w)| (w.name.as_str(), i))
+        .collect();
+    let on_board = |i: usize| plan.get(i).is_some_and(|w| w.on_board);
+    let mut heading_to = 1usize;
+    let mut lines: svg::Lines = Vec::new();
+    let mut current: Vec<[f64; 2]> = Vec::new();
+    let mut kept = 0usize;
+    let close = |current: &mut Vec<[f64; 2]>, lines: &mut svg::Lines| {
+        if current.len() >= 2 {
+            lines.push(urdraw_path::drawing::rdp(current, 0.02));
+        }
+        current.clear();
+    };
+    source.each(&mut |e| match e {
+        RunEvent::Waypoint { name, .. } => {
+            if let Some(&i) = index.get(name.as_str()) {
+                heading_to = i + 1;
+            }
+        }
+        RunEvent::State {
+            q, f_n: Some(f), ..
+        } => {
+            let down = on_board(heading_to - 1) && on_board(heading_to);
+            if down && *f < urdraw_robot::contact::INK_FORCE_N && kept < MAX_MISSING_POINTS {
+                let pen =
+                    fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &JointVector::from(*q));
+                current.push(board_mm(&setup.board, &pen.translation()));
+                kept += 1;
+            } else {
+                close(&mut current, &mut lines);
+            }
+        }
+        _ => {}
+    })?;
+    close(&mut current, &mut lines);
+    Ok(lines)
 }
 
 /// The arm's frames (joint origins and pen, mm, base) for the animation, and the static
@@ -377,6 +443,7 @@ fn scene_data(setup: &Setup, plan: &[(Vec3, bool)]) -> String {
 /// grows with the run's length but the ink.
 fn digest(
     setup: &Setup,
+    plan: &[PlanWaypoint],
     source: &Source<'_>,
     census: &Census,
     method: &str,
@@ -653,6 +720,7 @@ fn digest(
     ));
     Ok(Digest {
         ink: ink_lines(trace),
+        missing: missing_ink(setup, plan, source)?,
         arm: arm_data(setup, &arm),
         plots: out,
     })
@@ -955,7 +1023,7 @@ fn render_methods(
     for (method, source) in methods {
         let census = census(source)?;
         digests.push(match &setup {
-            Some(setup) => Some(digest(setup, source, &census, method)?),
+            Some(setup) => Some(digest(setup, &summary.plan, source, &census, method)?),
             None => None,
         });
     }
@@ -970,12 +1038,18 @@ fn render_methods(
             escape(&method.to_uppercase())
         );
         html.push_str(&match (&setup, digest) {
-            (Some(setup), Some(d)) => panel(setup, &plan, &d.ink, &format!("drawing-{method}")),
+            (Some(setup), Some(d)) => panel(
+                setup,
+                &plan,
+                &d.ink,
+                &d.missing,
+                &format!("drawing-{method}"),
+            ),
             _ => NO_SETUP.into(),
         });
         html.push_str("</figure>\n");
     }
-    html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n");
+    html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink; red: where the pen was down without ink.</p>\n");
     for ((method, _), digest) in methods.iter().zip(&digests) {
         let run_record = summary.runs.iter().find(|r| r.method == *method);
         let _ = writeln!(

@@ -28,6 +28,14 @@ impl<'a> Layer<'a> {
             lines,
         }
     }
+    /// Where the pen was down by the plan but pressed under the ink force (red).
+    pub fn missing(lines: &'a [Vec<[f64; 2]>]) -> Self {
+        Self {
+            class: "missing",
+            style: "stroke=\"#d62728\" stroke-width=\"0.9\"",
+            lines,
+        }
+    }
     /// Ink the simulator left.
     pub fn ink(lines: &'a [Vec<[f64; 2]>]) -> Self {
         Self {
