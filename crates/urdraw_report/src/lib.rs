@@ -1049,7 +1049,12 @@ fn render_methods(
         });
         html.push_str("</figure>\n");
     }
-    html.push_str("</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink; red: where the pen was down without ink.</p>\n");
+    let any_missing = digests.iter().flatten().any(|d| !d.missing.is_empty());
+    html.push_str(if any_missing {
+        "</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink; red: where the pen was down without ink.</p>\n"
+    } else {
+        "</div>\n<p class=\"quiet\">Wheel to zoom, drag to pan, double-click to reset. Light blue: planned strokes; dashed: pen-up travel; dark: ink.</p>\n"
+    });
     for ((method, _), digest) in methods.iter().zip(&digests) {
         let run_record = summary.runs.iter().find(|r| r.method == *method);
         let _ = writeln!(
