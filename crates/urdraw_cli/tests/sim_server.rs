@@ -423,7 +423,8 @@ fn draw_t_over_the_network_with_each_method() {
         let out_dir = dir.join(&label);
         // A run whose stream ran dry (this shared machine starved the client for longer than
         // the four queued steps last) paused the arm for a tick: its accelerations measure
-        // the machine, not the motion. Run again, up to five times (a run takes 4–6 s).
+        // the machine, not the motion. Run again, up to eight times (a run takes 4–6 s; a
+        // clean-clone run of the whole suite once needed more than five for JT).
         let mut attempt = 0;
         let summary: Value = loop {
             attempt += 1;
@@ -445,8 +446,8 @@ fn draw_t_over_the_network_with_each_method() {
                 break summary;
             }
             assert!(
-                attempt < 5,
-                "{method}: the command stream ran dry in 5 runs in a row ({late} late commands in the last): too loaded a machine to measure the limits"
+                attempt < 8,
+                "{method}: the command stream ran dry in 8 runs in a row ({late} late commands in the last): too loaded a machine to measure the limits"
             );
         };
         assert_eq!(summary["robot"], robot);
