@@ -20,8 +20,9 @@
 //! loop on the host's clock would skip a program step whenever the program's thread woke
 //! late. This one waits for the program, so a program sees every tick, and a `servoj` stream
 //! whose targets arrive in time runs one step per tick. While a program runs, a late tick is
-//! not caught up: the clock resumes from the present, so each tick keeps its period of the
-//! host's time for the program's clients to answer in (URCL's driver extrapolates a target
+//! not caught up: the clock resumes from the present (also after a program's slice that ended
+//! more than a quarter period late), so each tick keeps its period of the host's time for the
+//! program's clients to answer in (URCL's driver extrapolates a target
 //! it has not received by the next tick, and ticks run back to back after a stall made it
 //! extrapolate a dozen times, then step back: a protective stop at 66.7 rad/s² under load).
 //! Without a program, delayed ticks run back to back (RTDE's rate keeps the host's time); a
@@ -371,6 +372,16 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
         clock.begin(tick);
         let program_runs = clock.wait_for_program(tick);
         program_ran = program_runs;
+        if program_runs {
+            // A program's slice that ended more than a quarter period after its tick was due
+            // (the host woke the loop or the program late, by less than a period): the next
+            // tick is due a period after it, not caught up, so the program's ticks stay at
+            // least three quarters of a period apart in the host's time.
+            let finished = Instant::now();
+            if finished.saturating_duration_since(due).as_secs_f64() > period / 4.0 {
+                (origin, base) = (finished, tick);
+            }
+        }
         let snapshot = {
             let mut s = lock(state);
             // A pendant's jog moves the arm when no program does (or by hand in free-drive).
