@@ -97,6 +97,45 @@ fn propose(
     })
 }
 
+/// One tick's command: the safety gate, the move, its states (drained on `leg`), then the
+/// joints shifted (`q` the measured ones, `q_before`, `q_before2` the two before).
+fn send_tick<B: RobotBackend>(
+    runner: &mut Runner<'_, '_, B>,
+    next: &JointVector,
+    waypoint: &str,
+    leg: &Leg,
+    q: &mut JointVector,
+    q_before: &mut JointVector,
+    q_before2: &mut JointVector,
+) -> Result<(), RunError> {
+    let ctx = runner.ctx;
+    let tick = runner.options.tick_secs;
+    if let Err((at, violations)) =
+        ctx.safety
+            .check_move(ctx.model, ctx.tool0_from_tcp, q, next, tick)
+    {
+        runner
+            .report
+            .safety_violations
+            .extend(violations.iter().cloned());
+        return Err(RunError::Unsafe {
+            waypoint: waypoint.to_string(),
+            at_fraction: at,
+            violations,
+        });
+    }
+    runner.command(next, tick, waypoint)?;
+    runner.report.iterations += 1;
+    runner.drain(leg);
+    *q_before2 = *q_before;
+    *q_before = *q;
+    *q = runner
+        .backend
+        .read_joints()
+        .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
+    Ok(())
+}
+
 /// Force mode's normal offset: an admittance toward the target force while drawing, back to
 /// the planned height in the air, its speed and acceleration bounded.
 struct Admittance {
@@ -218,33 +257,16 @@ impl Admittance {
                 &target,
                 waypoint,
             )?;
-            if let Err((at, violations)) = runner.ctx.safety.check_move(
-                runner.ctx.model,
-                runner.ctx.tool0_from_tcp,
-                q,
-                &proposal.q,
-                tick,
-            ) {
-                runner
-                    .report
-                    .safety_violations
-                    .extend(violations.iter().cloned());
-                return Err(RunError::Unsafe {
-                    waypoint: waypoint.to_string(),
-                    at_fraction: at,
-                    violations,
-                });
-            }
-            runner.command(&proposal.q, tick, waypoint)?;
-            runner.report.iterations += 1;
             // Not yet the stroke: the touch is the end of the lowering.
-            runner.drain(&Leg::idle());
-            *q_before2 = *q_before;
-            *q_before = *q;
-            *q = runner
-                .backend
-                .read_joints()
-                .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
+            send_tick(
+                runner,
+                &proposal.q,
+                waypoint,
+                &Leg::idle(),
+                q,
+                q_before,
+                q_before2,
+            )?;
             last = target;
         }
         Err(RunError::NoContact {
@@ -547,30 +569,16 @@ fn track<B: RobotBackend>(
                 });
             }
             tick_count += 1;
-            if let Err((at, violations)) =
-                ctx.safety
-                    .check_move(ctx.model, ctx.tool0_from_tcp, q, &proposal.q, tick)
-            {
-                runner
-                    .report
-                    .safety_violations
-                    .extend(violations.iter().cloned());
-                return Err(RunError::Unsafe {
-                    waypoint: waypoint.to_string(),
-                    at_fraction: at,
-                    violations,
-                });
-            }
-            runner.command(&proposal.q, tick, waypoint)?;
-            runner.report.iterations += 1;
             ticks_on_leg += 1;
-            runner.drain(&leg);
-            q_before2 = q_before;
-            q_before = *q;
-            *q = runner
-                .backend
-                .read_joints()
-                .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
+            send_tick(
+                runner,
+                &proposal.q,
+                waypoint,
+                &leg,
+                q,
+                &mut q_before,
+                &mut q_before2,
+            )?;
             last_ref = target;
             // Waypoints passed in this tick (the move's last one waits for the end).
             while let Some(mark) = marks.peek() {
