@@ -946,6 +946,11 @@ pub struct SimServerArgs {
     pub pendant: Option<std::net::SocketAddr>,
     #[command(flatten)]
     pub robot: RobotArgs,
+    /// The surface the pen meets (`--surface`, and the pen's options). Without `--surface`
+    /// the server models none: the arm meets no force (`--surface offset_mm=0` is the
+    /// surface the default board implies).
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
 }
 
 /// `urdraw teach`.

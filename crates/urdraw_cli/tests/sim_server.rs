@@ -316,7 +316,7 @@ fn ur_rtdes_control_interface_drives_the_sim_server() {
         serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         "{v}"
     );
-    // Force mode is entered and left (a kinematic arm meets no force: it holds still).
+    // Force mode is entered and left (a zero wrench, and no surface: it holds still).
     yes("force_mode_ok");
     yes("force_mode_stop_ok");
     assert!(f("force_mode_drift") <= 1e-12, "{v}");
@@ -333,6 +333,67 @@ fn ur_rtdes_control_interface_drives_the_sim_server() {
     yes("second_construct_running");
     yes("second_movej_ok");
     assert!(f("second_movej_joint_error") <= 1e-4, "{v}");
+}
+
+/// ur_rtde's contact calls against `sim-server --surface`: the surface 3 mm below the one the
+/// default board implies and tilted 1° (2 mm under the pen at the T's start), judged by the
+/// client's own numpy model of the SPEC.
+#[test]
+fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
+    let _machine = crate::alone();
+    let spec = "offset_mm=-3,tilt_deg=1,tilt_axis_deg=30";
+    let server = start_at(T_START, &["--surface", spec]);
+    let board = crate::surface_contact::default_board();
+    let v = run_python(
+        "ur_rtde_contact.py",
+        &[server.host.as_str(), &board, spec],
+        Duration::from_secs(120),
+    );
+    let f = |k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} is not a number: {v}"))
+    };
+    let start = f("start_height_mm");
+    assert!((1.5..2.5).contains(&start), "the pen starts 2 mm above: {v}");
+    assert!(f("force_before_n") == 0.0, "{v}");
+    assert_eq!(v["tool_contact_before"], 0, "{v}");
+    assert_eq!(v["move_until_contact_ok"], true, "{v}");
+    // moveUntilContact goes back to the joints just before the contact began.
+    let contact = f("contact_height_mm");
+    assert!(
+        (0.0..0.5).contains(&contact),
+        "moveUntilContact stops {contact} mm above the surface: {v}"
+    );
+    assert!(f("force_at_contact_n") < 0.1, "{v}");
+    assert_eq!(v["movel_in_ok"], true, "{v}");
+    assert!(v["tool_contact_pressed"].as_i64().unwrap_or(0) > 0, "{v}");
+    assert_eq!(v["tool_contact_from_above"], 0, "{v}");
+    // 2 mm into a 0.5 N/mm spring from where the contact began.
+    let pressed = f("force_pressed_n");
+    assert!(
+        (pressed - 0.5 * (2.0 - contact)).abs() < 0.05,
+        "getActualTCPForce {pressed} N: {v}"
+    );
+    assert!((f("force_pressed_along_normal_n") - pressed).abs() < 1e-6, "{v}");
+    // forceMode 2 N into the board: its last second within 2 ± 0.2 N.
+    let forces: Vec<f64> = v["force_mode_forces_n"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    assert!(forces.len() > 100, "{v}");
+    assert!(
+        forces.iter().all(|f| (f - 2.0).abs() <= 0.2),
+        "forceMode holds {:?}",
+        (
+            forces.iter().cloned().fold(f64::INFINITY, f64::min),
+            forces.iter().cloned().fold(0.0, f64::max)
+        )
+    );
+    assert!((f("force_mode_height_mm") + 4.0).abs() < 0.2, "4 mm into the spring: {v}");
+    assert_eq!(v["force_mode_stop_ok"], true, "{v}");
+    assert_eq!(v["safety_mode"], 1, "{v}");
 }
 
 #[test]

@@ -36,7 +36,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::controller::{ControllerState, Output};
+use crate::controller::contact::{self, World};
+use crate::controller::{ControllerState, Output, ProgramState, RobotMode, SafetyMode};
 use crate::util::{lock, retry, send};
 use urdraw_ur::rtde::Package;
 
@@ -333,9 +334,22 @@ impl Clock {
     }
 }
 
-/// The control loop, every `period` s of `state`'s controller time: runs until `stop`.
-pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBool, period: f64) {
-    let mut tick = lock(state).ticks;
+/// The control loop, every `period` s of `state`'s controller time: runs until `stop`. With a
+/// `world`, each tick ends with the pen's contact on its surface (and force mode complies in
+/// the ticks the program does not move the arm); a protective stop the tick makes is set in
+/// the state, and its reason handed to `stopped` once the state is unlocked.
+pub(crate) fn run(
+    clock: &Clock,
+    state: &Mutex<ControllerState>,
+    stop: &AtomicBool,
+    period: f64,
+    world: Option<&World>,
+    stopped: &dyn Fn(&str),
+) {
+    let (mut tick, safety) = {
+        let s = lock(state);
+        (s.ticks, contact::safety_of(&s))
+    };
     // Tick `base + k` is due at `origin + k·period`.
     let (mut origin, mut base) = (Instant::now(), tick);
     let mut program_ran = false;
@@ -366,6 +380,7 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
             // The arm is still unless the program moves it in this tick's slice.
             let mut s = lock(state);
             s.ticks = tick;
+            s.previous_qd = s.qd;
             s.qd = urdraw_kin::JointVector::zeros();
             s.check_watchdogs();
         }
@@ -382,14 +397,36 @@ pub(crate) fn run(clock: &Clock, state: &Mutex<ControllerState>, stop: &AtomicBo
                 (origin, base) = (finished, tick);
             }
         }
-        let snapshot = {
+        let (snapshot, stop_reason) = {
             let mut s = lock(state);
+            let mut reason = None;
+            // Force mode complies whether or not the program moves the arm this tick.
+            if program_runs
+                && s.settings.force_mode.is_some()
+                && s.stepped_at_tick != Some(tick)
+                && s.safety_mode == SafetyMode::Normal
+                && s.robot_mode == RobotMode::Running
+            {
+                reason = contact::comply_idle(&mut s, &safety, period);
+            }
             // A pendant's jog moves the arm when no program does (or by hand in free-drive).
             if !program_runs || s.free_drive {
                 crate::controller::jog::jog_tick(&mut s, period);
             }
-            s.clone()
+            if let Some(world) = world {
+                reason = reason.or(contact::contact_tick(&mut s, world));
+            }
+            if reason.is_some() {
+                s.safety_mode = SafetyMode::ProtectiveStop;
+                s.program = ProgramState::Stopped;
+                s.settings.force_mode = None;
+                s.qd = urdraw_kin::JointVector::zeros();
+            }
+            (s.clone(), reason)
         };
+        if let Some(reason) = stop_reason {
+            stopped(&reason);
+        }
         clock.publish(tick, snapshot);
     }
 }
@@ -512,7 +549,7 @@ mod tests {
         )));
         let stop = Arc::new(AtomicBool::new(false));
         let seen = std::thread::scope(|scope| {
-            scope.spawn(|| super::run(&clock, &state, &stop, 0.002));
+            scope.spawn(|| super::run(&clock, &state, &stop, 0.002, None, &|_| {}));
             let seen = {
                 let _slot = clock.enter_program();
                 let mut seen = Vec::new();

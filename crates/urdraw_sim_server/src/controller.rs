@@ -1,6 +1,7 @@
 //! The virtual controller's state, and the dashboard's line protocol over it (port 29999).
 //! A pendant's jog of that state is [`jog`].
 
+pub mod contact;
 pub mod jog;
 
 use urdraw_kin::se3::rotation_log;
@@ -43,6 +44,14 @@ pub(crate) fn ur_pose<In, Of>(pose: &urdraw_kin::Pose<In, Of>) -> [f64; 6] {
     let p = pose.translation();
     let r = rotation_log(pose.rotation());
     [p.x, p.y, p.z, r.x, r.y, r.z]
+}
+
+/// The pose UR's form `[x, y, z, rx, ry, rz]` (m, rotation vector) writes.
+pub(crate) fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
+    Pose::from_parts(
+        nalgebra::Vector3::new(p[0], p[1], p[2]),
+        nalgebra::Rotation3::from_scaled_axis(nalgebra::Vector3::new(p[3], p[4], p[5])),
+    )
 }
 
 /// UR safety modes (RTDE `safety_mode`).
@@ -169,6 +178,13 @@ pub struct ControllerState {
     pub external_wrench: [f64; 6],
     /// The tool connector's supply, V (`set_tool_voltage`: 0, 12 or 24).
     pub tool_voltage_v: i32,
+    /// The pen's contact with the surface at the end of the last tick (all zero when the
+    /// server models no surface): [`contact`].
+    pub contact: contact::ContactReading,
+    /// The control tick in which a program last stepped the arm.
+    pub stepped_at_tick: Option<u64>,
+    /// The joint speeds of the tick before this one, rad/s.
+    pub previous_qd: JointVector,
 }
 
 /// A program's `force_mode(task_frame, selection_vector, wrench, type, limits)`.
@@ -224,10 +240,10 @@ pub struct ExternalFtSensor {
     pub cog_m: [f64; 3],
 }
 
-/// The settings URScript programs change without moving the arm. A kinematic arm meets no
-/// forces: the built-in F/T sensor reads zero (after `zero_ftsensor` too), `tool_contact`
-/// finds none, and force mode, which would push along its compliant axes until it met a
-/// surface, holds the arm still (it is a state a program can enter and leave).
+/// The settings URScript programs change without moving the arm. Without a modelled surface
+/// the arm meets no forces: the F/T sensor reads zero, `tool_contact` finds none, and force
+/// mode pushes along its compliant axes into nothing (at most at its speed limits); with one
+/// (`sim-server --surface`), [`contact`] says what they read.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ProgramSettings {
     /// Payload mass, kg.
@@ -246,6 +262,11 @@ pub struct ProgramSettings {
     pub force_gain_scaling: f64,
     /// Times `zero_ftsensor` was called.
     pub ft_zeroed: u32,
+    /// What `zero_ftsensor` subtracts from the sensor's readings: the wrench when it was
+    /// called (N, N·m in base).
+    pub ft_offset: [f64; 6],
+    /// Force mode's speeds along and about the force frame's axes, m/s and rad/s.
+    pub force_speed: [f64; 6],
     /// An external F/T sensor, when enabled.
     pub external_ft: Option<ExternalFtSensor>,
     /// RTDE watchdogs of the running program.
@@ -263,6 +284,8 @@ impl Default for ProgramSettings {
             force_damping: 0.005,
             force_gain_scaling: 1.0,
             ft_zeroed: 0,
+            ft_offset: [0.0; 6],
+            force_speed: [0.0; 6],
             external_ft: None,
             watchdogs: Vec::new(),
         }
@@ -307,6 +330,9 @@ impl ControllerState {
             settings: ProgramSettings::default(),
             external_wrench: [0.0; 6],
             tool_voltage_v: 0,
+            contact: contact::ContactReading::default(),
+            stepped_at_tick: None,
+            previous_qd: JointVector::zeros(),
         }
     }
 
@@ -440,6 +466,12 @@ impl ControllerState {
                 })),
                 OutputVar::PayloadCog => Value::Vector3d(self.settings.payload_cog_m),
                 OutputVar::PayloadInertia => Value::Vector6d(self.settings.payload_inertia_kg_m2),
+                OutputVar::TcpForce => Value::Vector6d(contact::sensed_wrench(self)),
+                OutputVar::RawWrench => Value::Vector6d(self.contact.wrench_in_base),
+                OutputVar::TcpForceScalar => {
+                    let w = contact::sensed_wrench(self);
+                    Value::Double((w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
+                }
                 OutputVar::ControlStep => Value::Uint64(self.ticks),
             })
             .collect()
@@ -742,6 +774,12 @@ pub enum OutputVar {
     PayloadCog,
     /// `payload_inertia`, kg·m².
     PayloadInertia,
+    /// `actual_TCP_force`: the contact wrench about the TCP in base, less the F/T zero.
+    TcpForce,
+    /// `ft_raw_wrench`: the contact wrench before the zero.
+    RawWrench,
+    /// `tcp_force_scalar`: the norm of `actual_TCP_force`'s force, N.
+    TcpForceScalar,
 }
 
 /// Resolves an output variable name, `None` for a name the controller does not have.
@@ -759,13 +797,14 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "actual_current_window"
         | "actual_current_as_torque"
         | "joint_control_output"
-        | "actual_TCP_force"
         | "actual_TCP_acceleration"
         | "target_TCP_acceleration"
-        | "ft_raw_wrench"
         | "wrench_calc_from_currents"
         | "target_base_acceleration"
         | "target_base_wrench" => Zeros6,
+        "actual_TCP_force" => TcpForce,
+        "ft_raw_wrench" => RawWrench,
+        "tcp_force_scalar" => TcpForceScalar,
         "payload_inertia" => PayloadInertia,
         "payload" => Payload,
         "tcp_offset" => TcpOffset,
@@ -795,7 +834,6 @@ pub fn resolve(name: &str) -> Option<OutputVar> {
         | "actual_robot_braking_energy_dissipated"
         | "euromap67_24V_voltage"
         | "euromap67_24V_current"
-        | "tcp_force_scalar"
         | "joint_position_deviation_ratio"
         | "collision_detection_ratio" => Constant(0.0),
         "actual_TCP_pose" | "target_TCP_pose" => TcpPose,

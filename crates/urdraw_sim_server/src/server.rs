@@ -75,7 +75,15 @@ impl SimServer {
             let shared = Arc::clone(&shared);
             let period = shared.config.period_secs();
             threads.push(std::thread::spawn(move || {
-                crate::clock::run(&shared.clock, &shared.state, &shared.stop, period)
+                let world = shared.config.world;
+                crate::clock::run(
+                    &shared.clock,
+                    &shared.state,
+                    &shared.stop,
+                    period,
+                    world.as_ref(),
+                    &|reason| crate::program::announce_protective_stop(&shared, reason),
+                )
             }));
         }
         for (listener, serve) in listeners {

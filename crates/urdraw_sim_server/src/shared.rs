@@ -9,6 +9,7 @@ use std::thread::JoinHandle;
 
 use crate::clock::Clock;
 use crate::controller::ControllerState;
+use crate::controller::contact::World;
 
 /// How the server runs.
 #[derive(Clone, Debug)]
@@ -19,6 +20,8 @@ pub struct ServerConfig {
     pub cb3: bool,
     /// The ports.
     pub ports: Ports,
+    /// The surface the pen meets, if the server models one.
+    pub world: Option<World>,
 }
 
 /// Where each interface listens.
@@ -65,12 +68,13 @@ impl Ports {
 }
 
 impl Default for ServerConfig {
-    /// 127.0.0.1, e-Series timing, UR's ports.
+    /// 127.0.0.1, e-Series timing, UR's ports, no surface.
     fn default() -> Self {
         Self {
             host: IpAddr::V4(std::net::Ipv4Addr::LOCALHOST),
             cb3: false,
             ports: Ports::default(),
+            world: None,
         }
     }
 }

@@ -38,6 +38,7 @@ fn server_at(cb3: bool, q: [f64; 6]) -> SimServer {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3,
         ports: Ports::any(),
+        world: None,
     };
     SimServer::start(state, config).expect("bind on loopback")
 }
@@ -56,6 +57,7 @@ fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
         ports: Ports::any(),
+        world: None,
     };
     SimServer::start(state, config).expect("bind on loopback")
 }
@@ -495,6 +497,7 @@ fn primary_streams_version_state_and_kinematics_and_runs_programs() {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
         ports: Ports::any(),
+        world: None,
     };
     let s = SimServer::start(state, config).unwrap();
     let mut c = PrimaryClient::connect(&s, "secondary");
@@ -789,6 +792,7 @@ fn a_protective_stop_mid_drawing_ends_the_run_naming_the_waypoint() {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
         ports: Ports::any(),
+        world: None,
     };
     let s = SimServer::start(state, config).unwrap();
     let addresses = urdraw_ur_client::backend::UrAddresses {
@@ -1391,4 +1395,133 @@ fn a_program_that_grows_a_string_without_end_is_stopped_naming_its_line() {
     assert!(format!("{e:?}").contains("over the limit"), "{e:?}");
     assert!(resident_bytes().saturating_sub(before) < 100 << 20);
     s.shutdown();
+}
+
+/// A server on loopback whose pen (the default spring, 20 N limit) meets a horizontal surface
+/// `gap_m` under the pen tip at `q`; with that surface's height, m.
+fn server_over_a_surface(q: [f64; 6], gap_m: f64) -> (SimServer, f64) {
+    use urdraw_robot::contact::{Contact, PenSpring, Surface};
+    let mut state = ControllerState::new(
+        DhModel::ur5(),
+        tool0_from_pen(),
+        JointVector::from(q),
+        [5, 11, 1, 108_318],
+    );
+    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    let tip = urdraw_kin::fk::base_from_tcp(&state.model, &state.tool0_from_tcp, &state.q);
+    let surface_z = tip.translation().z - gap_m;
+    let surface = Surface {
+        base_from_plane: urdraw_kin::Pose::from_parts(
+            urdraw_kin::Vec3::new(0.0, 0.0, surface_z),
+            nalgebra::Rotation3::identity(),
+        ),
+        bow_m: 0.0,
+        bow_radius_m: 0.1,
+    };
+    let config = ServerConfig {
+        host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+        cb3: false,
+        ports: Ports::any(),
+        world: Some(urdraw_sim_server::controller::contact::World {
+            contact: Contact::new(surface, PenSpring::default(), 20.0),
+            tool0_from_pen: tool0_from_pen(),
+        }),
+    };
+    let server = SimServer::start(state, config).expect("bind on loopback");
+    (server, surface_z)
+}
+
+/// ur_rtde's `moveUntilContact` in URScript (`speedl` until `tool_contact`, back to the
+/// joints just before the contact), then force mode pressing 2 N: the pen stops at the
+/// surface, the sensor reads the contact and force mode holds its force; pressing 10 mm in is
+/// a protective stop naming the force.
+#[test]
+fn the_pen_meets_the_surface_tool_contact_finds_it_and_force_mode_holds_its_force() {
+    let _serial = serial();
+    let q0 = [2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626];
+    let (s, surface_z) = server_over_a_surface(q0, 0.004);
+    power_up(&s);
+    let mut c = PrimaryClient::connect(&s, "primary");
+    c.send(
+        "def touch():
+  write_output_integer_register(2, tool_contact(direction=[0, 0, -1, 0, 0, 0]))
+  while tool_contact(direction=[0, 0, -1, 0, 0, 0]) == 0:
+    speedl([0, 0, -0.01, 0, 0, 0], 0.5, t=get_steptime())
+  end
+  back = tool_contact(direction=[0, 0, -1, 0, 0, 0])
+  write_output_integer_register(0, back)
+  q = get_actual_joint_positions_history(back)
+  stopl(3)
+  movel(q)
+  write_output_float_register(0, get_actual_tcp_pose()[2])
+  write_output_float_register(1, norm(get_tcp_force()))
+  force_mode_set_damping(0.025)
+  force_mode_set_gain_scaling(0.5)
+  force_mode(p[0, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, -2, 0, 0, 0], 2, [0.1, 0.1, 0.05, 1, 1, 1])
+  sleep(2.0)
+  f = get_tcp_force()
+  write_output_float_register(2, f[2])
+  write_output_float_register(3, norm([f[0], f[1]]))
+  write_output_integer_register(1, tool_contact(direction=[0, 0, -1, 0, 0, 0]))
+  write_output_integer_register(3, tool_contact(direction=[0, 0, 1, 0, 0, 0]))
+  end_force_mode()
+  write_output_integer_register(4, 1)
+  sleep(1.0)
+end
+",
+    );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while s.state().output_int[4] != 1 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let st = s.state();
+    assert_eq!(st.output_int[4], 1, "the program ran to its end");
+    assert_eq!(st.output_int[2], 0, "no contact before the pen moved");
+    assert!(st.output_int[0] > 1, "tool_contact's steps back: {}", st.output_int[0]);
+    let d = &st.output_double;
+    let above_mm = (d[0] - surface_z) * 1e3;
+    assert!(
+        (0.0..0.5).contains(&above_mm),
+        "back where the contact began: {above_mm} mm above the surface"
+    );
+    assert!(d[1] < 0.1, "no force just before the contact: {} N", d[1]);
+    assert!((d[2] - 2.0).abs() < 0.2, "force mode holds 2 N: {} N", d[2]);
+    assert!(d[3] < 1e-9, "the contact pushes along z only: {} N", d[3]);
+    assert!(st.output_int[1] > 0, "tool_contact in force mode");
+    assert_eq!(st.output_int[3], 0, "no contact from below");
+    // RTDE's actual_TCP_force reads the contact force.
+    let Some(Value::Vector6d(f)) = st.output("actual_TCP_force") else {
+        panic!("actual_TCP_force")
+    };
+    assert!((f[2] - 2.0).abs() < 0.2, "actual_TCP_force {f:?}");
+    wait_program_end(&s, Duration::from_secs(10));
+    // 10 mm into the surface: 5 mm of spring, then rigid.
+    c.send(
+        "def press():
+  p = get_actual_tcp_pose()
+  movel(pose_add(p, p[0, 0, -0.01, 0, 0, 0]), a=0.5, v=0.01)
+end
+",
+    );
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while s.state().safety_mode != urdraw_sim_server::controller::SafetyMode::ProtectiveStop
+        && Instant::now() < deadline
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let st = s.state();
+    assert_eq!(
+        st.safety_mode,
+        urdraw_sim_server::controller::SafetyMode::ProtectiveStop
+    );
+    let force = st.contact.force_n;
+    // At 10 mm/s on 100 N/mm, the force rises 2 N a tick: the stop comes within one.
+    assert!(force > 20.0 && force < 22.5, "stopped at {force} N");
+    let text = c.wait_for(|p| {
+        matches!(p, urdraw_ur::primary::Primary::Text(t) if t.contains("protective stop"))
+    });
+    assert!(
+        format!("{text:?}").contains("over the limit 20.0 N"),
+        "{text:?}"
+    );
 }

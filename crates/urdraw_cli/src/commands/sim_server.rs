@@ -75,6 +75,17 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         Some(text) => config.joints(text, "--initial-joints")?,
         None => urdraw_control::task_t::default_start_joints(),
     };
+    // The surface stays where the SPEC puts it relative to the reference board.
+    let world = match &args.surface.surface {
+        Some(_) => {
+            let w = crate::config::World::new(&args.surface, &config)?;
+            Some(urdraw_sim_server::controller::contact::World {
+                contact: w.contact(&w.reference),
+                tool0_from_pen: config.robot.tool0_from_tcp,
+            })
+        }
+        None => None,
+    };
     let robot = config.robot;
     let version = parse_version(&args.controller_version)?;
     let mut state = ControllerState::new(robot.model.clone(), robot.tool0_from_tcp, q, version);
@@ -89,6 +100,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         host: args.host,
         cb3: args.cb3,
         ports: Ports::default(),
+        world,
     };
     let server = SimServer::start(state, config)
         .with_context(|| format!("cannot listen on {}", args.host))?;

@@ -56,6 +56,17 @@ pub(crate) fn emergency_stop(shared: &Shared) {
     log::warn!("emergency stop");
 }
 
+/// Says on the primary interfaces and in the log why the controller made a protective stop
+/// (the state already says it made one).
+pub(crate) fn announce_protective_stop(shared: &Shared, reason: &str) {
+    let t = now_ms(shared);
+    broadcast(
+        shared,
+        primary::encode_text(t, &format!("protective stop: {reason}")),
+    );
+    log::warn!("protective stop: {reason}");
+}
+
 /// Releases the emergency-stop button. As on a UR, the e-stop cut the arm's power: it must
 /// be powered on and its brakes released again.
 pub(crate) fn release_emergency_stop(shared: &Shared) {
@@ -260,12 +271,7 @@ impl Runner {
             s.program = ProgramState::Stopped;
             s.qd = JointVector::zeros();
         }
-        let t = now_ms(&self.shared);
-        broadcast(
-            &self.shared,
-            primary::encode_text(t, &format!("protective stop: {reason}")),
-        );
-        log::warn!("protective stop: {reason}");
+        announce_protective_stop(&self.shared, &reason);
         format!("protective stop: {reason}")
     }
 
@@ -357,6 +363,15 @@ impl Runner {
         if self.arm().last_step.is_some_and(|(t, _)| t == s.ticks) {
             return Err("two threads moved the robot in one control tick".into());
         }
+        // Force mode: the program's motion along the compliant axes becomes the admittance's.
+        let q = match crate::controller::contact::comply(&mut s, &q, period) {
+            Ok(q) => q,
+            Err(reason) => {
+                drop(s);
+                self.rest();
+                return Err(self.protective_stop(reason));
+            }
+        };
         let limits = *s.model.limits();
         let qd = (q - s.q) / period;
         let before = self.speed_before(s.ticks);
@@ -391,6 +406,7 @@ impl Runner {
         }
         s.q = q;
         s.qd = qd;
+        s.stepped_at_tick = Some(s.ticks);
         self.arm().last_step = Some((s.ticks, qd));
         Ok(())
     }

@@ -3,8 +3,7 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Rotation3, Vector3};
-use urdraw_kin::{JointVector, Pose};
+use urdraw_kin::JointVector;
 use urdraw_ur::script::Value;
 
 pub(super) fn number(
@@ -75,12 +74,7 @@ pub(super) fn list_of<const N: usize>(v: [f64; N]) -> Value {
     Value::List(v.iter().map(|x| Value::Number(*x)).collect())
 }
 
-pub(super) fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
-    Pose::from_parts(
-        Vector3::new(p[0], p[1], p[2]),
-        Rotation3::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
+pub(super) use crate::controller::pose_of;
 
 /// The bit of `digital_outputs` that digital output `n` of setter `name` is: standard 0–7
 /// (bits 0–7), configurable 0–7 (8–15), tool 0–1 (16–17); `set_digital_out` numbers the

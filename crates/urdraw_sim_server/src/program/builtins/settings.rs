@@ -25,6 +25,8 @@ impl Runner {
             let settings = &mut s.settings;
             match name {
                 "force_mode" => {
+                    // A program calls it again to change the target: the admittance's speeds
+                    // go on.
                     let task_frame = six(args, 0, "task_frame")?;
                     let selection = six(args, 1, "selection_vector")?;
                     let wrench = six(args, 2, "wrench")?;
@@ -44,7 +46,10 @@ impl Runner {
                         limits,
                     });
                 }
-                "end_force_mode" => settings.force_mode = None,
+                "end_force_mode" => {
+                    settings.force_mode = None;
+                    settings.force_speed = [0.0; 6];
+                }
                 "force_mode_set_damping" => {
                     let d = number(args, kw, 0, "damping", 0.005)?;
                     if !(0.0..=1.0).contains(&d) {
@@ -59,7 +64,12 @@ impl Runner {
                     }
                     settings.force_gain_scaling = g;
                 }
-                "zero_ftsensor" => settings.ft_zeroed += 1,
+                "zero_ftsensor" => {
+                    let wrench = s.contact.wrench_in_base;
+                    let settings = &mut s.settings;
+                    settings.ft_zeroed += 1;
+                    settings.ft_offset = wrench;
+                }
                 "enable_external_ft_sensor" | "ft_rtde_input_enable" => {
                     let enable = kw
                         .get("enable")
@@ -76,17 +86,27 @@ impl Runner {
                         cog_m,
                     });
                 }
-                // A kinematic arm touches nothing: no contact, ever.
-                "tool_contact" => return Ok(Some(Value::Number(0.0))),
-                // The built-in sensor reads zero; an external one over RTDE what it was sent.
+                // The steps back to just before the contact under way began (0: none).
+                "tool_contact" => {
+                    let direction = match kw.get("direction").or_else(|| args.first()) {
+                        None => [0.0; 6],
+                        Some(v) => v
+                            .six()
+                            .ok_or_else(|| format!("direction needs six numbers, got {v}"))?,
+                    };
+                    let steps = s.contact.tool_contact_steps(&direction, s.ticks);
+                    return Ok(Some(Value::Number(steps as f64)));
+                }
+                // The built-in sensor reads the contact (zeroed); an external one over RTDE
+                // what it was sent.
                 "get_tcp_force" => {
                     let via_rtde = settings.external_ft.as_ref().is_some_and(|f| f.via_rtde);
                     let wrench = if via_rtde {
                         s.external_wrench
                     } else {
-                        [0.0; 6]
+                        crate::controller::contact::sensed_wrench(&s)
                     };
-                    return Ok(Some(list_of(wrench)));
+                    return Ok(Some(Value::Pose(wrench)));
                 }
                 "set_payload" | "set_target_payload" | "set_payload_mass" => {
                     let m = number(args, kw, 0, "m", 0.0)?;
