@@ -272,6 +272,7 @@ mod tests {
     use urdraw_robot::contact::{PenSpring, Surface};
 
     /// The T's start, pen down on the default board.
+    #[allow(clippy::approx_constant)] // 1.5708 rad is the T's taught joint, not π/2
     fn state_on_board() -> (ControllerState, World) {
         let q = JointVector::from([2.7498, -1.0955, 1.668, 0.9983, 1.5708, -1.9626]);
         let mut s = ControllerState::new(DhModel::ur5(), tool0_from_pen(), q, [5, 11, 1, 0]);
