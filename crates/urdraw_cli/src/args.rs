@@ -105,9 +105,16 @@ pub struct CalibrateBoardArgs {
     /// Write the board file here (`--board FILE.toml` of every draw and paths command).
     #[arg(long, value_name = "FILE.toml")]
     pub out: Option<PathBuf>,
-    /// The robot: `sim` (the built-in simulator, its surface set by --surface).
+    /// The robot: `sim` (the built-in simulator, its surface set by --surface) or `ur://HOST`
+    /// (a UR controller, URSim or `urdraw sim-server`: its own contact detection,
+    /// `tool_contact`, touches the surface; --surface and the pen options are the
+    /// controller's world, not urdraw's, there).
     #[arg(long = "robot", default_value = "sim", value_parser = parse_robot_target)]
     pub robot_target: RobotTarget,
+    /// ur://: power the robot on and release its brakes through the dashboard (never done
+    /// without it).
+    #[arg(long)]
+    pub power_on: bool,
 }
 
 /// The frame a pose is expressed in (SPEC §1).

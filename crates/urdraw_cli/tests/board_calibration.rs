@@ -90,6 +90,46 @@ fn nine_touches_read_back_a_tilted_offset_board() {
     let (tilt_deg, axis_deg, offset_mm) = (1.0_f64, 30.0_f64, -2.0);
     let spec = format!("offset_mm={offset_mm},tilt_deg={tilt_deg},tilt_axis_deg={axis_deg}");
     let c = calibrate(&dir, &["--surface", &spec]);
+    assert_reads_back(&c, tilt_deg, axis_deg, offset_mm, 0.01);
+}
+
+/// Over `ur://` against `sim-server --surface …`: the controller's own contact detection
+/// (`tool_contact`) touches the same plane; no contact within the probe's depth fails
+/// naming the point, the arm back above it.
+#[test]
+fn calibration_over_ur_uses_the_controllers_contact_detection() {
+    let _machine = crate::alone();
+    let (tilt_deg, axis_deg, offset_mm) = (1.0_f64, 30.0_f64, -2.0);
+    let spec = format!("offset_mm={offset_mm},tilt_deg={tilt_deg},tilt_axis_deg={axis_deg}");
+    let server = crate::sim_server::start_at(crate::sim_server::T_START, &["--surface", &spec]);
+    let robot = format!("ur://{}", server.host);
+    let dir = out_dir("calibrate-ur");
+    let c = calibrate(&dir, &["--robot", &robot, "--power-on"]);
+    // Each touch is the tick before the contact began: up to one tick of the probe's travel
+    // (0.02 mm at 10 mm/s) above the surface.
+    assert_reads_back(&c, tilt_deg, axis_deg, offset_mm, 0.05);
+    // The probe starts 0.5 mm above the surface the board implies, 2 mm above the true one.
+    let out = urdraw(&[
+        "calibrate",
+        "board",
+        "--robot",
+        &robot,
+        "--probe-depth-mm",
+        "1",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("probe point 1 (0.0, 0.0) mm: no contact within 1.0 mm")
+            && stderr.contains("the pen is back above it"),
+        "{stderr}"
+    );
+}
+
+/// `c` (calibrate's JSON) reads back the SPEC's tilt and offset: the normal within 0.05° of
+/// the default board's turned by the SPEC, the offset within 0.1 mm, the touches within
+/// `flatness_mm` of a plane.
+fn assert_reads_back(c: &Value, tilt_deg: f64, axis_deg: f64, offset_mm: f64, flatness_mm: f64) {
     // The true normal: the default board's, turned about the axis in its plane.
     let board: Value = serde_json::from_str(&default_board()).unwrap();
     let (x, y, n0) = (
@@ -106,9 +146,9 @@ fn nine_touches_read_back_a_tilted_offset_board() {
         angle_deg < 0.05,
         "normal {angle_deg}° from the true one: {c}"
     );
-    assert!((f(&c, "offset_mm") - offset_mm).abs() < 0.1, "{c}");
-    assert!((f(&c, "tilt_deg") - tilt_deg).abs() < 0.05, "{c}");
-    assert!(f(&c, "flatness_mm") < 0.01, "{c}");
+    assert!((f(c, "offset_mm") - offset_mm).abs() < 0.1, "{c}");
+    assert!((f(c, "tilt_deg") - tilt_deg).abs() < 0.05, "{c}");
+    assert!(f(c, "flatness_mm") < flatness_mm, "{c}");
     assert_eq!(c["points"].as_array().unwrap().len(), 9);
 }
 

@@ -7,11 +7,13 @@
 //! A touch is the surface point under the pen: the tip where the contact force first reaches
 //! [`TOUCH_FORCE_N`], moved back along the probe by the spring's compression at that force
 //! (the pen's declared [`PenSpring`]), so neither the probe speed nor the spring's stiffness
-//! biases the fit.
+//! biases the fit. A backend whose controller detects contact itself
+//! ([`RobotBackend::probe_contact`]: UR's `tool_contact`, over `ur://`) probes on its own, and
+//! the touch is the tip where the contact began.
 
 use urdraw_kin::{Base, Board as BoardFrame, JointVector, Point, Pose, Tcp, Vec3, fk};
 use urdraw_robot::contact::PenSpring;
-use urdraw_robot::{Board, RobotBackend};
+use urdraw_robot::{Board, ContactProbe, RobotBackend};
 
 use crate::approach::{self, ApproachError};
 use crate::controller::{ControlError, StepContext};
@@ -228,6 +230,31 @@ pub fn calibrate<B: RobotBackend>(
             y_mm: xy[1] * 1e3,
             error,
         };
+        let no_contact = || CalibrationError::NoContact {
+            point,
+            x_mm: xy[0] * 1e3,
+            y_mm: xy[1] * 1e3,
+            depth_mm: probe.depth_m * 1e3,
+            start_mm: start_above_m * 1e3,
+        };
+        // A controller that detects contact itself (UR's `tool_contact`) probes on its own:
+        // the touch is where the contact began, before the pen pressed.
+        let by_controller = ContactProbe {
+            direction_in_base: -n0,
+            speed_m_per_s: probe.speed_m_per_s.min(options.limits.tcp_speed_m_per_s),
+            accel_m_per_s2: options.limits.tcp_accel_m_per_s2,
+            depth_m: probe.depth_m,
+            retract_m_per_s: RETRACT_M_PER_S.min(options.limits.tcp_speed_m_per_s),
+        };
+        if let Some(found) = backend.probe_contact(&by_controller) {
+            let q = found.map_err(robot)?.ok_or_else(no_contact)?;
+            let _ = backend.drain_states();
+            touches.push(Touch {
+                board_xy_m: xy,
+                xyz_m: fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q).translation(),
+            });
+            continue;
+        }
         // Down along the normal until a touch (then braking at the pen's acceleration
         // limit) or the probe's depth.
         let mut line = ProbeLine::new(&above, -n0, probe.speed_m_per_s, options, q_above);
@@ -262,21 +289,10 @@ pub fn calibrate<B: RobotBackend>(
         }
         backend.settle().map_err(robot)?;
         let _ = backend.drain_states();
-        match touched {
-            Some(xyz_m) => touches.push(Touch {
-                board_xy_m: xy,
-                xyz_m,
-            }),
-            None => {
-                return Err(CalibrationError::NoContact {
-                    point,
-                    x_mm: xy[0] * 1e3,
-                    y_mm: xy[1] * 1e3,
-                    depth_mm: probe.depth_m * 1e3,
-                    start_mm: start_above_m * 1e3,
-                });
-            }
-        }
+        touches.push(Touch {
+            board_xy_m: xy,
+            xyz_m: touched.ok_or_else(no_contact)?,
+        });
     }
     fit(nominal, probe.press_m, touches)
 }

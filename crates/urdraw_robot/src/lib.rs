@@ -118,6 +118,36 @@ pub trait RobotBackend {
         let q = self.read_joints()?;
         self.move_joints(&q, duration_secs)
     }
+
+    /// A touch-off by the controller's own contact detection (what UR's `tool_contact` and
+    /// ur_rtde's `moveUntilContact` do): from where the arm rests, the TCP moves along
+    /// `probe.direction_in_base` until the controller detects a contact or the TCP has gone
+    /// `probe.depth_m`, then back to where it started. `Some(Ok(Some(q)))`: the joints just
+    /// before the contact began; `Some(Ok(None))`: no contact within the depth. `None` (the
+    /// default): the backend has no contact detection of its own, and a caller probes tick by
+    /// tick from the states' contact force.
+    fn probe_contact(
+        &mut self,
+        probe: &ContactProbe,
+    ) -> Option<Result<Option<JointVector>, Self::Error>> {
+        let _ = probe;
+        None
+    }
+}
+
+/// A touch-off probe ([`RobotBackend::probe_contact`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactProbe {
+    /// The direction the TCP moves, in `base` (a unit vector).
+    pub direction_in_base: urdraw_kin::Vec3,
+    /// Its speed, m/s.
+    pub speed_m_per_s: f64,
+    /// Its acceleration, m/s².
+    pub accel_m_per_s2: f64,
+    /// How far it goes at most, m.
+    pub depth_m: f64,
+    /// Its speed back to the start, m/s.
+    pub retract_m_per_s: f64,
 }
 
 /// A drawing board: a plane placed in `base` (origin on the board, z along its normal, away

@@ -2,8 +2,9 @@
 //! [`urdraw_robot::RobotBackend`].
 //!
 //! - **State** from RTDE (30004) at the controller's rate: `timestamp, actual_q, actual_qd,
-//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..27`, read by a
-//!   thread that keeps the newest package and every state for the run log.
+//!   robot_mode, safety_mode, runtime_state, speed_scaling, output_int_register_24..29`,
+//!   `output_double_register_24..29`, read by a thread that keeps the newest package and every
+//!   state for the run log.
 //! - **Motion** through a small program uploaded on the secondary interface (30002), which
 //!   takes its targets from RTDE input registers in four rotating slots — slot `n % 4`
 //!   holds target `n`: `input_int_register_24 + 3·slot` its sequence number, `25 + 3·slot` its
@@ -25,6 +26,10 @@
 //!   safety mode NORMAL. A stalled stream, a dropped connection, a protective stop or an
 //!   emergency stop during a move ends it with an error naming what happened; the driver then
 //!   stops the robot (`stopj`) and reports the waypoint.
+//! - **Touch-off** ([`RobotBackend::probe_contact`]) by the controller's own contact
+//!   detection, in a program of its own ([`probe_program`]: `speedl` until `tool_contact`,
+//!   what ur_rtde's `moveUntilContact` does); it reports in `output_int_register_28`/`_29`
+//!   and `output_double_register_24..29`, then the motion program is uploaded again.
 //! - **Free-drive** by `freedrive_mode()` (5.10 and later) or `teach_mode()` in a program of
 //!   its own; leaving it re-uploads the motion program.
 
@@ -36,7 +41,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use urdraw_kin::{DhModel, JointVector, KinError};
-use urdraw_robot::{Mode, RobotBackend, RobotState};
+use urdraw_robot::{ContactProbe, Mode, RobotBackend, RobotState};
 
 use crate::client::{ClientError, RtdeClient, io_text};
 use urdraw_ur::primary::{self, DhTable, Primary};
@@ -133,6 +138,52 @@ pub fn servo_program(servo: &ServoSettings, run: i32) -> String {
 end
 ",
         servo.lookahead_time_secs, servo.gain
+    )
+}
+
+/// The touch-off program of [`RobotBackend::probe_contact`], run `id`: `speedl` along the
+/// direction until `tool_contact` reports a contact in it (or the TCP has gone the depth),
+/// the joints where the contact began (`get_actual_joint_positions_history`) into
+/// `output_double_register_24..29` and `output_int_register_29` = 1, `stopl`, `movel` back
+/// to the start, then `output_int_register_28` = `id`: what ur_rtde's `moveUntilContact`
+/// does, with the depth bounded and the way back.
+pub fn probe_program(probe: &ContactProbe, id: i32) -> String {
+    let d = probe.direction_in_base;
+    let v = probe.speed_m_per_s;
+    format!(
+        "def urdraw_probe():
+  write_output_integer_register(29, 0)
+  start = get_actual_tcp_pose()
+  dir = [{dx:.9}, {dy:.9}, {dz:.9}, 0, 0, 0]
+  xd = [{vx:.9}, {vy:.9}, {vz:.9}, 0, 0, 0]
+  while tool_contact(direction=dir) == 0 and pose_dist(get_actual_tcp_pose(), start) < {depth:.9}:
+    speedl(xd, {a:.6}, t=get_steptime())
+  end
+  back = tool_contact(direction=dir)
+  if back > 0:
+    q = get_actual_joint_positions_history(back)
+    write_output_float_register(24, q[0])
+    write_output_float_register(25, q[1])
+    write_output_float_register(26, q[2])
+    write_output_float_register(27, q[3])
+    write_output_float_register(28, q[4])
+    write_output_float_register(29, q[5])
+    write_output_integer_register(29, 1)
+  end
+  stopl({a:.6})
+  movel(start, a={a:.6}, v={retract:.6})
+  write_output_integer_register(28, {id})
+end
+",
+        dx = d.x,
+        dy = d.y,
+        dz = d.z,
+        vx = d.x * v,
+        vy = d.y * v,
+        vz = d.z * v,
+        depth = probe.depth_m,
+        a = probe.accel_m_per_s2,
+        retract = probe.retract_m_per_s,
     )
 }
 
@@ -321,6 +372,12 @@ struct Sample {
     idle_in_streams: i32,
     /// The run id of the program that reports these counts (`output_int_register_27`).
     run: i32,
+    /// The run id of the last probe program that finished (`output_int_register_28`).
+    probe_done: i32,
+    /// Whether it touched (`output_int_register_29`).
+    probe_touched: i32,
+    /// The joints just before its contact began (`output_double_register_24..29`).
+    probe_q: JointVector,
 }
 
 /// The newest state, and the states recorded since the last drain.
@@ -579,6 +636,14 @@ impl UrBackend {
                 "output_int_register_25",
                 "output_int_register_26",
                 "output_int_register_27",
+                "output_int_register_28",
+                "output_int_register_29",
+                "output_double_register_24",
+                "output_double_register_25",
+                "output_double_register_26",
+                "output_double_register_27",
+                "output_double_register_28",
+                "output_double_register_29",
             ],
         )?;
         outputs.start()?;
@@ -795,6 +860,30 @@ impl UrBackend {
     }
 }
 
+impl UrBackend {
+    fn run_probe(&mut self, probe: &ContactProbe) -> Result<Option<JointVector>, UrError> {
+        self.settle()?;
+        let speed = probe.speed_m_per_s.max(1e-4);
+        // Down the depth and back, the ramps, and the programs' start.
+        let limit_secs =
+            probe.depth_m / speed + probe.depth_m / probe.retract_m_per_s.max(1e-4) + 5.0;
+        self.run_id = next_run_id(self.run_id);
+        let id = self.run_id;
+        self.commanded = None;
+        self.last_target = None;
+        self.upload(&probe_program(probe, id))?;
+        self.wait_for(
+            |s| s.probe_done == id,
+            Duration::from_secs_f64(limit_secs),
+            limit_secs,
+        )?;
+        let sample = self.fresh()?;
+        let touched = (sample.probe_touched == 1).then_some(sample.probe_q);
+        self.start_program()?;
+        Ok(touched)
+    }
+}
+
 /// The VERSION and kinematics messages, and the bytes read past them (the start of the next
 /// package, for [`read_messages`]).
 fn read_info(secondary: &mut TcpStream) -> Result<(ControllerInfo, Vec<u8>), UrError> {
@@ -883,6 +972,8 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     Some(Value::Int32(picked)),
                     Some(Value::Int32(idle_in_streams)),
                     Some(Value::Int32(run)),
+                    Some(Value::Int32(probe_done)),
+                    Some(Value::Int32(probe_touched)),
                 ) = (
                     values.first(),
                     values.get(1),
@@ -893,11 +984,17 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     values.get(8),
                     values.get(9),
                     values.get(10),
+                    values.get(11),
+                    values.get(12),
                 )
                 else {
                     lock(&latest).closed = Some("unexpected data package".into());
                     return;
                 };
+                let probe_q = JointVector::from_fn(|i, _| match values.get(13 + i) {
+                    Some(Value::Double(v)) => *v,
+                    _ => f64::NAN,
+                });
                 let q = JointVector::from(*q);
                 let mut l = lock(&latest);
                 l.values = Some(Sample {
@@ -911,6 +1008,9 @@ fn read_states(mut client: RtdeClient, latest: Arc<Mutex<Latest>>, stop: Arc<Ato
                     picked: *picked,
                     idle_in_streams: *idle_in_streams,
                     run: *run,
+                    probe_done: *probe_done,
+                    probe_touched: *probe_touched,
+                    probe_q,
                 });
                 // A run drains the states every tick; nobody drains them while `teach` waits
                 // at free-drive, so past 5 minutes of them the oldest half goes.
@@ -1015,6 +1115,15 @@ impl RobotBackend for UrBackend {
         )?;
         self.commanded = None;
         Ok(())
+    }
+
+    /// The controller's own contact detection: [`probe_program`], then the motion program
+    /// again.
+    fn probe_contact(
+        &mut self,
+        probe: &ContactProbe,
+    ) -> Option<Result<Option<JointVector>, UrError>> {
+        Some(self.run_probe(probe))
     }
 
     fn set_mode(&mut self, mode: Mode) -> Result<(), UrError> {

@@ -7,6 +7,7 @@ use urdraw_control::controller::Method;
 use urdraw_control::{DriveOptions, drawing};
 use urdraw_record::board_file::CalibrationRecord;
 use urdraw_robot::sim::{SimConfig, SimRobot};
+use urdraw_ur_client::backend::UrBackend;
 
 use crate::args::{CalibrateArgs, CalibrateBoardArgs, CalibrateWhat, RobotTarget};
 use crate::config::{RobotConfig, World, parse_exact, ranged};
@@ -48,12 +49,6 @@ fn calibrate_board(args: &CalibrateBoardArgs) -> Result<()> {
             probe.points
         );
     }
-    if let RobotTarget::Ur(host) = &args.robot_target {
-        return Err(TaskFailure(format!(
-            "ur://{host}: calibrate board drives the built-in simulator only for now (over ur:// it needs the controller's contact detection, not built yet); nothing moved"
-        ))
-        .into());
-    }
     let points = jobs::board_points(args.board.as_deref(), args.board_joints.as_deref(), &robot)?;
     // The nominal board, the pen starting above its origin as a drawing's does.
     let placement = drawing::placement(&points, None, drawing::PEN_UP_M)?;
@@ -61,20 +56,31 @@ fn calibrate_board(args: &CalibrateBoardArgs) -> Result<()> {
     robot.apply_limits(&mut options);
     let ctx = robot.ctx();
     let q_start = drawing::start_above_origin(&ctx, &placement, options.controller.det_threshold)?;
-    let config = SimConfig {
-        speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
-        tick_secs: options.tick_secs,
-        contact: Some(world.contact(&placement.board)),
-        ..SimConfig::default()
-    };
-    let mut sim = SimRobot::new(
-        robot.robot.model.clone(),
-        robot.robot.tool0_from_tcp,
-        q_start,
-        config,
-    )?;
-    let found = calibrate::calibrate(&mut sim, &ctx, &options, &placement.board, &probe)
-        .map_err(|e| TaskFailure(e.to_string()))?;
+    let found = match &args.robot_target {
+        RobotTarget::Sim => {
+            let config = SimConfig {
+                speed_limit_rad_per_s: options.limits.joint_speed_rad_per_s,
+                tick_secs: options.tick_secs,
+                contact: Some(world.contact(&placement.board)),
+                ..SimConfig::default()
+            };
+            let mut sim = SimRobot::new(
+                robot.robot.model.clone(),
+                robot.robot.tool0_from_tcp,
+                q_start,
+                config,
+            )?;
+            calibrate::calibrate(&mut sim, &ctx, &options, &placement.board, &probe)
+        }
+        // The controller's own contact detection; the surface is the controller's world
+        // (--surface and the pen options do not apply to it).
+        RobotTarget::Ur(host) => {
+            let mut backend = UrBackend::connect(*host, args.power_on)
+                .map_err(|e| TaskFailure(format!("ur://{host}: {e}")))?;
+            calibrate::calibrate(&mut backend, &ctx, &options, &placement.board, &probe)
+        }
+    }
+    .map_err(|e| TaskFailure(e.to_string()))?;
     let record = CalibrationRecord::new(&found);
     if let Some(path) = &args.out {
         crate::files::write(path, record.to_toml())?;
