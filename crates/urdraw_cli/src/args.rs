@@ -980,4 +980,7 @@ pub struct TeachArgs {
     pub joints_file: Option<PathBuf>,
     #[command(flatten)]
     pub robot_args: RobotArgs,
+    /// Simulator: the true surface; each taught pose is then told how the pen meets it.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
 }

@@ -262,3 +262,38 @@ fn surface_and_pen_options_are_checked_naming_the_value() {
         assert_fails(&all, needle);
     }
 }
+
+/// `teach --surface` on the simulator says how each taught pose meets the true surface: the
+/// T's start is pressed 1 mm into the surface the default board implies, so 3 mm lower it is
+/// 2 mm above, 0.5 mm higher it presses 1.5 mm into the 0.5 N/mm spring; `sim-server`
+/// takes the same options.
+#[test]
+fn teach_says_how_a_taught_pose_meets_the_surface() {
+    let _machine = crate::shared();
+    let dir = out_dir("teach-surface");
+    let joints = dir.join("joints.txt");
+    std::fs::write(&joints, format!("{}\n", crate::sim_server::T_START)).unwrap();
+    let out = dir.join("taught.toml");
+    for (spec, needle) in [
+        ("offset_mm=-3", "`a`: the pen is 2.00 mm above the surface (no contact)"),
+        ("offset_mm=0.5", "`a`: the pen is 1.50 mm into the surface, pressing 0.75 N"),
+    ] {
+        let run = urdraw(&[
+            "teach",
+            "--points",
+            "a",
+            "--joints-file",
+            joints.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--surface",
+            spec,
+        ]);
+        let stdout = String::from_utf8_lossy(&run.stdout);
+        assert!(run.status.success() && stdout.contains(needle), "{stdout}");
+    }
+    assert_fails(
+        &["sim-server", "--surface", "bow=1"],
+        "--surface `bow=1`: unknown key `bow`",
+    );
+}

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use urdraw_robot::{Mode, RobotBackend};
 
 use crate::args::{RobotTarget, TeachArgs};
-use crate::config::RobotConfig;
+use crate::config::{RobotConfig, World};
 use crate::error::TaskFailure;
 use crate::taught::write_taught;
 
@@ -17,6 +17,14 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         bail!("--points needs at least one name");
     }
     let robot = RobotConfig::new(&args.robot_args)?;
+    // With --surface, the simulator says how each taught pose meets the true surface.
+    let world = match (&args.surface.surface, &args.robot) {
+        (Some(_), RobotTarget::Sim) => Some(World::new(&args.surface, &robot)?),
+        (Some(_), RobotTarget::Ur(host)) => bail!(
+            "--surface models the built-in simulator's world; ur://{host} has its own (sim-server --surface)"
+        ),
+        (None, _) => None,
+    };
     let mut recorded = Vec::new();
     match args.robot {
         RobotTarget::Sim => {
@@ -50,6 +58,9 @@ pub fn teach(args: TeachArgs) -> Result<()> {
                     }
                 };
                 let q = robot.joints(&line, name)?;
+                if let Some(world) = &world {
+                    outln!("`{name}`: {}", contact_at(world, &robot, &q))?;
+                }
                 recorded.push((name.clone(), q));
             }
         }
@@ -110,6 +121,29 @@ pub fn teach(args: TeachArgs) -> Result<()> {
     write_taught(&args.out, &recorded)?;
     outln!("wrote {} points to {}", recorded.len(), args.out.display())?;
     Ok(())
+}
+
+/// How the pen at `q` meets `world`'s surface: its height above it, or the force it presses
+/// with.
+fn contact_at(world: &World, robot: &RobotConfig, q: &urdraw_kin::JointVector) -> String {
+    let contact = world.contact(&world.reference);
+    let tip = urdraw_kin::fk::base_from_tcp(&robot.robot.model, &robot.robot.tool0_from_tcp, q)
+        .translation();
+    let tip = urdraw_kin::Point::new(tip);
+    let into_mm = contact.surface.penetration_m(&tip) * 1e3;
+    if into_mm <= 0.0 {
+        format!("the pen is {:.2} mm above the surface (no contact)", -into_mm)
+    } else {
+        format!(
+            "the pen is {into_mm:.2} mm into the surface, pressing {:.2} N{}",
+            contact.force_n(&tip),
+            if contact.force_n(&tip) > contact.max_force_n {
+                " (over the protective stop's limit)"
+            } else {
+                ""
+            }
+        )
+    }
 }
 
 /// The lines of standard input as they come, read on a thread of their own (it ends with
