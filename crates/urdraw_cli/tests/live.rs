@@ -178,6 +178,11 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
     let total = result["pixels"]["total"].as_f64().unwrap();
     assert!(lit > 0.02 * total, "{lit} of {total} pixels lit");
     assert!(result["rendered"].as_u64().unwrap() >= 5, "{result:#}");
+    // The simulator models the surface the plan implies: the contact force is charted, the
+    // pen pressed 1 mm into the 0.5 N/mm spring while it draws.
+    assert_eq!(result["force_panel_shown"], true, "{result:#}");
+    let force = result["max_force"].as_f64().unwrap_or(0.0);
+    assert!((0.2..=1.0).contains(&force), "{result:#}");
     // The ink grows between two reads.
     assert!(
         result["ink_second"].as_u64() > result["ink_first"].as_u64(),

@@ -386,6 +386,8 @@ pub(crate) struct Framer {
     lines: usize,
     waypoint: String,
     waypoints_reached: usize,
+    /// The largest contact force since the last frame, N (`None`: no state carried one).
+    contact_force_n: Option<f64>,
 }
 
 impl Framer {
@@ -405,6 +407,7 @@ impl Framer {
             lines: 0,
             waypoint: String::new(),
             waypoints_reached: 0,
+            contact_force_n: None,
         }
     }
 
@@ -422,6 +425,9 @@ impl Framer {
             }
         }
         self.previous = Some((t_secs, *q, pen));
+        if let Some(f) = contact_force_n {
+            self.contact_force_n = Some(self.contact_force_n.map_or(f, |g| g.max(f)));
+        }
         // The ink, as the run's trace sees it, thinned for the pages.
         let on_board = self.board.to_board(&Point::new(pen)).coords;
         let down = match contact_force_n {
@@ -473,10 +479,12 @@ impl Framer {
             "strokes_drawn": self.lines,
             "waypoint": self.waypoint,
             "waypoints_reached": self.waypoints_reached,
+            "f_n": self.contact_force_n,
         })
         .to_string();
         self.joint_speed = [0.0; 6];
         self.pen_speed = 0.0;
+        self.contact_force_n = None;
         Some((frame, ink))
     }
 }

@@ -61,6 +61,8 @@ report(async () => {
     await sleep(600);
     result.ink_second = await page.evaluate(() => window.__urdraw.inkPoints);
     result.rendered = await page.evaluate(() => window.__urdraw.rendered);
+    result.force_panel_shown = await page.evaluate(() => !document.getElementById("force-panel").hidden);
+    result.max_force = await page.evaluate(() => window.__urdraw.maxForce ?? null);
     // A second browser watching at the same time.
     const second = await browser.newPage({ viewport: { width: 800, height: 600 } });
     await second.goto(url);

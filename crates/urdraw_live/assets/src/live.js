@@ -217,6 +217,13 @@ function charts() {
   chart("chart-qd", six.map((i) => (f) => f.qd[i]), 0, +(vMax * 1.25).toFixed(2), [vMax], "rad/s");
   const pMax = sceneInfo.tcp_speed_limit_m_per_s;
   chart("chart-pen", [(f) => f.pen_speed], 0, +(pMax * 1.25).toFixed(3), [pMax], "m/s");
+  // The pen's contact force, when the run models a surface: dashed, the ink's 0.2 N.
+  const forces = history.some((f) => f.f_n != null);
+  $("force-panel").hidden = !forces;
+  if (forces) {
+    const fMax = Math.max(5, ...history.map((f) => f.f_n ?? 0));
+    chart("chart-force", [(f) => f.f_n ?? 0], 0, Math.ceil(fMax), [0.2], "N");
+  }
 }
 
 // --- progress, messages, STOP -----------------------------------------------------------
@@ -401,6 +408,7 @@ window.addEventListener("blur", () => act(`action=release&press=${press}`));
 function frame(f) {
   status.frames += 1;
   status.lastT = f.t;
+  if (f.f_n != null) status.maxForce = Math.max(status.maxForce ?? 0, f.f_n);
   pose(f);
   for (const [id, x, y, z] of f.ink) addInk(id, x, y, z);
   history.push(f);
