@@ -142,6 +142,11 @@ fn assert_reads_back(c: &Value, tilt_deg: f64, axis_deg: f64, offset_mm: f64, fl
     let truth = rotate(n0, axis, tilt_deg.to_radians());
     let normal = vector(&c["normal"]);
     let angle_deg = dot(normal, truth).clamp(-1.0, 1.0).acos().to_degrees();
+    eprintln!(
+        "calibration: the normal {angle_deg:.5}° from the true one, offset {:.4} mm, flatness {:.4} mm",
+        f(c, "offset_mm"),
+        f(c, "flatness_mm")
+    );
     assert!(
         angle_deg < 0.05,
         "normal {angle_deg}° from the true one: {c}"

@@ -354,7 +354,10 @@ fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
             .unwrap_or_else(|| panic!("{k} is not a number: {v}"))
     };
     let start = f("start_height_mm");
-    assert!((1.5..2.5).contains(&start), "the pen starts 2 mm above: {v}");
+    assert!(
+        (1.5..2.5).contains(&start),
+        "the pen starts 2 mm above: {v}"
+    );
     assert!(f("force_before_n") == 0.0, "{v}");
     assert_eq!(v["tool_contact_before"], 0, "{v}");
     assert_eq!(v["move_until_contact_ok"], true, "{v}");
@@ -374,7 +377,10 @@ fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
         (pressed - 0.5 * (2.0 - contact)).abs() < 0.05,
         "getActualTCPForce {pressed} N: {v}"
     );
-    assert!((f("force_pressed_along_normal_n") - pressed).abs() < 1e-6, "{v}");
+    assert!(
+        (f("force_pressed_along_normal_n") - pressed).abs() < 1e-6,
+        "{v}"
+    );
     // forceMode 2 N into the board: its last second within 2 ± 0.2 N.
     let forces: Vec<f64> = v["force_mode_forces_n"]
         .as_array()
@@ -391,7 +397,10 @@ fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
             forces.iter().cloned().fold(0.0, f64::max)
         )
     );
-    assert!((f("force_mode_height_mm") + 4.0).abs() < 0.2, "4 mm into the spring: {v}");
+    assert!(
+        (f("force_mode_height_mm") + 4.0).abs() < 0.2,
+        "4 mm into the spring: {v}"
+    );
     assert_eq!(v["force_mode_stop_ok"], true, "{v}");
     assert_eq!(v["safety_mode"], 1, "{v}");
 }

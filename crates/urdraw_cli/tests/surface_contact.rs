@@ -275,8 +275,14 @@ fn teach_says_how_a_taught_pose_meets_the_surface() {
     std::fs::write(&joints, format!("{}\n", crate::sim_server::T_START)).unwrap();
     let out = dir.join("taught.toml");
     for (spec, needle) in [
-        ("offset_mm=-3", "`a`: the pen is 2.00 mm above the surface (no contact)"),
-        ("offset_mm=0.5", "`a`: the pen is 1.50 mm into the surface, pressing 0.75 N"),
+        (
+            "offset_mm=-3",
+            "`a`: the pen is 2.00 mm above the surface (no contact)",
+        ),
+        (
+            "offset_mm=0.5",
+            "`a`: the pen is 1.50 mm into the surface, pressing 0.75 N",
+        ),
     ] {
         let run = urdraw(&[
             "teach",

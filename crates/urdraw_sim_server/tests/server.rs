@@ -1477,7 +1477,11 @@ end
     let st = s.state();
     assert_eq!(st.output_int[4], 1, "the program ran to its end");
     assert_eq!(st.output_int[2], 0, "no contact before the pen moved");
-    assert!(st.output_int[0] > 1, "tool_contact's steps back: {}", st.output_int[0]);
+    assert!(
+        st.output_int[0] > 1,
+        "tool_contact's steps back: {}",
+        st.output_int[0]
+    );
     let d = &st.output_double;
     let above_mm = (d[0] - surface_z) * 1e3;
     assert!(
@@ -1515,11 +1519,12 @@ end
         urdraw_sim_server::controller::SafetyMode::ProtectiveStop
     );
     let force = st.contact.force_n;
+    eprintln!("pressing 10 mm in: stopped at {force:.2} N");
     // At 10 mm/s on 100 N/mm, the force rises 2 N a tick: the stop comes within one.
     assert!(force > 20.0 && force < 22.5, "stopped at {force} N");
-    let text = c.wait_for(|p| {
-        matches!(p, urdraw_ur::primary::Primary::Text(t) if t.contains("protective stop"))
-    });
+    let text = c.wait_for(
+        |p| matches!(p, urdraw_ur::primary::Primary::Text(t) if t.contains("protective stop")),
+    );
     assert!(
         format!("{text:?}").contains("over the limit 20.0 N"),
         "{text:?}"

@@ -132,7 +132,10 @@ fn contact_at(world: &World, robot: &RobotConfig, q: &urdraw_kin::JointVector) -
     let tip = urdraw_kin::Point::new(tip);
     let into_mm = contact.surface.penetration_m(&tip) * 1e3;
     if into_mm <= 0.0 {
-        format!("the pen is {:.2} mm above the surface (no contact)", -into_mm)
+        format!(
+            "the pen is {:.2} mm above the surface (no contact)",
+            -into_mm
+        )
     } else {
         format!(
             "the pen is {into_mm:.2} mm into the surface, pressing {:.2} N{}",

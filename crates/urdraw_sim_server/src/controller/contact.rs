@@ -325,7 +325,11 @@ mod tests {
         assert!((moved.z + 0.007).abs() < 1e-4, "{moved:?}");
         // The wrench reads the surface pushing the tool up.
         assert!((s.contact.wrench_in_base[2] - 2.0).abs() < 0.05);
-        assert!(s.contact.tool_contact_steps(&[0.0, 0.0, -1.0, 0.0, 0.0, 0.0], s.ticks) > 0);
+        assert!(
+            s.contact
+                .tool_contact_steps(&[0.0, 0.0, -1.0, 0.0, 0.0, 0.0], s.ticks)
+                > 0
+        );
         assert_eq!(
             s.contact
                 .tool_contact_steps(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], s.ticks),
