@@ -37,7 +37,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::controller::contact::{self, World};
-use crate::controller::{ControllerState, Output, ProgramState, RobotMode, SafetyMode};
+use crate::controller::{ControllerState, HISTORY, Output, ProgramState, RobotMode, SafetyMode};
 use crate::util::{lock, retry, send};
 use urdraw_ur::rtde::Package;
 
@@ -56,8 +56,6 @@ use urdraw_ur::rtde::Package;
 pub const PROGRAM_BUDGET: Duration = Duration::from_secs(1);
 /// A delay the loop does not catch up.
 pub const RESYNC: Duration = Duration::from_millis(50);
-/// How many published ticks are kept for RTDE connections that woke late (0.5 s at 500 Hz).
-pub(crate) const HISTORY: usize = 250;
 
 /// What the loop counted since the server started.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -402,6 +400,7 @@ pub(crate) fn run(
             let mut reason = None;
             // Force mode complies whether or not the program moves the arm this tick.
             if program_runs
+                && s.program == ProgramState::Playing
                 && s.settings.force_mode.is_some()
                 && s.stepped_at_tick != Some(tick)
                 && s.safety_mode == SafetyMode::Normal
@@ -420,6 +419,7 @@ pub(crate) fn run(
                 s.safety_mode = SafetyMode::ProtectiveStop;
                 s.program = ProgramState::Stopped;
                 s.settings.force_mode = None;
+                s.settings.force_speed = [0.0; 6];
                 s.qd = urdraw_kin::JointVector::zeros();
             }
             (s.clone(), reason)

@@ -1352,6 +1352,13 @@ end
     c.send("force_mode_set_damping(1.5)\n");
     let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
     assert!(format!("{e:?}").contains("damping is 0–1"), "{e:?}");
+    // A NaN speed limit (0/0 is NaN in URScript) is refused, not taken into the control loop.
+    c.send("force_mode(p[0, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, -2, 0, 0, 0], 2, [0, 0, 0/0, 1, 1, 1])\n");
+    let e = c.wait_for(|p| matches!(p, urdraw_ur::primary::Primary::RuntimeException(..)));
+    assert!(
+        format!("{e:?}").contains("force_mode takes finite numbers, got NaN"),
+        "{e:?}"
+    );
 }
 
 /// The test process's resident memory, bytes (Linux).

@@ -864,9 +864,10 @@ impl UrBackend {
     fn run_probe(&mut self, probe: &ContactProbe) -> Result<Option<JointVector>, UrError> {
         self.settle()?;
         let speed = probe.speed_m_per_s.max(1e-4);
-        // Down the depth and back, the ramps, and the programs' start.
+        // Down the depth and back, the ramps and the programs' start; four times over, for a
+        // speed slider turned down on the pendant.
         let limit_secs =
-            probe.depth_m / speed + probe.depth_m / probe.retract_m_per_s.max(1e-4) + 5.0;
+            4.0 * (probe.depth_m / speed + probe.depth_m / probe.retract_m_per_s.max(1e-4)) + 5.0;
         self.run_id = next_run_id(self.run_id);
         let id = self.run_id;
         self.commanded = None;
@@ -1123,7 +1124,12 @@ impl RobotBackend for UrBackend {
         &mut self,
         probe: &ContactProbe,
     ) -> Option<Result<Option<JointVector>, UrError>> {
-        Some(self.run_probe(probe))
+        let found = self.run_probe(probe);
+        if found.is_err() {
+            // The probe program may still be moving: stop the arm where it is.
+            let _ = self.stop();
+        }
+        Some(found)
     }
 
     fn set_mode(&mut self, mode: Mode) -> Result<(), UrError> {

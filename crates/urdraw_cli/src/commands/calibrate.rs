@@ -7,7 +7,7 @@ use urdraw_control::controller::Method;
 use urdraw_control::{DriveOptions, drawing};
 use urdraw_record::board_file::CalibrationRecord;
 use urdraw_robot::sim::{SimConfig, SimRobot};
-use urdraw_ur_client::backend::UrBackend;
+use urdraw_ur_client::backend::{DhComparison, UrBackend, compare_dh};
 
 use crate::args::{CalibrateArgs, CalibrateBoardArgs, CalibrateWhat, RobotTarget};
 use crate::config::{RobotConfig, World, parse_exact, ranged};
@@ -77,6 +77,18 @@ fn calibrate_board(args: &CalibrateBoardArgs) -> Result<()> {
         RobotTarget::Ur(host) => {
             let mut backend = UrBackend::connect(*host, args.power_on)
                 .map_err(|e| TaskFailure(format!("ur://{host}: {e}")))?;
+            // The touches are the model's FK of the controller's joints: the two must agree.
+            if let DhComparison::Differs { max_m, max_rad, .. } =
+                compare_dh(&backend.info, &robot.robot.model)?
+            {
+                return Err(TaskFailure(format!(
+                    "ur://{host}: the controller's D-H table differs from the {} model by {:.2} mm and {:.2e} rad: pass --model-file with yours; nothing moved",
+                    robot.robot.model.name(),
+                    max_m * 1e3,
+                    max_rad
+                ))
+                .into());
+            }
             calibrate::calibrate(&mut backend, &ctx, &options, &placement.board, &probe)
         }
     }

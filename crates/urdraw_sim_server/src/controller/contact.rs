@@ -25,7 +25,7 @@
 //! (0.5 N/mm) with a damping ratio of 0.9; on a rigid pen (100 N/mm) it rings, as a real arm
 //! on a hard surface does with little damping. Along the rigid axes the program's own motion
 //! goes on (its part along the compliant axes is left out). The force frame's types follow
-//! UR: 1, its y axis from the task frame's origin toward the TCP; 2, the task frame; 3, its x
+//! UR: 1, its y axis from the TCP toward the task frame's origin; 2, the task frame; 3, its x
 //! axis the TCP's velocity projected into the task frame's x–y plane. The `limits` of the
 //! rigid axes (the deviation they allow) are not checked.
 
@@ -46,7 +46,7 @@ pub const FORCE_MODE_INERTIA_KG_M2: f64 = 0.05;
 
 /// How many ticks back `tool_contact` reports at most: the joint history the controller keeps
 /// (`get_actual_joint_positions_history`), less one.
-pub const TOOL_CONTACT_MAX_STEPS: u64 = crate::clock::HISTORY as u64 - 1;
+pub const TOOL_CONTACT_MAX_STEPS: u64 = super::HISTORY as u64 - 1;
 
 /// A surface in the server's world, and the pen that meets it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -117,12 +117,19 @@ pub fn contact_tick(s: &mut ControllerState, world: &World) -> Option<String> {
     None
 }
 
-/// The wrench the F/T sensor reads: the contact's, less what `zero_ftsensor` took off.
+/// The wrench the F/T sensor reads: the contact's, less what `zero_ftsensor` took off; an
+/// external sensor fed over RTDE (`ft_rtde_input_enable`) reads what it was sent.
 pub fn sensed_wrench(s: &ControllerState) -> [f64; 6] {
+    if s.settings.external_ft.as_ref().is_some_and(|f| f.via_rtde) {
+        return s.external_wrench;
+    }
     std::array::from_fn(|i| s.contact.wrench_in_base[i] - s.settings.ft_offset[i])
 }
 
-/// The force frame's rotation in base for `mode` with the TCP at `tcp` moving at `tcp_v` (m/s).
+/// The force frame's rotation in base for `mode` with the TCP at `tcp` moving at `tcp_v`
+/// (m/s): type 1, its y axis from the TCP toward the task frame's origin (its z the task
+/// frame's, made perpendicular); 2, the task frame; 3, its x axis the TCP's velocity projected
+/// into the task frame's x–y plane (the task frame while the TCP is still).
 fn force_frame(mode: &ForceMode, tcp: &Vec3, tcp_v: &Vec3) -> nalgebra::Matrix3<f64> {
     let task: Pose<urdraw_kin::Base, Tcp> = super::pose_of(&mode.task_frame);
     let r = *task.rotation_matrix();
@@ -134,11 +141,11 @@ fn force_frame(mode: &ForceMode, tcp: &Vec3, tcp_v: &Vec3) -> nalgebra::Matrix3<
     let frame = |x: Vec3, y: Vec3, z: Vec3| nalgebra::Matrix3::from_columns(&[x, y, z]);
     match mode.frame_type {
         1 => {
-            let to_tcp = tcp - task.translation();
-            if to_tcp.norm() < 1e-9 {
+            let to_origin = task.translation() - tcp;
+            if to_origin.norm() < 1e-9 {
                 return r;
             }
-            let y1 = to_tcp.normalize();
+            let y1 = to_origin.normalize();
             let z1 = z - y1 * z.dot(&y1);
             if z1.norm() < 1e-9 {
                 return r;
@@ -202,7 +209,8 @@ pub fn comply(
         let error = mode.wrench[i] + measured;
         let limit = mode.limits[i].abs();
         let speed = (1.0 - damping) * s.settings.force_speed[i] + gain * error * period_secs / mass;
-        let speed = speed.clamp(-limit, limit);
+        // `force_mode` takes finite numbers only; max/min cannot panic all the same.
+        let speed = speed.max(-limit).min(limit);
         s.settings.force_speed[i] = speed;
         if i < 3 {
             v_f[i] = speed * period_secs;
@@ -335,6 +343,33 @@ mod tests {
                 .tool_contact_steps(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], s.ticks),
             0
         );
+    }
+
+    /// Force frame type 1: y from the TCP toward the task frame's origin, z the task frame's
+    /// made perpendicular; type 3 while still: the task frame.
+    #[test]
+    fn force_frame_type_1_points_y_from_the_tcp_to_the_origin() {
+        let mode = |frame_type| ForceMode {
+            task_frame: [1.0, 2.0, 0.0, 0.0, 0.0, 0.0],
+            selection: [0.0; 6],
+            wrench: [0.0; 6],
+            frame_type,
+            limits: [0.0; 6],
+        };
+        let tcp = Vec3::new(1.0, 0.0, 0.5);
+        let r = force_frame(&mode(1), &tcp, &Vec3::zeros());
+        let y = r.column(1).into_owned();
+        let z = r.column(2).into_owned();
+        assert!(
+            (y - Vec3::new(0.0, 2.0, -0.5).normalize()).norm() < 1e-12,
+            "{y}"
+        );
+        assert!(y.dot(&z).abs() < 1e-12 && z.z > 0.9, "{z}");
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        let still = force_frame(&mode(3), &tcp, &Vec3::zeros());
+        assert!((still - nalgebra::Matrix3::identity()).norm() < 1e-12);
+        let moving = force_frame(&mode(3), &tcp, &Vec3::new(0.0, 0.1, 0.3));
+        assert!((moving.column(0).into_owned() - Vec3::y()).norm() < 1e-12);
     }
 
     /// Over the force limit the tick says so; backing away from an over-force does not.

@@ -198,6 +198,7 @@ fn run_program(
         let mut s = lock(&shared.state);
         // What a program set for its own run ends with it.
         s.settings.force_mode = None;
+        s.settings.force_speed = [0.0; 6];
         s.settings.watchdogs.clear();
         if !ended_by_replacement.load(Ordering::Relaxed) {
             s.program = ProgramState::Stopped;

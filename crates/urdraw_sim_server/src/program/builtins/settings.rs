@@ -32,6 +32,14 @@ impl Runner {
                     let wrench = six(args, 2, "wrench")?;
                     let frame_type = number(args, kw, 3, "type", 2.0)?;
                     let limits = six(args, 4, "limits")?;
+                    if let Some(v) = task_frame
+                        .iter()
+                        .chain(&wrench)
+                        .chain(&limits)
+                        .find(|v| !v.is_finite())
+                    {
+                        return Err(format!("force_mode takes finite numbers, got {v}"));
+                    }
                     if selection.iter().any(|v| *v != 0.0 && *v != 1.0) {
                         return Err(format!("selection_vector holds 0 or 1, got {selection:?}"));
                     }
@@ -100,13 +108,9 @@ impl Runner {
                 // The built-in sensor reads the contact (zeroed); an external one over RTDE
                 // what it was sent.
                 "get_tcp_force" => {
-                    let via_rtde = settings.external_ft.as_ref().is_some_and(|f| f.via_rtde);
-                    let wrench = if via_rtde {
-                        s.external_wrench
-                    } else {
-                        crate::controller::contact::sensed_wrench(&s)
-                    };
-                    return Ok(Some(Value::Pose(wrench)));
+                    return Ok(Some(Value::Pose(
+                        crate::controller::contact::sensed_wrench(&s),
+                    )));
                 }
                 "set_payload" | "set_target_payload" | "set_payload_mass" => {
                     let m = number(args, kw, 0, "m", 0.0)?;

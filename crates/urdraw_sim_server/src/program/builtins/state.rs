@@ -93,7 +93,7 @@ impl Runner {
                         .ok_or_else(|| {
                             format!(
                                 "the controller keeps {} steps of history, asked {steps}",
-                                crate::clock::HISTORY
+                                crate::controller::HISTORY
                             )
                         })
                 }
