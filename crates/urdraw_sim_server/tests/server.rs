@@ -43,9 +43,9 @@ fn server_at(cb3: bool, q: [f64; 6]) -> SimServer {
     SimServer::start(state, config).expect("bind on loopback")
 }
 
-/// [`server_at`] an e-Series controller whose safety box is as large as the arm's reach
-/// (the program moves where it likes).
-fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
+/// An e-Series controller at `q` whose safety box is as large as the arm's reach (the
+/// program moves where it likes).
+fn large_cell_state(q: [f64; 6]) -> ControllerState {
     let mut state = ControllerState::new(
         DhModel::ur5(),
         tool0_from_pen(),
@@ -53,6 +53,12 @@ fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
         [5, 11, 1, 108_318],
     );
     state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    state
+}
+
+/// [`server_at`] the [`large_cell_state`].
+fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
+    let state = large_cell_state(q);
     let config = ServerConfig {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
         cb3: false,
@@ -1408,13 +1414,7 @@ fn a_program_that_grows_a_string_without_end_is_stopped_naming_its_line() {
 /// `gap_m` under the pen tip at `q`; with that surface's height, m.
 fn server_over_a_surface(q: [f64; 6], gap_m: f64) -> (SimServer, f64) {
     use urdraw_robot::contact::{Contact, PenSpring, Surface};
-    let mut state = ControllerState::new(
-        DhModel::ur5(),
-        tool0_from_pen(),
-        JointVector::from(q),
-        [5, 11, 1, 108_318],
-    );
-    state.safety_box_in_table_m = Some(([-2.0; 3], [2.0; 3]));
+    let state = large_cell_state(q);
     let tip = urdraw_kin::fk::base_from_tcp(&state.model, &state.tool0_from_tcp, &state.q);
     let surface_z = tip.translation().z - gap_m;
     let surface = Surface {
