@@ -8,7 +8,7 @@
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
 
 use crate::frame::{Base, Point, Pose, Tcp, Tool0};
-use crate::math::{JointVector, Mat3, Vec3, sin_cos};
+use crate::math::{JointVector, Mat3, Vec3, sin_cos, sin_cos_lanes};
 use crate::model::{DhModel, Structure};
 
 /// Every D-H frame of a configuration, in `base`: the data that FK, the Jacobians and the
@@ -90,13 +90,10 @@ fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
     let d = model.d_m();
     let (a2, a3) = (a[1], a[2]);
     let (d1, d4, d5, d6) = (d[0], d[3], d[4], d[5]);
-    let (s1, c1) = sin_cos(q[0]);
-    let (s2, c2) = sin_cos(q[1]);
     let q23 = q[1] + q[2];
-    let (s23, c23) = sin_cos(q23);
-    let (s234, c234) = sin_cos(q23 + q[3]);
-    let (s5, c5) = sin_cos(q[4]);
-    let (s6, c6) = sin_cos(q[5]);
+    let (s, c) = sin_cos_lanes(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
+    let [s1, s2, s23, s234, s5, s6] = s;
+    let [c1, c2, c23, c234, c5, c6] = c;
 
     // Frames 1..3 turn about the same horizontal axis y4 = (s1, −c1, 0).
     let z1 = Vec3::new(s1, -c1, 0.0);

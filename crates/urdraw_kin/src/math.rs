@@ -53,15 +53,38 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > 1.0e5 || !x.is_finite() {
         return x.sin_cos();
     }
-    // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰.
+    sin_cos_core(x)
+}
+
+/// [`sin_cos`] of `N` angles at once, lane by lane with the same arithmetic (so the results
+/// are bit-identical), written without branches so that the compiler can vectorise it; the
+/// rare lanes outside the fast path (`|x| > 1e5`, non-finite) are redone with the standard
+/// library afterwards.
+#[inline]
+pub fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
+    let mut sines = [0.0; N];
+    let mut cosines = [0.0; N];
+    for i in 0..N {
+        let (s, c) = sin_cos_core(x[i]);
+        sines[i] = s;
+        cosines[i] = c;
+    }
+    for i in 0..N {
+        if x[i].abs() > 1.0e5 || !x[i].is_finite() {
+            (sines[i], cosines[i]) = x[i].sin_cos();
+        }
+    }
+    (sines, cosines)
+}
+
+/// The fast path of [`sin_cos`] (`|x| ≤ 1e5`), without branches: the quadrant's swap and
+/// signs are selects.
+#[inline(always)]
+fn sin_cos_core(x: f64) -> (f64, f64) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
     const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
     const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
-    let n = round_small(x * FRAC_2_PI);
-    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
-    let z = r * r;
-    // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
     const S1: f64 = -1.666_666_666_666_663_243_48e-01;
     const S2: f64 = 8.333_333_333_322_489_461_24e-03;
     const S3: f64 = -1.984_126_982_985_794_931_34e-04;
@@ -74,18 +97,28 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     const C4: f64 = -2.755_731_435_139_066_330_35e-07;
     const C5: f64 = 2.087_572_321_298_174_827_90e-09;
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰; then
+    // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
+    let n = round_small(x * FRAC_2_PI);
+    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    let z = r * r;
     let sin_r = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     let cos_r =
         w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
-    // `n` is an exact integer below 2^17 here, so the cast is exact.
-    match (n as i64) & 3 {
-        0 => (sin_r, cos_r),
-        1 => (cos_r, -sin_r),
-        2 => (-sin_r, -cos_r),
-        _ => (-cos_r, sin_r),
-    }
+    // The quadrant, n mod 4, in floating point (n is an exact integer, |n| < 2^17, for
+    // |x| ≤ 1e5; the caller redoes other lanes): n/4 − 3/8 rounds to ⌊n/4⌋ without a tie.
+    let quadrant = n - 4.0 * round_small(n * 0.25 - 0.375);
+    let swap = quadrant == 1.0 || quadrant == 3.0;
+    let (s, c) = if swap { (cos_r, sin_r) } else { (sin_r, cos_r) };
+    let s = if quadrant >= 2.0 { -s } else { s };
+    let c = if quadrant == 1.0 || quadrant == 2.0 {
+        -c
+    } else {
+        c
+    };
+    (s, c)
 }
 
 /// `atan2(y, x)` in `(−π, π]`, within 2 ulp of the standard library's (tested), and several
@@ -257,6 +290,38 @@ mod tests {
         }
         assert!(atan2(f64::NAN, 1.0).is_nan());
         assert_eq!(atan2(1.0, -1.0), 3.0 * std::f64::consts::FRAC_PI_4);
+    }
+
+    #[test]
+    fn sin_cos_lanes_is_bit_identical_to_sin_cos_including_special_lanes() {
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let special = [0.0, -0.0, 1e5, -1e5, 1.5e5, f64::NAN, f64::INFINITY, 1e300];
+        for round in 0..4096 {
+            let x: [f64; 8] = std::array::from_fn(|i| {
+                if round % 64 == 0 {
+                    special[i]
+                } else {
+                    // Every quadrant, and every scale up to the fast path's end.
+                    (2.0 * next() - 1.0) * 10f64.powi(round % 6)
+                }
+            });
+            let (s, c) = sin_cos_lanes(&x);
+            for i in 0..8 {
+                let (s1, c1) = sin_cos(x[i]);
+                assert_eq!(
+                    (s[i].to_bits(), c[i].to_bits()),
+                    (s1.to_bits(), c1.to_bits()),
+                    "{}",
+                    x[i]
+                );
+            }
+        }
     }
 
     #[test]
