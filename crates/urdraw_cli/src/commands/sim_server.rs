@@ -113,6 +113,20 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         if args.cb3 { 125 } else { 500 },
         args.controller_version
     )?;
+    if let (Some(text), Some(world)) = (&args.surface.surface, &world) {
+        let surface = world.contact.surface;
+        let (n, o) = (surface.normal(), surface.base_from_plane.translation());
+        outln!(
+            "sim-server: the pen meets a surface (--surface {text}): normal [{:.4}, {:.4}, {:.4}] through [{:.4}, {:.4}, {:.4}] m; protective stop over {} N",
+            n.x,
+            n.y,
+            n.z,
+            o.x,
+            o.y,
+            o.z,
+            world.contact.max_force_n
+        )?;
+    }
     outln!(
         "sim-server: type `estop` and Enter to press the emergency stop, `release` to release it"
     )?;
