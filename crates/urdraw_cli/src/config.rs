@@ -9,7 +9,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Rotation3, Vector3};
 use urdraw_control::controller::{Method, SingularityPolicy, StepContext};
 use urdraw_control::plan::Interpolation;
-use urdraw_control::plan::board_from_points;
+use urdraw_control::plan::board_through;
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::{DriveOptions, ForceControl, MotionLimits};
 use urdraw_kin::model::tool0_from_pen;
@@ -47,6 +47,13 @@ pub fn parse_numbers(text: &str, what: &str) -> Result<Vec<f64>> {
             }
             Ok(v)
         })
+        .collect()
+}
+
+/// Points `X,Y,Z;X,Y,Z;…` (m), each exactly three finite numbers.
+pub fn parse_points(text: &str, what: &str) -> Result<Vec<Vector3<f64>>> {
+    text.split(';')
+        .map(|p| Ok(Vector3::from(parse_exact::<3>(p, what)?)))
         .collect()
 }
 
@@ -422,25 +429,20 @@ impl World {
             })
             .transpose()?;
         let points: Vec<Vector3<f64>> = match &args.surface_board {
-            Some(text) => text
-                .split(';')
-                .map(|p| Ok(Vector3::from(parse_exact::<3>(p, "--surface-board")?)))
-                .collect::<Result<_>>()?,
+            Some(text) => parse_points(text, "--surface-board")?,
             None => urdraw_control::drawing::default_board_points(
                 &robot.robot.model,
                 &robot.robot.tool0_from_tcp,
             )
             .to_vec(),
         };
-        let reference = match points.as_slice() {
-            [o, x] => board_from_points(o, x, None),
-            [o, x, y] => board_from_points(o, x, Some(y)),
-            _ => bail!(
+        if !(2..=3).contains(&points.len()) {
+            bail!(
                 "--surface-board needs 2 or 3 points ORIGIN;X_POINT[;Y_POINT], got {}",
                 points.len()
-            ),
+            );
         }
-        .map_err(|e| anyhow!("--surface-board: {e}"))?;
+        let reference = board_through(&points).map_err(|e| anyhow!("--surface-board: {e}"))?;
         let pen = args
             .pen_spring
             .parse::<PenSpring>()

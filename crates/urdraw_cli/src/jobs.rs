@@ -17,7 +17,9 @@ use urdraw_path::spline;
 use urdraw_record::{DrawingStats, SplineRecord};
 
 use crate::args::{BoardArgs, DrawTArgs, Source, SplineSource};
-use crate::config::{RobotConfig, counted, parse_exact, parse_numbers, parse_pose, ranged};
+use crate::config::{
+    RobotConfig, counted, parse_exact, parse_numbers, parse_points, parse_pose, ranged,
+};
 use crate::error::TaskFailure;
 
 /// A plan and where the robot starts it.
@@ -145,12 +147,6 @@ pub fn t(args: &DrawTArgs, robot: &RobotConfig, det_threshold: f64) -> Result<Jo
         spline: None,
         warnings,
     })
-}
-
-fn parse_points(text: &str, what: &str) -> Result<Vec<Vec3>> {
-    text.split(';')
-        .map(|p| Ok(Vec3::from(parse_exact::<3>(p, what)?)))
-        .collect()
 }
 
 /// A board file of `urdraw calibrate board` (`--board FILE.toml`): its touched surface,

@@ -260,7 +260,7 @@ pub fn calibrate<B: RobotBackend>(
         let mut line = ProbeLine::new(&above, -n0, probe.speed_m_per_s, options, q_above);
         let mut touched: Option<Vec3> = None;
         loop {
-            let brake = touched.is_some() || line.braking_needed(probe.depth_m);
+            let brake = touched.is_some() || line.braking_needed(probe.depth_m, tick);
             if brake && line.at_rest() {
                 break;
             }
@@ -280,7 +280,7 @@ pub fn calibrate<B: RobotBackend>(
         let back_m = line.travelled_m();
         let mut back = ProbeLine::new(&line.pose(), n0, RETRACT_M_PER_S, options, line.q);
         loop {
-            let brake = back.braking_needed(back_m);
+            let brake = back.braking_needed(back_m, tick);
             if brake && back.at_rest() {
                 break;
             }
@@ -345,9 +345,9 @@ impl ProbeLine {
 
     /// Whether it must brake now to stop by `length_m` (one more tick at this speed
     /// included).
-    fn braking_needed(&self, length_m: f64) -> bool {
+    fn braking_needed(&self, length_m: f64, tick: f64) -> bool {
         let stop = self.v * self.v / (2.0 * self.accel);
-        self.s + stop + self.v * 0.002 >= length_m
+        self.s + stop + self.v * tick >= length_m
     }
 
     /// One tick: accelerate toward the speed (or brake to rest), never past `limit_m`.

@@ -84,16 +84,7 @@ pub fn placement(
     pen_rotation: Option<nalgebra::Rotation3<f64>>,
     pen_up_m: f64,
 ) -> Result<Placement, PlacementError> {
-    let board = match points {
-        [o, x] => plan::board_from_points(o, x, None)?,
-        [o, x, y] => plan::board_from_points(o, x, Some(y))?,
-        _ => {
-            return Err(PlacementError::Degenerate(format!(
-                "2 or 3 points are needed, got {}",
-                points.len()
-            )));
-        }
-    };
+    let board = plan::board_through(points)?;
     Ok(Placement {
         pen_rotation: pen_rotation.unwrap_or_else(|| plan::pen_down_rotation(&board)),
         board,

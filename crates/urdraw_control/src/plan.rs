@@ -265,6 +265,19 @@ pub enum PlacementError {
     FacesDown,
 }
 
+/// The board through 2 or 3 taught points ([`board_from_points`]: origin, x point, and the
+/// y point of a tilted board).
+pub fn board_through(points: &[Vec3]) -> Result<Board, PlacementError> {
+    match points {
+        [o, x] => board_from_points(o, x, None),
+        [o, x, y] => board_from_points(o, x, Some(y)),
+        _ => Err(PlacementError::Degenerate(format!(
+            "2 or 3 points are needed, got {}",
+            points.len()
+        ))),
+    }
+}
+
 /// A board from taught points in `base` (m): `origin`, a point along its x axis, and
 /// optionally a third point on its +y side (a tilted board). With two points the normal
 /// is base z (the x direction is projected onto the horizontal). With three, the normal is

@@ -6,7 +6,7 @@ use urdraw_kin::se3::pose_errors;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk};
 use urdraw_robot::RobotBackend;
 
-use crate::controller::{self, ControlError, Method, Step, StepContext};
+use crate::controller::{self, Method, Step, StepContext};
 use crate::options::{DriveOptions, move_duration_secs};
 use crate::plan::Plan;
 use crate::run::{
@@ -30,11 +30,7 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
         let options = self.options;
         loop {
             let step = controller::step(options.method, &options.controller, self.ctx, q, target)
-                .map_err(|error: ControlError| RunError::Control {
-                method: options.method,
-                waypoint: waypoint.to_string(),
-                error,
-            })?;
+                .map_err(|error| RunError::control(options, waypoint, error))?;
             let (q_next, err, damping) = match step {
                 Step::Converged { .. } => return Ok(()),
                 Step::Move {
@@ -63,34 +59,12 @@ impl<B: RobotBackend> Runner<'_, '_, B> {
             }
             // The cap counts the steps sent: the one over it is not sent, nor counted.
             if *iterations >= options.max_iterations {
-                return Err(RunError::IterationCap {
-                    method: options.method,
-                    cap: options.max_iterations,
-                    waypoint: waypoint.to_string(),
-                    v_m: err.v_m,
-                    w_rad: err.w_rad,
-                });
+                return Err(RunError::iteration_cap(options, waypoint, &err));
             }
             *iterations += 1;
             self.report.iterations += 1;
             let duration = self.duration_secs(q, &q_next);
-            // The step's path is the joint-space line, checked whole before any of it is sent.
-            if let Err((at, violations)) = self.ctx.safety.check_move(
-                self.ctx.model,
-                self.ctx.tool0_from_tcp,
-                q,
-                &q_next,
-                duration,
-            ) {
-                self.report
-                    .safety_violations
-                    .extend(violations.iter().cloned());
-                return Err(RunError::Unsafe {
-                    waypoint: waypoint.to_string(),
-                    at_fraction: at,
-                    violations,
-                });
-            }
+            self.check_move(q, &q_next, duration, waypoint)?;
             let _ = t_secs;
             self.send_joint_move(q, &q_next, waypoint, leg)?;
             *q = self

@@ -303,6 +303,28 @@ pub struct ContactMeasures {
     pub contact_lost_m: f64,
 }
 
+impl RunError {
+    /// `method`'s step failed on the way to `waypoint`.
+    pub(crate) fn control(options: &DriveOptions, waypoint: &str, error: ControlError) -> Self {
+        RunError::Control {
+            method: options.method,
+            waypoint: waypoint.to_string(),
+            error,
+        }
+    }
+
+    /// The iteration cap reached on the way to `waypoint`, `err` left.
+    pub(crate) fn iteration_cap(options: &DriveOptions, waypoint: &str, err: &PoseError) -> Self {
+        RunError::IterationCap {
+            method: options.method,
+            cap: options.max_iterations,
+            waypoint: waypoint.to_string(),
+            v_m: err.v_m,
+            w_rad: err.w_rad,
+        }
+    }
+}
+
 /// Sums the contact measures state by state. Each pen-down state is placed on the planned
 /// stroke by projection onto its leg (m along the plan's pen-down legs from the start), so
 /// that the covered length is measured along the plan: a corner the tracked path blends
@@ -441,7 +463,7 @@ impl MotionMeter {
 }
 
 /// A leg of the plan: its kind and the straight segment it follows.
-#[derive(Clone)]
+#[derive(Clone, Copy)]
 pub(crate) struct Leg {
     pub(crate) kind: LegKind,
     pub(crate) from: urdraw_kin::Vec3,
@@ -567,9 +589,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
     }
 
     pub(crate) fn drain(&mut self, leg: &Leg) {
-        if leg.index != self.last_leg.index || leg.kind != self.last_leg.kind {
-            self.last_leg = leg.clone();
-        }
+        self.last_leg = *leg;
         for state in self.backend.drain_states() {
             self.sink.event(&Event::State(&state));
             let abs_det = det_body_jacobian(self.ctx.model, &state.q).abs();
@@ -591,6 +611,30 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 self.report.max_stroke_deviation_m = self.report.max_stroke_deviation_m.max(d);
             }
         }
+    }
+
+    /// The safety gate: the joint-space line from `q` to `q_next` over `duration_secs`,
+    /// checked whole before any of it is sent; its violations go into the report.
+    pub(crate) fn check_move(
+        &mut self,
+        q: &JointVector,
+        q_next: &JointVector,
+        duration_secs: f64,
+        waypoint: &str,
+    ) -> Result<(), RunError> {
+        let ctx = self.ctx;
+        ctx.safety
+            .check_move(ctx.model, ctx.tool0_from_tcp, q, q_next, duration_secs)
+            .map_err(|(at, violations)| {
+                self.report
+                    .safety_violations
+                    .extend(violations.iter().cloned());
+                RunError::Unsafe {
+                    waypoint: waypoint.to_string(),
+                    at_fraction: at,
+                    violations,
+                }
+            })
     }
 
     /// Sends the rest-to-rest joint-space move from `q` to `q_next` as one command per tick
@@ -669,7 +713,7 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
 
     pub(crate) fn fail(&mut self, error: RunError) {
         // The states up to the failure (a protective stop's last tick among them) first.
-        let leg = self.last_leg.clone();
+        let leg = self.last_leg;
         self.drain(&leg);
         let t_secs = self.backend.time_secs();
         self.sink.event(&Event::Error {

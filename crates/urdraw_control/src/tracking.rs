@@ -74,25 +74,13 @@ fn propose(
     target: &Reference,
     waypoint: &str,
 ) -> Result<Proposal, RunError> {
-    let control = |error| RunError::Control {
-        method: options.method,
-        waypoint: waypoint.to_string(),
-        error,
-    };
+    let control = |error| RunError::control(options, waypoint, error);
     Ok(match options.method {
         Method::Ik => ik_tick(ctx, q, target).map_err(control)?,
         Method::Rr => rr_tick(ctx, options, q, last_ref, target).map_err(control)?,
         Method::Jt => match jt_tick(ctx, options, q, q_before, q_before2, target) {
             Ok((p, _)) => p,
-            Err((_, err)) => {
-                return Err(RunError::IterationCap {
-                    method: options.method,
-                    cap: options.max_iterations,
-                    waypoint: waypoint.to_string(),
-                    v_m: err.v_m,
-                    w_rad: err.w_rad,
-                });
-            }
+            Err((_, err)) => return Err(RunError::iteration_cap(options, waypoint, &err)),
         },
     })
 }
@@ -108,22 +96,8 @@ fn send_tick<B: RobotBackend>(
     q_before: &mut JointVector,
     q_before2: &mut JointVector,
 ) -> Result<(), RunError> {
-    let ctx = runner.ctx;
     let tick = runner.options.tick_secs;
-    if let Err((at, violations)) =
-        ctx.safety
-            .check_move(ctx.model, ctx.tool0_from_tcp, q, next, tick)
-    {
-        runner
-            .report
-            .safety_violations
-            .extend(violations.iter().cloned());
-        return Err(RunError::Unsafe {
-            waypoint: waypoint.to_string(),
-            at_fraction: at,
-            violations,
-        });
-    }
+    runner.check_move(q, next, tick, waypoint)?;
     runner.command(next, tick, waypoint)?;
     runner.report.iterations += 1;
     runner.drain(leg);

@@ -99,6 +99,8 @@ struct State {
     q: JointVector,
     /// The contact force, N, when recorded.
     f_n: Option<f64>,
+    /// Whether the plan has the pen down on the leg the state is on.
+    pen_down: bool,
 }
 
 /// One method's recorded events, read as often as the report needs (twice): in memory, or
@@ -121,16 +123,34 @@ impl Source<'_> {
         }
     }
 
-    /// Every state in order.
-    fn each_state(&self, f: &mut dyn FnMut(&State)) -> Result<(), ReportError> {
-        self.each(&mut |e| {
-            if let RunEvent::State { t_secs, q, f_n } = e {
-                f(&State {
-                    t: *t_secs,
-                    q: JointVector::from(*q),
-                    f_n: *f_n,
-                });
+    /// Every state in order, each with whether `plan` has the pen down on its leg (the
+    /// waypoint events say which leg each state is on: the one to the waypoint after the last
+    /// one reached).
+    fn each_state(
+        &self,
+        plan: &[PlanWaypoint],
+        f: &mut dyn FnMut(&State),
+    ) -> Result<(), ReportError> {
+        let index: std::collections::HashMap<&str, usize> = plan
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (w.name.as_str(), i))
+            .collect();
+        let on_board = |i: usize| plan.get(i).is_some_and(|w| w.on_board);
+        let mut heading_to = 1usize;
+        self.each(&mut |e| match e {
+            RunEvent::Waypoint { name, .. } => {
+                if let Some(&i) = index.get(name.as_str()) {
+                    heading_to = i + 1;
+                }
             }
+            RunEvent::State { t_secs, q, f_n } => f(&State {
+                t: *t_secs,
+                q: JointVector::from(*q),
+                f_n: *f_n,
+                pen_down: on_board(heading_to - 1) && on_board(heading_to),
+            }),
+            _ => {}
         })
         .map(|_| ())
     }
@@ -259,18 +279,17 @@ pub fn drawing_panel(
     Ok(match setup(summary)? {
         Some(setup) => {
             let mut trace = ink_trace(&setup);
-            Source::Events(method_events).each_state(&mut |s| {
-                trace.add_state(
-                    &fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q).origin(),
-                    s.f_n,
-                );
+            let mut missing = MissingInk::default();
+            Source::Events(method_events).each_state(&summary.plan, &mut |s| {
+                let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
+                trace.add_state(&pen.origin(), s.f_n);
+                missing.add(s, || board_mm(&setup.board, &pen.translation()));
             })?;
-            let missing = missing_ink(&setup, &summary.plan, &Source::Events(method_events))?;
             panel(
                 &setup,
                 &plan_points(&summary.plan),
                 &ink_lines(trace),
-                &missing,
+                &missing.finish(),
                 id,
             )
         }
@@ -308,52 +327,39 @@ fn panel(
 const MAX_MISSING_POINTS: usize = 1_000_000;
 
 /// Where the plan had the pen down but the recorded contact force was under the ink force:
-/// polylines in board mm, from the states between a pen-down waypoint and the next (the
-/// waypoint events say which leg each state is on). Empty for a run without forces.
-fn missing_ink(
-    setup: &Setup,
-    plan: &[PlanWaypoint],
-    source: &Source<'_>,
-) -> Result<svg::Lines, ReportError> {
-    let index: std::collections::HashMap<&str, usize> = plan
-        .iter()
-        .enumerate()
-        .map(|(i, w)| (w.name.as_str(), i))
-        .collect();
-    let on_board = |i: usize| plan.get(i).is_some_and(|w| w.on_board);
-    let mut heading_to = 1usize;
-    let mut lines: svg::Lines = Vec::new();
-    let mut current: Vec<[f64; 2]> = Vec::new();
-    let mut kept = 0usize;
-    let close = |current: &mut Vec<[f64; 2]>, lines: &mut svg::Lines| {
-        if current.len() >= 2 {
-            lines.push(urdraw_path::drawing::rdp(current, 0.02));
+/// polylines in board mm, state by state (states without a force are passed over). Empty
+/// for a run without forces.
+#[derive(Default)]
+struct MissingInk {
+    lines: svg::Lines,
+    current: Vec<[f64; 2]>,
+    kept: usize,
+}
+
+impl MissingInk {
+    /// State `s`, its pen at `board_mm()` on the board.
+    fn add(&mut self, s: &State, board_mm: impl FnOnce() -> [f64; 2]) {
+        let Some(f) = s.f_n else { return };
+        if s.pen_down && f < urdraw_robot::contact::INK_FORCE_N && self.kept < MAX_MISSING_POINTS {
+            self.current.push(board_mm());
+            self.kept += 1;
+        } else {
+            self.close();
         }
-        current.clear();
-    };
-    source.each(&mut |e| match e {
-        RunEvent::Waypoint { name, .. } => {
-            if let Some(&i) = index.get(name.as_str()) {
-                heading_to = i + 1;
-            }
+    }
+
+    fn close(&mut self) {
+        if self.current.len() >= 2 {
+            self.lines
+                .push(urdraw_path::drawing::rdp(&self.current, 0.02));
         }
-        RunEvent::State {
-            q, f_n: Some(f), ..
-        } => {
-            let down = on_board(heading_to - 1) && on_board(heading_to);
-            if down && *f < urdraw_robot::contact::INK_FORCE_N && kept < MAX_MISSING_POINTS {
-                let pen =
-                    fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &JointVector::from(*q));
-                current.push(board_mm(&setup.board, &pen.translation()));
-                kept += 1;
-            } else {
-                close(&mut current, &mut lines);
-            }
-        }
-        _ => {}
-    })?;
-    close(&mut current, &mut lines);
-    Ok(lines)
+        self.current.clear();
+    }
+
+    fn finish(mut self) -> svg::Lines {
+        self.close();
+        self.lines
+    }
 }
 
 /// The arm's frames (joint origins and pen, mm, base) for the animation, and the static
@@ -462,13 +468,15 @@ fn digest(
     let margin_picks = spread(census.states, 800);
     let (mut arm, mut margin) = (Vec::with_capacity(arm_picks.len()), Vec::new());
     let mut trace = ink_trace(setup);
+    let mut missing = MissingInk::default();
     let mut index = 0;
     // The last two states, with their pen positions.
     let mut last: [Option<(State, Vec3)>; 2] = [None, None];
-    source.each_state(&mut |s| {
+    source.each_state(plan, &mut |s| {
         let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
         let here = pen.translation();
         trace.add_state(&pen.origin(), s.f_n);
+        missing.add(s, || board_mm(&setup.board, &here));
         if let Some(f) = s.f_n {
             force.push((s.t, f));
         }
@@ -720,7 +728,7 @@ fn digest(
     ));
     Ok(Digest {
         ink: ink_lines(trace),
-        missing: missing_ink(setup, plan, source)?,
+        missing: missing.finish(),
         arm: arm_data(setup, &arm),
         plots: out,
     })

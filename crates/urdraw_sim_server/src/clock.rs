@@ -346,7 +346,7 @@ pub(crate) fn run(
 ) {
     let (mut tick, safety) = {
         let s = lock(state);
-        (s.ticks, contact::safety_of(&s))
+        (s.ticks, s.safety())
     };
     // Tick `base + k` is due at `origin + k·period`.
     let (mut origin, mut base) = (Instant::now(), tick);

@@ -4,6 +4,7 @@
 pub mod contact;
 pub mod jog;
 
+use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_kin::se3::rotation_log;
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk};
 
@@ -56,6 +57,15 @@ pub(crate) fn pose_of<In, Of>(p: &[f64; 6]) -> Pose<In, Of> {
     Pose::from_parts(
         nalgebra::Vector3::new(p[0], p[1], p[2]),
         nalgebra::Rotation3::from_scaled_axis(nalgebra::Vector3::new(p[3], p[4], p[5])),
+    )
+}
+
+/// The protective-stop text of joint index `i` turning at `speed` (rad/s), over its limit.
+pub(crate) fn too_fast(i: usize, speed: f64, limits: &urdraw_kin::JointLimits) -> String {
+    format!(
+        "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
+        i + 1,
+        limits.speed_max_rad_per_s[i]
     )
 }
 
@@ -366,6 +376,56 @@ impl ControllerState {
             }
             _ => {}
         }
+    }
+
+    /// The safety cell's checker: SPEC §5's cell for the model, or the controller's own box
+    /// when one is configured.
+    pub fn safety(&self) -> Safety {
+        let mut config = SafetyConfig::default_for(&self.model);
+        if let Some((lo, hi)) = self.safety_box_in_table_m {
+            config.box_min_in_table_m = lo.into();
+            config.box_max_in_table_m = hi.into();
+        }
+        Safety::new(config)
+    }
+
+    /// What a step of the arm from `self.q` to `q` (rad) in one control tick of `period_secs`
+    /// would break, as a protective stop's text: the joint limits, the hardware's speeds, its
+    /// acceleration from `speed_before` (rad/s; not checked without one), `safety`'s cell.
+    pub(crate) fn step_violation(
+        &self,
+        q: &JointVector,
+        period_secs: f64,
+        speed_before: Option<&JointVector>,
+        safety: &Safety,
+    ) -> Option<String> {
+        let limits = self.model.limits();
+        let qd = (q - self.q) / period_secs;
+        if let Some((i, v)) = limits.first_violation(q) {
+            return Some(format!(
+                "joint {} would reach {v:.4} rad, outside its limits",
+                i + 1
+            ));
+        }
+        if let Some(i) = (0..6).find(|&i| qd[i].abs() > limits.speed_max_rad_per_s[i] * 1.001) {
+            return Some(too_fast(i, qd[i].abs(), limits));
+        }
+        if let Some(before) = speed_before
+            && let Some(i) = (0..6).find(|&i| {
+                (qd[i] - before[i]).abs() / period_secs > limits.accel_max_rad_per_s2[i] * 1.001
+            })
+        {
+            return Some(format!(
+                "joint {} would accelerate at {:.1} rad/s², over its hardware limit {:.1} rad/s²",
+                i + 1,
+                (qd[i] - before[i]).abs() / period_secs,
+                limits.accel_max_rad_per_s2[i]
+            ));
+        }
+        safety
+            .check_configuration(&self.model, &self.tool0_from_tcp, q)
+            .first()
+            .map(ToString::to_string)
     }
 
     /// The controller clock, s: 50 s at boot, advancing one period per control tick.

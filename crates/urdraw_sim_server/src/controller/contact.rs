@@ -29,7 +29,7 @@
 //! axis the TCP's velocity projected into the task frame's x–y plane. The `limits` of the
 //! rigid axes (the deviation they allow) are not checked.
 
-use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_control::safety::Safety;
 use urdraw_kin::{JointVector, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_robot::contact::Contact;
 
@@ -227,7 +227,8 @@ pub fn comply(
 }
 
 /// A tick of force mode in which the program did not move the arm: the admittance's step,
-/// checked against the joint limits, the hardware's speeds and `safety`'s cell. The
+/// checked as a program's step is ([`ControllerState::step_violation`]; its speed is the
+/// admittance's own, bounded, so the acceleration is not checked). The
 /// protective stop's reason, if the step would break one (the arm then stays).
 pub fn comply_idle(s: &mut ControllerState, safety: &Safety, period_secs: f64) -> Option<String> {
     let q_now = s.q;
@@ -235,41 +236,13 @@ pub fn comply_idle(s: &mut ControllerState, safety: &Safety, period_secs: f64) -
         Ok(q) => q,
         Err(e) => return Some(e),
     };
-    let limits = *s.model.limits();
-    let qd = (q - s.q) / period_secs;
-    if let Some((i, v)) = limits.first_violation(&q) {
-        return Some(format!(
-            "force mode: joint {} would reach {v:.4} rad, outside its limits",
-            i + 1
-        ));
-    }
-    if let Some(i) = (0..6).find(|&i| qd[i].abs() > limits.speed_max_rad_per_s[i]) {
-        return Some(format!(
-            "force mode: joint {} would turn at {:.3} rad/s, over its limit {:.3} rad/s",
-            i + 1,
-            qd[i].abs(),
-            limits.speed_max_rad_per_s[i]
-        ));
-    }
-    if let Some(v) = safety
-        .check_configuration(&s.model, &s.tool0_from_tcp, &q)
-        .first()
-    {
+    if let Some(v) = s.step_violation(&q, period_secs, None, safety) {
         return Some(format!("force mode: {v}"));
     }
+    let qd = (q - s.q) / period_secs;
     s.q = q;
     s.qd = qd;
     None
-}
-
-/// The safety cell's checker for `s` (the controller's own box, if one is configured).
-pub fn safety_of(s: &ControllerState) -> Safety {
-    let mut config = SafetyConfig::default_for(&s.model);
-    if let Some((lo, hi)) = s.safety_box_in_table_m {
-        config.box_min_in_table_m = lo.into();
-        config.box_max_in_table_m = hi.into();
-    }
-    Safety::new(config)
 }
 
 #[cfg(test)]
@@ -301,7 +274,7 @@ mod tests {
     #[test]
     fn force_mode_presses_to_its_target_force_along_z_only() {
         let (mut s, world) = state_on_board();
-        let safety = safety_of(&s);
+        let safety = s.safety();
         let period = 0.002;
         s.settings.force_damping = 0.025;
         s.settings.force_gain_scaling = 0.5;

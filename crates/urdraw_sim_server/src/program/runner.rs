@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use urdraw_control::safety::{Safety, SafetyConfig};
+use urdraw_control::safety::Safety;
 use urdraw_kin::JointVector;
 use urdraw_ur::primary;
 use urdraw_ur::script;
@@ -156,15 +156,7 @@ fn run_program(
     if !program.secondary {
         lock(&shared.state).program = ProgramState::Playing;
     }
-    let (model, safety_box) = {
-        let s = lock(&shared.state);
-        (s.model.clone(), s.safety_box_in_table_m)
-    };
-    let mut config = SafetyConfig::default_for(&model);
-    if let Some((lo, hi)) = safety_box {
-        config.box_min_in_table_m = lo.into();
-        config.box_max_in_table_m = hi.into();
-    }
+    let safety = lock(&shared.state).safety();
     let program = Arc::new(program);
     let arm = Arc::new(Mutex::new(ArmMotion::default()));
     let sockets = Arc::new(Mutex::new(HashMap::new()));
@@ -172,7 +164,7 @@ fn run_program(
     let secondary = program.secondary;
     let new_host: Arc<script::NewHost> = Arc::new(move |gate| {
         Box::new(Runner {
-            safety: Safety::new(config.clone()),
+            safety: safety.clone(),
             shared: Arc::clone(&runner_shared),
             stop: Arc::clone(&stop),
             secondary,
@@ -249,15 +241,6 @@ pub(super) struct ScriptSocket {
     pub(super) stream: TcpStream,
     /// Bytes received and not yet read by the program.
     pub(super) received: Vec<u8>,
-}
-
-/// The protective-stop text of joint index `i` turning at `speed` (rad/s), over its limit.
-pub(super) fn too_fast(i: usize, speed: f64, limits: &urdraw_kin::JointLimits) -> String {
-    format!(
-        "joint {} would turn at {speed:.3} rad/s, over its limit {:.3} rad/s",
-        i + 1,
-        limits.speed_max_rad_per_s[i]
-    )
 }
 
 impl Runner {
@@ -373,33 +356,9 @@ impl Runner {
                 return Err(self.protective_stop(reason));
             }
         };
-        let limits = *s.model.limits();
         let qd = (q - s.q) / period;
         let before = self.speed_before(s.ticks);
-        let problem = if let Some((i, v)) = limits.first_violation(&q) {
-            Some(format!(
-                "joint {} would reach {v:.4} rad, outside its limits",
-                i + 1
-            ))
-        } else if let Some(i) =
-            (0..6).find(|&i| qd[i].abs() > limits.speed_max_rad_per_s[i] * 1.001)
-        {
-            Some(too_fast(i, qd[i].abs(), &limits))
-        } else if let Some(i) = (0..6)
-            .find(|&i| (qd[i] - before[i]).abs() / period > limits.accel_max_rad_per_s2[i] * 1.001)
-        {
-            Some(format!(
-                "joint {} would accelerate at {:.1} rad/s², over its hardware limit {:.1} rad/s²",
-                i + 1,
-                (qd[i] - before[i]).abs() / period,
-                limits.accel_max_rad_per_s2[i]
-            ))
-        } else {
-            self.safety
-                .check_configuration(&s.model, &s.tool0_from_tcp, &q)
-                .first()
-                .map(ToString::to_string)
-        };
+        let problem = s.step_violation(&q, period, Some(&before), &self.safety);
         if let Some(v) = problem {
             drop(s);
             self.rest();

@@ -11,10 +11,11 @@ use urdraw_control::Trapezoid;
 use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
 
+use crate::controller::too_fast;
 use crate::controller::{RobotMode, SafetyMode, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
 use crate::program::builtins::args::{number, pose_of, six};
-use crate::program::runner::{Runner, too_fast};
+use crate::program::runner::Runner;
 use crate::util::lock;
 
 /// A joint target given as joints, or as a pose reached by IK nearest the arm's joints.
