@@ -227,7 +227,7 @@ pub fn comply(
 }
 
 /// A tick of force mode in which the program did not move the arm: the admittance's step,
-/// checked as a program's step is ([`ControllerState::step_violation`]; its speed is the
+/// checked as a program's step is (`ControllerState::step_violation`; its speed is the
 /// admittance's own, bounded, so the acceleration is not checked). The
 /// protective stop's reason, if the step would break one (the arm then stays).
 pub fn comply_idle(s: &mut ControllerState, safety: &Safety, period_secs: f64) -> Option<String> {
