@@ -4,12 +4,12 @@
 //! iteration is one call; the inputs cycle.
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, fk, ik, jacobian};
 
 /// 4,096 configurations, each joint uniform in [−π, π] (xorshift64, a fixed seed).
-fn random_configurations() -> Vec<JointVector> {
+fn random_configurations(n: usize) -> Vec<JointVector> {
     let mut state: u64 = 0x2545_F491_4F6C_DD1D;
     let mut next = move || {
         state ^= state << 13;
@@ -17,7 +17,7 @@ fn random_configurations() -> Vec<JointVector> {
         state ^= state << 17;
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    (0..4096)
+    (0..n)
         .map(|_| JointVector::from_fn(|_, _| std::f64::consts::PI * (2.0 * next() - 1.0)))
         .collect()
 }
@@ -25,7 +25,7 @@ fn random_configurations() -> Vec<JointVector> {
 fn kinematics(c: &mut Criterion) {
     let ur5 = DhModel::ur5();
     let pen = tool0_from_pen();
-    let qs = random_configurations();
+    let qs = random_configurations(4096);
     let goals: Vec<_> = qs.iter().map(|q| fk::base_from_tool0(&ur5, q)).collect();
     let n = qs.len();
     c.bench_function("fk", |b| {
@@ -55,5 +55,36 @@ fn kinematics(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, kinematics);
+/// The batch calls over 10,000 random configurations (and their poses); criterion reports
+/// the time of the whole batch and, from the throughput, per configuration.
+fn batches(c: &mut Criterion) {
+    let ur5 = DhModel::ur5();
+    let pen = tool0_from_pen();
+    let flange = urdraw_kin::Pose::identity();
+    let qs = random_configurations(10_000);
+    let goals = urdraw_kin::fk_batch(&ur5, &flange, &qs);
+    let mut hints = qs.clone();
+    hints.rotate_left(1);
+    let mut group = c.benchmark_group("batch");
+    group.throughput(Throughput::Elements(qs.len() as u64));
+    group.bench_function("fk", |b| {
+        b.iter(|| urdraw_kin::fk_batch(black_box(&ur5), black_box(&flange), black_box(&qs)))
+    });
+    group.bench_function("ik", |b| {
+        b.iter(|| {
+            urdraw_kin::ik_batch(
+                black_box(&ur5),
+                black_box(&flange),
+                black_box(&goals),
+                black_box(&hints),
+            )
+        })
+    });
+    group.bench_function("fk_jacobian", |b| {
+        b.iter(|| urdraw_kin::jacobian_batch(black_box(&ur5), black_box(&pen), black_box(&qs)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, kinematics, batches);
 criterion_main!(benches);

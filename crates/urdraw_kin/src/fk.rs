@@ -8,7 +8,8 @@
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
 
 use crate::frame::{Base, Point, Pose, Tcp, Tool0};
-use crate::math::{JointVector, Mat3, Vec3, sin_cos, sin_cos_lanes};
+use crate::lanes::{Real, V3};
+use crate::math::{JointVector, Mat3, Vec3, sin_cos, sin_cos_n};
 use crate::model::{DhModel, Structure};
 
 /// Every D-H frame of a configuration, in `base`: the data that FK, the Jacobians and the
@@ -77,7 +78,20 @@ pub fn base_from_tcp(
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &JointVector,
 ) -> Pose<Base, Tcp> {
-    base_from_tool0(model, q) * *tool0_from_tcp
+    match model.structure() {
+        Structure::Ur => {
+            let chain = chain_ur_r(&UrLengths::of(model), &q_array(q));
+            let (axes, origin_m) = chain.tcp(&TcpParts::of(tool0_from_tcp));
+            pose_from_lanes(&axes, &origin_m, 0)
+        }
+        Structure::General => base_from_tool0(model, q) * *tool0_from_tcp,
+    }
+}
+
+/// `q` as the kernels take it.
+#[inline(always)]
+pub(crate) fn q_array(q: &JointVector) -> [f64; 6] {
+    [q[0], q[1], q[2], q[3], q[4], q[5]]
 }
 
 /// The origins of D-H frames 1..=6 in `base`, metres.
@@ -85,42 +99,168 @@ pub fn joint_origins(model: &DhModel, q: &JointVector) -> [Point<Base>; 6] {
     chain(model, q).joint_origins()
 }
 
-fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
-    let a = model.a_m();
-    let d = model.d_m();
-    let (a2, a3) = (a[1], a[2]);
-    let (d1, d4, d5, d6) = (d[0], d[3], d[4], d[5]);
+/// The UR layout's lengths (metres): `a2`, `a3`, `d1`, `d4`, `d5`, `d6`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UrLengths {
+    pub a2: f64,
+    pub a3: f64,
+    pub d1: f64,
+    pub d4: f64,
+    pub d5: f64,
+    pub d6: f64,
+}
+
+impl UrLengths {
+    pub(crate) fn of(model: &DhModel) -> Self {
+        let (a, d) = (model.a_m(), model.d_m());
+        Self {
+            a2: a[1],
+            a3: a[2],
+            d1: d[0],
+            d4: d[3],
+            d5: d[4],
+            d6: d[5],
+        }
+    }
+}
+
+/// [`Chain`] of the UR layout, in the kernels' numbers (`crate::lanes`): `z[0]` is base z and
+/// `origin_m[0]` the base origin for every lane, so they are not stored.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ChainUr<R> {
+    /// `z_1..z_5` (`z[0]` of [`Chain`] is base z).
+    pub z: [V3<R>; 5],
+    /// `o_1..o_6`.
+    pub origin_m: [V3<R>; 6],
+    /// tool0's axes in `base`: `x6`, `y6`, `z6`.
+    pub axes: [V3<R>; 3],
+}
+
+/// The UR layout's frames in closed form, for one configuration or a batch's lanes.
+#[inline(always)]
+pub(crate) fn chain_ur_r<R: Real>(l: &UrLengths, q: &[R; 6]) -> ChainUr<R> {
     let q23 = q[1] + q[2];
-    let (s, c) = sin_cos_lanes(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
+    let (s, c) = sin_cos_n(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
     let [s1, s2, s23, s234, s5, s6] = s;
     let [c1, c2, c23, c234, c5, c6] = c;
+    let zero = q[0].splat(0.0);
 
     // Frames 1..3 turn about the same horizontal axis y4 = (s1, −c1, 0).
-    let z1 = Vec3::new(s1, -c1, 0.0);
-    let x2 = Vec3::new(c1 * c2, s1 * c2, s2);
-    let x3 = Vec3::new(c1 * c23, s1 * c23, s23);
-    let x4 = Vec3::new(c1 * c234, s1 * c234, s234);
-    let z4 = Vec3::new(c1 * s234, s1 * s234, -c234);
+    let z1 = V3::new(s1, -c1, zero);
+    let x2 = V3::new(c1 * c2, s1 * c2, s2);
+    let x3 = V3::new(c1 * c23, s1 * c23, s23);
+    let x4 = V3::new(c1 * c234, s1 * c234, s234);
+    let z4 = V3::new(c1 * s234, s1 * s234, -c234);
     let y4 = z1;
     // Frame 5: x5 = c5·x4 + s5·y4, y5 = −z4, z5 = −s5·x4 + c5·y4.
-    let x5 = x4 * c5 + y4 * s5;
-    let y5 = -z4;
-    let z5 = y4 * c5 - x4 * s5;
+    let x5 = x4.scale(c5).add(y4.scale(s5));
+    let y5 = z4.neg();
+    let z5 = y4.scale(c5).sub(x4.scale(s5));
     // Frame 6: x6 = c6·x5 + s6·y5, y6 = −s6·x5 + c6·y5, z6 = z5.
-    let x6 = x5 * c6 + y5 * s6;
-    let y6 = y5 * c6 - x5 * s6;
+    let x6 = x5.scale(c6).add(y5.scale(s6));
+    let y6 = y5.scale(c6).sub(x5.scale(s6));
 
-    let o1 = Vec3::new(0.0, 0.0, d1);
-    let o2 = o1 + x2 * a2;
-    let o3 = o2 + x3 * a3;
-    let o4 = o3 + z1 * d4;
-    let o5 = o4 + z4 * d5;
-    let o6 = o5 + z5 * d6;
-    Chain {
-        z: [Vec3::z(), z1, z1, z1, z4, z5],
-        origin_m: [Vec3::zeros(), o1, o2, o3, o4, o5, o6],
-        rotation_tool0: Mat3::from_columns(&[x6, y6, z5]),
+    let o1 = V3::new(zero, zero, zero.splat(l.d1));
+    let o2 = o1.add(x2.scale_f(l.a2));
+    let o3 = o2.add(x3.scale_f(l.a3));
+    let o4 = o3.add(z1.scale_f(l.d4));
+    let o5 = o4.add(z4.scale_f(l.d5));
+    let o6 = o5.add(z5.scale_f(l.d6));
+    ChainUr {
+        z: [z1, z1, z1, z4, z5],
+        origin_m: [o1, o2, o3, o4, o5, o6],
+        axes: [x6, y6, z5],
     }
+}
+
+impl<R: Real> ChainUr<R> {
+    /// Lane `i` as a [`Chain`].
+    #[inline(always)]
+    pub(crate) fn lane(&self, i: usize) -> Chain {
+        let mut z = [Vec3::z(); 6];
+        let mut origin_m = [Vec3::zeros(); 7];
+        for k in 0..5 {
+            z[k + 1] = self.z[k].lane(i);
+        }
+        for k in 0..6 {
+            origin_m[k + 1] = self.origin_m[k].lane(i);
+        }
+        let [x, y, z6] = &self.axes;
+        Chain {
+            z,
+            origin_m,
+            rotation_tool0: Mat3::from_columns(&[x.lane(i), y.lane(i), z6.lane(i)]),
+        }
+    }
+
+    /// The TCP's pose: its axes (the columns of `R6·R_tcp`) and its origin `o6 + R6·t_tcp`.
+    #[inline(always)]
+    pub(crate) fn tcp(&self, tool0_from_tcp: &TcpParts) -> ([V3<R>; 3], V3<R>) {
+        let [x6, y6, z6] = self.axes;
+        #[inline(always)]
+        fn apply<R: Real>(x6: V3<R>, y6: V3<R>, z6: V3<R>, v: &Vec3) -> V3<R> {
+            x6.scale_f(v.x).add(y6.scale_f(v.y)).add(z6.scale_f(v.z))
+        }
+        let a = &tool0_from_tcp.axes;
+        (
+            [
+                apply(x6, y6, z6, &a[0]),
+                apply(x6, y6, z6, &a[1]),
+                apply(x6, y6, z6, &a[2]),
+            ],
+            self.origin_m[5].add(apply(x6, y6, z6, &tool0_from_tcp.origin_m)),
+        )
+    }
+}
+
+/// `T_tool0_tcp` as the kernels use it: its axes and origin in tool0.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TcpParts {
+    pub axes: [Vec3; 3],
+    pub origin_m: Vec3,
+}
+
+impl TcpParts {
+    pub(crate) fn of(tool0_from_tcp: &Pose<Tool0, Tcp>) -> Self {
+        let r = tool0_from_tcp.rotation_matrix();
+        Self {
+            axes: [
+                r.column(0).into_owned(),
+                r.column(1).into_owned(),
+                r.column(2).into_owned(),
+            ],
+            origin_m: tool0_from_tcp.translation(),
+        }
+    }
+}
+
+/// Lane `i` of a pose given by its axes and origin.
+#[inline(always)]
+pub(crate) fn pose_from_lanes<R: Real, A: crate::frame::Frame, B: crate::frame::Frame>(
+    axes: &[V3<R>; 3],
+    origin_m: &V3<R>,
+    i: usize,
+) -> Pose<A, B> {
+    pose_from_parts(
+        [axes[0].lane(i), axes[1].lane(i), axes[2].lane(i)],
+        origin_m.lane(i),
+    )
+}
+
+/// A pose from its axes (the rotation's columns) and origin.
+#[inline]
+pub(crate) fn pose_from_parts<A: crate::frame::Frame, B: crate::frame::Frame>(
+    axes: [Vec3; 3],
+    origin_m: Vec3,
+) -> Pose<A, B> {
+    Pose::from_isometry(IsometryMatrix3::from_parts(
+        Translation3::from(origin_m),
+        Rotation3::from_matrix_unchecked(Mat3::from_columns(&axes)),
+    ))
+}
+
+fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
+    chain_ur_r(&UrLengths::of(model), &q_array(q)).lane(0)
 }
 
 fn chain_general(model: &DhModel, q: &JointVector) -> Chain {

@@ -38,9 +38,11 @@
 
 use std::fmt;
 
+use crate::fk::UrLengths;
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::jacobian::fk_with_body_jacobian;
-use crate::math::{JointVector, TAU, Vec3, atan2_lanes, sin_cos, wrap_to_pi};
+use crate::lanes::{Real, V3};
+use crate::math::{JointVector, TAU, atan2_n, sin_cos_lanes, wrap_to_pi};
 
 const PI: f64 = std::f64::consts::PI;
 use crate::model::{DhModel, JointLimits, Structure};
@@ -241,8 +243,10 @@ pub fn ik_tcp(
 
 /// Whether the closed form drops unreachable branches or clamps them (for Newton seeds).
 #[derive(Clone, Copy, PartialEq)]
-enum Reach {
+pub(crate) enum Reach {
+    /// Drop the branches that do not reach.
     Exact,
+    /// Clamp them onto the nearest reachable configuration (Newton seeds).
     Clamped,
 }
 
@@ -252,151 +256,227 @@ fn closed_form(
     hint: &JointVector,
     reach: Reach,
 ) -> IkSolutions {
-    let mut out = IkSolutions::new();
-    let a = model.a_m();
-    let d = model.d_m();
-    let (a2, a3) = (a[1], a[2]);
-    let (d1, d4, d5, d6) = (d[0], d[3], d[4], d[5]);
     let r = base_from_tool0.rotation_matrix();
-    let x6: Vec3 = r.column(0).into_owned();
-    let y6: Vec3 = r.column(1).into_owned();
-    let z6: Vec3 = r.column(2).into_owned();
-    let p = base_from_tool0.translation();
-    if !(p.iter().chain(r.iter()).all(|v| v.is_finite())) {
-        return out;
-    }
+    let column = |j: usize| V3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+    let t = base_from_tool0.translation();
+    let (hint_sines, hint_cosines) = sin_cos_lanes(&[hint[0], hint[5]]);
+    let stages = closed_form_stages(
+        &UrLengths::of(model),
+        &Goal {
+            x6: column(0),
+            y6: column(1),
+            z6: column(2),
+            p: V3::new(t.x, t.y, t.z),
+            hint_sin: hint_sines,
+            hint_cos: hint_cosines,
+        },
+    );
+    assemble(
+        &UrLengths::of(model),
+        base_from_tool0,
+        &stages,
+        0,
+        hint,
+        reach,
+    )
+}
 
-    let o5 = p - z6 * d6;
+/// A flange pose and the hint's `θ1` and `θ6` (their sines and cosines) as the closed form's
+/// stages take them, for one pose or a batch's lanes.
+#[derive(Clone, Copy)]
+pub(crate) struct Goal<R> {
+    pub x6: V3<R>,
+    pub y6: V3<R>,
+    pub z6: V3<R>,
+    pub p: V3<R>,
+    pub hint_sin: [R; 2],
+    pub hint_cos: [R; 2],
+}
+
+/// Every angle of every branch, before the branches are told apart and assembled.
+#[derive(Clone, Copy)]
+pub(crate) struct Stages<R> {
+    /// `ρ² − d4²` (ρ the wrist centre's distance from the base axis) and its clamped root.
+    radicand: R,
+    root: R,
+    /// `|sin θ5|` per shoulder: below [`WRIST_SINGULAR_SIN`] the wrist is singular.
+    s5_abs: [R; 2],
+    /// Lane `k` per shoulder: θ1 in `k`, θ5 in `2 + k`, θ6 in `4 + k`, θ234 in `6 + k`, all of
+    /// the wrist-up branch.
+    stage1: [R; 8],
+    /// Per shoulder and wrist (`2k + w`): the frame-4 origin in the arm's plane (`x` radial,
+    /// `y` up from the shoulder), `cos θ3` before and after clamping, and `|sin θ3|`.
+    x: [R; 4],
+    y: [R; 4],
+    c3_raw: [R; 4],
+    c3: [R; 4],
+    s3_abs: [R; 4],
+    /// The elbow-up `θ3` per shoulder and wrist.
+    theta3_up: [R; 4],
+    /// `θ2` per shoulder, wrist and elbow (`2·(2k + w) + e`).
+    theta2: [R; 8],
+}
+
+/// The closed form's three stages of independent angles, each stage's atan2s in one
+/// lane-wise call: per shoulder θ1, θ5, θ6, θ234 (8 lanes); per shoulder and wrist θ3 (4
+/// lanes); per shoulder, wrist and elbow θ2 (8 lanes). Branches that coincide or cannot reach
+/// are computed too, and dropped when the solutions are assembled. The choices that depend on
+/// the data (a singular wrist or shoulder) are selects, so that a batch's lanes can differ.
+#[inline(always)]
+pub(crate) fn closed_form_stages<R: Real>(l: &UrLengths, goal: &Goal<R>) -> Stages<R> {
+    let Goal { x6, y6, z6, p, .. } = *goal;
+    let k = |v: f64| p.x.splat(v);
+    let (a2, a3, d1, d4, d5) = (l.a2, l.a3, l.d1, l.d4, l.d5);
+    let o5 = p.sub(z6.scale_f(l.d6));
     let inv_2a2a3 = 0.5 / (a2 * a3);
     let rho_sq = o5.x * o5.x + o5.y * o5.y;
     let radicand = rho_sq - d4 * d4;
-    if radicand < -1e-14 && reach == Reach::Exact {
-        return out; // the wrist centre is closer to the base axis than the shoulder offset
-    }
-    let root = radicand.max(0.0).sqrt();
-    // The solution is computed in three stages of independent angles, each stage's atan2s in
-    // one lane-wise call (vectorised): per shoulder θ1, θ5, θ6, θ234 (8 lanes); per shoulder
-    // and wrist θ3 (4 lanes); per shoulder, wrist and elbow θ2 (8 lanes). Branches that
-    // coincide or cannot reach are computed too, and dropped when the solutions are assembled.
-    const SHOULDERS: [(Shoulder, f64); 2] = [(Shoulder::Right, 1.0), (Shoulder::Left, -1.0)];
-    const WRISTS: [(Wrist, f64); 2] = [(Wrist::Up, 1.0), (Wrist::Down, -1.0)];
-    const ELBOW_SIGNS: [f64; 2] = [1.0, -1.0];
+    let root = radicand.max(k(0.0)).sqrt();
+    let on_base_axis = rho_sq.lt(k(1e-24));
 
     // Stage 1, lane k per shoulder: θ1 in lane k, θ5 in 2 + k, θ6 in 4 + k, θ234 in 6 + k,
     // all of the wrist-up branch (wrist down is θ5 → −θ5, θ6 → θ6 + π, θ234 → θ234 + π).
-    let mut shoulder_geometry = [ShoulderGeometry::default(); 2];
-    let (mut sines, mut cosines) = ([0.0; 8], [0.0; 8]);
-    for (k, &(_, sign1)) in SHOULDERS.iter().enumerate() {
+    let mut sines = [k(0.0); 8];
+    let mut cosines = [k(0.0); 8];
+    let mut s5_abs = [k(0.0); 2];
+    let mut frame1 = [(k(0.0), k(0.0), k(0.0), k(0.0)); 2];
+    for (lane, sign1) in [1.0, -1.0].into_iter().enumerate() {
         // θ1 = atan2(o5y, o5x) + atan2(d4, ±root), its sine and cosine by the addition
         // formulas (|o5_xy| = ρ, so the pair is already unit length up to rounding).
-        let (s1, c1) = if rho_sq < 1e-24 {
-            sin_cos(hint[0])
-        } else {
-            let (sr, cr) = (
-                o5.y * sign1 * root + o5.x * d4,
-                o5.x * sign1 * root - o5.y * d4,
-            );
-            let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
-            (sr * inv_n, cr * inv_n)
-        };
-        let y4 = Vec3::new(s1, -c1, 0.0);
-        let radial = Vec3::new(c1, s1, 0.0);
-        let c5 = z6.dot(&y4).clamp(-1.0, 1.0);
-        let s5_abs = z6.cross(&y4).norm();
-        let wrist_singular = s5_abs < WRIST_SINGULAR_SIN;
-        let s5_up = if wrist_singular { 0.0 } else { s5_abs };
-        let (s6, c6) = if wrist_singular {
-            sin_cos(hint[5])
-        } else {
-            let (sr, cr) = (-y6.dot(&y4), x6.dot(&y4));
-            let inv_n = 1.0 / (sr * sr + cr * cr).sqrt();
-            (sr * inv_n, cr * inv_n)
-        };
-        let x4 = (x6 * c6 - y6 * s6) * c5 - z6 * s5_up;
-        let (s234, c234) = {
-            let (sr, cr) = (x4.z, x4.dot(&radial));
-            let n = (sr * sr + cr * cr).sqrt();
-            if n > 0.0 {
-                (sr * (1.0 / n), cr * (1.0 / n))
-            } else {
-                (0.0, 1.0)
-            }
-        };
-        for (lane, (s, c)) in [(s1, c1), (s5_up, c5), (s6, c6), (s234, c234)]
+        let sr = o5.y * sign1 * root + o5.x * d4;
+        let cr = o5.x * sign1 * root - o5.y * d4;
+        let inv_n = k(1.0) / (sr * sr + cr * cr).sqrt();
+        let s1 = R::select(on_base_axis, goal.hint_sin[0], sr * inv_n);
+        let c1 = R::select(on_base_axis, goal.hint_cos[0], cr * inv_n);
+        let y4 = V3::new(s1, -c1, k(0.0));
+        let radial = V3::new(c1, s1, k(0.0));
+        let c5 = z6.dot(y4).clamp(-1.0, 1.0);
+        let s5 = z6.cross(y4).norm();
+        let wrist_singular = s5.lt(k(WRIST_SINGULAR_SIN));
+        let s5_up = R::select(wrist_singular, k(0.0), s5);
+        let (sr, cr) = (-y6.dot(y4), x6.dot(y4));
+        let inv_n = k(1.0) / (sr * sr + cr * cr).sqrt();
+        let s6 = R::select(wrist_singular, goal.hint_sin[1], sr * inv_n);
+        let c6 = R::select(wrist_singular, goal.hint_cos[1], cr * inv_n);
+        let x4 = x6
+            .scale(c6)
+            .sub(y6.scale(s6))
+            .scale(c5)
+            .sub(z6.scale(s5_up));
+        let (sr, cr) = (x4.z, x4.dot(radial));
+        let n = (sr * sr + cr * cr).sqrt();
+        let has_direction = n.gt(k(0.0));
+        let s234 = R::select(has_direction, sr * (k(1.0) / n), k(0.0));
+        let c234 = R::select(has_direction, cr * (k(1.0) / n), k(1.0));
+        for (angle, (s, c)) in [(s1, c1), (s5_up, c5), (s6, c6), (s234, c234)]
             .into_iter()
             .enumerate()
         {
-            (sines[2 * lane + k], cosines[2 * lane + k]) = (s, c);
+            (sines[2 * angle + lane], cosines[2 * angle + lane]) = (s, c);
         }
-        shoulder_geometry[k] = ShoulderGeometry {
-            s1,
-            c1,
-            s234,
-            c234,
-            wrist_singular,
-        };
+        s5_abs[lane] = s5;
+        frame1[lane] = (s1, c1, s234, c234);
     }
-    let stage1 = atan2_lanes(&sines, &cosines);
+    let stage1 = atan2_n(&sines, &cosines);
 
     // Stage 2, lane 2k + w per shoulder and wrist: the planar two-link problem for the
     // origin of frame 4.
-    let mut arm = [ArmGeometry::default(); 4];
-    let (mut s3s, mut c3s) = ([0.0; 4], [0.0; 4]);
-    for (k, g) in shoulder_geometry.iter().enumerate() {
-        for (w, &(_, sign5)) in WRISTS.iter().enumerate() {
-            let z4 = Vec3::new(g.c1 * g.s234, g.s1 * g.s234, -g.c234) * sign5;
-            let o4 = o5 - z4 * d5;
-            let x = o4.dot(&Vec3::new(g.c1, g.s1, 0.0));
-            let y = o4.z - d1;
-            let c3 = (x * x + y * y - a2 * a2 - a3 * a3) * inv_2a2a3;
-            let reachable = c3.abs() <= 1.0 + ELBOW_REACH_SLACK || reach == Reach::Clamped;
-            let c3 = c3.clamp(-1.0, 1.0);
-            let s3_abs = ((1.0 - c3) * (1.0 + c3)).max(0.0).sqrt();
-            let lane = 2 * k + w;
-            (s3s[lane], c3s[lane]) = (s3_abs, c3);
-            arm[lane] = ArmGeometry {
-                x,
-                y,
-                c3,
-                s3_abs,
-                reachable,
-            };
+    let mut x = [k(0.0); 4];
+    let mut y = [k(0.0); 4];
+    let mut c3_raw = [k(0.0); 4];
+    let mut c3 = [k(0.0); 4];
+    let mut s3_abs = [k(0.0); 4];
+    for (shoulder, &(s1, c1, s234, c234)) in frame1.iter().enumerate() {
+        for (w, sign5) in [1.0, -1.0].into_iter().enumerate() {
+            let lane = 2 * shoulder + w;
+            let z4 = V3::new(c1 * s234, s1 * s234, -c234).scale_f(sign5);
+            let o4 = o5.sub(z4.scale_f(d5));
+            x[lane] = o4.dot(V3::new(c1, s1, k(0.0)));
+            y[lane] = o4.z - d1;
+            c3_raw[lane] = (x[lane] * x[lane] + y[lane] * y[lane] - a2 * a2 - a3 * a3) * inv_2a2a3;
+            c3[lane] = c3_raw[lane].clamp(-1.0, 1.0);
+            s3_abs[lane] = ((k(1.0) - c3[lane]) * (k(1.0) + c3[lane]))
+                .max(k(0.0))
+                .sqrt();
         }
     }
-    let theta3_up = atan2_lanes(&s3s, &c3s);
+    let theta3_up = atan2_n(&s3_abs, &c3);
 
     // Stage 3, lane 2·(2k + w) + e per shoulder, wrist and elbow:
     // θ2 = atan2(y, x) − atan2(k2, k1), as one atan2 of the quotient.
-    let (mut num, mut den) = ([0.0; 8], [0.0; 8]);
-    for (l, g) in arm.iter().enumerate() {
-        for (e, sign3) in ELBOW_SIGNS.iter().enumerate() {
-            let (k1, k2) = (a2 + a3 * g.c3, a3 * sign3 * g.s3_abs);
-            (num[2 * l + e], den[2 * l + e]) = (g.y * k1 - g.x * k2, g.x * k1 + g.y * k2);
+    let mut num = [k(0.0); 8];
+    let mut den = [k(0.0); 8];
+    for l in 0..4 {
+        for (e, sign3) in [1.0, -1.0].into_iter().enumerate() {
+            let (k1, k2) = (c3[l] * a3 + a2, s3_abs[l] * (a3 * sign3));
+            num[2 * l + e] = y[l] * k1 - x[l] * k2;
+            den[2 * l + e] = x[l] * k1 + y[l] * k2;
         }
     }
-    let theta2_lanes = atan2_lanes(&num, &den);
+    let theta2 = atan2_n(&num, &den);
+    Stages {
+        radicand,
+        root,
+        s5_abs,
+        stage1,
+        x,
+        y,
+        c3_raw,
+        c3,
+        s3_abs,
+        theta3_up,
+        theta2,
+    }
+}
 
-    // The solutions, in branch order.
+/// The solutions of lane `i` of `stages`, in branch order: the branches that exist, each
+/// labelled. `base_from_tool0` is that lane's goal (checked to be finite).
+pub(crate) fn assemble<R: Real>(
+    l: &UrLengths,
+    base_from_tool0: &Pose<Base, Tool0>,
+    stages: &Stages<R>,
+    i: usize,
+    hint: &JointVector,
+    reach: Reach,
+) -> IkSolutions {
+    const SHOULDERS: [(Shoulder, f64); 2] = [(Shoulder::Right, 1.0), (Shoulder::Left, -1.0)];
+    const WRISTS: [(Wrist, f64); 2] = [(Wrist::Up, 1.0), (Wrist::Down, -1.0)];
+    const ELBOW_SIGNS: [f64; 2] = [1.0, -1.0];
+    let mut out = IkSolutions::new();
+    let r = base_from_tool0.rotation_matrix();
+    let t = base_from_tool0.translation();
+    if !(t.iter().chain(r.iter()).all(|v| v.is_finite())) {
+        return out;
+    }
+    let at = |v: &R| v.lanes()[i];
+    if at(&stages.radicand) < -1e-14 && reach == Reach::Exact {
+        return out; // the wrist centre is closer to the base axis than the shoulder offset
+    }
+    let (a2, a3) = (l.a2, l.a3);
+    let root = at(&stages.root);
     for (k, &(shoulder, sign1)) in SHOULDERS.iter().enumerate() {
         if sign1 < 0.0 && root == 0.0 {
             break; // shoulder singularity: both branches coincide
         }
-        let g = &shoulder_geometry[k];
-        let theta1 = stage1[k];
-        let theta5_up = stage1[2 + k];
-        let theta6_up = if g.wrist_singular {
+        let wrist_singular = at(&stages.s5_abs[k]) < WRIST_SINGULAR_SIN;
+        let theta1 = at(&stages.stage1[k]);
+        let theta5_up = at(&stages.stage1[2 + k]);
+        let theta6_up = if wrist_singular {
             hint[5]
         } else {
-            stage1[4 + k]
+            at(&stages.stage1[4 + k])
         };
-        let theta234_up = stage1[6 + k];
+        let theta234_up = at(&stages.stage1[6 + k]);
         for (w, &(wrist, sign5)) in WRISTS.iter().enumerate() {
-            if sign5 < 0.0 && g.wrist_singular {
+            if sign5 < 0.0 && wrist_singular {
                 break;
             }
             let lane = 2 * k + w;
-            let p = &arm[lane];
-            if !p.reachable {
+            let (x, y) = (at(&stages.x[lane]), at(&stages.y[lane]));
+            let (c3, s3_abs) = (at(&stages.c3[lane]), at(&stages.s3_abs[lane]));
+            let reachable = at(&stages.c3_raw[lane]).abs() <= 1.0 + ELBOW_REACH_SLACK
+                || reach == Reach::Clamped;
+            if !reachable {
                 continue; // this shoulder/wrist pair cannot reach: the arm is too short
             }
             let (theta5, theta6, theta234) = if sign5 > 0.0 {
@@ -404,17 +484,17 @@ fn closed_form(
             } else {
                 (-theta5_up, wrap_to_pi(theta6_up + PI), theta234_up + PI)
             };
-            let x_sign = if p.x < 0.0 { -1.0 } else { 1.0 };
+            let x_sign = if x < 0.0 { -1.0 } else { 1.0 };
             for (e, &sign3) in ELBOW_SIGNS.iter().enumerate() {
-                if sign3 < 0.0 && p.s3_abs == 0.0 {
+                if sign3 < 0.0 && s3_abs == 0.0 {
                     break; // elbow singularity: both branches coincide
                 }
-                let theta3 = sign3 * theta3_up[lane];
-                let (k1, k2) = (a2 + a3 * p.c3, a3 * sign3 * p.s3_abs);
-                let theta2 = if p.x.abs() + p.y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
+                let theta3 = sign3 * at(&stages.theta3_up[lane]);
+                let (k1, k2) = (c3 * a3 + a2, s3_abs * (a3 * sign3));
+                let theta2 = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
                     hint[1]
                 } else {
-                    theta2_lanes[2 * lane + e]
+                    at(&stages.theta2[2 * lane + e])
                 };
                 let theta4 = wrap_to_pi(theta234 - theta2 - theta3);
                 let q = JointVector::from([theta1, theta2, theta3, theta4, theta5, theta6]);
@@ -437,27 +517,6 @@ fn closed_form(
         }
     }
     out
-}
-
-/// Stage 1 of the closed form, per shoulder branch.
-#[derive(Clone, Copy, Default)]
-struct ShoulderGeometry {
-    s1: f64,
-    c1: f64,
-    s234: f64,
-    c234: f64,
-    wrist_singular: bool,
-}
-
-/// Stage 2 of the closed form, per shoulder and wrist branch: the frame-4 origin in the arm's
-/// plane (`x` radial, `y` up from the shoulder) and the elbow angle's cosine and |sine|.
-#[derive(Clone, Copy, Default)]
-struct ArmGeometry {
-    x: f64,
-    y: f64,
-    c3: f64,
-    s3_abs: f64,
-    reachable: bool,
 }
 
 fn refine(model: &DhModel, goal: &Pose<Base, Tool0>, q0: &JointVector) -> Option<JointVector> {

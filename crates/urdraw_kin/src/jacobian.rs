@@ -13,10 +13,11 @@
 
 use nalgebra::{SVD, Vector6};
 
-use crate::fk::{Chain, chain};
+use crate::fk::{Chain, ChainUr, TcpParts, UrLengths, chain, chain_ur_r, pose_from_lanes, q_array};
 use crate::frame::{Base, Pose, Tcp, Tool0};
+use crate::lanes::{Real, V3};
 use crate::math::{JointVector, Mat6};
-use crate::model::DhModel;
+use crate::model::{DhModel, Structure};
 use crate::se3::{BodyTwist, SpatialTwist, Twist, adjoint};
 
 /// `J_b`: joint rates → body twist of the TCP in the TCP frame.
@@ -117,12 +118,58 @@ pub fn fk_with_body_jacobian(
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &JointVector,
 ) -> (Pose<Base, Tcp>, BodyJacobian) {
+    if model.structure() == Structure::Ur {
+        let frames = chain_ur_r(&UrLengths::of(model), &q_array(q));
+        let (axes, origin_m) = frames.tcp(&TcpParts::of(tool0_from_tcp));
+        let columns = body_jacobian_r(&frames, &axes, origin_m);
+        return (
+            pose_from_lanes(&axes, &origin_m, 0),
+            BodyJacobian(Mat6::from_fn(|r, c| columns[c][r])),
+        );
+    }
     let frames = chain(model, q);
     let base_from_tcp = frames.base_from_tool0() * *tool0_from_tcp;
     (
         base_from_tcp,
         body_jacobian_from_chain(&frames, &base_from_tcp),
     )
+}
+
+/// The columns of `J_b` for the UR layout, `[Rᵀ(z_i × (p − o_i)); Rᵀ z_i]`, from the frames
+/// and the TCP's axes (the columns of `R`) and origin `p`; for one configuration or a batch's
+/// lanes.
+#[inline(always)]
+pub(crate) fn body_jacobian_r<R: Real>(
+    frames: &ChainUr<R>,
+    axes: &[V3<R>; 3],
+    p: V3<R>,
+) -> [[R; 6]; 6] {
+    #[inline(always)]
+    fn column<R: Real>(axes: &[V3<R>; 3], p: V3<R>, z: V3<R>, o: V3<R>) -> [R; 6] {
+        let v = z.cross(p.sub(o));
+        [
+            axes[0].dot(v),
+            axes[1].dot(v),
+            axes[2].dot(v),
+            axes[0].dot(z),
+            axes[1].dot(z),
+            axes[2].dot(z),
+        ]
+    }
+    let (z, o) = (&frames.z, &frames.origin_m);
+    [
+        column(
+            axes,
+            p,
+            V3::splat(p.x, 0.0, 0.0, 1.0),
+            V3::splat(p.x, 0.0, 0.0, 0.0),
+        ),
+        column(axes, p, z[0], o[0]),
+        column(axes, p, z[1], o[1]),
+        column(axes, p, z[2], o[2]),
+        column(axes, p, z[3], o[3]),
+        column(axes, p, z[4], o[4]),
+    ]
 }
 
 /// `J_b` of the TCP at `base_from_tcp`, from already computed frames.

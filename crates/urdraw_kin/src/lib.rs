@@ -43,16 +43,19 @@
 //!   nearest UR layout's solutions with Newton's method (see [`ik`]).
 //! - Joints are revolute and there are six of them.
 
+pub mod batch;
 pub mod fk;
 pub mod frame;
 pub mod ik;
 pub mod jacobian;
+mod lanes;
 pub mod math;
 pub mod model;
 #[cfg(feature = "toml")]
 mod model_file;
 pub mod se3;
 
+pub use batch::{fk_batch, ik_batch, jacobian_batch};
 pub use frame::{Base, BaseLink, Board, Frame, Point, Pose, Table, Tcp, Tool0};
 pub use jacobian::{BodyJacobian, SpatialJacobian};
 pub use math::{JointVector, Mat3, Mat6, Vec3};

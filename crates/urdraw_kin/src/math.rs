@@ -7,6 +7,8 @@
 
 use nalgebra::{Matrix3, Matrix6, SVector, Vector3};
 
+use crate::lanes::Real;
+
 /// Six joint values (positions in rad, speeds in rad/s), joint 1 (base) first.
 pub type JointVector = SVector<f64, 6>;
 /// A 3-vector (metres, or unitless for directions).
@@ -33,14 +35,6 @@ pub fn wrap_to_pi(angle_rad: f64) -> f64 {
     }
 }
 
-/// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
-/// standard `round` is a library call on baseline x86-64.
-#[inline(always)]
-fn round_small(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-    (x + MAGIC) - MAGIC
-}
-
 /// Sine and cosine of `x` (radians) in one call.
 ///
 /// The kinematics hot paths (FK, Jacobian, IK) need six of these per call; the C library's
@@ -62,16 +56,24 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// library afterwards.
 #[inline]
 pub fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
-    let mut sines = [0.0; N];
-    let mut cosines = [0.0; N];
+    sin_cos_n(x)
+}
+
+/// [`sin_cos_lanes`] of any [`Real`]: each of the `N` values may itself be a batch's lanes.
+#[inline(always)]
+pub(crate) fn sin_cos_n<R: Real, const N: usize>(x: &[R; N]) -> ([R; N], [R; N]) {
+    let (mut sines, mut cosines) = (*x, *x);
     for i in 0..N {
-        let (s, c) = sin_cos_core(x[i]);
-        sines[i] = s;
-        cosines[i] = c;
+        (sines[i], cosines[i]) = sin_cos_core(x[i]);
     }
     for i in 0..N {
-        if x[i].abs() > 1.0e5 || !x[i].is_finite() {
-            (sines[i], cosines[i]) = x[i].sin_cos();
+        // `!(|x| <= 1e5)` is also true for NaN and the infinities.
+        if R::any(!x[i].abs().le(x[i].splat(1.0e5))) {
+            for (j, &v) in x[i].lanes().iter().enumerate() {
+                if v.abs() > 1.0e5 || !v.is_finite() {
+                    (sines[i].lanes_mut()[j], cosines[i].lanes_mut()[j]) = v.sin_cos();
+                }
+            }
         }
     }
     (sines, cosines)
@@ -80,7 +82,7 @@ pub fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
 /// The fast path of [`sin_cos`] (`|x| ≤ 1e5`), without branches: the quadrant's swap and
 /// signs are selects.
 #[inline(always)]
-fn sin_cos_core(x: f64) -> (f64, f64) {
+fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
     const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
@@ -97,28 +99,35 @@ fn sin_cos_core(x: f64) -> (f64, f64) {
     const C4: f64 = -2.755_731_435_139_066_330_35e-07;
     const C5: f64 = 2.087_572_321_298_174_827_90e-09;
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let k = |v| x.splat(v);
     // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰; then
     // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
     let n = round_small(x * FRAC_2_PI);
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let z = r * r;
-    let sin_r = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let cos_r =
-        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    let sin_r = r + r * z * ((((((z * S6) + S5) * z + S4) * z + S3) * z + S2) * z + S1);
+    let hz = z * 0.5;
+    let w = k(1.0) - hz;
+    let cos_r = w
+        + (((k(1.0) - w) - hz)
+            + z * z * ((((((z * C6) + C5) * z + C4) * z + C3) * z + C2) * z + C1));
     // The quadrant, n mod 4, in floating point (n is an exact integer, |n| < 2^17, for
     // |x| ≤ 1e5; the caller redoes other lanes): n/4 − 3/8 rounds to ⌊n/4⌋ without a tie.
-    let quadrant = n - 4.0 * round_small(n * 0.25 - 0.375);
-    let swap = quadrant == 1.0 || quadrant == 3.0;
-    let (s, c) = if swap { (cos_r, sin_r) } else { (sin_r, cos_r) };
-    let s = if quadrant >= 2.0 { -s } else { s };
-    let c = if quadrant == 1.0 || quadrant == 2.0 {
-        -c
-    } else {
-        c
-    };
+    let quadrant = n - round_small(n * 0.25 - 0.375) * 4.0;
+    let (one, two, three) = (k(1.0), k(2.0), k(3.0));
+    let swap = quadrant.eq(one) | quadrant.eq(three);
+    let (s, c) = (R::select(swap, cos_r, sin_r), R::select(swap, sin_r, cos_r));
+    let s = R::select(quadrant.ge(two), -s, s);
+    let c = R::select(quadrant.eq(one) | quadrant.eq(two), -c, c);
     (s, c)
+}
+
+/// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
+/// standard `round` is a library call on baseline x86-64.
+#[inline(always)]
+fn round_small<R: Real>(x: R) -> R {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    (x + MAGIC) - MAGIC
 }
 
 /// `atan2(y, x)` in `(−π, π]`, within 2 ulp of the standard library's (tested), and several
@@ -139,13 +148,23 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 /// lanes outside the fast path are redone with the standard library afterwards.
 #[inline]
 pub fn atan2_lanes<const N: usize>(y: &[f64; N], x: &[f64; N]) -> [f64; N] {
-    let mut out = [0.0; N];
+    atan2_n(y, x)
+}
+
+/// [`atan2_lanes`] of any [`Real`]: each of the `N` values may itself be a batch's lanes.
+#[inline(always)]
+pub(crate) fn atan2_n<R: Real, const N: usize>(y: &[R; N], x: &[R; N]) -> [R; N] {
+    let mut out = *x;
     for i in 0..N {
         out[i] = atan2_core(y[i], x[i]);
     }
     for i in 0..N {
-        if needs_std_atan2(y[i], x[i]) {
-            out[i] = y[i].atan2(x[i]);
+        if R::any(needs_std_atan2_r(y[i], x[i])) {
+            for (j, (&yv, &xv)) in y[i].lanes().iter().zip(x[i].lanes()).enumerate() {
+                if needs_std_atan2(yv, xv) {
+                    out[i].lanes_mut()[j] = yv.atan2(xv);
+                }
+            }
         }
     }
     out
@@ -160,9 +179,17 @@ fn needs_std_atan2(y: f64, x: f64) -> bool {
         || ax > ay * 1e300
 }
 
+/// [`needs_std_atan2`] of any [`Real`], lane by lane.
+#[inline(always)]
+fn needs_std_atan2_r<R: Real>(y: R, x: R) -> R::Mask {
+    let (ay, ax) = (y.abs(), x.abs());
+    let (zero, inf) = (x.splat(0.0), x.splat(f64::INFINITY));
+    !(ax.gt(zero) & ay.gt(zero) & ax.lt(inf) & ay.lt(inf)) | ay.gt(ax * 1e300) | ax.gt(ay * 1e300)
+}
+
 /// The fast path of [`atan2`], for finite non-zero `x`, `y` of comparable size.
 #[inline(always)]
-fn atan2_core(y: f64, x: f64) -> f64 {
+fn atan2_core<R: Real>(y: R, x: R) -> R {
     const PI_HI: f64 = std::f64::consts::PI;
     const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
     const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
@@ -183,33 +210,29 @@ fn atan2_core(y: f64, x: f64) -> f64 {
         -3.653_157_274_421_691_552_70e-02,
         1.628_582_011_536_578_236_23e-02,
     ];
+    let k = |v| x.splat(v);
     let (ay, ax) = (y.abs(), x.abs());
-    let swap = ay > ax;
-    let (n, d) = if swap { (ax, ay) } else { (ay, ax) };
+    let swap = ay.gt(ax);
+    let (n, d) = (R::select(swap, ax, ay), R::select(swap, ay, ax));
     // atan(n/d) = π/4 + atan((n − d)/(n + d)) when n/d > tan(π/8).
-    let big = n > TAN_PI_8 * d;
-    let (num, den, hi, lo) = if big {
-        (n - d, n + d, PIO4_HI, PIO4_LO)
-    } else {
-        (n, d, 0.0, 0.0)
-    };
+    let big = n.gt(d * TAN_PI_8);
+    let num = R::select(big, n - d, n);
+    let den = R::select(big, n + d, d);
+    let hi = R::select(big, k(PIO4_HI), k(0.0));
+    let lo = R::select(big, k(PIO4_LO), k(0.0));
     let t = num / den;
     let z = t * t;
     let w = z * z;
-    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
-    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let s1 = z * (((((w * AT[10] + AT[8]) * w + AT[6]) * w + AT[4]) * w + AT[2]) * w + AT[0]);
+    let s2 = w * ((((w * AT[9] + AT[7]) * w + AT[5]) * w + AT[3]) * w + AT[1]);
     let octant = hi - ((t * (s1 + s2) - lo) - t);
-    let first_quadrant = if swap {
-        (PIO2_HI - octant) + PIO2_LO
-    } else {
-        octant
-    };
-    let angle = if x < 0.0 {
-        (PI_HI - first_quadrant) + PI_LO
-    } else {
-        first_quadrant
-    };
-    if y < 0.0 { -angle } else { angle }
+    let first_quadrant = R::select(swap, (k(PIO2_HI) - octant) + PIO2_LO, octant);
+    let angle = R::select(
+        x.lt(k(0.0)),
+        (k(PI_HI) - first_quadrant) + PI_LO,
+        first_quadrant,
+    );
+    R::select(y.lt(k(0.0)), -angle, angle)
 }
 
 /// The skew-symmetric matrix `[v]×` with `[v]× u = v × u`.

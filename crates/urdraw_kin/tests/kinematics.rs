@@ -14,7 +14,7 @@ fn random_q(rng: &mut SmallRng) -> JointVector {
     JointVector::from_fn(|_, _| rng.random_range(-TAU..TAU))
 }
 
-fn random_tcp(rng: &mut SmallRng) -> Pose<Tool0, Tcp> {
+pub(crate) fn random_tcp(rng: &mut SmallRng) -> Pose<Tool0, Tcp> {
     Pose::from_parts(
         urdraw_kin::Vec3::new(
             rng.random_range(-0.1..0.1),
@@ -29,12 +29,12 @@ fn random_tcp(rng: &mut SmallRng) -> Pose<Tool0, Tcp> {
     )
 }
 
-fn all_models() -> Vec<DhModel> {
+pub(crate) fn all_models() -> Vec<DhModel> {
     UrModel::ALL.iter().map(|&m| DhModel::ur(m)).collect()
 }
 
 /// A UR5 with calibration-sized deltas on every D-H entry: the general code paths.
-fn calibrated_ur5() -> DhModel {
+pub(crate) fn calibrated_ur5() -> DhModel {
     let ur5 = DhModel::ur5();
     let mut a = *ur5.a_m();
     let mut d = *ur5.d_m();

@@ -1,0 +1,111 @@
+//! The batch calls equal the single calls bit for bit, on every model, over seeded random
+//! configurations mixed with singular ones, unreachable and non-finite poses, and batch
+//! lengths that leave a short last block.
+use nalgebra::Matrix4;
+use rand::{Rng, SeedableRng, rngs::SmallRng};
+use urdraw_kin::math::TAU;
+use urdraw_kin::{JointVector, Pose, batch, fk, ik, jacobian};
+
+use crate::kinematics::{all_models, calibrated_ur5, random_tcp};
+
+/// Random joints, with every tenth configuration singular at the wrist (θ5 = 0), the elbow
+/// (θ3 = 0) or both, and values beyond ±2π.
+fn configurations(rng: &mut SmallRng, n: usize) -> Vec<JointVector> {
+    (0..n)
+        .map(|i| {
+            let mut q = JointVector::from_fn(|_, _| rng.random_range(-2.0 * TAU..2.0 * TAU));
+            match i % 10 {
+                3 => q[4] = 0.0,
+                6 => q[2] = 0.0,
+                9 => (q[2], q[4]) = (0.0, std::f64::consts::PI),
+                _ => {}
+            }
+            q
+        })
+        .collect()
+}
+
+fn same_bits(a: &Matrix4<f64>, b: &Matrix4<f64>) -> bool {
+    a.iter()
+        .zip(b.iter())
+        .all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[test]
+fn batches_equal_the_single_calls_bit_for_bit() {
+    let mut rng = SmallRng::seed_from_u64(24);
+    let mut models = all_models();
+    models.push(calibrated_ur5());
+    for model in &models {
+        for n in [0, 1, 7, 9, 1003] {
+            let tcp = random_tcp(&mut rng);
+            let q = configurations(&mut rng, n);
+            let poses = batch::fk_batch(model, &tcp, &q);
+            let with_jacobians = batch::jacobian_batch(model, &tcp, &q);
+            assert_eq!((poses.len(), with_jacobians.len()), (n, n));
+            for (i, q) in q.iter().enumerate() {
+                let alone = fk::base_from_tcp(model, &tcp, q).to_matrix();
+                assert!(
+                    same_bits(&poses[i].to_matrix(), &alone),
+                    "{} fk {i}",
+                    model.name()
+                );
+                let (pose, jb) = jacobian::fk_with_body_jacobian(model, &tcp, q);
+                assert!(same_bits(
+                    &with_jacobians[i].0.to_matrix(),
+                    &pose.to_matrix()
+                ));
+                let jb_bits = |j: &urdraw_kin::Mat6| j.map(f64::to_bits);
+                assert_eq!(
+                    jb_bits(&with_jacobians[i].1.0),
+                    jb_bits(&jb.0),
+                    "{} J_b {i}",
+                    model.name()
+                );
+            }
+
+            // Goals: the poses of these configurations, some moved out of reach or made NaN.
+            let mut goals = poses.clone();
+            for (i, goal) in goals.iter_mut().enumerate() {
+                match i % 13 {
+                    5 => {
+                        *goal =
+                            Pose::from_parts(urdraw_kin::Vec3::new(3.0, 0.0, 0.0), *goal.rotation())
+                    }
+                    11 => {
+                        *goal = Pose::from_parts(
+                            urdraw_kin::Vec3::new(f64::NAN, 0.0, 0.0),
+                            *goal.rotation(),
+                        )
+                    }
+                    _ => {}
+                }
+            }
+            let mut hints = q.clone();
+            hints.rotate_left(1.min(n));
+            for hints in [&hints[..], &hints[..1.min(n)], &[]] {
+                let solutions = batch::ik_batch(model, &tcp, &goals, hints);
+                assert_eq!(solutions.len(), n);
+                for (i, goal) in goals.iter().enumerate() {
+                    let hint = hints
+                        .get(i)
+                        .or(hints.first())
+                        .copied()
+                        .unwrap_or_else(JointVector::zeros);
+                    let alone = ik::ik_tcp(model, &tcp, goal, &hint);
+                    let bits = |s: &ik::IkSolutions| {
+                        s.iter()
+                            .map(|s| (s.q.map(f64::to_bits), s.branch))
+                            .collect::<Vec<_>>()
+                    };
+                    assert_eq!(
+                        bits(&solutions[i]),
+                        bits(&alone),
+                        "{} ik {i} of {n}",
+                        model.name()
+                    );
+                }
+            }
+        }
+    }
+}
