@@ -52,7 +52,13 @@ pub fn chain(model: &DhModel, q: &JointVector) -> Chain {
 /// `T_base_tool0(q)`: the flange pose in `base` (SPEC §2).
 #[inline]
 pub fn base_from_tool0(model: &DhModel, q: &JointVector) -> Pose<Base, Tool0> {
-    chain(model, q).base_from_tool0()
+    match model.structure() {
+        Structure::Ur => {
+            let frames = chain_ur_r(&UrLengths::of(model), &q_array(q));
+            pose_from_lanes(&frames.axes, &frames.origin_m[5], 0)
+        }
+        Structure::General => chain_general(model, q).base_from_tool0(),
+    }
 }
 
 /// `T_base_tcp(q) = T_base_tool0(q) · T_tool0_tcp`.

@@ -14,8 +14,10 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use urdraw_kin::ik::{self, Branch, Elbow, Shoulder, Wrist};
-use urdraw_kin::jacobian::{body_jacobian, spatial_jacobian};
-use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel, fk};
+use urdraw_kin::jacobian::spatial_jacobian;
+use urdraw_kin::{
+    Base, DhModel, JointVector, Pose, Tcp, Tool0, UrModel, fk_batch, ik_batch, jacobian_batch,
+};
 
 /// How far a pose matrix may be from a rigid transform (Frobenius norm of RᵀR − I).
 const POSE_TOLERANCE: f64 = 1e-6;
@@ -74,6 +76,10 @@ fn floats<'py>(
     }
     Ok(read)
 }
+
+/// How many configurations or poses a batch call hands to `urdraw_kin`'s batches at a time:
+/// their scratch buffers stay small (no page faults of fresh megabytes on every call).
+const CHUNK: usize = 256;
 
 /// The rows of a `(k,)` or `(N, k)` array: `(data, N, batched)`.
 fn rows<'a>(
@@ -308,11 +314,14 @@ impl Model {
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
             let mut out = Vec::with_capacity(16 * n);
-            for i in 0..n {
-                let base_from_tcp =
-                    fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &joints(data, i));
-                let m = base_from_tcp.to_matrix();
-                push_matrix(&mut out, &frame_from_base.map_or(m, |f| f * m));
+            let mut q = Vec::with_capacity(CHUNK);
+            for chunk in (0..n).step_by(CHUNK) {
+                q.clear();
+                q.extend((chunk..n.min(chunk + CHUNK)).map(|i| joints(data, i)));
+                for base_from_tcp in fk_batch(&self.model, &self.tool0_from_tcp, &q) {
+                    let m = base_from_tcp.to_matrix();
+                    push_matrix(&mut out, &frame_from_base.map_or(m, |f| f * m));
+                }
             }
             out
         });
@@ -351,18 +360,27 @@ impl Model {
             .map(|i| pose_of(data, i, "T", batched, into_base.as_ref()))
             .collect::<PyResult<Vec<_>>>()?;
         let (q, valid) = py.allow_threads(|| {
+            // One hint per pose, one for all, or none (zeros): as `ik_batch` takes them.
+            let hints: Vec<JointVector> = match hints {
+                Some((hd, true)) => (0..n).map(|i| joints(hd, i)).collect(),
+                Some((hd, false)) => vec![joints(hd, 0)],
+                None => Vec::new(),
+            };
             let mut q = vec![f64::NAN; n * 48];
             let mut valid = vec![false; n * 8];
-            for (i, pose) in poses.iter().enumerate() {
-                let h = match hints {
-                    Some((hd, true)) => joints(hd, i),
-                    Some((hd, false)) => joints(hd, 0),
-                    None => JointVector::zeros(),
-                };
-                for s in &ik::ik_tcp(&self.model, &self.tool0_from_tcp, pose, &h) {
-                    let k = code(&s.branch);
-                    valid[8 * i + k] = true;
-                    q[48 * i + 6 * k..48 * i + 6 * k + 6].copy_from_slice(s.q.as_slice());
+            for chunk in (0..n).step_by(CHUNK) {
+                let end = n.min(chunk + CHUNK);
+                let hints = hints
+                    .get(chunk..end)
+                    .unwrap_or(&hints[..hints.len().min(1)]);
+                let poses = &poses[chunk..end];
+                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, poses, hints);
+                for (i, solutions) in (chunk..).zip(&solutions) {
+                    for s in solutions {
+                        let k = code(&s.branch);
+                        valid[8 * i + k] = true;
+                        q[48 * i + 6 * k..48 * i + 6 * k + 6].copy_from_slice(s.q.as_slice());
+                    }
                 }
             }
             (q, valid)
@@ -400,22 +418,29 @@ impl Model {
             .map(|i| pose_of(data, i, "T", batched, into_base.as_ref()))
             .collect::<PyResult<Vec<_>>>()?;
         let limits = self.model.limits();
-        let solve = |i: usize, pose: &Pose<Base, Tcp>| {
-            let q0 = joints(nd, if nb { i } else { 0 });
-            let solutions = ik::ik_tcp(&self.model, &self.tool0_from_tcp, pose, &q0);
-            ik::select_nearest(&solutions, &q0, limits, |_| true).map(|(q, _)| q)
+        let near: Vec<JointVector> = (0..if nb { n } else { 1 }).map(|i| joints(nd, i)).collect();
+        let nearest = |i: usize, solutions: &ik::IkSolutions| {
+            let q0 = near[if nb { i } else { 0 }];
+            ik::select_nearest(solutions, &q0, limits, |_| true).map(|(q, _)| q)
         };
         if !batched {
-            return match solve(0, &poses[0]) {
+            let solutions = ik::ik_tcp(&self.model, &self.tool0_from_tcp, &poses[0], &near[0]);
+            return match nearest(0, &solutions) {
                 Some(q) => Ok(Some(array(py, q.as_slice().to_vec(), &[6])?)),
                 None => Ok(None),
             };
         }
         let out = py.allow_threads(|| {
             let mut out = vec![f64::NAN; 6 * n];
-            for (i, pose) in poses.iter().enumerate() {
-                if let Some(q) = solve(i, pose) {
-                    out[6 * i..6 * i + 6].copy_from_slice(q.as_slice());
+            for chunk in (0..n).step_by(CHUNK) {
+                let end = n.min(chunk + CHUNK);
+                let near = near.get(chunk..end).unwrap_or(&near[..1]);
+                let poses = &poses[chunk..end];
+                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, poses, near);
+                for (i, solutions) in (chunk..).zip(&solutions) {
+                    if let Some(q) = nearest(i, solutions) {
+                        out[6 * i..6 * i + 6].copy_from_slice(q.as_slice());
+                    }
                 }
             }
             out
@@ -436,16 +461,24 @@ impl Model {
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
             let mut out = Vec::with_capacity(36 * n);
-            for i in 0..n {
-                let qi = joints(data, i);
-                let j = if spatial {
-                    spatial_jacobian(&self.model, &qi).0
-                } else {
-                    body_jacobian(&self.model, &self.tool0_from_tcp, &qi).0
-                };
+            let push = |out: &mut Vec<f64>, j: &nalgebra::Matrix6<f64>| {
                 for r in 0..6 {
                     for c in 0..6 {
                         out.push(j[(r, c)]);
+                    }
+                }
+            };
+            let mut q = Vec::with_capacity(CHUNK);
+            for chunk in (0..n).step_by(CHUNK) {
+                q.clear();
+                q.extend((chunk..n.min(chunk + CHUNK)).map(|i| joints(data, i)));
+                if spatial {
+                    for q in &q {
+                        push(&mut out, &spatial_jacobian(&self.model, q).0);
+                    }
+                } else {
+                    for (_, jb) in jacobian_batch(&self.model, &self.tool0_from_tcp, &q) {
+                        push(&mut out, &jb.0);
                     }
                 }
             }
