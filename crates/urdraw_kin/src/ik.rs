@@ -119,6 +119,7 @@ pub struct IkSolution {
 pub struct IkSolutions {
     items: [IkSolution; 8],
     len: usize,
+    used_hint: bool,
 }
 
 impl IkSolutions {
@@ -134,6 +135,7 @@ impl IkSolutions {
         Self {
             items: [empty; 8],
             len: 0,
+            used_hint: false,
         }
     }
     fn push(&mut self, solution: IkSolution) {
@@ -153,6 +155,12 @@ impl IkSolutions {
     /// True when the pose is unreachable.
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+    /// True when some solution took a joint from the hint: the pose is singular (the wrist,
+    /// or the wrist centre on the base axis) and does not determine that joint. Otherwise the
+    /// solutions do not depend on the hint at all.
+    pub fn used_hint(&self) -> bool {
+        self.used_hint
     }
     /// Iterates over the solutions.
     pub fn iter(&self) -> std::slice::Iter<'_, IkSolution> {
@@ -174,6 +182,9 @@ impl<'a> IntoIterator for &'a IkSolutions {
 /// difference of nearly equal squares), which puts noise of that size into `sin θ5`: below
 /// 1e-10 the pose's own `θ6` is noise, and the hint is the better answer.
 pub const WRIST_SINGULAR_SIN: f64 = 1e-10;
+/// Below this `ρ²` (m², ρ the wrist centre's distance from the base axis) `θ1` comes from the
+/// hint.
+const ON_BASE_AXIS_RHO_SQ: f64 = 1e-24;
 /// How far `cos θ3` may exceed 1 and still count as reachable (the arm fully stretched): the
 /// pose is then reproduced to about 2e-11 m.
 const ELBOW_REACH_SLACK: f64 = 1e-10;
@@ -195,6 +206,7 @@ pub fn ik_tool0(
             // can be inside the calibrated arm's.
             let seeds = closed_form(&model.nominal_ur(), base_from_tool0, hint, Reach::Clamped);
             let mut out = IkSolutions::new();
+            out.used_hint = seeds.used_hint;
             for seed in &seeds {
                 if let Some(q) = refine(model, base_from_tool0, &seed.q) {
                     let is_new = out
@@ -299,6 +311,8 @@ pub(crate) struct Stages<R> {
     /// `ρ² − d4²` (ρ the wrist centre's distance from the base axis) and its clamped root.
     radicand: R,
     root: R,
+    /// ρ²: below 1e-24 the wrist centre is on the base axis and θ1 comes from the hint.
+    rho_sq: R,
     /// `|sin θ5|` per shoulder: below [`WRIST_SINGULAR_SIN`] the wrist is singular.
     s5_abs: [R; 2],
     /// Lane `k` per shoulder: θ1 in `k`, θ5 in `2 + k`, θ6 in `4 + k`, θ234 in `6 + k`, all of
@@ -332,7 +346,7 @@ pub(crate) fn closed_form_stages<R: Real>(l: &UrLengths, goal: &Goal<R>) -> Stag
     let rho_sq = o5.x * o5.x + o5.y * o5.y;
     let radicand = rho_sq - d4 * d4;
     let root = radicand.max(k(0.0)).sqrt();
-    let on_base_axis = rho_sq.lt(k(1e-24));
+    let on_base_axis = rho_sq.lt(k(ON_BASE_AXIS_RHO_SQ));
 
     // Stage 1, lane k per shoulder: θ1 in lane k, θ5 in 2 + k, θ6 in 4 + k, θ234 in 6 + k,
     // all of the wrist-up branch (wrist down is θ5 → −θ5, θ6 → θ6 + π, θ234 → θ234 + π).
@@ -417,6 +431,7 @@ pub(crate) fn closed_form_stages<R: Real>(l: &UrLengths, goal: &Goal<R>) -> Stag
     Stages {
         radicand,
         root,
+        rho_sq,
         s5_abs,
         stage1,
         x,
@@ -443,9 +458,11 @@ pub(crate) fn assemble<R: Real>(
     const WRISTS: [(Wrist, f64); 2] = [(Wrist::Up, 1.0), (Wrist::Down, -1.0)];
     const ELBOW_SIGNS: [f64; 2] = [1.0, -1.0];
     let mut out = IkSolutions::new();
+    // NaN or an infinity anywhere makes the sum one; a finite pose this far out (its sum
+    // overflowing) would reach nothing either.
     let r = base_from_tool0.rotation_matrix();
     let t = base_from_tool0.translation();
-    if !(t.iter().chain(r.iter()).all(|v| v.is_finite())) {
+    if !(t.x + t.y + t.z + r.iter().sum::<f64>()).is_finite() {
         return out;
     }
     let at = |v: &R| v.lanes()[i];
@@ -454,6 +471,7 @@ pub(crate) fn assemble<R: Real>(
     }
     let (a2, a3) = (l.a2, l.a3);
     let root = at(&stages.root);
+    out.used_hint = at(&stages.rho_sq) < ON_BASE_AXIS_RHO_SQ;
     for (k, &(shoulder, sign1)) in SHOULDERS.iter().enumerate() {
         if sign1 < 0.0 && root == 0.0 {
             break; // shoulder singularity: both branches coincide
@@ -461,6 +479,7 @@ pub(crate) fn assemble<R: Real>(
         let wrist_singular = at(&stages.s5_abs[k]) < WRIST_SINGULAR_SIN;
         let theta1 = at(&stages.stage1[k]);
         let theta5_up = at(&stages.stage1[2 + k]);
+        out.used_hint |= wrist_singular;
         let theta6_up = if wrist_singular {
             hint[5]
         } else {
@@ -492,6 +511,7 @@ pub(crate) fn assemble<R: Real>(
                 let theta3 = sign3 * at(&stages.theta3_up[lane]);
                 let (k1, k2) = (c3 * a3 + a2, s3_abs * (a3 * sign3));
                 let theta2 = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
+                    out.used_hint = true;
                     hint[1]
                 } else {
                     at(&stages.theta2[2 * lane + e])

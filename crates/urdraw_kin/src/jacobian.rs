@@ -156,14 +156,18 @@ pub(crate) fn body_jacobian_r<R: Real>(
             axes[2].dot(z),
         ]
     }
+    // Joint 1 turns about base z through the base origin: z × p = (−p_y, p_x, 0).
+    let base = [
+        axes[0].x * -p.y + axes[0].y * p.x,
+        axes[1].x * -p.y + axes[1].y * p.x,
+        axes[2].x * -p.y + axes[2].y * p.x,
+        axes[0].z,
+        axes[1].z,
+        axes[2].z,
+    ];
     let (z, o) = (&frames.z, &frames.origin_m);
     [
-        column(
-            axes,
-            p,
-            V3::splat(p.x, 0.0, 0.0, 1.0),
-            V3::splat(p.x, 0.0, 0.0, 0.0),
-        ),
+        base,
         column(axes, p, z[0], o[0]),
         column(axes, p, z[1], o[1]),
         column(axes, p, z[2], o[2]),

@@ -1,16 +1,18 @@
 //! One kinematics kernel for one configuration and for a batch of them.
 //!
 //! The closed-form FK, Jacobian and IK are written once, generic over [`Real`]: a number that
-//! is either one `f64` (the single calls) or [`Wide`], a SIMD register's worth of configurations side by side (the
-//! batch calls in `crate::batch`, structure of arrays). Every operation on `Lanes` is the
-//! same IEEE operation lane by lane, and Rust never fuses or reorders floating-point
-//! arithmetic, so a batch's results are bit for bit those of the single calls. Data-dependent
-//! branches are selects: both sides are computed and each lane takes its own.
+//! is either one `f64` (the single calls) or [`Wide`], a SIMD register's worth of
+//! configurations side by side (the batch calls in `crate::batch`, structure of arrays).
+//! Every operation on `Wide` is the same IEEE operation lane by lane, and Rust never fuses or
+//! reorders floating-point arithmetic, so a batch's results are bit for bit those of the
+//! single calls. Data-dependent branches are selects: both sides are computed and each lane
+//! takes its own (`f64::max`, `clamp` and the comparisons keep `f64`'s NaN rules).
 //!
 //! `Wide` is `pulp`'s explicit SIMD: each operation is one AVX2 or AVX-512 instruction inside
-//! the function `pulp` dispatches to for the CPU at run time (plain loops over arrays were
-//! tried first: LLVM's SLP vectoriser packed them into shuffles and blends, slower than the
-//! scalar code).
+//! the function `pulp` dispatches to for the CPU at run time. Plain loops over `[f64; 8]`
+//! arrays were tried first, compiled for AVX2 and AVX-512 by `multiversion`: LLVM's SLP
+//! vectoriser packed them into shuffles and blends, and a batch FK took 51–150 ns a
+//! configuration, slower than the single call.
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
@@ -296,11 +298,6 @@ impl<R: Real> V3<R> {
     pub fn new(x: R, y: R, z: R) -> Self {
         Self { x, y, z }
     }
-    /// `(x, y, z)` in every lane, of the same kind as `seed`.
-    #[inline(always)]
-    pub fn splat(seed: R, x: f64, y: f64, z: f64) -> Self {
-        Self::new(seed.splat(x), seed.splat(y), seed.splat(z))
-    }
     #[inline(always)]
     pub fn scale(self, k: R) -> Self {
         Self::new(self.x * k, self.y * k, self.z * k)
@@ -339,7 +336,7 @@ impl<R: Real> V3<R> {
     }
     /// Lane `i` as an `f64` vector.
     #[inline(always)]
-    pub fn lane(&self, i: usize) -> crate::math::Vec3 {
-        crate::math::Vec3::new(self.x.lanes()[i], self.y.lanes()[i], self.z.lanes()[i])
+    pub fn lane(&self, i: usize) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new(self.x.lanes()[i], self.y.lanes()[i], self.z.lanes()[i])
     }
 }

@@ -12,6 +12,9 @@
 //! - [`ik`]: every real IK solution (up to 8) with its branch, never NaN, and the selection of
 //!   the nearest one within joint limits (2π-aware).
 //! - [`se3`]: exp, log (accurate near 0 and π), adjoint, and the SPEC's `d_SO3`, `d_R3`.
+//! - [`batch`]: [`fk_batch`], [`jacobian_batch`] and [`ik_batch`] over slices, several
+//!   configurations per SIMD instruction (AVX-512, AVX2 or none, chosen at run time), bit for
+//!   bit the single calls' results.
 //!
 //! Angles are radians and lengths metres everywhere.
 //!
@@ -35,7 +38,7 @@
 //! ## Optional cargo features
 //!
 //! - `toml` (default): robot model files ([`DhModel::from_toml_str`]), with serde and toml.
-//!   Without it the crate depends on nalgebra and thiserror only.
+//!   Without it the crate depends on nalgebra, thiserror and pulp (the batches' SIMD) only.
 //!
 //! ## Limitations
 //!

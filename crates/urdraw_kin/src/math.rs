@@ -25,7 +25,7 @@ pub const TAU: f64 = std::f64::consts::TAU;
 #[inline]
 pub fn wrap_to_pi(angle_rad: f64) -> f64 {
     if angle_rad.abs() >= 1.0e15 || angle_rad.is_nan() {
-        return angle_rad - TAU * (angle_rad / TAU).round();
+        return wrap_huge_to_pi(angle_rad);
     }
     let wrapped = angle_rad - TAU * round_small(angle_rad * (1.0 / TAU));
     if wrapped <= -std::f64::consts::PI {
@@ -33,6 +33,14 @@ pub fn wrap_to_pi(angle_rad: f64) -> f64 {
     } else {
         wrapped
     }
+}
+
+/// [`wrap_to_pi`] of huge and NaN angles: out of line, so that the compiler does not turn the
+/// test into a select that calls the library's `round` on every angle.
+#[cold]
+#[inline(never)]
+fn wrap_huge_to_pi(angle_rad: f64) -> f64 {
+    angle_rad - TAU * (angle_rad / TAU).round()
 }
 
 /// Sine and cosine of `x` (radians) in one call.
@@ -140,7 +148,7 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     if needs_std_atan2(y, x) {
         return y.atan2(x);
     }
-    atan2_core(y, x)
+    atan2_core(y, x).0
 }
 
 /// [`atan2`] of `N` pairs at once, lane by lane with the same arithmetic (so the results are
@@ -155,11 +163,18 @@ pub fn atan2_lanes<const N: usize>(y: &[f64; N], x: &[f64; N]) -> [f64; N] {
 #[inline(always)]
 pub(crate) fn atan2_n<R: Real, const N: usize>(y: &[R; N], x: &[R; N]) -> [R; N] {
     let mut out = *x;
+    // `x < x`: false in every lane, NaN or not.
+    let Some(mut rare) = x.first().map(|&x| x.lt(x)) else {
+        return out; // N = 0
+    };
     for i in 0..N {
-        out[i] = atan2_core(y[i], x[i]);
+        let (angle, outside) = atan2_core(y[i], x[i]);
+        out[i] = angle;
+        rare = rare | outside;
     }
-    for i in 0..N {
-        if R::any(needs_std_atan2_r(y[i], x[i])) {
+    // One test for all N (no branch per value in the common case), then value by value.
+    if R::any(rare) {
+        for i in 0..N {
             for (j, (&yv, &xv)) in y[i].lanes().iter().zip(x[i].lanes()).enumerate() {
                 if needs_std_atan2(yv, xv) {
                     out[i].lanes_mut()[j] = yv.atan2(xv);
@@ -179,17 +194,11 @@ fn needs_std_atan2(y: f64, x: f64) -> bool {
         || ax > ay * 1e300
 }
 
-/// [`needs_std_atan2`] of any [`Real`], lane by lane.
+/// The fast path of [`atan2`], for finite non-zero `x`, `y` of comparable size, and whether
+/// the pair is outside it (every pair [`needs_std_atan2`] names, tested on the reduced pair:
+/// a zero or NaN smaller or an infinite, NaN or 10³⁰⁰ times larger larger one).
 #[inline(always)]
-fn needs_std_atan2_r<R: Real>(y: R, x: R) -> R::Mask {
-    let (ay, ax) = (y.abs(), x.abs());
-    let (zero, inf) = (x.splat(0.0), x.splat(f64::INFINITY));
-    !(ax.gt(zero) & ay.gt(zero) & ax.lt(inf) & ay.lt(inf)) | ay.gt(ax * 1e300) | ax.gt(ay * 1e300)
-}
-
-/// The fast path of [`atan2`], for finite non-zero `x`, `y` of comparable size.
-#[inline(always)]
-fn atan2_core<R: Real>(y: R, x: R) -> R {
+fn atan2_core<R: Real>(y: R, x: R) -> (R, R::Mask) {
     const PI_HI: f64 = std::f64::consts::PI;
     const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
     const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
@@ -232,7 +241,8 @@ fn atan2_core<R: Real>(y: R, x: R) -> R {
         (k(PI_HI) - first_quadrant) + PI_LO,
         first_quadrant,
     );
-    R::select(y.lt(k(0.0)), -angle, angle)
+    let outside = !(n.gt(k(0.0)) & d.lt(k(f64::INFINITY)) & d.le(n * 1e300));
+    (R::select(y.lt(k(0.0)), -angle, angle), outside)
 }
 
 /// The skew-symmetric matrix `[v]×` with `[v]× u = v × u`.

@@ -31,6 +31,40 @@ fn same_bits(a: &Matrix4<f64>, b: &Matrix4<f64>) -> bool {
         .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
+/// A pose's solutions depend on the hint exactly when `used_hint` says so: the callers that
+/// solve a batch with one hint (the planner's grid) redo only those.
+#[test]
+fn solutions_depend_on_the_hint_only_where_they_say_they_used_it() {
+    let mut rng = SmallRng::seed_from_u64(31);
+    let mut models = all_models();
+    models.push(calibrated_ur5());
+    let mut singular = 0;
+    for model in &models {
+        let tcp = random_tcp(&mut rng);
+        for q in configurations(&mut rng, 400) {
+            let goal = fk::base_from_tcp(model, &tcp, &q);
+            let zeros = ik::ik_tcp(model, &tcp, &goal, &JointVector::zeros());
+            let other = ik::ik_tcp(model, &tcp, &goal, &q);
+            assert_eq!(zeros.used_hint(), other.used_hint());
+            if zeros.used_hint() {
+                singular += 1;
+            } else {
+                assert_eq!(
+                    zeros.as_slice(),
+                    other.as_slice(),
+                    "{} at {q:?}",
+                    model.name()
+                );
+            }
+        }
+    }
+    // At least most of the wrist-singular fifth (θ5 = 0 or π) of the configurations.
+    assert!(
+        singular >= models.len() * 400 / 10,
+        "{singular} singular poses"
+    );
+}
+
 #[test]
 fn batches_equal_the_single_calls_bit_for_bit() {
     let mut rng = SmallRng::seed_from_u64(24);
@@ -104,6 +138,7 @@ fn batches_equal_the_single_calls_bit_for_bit() {
                         "{} ik {i} of {n}",
                         model.name()
                     );
+                    assert_eq!(solutions[i].used_hint(), alone.used_hint());
                 }
             }
         }

@@ -34,6 +34,8 @@ pub(super) struct Piece {
     pub(super) length: f64,
     pub(super) rot_from: UnitQuaternion<f64>,
     pub(super) rot_to: UnitQuaternion<f64>,
+    /// `dω/ds` on the piece (constant), rad/m: worked out once, not at every point.
+    angular: Vec3,
 }
 
 /// Where the pen is at one parameter value, and how the path bends there.
@@ -52,6 +54,29 @@ pub struct PathPoint {
 }
 
 impl Piece {
+    pub(super) fn new(
+        shape: Shape,
+        s0: f64,
+        length: f64,
+        rot_from: UnitQuaternion<f64>,
+        rot_to: UnitQuaternion<f64>,
+    ) -> Self {
+        let turn = rot_from.rotation_to(&rot_to).scaled_axis();
+        let angular = if length > 0.0 {
+            turn / length
+        } else {
+            Vec3::zeros()
+        };
+        Self {
+            shape,
+            s0,
+            length,
+            rot_from,
+            rot_to,
+            angular,
+        }
+    }
+
     #[inline]
     pub(super) fn at(&self, sigma: f64) -> PathPoint {
         let frac = if self.length > 0.0 {
@@ -60,12 +85,7 @@ impl Piece {
             1.0
         };
         let rotation = self.rot_from.slerp(&self.rot_to, frac);
-        let turn = self.rot_from.rotation_to(&self.rot_to).scaled_axis();
-        let angular = if self.length > 0.0 {
-            turn / self.length
-        } else {
-            Vec3::zeros()
-        };
+        let angular = self.angular;
         let (position, tangent, curvature, bend) = match self.shape {
             Shape::Line { from, dir, c } => (from + dir * (sigma * c), dir * c, 0.0, Vec3::zeros()),
             Shape::Arc {
@@ -213,13 +233,7 @@ impl Path {
         let mut marks = vec![0.0; n];
         let mut s = 0.0;
         let push = |pieces: &mut Vec<Piece>, s: &mut f64, shape, length: f64, r0, r1| {
-            pieces.push(Piece {
-                shape,
-                s0: *s,
-                length,
-                rot_from: r0,
-                rot_to: r1,
-            });
+            pieces.push(Piece::new(shape, *s, length, r0, r1));
             *s += length;
         };
         for i in 0..n.saturating_sub(1) {
@@ -303,17 +317,12 @@ impl Path {
                 .first()
                 .copied()
                 .unwrap_or((Vec3::zeros(), UnitQuaternion::identity()));
-            pieces.push(Piece {
-                shape: Shape::Line {
-                    from: p,
-                    dir: Vec3::zeros(),
-                    c: 0.0,
-                },
-                s0: 0.0,
-                length: 0.0,
-                rot_from: q,
-                rot_to: q,
-            });
+            let shape = Shape::Line {
+                from: p,
+                dir: Vec3::zeros(),
+                c: 0.0,
+            };
+            pieces.push(Piece::new(shape, 0.0, 0.0, q, q));
         }
         (Path { pieces, length }, marks, reversals)
     }

@@ -486,12 +486,19 @@ pub(super) fn profile_move(
     // unit of path — exact at every grid point, and on both sides of a boundary between
     // pieces, where the path's second derivative (and with it q'') jumps.
     let mut cons: Vec<Constraint> = Vec::with_capacity(n);
+    let befores: Vec<Option<PathPoint>> = tags
+        .iter()
+        .map(|tag| tag.ends.map(|i| path.pieces[i].at(path.pieces[i].length)))
+        .collect();
+    let mut derivatives = Vec::with_capacity(DERIVATIVES_BLOCK);
     for k in 0..n {
         let here = &points[k];
-        let before = tags[k]
-            .ends
-            .map(|i| path.pieces[i].at(path.pieces[i].length));
-        let derivatives = joint_derivatives(ctx, &qs[k], here, before.as_ref())
+        let before = befores[k];
+        if k % DERIVATIVES_BLOCK == 0 {
+            let end = n.min(k + DERIVATIVES_BLOCK);
+            derivatives = joint_derivatives(ctx, &qs[k..end], &points[k..end], &befores[k..end]);
+        }
+        let derivatives = derivatives[k % DERIVATIVES_BLOCK]
             .ok_or_else(|| fail(s_grid[k], ControlError::NotInvertible.into()))?;
         let mut constraint = Constraint {
             c: here.tangent.norm(),
@@ -601,40 +608,65 @@ pub(super) fn profile_move(
     })
 }
 
+/// Grid points whose joint derivatives are worked out together (the FK + `J_b` of a block
+/// in SIMD batches, `urdraw_kin::jacobian_batch`, bit for bit the single calls' results).
+const DERIVATIVES_BLOCK: usize = 64;
+
 /// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
 /// the path (and, at a boundary between pieces, `before`: the same point as the end of the
-/// previous piece; inside a piece the two `q''` are one).
+/// previous piece; inside a piece the two `q''` are one): for each of a block of grid points,
+/// `None` where `J_b` is not invertible.
 pub(super) fn joint_derivatives(
     ctx: &StepContext<'_>,
-    q: &JointVector,
-    here: &PathPoint,
-    before: Option<&PathPoint>,
-) -> Option<(JointVector, [JointVector; 2])> {
-    use urdraw_kin::jacobian::fk_with_body_jacobian;
-    let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, q);
-    let rt = pose.rotation_matrix().transpose();
-    let lu = jb.0.lu();
-    let twist = |p: &PathPoint| {
-        let (v, w) = (rt * p.tangent, rt * p.angular);
-        nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
-    };
-    let dq = lu.solve(&twist(here))?;
-    // J̇_b·q' by a finite difference along q'.
-    let eps = 1e-6 / dq.amax().max(1.0);
-    let (_, jb_ahead) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &(q + dq * eps));
-    let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
-    let ddq = |p: &PathPoint| -> Option<JointVector> {
-        // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
-        let a = rt * (p.bend - p.angular.cross(&p.tangent));
-        let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
-        lu.solve(&rhs)
-    };
-    let after = ddq(here)?;
-    let before = match before {
-        Some(p) => ddq(p)?,
-        None => after,
-    };
-    Some((dq, [before, after]))
+    qs: &[JointVector],
+    heres: &[PathPoint],
+    befores: &[Option<PathPoint>],
+) -> Vec<Option<(JointVector, [JointVector; 2])>> {
+    use urdraw_kin::jacobian_batch;
+    let at_q = jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs);
+    // q' from J_b at q; then J̇_b·q' by a finite difference along q', J_b a little ahead.
+    let first: Vec<_> = at_q
+        .iter()
+        .zip(heres)
+        .map(|((pose, jb), here)| {
+            let rt = pose.rotation_matrix().transpose();
+            let lu = jb.0.lu();
+            let (v, w) = (rt * here.tangent, rt * here.angular);
+            let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
+            (rt, lu, dq)
+        })
+        .collect();
+    let step = |dq: &JointVector| 1e-6 / dq.amax().max(1.0);
+    let ahead: Vec<JointVector> = qs
+        .iter()
+        .zip(&first)
+        .map(|(q, (_, _, dq))| dq.map_or(*q, |dq| q + dq * step(&dq)))
+        .collect();
+    let at_ahead = jacobian_batch(ctx.model, ctx.tool0_from_tcp, &ahead);
+    first
+        .iter()
+        .zip(at_q.iter().zip(&at_ahead))
+        .zip(heres.iter().zip(befores))
+        .map(
+            |(((rt, lu, dq), ((_, jb), (_, jb_ahead))), (here, before))| {
+                let dq = (*dq)?;
+                let eps = step(&dq);
+                let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
+                let ddq = |p: &PathPoint| -> Option<JointVector> {
+                    // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
+                    let a = rt * (p.bend - p.angular.cross(&p.tangent));
+                    let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
+                    lu.solve(&rhs)
+                };
+                let after = ddq(here)?;
+                let before = match before {
+                    Some(p) => ddq(p)?,
+                    None => after,
+                };
+                Some((dq, [before, after]))
+            },
+        )
+        .collect()
 }
 
 /// The time at which `profile` reaches parameter `s`.

@@ -2,7 +2,7 @@
 
 use urdraw_kin::ik::{self, Branch};
 use urdraw_kin::jacobian::det_body_jacobian;
-use urdraw_kin::{Base, JointVector, Pose, Tcp};
+use urdraw_kin::{Base, JointVector, Pose, Tcp, ik_batch};
 
 use super::path::{Path, PathPoint, Shape, group};
 use super::{MoveKind, Trajectory, TrajectoryError};
@@ -11,6 +11,9 @@ use crate::joint_move::MotionLimits;
 use crate::options::PathOptions;
 use crate::plan::Plan;
 use crate::preflight::{PreflightError, PreflightReason};
+
+/// Grid points solved per IK batch (a few SIMD blocks; the scratch stays small).
+const IK_BLOCK: usize = 64;
 
 /// Samples every move of `plan` on its grid from `q_start`, with the preflight's checks,
 /// handing each to `emit` in order (which says whether to go on).
@@ -117,13 +120,29 @@ pub(super) fn sample_moves(
         // grid points (so that a flip of the arm is named as such).
         let n = s_grid.len();
         let mut qs: Vec<JointVector> = Vec::with_capacity(n);
-        let mut points: Vec<PathPoint> = Vec::with_capacity(n);
+        let points: Vec<PathPoint> = tags
+            .iter()
+            .map(|tag| path.pieces[tag.piece].at(tag.sigma))
+            .collect();
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
         let mut q_prev = q;
+        // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the move's
+        // start as the hint. A pose's solutions depend on the hint only where the pose is
+        // singular (the hint then fills in what the pose does not determine): there, and only
+        // there, they are solved again with the previous grid point's joints, as one by one.
+        let mut solved: Vec<ik::IkSolutions> = Vec::with_capacity(IK_BLOCK);
+        let mut poses: Vec<Pose<Base, Tcp>> = Vec::with_capacity(IK_BLOCK);
         for (k, &s) in s_grid.iter().enumerate() {
-            let tag = &tags[k];
-            let p = path.pieces[tag.piece].at(tag.sigma);
-            let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
+            let p = points[k];
+            if k % IK_BLOCK == 0 {
+                poses.clear();
+                poses.extend(points[k..n.min(k + IK_BLOCK)].iter().map(|p| p.pose));
+                solved = ik_batch(ctx.model, ctx.tool0_from_tcp, &poses, &[q_prev]);
+            }
+            let mut solutions = solved[k % IK_BLOCK];
+            if solutions.used_hint() {
+                solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
+            }
             if solutions.is_empty() {
                 return Err(fail_at(s, ControlError::Unreachable.into()));
             }
@@ -170,7 +189,6 @@ pub(super) fn sample_moves(
             trajectory.min_abs_det_jb = trajectory.min_abs_det_jb.min(abs_det);
             q_prev = q_next;
             qs.push(q_next);
-            points.push(p);
         }
         // The moves between grid points, at no more than the joint speed limit. No body
         // moves further than `travel` (the joints' turns times the arm's reach) between two
