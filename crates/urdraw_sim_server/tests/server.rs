@@ -643,6 +643,19 @@ fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
     c.handshake();
     let dt = types_of(&c.outputs(500.0, "timestamp,actual_q,actual_qd"));
     c.start();
+    // One state at rest before the program is sent: on a loaded machine the stream's first
+    // package can otherwise come after the arm has started.
+    let mut states = Vec::new();
+    let v = c.data(&dt);
+    let (Value::Double(t), Value::Vector6d(q), Value::Vector6d(qd)) = (&v[0], &v[1], &v[2]) else {
+        panic!("{v:?}")
+    };
+    assert_eq!(
+        (q[0] - q0[0], qd[0]),
+        (0.0, 0.0),
+        "the arm moved before the program"
+    );
+    states.push((*t, 0.0, 0.0));
     // 300 targets 0.1 mrad apart, one per 2 ms tick (0.05 rad/s), then the program waits.
     let steps = 300;
     let mut program = PrimaryClient::connect(&s, "secondary");
@@ -662,7 +675,6 @@ fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
     ));
     // Every tick's state, until the arm has arrived at the last target and stopped.
     let end = 0.0001 * steps as f64;
-    let mut states = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(5);
     loop {
         let v = c.data(&dt);
