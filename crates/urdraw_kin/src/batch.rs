@@ -20,12 +20,8 @@ use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
 use crate::jacobian::{self, BodyJacobian, body_jacobian_r};
 use crate::lanes::{Real, V3, Wide};
-use crate::math::sin_cos_n;
-use crate::math::{JointVector, Mat6};
+use crate::math::{JointVector, Mat6, sin_cos_n};
 use crate::model::{DhModel, Structure};
-
-/// Configurations per block: one AVX-512 register of `f64`, two of AVX2.
-pub const LANES: usize = 4;
 
 /// `T_base_tcp` of every configuration in `q` (rad), as [`fk::base_from_tcp`] computes it.
 ///
