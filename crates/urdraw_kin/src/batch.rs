@@ -15,7 +15,7 @@
 
 use pulp::{Arch, Simd, WithSimd};
 
-use crate::fk::{self, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
+use crate::fk::{self, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
 use crate::jacobian::{self, BodyJacobian, body_jacobian_r};
@@ -41,22 +41,7 @@ pub fn fk_batch(
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &[JointVector],
 ) -> Vec<Pose<Base, Tcp>> {
-    let mut out = Vec::with_capacity(q.len());
-    match model.structure() {
-        Structure::Ur => Arch::new().dispatch(FkBlocks {
-            lengths: &UrLengths::of(model),
-            tcp: &TcpParts::of(tool0_from_tcp),
-            q,
-            out: &mut out,
-        }),
-        Structure::General => {
-            out.extend(
-                q.iter()
-                    .map(|q| fk::base_from_tcp(model, tool0_from_tcp, q)),
-            );
-        }
-    }
-    out
+    chain_batch(model, tool0_from_tcp, q)
 }
 
 /// `(T_base_tcp, J_b)` of every configuration in `q` (rad), as
@@ -66,20 +51,100 @@ pub fn jacobian_batch(
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &[JointVector],
 ) -> Vec<(Pose<Base, Tcp>, BodyJacobian)> {
+    chain_batch(model, tool0_from_tcp, q)
+}
+
+/// What a batch over the frames yields for each configuration: the TCP pose ([`fk_batch`]),
+/// or the pose and `J_b` ([`jacobian_batch`]).
+trait FromFrames: Sized {
+    /// The single call's answer (for D-H tables other than the UR layout).
+    fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self;
+    /// Lanes `0..n` of one block's frames, the TCP's axes and origin, into `out`.
+    fn push_lanes<R: Real>(
+        frames: &ChainUr<R>,
+        axes: &[V3<R>; 3],
+        origin_m: &V3<R>,
+        n: usize,
+        out: &mut Vec<Self>,
+    );
+}
+
+impl FromFrames for Pose<Base, Tcp> {
+    fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self {
+        fk::base_from_tcp(model, tool0_from_tcp, q)
+    }
+    #[inline(always)]
+    fn push_lanes<R: Real>(
+        _: &ChainUr<R>,
+        axes: &[V3<R>; 3],
+        origin_m: &V3<R>,
+        n: usize,
+        out: &mut Vec<Self>,
+    ) {
+        out.extend((0..n).map(|i| pose_from_lanes(axes, origin_m, i)));
+    }
+}
+
+impl FromFrames for (Pose<Base, Tcp>, BodyJacobian) {
+    fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self {
+        jacobian::fk_with_body_jacobian(model, tool0_from_tcp, q)
+    }
+    #[inline(always)]
+    fn push_lanes<R: Real>(
+        frames: &ChainUr<R>,
+        axes: &[V3<R>; 3],
+        origin_m: &V3<R>,
+        n: usize,
+        out: &mut Vec<Self>,
+    ) {
+        let columns = body_jacobian_r(frames, axes, *origin_m);
+        out.extend((0..n).map(|i| {
+            (
+                pose_from_lanes(axes, origin_m, i),
+                BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
+            )
+        }));
+    }
+}
+
+/// [`fk_batch`] and [`jacobian_batch`]: the UR layout block by block in SIMD lanes, any other
+/// table one by one.
+fn chain_batch<T: FromFrames>(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &[JointVector],
+) -> Vec<T> {
     let mut out = Vec::with_capacity(q.len());
     match model.structure() {
-        Structure::Ur => Arch::new().dispatch(JacobianBlocks {
+        Structure::Ur => Arch::new().dispatch(ChainBlocks {
             lengths: &UrLengths::of(model),
             tcp: &TcpParts::of(tool0_from_tcp),
             q,
             out: &mut out,
         }),
-        Structure::General => out.extend(
-            q.iter()
-                .map(|q| jacobian::fk_with_body_jacobian(model, tool0_from_tcp, q)),
-        ),
+        Structure::General => out.extend(q.iter().map(|q| T::single(model, tool0_from_tcp, q))),
     }
     out
+}
+
+/// The frames of `q` into `out`, block by block.
+struct ChainBlocks<'a, T> {
+    lengths: &'a UrLengths,
+    tcp: &'a TcpParts,
+    q: &'a [JointVector],
+    out: &'a mut Vec<T>,
+}
+
+impl<T: FromFrames> WithSimd for ChainBlocks<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        for block in self.q.chunks(S::F64_LANES) {
+            let frames = chain_ur_r(self.lengths, &load(simd, block));
+            let (axes, origin_m) = frames.tcp(self.tcp);
+            T::push_lanes(&frames, &axes, &origin_m, block.len(), self.out);
+        }
+    }
 }
 
 /// Every real solution of every TCP pose in `base_from_tcp`, as [`ik::ik_tcp`] finds them.
@@ -218,54 +283,6 @@ fn load<S: Simd>(simd: S, block: &[JointVector]) -> [Wide<S>; 6] {
     lanes
 }
 
-/// FK of `q` into `out`, block by block.
-struct FkBlocks<'a> {
-    lengths: &'a UrLengths,
-    tcp: &'a TcpParts,
-    q: &'a [JointVector],
-    out: &'a mut Vec<Pose<Base, Tcp>>,
-}
-
-impl WithSimd for FkBlocks<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, simd: S) {
-        for block in self.q.chunks(S::F64_LANES) {
-            let frames = chain_ur_r(self.lengths, &load(simd, block));
-            let (axes, origin_m) = frames.tcp(self.tcp);
-            for i in 0..block.len() {
-                self.out.push(pose_from_lanes(&axes, &origin_m, i));
-            }
-        }
-    }
-}
-
-/// FK and `J_b` of `q` into `out`, block by block.
-struct JacobianBlocks<'a> {
-    lengths: &'a UrLengths,
-    tcp: &'a TcpParts,
-    q: &'a [JointVector],
-    out: &'a mut Vec<(Pose<Base, Tcp>, BodyJacobian)>,
-}
-
-impl WithSimd for JacobianBlocks<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, simd: S) {
-        for block in self.q.chunks(S::F64_LANES) {
-            let frames = chain_ur_r(self.lengths, &load(simd, block));
-            let (axes, origin_m) = frames.tcp(self.tcp);
-            let columns = body_jacobian_r(&frames, &axes, origin_m);
-            for i in 0..block.len() {
-                self.out.push((
-                    pose_from_lanes(&axes, &origin_m, i),
-                    BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
-                ));
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -296,10 +313,10 @@ mod tests {
         macro_rules! on {
             ($simd:expr, $name:literal) => {{
                 let simd = $simd;
-                let mut poses = Vec::new();
+                let mut poses: Vec<Pose<Base, Tcp>> = Vec::new();
                 Simd::vectorize(
                     simd,
-                    FkBlocks {
+                    ChainBlocks {
                         lengths: &lengths,
                         tcp: &tcp,
                         q: &q,

@@ -54,7 +54,7 @@ pub fn chain(model: &DhModel, q: &JointVector) -> Chain {
 pub fn base_from_tool0(model: &DhModel, q: &JointVector) -> Pose<Base, Tool0> {
     match model.structure() {
         Structure::Ur => {
-            let frames = chain_ur_r(&UrLengths::of(model), &q_array(q));
+            let frames = ChainUr::of(model, q);
             pose_from_lanes(&frames.axes, &frames.origin_m[5], 0)
         }
         Structure::General => chain_general(model, q).base_from_tool0(),
@@ -86,18 +86,11 @@ pub fn base_from_tcp(
 ) -> Pose<Base, Tcp> {
     match model.structure() {
         Structure::Ur => {
-            let chain = chain_ur_r(&UrLengths::of(model), &q_array(q));
-            let (axes, origin_m) = chain.tcp(&TcpParts::of(tool0_from_tcp));
+            let (axes, origin_m) = ChainUr::of(model, q).tcp(&TcpParts::of(tool0_from_tcp));
             pose_from_lanes(&axes, &origin_m, 0)
         }
         Structure::General => base_from_tool0(model, q) * *tool0_from_tcp,
     }
-}
-
-/// `q` as the kernels take it.
-#[inline(always)]
-pub(crate) fn q_array(q: &JointVector) -> [f64; 6] {
-    [q[0], q[1], q[2], q[3], q[4], q[5]]
 }
 
 /// The origins of D-H frames 1..=6 in `base`, metres.
@@ -176,6 +169,14 @@ pub(crate) fn chain_ur_r<R: Real>(l: &UrLengths, q: &[R; 6]) -> ChainUr<R> {
         z: [z1, z1, z1, z4, z5],
         origin_m: [o1, o2, o3, o4, o5, o6],
         axes: [x6, y6, z5],
+    }
+}
+
+impl ChainUr<f64> {
+    /// The frames of one configuration `q` (rad) of a UR-layout model.
+    #[inline(always)]
+    pub(crate) fn of(model: &DhModel, q: &JointVector) -> Self {
+        chain_ur_r(&UrLengths::of(model), &(*q).into())
     }
 }
 
@@ -266,7 +267,7 @@ pub(crate) fn pose_from_parts<A: crate::frame::Frame, B: crate::frame::Frame>(
 }
 
 fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
-    chain_ur_r(&UrLengths::of(model), &q_array(q)).lane(0)
+    ChainUr::of(model, q).lane(0)
 }
 
 fn chain_general(model: &DhModel, q: &JointVector) -> Chain {

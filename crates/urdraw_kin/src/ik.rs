@@ -272,8 +272,9 @@ fn closed_form(
     let column = |j: usize| V3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
     let t = base_from_tool0.translation();
     let (hint_sines, hint_cosines) = sin_cos_lanes(&[hint[0], hint[5]]);
+    let lengths = UrLengths::of(model);
     let stages = closed_form_stages(
-        &UrLengths::of(model),
+        &lengths,
         &Goal {
             x6: column(0),
             y6: column(1),
@@ -283,14 +284,7 @@ fn closed_form(
             hint_cos: hint_cosines,
         },
     );
-    assemble(
-        &UrLengths::of(model),
-        base_from_tool0,
-        &stages,
-        0,
-        hint,
-        reach,
-    )
+    assemble(&lengths, base_from_tool0, &stages, 0, hint, reach)
 }
 
 /// A flange pose and the hint's `θ1` and `θ6` (their sines and cosines) as the closed form's

@@ -13,7 +13,7 @@
 
 use nalgebra::{SVD, Vector6};
 
-use crate::fk::{Chain, ChainUr, TcpParts, UrLengths, chain, chain_ur_r, pose_from_lanes, q_array};
+use crate::fk::{Chain, ChainUr, TcpParts, chain, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::lanes::{Real, V3};
 use crate::math::{JointVector, Mat6};
@@ -119,7 +119,7 @@ pub fn fk_with_body_jacobian(
     q: &JointVector,
 ) -> (Pose<Base, Tcp>, BodyJacobian) {
     if model.structure() == Structure::Ur {
-        let frames = chain_ur_r(&UrLengths::of(model), &q_array(q));
+        let frames = ChainUr::of(model, q);
         let (axes, origin_m) = frames.tcp(&TcpParts::of(tool0_from_tcp));
         let columns = body_jacobian_r(&frames, &axes, origin_m);
         return (

@@ -81,6 +81,28 @@ fn floats<'py>(
 /// their scratch buffers stay small (no page faults of fresh megabytes on every call).
 const CHUNK: usize = 256;
 
+/// `0..n` in [`CHUNK`]s.
+fn chunks(n: usize) -> impl Iterator<Item = std::ops::Range<usize>> {
+    (0..n)
+        .step_by(CHUNK)
+        .map(move |start| start..n.min(start + CHUNK))
+}
+
+/// The joints of rows `range` of a `(N, 6)` array, into `q` (cleared first).
+fn joints_into(q: &mut Vec<JointVector>, data: &[f64], range: std::ops::Range<usize>) {
+    q.clear();
+    q.extend(range.map(|i| joints(data, i)));
+}
+
+/// The hints of poses `range`: one per pose, or the one for all (`ik_batch`'s rule).
+fn hints_of(hints: &[JointVector], range: std::ops::Range<usize>) -> &[JointVector] {
+    if hints.len() > 1 {
+        &hints[range]
+    } else {
+        hints
+    }
+}
+
 /// The rows of a `(k,)` or `(N, k)` array: `(data, N, batched)`.
 fn rows<'a>(
     a: &'a PyReadonlyArrayDyn<'_, f64>,
@@ -315,9 +337,8 @@ impl Model {
         let out = py.allow_threads(|| {
             let mut out = Vec::with_capacity(16 * n);
             let mut q = Vec::with_capacity(CHUNK);
-            for chunk in (0..n).step_by(CHUNK) {
-                q.clear();
-                q.extend((chunk..n.min(chunk + CHUNK)).map(|i| joints(data, i)));
+            for chunk in chunks(n) {
+                joints_into(&mut q, data, chunk);
                 for base_from_tcp in fk_batch(&self.model, &self.tool0_from_tcp, &q) {
                     let m = base_from_tcp.to_matrix();
                     push_matrix(&mut out, &frame_from_base.map_or(m, |f| f * m));
@@ -368,14 +389,10 @@ impl Model {
             };
             let mut q = vec![f64::NAN; n * 48];
             let mut valid = vec![false; n * 8];
-            for chunk in (0..n).step_by(CHUNK) {
-                let end = n.min(chunk + CHUNK);
-                let hints = hints
-                    .get(chunk..end)
-                    .unwrap_or(&hints[..hints.len().min(1)]);
-                let poses = &poses[chunk..end];
-                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, poses, hints);
-                for (i, solutions) in (chunk..).zip(&solutions) {
+            for chunk in chunks(n) {
+                let (start, hints) = (chunk.start, hints_of(&hints, chunk.clone()));
+                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints);
+                for (i, solutions) in (start..).zip(&solutions) {
                     for s in solutions {
                         let k = code(&s.branch);
                         valid[8 * i + k] = true;
@@ -432,12 +449,10 @@ impl Model {
         }
         let out = py.allow_threads(|| {
             let mut out = vec![f64::NAN; 6 * n];
-            for chunk in (0..n).step_by(CHUNK) {
-                let end = n.min(chunk + CHUNK);
-                let near = near.get(chunk..end).unwrap_or(&near[..1]);
-                let poses = &poses[chunk..end];
-                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, poses, near);
-                for (i, solutions) in (chunk..).zip(&solutions) {
+            for chunk in chunks(n) {
+                let (start, near) = (chunk.start, hints_of(&near, chunk.clone()));
+                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], near);
+                for (i, solutions) in (start..).zip(&solutions) {
                     if let Some(q) = nearest(i, solutions) {
                         out[6 * i..6 * i + 6].copy_from_slice(q.as_slice());
                     }
@@ -469,9 +484,8 @@ impl Model {
                 }
             };
             let mut q = Vec::with_capacity(CHUNK);
-            for chunk in (0..n).step_by(CHUNK) {
-                q.clear();
-                q.extend((chunk..n.min(chunk + CHUNK)).map(|i| joints(data, i)));
+            for chunk in chunks(n) {
+                joints_into(&mut q, data, chunk);
                 if spatial {
                     for q in &q {
                         push(&mut out, &spatial_jacobian(&self.model, q).0);

@@ -633,14 +633,15 @@ pub(super) fn joint_derivatives(
             let lu = jb.0.lu();
             let (v, w) = (rt * here.tangent, rt * here.angular);
             let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
-            (rt, lu, dq)
+            // The step of the finite difference along q'.
+            let dq_eps = dq.map(|dq| (dq, 1e-6 / dq.amax().max(1.0)));
+            (rt, lu, dq_eps)
         })
         .collect();
-    let step = |dq: &JointVector| 1e-6 / dq.amax().max(1.0);
     let ahead: Vec<JointVector> = qs
         .iter()
         .zip(&first)
-        .map(|(q, (_, _, dq))| dq.map_or(*q, |dq| q + dq * step(&dq)))
+        .map(|(q, (_, _, dq_eps))| dq_eps.map_or(*q, |(dq, eps)| q + dq * eps))
         .collect();
     let at_ahead = jacobian_batch(ctx.model, ctx.tool0_from_tcp, &ahead);
     first
@@ -648,9 +649,8 @@ pub(super) fn joint_derivatives(
         .zip(at_q.iter().zip(&at_ahead))
         .zip(heres.iter().zip(befores))
         .map(
-            |(((rt, lu, dq), ((_, jb), (_, jb_ahead))), (here, before))| {
-                let dq = (*dq)?;
-                let eps = step(&dq);
+            |(((rt, lu, dq_eps), ((_, jb), (_, jb_ahead))), (here, before))| {
+                let (dq, eps) = (*dq_eps)?;
                 let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
                 let ddq = |p: &PathPoint| -> Option<JointVector> {
                     // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).

@@ -126,10 +126,11 @@ pub(super) fn sample_moves(
             .collect();
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
         let mut q_prev = q;
-        // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the move's
-        // start as the hint. A pose's solutions depend on the hint only where the pose is
-        // singular (the hint then fills in what the pose does not determine): there, and only
-        // there, they are solved again with the previous grid point's joints, as one by one.
+        // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the joints
+        // before the batch as the hint. A pose's solutions depend on the hint only where the
+        // pose is singular (the hint then fills in what the pose does not determine): there,
+        // and only there, they are solved again with the previous grid point's joints, as
+        // one by one.
         let mut solved: Vec<ik::IkSolutions> = Vec::with_capacity(IK_BLOCK);
         let mut poses: Vec<Pose<Base, Tcp>> = Vec::with_capacity(IK_BLOCK);
         for (k, &s) in s_grid.iter().enumerate() {
@@ -139,15 +140,17 @@ pub(super) fn sample_moves(
                 poses.extend(points[k..n.min(k + IK_BLOCK)].iter().map(|p| p.pose));
                 solved = ik_batch(ctx.model, ctx.tool0_from_tcp, &poses, &[q_prev]);
             }
-            let mut solutions = solved[k % IK_BLOCK];
+            let resolved;
+            let mut solutions = &solved[k % IK_BLOCK];
             if solutions.used_hint() {
-                solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
+                resolved = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, &p.pose, &q_prev);
+                solutions = &resolved;
             }
             if solutions.is_empty() {
                 return Err(fail_at(s, ControlError::Unreachable.into()));
             }
             let Some((q_next, b)) =
-                ik::select_nearest(&solutions, &q_prev, &ctx.safety.config().limits, |_| true)
+                ik::select_nearest(solutions, &q_prev, &ctx.safety.config().limits, |_| true)
             else {
                 return Err(fail_at(s, ControlError::OutsideJointLimits.into()));
             };
