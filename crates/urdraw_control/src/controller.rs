@@ -378,10 +378,7 @@ pub(crate) fn rr_solve(
         });
     }
     if !damped || abs_det >= options.damping_start_det {
-        return Ok((
-            jb.0.lu().solve(rhs).ok_or(ControlError::NotInvertible)?,
-            0.0,
-        ));
+        return Ok((jb.lu().solve(rhs).ok_or(ControlError::NotInvertible)?, 0.0));
     }
     let lambda = options.damping_max * (1.0 - abs_det / options.damping_start_det);
     let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);

@@ -589,13 +589,22 @@ pub fn nearest_representation(
     q_current: &JointVector,
     limits: &JointLimits,
 ) -> Option<JointVector> {
+    // Each joint within π of the current one, all six together, without a branch (the
+    // common case: no other representation is nearer, and it is within the limits).
     let mut q = JointVector::zeros();
+    let mut inside = true;
+    for i in 0..6 {
+        let nearest = q_current[i] + wrap_to_pi(q_solution[i] - q_current[i]);
+        q[i] = nearest;
+        inside &= (nearest >= limits.position_min_rad[i]) & (nearest <= limits.position_max_rad[i]);
+    }
+    if inside {
+        return Some(q);
+    }
     for i in 0..6 {
         let (lo, hi) = (limits.position_min_rad[i], limits.position_max_rad[i]);
-        let nearest = q_current[i] + wrap_to_pi(q_solution[i] - q_current[i]);
-        // Within π of the current joint: no other representation is nearer.
+        let nearest = q[i];
         if nearest >= lo && nearest <= hi {
-            q[i] = nearest;
             continue;
         }
         let mut best: Option<f64> = None;

@@ -57,6 +57,12 @@ jacobian_measures!(BodyJacobian);
 jacobian_measures!(SpatialJacobian);
 
 impl BodyJacobian {
+    /// Its LU factorisation, for the joint rates of a body twist: `self.lu().solve(&twist)`.
+    #[inline]
+    pub fn lu(&self) -> Lu6 {
+        Lu6::new(&self.0)
+    }
+
     /// The body twist produced by joint rates `qd_rad_per_s`.
     pub fn twist(&self, qd_rad_per_s: &JointVector) -> BodyTwist {
         BodyTwist(Twist::from_vector(&(self.0 * qd_rad_per_s)))
@@ -214,4 +220,98 @@ pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
     let l4 = model.d_m()[4];
     let shoulder = l1 * q[1].cos() + l2 * (q[1] + q[2]).cos() - l4 * (q[1] + q[2] + q[3]).sin();
     -l1 * l2 * q[2].sin() * shoulder * q[4].sin()
+}
+
+/// The LU factorisation, with partial pivoting, of a 6×6 matrix (a Jacobian), on the stack and
+/// unrolled: what nalgebra's general `LU` computes, for the one size every joint-rate solve
+/// has, in a fraction of its time (the planner solves three systems at every grid point, the
+/// rate controllers one a tick).
+///
+/// The algorithm is the textbook one (Golub & Van Loan, Algorithm 3.4.1): at column `k` the
+/// row with the largest `|a_ik|` at or below the diagonal becomes the pivot row, and the rows
+/// below are eliminated. A zero pivot leaves its column as it is; [`Lu6::solve`] then returns
+/// `None`, as nalgebra's does for a singular matrix.
+#[derive(Clone, Copy, Debug)]
+pub struct Lu6 {
+    /// `L` below the diagonal (its unit diagonal implied), `U` on and above it, rows in pivot
+    /// order.
+    lu: [[f64; 6]; 6],
+    /// The original row of each pivot row.
+    perm: [usize; 6],
+    /// No pivot is zero.
+    invertible: bool,
+}
+
+impl Lu6 {
+    /// Factorises `m`.
+    #[inline]
+    pub fn new(m: &Mat6) -> Self {
+        let mut lu = [[0.0; 6]; 6];
+        for (r, row) in lu.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                *value = m[(r, c)];
+            }
+        }
+        let mut perm = [0, 1, 2, 3, 4, 5];
+        let mut invertible = true;
+        for k in 0..6 {
+            let mut p = k;
+            for r in k + 1..6 {
+                if lu[r][k].abs() > lu[p][k].abs() {
+                    p = r;
+                }
+            }
+            lu.swap(k, p);
+            perm.swap(k, p);
+            let pivot = lu[k][k];
+            if pivot == 0.0 {
+                invertible = false;
+                continue;
+            }
+            let inv = 1.0 / pivot;
+            let row_k = lu[k];
+            for row in lu.iter_mut().skip(k + 1) {
+                let f = row[k] * inv;
+                row[k] = f;
+                for c in k + 1..6 {
+                    row[c] -= f * row_k[c];
+                }
+            }
+        }
+        Self {
+            lu,
+            perm,
+            invertible,
+        }
+    }
+
+    /// Whether the matrix is invertible (no pivot is zero).
+    pub fn is_invertible(&self) -> bool {
+        self.invertible
+    }
+
+    /// `x` with `m·x = b`, or `None` where `m` is singular.
+    #[inline]
+    pub fn solve(&self, b: &Vector6<f64>) -> Option<Vector6<f64>> {
+        if !self.invertible {
+            return None;
+        }
+        let mut x = [0.0; 6];
+        // L·y = P·b, then U·x = y.
+        for r in 0..6 {
+            let mut v = b[self.perm[r]];
+            for (c, xc) in x.iter().enumerate().take(r) {
+                v -= self.lu[r][c] * xc;
+            }
+            x[r] = v;
+        }
+        for r in (0..6).rev() {
+            let mut v = x[r];
+            for (l, xc) in self.lu[r].iter().zip(&x).skip(r + 1) {
+                v -= l * xc;
+            }
+            x[r] = v / self.lu[r][r];
+        }
+        Some(Vector6::from(x))
+    }
 }

@@ -60,7 +60,7 @@ pub mod se3;
 
 pub use batch::{fk_batch, ik_batch, jacobian_batch};
 pub use frame::{Base, BaseLink, Board, Frame, Point, Pose, Table, Tcp, Tool0};
-pub use jacobian::{BodyJacobian, SpatialJacobian};
+pub use jacobian::{BodyJacobian, Lu6, SpatialJacobian};
 pub use math::{JointVector, Mat3, Mat6, Vec3};
 
 pub use model::{DhModel, JointLimits, Structure, UrModel};

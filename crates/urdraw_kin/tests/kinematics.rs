@@ -494,3 +494,38 @@ fn default_t_poses_are_pen_down_at_five_centimetres() {
         "pen not down"
     );
 }
+
+#[test]
+fn lu6_solves_as_nalgebra_does_and_refuses_singular_matrices() {
+    let mut rng = SmallRng::seed_from_u64(4096);
+    let model = DhModel::ur5();
+    let tcp = random_tcp(&mut rng);
+    for i in 0..4096 {
+        // Jacobians of random configurations, and dense random matrices.
+        let m = if i % 2 == 0 {
+            urdraw_kin::jacobian::body_jacobian(&model, &tcp, &random_q(&mut rng)).0
+        } else {
+            urdraw_kin::Mat6::from_fn(|_, _| rng.random_range(-1.0..1.0))
+        };
+        let b = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        let ours = urdraw_kin::Lu6::new(&m).solve(&b).unwrap();
+        let theirs = m.lu().solve(&b).unwrap();
+        let scale = theirs.amax().max(1.0) * m.norm() * m.try_inverse().unwrap().norm();
+        assert!(
+            (ours - theirs).amax() <= 1e-13 * scale,
+            "matrix {i}: {ours} against {theirs}"
+        );
+        assert!((m * ours - b).amax() <= 1e-12 * m.norm() * ours.amax().max(1.0));
+    }
+    let mut singular = urdraw_kin::Mat6::from_fn(|r, c| (r * 6 + c) as f64 + 1.0);
+    singular.set_column(3, &nalgebra::Vector6::zeros());
+    let lu = urdraw_kin::Lu6::new(&singular);
+    assert!(!lu.is_invertible());
+    assert!(lu.solve(&nalgebra::Vector6::repeat(1.0)).is_none());
+    assert!(
+        singular
+            .lu()
+            .solve(&nalgebra::Vector6::repeat(1.0))
+            .is_none()
+    );
+}

@@ -212,29 +212,71 @@ impl Scaled {
     }
 }
 
+/// The most joint rows a [`Step`] holds: six joints, at each end up to two `q''` (a boundary
+/// between pieces).
+const MAX_ROWS: usize = 24;
+
 /// One interval of the grid, from point `k` to `k + 1`, `ds` long: the values `y = ṡ²` at
 /// `k + 1` that a step from `x = ṡ²` at `k` can reach with the constant `u = (y − x)/(2·ds)`
-/// feasible at *both* ends (TOPP-RA's first-order interpolation scheme). Every joint row
-/// `|p·y + q·x| ≤ A` (an end's `q'·u + q''·ṡ²`, in `x` and `y`) is kept as `(1/p, q)`, so that
-/// each of the many evaluations a search makes is a few multiplications.
+/// feasible at *both* ends (TOPP-RA's first-order interpolation scheme).
+///
+/// Every joint row `|p·y + q·x| ≤ A` (an end's `q'·u + q''·ṡ²`, in `x` and `y`) is kept as the
+/// two lines it bounds `y` between, `y = slope·x ± m·reach` (`slope = −q/p`, `reach = A/|p|`
+/// at margin 1, `m` the margin: every acceleration limit of a [`Scaled`] is its margin times
+/// the one at margin 1), so that each of the many evaluations the passes make is two
+/// multiply-adds a row, in fixed arrays the compiler vectorises. A row with `p = 0` bounds `x`
+/// alone, and all of them together are one cap on `x`.
 #[derive(Clone, Debug)]
 pub(super) struct Step {
-    /// `(1/p, q, joint)`; `1/p = 0` marks a row with `p = 0` (a bound on `x` alone).
-    pub(super) rows: Vec<(f64, f64, usize)>,
+    slope: [f64; MAX_ROWS],
+    reach: [f64; MAX_ROWS],
+    /// The rows in use.
+    rows: usize,
+    /// The largest `x` the rows with `p = 0` allow at margin 1.
+    x_cap: f64,
     /// `k = 1/(2·ds)`.
-    pub(super) k: f64,
+    k: f64,
     /// The pen at the two ends: `(|p'|, κ)`.
-    pub(super) a: (f64, f64),
-    pub(super) b: (f64, f64),
+    a: (f64, f64),
+    b: (f64, f64),
 }
 
+/// How far below the root of its step the backward pass stops, a fraction of `ṡ²`. At the
+/// root itself the `y` a step can reach pinches to one value, and in this first-order scheme
+/// that value can be far below the next point's bound (`hi` falls with `x` there): the
+/// forward pass, which runs into the backward curve, would all but stop the pen there. A part
+/// in 10⁴ below (5·10⁻⁵ of the speed) opens the interval again: on the dots picture's 4,233
+/// moves the time-optimal total was 3,153.04 s at the root, 3,152.57 s a part in 10⁴ below it
+/// (3,152.43 s with the regula falsi's part in 10³ before, 3,153.48 s a part in 10³ below).
+const BACKWARD_BELOW_ROOT: f64 = 1e-4;
+
+/// A value of a bound and its derivative in `x`.
+type Sloped = (f64, f64);
+
 impl Step {
-    pub(super) fn new(a: &Constraint, b: &Constraint, ds: f64) -> Self {
+    /// The step from `a` to `b`, `ds` apart; `unit` the limits at margin 1.
+    pub(super) fn new(a: &Constraint, b: &Constraint, ds: f64, unit: &Scaled) -> Self {
         let k = 1.0 / (2.0 * ds);
-        let mut rows = Vec::with_capacity(24);
+        let mut step = Self {
+            slope: [0.0; MAX_ROWS],
+            reach: [f64::INFINITY; MAX_ROWS],
+            rows: 0,
+            x_cap: f64::INFINITY,
+            k,
+            a: (a.c, a.kappa),
+            b: (b.c, b.kappa),
+        };
         let mut row = |p: f64, q: f64, j: usize| {
-            let inv = if p.abs() < 1e-12 { 0.0 } else { 1.0 / p };
-            rows.push((inv, q, j));
+            let amax = unit.joint_accel[j];
+            if p.abs() < 1e-12 {
+                if q != 0.0 {
+                    step.x_cap = step.x_cap.min(amax / q.abs());
+                }
+            } else if step.rows < MAX_ROWS {
+                step.slope[step.rows] = -q / p;
+                step.reach[step.rows] = amax / p.abs();
+                step.rows += 1;
+            }
         };
         for j in 0..6 {
             // q'_k·u + q''_k·x, with u = (y − x)·k.
@@ -246,12 +288,7 @@ impl Step {
                 row(b.dq[j] * k + ddq[j], -b.dq[j] * k, j);
             }
         }
-        Self {
-            rows,
-            k,
-            a: (a.c, a.kappa),
-            b: (b.c, b.kappa),
-        }
+        step
     }
 
     /// The feasible `y` from `x`, or `None`.
@@ -260,65 +297,174 @@ impl Step {
     }
 
     /// [`Step::interval`]'s bounds before they are checked to overlap (`lo > hi` where the
-    /// step is infeasible: by how much is the search's measure); `None` where a single
-    /// constraint allows no `y` at all.
+    /// step is infeasible); `None` where a single constraint allows no `y` at all.
     pub(super) fn bounds(&self, x: f64, lim: &Scaled) -> Option<(f64, f64)> {
+        self.sloped_bounds(x, lim, false)
+            .map(|((lo, _), (hi, _))| (lo, hi))
+    }
+
+    /// [`Step::bounds`] with the derivatives in `x` of the bounds that are active (where
+    /// `slopes`; zeros otherwise): one of the subgradients of `lo`, which is convex, and of
+    /// `hi`, which is concave.
+    fn sloped_bounds(&self, x: f64, lim: &Scaled, slopes: bool) -> Option<(Sloped, Sloped)> {
+        let m = lim.margin;
+        if x > m * self.x_cap {
+            return None;
+        }
+        let (slope, reach) = (&self.slope[..self.rows], &self.reach[..self.rows]);
         let mut lo = 0.0_f64;
         let mut hi = f64::INFINITY;
-        for &(inv, q, j) in &self.rows {
-            let amax = lim.joint_accel[j];
-            let t = q * x;
-            if inv == 0.0 {
-                if t.abs() > amax {
-                    return None;
-                }
-                continue;
-            }
-            let (l, h) = ((-amax - t) * inv, (amax - t) * inv);
-            let (l, h) = if inv > 0.0 { (l, h) } else { (h, l) };
-            lo = lo.max(l);
-            hi = hi.min(h);
+        for (s, r) in slope.iter().zip(reach) {
+            let mid = s * x;
+            lo = lo.max(mid - m * r);
+            hi = hi.min(mid + m * r);
         }
+        let (mut dlo, mut dhi) = (0.0, 0.0);
+        if slopes {
+            // The row that gave each bound (the first, where several give it).
+            if let Some(i) = (0..self.rows).find(|&i| slope[i] * x - m * reach[i] == lo) {
+                dlo = slope[i];
+            }
+            if let Some(i) = (0..self.rows).find(|&i| slope[i] * x + m * reach[i] == hi) {
+                dhi = slope[i];
+            }
+        }
+        let mut lo = (lo, dlo);
+        let mut hi = (hi, dhi);
         let amax = lim.tcp_accel;
         let k = self.k;
         let (c, kappa) = self.a;
         if c > 0.0 {
-            let centripetal = kappa * c * c * x;
-            let room = amax * amax - centripetal * centripetal;
+            // |u| ≤ w = √(a² − (κc²x)²)/c at the start: y within x ± w/k.
+            let kc2 = kappa * c * c;
+            let room = amax * amax - kc2 * kc2 * x * x;
             if room < 0.0 {
                 return None;
             }
             let w = room.sqrt() / c;
-            lo = lo.max(x - w / k);
-            hi = hi.min(x + w / k);
+            let dw = if room > 0.0 {
+                -kc2 * kc2 * x / (c * room.sqrt())
+            } else {
+                f64::NEG_INFINITY
+            };
+            lo = max_sloped(lo, (x - w / k, 1.0 - dw / k));
+            hi = min_sloped(hi, (x + w / k, 1.0 + dw / k));
         }
         let (c, kappa) = self.b;
         if c > 0.0 {
             // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
-            let (c2, kc2) = (c * c, kappa * c * c);
-            let qa = c2 * k * k + kc2 * kc2;
-            let qb = -2.0 * x * c2 * k * k;
-            let qc = x * x * c2 * k * k - amax * amax;
+            let (c2k2, kc2) = (c * c * k * k, kappa * c * c);
+            let qa = c2k2 + kc2 * kc2;
+            let qb = -2.0 * x * c2k2;
+            let qc = x * x * c2k2 - amax * amax;
             let disc = qb * qb - 4.0 * qa * qc;
             if disc < 0.0 {
                 return None;
             }
             let root = disc.sqrt();
-            lo = lo.max((-qb - root) / (2.0 * qa));
-            hi = hi.min((-qb + root) / (2.0 * qa));
+            // d(disc)/dx = 2·qb·qb' − 4·qa·qc', qb' = −2c²k², qc' = 2x·c²k².
+            let droot = if root > 0.0 {
+                (2.0 * qb * (-2.0 * c2k2) - 4.0 * qa * (2.0 * x * c2k2)) / (2.0 * root)
+            } else {
+                f64::NEG_INFINITY
+            };
+            lo = max_sloped(
+                lo,
+                ((-qb - root) / (2.0 * qa), (2.0 * c2k2 - droot) / (2.0 * qa)),
+            );
+            hi = min_sloped(
+                hi,
+                ((-qb + root) / (2.0 * qa), (2.0 * c2k2 + droot) / (2.0 * qa)),
+            );
         }
         Some((lo, hi))
     }
+
+    /// The backward pass's step: the most `x` in `[0, x0]` (`x0` the maximum velocity curve)
+    /// from which some `y ≤ limit` is reachable, less [`BACKWARD_BELOW_ROOT`] where braking
+    /// binds.
+    ///
+    /// `g(x) = lo(x) − min(hi(x), limit)` is feasible where `g ≤ 0`; `lo` is convex in `x` and
+    /// `hi` concave (the constraints are slabs and ellipses in `(x, y)`), so `g` is convex and
+    /// its root is found by Newton's method from above: every tangent of a convex function
+    /// lies below it, so each step stays at or above the root, and on the slabs'
+    /// piecewise-linear part lands on it exactly (one or two evaluations where the regula falsi
+    /// before it took four or more). The answer is checked feasible; where the iteration cannot
+    /// go on (a vertical or flat tangent), regula falsi between a feasible and an infeasible
+    /// point takes over.
+    pub(super) fn backward(&self, x0: f64, limit: f64, lim: &Scaled) -> f64 {
+        let start = x0.min(lim.margin * self.x_cap);
+        let root = self.backward_root(start, limit, lim);
+        if root < start {
+            root * (1.0 - BACKWARD_BELOW_ROOT)
+        } else {
+            root
+        }
+    }
+
+    /// The root of `g` at or below `start` (feasible), or `start` when it is feasible.
+    fn backward_root(&self, start: f64, limit: f64, lim: &Scaled) -> f64 {
+        let g = |x: f64| -> Sloped {
+            match self.sloped_bounds(x, lim, true) {
+                Some((lo, hi)) => {
+                    let hi = min_sloped(hi, (limit, 0.0));
+                    (lo.0 - hi.0, lo.1 - hi.1)
+                }
+                None => (f64::INFINITY, f64::NAN),
+            }
+        };
+        let value = |x: f64| g(x).0;
+        let (mut b, (mut gb, mut db)) = (start, g(start));
+        if gb <= 0.0 {
+            return b;
+        }
+        for _ in 0..32 {
+            if !(db > 0.0 && db.is_finite() && gb.is_finite()) {
+                break;
+            }
+            let next = b - gb / db;
+            if !(next > 0.0 && next < b) {
+                break;
+            }
+            let (gn, dn) = g(next);
+            if gn <= 0.0 {
+                return next;
+            }
+            if b - next <= 1e-12 * b {
+                // Converged from above, a rounding error off the root: just below it.
+                let below = next * (1.0 - 1e-9);
+                if value(below) <= 0.0 {
+                    return below;
+                }
+            }
+            (b, gb, db) = (next, gn, dn);
+        }
+        let good = (0.0, value(0.0));
+        if good.1 > 0.0 {
+            return 0.0;
+        }
+        convex_root(value, good, (b, gb))
+    }
 }
 
-/// The largest `x` in `[good, bad]` with `g(x) ≤ 0`, to a part in 10³ (of ṡ²: 5·10⁻⁴ of the speed; the answer is always a feasible value), for a convex `g`
-/// with `g(good) ≤ 0 < g(bad)` (`+∞` where undefined): the Illinois variant of regula falsi,
-/// halving the bracket instead where `g` is infinite.
+/// The larger of two bounds, with its derivative.
+fn max_sloped(a: Sloped, b: Sloped) -> Sloped {
+    if b.0 > a.0 { b } else { a }
+}
+
+/// The smaller of two bounds, with its derivative.
+fn min_sloped(a: Sloped, b: Sloped) -> Sloped {
+    if b.0 < a.0 { b } else { a }
+}
+
+/// The largest `x` in `[good, bad]` with `g(x) ≤ 0`, to a part in 10⁶ (the answer is always a
+/// feasible value), for a convex `g` with `g(good) ≤ 0 < g(bad)` (`+∞` where undefined): the
+/// Illinois variant of regula falsi, halving the bracket instead where `g` is infinite.
 pub(super) fn convex_root(g: impl Fn(f64) -> f64, good: (f64, f64), bad: (f64, f64)) -> f64 {
     let ((mut a, mut fa), (mut b, mut fb)) = (good, bad);
     let mut kept_bad = 0;
     for _ in 0..200 {
-        if b - a <= 1e-3 * b {
+        if b - a <= 1e-6 * b {
             break;
         }
         let mut c = if fb.is_finite() && fa.is_finite() && fb > fa {
@@ -345,16 +491,6 @@ pub(super) fn convex_root(g: impl Fn(f64) -> f64, good: (f64, f64), bad: (f64, f
     a
 }
 
-/// The strongest deceleration `|s̈|` the pen's acceleration allows at a grid point, m/s² of
-/// path parameter (unbounded where the pen does not move).
-pub(super) fn brake_bound(c: &Constraint, lim: &Scaled) -> f64 {
-    if c.c > 0.0 {
-        lim.tcp_accel / c.c
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// The fastest `ṡ` profile on a grid, rest to rest, and the times at the grid points:
 /// the maximum velocity curve, then a backward pass (from rest at the end, the most `ṡ²` from
 /// which each step can still reach what follows) and a forward pass (from rest at the start,
@@ -374,53 +510,11 @@ pub(super) fn integrate(
         .collect();
     let mut back = vec![0.0; n];
     for k in (0..n - 1).rev() {
-        let ds = s[k + 1] - s[k];
-        let limit = back[k + 1];
-        // g(x) = lo(x) − min(hi(x), back[k+1]) over the next point's reachable `y`: feasible
-        // where g ≤ 0. lo is convex in x and hi concave (the constraints are slabs and
-        // ellipses in (x, y)), so g is convex and has one root above a feasible x.
-        let step = &steps[k];
-        let g = |x: f64| match step.bounds(x, lim) {
-            Some((lo, hi)) => lo - hi.min(limit),
-            None => f64::INFINITY,
+        back[k] = if k == 0 {
+            0.0
+        } else {
+            steps[k].backward(mvc[k], back[k + 1], lim)
         };
-        let mut x = if k == 0 { 0.0 } else { mvc[k] };
-        let gx = g(x);
-        if gx > 0.0 {
-            // The braking bound: no more than `back[k+1]` plus what the strongest
-            // deceleration the pen allows takes off over `ds` (a bracket much tighter than
-            // the maximum velocity curve where the pen brakes).
-            let (mut good, mut bad) = ((0.0, g(0.0)), (x, gx));
-            let probe = |at: f64, good: &mut (f64, f64), bad: &mut (f64, f64)| {
-                if at > good.0 && at < bad.0 {
-                    let value = g(at);
-                    if value > 0.0 {
-                        *bad = (at, value);
-                    } else {
-                        *good = (at, value);
-                    }
-                }
-            };
-            probe(
-                limit + 2.0 * ds * brake_bound(&cons[k], lim),
-                &mut good,
-                &mut bad,
-            );
-            // The point the hardest braking at k + 1 comes from: within a part in a
-            // thousand of the root where the constraints change little over one step.
-            if let Some((lo, _)) = cons[k + 1].interval(limit, lim) {
-                let guess = limit - 2.0 * ds * lo.min(0.0);
-                probe(guess, &mut good, &mut bad);
-                let side = if guess <= good.0 {
-                    1.0 + 1e-3
-                } else {
-                    1.0 - 1e-3
-                };
-                probe(guess * side, &mut good, &mut bad);
-            }
-            x = convex_root(g, good, bad);
-        }
-        back[k] = x;
     }
     let mut fwd = vec![0.0; n];
     for k in 0..n - 1 {
@@ -511,7 +605,7 @@ pub(super) fn profile_move(
         cons.push(constraint);
     }
     let steps: Vec<Step> = (0..n.saturating_sub(1))
-        .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k]))
+        .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k], full))
         .collect();
     // The pen comes to rest where the path turns back on itself.
     let stops: Vec<bool> = {
@@ -630,7 +724,7 @@ pub(super) fn joint_derivatives(
         .zip(heres)
         .map(|((pose, jb), here)| {
             let rt = pose.rotation_matrix().transpose();
-            let lu = jb.0.lu();
+            let lu = jb.lu();
             let (v, w) = (rt * here.tangent, rt * here.angular);
             let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
             // The step of the finite difference along q'.
