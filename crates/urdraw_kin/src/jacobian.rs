@@ -238,6 +238,8 @@ pub struct Lu6 {
     lu: [[f64; 6]; 6],
     /// The original row of each pivot row.
     perm: [usize; 6],
+    /// `1/U_kk`: the solve multiplies (six divisions in a row were most of its time).
+    inv_pivot: [f64; 6],
     /// No pivot is zero.
     invertible: bool,
 }
@@ -252,36 +254,48 @@ impl Lu6 {
                 *value = m[(r, c)];
             }
         }
-        let mut perm = [0, 1, 2, 3, 4, 5];
-        let mut invertible = true;
-        for k in 0..6 {
-            let mut p = k;
-            for r in k + 1..6 {
-                if lu[r][k].abs() > lu[p][k].abs() {
-                    p = r;
-                }
-            }
-            lu.swap(k, p);
-            perm.swap(k, p);
-            let pivot = lu[k][k];
-            if pivot == 0.0 {
-                invertible = false;
-                continue;
-            }
-            let inv = 1.0 / pivot;
-            let row_k = lu[k];
-            for row in lu.iter_mut().skip(k + 1) {
-                let f = row[k] * inv;
-                row[k] = f;
-                for c in k + 1..6 {
-                    row[c] -= f * row_k[c];
-                }
+        let mut lu = Self {
+            lu,
+            perm: [0, 1, 2, 3, 4, 5],
+            inv_pivot: [0.0; 6],
+            invertible: true,
+        };
+        // One column at a time, each a constant: the loops unroll.
+        lu.eliminate::<0>();
+        lu.eliminate::<1>();
+        lu.eliminate::<2>();
+        lu.eliminate::<3>();
+        lu.eliminate::<4>();
+        lu.eliminate::<5>();
+        lu
+    }
+
+    /// Column `K`: the pivot row chosen and swapped up, the rows below eliminated.
+    #[inline(always)]
+    fn eliminate<const K: usize>(&mut self) {
+        let lu = &mut self.lu;
+        let mut p = K;
+        for r in K + 1..6 {
+            if lu[r][K].abs() > lu[p][K].abs() {
+                p = r;
             }
         }
-        Self {
-            lu,
-            perm,
-            invertible,
+        lu.swap(K, p);
+        self.perm.swap(K, p);
+        let pivot = lu[K][K];
+        if pivot == 0.0 {
+            self.invertible = false;
+            return;
+        }
+        let inv = 1.0 / pivot;
+        self.inv_pivot[K] = inv;
+        let row_k = lu[K];
+        for row in lu.iter_mut().skip(K + 1) {
+            let f = row[K] * inv;
+            row[K] = f;
+            for c in K + 1..6 {
+                row[c] -= f * row_k[c];
+            }
         }
     }
 
@@ -296,22 +310,28 @@ impl Lu6 {
         if !self.invertible {
             return None;
         }
-        let mut x = [0.0; 6];
-        // L·y = P·b, then U·x = y.
-        for r in 0..6 {
-            let mut v = b[self.perm[r]];
-            for (c, xc) in x.iter().enumerate().take(r) {
-                v -= self.lu[r][c] * xc;
-            }
-            x[r] = v;
-        }
-        for r in (0..6).rev() {
-            let mut v = x[r];
-            for (l, xc) in self.lu[r].iter().zip(&x).skip(r + 1) {
-                v -= l * xc;
-            }
-            x[r] = v / self.lu[r][r];
-        }
-        Some(Vector6::from(x))
+        let lu = &self.lu;
+        // L·y = P·b, then U·x = y; written out, every index a constant.
+        let y0 = b[self.perm[0]];
+        let y1 = b[self.perm[1]] - lu[1][0] * y0;
+        let y2 = b[self.perm[2]] - lu[2][0] * y0 - lu[2][1] * y1;
+        let y3 = b[self.perm[3]] - lu[3][0] * y0 - lu[3][1] * y1 - lu[3][2] * y2;
+        let y4 = b[self.perm[4]] - lu[4][0] * y0 - lu[4][1] * y1 - lu[4][2] * y2 - lu[4][3] * y3;
+        let y5 = b[self.perm[5]]
+            - lu[5][0] * y0
+            - lu[5][1] * y1
+            - lu[5][2] * y2
+            - lu[5][3] * y3
+            - lu[5][4] * y4;
+        let d = &self.inv_pivot;
+        let x5 = y5 * d[5];
+        let x4 = (y4 - lu[4][5] * x5) * d[4];
+        let x3 = (y3 - lu[3][4] * x4 - lu[3][5] * x5) * d[3];
+        let x2 = (y2 - lu[2][3] * x3 - lu[2][4] * x4 - lu[2][5] * x5) * d[2];
+        let x1 = (y1 - lu[1][2] * x2 - lu[1][3] * x3 - lu[1][4] * x4 - lu[1][5] * x5) * d[1];
+        let x0 =
+            (y0 - lu[0][1] * x1 - lu[0][2] * x2 - lu[0][3] * x3 - lu[0][4] * x4 - lu[0][5] * x5)
+                * d[0];
+        Some(Vector6::new(x0, x1, x2, x3, x4, x5))
     }
 }

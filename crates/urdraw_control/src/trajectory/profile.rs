@@ -234,11 +234,38 @@ pub(super) struct Step {
     rows: usize,
     /// The largest `x` the rows with `p = 0` allow at margin 1.
     x_cap: f64,
-    /// `k = 1/(2·ds)`.
-    k: f64,
-    /// The pen at the two ends: `(|p'|, κ)`.
-    a: (f64, f64),
-    b: (f64, f64),
+    /// The pen's acceleration at the start of the step.
+    pen_a: PenStart,
+    /// The pen's acceleration at its end.
+    pen_b: PenEnd,
+}
+
+/// The pen's acceleration at a step's start, `|u| ≤ w(x) = √(a² − (κc²x)²)/c` with
+/// `u = (y − x)·k`: `y` within `x ± w/k`. Its constants, worked out once a step.
+#[derive(Clone, Copy, Debug)]
+struct PenStart {
+    /// `|p'|` (0 where the pen does not move: no bound).
+    c: f64,
+    /// `κc²`.
+    kc2: f64,
+    /// `1/c`.
+    inv_c: f64,
+    /// `1/k = 2·ds`.
+    inv_k: f64,
+}
+
+/// The pen's acceleration at a step's end, `c²(y − x)²k² + (κc²)²y² ≤ a²`: `y` between the
+/// roots of `qa·y² + qb·y + qc`, `qb = −2x·c²k²`, `qc = x²c²k² − a²`. Its constants.
+#[derive(Clone, Copy, Debug)]
+struct PenEnd {
+    /// `|p'|` (0 where the pen does not move: no bound).
+    c: f64,
+    /// `c²k²`.
+    c2k2: f64,
+    /// `qa = c²k² + (κc²)²`.
+    qa: f64,
+    /// `1/(2·qa)`.
+    inv_2qa: f64,
 }
 
 /// How far below the root of its step the backward pass stops, a fraction of `ṡ²`. At the
@@ -257,14 +284,26 @@ impl Step {
     /// The step from `a` to `b`, `ds` apart; `unit` the limits at margin 1.
     pub(super) fn new(a: &Constraint, b: &Constraint, ds: f64, unit: &Scaled) -> Self {
         let k = 1.0 / (2.0 * ds);
+        let c2k2 = b.c * b.c * k * k;
+        let kc2_b = b.kappa * b.c * b.c;
+        let qa = c2k2 + kc2_b * kc2_b;
         let mut step = Self {
             slope: [0.0; MAX_ROWS],
             reach: [f64::INFINITY; MAX_ROWS],
             rows: 0,
             x_cap: f64::INFINITY,
-            k,
-            a: (a.c, a.kappa),
-            b: (b.c, b.kappa),
+            pen_a: PenStart {
+                c: a.c,
+                kc2: a.kappa * a.c * a.c,
+                inv_c: 1.0 / a.c,
+                inv_k: 2.0 * ds,
+            },
+            pen_b: PenEnd {
+                c: b.c,
+                c2k2,
+                qa,
+                inv_2qa: 1.0 / (2.0 * qa),
+            },
         };
         let mut row = |p: f64, q: f64, j: usize| {
             let amax = unit.joint_accel[j];
@@ -316,8 +355,11 @@ impl Step {
         let mut hi = f64::INFINITY;
         for (s, r) in slope.iter().zip(reach) {
             let mid = s * x;
-            lo = lo.max(mid - m * r);
-            hi = hi.min(mid + m * r);
+            let (l, h) = (mid - m * r, mid + m * r);
+            // Plain comparisons, not f64::max/min (whose NaN rules cost a blend a row): no
+            // value here is NaN.
+            lo = if l > lo { l } else { lo };
+            hi = if h < hi { h } else { hi };
         }
         let (mut dlo, mut dhi) = (0.0, 0.0);
         if slopes {
@@ -332,50 +374,46 @@ impl Step {
         let mut lo = (lo, dlo);
         let mut hi = (hi, dhi);
         let amax = lim.tcp_accel;
-        let k = self.k;
-        let (c, kappa) = self.a;
-        if c > 0.0 {
-            // |u| ≤ w = √(a² − (κc²x)²)/c at the start: y within x ± w/k.
-            let kc2 = kappa * c * c;
-            let room = amax * amax - kc2 * kc2 * x * x;
+        let pen = &self.pen_a;
+        if pen.c > 0.0 {
+            let kx = pen.kc2 * x;
+            let room = amax * amax - kx * kx;
             if room < 0.0 {
                 return None;
             }
-            let w = room.sqrt() / c;
-            let dw = if room > 0.0 {
-                -kc2 * kc2 * x / (c * room.sqrt())
+            let root = room.sqrt();
+            let w_k = root * pen.inv_c * pen.inv_k;
+            // dw/dx = −(κc²)²x/(c·√room).
+            let dw_k = if !slopes {
+                0.0
+            } else if root > 0.0 {
+                -pen.kc2 * kx * pen.inv_c * pen.inv_k / root
             } else {
                 f64::NEG_INFINITY
             };
-            lo = max_sloped(lo, (x - w / k, 1.0 - dw / k));
-            hi = min_sloped(hi, (x + w / k, 1.0 + dw / k));
+            lo = max_sloped(lo, (x - w_k, 1.0 - dw_k));
+            hi = min_sloped(hi, (x + w_k, 1.0 + dw_k));
         }
-        let (c, kappa) = self.b;
-        if c > 0.0 {
-            // c²(y − x)²k² + (κc²)²y² ≤ a²: a quadratic in y.
-            let (c2k2, kc2) = (c * c * k * k, kappa * c * c);
-            let qa = c2k2 + kc2 * kc2;
-            let qb = -2.0 * x * c2k2;
-            let qc = x * x * c2k2 - amax * amax;
-            let disc = qb * qb - 4.0 * qa * qc;
+        let pen = &self.pen_b;
+        if pen.c > 0.0 {
+            let qb = -2.0 * x * pen.c2k2;
+            let qc = x * x * pen.c2k2 - amax * amax;
+            let disc = qb * qb - 4.0 * pen.qa * qc;
             if disc < 0.0 {
                 return None;
             }
             let root = disc.sqrt();
             // d(disc)/dx = 2·qb·qb' − 4·qa·qc', qb' = −2c²k², qc' = 2x·c²k².
-            let droot = if root > 0.0 {
-                (2.0 * qb * (-2.0 * c2k2) - 4.0 * qa * (2.0 * x * c2k2)) / (2.0 * root)
+            let droot = if !slopes {
+                0.0
+            } else if root > 0.0 {
+                (2.0 * qb * (-2.0 * pen.c2k2) - 4.0 * pen.qa * (2.0 * x * pen.c2k2)) / (2.0 * root)
             } else {
                 f64::NEG_INFINITY
             };
-            lo = max_sloped(
-                lo,
-                ((-qb - root) / (2.0 * qa), (2.0 * c2k2 - droot) / (2.0 * qa)),
-            );
-            hi = min_sloped(
-                hi,
-                ((-qb + root) / (2.0 * qa), (2.0 * c2k2 + droot) / (2.0 * qa)),
-            );
+            let d = 2.0 * pen.c2k2;
+            lo = max_sloped(lo, ((-qb - root) * pen.inv_2qa, (d - droot) * pen.inv_2qa));
+            hi = min_sloped(hi, ((-qb + root) * pen.inv_2qa, (d + droot) * pen.inv_2qa));
         }
         Some((lo, hi))
     }
