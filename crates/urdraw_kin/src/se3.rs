@@ -260,10 +260,8 @@ mod tests {
             } else {
                 10f64.powf(rng.random_range(-15.0..-3.0))
             };
-            let r = Rotation3::from_axis_angle(
-                &nalgebra::Unit::new_normalize(random_unit(&mut rng)),
-                angle,
-            );
+            let axis = nalgebra::Unit::try_new(random_unit(&mut rng), 1e-9).unwrap();
+            let r = Rotation3::from_axis_angle(&axis, angle);
             let (fast, slow) = (rotation_log(&r), rotation_log_quaternion(&r));
             assert!(
                 (fast - slow).norm() <= 2e-15 * angle,
