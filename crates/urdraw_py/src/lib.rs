@@ -185,12 +185,34 @@ fn pose_of(
     ))
 }
 
-fn push_matrix(out: &mut Vec<f64>, m: &nalgebra::Matrix4<f64>) {
-    for r in 0..4 {
-        for c in 0..4 {
-            out.push(m[(r, c)]);
-        }
+/// `m` into `cell` (16 values), row-major.
+fn write_matrix(cell: &mut [f64], m: &nalgebra::Matrix4<f64>) {
+    for (k, value) in cell.iter_mut().enumerate() {
+        *value = m[(k / 4, k % 4)];
     }
+}
+
+/// A pose's homogeneous matrix into `cell` (16 values), row-major.
+fn write_pose<A: urdraw_kin::Frame, B: urdraw_kin::Frame>(cell: &mut [f64], pose: &Pose<A, B>) {
+    let (r, t) = (pose.rotation_matrix(), pose.translation());
+    cell.copy_from_slice(&[
+        r[(0, 0)],
+        r[(0, 1)],
+        r[(0, 2)],
+        t.x,
+        r[(1, 0)],
+        r[(1, 1)],
+        r[(1, 2)],
+        t.y,
+        r[(2, 0)],
+        r[(2, 1)],
+        r[(2, 2)],
+        t.z,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    ]);
 }
 
 fn array<'py>(
@@ -317,8 +339,8 @@ impl Model {
     /// The TCP in tool0, a 4×4 matrix.
     #[getter]
     fn tcp<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let mut out = Vec::with_capacity(16);
-        push_matrix(&mut out, &self.tool0_from_tcp.to_matrix());
+        let mut out = vec![0.0; 16];
+        write_matrix(&mut out, &self.tool0_from_tcp.to_matrix());
         array(py, out, &[4, 4])
     }
 
@@ -335,13 +357,18 @@ impl Model {
         let q = floats(py, q, "q")?;
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
-            let mut out = Vec::with_capacity(16 * n);
+            // Each pose written in place, row-major, straight from its rotation and
+            // translation (a 4×4 matrix built and pushed entry by entry was half the time).
+            let mut out = vec![0.0; 16 * n];
             let mut q = Vec::with_capacity(CHUNK);
-            for chunk in chunks(n) {
+            for (chunk, cells) in chunks(n).zip(out.chunks_mut(16 * CHUNK)) {
                 joints_into(&mut q, data, chunk);
-                for base_from_tcp in fk_batch(&self.model, &self.tool0_from_tcp, &q) {
-                    let m = base_from_tcp.to_matrix();
-                    push_matrix(&mut out, &frame_from_base.map_or(m, |f| f * m));
+                let poses = fk_batch(&self.model, &self.tool0_from_tcp, &q);
+                for (base_from_tcp, cell) in poses.iter().zip(cells.chunks_exact_mut(16)) {
+                    match &frame_from_base {
+                        None => write_pose(cell, base_from_tcp),
+                        Some(f) => write_matrix(cell, &(f * base_from_tcp.to_matrix())),
+                    }
                 }
             }
             out

@@ -114,3 +114,30 @@ def test_bad_input_raises_value_error_naming_the_argument():
     with pytest.raises(ValueError, match="name: "):
         urdraw.Model("ur99")
     assert model.branch_of([0.3, -1.2, 1.4, -1.6, -1.5, 0.7]) in urdraw.BRANCHES
+
+
+def test_frames_and_the_tcp_are_rigid_transforms_of_base():
+    model = urdraw.Model("ur5e")
+    q = random_joints(3, 1000)
+    in_base = model.fk(q)
+    # The last row of every pose, and of the TCP, is [0 0 0 1].
+    assert np.array_equal(in_base[:, 3], np.tile([0.0, 0.0, 0.0, 1.0], (1000, 1)))
+    tcp = model.tcp
+    assert tcp.shape == (4, 4) and np.array_equal(tcp[3], [0.0, 0.0, 0.0, 1.0])
+
+    def rz(angle):
+        c, s = np.cos(angle), np.sin(angle)
+        return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+    # base_link = Rz(π)·base; table = Rz(π/4)ᵀ·base_link.
+    base_link = model.fk(q, frame="base_link")
+    assert np.abs(base_link - rz(np.pi) @ in_base).max() <= 1e-12
+    table = model.fk(q, frame="table")
+    assert np.abs(table - rz(-np.pi / 4) @ rz(np.pi) @ in_base).max() <= 1e-12
+    # A single configuration gives the batch's row.
+    assert np.array_equal(model.fk(q[7]), in_base[7])
+    # IK in a frame inverts FK in that frame.
+    sols, valid = model.ik(table, hint=q, frame="table")
+    back = model.fk(sols[valid], frame="table")
+    target = np.repeat(table[:, None], 8, axis=1)[valid]
+    assert np.abs(back - target).max() <= 1e-12
