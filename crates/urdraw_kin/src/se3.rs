@@ -82,36 +82,9 @@ pub fn exp(twist: &Twist) -> IsometryMatrix3<f64> {
 
 /// The rotation vector (axis times angle, angle in `[0, π]`) of a rotation.
 ///
-/// Below 120° (trace > 0), from the skew part and the trace: `vee(R − Rᵀ)/2 = sin θ·axis`,
-/// `cos θ = (tr R − 1)/2`, `θ = atan2(sin θ, cos θ)` — accurate near 0 (no `acos` of a number
-/// near 1; the skew part's entries have opposite signs, so nothing cancels), and three times
-/// cheaper than the quaternion, which matters to JT's inner loop (one log per step, ~35 steps
-/// a tick). Above it, through the unit quaternion, accurate near π (no axis from a vanishing
-/// skew part).
+/// Through the unit quaternion, so that it is accurate near 0 (no `acos` of a number near 1)
+/// and near π (no axis from a vanishing skew part).
 pub fn rotation_log(rotation: &Rotation3<f64>) -> Vec3 {
-    let m = rotation.matrix();
-    let trace = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
-    if trace > 0.0 {
-        let sin_axis = Vec3::new(
-            m[(2, 1)] - m[(1, 2)],
-            m[(0, 2)] - m[(2, 0)],
-            m[(1, 0)] - m[(0, 1)],
-        ) * 0.5;
-        let sin = sin_axis.norm();
-        let theta = sin.atan2(0.5 * (trace - 1.0));
-        // θ/sin θ, by its series where sin θ is tiny (error O(θ⁴)).
-        let scale = if sin < 1e-8 {
-            1.0 + theta * theta / 6.0
-        } else {
-            theta / sin
-        };
-        return sin_axis * scale;
-    }
-    rotation_log_quaternion(rotation)
-}
-
-/// [`rotation_log`] through the unit quaternion (any angle).
-fn rotation_log_quaternion(rotation: &Rotation3<f64>) -> Vec3 {
     let q = UnitQuaternion::from_rotation_matrix(rotation);
     let (w, xyz) = if q.w < 0.0 {
         (-q.w, -q.imag())
@@ -223,8 +196,6 @@ mod tests {
             1e-4,
             0.5,
             2.0,
-            2.0 * pi / 3.0 - 1e-9,
-            2.0 * pi / 3.0 + 1e-9,
             pi - 1e-3,
             pi - 1e-7,
             pi - 1e-10,
@@ -248,26 +219,6 @@ mod tests {
                 let g2 = exp(&log(&g));
                 assert!((g.to_homogeneous() - g2.to_homogeneous()).norm() < 1e-12);
             }
-        }
-    }
-
-    #[test]
-    fn the_skew_and_trace_log_agrees_with_the_quaternion_below_120_degrees() {
-        let mut rng = SmallRng::seed_from_u64(120);
-        for i in 0..4096 {
-            let angle = if i % 2 == 0 {
-                rng.random_range(0.0..2.09)
-            } else {
-                10f64.powf(rng.random_range(-15.0..-3.0))
-            };
-            let axis = nalgebra::Unit::try_new(random_unit(&mut rng), 1e-9).unwrap();
-            let r = Rotation3::from_axis_angle(&axis, angle);
-            let (fast, slow) = (rotation_log(&r), rotation_log_quaternion(&r));
-            assert!(
-                (fast - slow).norm() <= 2e-15 * angle,
-                "angle {angle}: {fast} against {slow}, {:e}",
-                (fast - slow).norm() / angle
-            );
         }
     }
 
