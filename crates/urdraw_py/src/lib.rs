@@ -358,7 +358,7 @@ impl Model {
         let (data, n, batched) = rows(&q, 6, "q")?;
         let out = py.allow_threads(|| {
             // Each pose written in place, row-major, straight from its rotation and
-            // translation (a 4×4 matrix built and pushed entry by entry was half the time).
+            // translation (a 4×4 matrix built and pushed entry by entry cost a sixth more).
             let mut out = vec![0.0; 16 * n];
             let mut q = Vec::with_capacity(CHUNK);
             for (chunk, cells) in chunks(n).zip(out.chunks_mut(16 * CHUNK)) {

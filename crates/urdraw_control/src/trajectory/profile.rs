@@ -426,10 +426,9 @@ impl Step {
     /// `hi` concave (the constraints are slabs and ellipses in `(x, y)`), so `g` is convex and
     /// its root is found by Newton's method from above: every tangent of a convex function
     /// lies below it, so each step stays at or above the root, and on the slabs'
-    /// piecewise-linear part lands on it exactly (one or two evaluations where the regula falsi
-    /// before it took four or more). The answer is checked feasible; where the iteration cannot
-    /// go on (a vertical or flat tangent), regula falsi between a feasible and an infeasible
-    /// point takes over.
+    /// piecewise-linear part lands on it exactly. Every answer is a feasible value: a Newton
+    /// step that lands feasible is the root, and bisection (where `g` is undefined or its
+    /// tangent useless) only ever keeps feasible points as its lower end.
     pub(super) fn backward(&self, x0: f64, limit: f64, lim: &Scaled) -> f64 {
         let start = x0.min(lim.margin * self.x_cap);
         let root = self.backward_root(start, limit, lim);
@@ -440,7 +439,12 @@ impl Step {
         }
     }
 
-    /// The root of `g` at or below `start` (feasible), or `start` when it is feasible.
+    /// The root of `g` at or below `start` (feasible), or `start` when it is feasible:
+    /// Newton's method from above, safeguarded by bisection (as Numerical Recipes' `rtsafe`)
+    /// where `g` is undefined (beyond an ellipse's end), its tangent is flat or vertical, or
+    /// a step would not halve the one before it. A Newton step that lands on a feasible point
+    /// has found the root (by convexity it cannot pass it); a bisection that does only moves
+    /// the feasible end of the bracket.
     fn backward_root(&self, start: f64, limit: f64, lim: &Scaled) -> f64 {
         let g = |x: f64| -> Sloped {
             match self.sloped_bounds(x, lim, true) {
@@ -451,37 +455,48 @@ impl Step {
                 None => (f64::INFINITY, f64::NAN),
             }
         };
-        let value = |x: f64| g(x).0;
         let (mut b, (mut gb, mut db)) = (start, g(start));
         if gb <= 0.0 {
             return b;
         }
-        for _ in 0..32 {
-            if !(db > 0.0 && db.is_finite() && gb.is_finite()) {
+        // `a` feasible (rest always is), `b` not.
+        let mut a = 0.0;
+        let mut last_step = f64::INFINITY;
+        for _ in 0..200 {
+            if b - a <= 1e-9 * b {
                 break;
             }
-            let next = b - gb / db;
-            if !(next > 0.0 && next < b) {
-                break;
-            }
+            let newton_step = gb / db;
+            let newton = gb.is_finite()
+                && db.is_finite()
+                && db > 0.0
+                && newton_step < b - a
+                && newton_step <= 0.5 * last_step;
+            let next = if newton {
+                b - newton_step
+            } else {
+                0.5 * (a + b)
+            };
             let (gn, dn) = g(next);
             if gn <= 0.0 {
-                return next;
+                if newton {
+                    return next;
+                }
+                last_step = next - a;
+                a = next;
+                continue;
             }
-            if b - next <= 1e-12 * b {
-                // Converged from above, a rounding error off the root: just below it.
+            last_step = b - next;
+            // Newton converged from above, a rounding error off the root: just below it.
+            if newton && b - next <= 1e-12 * b {
                 let below = next * (1.0 - 1e-9);
-                if value(below) <= 0.0 {
+                if g(below).0 <= 0.0 {
                     return below;
                 }
             }
             (b, gb, db) = (next, gn, dn);
         }
-        let good = (0.0, value(0.0));
-        if good.1 > 0.0 {
-            return 0.0;
-        }
-        convex_root(value, good, (b, gb))
+        a
     }
 }
 
@@ -493,40 +508,6 @@ fn max_sloped(a: Sloped, b: Sloped) -> Sloped {
 /// The smaller of two bounds, with its derivative.
 fn min_sloped(a: Sloped, b: Sloped) -> Sloped {
     if b.0 < a.0 { b } else { a }
-}
-
-/// The largest `x` in `[good, bad]` with `g(x) ≤ 0`, to a part in 10⁶ (the answer is always a
-/// feasible value), for a convex `g` with `g(good) ≤ 0 < g(bad)` (`+∞` where undefined): the
-/// Illinois variant of regula falsi, halving the bracket instead where `g` is infinite.
-pub(super) fn convex_root(g: impl Fn(f64) -> f64, good: (f64, f64), bad: (f64, f64)) -> f64 {
-    let ((mut a, mut fa), (mut b, mut fb)) = (good, bad);
-    let mut kept_bad = 0;
-    for _ in 0..200 {
-        if b - a <= 1e-6 * b {
-            break;
-        }
-        let mut c = if fb.is_finite() && fa.is_finite() && fb > fa {
-            (a * fb - b * fa) / (fb - fa)
-        } else {
-            0.5 * (a + b)
-        };
-        if !(c > a && c < b) {
-            c = 0.5 * (a + b);
-        }
-        let fc = g(c);
-        if fc <= 0.0 {
-            (a, fa) = (c, fc);
-            kept_bad += 1;
-            // The bad end stayed twice in a row: halve its value (Illinois).
-            if kept_bad >= 2 && fb.is_finite() {
-                fb *= 0.5;
-            }
-        } else {
-            (b, fb) = (c, fc);
-            kept_bad = 0;
-        }
-    }
-    a
 }
 
 /// The fastest `ṡ` profile on a grid, rest to rest, and the times at the grid points:
@@ -828,4 +809,89 @@ pub(super) fn time_at(profile: &Profile, s: f64, interval: &mut usize) -> f64 {
         ((v0 * v0 + 2.0 * a * d).max(0.0).sqrt() - v0) / a
     };
     profile.t[i] + tau
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng, rngs::SmallRng};
+    use urdraw_kin::JointVector;
+
+    use super::{Constraint, Scaled, Step};
+    use crate::joint_move::MotionLimits;
+
+    fn random_constraint(rng: &mut SmallRng, boundary: bool) -> Constraint {
+        let mut joints = |scale: f64| {
+            JointVector::from_fn(|_, _| {
+                // Now and then a joint that hardly moves (a row bounding x alone).
+                if rng.random_bool(0.05) {
+                    rng.random_range(-1e-13..1e-13)
+                } else {
+                    rng.random_range(-scale..scale)
+                }
+            })
+        };
+        let dq = joints(3.0);
+        let ddq = joints(300.0);
+        let other = if boundary { joints(300.0) } else { ddq };
+        Constraint {
+            c: if rng.random_bool(0.1) {
+                0.0
+            } else {
+                rng.random_range(0.01..1.5)
+            },
+            kappa: if rng.random_bool(0.5) {
+                0.0
+            } else {
+                rng.random_range(0.0..500.0)
+            },
+            dq,
+            ddq: [other, ddq],
+            accel_x: 0.0,
+        }
+    }
+
+    /// The backward step's answer is feasible and within its stated distance of the largest
+    /// feasible `x`, found here by bisection of the same feasibility (convex, feasible at 0).
+    #[test]
+    fn the_backward_step_is_feasible_and_just_below_the_largest_feasible_speed() {
+        let mut rng = SmallRng::seed_from_u64(24);
+        let unit = Scaled::new(&MotionLimits::default(), 1.0);
+        let mut braking = 0;
+        for case in 0..4096 {
+            let a = random_constraint(&mut rng, case % 3 == 0);
+            let b = random_constraint(&mut rng, case % 5 == 0);
+            let ds = rng.random_range(1e-4..5e-3);
+            let step = Step::new(&a, &b, ds, &unit);
+            let lim = Scaled::new(&MotionLimits::default(), [1.0, 0.95][case % 2]);
+            let (x0, limit) = (rng.random_range(0.0..2.0), rng.random_range(0.0..1.0));
+            let g = |x: f64| match step.bounds(x, &lim) {
+                Some((lo, hi)) => lo - hi.min(limit),
+                None => f64::INFINITY,
+            };
+            assert!(g(0.0) <= 0.0, "case {case}: rest is infeasible");
+            let root = if g(x0) <= 0.0 {
+                x0
+            } else {
+                let (mut good, mut bad) = (0.0, x0);
+                for _ in 0..200 {
+                    let mid = 0.5 * (good + bad);
+                    if g(mid) <= 0.0 { good = mid } else { bad = mid }
+                }
+                braking += 1;
+                good
+            };
+            let got = step.backward(x0, limit, &lim);
+            assert!(
+                g(got) <= 0.0,
+                "case {case}: {got} is infeasible (root {root})"
+            );
+            assert!(got <= x0, "case {case}: {got} above the start {x0}");
+            assert!(
+                got >= root * (1.0 - super::BACKWARD_BELOW_ROOT) * (1.0 - 1e-6) - 1e-15,
+                "case {case}: {got} for the root {root}"
+            );
+        }
+        // Most cases brake (the start infeasible), so the search itself is what is tested.
+        assert!(braking > 2048, "only {braking} of 4,096 cases braked");
+    }
 }
