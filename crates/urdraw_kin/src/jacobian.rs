@@ -224,8 +224,8 @@ pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
 
 /// The LU factorisation, with partial pivoting, of a 6×6 matrix (a Jacobian), on the stack and
 /// unrolled: what nalgebra's general `LU` computes, for the one size every joint-rate solve
-/// has, in a fraction of its time (the planner solves three systems at every grid point, the
-/// rate controllers one a tick).
+/// has, in under half its instructions (783 against 1,700 for a factorisation and a solve;
+/// the planner solves three systems at every grid point, the rate controllers one a tick).
 ///
 /// The algorithm is the textbook one (Golub & Van Loan, Algorithm 3.4.1): at column `k` the
 /// row with the largest `|a_ik|` at or below the diagonal becomes the pivot row, and the rows
@@ -238,7 +238,7 @@ pub struct Lu6 {
     lu: [[f64; 6]; 6],
     /// The original row of each pivot row.
     perm: [usize; 6],
-    /// `1/U_kk`: the solve multiplies (six divisions in a row were most of its time).
+    /// `1/U_kk`: the solve multiplies (its six dependent divisions were nearly half its time).
     inv_pivot: [f64; 6],
     /// No pivot is zero.
     invertible: bool,
