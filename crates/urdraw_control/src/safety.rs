@@ -9,6 +9,7 @@
 
 use std::fmt;
 
+use urdraw_kin::fk::BodyPoints;
 use urdraw_kin::frame::table_from_base;
 use urdraw_kin::{
     Base, DhModel, JointLimits, JointVector, Point, Pose, Table, Tcp, Tool0, Vec3, fk,
@@ -304,17 +305,34 @@ impl Safety {
         tool0_from_tcp: &Pose<Tool0, Tcp>,
         q: &JointVector,
     ) -> f64 {
-        let chain = fk::chain(model, q);
-        let pen = (chain.base_from_tool0() * *tool0_from_tcp).origin();
+        self.margin_of(&fk::body_points(model, tool0_from_tcp, q))
+    }
+
+    /// [`Safety::box_margin_m`] of every configuration of `q`, their points computed in SIMD
+    /// batches (`urdraw_kin::body_points_batch`, bit for bit the single call's).
+    pub fn box_margins_m(
+        &self,
+        model: &DhModel,
+        tool0_from_tcp: &Pose<Tool0, Tcp>,
+        q: &[JointVector],
+    ) -> Vec<f64> {
+        urdraw_kin::body_points_batch(model, tool0_from_tcp, q)
+            .iter()
+            .map(|points| self.margin_of(points))
+            .collect()
+    }
+
+    /// The smallest distance from the joints' spheres and the pen tip to the box, m.
+    fn margin_of(&self, points: &BodyPoints) -> f64 {
         let (lo, hi) = (
             &self.config.box_min_in_table_m,
             &self.config.box_max_in_table_m,
         );
         let radii = self.config.joint_radii_m.iter().copied().chain([0.0]);
-        chain
-            .joint_origins()
+        points
+            .joint_origins
             .iter()
-            .chain([&pen])
+            .chain([&points.tcp])
             .zip(radii)
             .map(|(p, r)| {
                 let p = (self.table_from_base * *p).coords;

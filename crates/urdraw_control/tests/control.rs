@@ -633,3 +633,57 @@ fn the_implied_surface_changes_neither_waypoint_errors_nor_ink() {
         }
     }
 }
+
+#[test]
+fn box_margins_are_each_bodys_distance_to_the_nearest_face_and_batch_as_one_by_one() {
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let config = SafetyConfig::default_for(&model);
+    let safety = Safety::new(config.clone());
+    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut random = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let qs: Vec<JointVector> = (0..1003)
+        .map(|_| JointVector::from_fn(|_, _| (random() * 2.0 - 1.0) * std::f64::consts::PI))
+        .collect();
+    let batch = safety.box_margins_m(&model, &pen, &qs);
+    assert_eq!(batch.len(), qs.len());
+    let (mut inside, mut outside) = (0, 0);
+    for (q, margin) in qs.iter().zip(&batch) {
+        assert_eq!(
+            margin.to_bits(),
+            safety.box_margin_m(&model, &pen, q).to_bits()
+        );
+        // By hand: every joint's sphere and the pen tip against the six faces, in `table`.
+        let chain = fk::chain(&model, q);
+        let tip = (chain.base_from_tool0() * pen).origin();
+        let points = chain.joint_origins().into_iter().zip(config.joint_radii_m);
+        let expected = points
+            .chain([(tip, 0.0)])
+            .map(|(p, r)| {
+                let p = (table_from_base() * p).coords;
+                let below = p - config.box_min_in_table_m - Vec3::repeat(r);
+                let above = config.box_max_in_table_m - p - Vec3::repeat(r);
+                below.min().min(above.min())
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (margin - expected).abs() < 1e-12,
+            "{margin} against {expected}"
+        );
+        if *margin > 0.0 {
+            inside += 1
+        } else {
+            outside += 1
+        }
+    }
+    // Random joints put the arm both inside the box and through its faces.
+    assert!(
+        inside > 50 && outside > 50,
+        "{inside} inside, {outside} outside"
+    );
+}

@@ -15,7 +15,8 @@
 
 use pulp::{Arch, Simd, WithSimd};
 
-use crate::fk::{self, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
+use crate::fk::{self, BodyPoints, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
+use crate::frame::Point;
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
 use crate::jacobian::{self, BodyJacobian, body_jacobian_r};
@@ -54,8 +55,18 @@ pub fn jacobian_batch(
     chain_batch(model, tool0_from_tcp, q)
 }
 
+/// [`fk::body_points`] of every configuration of `q` (rad), in SIMD lanes (bit for bit the
+/// single call's): where the safety checks' spheres and the TCP are.
+pub fn body_points_batch(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &[JointVector],
+) -> Vec<BodyPoints> {
+    chain_batch(model, tool0_from_tcp, q)
+}
+
 /// What a batch over the frames yields for each configuration: the TCP pose ([`fk_batch`]),
-/// or the pose and `J_b` ([`jacobian_batch`]).
+/// the pose and `J_b` ([`jacobian_batch`]), or the bodies' points ([`body_points_batch`]).
 trait FromFrames: Sized {
     /// The single call's answer (for D-H tables other than the UR layout).
     fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self;
@@ -82,6 +93,25 @@ impl FromFrames for Pose<Base, Tcp> {
         out: &mut Vec<Self>,
     ) {
         out.extend((0..n).map(|i| pose_from_lanes(axes, origin_m, i)));
+    }
+}
+
+impl FromFrames for BodyPoints {
+    fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self {
+        fk::body_points(model, tool0_from_tcp, q)
+    }
+    #[inline(always)]
+    fn push_lanes<R: Real>(
+        frames: &ChainUr<R>,
+        _: &[V3<R>; 3],
+        origin_m: &V3<R>,
+        n: usize,
+        out: &mut Vec<Self>,
+    ) {
+        out.extend((0..n).map(|i| BodyPoints {
+            joint_origins: std::array::from_fn(|k| Point::new(frames.origin_m[k].lane(i))),
+            tcp: Point::new(origin_m.lane(i)),
+        }));
     }
 }
 

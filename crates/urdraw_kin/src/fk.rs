@@ -98,6 +98,42 @@ pub fn joint_origins(model: &DhModel, q: &JointVector) -> [Point<Base>; 6] {
     chain(model, q).joint_origins()
 }
 
+/// Where the arm's bodies are at one configuration, in `base`: the origins of D-H frames
+/// 1..=6 (the joints the safety checks put their spheres on) and the TCP.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyPoints {
+    /// The origins of D-H frames 1..=6.
+    pub joint_origins: [Point<Base>; 6],
+    /// The TCP's origin.
+    pub tcp: Point<Base>,
+}
+
+/// The [`BodyPoints`] of configuration `q` (rad): for the UR layout from the kernel that FK
+/// and the batches share, so that [`crate::batch::body_points_batch`] equals it bit for bit.
+pub fn body_points(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &JointVector,
+) -> BodyPoints {
+    match model.structure() {
+        Structure::Ur => {
+            let frames = ChainUr::of(model, q);
+            let (_, tcp) = frames.tcp(&TcpParts::of(tool0_from_tcp));
+            BodyPoints {
+                joint_origins: std::array::from_fn(|k| Point::new(frames.origin_m[k].lane(0))),
+                tcp: Point::new(tcp.lane(0)),
+            }
+        }
+        Structure::General => {
+            let chain = chain_general(model, q);
+            BodyPoints {
+                joint_origins: chain.joint_origins(),
+                tcp: (chain.base_from_tool0() * *tool0_from_tcp).origin(),
+            }
+        }
+    }
+}
+
 /// The UR layout's lengths (metres): `a2`, `a3`, `d1`, `d4`, `d5`, `d6`.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct UrLengths {

@@ -76,7 +76,8 @@ fn batches_equal_the_single_calls_bit_for_bit() {
             let q = configurations(&mut rng, n);
             let poses = batch::fk_batch(model, &tcp, &q);
             let with_jacobians = batch::jacobian_batch(model, &tcp, &q);
-            assert_eq!((poses.len(), with_jacobians.len()), (n, n));
+            let points = batch::body_points_batch(model, &tcp, &q);
+            assert_eq!((poses.len(), with_jacobians.len(), points.len()), (n, n, n));
             for (i, q) in q.iter().enumerate() {
                 let alone = fk::base_from_tcp(model, &tcp, q).to_matrix();
                 assert!(
@@ -89,6 +90,25 @@ fn batches_equal_the_single_calls_bit_for_bit() {
                     &with_jacobians[i].0.to_matrix(),
                     &pose.to_matrix()
                 ));
+                let point_bits = |p: &fk::BodyPoints| {
+                    let coords = p.joint_origins.iter().chain([&p.tcp]);
+                    coords
+                        .flat_map(|p| p.coords.map(f64::to_bits).data.0[0])
+                        .collect::<Vec<_>>()
+                };
+                let single = fk::body_points(model, &tcp, q);
+                assert_eq!(
+                    point_bits(&points[i]),
+                    point_bits(&single),
+                    "{} points {i}",
+                    model.name()
+                );
+                // The TCP is FK's and the joints are the chain's, to rounding.
+                assert!((single.tcp.coords - alone.fixed_view::<3, 1>(0, 3)).norm() < 1e-12);
+                let chain = fk::joint_origins(model, q);
+                for (a, b) in single.joint_origins.iter().zip(&chain) {
+                    assert!((a.coords - b.coords).norm() < 1e-12);
+                }
                 let jb_bits = |j: &urdraw_kin::Mat6| j.map(f64::to_bits);
                 assert_eq!(
                     jb_bits(&with_jacobians[i].1.0),

@@ -199,12 +199,11 @@ pub(super) fn sample_moves(
         // ends at least that far inside the box (and within the joint limits, which IK
         // kept) the move is safe. Nearer the box, the move is checked along its path.
         let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
-        let margin = |q: &JointVector| ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, q);
+        let margins = ctx.safety.box_margins_m(ctx.model, ctx.tool0_from_tcp, &qs);
         let mut from = q;
-        let mut margin_from = margin(&q);
-        for (k, q_next) in qs.iter().enumerate() {
+        let mut margin_from = ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, &q);
+        for ((k, q_next), &margin_next) in qs.iter().enumerate().zip(&margins) {
             let dq = q_next - from;
-            let margin_next = margin(q_next);
             let travel = dq.iter().map(|d| d.abs()).sum::<f64>() * lever;
             if margin_from.min(margin_next) < travel / 2.0 {
                 let duration = (0..6)
