@@ -204,16 +204,25 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
         "{result:#}"
     );
     assert_eq!(result["running_before_stop"], true, "{result:#}");
-    // STOP: the run ends within 100 ms of the click reaching the page (the page gets the
-    // end of the run), and the process exits 1 once its record and report are written.
+    // STOP: urdraw ends the run within 100 ms of the click reaching the page (by the end
+    // event's own time: a busy machine can keep the page from showing it for longer, 289 ms
+    // once against 105 ms to urdraw's exit), the page shows the end within a second, and the
+    // process exits 1 once its record and report are written.
     assert_eq!(result["exit_code"], 1, "{result:#}");
+    let sent = result["end_sent_after_click_ms"]
+        .as_i64()
+        .unwrap_or_else(|| panic!("the end event carries no time: {result:#}"));
+    assert!(
+        sent < 100,
+        "urdraw ended the run {sent} ms after the click reached the page (the test's click took {} ms to get there)",
+        result["click_dispatch_ms"]
+    );
     let ended = result["end_event_after_click_ms"]
         .as_u64()
         .unwrap_or_else(|| panic!("the page saw no end of the run: {result:#}"));
     assert!(
-        ended < 100,
-        "the run ended {ended} ms after the click reached the page (the test's click took {} ms to get there)",
-        result["click_dispatch_ms"]
+        ended < 1000,
+        "the page showed the end {ended} ms after the click"
     );
     let after = result["exit_after_click_ms"].as_u64().unwrap();
     assert!(after < 1000, "urdraw exited {after} ms after the click");

@@ -326,9 +326,15 @@ impl Hub {
         }
     }
 
-    /// The run is over: `status` (`ok`, `failed`, `stopped`) and its message.
+    /// The run is over: `status` (`ok`, `failed`, `stopped`) and its message, with the wall
+    /// clock's time of the end (`at_unix_ms`: a page on the same machine can tell how long
+    /// urdraw took to stop apart from how long the browser took to show it).
     pub fn end(&self, status: &str, message: &str) {
-        let data = json!({ "status": status, "message": message }).to_string();
+        let at_unix_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis());
+        let data =
+            json!({ "status": status, "message": message, "at_unix_ms": at_unix_ms }).to_string();
         lock(&self.shared).ended = Some(data.clone());
         self.send("end", data);
     }

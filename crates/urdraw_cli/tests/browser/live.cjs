@@ -109,6 +109,11 @@ report(async () => {
     await until("the end on the page", () => page.evaluate(() => window.__urdraw.ended), 3000).catch(() => null);
     const endedAt = await page.evaluate(() => window.__endedAt);
     result.end_event_after_click_ms = endedAt === null || reached === null ? null : endedAt - reached;
+    // When urdraw ended the run, by its own clock (the same machine's): apart from how long
+    // the page then took to show it.
+    const endData = await page.evaluate(() => window.__urdraw.ended);
+    result.end_sent_after_click_ms =
+      endData && endData.at_unix_ms != null && reached !== null ? endData.at_unix_ms - reached : null;
     result.page_state = await page.evaluate(() => document.getElementById("state").textContent);
     result.problems = problems;
     result.foreign_requests = requests.filter((r) => !r.startsWith(url));
