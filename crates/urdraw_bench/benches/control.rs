@@ -6,9 +6,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use urdraw_bench::{dots_picture, synthetic_photo};
+use urdraw_bench::{PicturePlan, dots_picture, picture_plan, synthetic_photo};
 use urdraw_control::controller::{self, ControllerOptions, Method, StepContext};
-use urdraw_control::plan::{self, Placement};
 use urdraw_control::safety::{Safety, SafetyConfig};
 use urdraw_control::session::Session;
 use urdraw_control::task_t;
@@ -18,8 +17,6 @@ use urdraw_control::{DriveOptions, NullSink, RunStatus};
 use urdraw_control::{MotionLimits, PathOptions};
 use urdraw_kin::model::tool0_from_pen;
 use urdraw_kin::{DhModel, JointVector, Pose, Vec3, fk, ik};
-use urdraw_path::drawing::{Drawing, Pipeline};
-use urdraw_path::picture::{self, PictureOptions};
 use urdraw_robot::sim::{SimConfig, SimRobot};
 
 /// 4,096 seeded joint configurations around the T's start (each joint ±0.3 rad).
@@ -115,19 +112,6 @@ fn control(c: &mut Criterion) {
 
     // The test pictures' drawings on the default board, time-parametrised: the dots (2,116
     // strokes, the target) and the photograph.
-    let at = |q: &JointVector| fk::base_from_tcp(&model, &pen, q).translation();
-    let board = plan::board_from_points(
-        &at(&task_t::default_start_joints()),
-        &at(&task_t::default_end_joints()),
-        None,
-    )
-    .expect("board");
-    let placement = Placement {
-        board,
-        pen_rotation: plan::pen_down_rotation(&board),
-        pen_up_m: 0.05,
-        height_map: None,
-    };
     let (limits, paths) = (MotionLimits::default(), PathOptions::default());
     let mut group = c.benchmark_group("trajectory");
     group.sample_size(10);
@@ -135,26 +119,16 @@ fn control(c: &mut Criterion) {
         ("dots", dots_picture()),
         ("photo_1024", synthetic_photo(1024, 1024)),
     ] {
-        let strokes = picture::strokes(&picture, &PictureOptions::default()).expect("strokes");
-        let ordered = Pipeline::default()
-            .run(&Drawing::new(strokes))
-            .expect("drawing");
-        let above = placement.pose_at(ordered.strokes[0][0], 0.05);
-        let q_above = ik::select_nearest(
-            &ik::ik_tcp(&model, &pen, &above, &q),
-            &q,
-            model.limits(),
-            |_| true,
-        )
-        .expect("start")
-        .0;
-        let plan_picture = plan::from_strokes(&placement, &ordered.strokes, &above);
+        let PicturePlan {
+            plan: plan_picture,
+            q_above,
+            strokes,
+        } = picture_plan(&model, &pen, &picture).expect("picture plan");
         let traj =
             trajectory::plan_trajectory(&ctx, &plan_picture, &q_above, &limits, &paths, 1e-4)
                 .expect("picture trajectory");
         eprintln!(
-            "{name}: {} strokes, {} grid points, {:.1} s planned ({:.1} s time-optimal)",
-            ordered.strokes.len(),
+            "{name}: {strokes} strokes, {} grid points, {:.1} s planned ({:.1} s time-optimal)",
             traj.grid_points,
             traj.duration_secs(),
             traj.time_optimal_secs()

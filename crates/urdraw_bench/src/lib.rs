@@ -1,4 +1,5 @@
-//! Benchmarks only (see `benches/`), and the synthetic test photograph they share.
+//! Benchmarks only (see `benches/`): the synthetic test pictures they share, and the
+//! pictures' plans.
 
 /// A deterministic 8-bit "photograph": a lit background gradient, overlapping shaded
 /// ellipses, a striped texture patch and pixel noise, so that thresholding and Canny find
@@ -50,5 +51,58 @@ pub fn dots_picture() -> image::GrayImage {
         let (cx, cy) = (f64::from(x / 22 * 22 + 11), f64::from(y / 22 * 22 + 11));
         let r = ((f64::from(x) + 0.5 - cx).powi(2) + (f64::from(y) + 0.5 - cy).powi(2)).sqrt();
         image::Luma([if r < 6.0 { 30 } else { 230 }])
+    })
+}
+
+/// A test picture's drawing, ready to time-parametrise: what the `trajectory` benchmarks
+/// and the `plan_dots` example plan.
+pub struct PicturePlan {
+    /// The plan: the picture's ordered strokes on the default board, pen up 50 mm between.
+    pub plan: urdraw_control::plan::Plan,
+    /// The joints with the pen 50 mm above the first stroke's start (the plan's start).
+    pub q_above: urdraw_kin::JointVector,
+    /// How many strokes the picture gave.
+    pub strokes: usize,
+}
+
+/// `picture` traced (default picture options), ordered, and placed on the default T's
+/// board, for the UR5 with the pen `tool0_from_tcp`.
+pub fn picture_plan(
+    model: &urdraw_kin::DhModel,
+    tool0_from_tcp: &urdraw_kin::Pose<urdraw_kin::Tool0, urdraw_kin::Tcp>,
+    picture: &image::GrayImage,
+) -> Result<PicturePlan, Box<dyn std::error::Error>> {
+    use urdraw_control::{plan, task_t};
+    use urdraw_kin::{JointVector, fk, ik};
+    use urdraw_path::drawing::{Drawing, Pipeline};
+    use urdraw_path::picture::{self, PictureOptions};
+    let at = |q: &JointVector| fk::base_from_tcp(model, tool0_from_tcp, q).translation();
+    let q = task_t::default_start_joints();
+    let board = plan::board_from_points(&at(&q), &at(&task_t::default_end_joints()), None)?;
+    let placement = plan::Placement {
+        board,
+        pen_rotation: plan::pen_down_rotation(&board),
+        pen_up_m: 0.05,
+        height_map: None,
+    };
+    let strokes = picture::strokes(picture, &PictureOptions::default())?;
+    let ordered = Pipeline::default().run(&Drawing::new(strokes))?;
+    let first = ordered
+        .strokes
+        .first()
+        .and_then(|s| s.first())
+        .ok_or("the picture has no strokes")?;
+    let above = placement.pose_at(*first, 0.05);
+    let (q_above, _) = ik::select_nearest(
+        &ik::ik_tcp(model, tool0_from_tcp, &above, &q),
+        &q,
+        model.limits(),
+        |_| true,
+    )
+    .ok_or("the pen above the first stroke is out of reach")?;
+    Ok(PicturePlan {
+        plan: plan::from_strokes(&placement, &ordered.strokes, &above),
+        q_above,
+        strokes: ordered.strokes.len(),
     })
 }

@@ -273,8 +273,9 @@ impl Safety {
                 });
             }
         }
-        let chain = fk::chain(model, q);
-        for (i, origin) in chain.joint_origins().iter().enumerate() {
+        // The points box_margin_m measures.
+        let points = fk::body_points(model, tool0_from_tcp, q);
+        for (i, origin) in points.joint_origins.iter().enumerate() {
             self.check_point(
                 Body::Joint(i + 1),
                 origin,
@@ -282,8 +283,7 @@ impl Safety {
                 out,
             );
         }
-        let pen = chain.base_from_tool0() * *tool0_from_tcp;
-        self.check_point(Body::PenTip, &pen.origin(), 0.0, out);
+        self.check_point(Body::PenTip, &points.tcp, 0.0, out);
     }
 
     /// Whether `q` breaks no limit.

@@ -643,19 +643,24 @@ fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
     c.handshake();
     let dt = types_of(&c.outputs(500.0, "timestamp,actual_q,actual_qd"));
     c.start();
+    // (time, joint 1 from its start, its speed) of the next package.
+    let mut state = || {
+        let v = c.data(&dt);
+        let (Value::Double(t), Value::Vector6d(q), Value::Vector6d(qd)) = (&v[0], &v[1], &v[2])
+        else {
+            panic!("{v:?}")
+        };
+        (*t, q[0] - q0[0], qd[0])
+    };
     // One state at rest before the program is sent: on a loaded machine the stream's first
     // package can otherwise come after the arm has started.
-    let mut states = Vec::new();
-    let v = c.data(&dt);
-    let (Value::Double(t), Value::Vector6d(q), Value::Vector6d(qd)) = (&v[0], &v[1], &v[2]) else {
-        panic!("{v:?}")
-    };
+    let at_rest = state();
     assert_eq!(
-        (q[0] - q0[0], qd[0]),
+        (at_rest.1, at_rest.2),
         (0.0, 0.0),
         "the arm moved before the program"
     );
-    states.push((*t, 0.0, 0.0));
+    let mut states = vec![at_rest];
     // 300 targets 0.1 mrad apart, one per 2 ms tick (0.05 rad/s), then the program waits.
     let steps = 300;
     let mut program = PrimaryClient::connect(&s, "secondary");
@@ -677,13 +682,9 @@ fn a_servoj_stream_moves_the_arm_every_control_tick_through_the_filter() {
     let end = 0.0001 * steps as f64;
     let deadline = Instant::now() + Duration::from_secs(5);
     loop {
-        let v = c.data(&dt);
-        let (Value::Double(t), Value::Vector6d(q), Value::Vector6d(qd)) = (&v[0], &v[1], &v[2])
-        else {
-            panic!("{v:?}")
-        };
-        states.push((*t, q[0] - q0[0], qd[0]));
-        if (q[0] - q0[0] - end).abs() < 1e-9 && qd[0] == 0.0 {
+        let (t, dq, qd) = state();
+        states.push((t, dq, qd));
+        if (dq - end).abs() < 1e-9 && qd == 0.0 {
             break;
         }
         assert!(

@@ -527,13 +527,10 @@ pub(super) fn integrate(
         .zip(stops)
         .map(|(c, stop)| if *stop { 0.0 } else { c.max_x(lim) })
         .collect();
+    // Rest at both ends: back[0] and back[n − 1] stay 0.
     let mut back = vec![0.0; n];
-    for k in (0..n - 1).rev() {
-        back[k] = if k == 0 {
-            0.0
-        } else {
-            steps[k].backward(mvc[k], back[k + 1], lim)
-        };
+    for k in (1..n - 1).rev() {
+        back[k] = steps[k].backward(mvc[k], back[k + 1], lim);
     }
     let mut fwd = vec![0.0; n];
     for k in 0..n - 1 {
