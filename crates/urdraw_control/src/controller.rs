@@ -8,7 +8,7 @@
 use urdraw_kin::ik::{self, Branch};
 use urdraw_kin::jacobian::{det_body_jacobian, fk_with_body_jacobian};
 use urdraw_kin::se3::{error_twist, pose_errors};
-use urdraw_kin::{Base, BodyJacobian, DhModel, JointVector, Pose, Tcp, Tool0};
+use urdraw_kin::{Base, BodyJacobian, DhModel, JointVector, Lu6, Pose, Tcp, Tool0};
 
 use crate::safety::{Safety, Violation};
 
@@ -348,9 +348,10 @@ pub fn rr_step(
     if options.converged(&err) {
         return Ok(Step::Converged { err });
     }
-    let abs_det = jb.det().abs();
+    let lu = jb.lu();
+    let abs_det = lu.det().abs();
     let rhs = xi.to_vector() * options.gain_rr;
-    let (dq, damping) = rr_solve(options, &jb, abs_det, &rhs)?;
+    let (dq, damping) = rr_solve(options, &jb, &lu, &rhs)?;
     Ok(Step::Move {
         q_next: q - dq,
         err,
@@ -362,14 +363,15 @@ pub fn rr_step(
 /// RR's solve of `J_b·dq = rhs` under its singularity policy: `J_b⁻¹ rhs`, or below
 /// `damping_start_det` damped least squares `J_bᵀ(J_bJ_bᵀ + λ²I)⁻¹ rhs` with
 /// `λ = λ_max (1 − |det|/det_start)` (zero where the band starts, λ_max at det = 0), or the
-/// abort below `det_threshold`. Returns `dq` and the λ used (0 undamped); `abs_det` is
-/// `|det J_b|`.
+/// abort below `det_threshold`. Returns `dq` and the λ used (0 undamped); `lu` is `J_b`'s
+/// factorisation (`jb.lu()`), whose determinant decides.
 pub(crate) fn rr_solve(
     options: &ControllerOptions,
     jb: &BodyJacobian,
-    abs_det: f64,
+    lu: &Lu6,
     rhs: &nalgebra::Vector6<f64>,
 ) -> Result<(JointVector, f64), ControlError> {
+    let abs_det = lu.det().abs();
     let damped = options.singularity == SingularityPolicy::Damped;
     if !damped && abs_det < options.det_threshold {
         return Err(ControlError::Singular {
@@ -378,7 +380,7 @@ pub(crate) fn rr_solve(
         });
     }
     if !damped || abs_det >= options.damping_start_det {
-        return Ok((jb.lu().solve(rhs).ok_or(ControlError::NotInvertible)?, 0.0));
+        return Ok((lu.solve(rhs).ok_or(ControlError::NotInvertible)?, 0.0));
     }
     let lambda = options.damping_max * (1.0 - abs_det / options.damping_start_det);
     let jjt = jb.0 * jb.0.transpose() + nalgebra::Matrix6::identity() * (lambda * lambda);

@@ -293,10 +293,10 @@ pub fn rr_tick(
         let rt = pose.rotation_matrix().transpose();
         Twist::new(rt * moved, rt * turned).to_vector() - correction
     };
-    let (half, damping) = rr_solve(c, &jb, jb.det().abs(), &rhs_at(&pose))?;
+    let (half, damping) = rr_solve(c, &jb, &jb.lu(), &rhs_at(&pose))?;
     let q_mid = q + half * 0.5;
     let (pose_mid, jb_mid) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &q_mid);
-    let (dq, damping_mid) = rr_solve(c, &jb_mid, jb_mid.det().abs(), &rhs_at(&pose_mid))?;
+    let (dq, damping_mid) = rr_solve(c, &jb_mid, &jb_mid.lu(), &rhs_at(&pose_mid))?;
     Ok(Proposal {
         q: q + dq,
         damping: damping.max(damping_mid),
@@ -308,6 +308,14 @@ pub fn rr_tick(
 /// (no matrix inverse), from the last three states `q`, `q_before`, `q_before2` extrapolated
 /// at constant acceleration to the reference, until within [`JT_TOLERANCE_M`] and
 /// [`JT_TOLERANCE_RAD`]; at `options.max_iterations` steps, the count and the error left.
+///
+/// The steps run on the linearisation at the measured joints (`e ← e − α·A·e` with
+/// `A = J_bJ_bᵀ`, `Δq = J_bᵀ·Σα·e`), which is first-order exact: a tick's start lies within
+/// about a micro-radian of the answer, where the next term is below 1e-12. Only the pass's
+/// end is measured again by FK (a pass ends at a quarter of the tolerances, or at a
+/// thousandth of its measured error), so a tick costs one or two FK + `J_b` instead of one a
+/// step. A pass that measures worse than the one before makes every later pass one step
+/// (Buss's steps each measured, as before 2026-12-24).
 pub fn jt_tick(
     ctx: &StepContext<'_>,
     options: &DriveOptions,
@@ -319,6 +327,8 @@ pub fn jt_tick(
     // The start: the last three states extrapolated at constant acceleration.
     let mut qi = q * 3.0 - q_before * 3.0 + q_before2;
     let mut inner = 0;
+    let mut steps_per_pass = usize::MAX;
+    let mut measured_before = f64::INFINITY;
     loop {
         let (pose, jb) = fk_with_body_jacobian(ctx.model, ctx.tool0_from_tcp, &qi);
         let xi = error_twist(&pose, &r.pose).0;
@@ -341,15 +351,38 @@ pub fn jt_tick(
         if inner >= options.max_iterations {
             return Err((inner, err));
         }
-        let e = -xi.to_vector();
-        let d = jb.0.transpose() * e;
-        let jd = jb.0 * d;
-        let norm = jd.norm_squared();
-        if norm <= 0.0 {
+        let measured = err.v_m / JT_TOLERANCE_M + err.w_rad / JT_TOLERANCE_RAD;
+        if measured >= measured_before {
+            steps_per_pass = 1;
+        }
+        measured_before = measured;
+        let a = jb.0 * jb.0.transpose();
+        let mut e = -xi.to_vector();
+        let mut sum = urdraw_kin::Vector6::zeros();
+        let pass_end = inner
+            .saturating_add(steps_per_pass)
+            .min(options.max_iterations);
+        loop {
+            let ae = a * e;
+            let norm = ae.norm_squared();
+            if norm <= 0.0 {
+                break;
+            }
+            let alpha = e.dot(&ae) / norm;
+            sum += e * alpha;
+            e -= ae * alpha;
+            inner += 1;
+            let (v_m, w_rad) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+            let linear = v_m / JT_TOLERANCE_M + w_rad / JT_TOLERANCE_RAD;
+            let settled = v_m < 0.9 * JT_TOLERANCE_M && w_rad < 0.9 * JT_TOLERANCE_RAD;
+            if settled || linear < 1e-3 * measured || inner >= pass_end {
+                break;
+            }
+        }
+        if sum == urdraw_kin::Vector6::zeros() {
             return Err((inner, err));
         }
-        qi += d * (e.dot(&jd) / norm);
-        inner += 1;
+        qi += jb.0.transpose() * sum;
     }
 }
 

@@ -628,8 +628,11 @@ fn the_implied_surface_changes_neither_waypoint_errors_nor_ink() {
                 a.len(),
                 b.len()
             );
-            let i = b.iter().position(|p| p == &a[0]).unwrap();
-            assert_eq!(&b[i..i + a.len()], &a[..], "{method:?}");
+            // At an offset: the pen rests where it comes down, so a[0] recurs in b.
+            assert!(
+                (0..=b.len() - a.len()).any(|i| b[i..i + a.len()] == a[..]),
+                "{method:?}: the ink without contact is not a run of the ink with it"
+            );
         }
     }
 }

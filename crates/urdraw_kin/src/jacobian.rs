@@ -16,7 +16,7 @@ use nalgebra::{SVD, Vector6};
 use crate::fk::{Chain, ChainUr, TcpParts, chain, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::lanes::{Real, V3};
-use crate::math::{JointVector, Mat6};
+use crate::math::{JointVector, Mat6, Vec3};
 use crate::model::{DhModel, Structure};
 use crate::se3::{BodyTwist, SpatialTwist, Twist, adjoint};
 
@@ -31,9 +31,10 @@ pub struct SpatialJacobian(pub Mat6);
 macro_rules! jacobian_measures {
     ($ty:ty) => {
         impl $ty {
-            /// The determinant (the same for `J_b` and `J_s`, and for every TCP).
+            /// The determinant (the same for `J_b` and `J_s`, and for every TCP), from its
+            /// [`Lu6`] (nalgebra's `determinant` is the same LU at twice the instructions).
             pub fn det(&self) -> f64 {
-                self.0.determinant()
+                Lu6::new(&self.0).det()
             }
             /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))`, computed as `|det J|`, which it
             /// equals for this square Jacobian: the square root of the product would turn
@@ -67,6 +68,36 @@ impl BodyJacobian {
     pub fn twist(&self, qd_rad_per_s: &JointVector) -> BodyTwist {
         BodyTwist(Twist::from_vector(&(self.0 * qd_rad_per_s)))
     }
+    /// `J̇_b·q̇`: how fast the body twist of joint rates `qd_rad_per_s` changes when the joints
+    /// move at those rates (the joint-space acceleration term of `V̇ = J_b·q̈ + J̇_b·q̇`).
+    ///
+    /// Closed form, from the columns alone: for a serial chain `∂J_i/∂q_j = [J_i, J_j]` for
+    /// `j > i` and 0 otherwise (Murray, Li & Sastry, §3.4), so
+    /// `J̇_b·q̇ = Σᵢ q̇ᵢ·[J_i, Σ_{j>i} q̇ⱼJ_j]` with `[(v₁, w₁), (v₂, w₂)] = (w₁×v₂ − w₂×v₁, w₁×w₂)`:
+    /// five brackets, exact where a finite difference of `J_b` along `q̇` is not.
+    pub fn dot_times(&self, qd_rad_per_s: &JointVector) -> Vector6<f64> {
+        let j = &self.0;
+        let column = |i: usize| {
+            (
+                Vec3::new(j[(0, i)], j[(1, i)], j[(2, i)]),
+                Vec3::new(j[(3, i)], j[(4, i)], j[(5, i)]),
+            )
+        };
+        let qd = qd_rad_per_s;
+        // The suffix sum Σ_{j>i} q̇ⱼJ_j, from the last column back.
+        let (v5, w5) = column(5);
+        let (mut sum_v, mut sum_w) = (v5 * qd[5], w5 * qd[5]);
+        let (mut out_v, mut out_w) = (Vec3::zeros(), Vec3::zeros());
+        for i in (0..5).rev() {
+            let (v, w) = column(i);
+            out_v += (w.cross(&sum_v) - sum_w.cross(&v)) * qd[i];
+            out_w += w.cross(&sum_w) * qd[i];
+            sum_v += v * qd[i];
+            sum_w += w * qd[i];
+        }
+        Vector6::new(out_v.x, out_v.y, out_v.z, out_w.x, out_w.y, out_w.z)
+    }
+
     /// `J_s = Ad(g)·J_b` for `g = base_from_tcp`, the TCP pose this Jacobian was taken at.
     pub fn to_spatial(&self, base_from_tcp: &Pose<Base, Tcp>) -> SpatialJacobian {
         SpatialJacobian(adjoint(base_from_tcp.isometry()) * self.0)
@@ -242,6 +273,8 @@ pub struct Lu6 {
     inv_pivot: [f64; 6],
     /// No pivot is zero.
     invertible: bool,
+    /// An odd number of row swaps.
+    odd: bool,
 }
 
 impl Lu6 {
@@ -259,6 +292,7 @@ impl Lu6 {
             perm: [0, 1, 2, 3, 4, 5],
             inv_pivot: [0.0; 6],
             invertible: true,
+            odd: false,
         };
         // One column at a time, each a constant: the loops unroll.
         lu.eliminate::<0>();
@@ -282,6 +316,7 @@ impl Lu6 {
         }
         lu.swap(K, p);
         self.perm.swap(K, p);
+        self.odd ^= p != K;
         let pivot = lu[K][K];
         if pivot == 0.0 {
             self.invertible = false;
@@ -302,6 +337,15 @@ impl Lu6 {
     /// Whether the matrix is invertible (no pivot is zero).
     pub fn is_invertible(&self) -> bool {
         self.invertible
+    }
+
+    /// The determinant of the matrix: the product of the pivots, its sign flipped by each row
+    /// swap; exactly 0 where a pivot is.
+    #[inline]
+    pub fn det(&self) -> f64 {
+        let lu = &self.lu;
+        let product = lu[0][0] * lu[1][1] * lu[2][2] * lu[3][3] * lu[4][4] * lu[5][5];
+        if self.odd { -product } else { product }
     }
 
     /// `x` with `m·x = b`, or `None` where `m` is singular.

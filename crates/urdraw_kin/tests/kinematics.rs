@@ -496,7 +496,7 @@ fn default_t_poses_are_pen_down_at_five_centimetres() {
 }
 
 #[test]
-fn lu6_solves_as_nalgebra_does_and_refuses_singular_matrices() {
+fn lu6_solves_and_takes_determinants_as_nalgebra_does_and_refuses_singular_matrices() {
     let mut rng = SmallRng::seed_from_u64(4096);
     let model = DhModel::ur5();
     let tcp = random_tcp(&mut rng);
@@ -516,11 +516,22 @@ fn lu6_solves_as_nalgebra_does_and_refuses_singular_matrices() {
             "matrix {i}: {ours} against {theirs}"
         );
         assert!((m * ours - b).amax() <= 1e-12 * m.norm() * ours.amax().max(1.0));
+        // The determinant, sign included, to rounding of the product of six pivots.
+        let (det, reference) = (urdraw_kin::Lu6::new(&m).det(), m.determinant());
+        assert!(
+            (det - reference).abs() <= 1e-13 * m.norm().powi(6),
+            "matrix {i}: det {det} against {reference}"
+        );
     }
+    // A row swap flips the sign.
+    let mut swapped = urdraw_kin::Mat6::identity();
+    swapped.swap_rows(0, 4);
+    assert_eq!(urdraw_kin::Lu6::new(&swapped).det(), -1.0);
     let mut singular = urdraw_kin::Mat6::from_fn(|r, c| (r * 6 + c) as f64 + 1.0);
     singular.set_column(3, &nalgebra::Vector6::zeros());
     let lu = urdraw_kin::Lu6::new(&singular);
     assert!(!lu.is_invertible());
+    assert_eq!(lu.det(), 0.0);
     assert!(lu.solve(&nalgebra::Vector6::repeat(1.0)).is_none());
     assert!(
         singular
@@ -528,4 +539,27 @@ fn lu6_solves_as_nalgebra_does_and_refuses_singular_matrices() {
             .solve(&nalgebra::Vector6::repeat(1.0))
             .is_none()
     );
+}
+
+#[test]
+fn the_body_jacobians_rate_of_change_is_the_central_difference_along_the_joint_rates() {
+    let mut rng = SmallRng::seed_from_u64(2412);
+    for model in UrModel::ALL.iter().map(|m| DhModel::ur(*m)) {
+        for i in 0..2048 {
+            let tcp = random_tcp(&mut rng);
+            let q = random_q(&mut rng);
+            let qd = JointVector::from_fn(|_, _| rng.random_range(-2.0..2.0));
+            let h = 1e-5;
+            let ahead = fk_with_body_jacobian(&model, &tcp, &(q + qd * h)).1;
+            let behind = fk_with_body_jacobian(&model, &tcp, &(q - qd * h)).1;
+            let reference = (ahead.0 - behind.0) * qd / (2.0 * h);
+            let jb = fk_with_body_jacobian(&model, &tcp, &q).1;
+            let ours = jb.dot_times(&qd);
+            let scale = reference.amax().max(1.0);
+            assert!(
+                (ours - reference).amax() <= 1e-7 * scale,
+                "case {i}: {ours} against {reference}"
+            );
+        }
+    }
 }

@@ -719,7 +719,8 @@ pub(super) fn profile_move(
 }
 
 /// Grid points whose joint derivatives are worked out together (the FK + `J_b` of a block
-/// in SIMD batches, `urdraw_kin::jacobian_batch`, bit for bit the single calls' results).
+/// in SIMD batches, `urdraw_kin::jacobian_batch`, bit for bit the single calls' results;
+/// `J̇_b·q'` in closed form, `BodyJacobian::dot_times`).
 const DERIVATIVES_BLOCK: usize = 64;
 
 /// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
@@ -733,49 +734,29 @@ pub(super) fn joint_derivatives(
     befores: &[Option<PathPoint>],
 ) -> Vec<Option<(JointVector, [JointVector; 2])>> {
     use urdraw_kin::jacobian_batch;
-    let at_q = jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs);
-    // q' from J_b at q; then J̇_b·q' by a finite difference along q', J_b a little ahead.
-    let first: Vec<_> = at_q
+    jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
         .iter()
-        .zip(heres)
-        .map(|((pose, jb), here)| {
+        .zip(heres.iter().zip(befores))
+        .map(|((pose, jb), (here, before))| {
+            // q' from J_b; then J̇_b·q' in closed form from J_b's columns.
             let rt = pose.rotation_matrix().transpose();
             let lu = jb.lu();
             let (v, w) = (rt * here.tangent, rt * here.angular);
-            let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z));
-            // The step of the finite difference along q'.
-            let dq_eps = dq.map(|dq| (dq, 1e-6 / dq.amax().max(1.0)));
-            (rt, lu, dq_eps)
+            let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z))?;
+            let jdot_dq = jb.dot_times(&dq);
+            let ddq = |p: &PathPoint| -> Option<JointVector> {
+                // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
+                let a = rt * (p.bend - p.angular.cross(&p.tangent));
+                let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
+                lu.solve(&rhs)
+            };
+            let after = ddq(here)?;
+            let before = match before {
+                Some(p) => ddq(p)?,
+                None => after,
+            };
+            Some((dq, [before, after]))
         })
-        .collect();
-    let ahead: Vec<JointVector> = qs
-        .iter()
-        .zip(&first)
-        .map(|(q, (_, _, dq_eps))| dq_eps.map_or(*q, |(dq, eps)| q + dq * eps))
-        .collect();
-    let at_ahead = jacobian_batch(ctx.model, ctx.tool0_from_tcp, &ahead);
-    first
-        .iter()
-        .zip(at_q.iter().zip(&at_ahead))
-        .zip(heres.iter().zip(befores))
-        .map(
-            |(((rt, lu, dq_eps), ((_, jb), (_, jb_ahead))), (here, before))| {
-                let (dq, eps) = (*dq_eps)?;
-                let jdot_dq = (jb_ahead.0 - jb.0) * dq / eps;
-                let ddq = |p: &PathPoint| -> Option<JointVector> {
-                    // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
-                    let a = rt * (p.bend - p.angular.cross(&p.tangent));
-                    let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
-                    lu.solve(&rhs)
-                };
-                let after = ddq(here)?;
-                let before = match before {
-                    Some(p) => ddq(p)?,
-                    None => after,
-                };
-                Some((dq, [before, after]))
-            },
-        )
         .collect()
 }
 
