@@ -690,3 +690,49 @@ fn box_margins_are_each_bodys_distance_to_the_nearest_face_and_batch_as_one_by_o
         "{inside} inside, {outside} outside"
     );
 }
+
+/// JT's tick from starts near and far (a micro-radian, as between ticks, up to 0.3 rad, as
+/// after a stop): its steps run on the linearisation, and the answer is measured by FK.
+#[test]
+fn jt_ticks_reach_the_reference_within_tolerance_from_near_and_far_starts() {
+    use urdraw_control::tracking::{JT_TOLERANCE_M, JT_TOLERANCE_RAD, jt_tick};
+    use urdraw_control::trajectory::Reference;
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    let options = DriveOptions::new(Method::Jt);
+    let mut seed = 0x2412_2026_u64;
+    let mut random = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let mut inner_at = [0usize; 3];
+    for i in 0..600 {
+        let start = task_t::default_start_joints();
+        let q_true = start + JointVector::from_fn(|_, _| 0.4 * random());
+        let reference = Reference {
+            pose: fk::base_from_tcp(&model, &pen, &q_true),
+            velocity: Vec3::zeros(),
+            angular_velocity: Vec3::zeros(),
+        };
+        let size = [1e-6, 1e-3, 0.3][i % 3];
+        let q = q_true + JointVector::from_fn(|_, _| size * random());
+        let (proposal, err) = jt_tick(&ctx, &options, &q, &q, &q, &reference)
+            .unwrap_or_else(|(n, e)| panic!("case {i} ({size} rad): {n} steps, {e:?}"));
+        assert!(err.v_m < JT_TOLERANCE_M && err.w_rad < JT_TOLERANCE_RAD);
+        let (d_so3, d_r3_m) = pose_errors(
+            &fk::base_from_tcp(&model, &pen, &proposal.q),
+            &reference.pose,
+        );
+        assert!(
+            d_r3_m < 2.0 * JT_TOLERANCE_M && d_so3 < 2.0 * JT_TOLERANCE_RAD,
+            "case {i}"
+        );
+        inner_at[i % 3] = inner_at[i % 3].max(proposal.inner);
+    }
+    // Steepest descent, however measured: more steps the farther it starts.
+    assert!(inner_at[0] <= inner_at[2], "{inner_at:?}");
+}
