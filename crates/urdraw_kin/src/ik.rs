@@ -42,7 +42,7 @@ use crate::fk::UrLengths;
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::jacobian::fk_with_body_jacobian;
 use crate::lanes::{Real, V3};
-use crate::math::{JointVector, TAU, atan2_n, sin_cos_lanes, wrap_to_pi};
+use crate::math::{JointVector, TAU, atan2_n, sin_cos_lanes, wrap_small, wrap_to_pi};
 
 const PI: f64 = std::f64::consts::PI;
 use crate::model::{DhModel, JointLimits, Structure};
@@ -323,6 +323,10 @@ pub(crate) struct Stages<R> {
     theta3_up: [R; 4],
     /// `θ2` per shoulder, wrist and elbow (`2·(2k + w) + e`).
     theta2: [R; 8],
+    /// `θ4 = θ234 − θ2 − θ3` wrapped, per shoulder, wrist and elbow (as `theta2`).
+    theta4: [R; 8],
+    /// The wrist-down `θ6 + π` wrapped, per shoulder.
+    theta6_down: [R; 2],
 }
 
 /// The closed form's three stages of independent angles, each stage's atan2s in one
@@ -422,6 +426,22 @@ pub(crate) fn closed_form_stages<R: Real>(l: &UrLengths, goal: &Goal<R>) -> Stag
         }
     }
     let theta2 = atan2_n(&num, &den);
+
+    // Stage 4, the angles that follow: θ4 per shoulder, wrist and elbow, and the wrist-down
+    // θ6 per shoulder, wrapped lane-wise.
+    let mut theta4 = [k(0.0); 8];
+    for lane in 0..4 {
+        let theta234 = if lane % 2 == 0 {
+            stage1[6 + lane / 2]
+        } else {
+            stage1[6 + lane / 2] + PI
+        };
+        for (e, sign3) in [1.0, -1.0].into_iter().enumerate() {
+            let theta3 = theta3_up[lane] * sign3;
+            theta4[2 * lane + e] = wrap_small(theta234 - theta2[2 * lane + e] - theta3);
+        }
+    }
+    let theta6_down = [wrap_small(stage1[4] + PI), wrap_small(stage1[5] + PI)];
     Stages {
         radicand,
         root,
@@ -435,6 +455,8 @@ pub(crate) fn closed_form_stages<R: Real>(l: &UrLengths, goal: &Goal<R>) -> Stag
         s3_abs,
         theta3_up,
         theta2,
+        theta4,
+        theta6_down,
     }
 }
 
@@ -495,7 +517,7 @@ pub(crate) fn assemble<R: Real>(
             let (theta5, theta6, theta234) = if sign5 > 0.0 {
                 (theta5_up, theta6_up, theta234_up)
             } else {
-                (-theta5_up, wrap_to_pi(theta6_up + PI), theta234_up + PI)
+                (-theta5_up, at(&stages.theta6_down[k]), theta234_up + PI)
             };
             let x_sign = if x < 0.0 { -1.0 } else { 1.0 };
             for (e, &sign3) in ELBOW_SIGNS.iter().enumerate() {
@@ -504,13 +526,15 @@ pub(crate) fn assemble<R: Real>(
                 }
                 let theta3 = sign3 * at(&stages.theta3_up[lane]);
                 let (k1, k2) = (c3 * a3 + a2, s3_abs * (a3 * sign3));
-                let theta2 = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
+                let (theta2, theta4) = if x.abs() + y.abs() < 1e-15 && k1.abs() + k2.abs() < 1e-15 {
                     out.used_hint = true;
-                    hint[1]
+                    (hint[1], wrap_to_pi(theta234 - hint[1] - theta3))
                 } else {
-                    at(&stages.theta2[2 * lane + e])
+                    (
+                        at(&stages.theta2[2 * lane + e]),
+                        at(&stages.theta4[2 * lane + e]),
+                    )
                 };
-                let theta4 = wrap_to_pi(theta234 - theta2 - theta3);
                 let q = JointVector::from([theta1, theta2, theta3, theta4, theta5, theta6]);
                 if q.iter().all(|v| v.is_finite()) {
                     let elbow = if a2 * a3 * sign3 * x_sign < 0.0 {

@@ -35,6 +35,18 @@ pub fn wrap_to_pi(angle_rad: f64) -> f64 {
     }
 }
 
+/// [`wrap_to_pi`] of any [`Real`] whose lanes are finite and below 1e15 in size, with the
+/// same arithmetic (so bit for bit the same there); NaN stays NaN.
+#[inline(always)]
+pub(crate) fn wrap_small<R: Real>(angle_rad: R) -> R {
+    let wrapped = angle_rad - round_small(angle_rad * (1.0 / TAU)) * TAU;
+    R::select(
+        wrapped.le(wrapped.splat(-std::f64::consts::PI)),
+        wrapped + TAU,
+        wrapped,
+    )
+}
+
 /// [`wrap_to_pi`] of huge and NaN angles: out of line, so that the compiler does not turn the
 /// test into a select that calls the library's `round` on every angle.
 #[cold]
