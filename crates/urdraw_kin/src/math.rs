@@ -125,12 +125,16 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     let n = round_small(x * FRAC_2_PI);
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let z = r * r;
-    let sin_r = r + r * z * ((((((z * S6) + S5) * z + S4) * z + S3) * z + S2) * z + S1);
+    // The kernels' polynomials by Estrin's scheme (three levels deep, not Horner's six: the
+    // batches were waiting on the chain).
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let sin_poly = (z * S2 + S1) + z2 * (z * S4 + S3) + z4 * (z * S6 + S5);
+    let cos_poly = (z * C2 + C1) + z2 * (z * C4 + C3) + z4 * (z * C6 + C5);
+    let sin_r = r + r * z * sin_poly;
     let hz = z * 0.5;
     let w = k(1.0) - hz;
-    let cos_r = w
-        + (((k(1.0) - w) - hz)
-            + z * z * ((((((z * C6) + C5) * z + C4) * z + C3) * z + C2) * z + C1));
+    let cos_r = w + (((k(1.0) - w) - hz) + z2 * cos_poly);
     // The quadrant, n mod 4, in floating point (n is an exact integer, |n| < 2^17, for
     // |x| ≤ 1e5; the caller redoes other lanes): n/4 − 3/8 rounds to ⌊n/4⌋ without a tie.
     let quadrant = n - round_small(n * 0.25 - 0.375) * 4.0;
