@@ -249,8 +249,12 @@ pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
     let l1 = model.a_m()[1].abs();
     let l2 = model.a_m()[2].abs();
     let l4 = model.d_m()[4];
-    let shoulder = l1 * q[1].cos() + l2 * (q[1] + q[2]).cos() - l4 * (q[1] + q[2] + q[3]).sin();
-    -l1 * l2 * q[2].sin() * shoulder * q[4].sin()
+    // The five sines and cosines lane-wise (`math::sin_cos_lanes`: the planner asks at every
+    // grid point, and the library's five calls were 3% of a plan).
+    let q12 = q[1] + q[2];
+    let (s, c) = crate::math::sin_cos_lanes(&[q[1], q12, q12 + q[3], q[2], q[4]]);
+    let shoulder = l1 * c[0] + l2 * c[1] - l4 * s[2];
+    -l1 * l2 * s[3] * shoulder * s[4]
 }
 
 /// The LU factorisation, with partial pivoting, of a 6×6 matrix (a Jacobian), on the stack and
