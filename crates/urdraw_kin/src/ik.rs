@@ -262,7 +262,41 @@ pub(crate) enum Reach {
     Clamped,
 }
 
+/// The closed form of one pose, compiled for the widest SIMD this CPU has (`pulp`'s run-time
+/// dispatch, as the batches): its lane-wise arrays of eight atan2s then take one or two
+/// registers instead of four SSE2 pairs (330 → 235 ns a pose on AVX-512). The arithmetic is
+/// the same IEEE operations whatever the width, so the answers are bit for bit those of
+/// every other build and of `ik_batch`.
 fn closed_form(
+    model: &DhModel,
+    base_from_tool0: &Pose<Base, Tool0>,
+    hint: &JointVector,
+    reach: Reach,
+) -> IkSolutions {
+    struct One<'a> {
+        model: &'a DhModel,
+        base_from_tool0: &'a Pose<Base, Tool0>,
+        hint: &'a JointVector,
+        reach: Reach,
+    }
+    impl pulp::WithSimd for One<'_> {
+        type Output = IkSolutions;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) -> IkSolutions {
+            closed_form_here(self.model, self.base_from_tool0, self.hint, self.reach)
+        }
+    }
+    pulp::Arch::new().dispatch(One {
+        model,
+        base_from_tool0,
+        hint,
+        reach,
+    })
+}
+
+/// [`closed_form`] for the SIMD width of its caller.
+#[inline(always)]
+fn closed_form_here(
     model: &DhModel,
     base_from_tool0: &Pose<Base, Tool0>,
     hint: &JointVector,
