@@ -312,8 +312,8 @@ pub fn rr_tick(
 /// The steps run on the linearisation at the measured joints (`e ← e − α·A·e` with
 /// `A = J_bJ_bᵀ`, `Δq = J_bᵀ·Σα·e`), which is first-order exact: a tick's start lies within
 /// about a micro-radian of the answer, where the next term is below 1e-12. Only the pass's
-/// end is measured again by FK (a pass ends at a quarter of the tolerances, or at a
-/// thousandth of its measured error), so a tick costs one or two FK + `J_b` instead of one a
+/// end is measured again by FK (a pass ends at 0.9 of the tolerances, or at a thousandth
+/// of its measured error), so a tick costs one or two FK + `J_b` instead of one a
 /// step. A pass that measures worse than the one before makes every later pass one step
 /// (Buss's steps each measured, as before 2026-12-24).
 pub fn jt_tick(

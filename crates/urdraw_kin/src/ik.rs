@@ -264,7 +264,7 @@ pub(crate) enum Reach {
 
 /// The closed form of one pose, compiled for the widest SIMD this CPU has (`pulp`'s run-time
 /// dispatch, as the batches): its lane-wise arrays of eight atan2s then take one or two
-/// registers instead of four SSE2 pairs (330 → 235 ns a pose on AVX-512). The arithmetic is
+/// registers instead of four SSE2 pairs (330 → 247 ns a pose on AVX-512). The arithmetic is
 /// the same IEEE operations whatever the width, so the answers are bit for bit those of
 /// every other build and of `ik_batch`.
 fn closed_form(

@@ -59,7 +59,8 @@ fn wrap_huge_to_pi(angle_rad: f64) -> f64 {
 ///
 /// The kinematics hot paths (FK, Jacobian, IK) need six of these per call; the C library's
 /// `sin` and `cos` would be most of their cost. This is fdlibm's scheme: Cody–Waite reduction
-/// by `π/2` with a three-part constant, then fdlibm's minimax kernels on `[-π/4, π/4]`. For
+/// by `π/2` with a three-part constant, then fdlibm's minimax kernels on `[-π/4, π/4]`
+/// (their polynomials evaluated by Estrin's scheme rather than fdlibm's Horner form). For
 /// `|x| ≤ 1e5` it is within 2 ulp of the correctly rounded result (tested against `f64::sin_cos`
 /// over seeded random inputs); larger or non-finite inputs go to the standard library.
 #[inline]

@@ -414,22 +414,17 @@ impl Model {
                 Some((hd, false)) => vec![joints(hd, 0)],
                 None => Vec::new(),
             };
-            // Each pose's eight rows put together in cache and appended: the output is
-            // written once (a NaN fill first would be a second pass over megabytes).
-            let mut q = Vec::with_capacity(n * 48);
-            let mut valid = Vec::with_capacity(n * 8);
+            let mut q = vec![f64::NAN; n * 48];
+            let mut valid = vec![false; n * 8];
             for chunk in chunks(n) {
-                let hints = hints_of(&hints, chunk.clone());
-                for solutions in ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints) {
-                    let mut rows = [f64::NAN; 48];
-                    let mut found = [false; 8];
-                    for s in &solutions {
+                let (start, hints) = (chunk.start, hints_of(&hints, chunk.clone()));
+                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints);
+                for (i, solutions) in (start..).zip(&solutions) {
+                    for s in solutions {
                         let k = code(&s.branch);
-                        found[k] = true;
-                        rows[6 * k..6 * k + 6].copy_from_slice(s.q.as_slice());
+                        valid[8 * i + k] = true;
+                        q[48 * i + 6 * k..48 * i + 6 * k + 6].copy_from_slice(s.q.as_slice());
                     }
-                    q.extend_from_slice(&rows);
-                    valid.extend_from_slice(&found);
                 }
             }
             (q, valid)
