@@ -328,19 +328,23 @@ impl Safety {
             &self.config.box_min_in_table_m,
             &self.config.box_max_in_table_m,
         );
-        let radii = self.config.joint_radii_m.iter().copied().chain([0.0]);
-        points
-            .joint_origins
-            .iter()
-            .chain([&points.tcp])
-            .zip(radii)
-            .map(|(p, r)| {
-                let p = (self.table_from_base * *p).coords;
-                (0..3)
-                    .map(|a| (p[a] - r - lo[a]).min(hi[a] - p[a] - r))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .fold(f64::INFINITY, f64::min)
+        let r = &self.config.joint_radii_m;
+        let radii = [r[0], r[1], r[2], r[3], r[4], r[5], 0.0];
+        let o = &points.joint_origins;
+        let bodies = [o[0], o[1], o[2], o[3], o[4], o[5], points.tcp];
+        // Plain comparisons, not `f64::min` (its NaN rules cost a select each; the points
+        // are finite): the box margins run at every grid point of a plan.
+        let mut margin = f64::INFINITY;
+        for (p, r) in bodies.iter().zip(radii) {
+            let p = (self.table_from_base * *p).coords;
+            for a in 0..3 {
+                let below = p[a] - r - lo[a];
+                let above = hi[a] - p[a] - r;
+                let nearer = if below < above { below } else { above };
+                margin = if nearer < margin { nearer } else { margin };
+            }
+        }
+        margin
     }
 
     /// Checks the move from `q0` to `q1` over `duration_secs`: the joint speeds, then the

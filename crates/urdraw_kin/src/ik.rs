@@ -650,11 +650,20 @@ pub fn nearest_representation(
     limits: &JointLimits,
 ) -> Option<JointVector> {
     // Each joint within π of the current one, all six together, without a branch (the
-    // common case: no other representation is nearer, and it is within the limits).
+    // common case: no other representation is nearer, and it is within the limits); the
+    // differences wrapped lane-wise (`wrap_small`, `wrap_to_pi`'s arithmetic) unless one is
+    // huge or NaN.
     let mut q = JointVector::zeros();
+    let difference: [f64; 6] = std::array::from_fn(|i| q_solution[i] - q_current[i]);
+    let small = difference.iter().all(|d| d.abs() < 1.0e15);
+    let wrapped = if small {
+        difference.map(wrap_small)
+    } else {
+        difference.map(wrap_to_pi)
+    };
     let mut inside = true;
     for i in 0..6 {
-        let nearest = q_current[i] + wrap_to_pi(q_solution[i] - q_current[i]);
+        let nearest = q_current[i] + wrapped[i];
         q[i] = nearest;
         inside &= (nearest >= limits.position_min_rad[i]) & (nearest <= limits.position_max_rad[i]);
     }

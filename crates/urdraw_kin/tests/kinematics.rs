@@ -563,3 +563,49 @@ fn the_body_jacobians_rate_of_change_is_the_central_difference_along_the_joint_r
         }
     }
 }
+
+#[test]
+fn the_nearest_representation_is_each_joints_nearest_two_pi_shift_within_the_limits() {
+    let mut rng = SmallRng::seed_from_u64(2424);
+    let limits = JointLimits::ur([PI; 6]);
+    let mut found = 0;
+    for i in 0..20_000 {
+        let solution = random_q(&mut rng);
+        // Current joints anywhere in and beyond the ±2π limits, and now and then huge.
+        let scale = if i % 100 == 0 { 1e16 } else { 10.0 };
+        let current = JointVector::from_fn(|_, _| rng.random_range(-scale..scale));
+        let Some(r) = ik::nearest_representation(&solution, &current, &limits) else {
+            // None only if some joint has no shift inside its limits: impossible for ±2π.
+            assert!(
+                current.iter().any(|c| c.abs() >= 1e15),
+                "case {i}: {current:?}"
+            );
+            continue;
+        };
+        found += 1;
+        for j in 0..6 {
+            let (lo, hi) = (limits.position_min_rad[j], limits.position_max_rad[j]);
+            assert!(r[j] >= lo && r[j] <= hi, "case {i} joint {j}: {}", r[j]);
+            let turns = (r[j] - solution[j]) / TAU;
+            assert!(
+                (turns - turns.round()).abs() < 1e-9,
+                "case {i} joint {j}: {turns}"
+            );
+            if current[j].abs() < 1e3 {
+                for k in [-2.0, -1.0, 1.0, 2.0] {
+                    let other = r[j] + k * TAU;
+                    if other >= lo && other <= hi {
+                        assert!(
+                            (r[j] - current[j]).abs() <= (other - current[j]).abs() + 1e-12,
+                            "case {i} joint {j}: {} nearer {} than {}",
+                            other,
+                            current[j],
+                            r[j]
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(found > 19_000, "{found}");
+}
