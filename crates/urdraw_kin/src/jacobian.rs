@@ -250,9 +250,10 @@ pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
     let l2 = model.a_m()[2].abs();
     let l4 = model.d_m()[4];
     // The five sines and cosines lane-wise (`math::sin_cos_lanes`: the planner asks at every
-    // grid point, and the library's five calls were 3% of a plan).
+    // grid point, and the library's five calls were 3% of a plan), in six lanes (three SSE2
+    // pairs: five took 580 instructions a call, six take 330).
     let q12 = q[1] + q[2];
-    let (s, c) = crate::math::sin_cos_lanes(&[q[1], q12, q12 + q[3], q[2], q[4]]);
+    let (s, c) = crate::math::sin_cos_lanes(&[q[1], q12, q12 + q[3], q[2], q[4], 0.0]);
     let shoulder = l1 * c[0] + l2 * c[1] - l4 * s[2];
     -l1 * l2 * s[3] * shoulder * s[4]
 }
