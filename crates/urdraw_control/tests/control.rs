@@ -18,6 +18,16 @@ fn default_safety() -> Safety {
     Safety::new(SafetyConfig::default_for(&ur5()))
 }
 
+/// Seeded xorshift64 numbers uniform in `[0, 1)`.
+fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 fn shifted(pose: &Pose<Base, Tcp>, d: Vec3) -> Pose<Base, Tcp> {
     Pose::from_parts(pose.translation() + d, *pose.rotation())
 }
@@ -643,13 +653,7 @@ fn box_margins_are_each_bodys_distance_to_the_nearest_face_and_batch_as_one_by_o
     let pen = tool0_from_pen();
     let config = SafetyConfig::default_for(&model);
     let safety = Safety::new(config.clone());
-    let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut random = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut random = uniform(0x9e37_79b9_7f4a_7c15);
     let qs: Vec<JointVector> = (0..1003)
         .map(|_| JointVector::from_fn(|_, _| (random() * 2.0 - 1.0) * std::f64::consts::PI))
         .collect();
@@ -702,13 +706,8 @@ fn jt_ticks_reach_the_reference_within_tolerance_from_near_and_far_starts() {
     let safety = default_safety();
     let ctx = ctx(&model, &pen, &safety);
     let options = DriveOptions::new(Method::Jt);
-    let mut seed = 0x2412_2026_u64;
-    let mut random = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut uniform = uniform(0x2412_2026);
+    let mut random = move || uniform() * 2.0 - 1.0;
     let mut inner_at = [0usize; 3];
     for i in 0..600 {
         let start = task_t::default_start_joints();

@@ -16,7 +16,6 @@
 use pulp::{Arch, Simd, WithSimd};
 
 use crate::fk::{self, BodyPoints, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
-use crate::frame::Point;
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
 use crate::jacobian::{self, BodyJacobian, body_jacobian_r};
@@ -108,10 +107,7 @@ impl FromFrames for BodyPoints {
         n: usize,
         out: &mut Vec<Self>,
     ) {
-        out.extend((0..n).map(|i| BodyPoints {
-            joint_origins: std::array::from_fn(|k| Point::new(frames.origin_m[k].lane(i))),
-            tcp: Point::new(origin_m.lane(i)),
-        }));
+        out.extend((0..n).map(|i| frames.body_points(origin_m, i)));
     }
 }
 

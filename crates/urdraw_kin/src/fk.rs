@@ -119,10 +119,7 @@ pub fn body_points(
         Structure::Ur => {
             let frames = ChainUr::of(model, q);
             let (_, tcp) = frames.tcp(&TcpParts::of(tool0_from_tcp));
-            BodyPoints {
-                joint_origins: std::array::from_fn(|k| Point::new(frames.origin_m[k].lane(0))),
-                tcp: Point::new(tcp.lane(0)),
-            }
+            frames.body_points(&tcp, 0)
         }
         Structure::General => {
             let chain = chain_general(model, q);
@@ -233,6 +230,15 @@ impl<R: Real> ChainUr<R> {
             z,
             origin_m,
             rotation_tool0: Mat3::from_columns(&[x.lane(i), y.lane(i), z6.lane(i)]),
+        }
+    }
+
+    /// Lane `i`'s [`BodyPoints`], the TCP at `tcp_m` (from [`ChainUr::tcp`]).
+    #[inline(always)]
+    pub(crate) fn body_points(&self, tcp_m: &V3<R>, i: usize) -> BodyPoints {
+        BodyPoints {
+            joint_origins: std::array::from_fn(|k| Point::new(self.origin_m[k].lane(i))),
+            tcp: Point::new(tcp_m.lane(i)),
         }
     }
 

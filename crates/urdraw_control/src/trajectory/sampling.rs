@@ -30,6 +30,11 @@ pub(super) fn sample_moves(
     emit: &mut dyn FnMut(Sampled) -> bool,
 ) -> Result<(), TrajectoryError> {
     let mut q = *q_start;
+    // The box margin at `q`: each move's start is the last one's end, whose margin its batch
+    // computed.
+    let mut margin_q = ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, &q);
+    // How far a body can move per radian of joint travel: the arm's reach and the pen's.
+    let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
     let name = |i: usize| plan.waypoints[i].name.clone();
     let fail = |waypoint: usize, reason: PreflightReason| PreflightError {
         waypoint: name(waypoint),
@@ -198,10 +203,9 @@ pub(super) fn sample_moves(
         // grid points, so every point of the move is within `travel/2` of an end: with both
         // ends at least that far inside the box (and within the joint limits, which IK
         // kept) the move is safe. Nearer the box, the move is checked along its path.
-        let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
         let margins = ctx.safety.box_margins_m(ctx.model, ctx.tool0_from_tcp, &qs);
         let mut from = q;
-        let mut margin_from = ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, &q);
+        let mut margin_from = margin_q;
         for ((k, q_next), &margin_next) in qs.iter().enumerate().zip(&margins) {
             let dq = q_next - from;
             let travel = dq.iter().map(|d| d.abs()).sum::<f64>() * lever;
@@ -217,6 +221,7 @@ pub(super) fn sample_moves(
             margin_from = margin_next;
         }
         q = from;
+        margin_q = margin_from;
         trajectory.grid_points += n;
         let go_on = emit(Sampled {
             kind: mv.kind,
