@@ -694,9 +694,15 @@ pub struct BoardArgs {
         value_name = "MM"
     )]
     pub margin_mm: f64,
-    /// Pen lift between strokes, mm (default 20; 50 for pictures, as the original).
-    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
-    pub pen_up_mm: Option<f64>,
+    /// The pen's hop between strokes, mm above the surface: lift, travel and lowering are one
+    /// blended move.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = urdraw_control::drawing::DRAWING_PEN_UP_M * 1e3,
+        value_name = "MM"
+    )]
+    pub pen_up_mm: f64,
     /// Ramer–Douglas–Peucker tolerance on the board, mm (0 turns it off). Tracked motion
     /// passes vertices without stopping, so it only needs to drop the redundant ones.
     #[arg(
@@ -749,8 +755,35 @@ pub struct ImageSource {
     /// The most pixels (width × height, read from the file's header before decoding) a picture may have.
     #[arg(long, default_value_t = urdraw_path::picture::MAX_PIXELS, value_name = "N")]
     pub max_pixels: u64,
+    /// What of the picture is drawn: its edges (traced outlines of the thresholded
+    /// picture), its tone as hatching, or its tone as stippling.
+    #[arg(long, value_enum, default_value_t = PictureStyle::Edges)]
+    pub style: PictureStyle,
+    /// Hatch: bands of darkness, one line angle each (45°, −45°, 0°, 90°, …), 1 to 8.
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub levels: usize,
+    /// Hatch: line spacing on the board, mm.
+    #[arg(long, default_value_t = 0.8, value_name = "MM")]
+    pub pitch_mm: f64,
+    /// Hatch and stipple: Gaussian blur of the darkness first, σ in pixels (0: none).
+    #[arg(long, default_value_t = 0.0, value_name = "PX")]
+    pub blur_px: f64,
+    /// Stipple: the number of dots, each a tap of the pen.
+    #[arg(long, default_value_t = 3000, value_name = "N")]
+    pub dots: usize,
     #[command(flatten)]
     pub board: BoardArgs,
+}
+
+/// What `draw image` draws of a picture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PictureStyle {
+    /// The outlines of its dark shapes (threshold, Canny, traced).
+    Edges,
+    /// Its tone as parallel lines, cross-hatched where darker.
+    Hatch,
+    /// Its tone as dots whose density follows the darkness.
+    Stipple,
 }
 
 /// `draw svg` / `paths svg`.

@@ -158,21 +158,10 @@ fn board_file(path: &str, press_m: f64) -> Result<(urdraw_robot::Board, Option<H
     Ok(record.board(press_m))
 }
 
-fn placement(
-    args: &BoardArgs,
-    robot: &RobotConfig,
-    default_pen_up_mm: f64,
-    press_m: f64,
-) -> Result<Placement> {
+fn placement(args: &BoardArgs, robot: &RobotConfig, press_m: f64) -> Result<Placement> {
     let model = &robot.robot.model;
     let tcp = &robot.robot.tool0_from_tcp;
-    let pen_up_m = ranged(
-        args.pen_up_mm.unwrap_or(default_pen_up_mm),
-        "--pen-up-mm",
-        0.1,
-        500.0,
-        "mm",
-    )? * 1e-3;
+    let pen_up_m = ranged(args.pen_up_mm, "--pen-up-mm", 0.1, 500.0, "mm")? * 1e-3;
     if let Some(path) = args.board.as_deref().filter(|b| is_board_file(b)) {
         if args.pen_joints.is_some() {
             bail!(
@@ -222,6 +211,35 @@ pub fn board_points(
     Ok(points)
 }
 
+/// The picture's `--style` and its settings, checked.
+fn picture_style(
+    s: &crate::args::ImageSource,
+    edges: urdraw_path::picture::PictureOptions,
+) -> Result<urdraw_path::picture::Style> {
+    use crate::args::PictureStyle;
+    use urdraw_path::picture::Style;
+    let blur_px = ranged(
+        s.blur_px,
+        "--blur-px",
+        0.0,
+        urdraw_path::tone::MAX_BLUR_PX,
+        "px",
+    )?;
+    Ok(match s.style {
+        PictureStyle::Edges => Style::Edges(edges),
+        PictureStyle::Hatch => Style::Hatch {
+            levels: s.levels,
+            pitch_m: ranged(s.pitch_mm, "--pitch-mm", 0.01, 100.0, "mm")? * 1e-3,
+            blur_px,
+        },
+        PictureStyle::Stipple => Style::Stipple(urdraw_path::tone::StippleOptions {
+            dots: s.dots,
+            blur_px,
+            ..Default::default()
+        }),
+    })
+}
+
 /// Whether `--board`'s value names a board file (`….toml`) rather than points.
 pub fn is_board_file(text: &str) -> bool {
     text.to_ascii_lowercase().ends_with(".toml")
@@ -257,7 +275,7 @@ pub fn source(
     det_threshold: f64,
     press_m: f64,
 ) -> Result<Job> {
-    let (strokes_src, board_args, flip_y, default_pen_up_mm, cap_height) = match source {
+    let (strokes_src, board_args, mut pipe, cap_height) = match source {
         Source::Spline(s) => return spline_job(s, robot, det_threshold),
         Source::Image(s) => {
             let gray = urdraw_path::picture::load_gray(&s.file, s.max_pixels)?;
@@ -268,14 +286,15 @@ pub fn source(
                 smooth_px: s.smooth_px,
                 canny_high: canny[1] as f32,
             };
-            let strokes = urdraw_path::picture::strokes(&gray, &options)?;
-            (
-                strokes,
-                &s.board,
-                true,
-                drawing::PICTURE_PEN_UP_M * 1e3,
-                None,
-            )
+            let style = picture_style(s, options)?;
+            let (strokes, pipe) = urdraw_path::picture::styled_strokes(
+                &gray,
+                &style,
+                &pipeline(&s.board, true)?,
+                s.board.max_strokes,
+                s.board.max_points.saturating_mul(10),
+            )?;
+            (strokes, &s.board, pipe, None)
         }
         Source::Svg(s) => {
             let tolerance_m = ranged(s.tolerance_mm, "--tolerance-mm", 1e-3, 100.0, "mm")? * 1e-3;
@@ -286,7 +305,7 @@ pub fn source(
                 ..urdraw_path::svg::SvgLimits::default()
             };
             let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m, &limits)?;
-            (strokes, &s.board, true, drawing::PEN_UP_M * 1e3, None)
+            (strokes, &s.board, pipe, None)
         }
         Source::Text(s) => {
             let text = s.text.replace("\\n", "\n");
@@ -309,7 +328,7 @@ pub fn source(
                 Some(h) => Some((font.cap_height()?, h)),
                 None => None,
             };
-            (strokes, &s.board, true, drawing::PEN_UP_M * 1e3, cap)
+            (strokes, &s.board, pipeline(&s.board, true)?, cap)
         }
     };
     if strokes_src.is_empty() {
@@ -327,13 +346,12 @@ pub fn source(
         board_args.max_points.saturating_mul(10),
         "--max-points",
     )?;
-    let placement = placement(board_args, robot, default_pen_up_mm, press_m)?;
+    let placement = placement(board_args, robot, press_m)?;
     let q_start = board_args
         .start_joints
         .as_deref()
         .map(|t| robot.joints(t, "--start-joints"))
         .transpose()?;
-    let mut pipe = pipeline(board_args, flip_y)?;
     if let Some((cap, height_m)) = cap_height {
         pipe = pipe.with_cap_height(cap, height_m);
     }

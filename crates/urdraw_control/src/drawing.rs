@@ -19,10 +19,13 @@ use crate::controller::{self, ControlError, StepContext};
 use crate::plan::{self, Placement, PlacementError, Plan};
 use crate::task_t;
 
-/// The pen's lift between the strokes of a picture when none is given, m (the original
-/// project's 50 mm).
-pub const PICTURE_PEN_UP_M: f64 = 0.05;
-/// The pen's lift between the strokes of an SVG, a text or a spline when none is given, m.
+/// The pen's hop between the strokes of a picture, an SVG or a text when none is given, m:
+/// a pen plotter's few millimetres (the original project lifted a picture's pen 50 mm, which
+/// made a picture of dots three quarters lifting and lowering). Measured from the surface
+/// the drawing is planned on (a calibrated board's touched surface where there is one).
+pub const DRAWING_PEN_UP_M: f64 = 0.003;
+/// The pen's lift before and after a spline, and between the T's strokes, when none is
+/// given, m.
 pub const PEN_UP_M: f64 = 0.02;
 /// The most points a drawing may have once cleaned up (its waypoints), by default; as
 /// traced or read, before the clean-up, ten times as many.

@@ -21,7 +21,10 @@ fn dist(a: &Point2, b: &Point2) -> f64 {
 
 /// Length of a polyline.
 pub fn polyline_length(points: &[Point2]) -> f64 {
-    points.windows(2).map(|w| dist(&w[0], &w[1])).sum()
+    // Folded from +0 (`sum` starts at −0, which prints as "-0.0000" for a tap).
+    points
+        .windows(2)
+        .fold(0.0, |length, w| length + dist(&w[0], &w[1]))
 }
 
 /// Drawing statistics, in the spirit of vpype's `stat`.
@@ -76,7 +79,10 @@ impl Drawing {
         Stats {
             strokes: self.strokes.len(),
             points: self.point_count(),
-            pen_down_length: self.strokes.iter().map(|s| polyline_length(s)).sum(),
+            pen_down_length: self
+                .strokes
+                .iter()
+                .fold(0.0, |length, s| length + polyline_length(s)),
             pen_up_length: pen_up,
         }
     }
@@ -109,18 +115,7 @@ impl Drawing {
         flip_y: bool,
     ) -> Option<(f64, Point2)> {
         let (lo, hi) = self.bounds()?;
-        let (w_in, h_in) = (width - 2.0 * margin, height - 2.0 * margin);
-        if !(w_in > 0.0 && h_in > 0.0) {
-            return None;
-        }
-        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
-        let scale = match (w > 0.0, h > 0.0) {
-            (true, true) => (w_in / w).min(h_in / h),
-            (true, false) => w_in / w,
-            (false, true) => h_in / h,
-            (false, false) => 1.0,
-        };
-        Some((scale, centred_offset(lo, hi, scale, width, height, flip_y)))
+        fit_box(lo, hi, width, height, margin, flip_y)
     }
 
     /// Width and height of the bounding box at `scale`, or `None` for an empty drawing.
@@ -454,6 +449,11 @@ pub struct Pipeline {
     /// A fixed scale, board m per source unit, the drawing centred in the rectangle; `None`
     /// scales it to fill the rectangle inside the margin.
     pub scale: Option<f64>,
+    /// The source's own frame `(min, max)`, fitted (or centred) instead of the strokes'
+    /// bounds: a picture's rectangle of pixels, so that its tone lands where the picture has
+    /// it and its pitch, worked out from [`Pipeline::scale_for`], is the one drawn. `None`:
+    /// the strokes' bounds.
+    pub frame: Option<(Point2, Point2)>,
 }
 
 impl Default for Pipeline {
@@ -468,8 +468,33 @@ impl Default for Pipeline {
             two_opt_passes: 20,
             origin_m: [0.0, 0.0],
             scale: None,
+            frame: None,
         }
     }
+}
+
+/// The scale and offset that fit the box `lo`–`hi` into the rectangle `[0, width] × [0,
+/// height]` less `margin` on every side (see [`Drawing::fit_transform`]).
+fn fit_box(
+    lo: Point2,
+    hi: Point2,
+    width: f64,
+    height: f64,
+    margin: f64,
+    flip_y: bool,
+) -> Option<(f64, Point2)> {
+    let (w_in, h_in) = (width - 2.0 * margin, height - 2.0 * margin);
+    if !(w_in > 0.0 && h_in > 0.0) {
+        return None;
+    }
+    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+    let scale = match (w > 0.0, h > 0.0) {
+        (true, true) => (w_in / w).min(h_in / h),
+        (true, false) => w_in / w,
+        (false, true) => h_in / h,
+        (false, false) => 1.0,
+    };
+    Some((scale, centred_offset(lo, hi, scale, width, height, flip_y)))
 }
 
 /// The offset that centres the box `lo`–`hi`, scaled by `scale` (y mirrored when `flip_y`),
@@ -547,18 +572,38 @@ impl Pipeline {
         }
     }
 
+    /// The scale, board m per source unit, at which [`Pipeline::run`] places a source whose
+    /// frame (or bounds) is `frame`; `None` where the rectangle has no room inside its margin.
+    pub fn scale_for(&self, frame: (Point2, Point2)) -> Option<f64> {
+        match self.scale {
+            Some(scale) => Some(scale),
+            None => fit_box(
+                frame.0,
+                frame.1,
+                self.size_m[0],
+                self.size_m[1],
+                self.margin_m,
+                self.flip_y,
+            )
+            .map(|(scale, _)| scale),
+        }
+    }
+
     /// Runs the pipeline: fit (or place at the fixed scale), simplify, merge, order, decimate.
     pub fn run(&self, source: &Drawing) -> Result<Drawing, FitError> {
         let (width, height) = (self.size_m[0], self.size_m[1]);
-        let (lo, hi) = source.bounds().ok_or(FitError::Empty)?;
+        let bounds = source.bounds().ok_or(FitError::Empty)?;
+        let (lo, hi) = self.frame.unwrap_or(bounds);
         let room = self.room_m();
         let fitted = match self.scale {
-            None => source
-                .fit_into(width, height, self.margin_m, self.flip_y)
-                .ok_or(FitError::NoRoom {
-                    size_m: self.size_m,
-                    margin_m: self.margin_m,
-                })?,
+            None => {
+                let (scale, offset) = fit_box(lo, hi, width, height, self.margin_m, self.flip_y)
+                    .ok_or(FitError::NoRoom {
+                        size_m: self.size_m,
+                        margin_m: self.margin_m,
+                    })?;
+                source.transformed(scale, offset, self.flip_y)
+            }
             Some(scale) => {
                 if !(scale.is_finite() && scale > 0.0) {
                     return Err(FitError::Scale { scale });

@@ -16,6 +16,8 @@
 //! - [`text`]: single-stroke Hershey fonts (`.jhf`), laid out into strokes.
 //! - `picture` (feature `image`): PNG/JPEG → grayscale → threshold (Otsu by default) →
 //!   Canny → [`trace`].
+//! - `tone` (feature `image`): a picture's darkness as hatching (bands of parallel lines,
+//!   cross-hatched, joined into serpentines) or stippling (weighted Voronoi relaxation).
 //!
 //! # Example
 //!
@@ -49,4 +51,6 @@ pub mod spline;
 #[cfg(feature = "svg")]
 pub mod svg;
 pub mod text;
+#[cfg(feature = "image")]
+pub mod tone;
 pub mod trace;

@@ -1,11 +1,88 @@
-//! Pictures to strokes: PNG or JPEG → grayscale → binary threshold (Otsu by default) → Canny
-//! edges → thinned to one pixel → linked polylines ([`crate::trace`]) → smoothed by a short
-//! moving average ([`smooth`]), in pixel coordinates (y down).
+//! Pictures to strokes, in pixel coordinates (y down). Edges: PNG or JPEG → grayscale → binary
+//! threshold (Otsu by default) → Canny edges → thinned to one pixel → linked polylines
+//! ([`crate::trace`]) → smoothed by a short moving average ([`smooth`]). Tone: hatching or
+//! stippling of the darkness ([`crate::tone`]); [`styled_strokes`] chooses.
 
 use image::GrayImage;
 
-use crate::drawing::Point2;
+use crate::drawing::{FitError, Pipeline, Point2};
+use crate::tone::{self, HatchOptions, StippleOptions, ToneError};
 use crate::trace::{EdgeMap, thin, trace};
+
+/// How far beside the band's region a hatch's join between two lines may pass, m on the
+/// board.
+pub const HATCH_JOIN_TOLERANCE_M: f64 = 0.1e-3;
+
+/// What of a picture is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Style {
+    /// The outlines of its dark shapes ([`strokes`]).
+    Edges(PictureOptions),
+    /// Its tone as hatching ([`tone::hatch`]), the lines `pitch_m` apart on the board.
+    Hatch {
+        /// Bands of darkness.
+        levels: usize,
+        /// Line spacing on the board, m.
+        pitch_m: f64,
+        /// Blur first, σ in pixels (0: none).
+        blur_px: f64,
+    },
+    /// Its tone as stippling ([`tone::stipple`]).
+    Stipple(StippleOptions),
+}
+
+/// A picture's strokes in `style` (pixel coordinates) and the pipeline that places them:
+/// for tone, `pipeline` with the picture's frame fitted (so that the hatching's pitch, worked
+/// out at that scale, is the one drawn) and no merging (a hatch's serpentines are already
+/// joined inside its bands, and a stipple's dots stay taps); a hatch is not simplified either
+/// (its lines and joins are exact straight pieces). At most `max_strokes` strokes
+/// and `max_points` points.
+pub fn styled_strokes(
+    gray: &GrayImage,
+    style: &Style,
+    pipeline: &Pipeline,
+    max_strokes: usize,
+    max_points: usize,
+) -> Result<(Vec<Vec<Point2>>, Pipeline), PictureError> {
+    let frame = (
+        [0.0, 0.0],
+        [f64::from(gray.width()), f64::from(gray.height())],
+    );
+    let toned = Pipeline {
+        frame: Some(frame),
+        merge_gap_m: 0.0,
+        ..*pipeline
+    };
+    match *style {
+        Style::Edges(options) => Ok((strokes(gray, &options)?, *pipeline)),
+        Style::Hatch {
+            levels,
+            pitch_m,
+            blur_px,
+        } => {
+            if !(pitch_m.is_finite() && pitch_m > 0.0) {
+                return Err(PictureError::Pitch { pitch_m });
+            }
+            let m_per_px = toned.scale_for(frame).ok_or(FitError::NoRoom {
+                size_m: pipeline.size_m,
+                margin_m: pipeline.margin_m,
+            })?;
+            let options = HatchOptions {
+                levels,
+                pitch_px: pitch_m / m_per_px,
+                blur_px,
+                join_tolerance_px: HATCH_JOIN_TOLERANCE_M / m_per_px,
+            };
+            // The lines and joins are exact: nothing to simplify.
+            let lines = Pipeline {
+                simplify_m: 0.0,
+                ..toned
+            };
+            Ok((tone::hatch(gray, &options, max_strokes, max_points)?, lines))
+        }
+        Style::Stipple(options) => Ok((tone::stipple(gray, &options, max_strokes)?, toned)),
+    }
+}
 
 /// How a picture becomes edges.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,6 +136,18 @@ pub enum PictureError {
         /// The limit.
         max_pixels: u64,
     },
+    /// A hatch pitch that is not a positive number.
+    #[error("--pitch-mm must be a positive number, got {}", pitch_m * 1e3)]
+    Pitch {
+        /// The pitch, m.
+        pitch_m: f64,
+    },
+    /// The tone cannot be drawn.
+    #[error(transparent)]
+    Tone(#[from] ToneError),
+    /// The picture's frame does not fit the rectangle.
+    #[error(transparent)]
+    Fit(#[from] FitError),
     /// Canny thresholds out of order, not positive or not finite.
     #[error("Canny thresholds must satisfy 0 < low <= high, got low {low}, high {high}")]
     Thresholds {

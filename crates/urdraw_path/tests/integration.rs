@@ -6,3 +6,5 @@ mod path;
 mod pictures;
 #[cfg(feature = "svg")]
 mod svg_text;
+#[cfg(feature = "image")]
+mod tone;

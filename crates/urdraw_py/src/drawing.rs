@@ -221,7 +221,6 @@ pub(crate) fn draw_t<'py>(
 struct Source {
     strokes: Vec<Vec<[f64; 2]>>,
     pipeline: Pipeline,
-    default_pen_up_m: f64,
 }
 
 /// Options that only one kind takes: an error when given for another.
@@ -241,7 +240,7 @@ fn only<T>(value: Option<T>, name: &str, kind: &str, for_kind: &str) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (
     kind, source, *, size_mm = None, margin_mm = 5.0, simplify_mm = 0.1, merge_mm = 0.5,
-    every = 1, board = None, pen_up_mm = None, start_joints = None,
+    every = 1, board = None, pen_up_mm = drawing::DRAWING_PEN_UP_M * 1e3, start_joints = None,
     max_points = drawing::MAX_POINTS, max_strokes = drawing::MAX_STROKES,
     threshold = None, canny = None, smooth_px = None, max_pixels = None,
     tolerance_mm = None, max_segments = None,
@@ -259,7 +258,7 @@ pub(crate) fn paths<'py>(
     merge_mm: f64,
     every: usize,
     board: Option<&Bound<'py, PyAny>>,
-    pen_up_mm: Option<f64>,
+    pen_up_mm: f64,
     start_joints: Option<&Bound<'py, PyAny>>,
     max_points: usize,
     max_strokes: usize,
@@ -344,7 +343,6 @@ pub(crate) fn paths<'py>(
             Source {
                 strokes,
                 pipeline,
-                default_pen_up_m: drawing::PICTURE_PEN_UP_M,
             }
         }
         "svg" => {
@@ -361,7 +359,6 @@ pub(crate) fn paths<'py>(
             Source {
                 strokes,
                 pipeline,
-                default_pen_up_m: drawing::PEN_UP_M,
             }
         }
         _ => {
@@ -391,7 +388,6 @@ pub(crate) fn paths<'py>(
             Source {
                 strokes,
                 pipeline,
-                default_pen_up_m: drawing::PEN_UP_M,
             }
         }
     };
@@ -412,11 +408,7 @@ pub(crate) fn paths<'py>(
         max_points.saturating_mul(10),
         "max_points",
     )?;
-    let placement = arm.placement(
-        py,
-        board,
-        pen_up_mm.unwrap_or(source.default_pen_up_m * 1e3),
-    )?;
+    let placement = arm.placement(py, board, pen_up_mm)?;
     let q_start = start_joints
         .map(|q| arm.joints(py, q, "start_joints"))
         .transpose()?;
@@ -527,13 +519,14 @@ fn spline_paths<'py>(
     strokes_in_mm(py, &[on_board])
 }
 
-/// `draw(strokes, method="ik", *, board=None, pen_up_mm=20.0, start_joints=None)`: strokes in
+/// `draw(strokes, method="ik", *, board=None, pen_up_mm=3.0, start_joints=None)`: strokes in
 /// board millimetres (a list of `(K, 2)` arrays, as `paths` gives them) drawn where they are
 /// on the board, in the order given, on the built-in simulated UR5 with the pen, as `urdraw
 /// draw` draws a picture's strokes. Returns `(record, states)` as `draw_t` does.
 #[pyfunction]
 #[pyo3(signature = (
-    strokes, method = "ik", *, board = None, pen_up_mm = 20.0, start_joints = None,
+    strokes, method = "ik", *, board = None, pen_up_mm = drawing::DRAWING_PEN_UP_M * 1e3,
+    start_joints = None,
     max_points = drawing::MAX_POINTS
 ))]
 pub(crate) fn draw<'py>(

@@ -69,7 +69,7 @@ def draw(
     method: str = "ik",
     *,
     board: Optional[ArrayLike] = None,
-    pen_up_mm: float = 20.0,
+    pen_up_mm: float = 3.0,
     start_joints: Optional[ArrayLike] = None,
     max_points: int = 200_000,
 ) -> Tuple[dict, Floats]:
@@ -92,7 +92,7 @@ def paths(
     merge_mm: float = 0.5,
     every: int = 1,
     board: Optional[ArrayLike] = None,
-    pen_up_mm: Optional[float] = None,
+    pen_up_mm: float = 3.0,
     start_joints: Optional[ArrayLike] = None,
     max_points: int = 200_000,
     max_strokes: int = 20_000,
@@ -112,7 +112,7 @@ def paths(
     merge_mm: float = 0.5,
     every: int = 1,
     board: Optional[ArrayLike] = None,
-    pen_up_mm: Optional[float] = None,
+    pen_up_mm: float = 3.0,
     start_joints: Optional[ArrayLike] = None,
     max_points: int = 200_000,
     max_strokes: int = 20_000,
@@ -130,7 +130,7 @@ def paths(
     merge_mm: float = 0.5,
     every: int = 1,
     board: Optional[ArrayLike] = None,
-    pen_up_mm: Optional[float] = None,
+    pen_up_mm: float = 3.0,
     start_joints: Optional[ArrayLike] = None,
     max_points: int = 200_000,
     max_strokes: int = 20_000,
@@ -154,5 +154,4 @@ def paths(kind: str, source: object, **options: object) -> List[Floats]:
     spline's ``(N, 3)`` control points (base, m; the strokes are then the samples' board x, y
     on the horizontal board through the first). The options are the CLI's flags with ``_``
     for ``-`` (``--spacing`` is ``spacing_mm``), with its defaults, ranges and budgets; the
-    pen-up height (50 mm for pictures, 20 otherwise) and the start joints only decide where
-    the ordering starts. Bad input raises ``ValueError`` naming the argument."""
+    pen-up height (3 mm) and the start joints only decide where the ordering starts. Bad input raises ``ValueError`` naming the argument."""
