@@ -128,6 +128,73 @@ fn a_picture_is_drawn_and_the_ink_matches_the_strokes() {
 }
 
 #[test]
+fn a_picture_in_tone_is_drawn_as_hatching_and_as_taps_within_the_limits() {
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("tone");
+    let png = d.join("shapes.png");
+    write_picture(&png);
+    let picture = png.to_str().unwrap();
+    // Hatching: the ink is the planned lines and their joins.
+    let out = d.join("hatch");
+    ok(&[
+        "draw",
+        "image",
+        picture,
+        "--style",
+        "hatch",
+        "--pitch-mm",
+        "2",
+        "--size-mm",
+        "40,40",
+        "--method",
+        "ik",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["runs"][0]["status"], "ok", "{}", s["runs"][0]);
+    assert_ink_matches(&out, "ik", 0.5);
+    // Stippling: every dot a tap — one ink mark each, where the dot is, that does not slide.
+    let out = d.join("stipple");
+    ok(&[
+        "draw",
+        "image",
+        picture,
+        "--style",
+        "stipple",
+        "--dots",
+        "40",
+        "--method",
+        "ik",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["drawing"]["strokes"], 40, "{}", s["drawing"]);
+    assert_eq!(s["drawing"]["points"], 40, "{}", s["drawing"]);
+    assert_eq!(s["runs"][0]["ink_strokes"], 40, "{}", s["runs"][0]);
+    let svg = std::fs::read_to_string(out.join("ik/drawing.svg")).unwrap();
+    for mark in polylines(&svg, "ink") {
+        let extent = mark
+            .iter()
+            .map(|p| (p[0] - mark[0][0]).hypot(p[1] - mark[0][1]))
+            .fold(0.0, f64::max);
+        assert!(extent <= 0.05, "an ink mark {extent:.3} mm long: {mark:?}");
+    }
+    assert_ink_matches(&out, "ik", 0.3);
+    // The pen's limits hold in the air too: the hops are planned under them.
+    let limits = crate::motion_limits::check_limits(&out, "ik");
+    crate::motion_limits::assert_within_limits(&limits, "stipple");
+    for (key, limit) in [("max_pen_speed_m_per_s", 0.25), ("max_pen_accel_m_per_s2", 1.2)] {
+        let v = limits[key].as_f64().unwrap();
+        assert!(v <= limit, "stipple: {key} = {v}, over {limit}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn svg_and_text_are_drawn_by_rr() {
     let _machine = crate::shared();
     let d = crate::support::out_dir("svg");

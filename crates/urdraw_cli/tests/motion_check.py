@@ -4,8 +4,9 @@ usage: motion_check.py RUN_DIR METHOD [--circle | --limits-only]
 
 Reads summary.json and METHOD/run.jsonl and prints one JSON object:
 - the largest joint speed and acceleration over all recorded states, and the largest pen
-  speed and acceleration while the pen is down, by finite differences of the 500 Hz states
-  through this file's own numpy forward kinematics (from the D-H numbers in summary.json);
+  speed and acceleration while the pen is down (0 for a drawing of taps) and over all states,
+  by finite differences of the 500 Hz states through this file's own numpy forward
+  kinematics (from the D-H numbers in summary.json);
 - per pen-down stroke: its duration (from the waypoint events), the pen's largest distance
   from the planned polyline, the spread of the pen speed over the middle 60% of the stroke's
   length (std / mean), and the time-optimal rest-to-rest duration of the exact stroke under
@@ -208,8 +209,11 @@ def main():
         "states": int(len(t)),
         "max_joint_speed_rad_per_s": float(np.abs(qd).max()),
         "max_joint_accel_rad_per_s2": float(np.abs(qdd).max()),
-        "max_pen_speed_down_m_per_s": float(np.linalg.norm(pv[down_v], axis=1).max()),
-        "max_pen_accel_down_m_per_s2": float(np.linalg.norm(pa[down_a], axis=1).max()),
+        # 0 where the pen is never down along a stroke (a drawing of taps).
+        "max_pen_speed_down_m_per_s": float(np.linalg.norm(pv[down_v], axis=1).max(initial=0.0)),
+        "max_pen_accel_down_m_per_s2": float(np.linalg.norm(pa[down_a], axis=1).max(initial=0.0)),
+        "max_pen_speed_m_per_s": float(np.linalg.norm(pv, axis=1).max()),
+        "max_pen_accel_m_per_s2": float(np.linalg.norm(pa, axis=1).max()),
         "strokes": [],
     }
     # --limits-only: the speeds and accelerations alone (strokes of any shape).

@@ -78,7 +78,7 @@ impl Default for StippleOptions {
 #[non_exhaustive]
 pub enum ToneError {
     /// Levels outside 1 to [`MAX_LEVELS`].
-    #[error("--levels must be 1 to {MAX_LEVELS}, got {levels}")]
+    #[error("levels must be 1 to {MAX_LEVELS}, got {levels}")]
     Levels {
         /// The levels asked for.
         levels: usize,
@@ -90,7 +90,7 @@ pub enum ToneError {
         pitch_px: f64,
     },
     /// A blur that is negative, not finite or too wide.
-    #[error("--blur-px must be 0 to {MAX_BLUR_PX}, got {blur_px}")]
+    #[error("the blur must be 0 to {MAX_BLUR_PX} pixels, got {blur_px}")]
     Blur {
         /// The blur, pixels.
         blur_px: f64,
@@ -106,7 +106,7 @@ pub enum ToneError {
         pitch_px: f64,
     },
     /// No dots asked for.
-    #[error("--dots must be at least 1, got {dots}")]
+    #[error("dots must be at least 1, got {dots}")]
     Dots {
         /// The dots asked for.
         dots: usize,

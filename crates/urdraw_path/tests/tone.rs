@@ -296,14 +296,14 @@ fn tone_settings_out_of_range_are_refused_naming_the_value() {
     };
     assert_eq!(
         hatch_err(HatchOptions { levels: 9, ..ok }),
-        "--levels must be 1 to 8, got 9"
+        "levels must be 1 to 8, got 9"
     );
     assert_eq!(
         hatch_err(HatchOptions {
             blur_px: -1.0,
             ..ok
         }),
-        "--blur-px must be 0 to 200, got -1"
+        "the blur must be 0 to 200 pixels, got -1"
     );
     assert!(
         hatch_err(HatchOptions {
@@ -322,7 +322,7 @@ fn tone_settings_out_of_range_are_refused_naming_the_value() {
             dots: 0,
             ..Default::default()
         }),
-        "--dots must be at least 1, got 0"
+        "dots must be at least 1, got 0"
     );
     assert_eq!(
         stipple_err(StippleOptions {

@@ -18,7 +18,7 @@ use urdraw_control::session::Session;
 use urdraw_control::task_t;
 use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, Vec3, fk};
 use urdraw_path::drawing::{Drawing, Pipeline};
-use urdraw_path::{picture, spline, svg, text};
+use urdraw_path::{picture, spline, svg, text, tone};
 use urdraw_record::{RunEvent, RunLog, RunRecord};
 use urdraw_robot::contact::ContactSettings;
 
@@ -243,6 +243,7 @@ fn only<T>(value: Option<T>, name: &str, kind: &str, for_kind: &str) -> PyResult
     every = 1, board = None, pen_up_mm = drawing::DRAWING_PEN_UP_M * 1e3, start_joints = None,
     max_points = drawing::MAX_POINTS, max_strokes = drawing::MAX_STROKES,
     threshold = None, canny = None, smooth_px = None, max_pixels = None,
+    style = None, levels = None, pitch_mm = None, blur_px = None, dots = None,
     tolerance_mm = None, max_segments = None,
     font = None, height_mm = None, max_glyphs = None,
     through = None, samples = None, spacing_mm = None, max_samples = None
@@ -266,6 +267,11 @@ pub(crate) fn paths<'py>(
     canny: Option<(f64, f64)>,
     smooth_px: Option<usize>,
     max_pixels: Option<u64>,
+    style: Option<String>,
+    levels: Option<usize>,
+    pitch_mm: Option<f64>,
+    blur_px: Option<f64>,
+    dots: Option<usize>,
     tolerance_mm: Option<f64>,
     max_segments: Option<usize>,
     font: Option<std::path::PathBuf>,
@@ -285,6 +291,11 @@ pub(crate) fn paths<'py>(
     let canny = only(canny, "canny", kind, "image")?.unwrap_or((50.0, 100.0));
     let smooth_px = only(smooth_px, "smooth_px", kind, "image")?.unwrap_or(3);
     let max_pixels = only(max_pixels, "max_pixels", kind, "image")?.unwrap_or(picture::MAX_PIXELS);
+    let style = only(style, "style", kind, "image")?;
+    let levels = only(levels, "levels", kind, "image")?.unwrap_or(3);
+    let pitch_mm = only(pitch_mm, "pitch_mm", kind, "image")?.unwrap_or(0.8);
+    let blur_px = only(blur_px, "blur_px", kind, "image")?.unwrap_or(0.0);
+    let dots = only(dots, "dots", kind, "image")?.unwrap_or(3000);
     let tolerance_mm = only(tolerance_mm, "tolerance_mm", kind, "svg")?.unwrap_or(0.1);
     let max_segments =
         only(max_segments, "max_segments", kind, "svg")?.unwrap_or(svg::MAX_SEGMENTS);
@@ -334,16 +345,38 @@ pub(crate) fn paths<'py>(
                 canny_high: canny.1 as f32,
                 smooth_px,
             };
-            let strokes = py
+            let blur_px = ranged(blur_px, "blur_px", 0.0, tone::MAX_BLUR_PX, "px")?;
+            let style = match style.as_deref().unwrap_or("edges") {
+                "edges" => picture::Style::Edges(options),
+                "hatch" => picture::Style::Hatch {
+                    levels,
+                    pitch_m: ranged(pitch_mm, "pitch_mm", 0.01, 100.0, "mm")? * 1e-3,
+                    blur_px,
+                },
+                "stipple" => picture::Style::Stipple(tone::StippleOptions {
+                    dots,
+                    blur_px,
+                    ..Default::default()
+                }),
+                other => {
+                    return Err(value_error(format!(
+                        "style: `{other}` is not edges, hatch or stipple"
+                    )));
+                }
+            };
+            let (strokes, pipeline) = py
                 .allow_threads(|| {
                     let gray = picture::load_gray(&file, max_pixels)?;
-                    picture::strokes(&gray, &options)
+                    picture::styled_strokes(
+                        &gray,
+                        &style,
+                        &pipeline,
+                        max_strokes,
+                        max_points.saturating_mul(10),
+                    )
                 })
                 .map_err(|e| value_error(format!("source: {e}")))?;
-            Source {
-                strokes,
-                pipeline,
-            }
+            Source { strokes, pipeline }
         }
         "svg" => {
             let file: std::path::PathBuf = source.extract()?;

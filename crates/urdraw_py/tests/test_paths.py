@@ -66,6 +66,8 @@ def assert_same_strokes(python_mm, cli_m):
     [
         ("image", {}, []),
         ("image", {"threshold": 128, "smooth_px": 0, "size_mm": (80, 60)}, ["--threshold", "128", "--smooth-px", "0", "--size-mm", "80,60"]),
+        ("image", {"style": "hatch", "levels": 2, "pitch_mm": 1.2}, ["--style", "hatch", "--levels", "2", "--pitch-mm", "1.2"]),
+        ("image", {"style": "stipple", "dots": 150, "blur_px": 2}, ["--style", "stipple", "--dots", "150", "--blur-px", "2"]),
         ("svg", {}, []),
         ("svg", {"tolerance_mm": 0.02, "margin_mm": 10, "merge_mm": 0}, ["--tolerance-mm", "0.02", "--margin-mm", "10", "--merge-mm", "0"]),
         ("text", {}, []),
@@ -178,6 +180,10 @@ def test_bad_arguments_are_named():
         urdraw.paths("text", "A", size_mm=(1e308, 10))
     with pytest.raises(ValueError, match="source: cannot read"):
         urdraw.paths("image", "/nonexistent/picture.png")
+    with pytest.raises(ValueError, match="style: `tone` is not edges, hatch or stipple"):
+        urdraw.paths("image", "x.png", style="tone")
+    with pytest.raises(ValueError, match="dots: an option of kind image, not text"):
+        urdraw.paths("text", "A", dots=10)
     with pytest.raises(ValueError, match=r"the text's characters: 6 is over the limit of 5 \(raise it with max_glyphs=\)"):
         urdraw.paths("text", "ABCDEF", max_glyphs=5)
     with pytest.raises(ValueError, match="max_points"):

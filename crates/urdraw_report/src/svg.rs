@@ -48,13 +48,18 @@ impl<'a> Layer<'a> {
 
 /// The planned legs between consecutive waypoints given as board points (mm) with their
 /// on-board flag: a leg between two on-board points is a stroke (consecutive strokes are
-/// joined into one polyline), any other leg with some horizontal extent is travel.
+/// joined into one polyline), an on-board point alone between two others is a tap (a stroke
+/// of no length: a dot), any other leg with some horizontal extent is travel.
 pub fn planned_layers(points: &[([f64; 2], bool)]) -> (Lines, Lines) {
     let mut strokes: Lines = Vec::new();
     let mut travel: Lines = Vec::new();
     let mut in_stroke = false;
-    for w in points.windows(2) {
+    for (i, w) in points.windows(2).enumerate() {
         let ((a, a_on), (b, b_on)) = (w[0], w[1]);
+        let after_b = points.get(i + 2).is_some_and(|(_, on)| *on);
+        if b_on && !a_on && !after_b {
+            strokes.push(vec![b, b]);
+        }
         if a_on && b_on {
             match strokes.last_mut() {
                 Some(s) if in_stroke => s.push(b),
@@ -109,6 +114,14 @@ pub fn document_with(title: &str, layers: &[Layer<'_>], attributes: &str) -> Str
     svg.push_str("<g fill=\"none\" stroke-linecap=\"round\" stroke-linejoin=\"round\" transform=\"scale(1,-1)\">\n");
     for layer in layers {
         for line in layer.lines {
+            // A single point twice: a line of no length, drawn as a dot by its round cap.
+            let twice;
+            let line = if let [p] = line.as_slice() {
+                twice = [*p, *p];
+                &twice[..]
+            } else {
+                line.as_slice()
+            };
             let pts: Vec<String> = line
                 .iter()
                 .map(|p| format!("{:.3},{:.3}", p[0], p[1]))

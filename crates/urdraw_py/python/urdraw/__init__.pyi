@@ -100,6 +100,11 @@ def paths(
     canny: Tuple[float, float] = (50.0, 100.0),
     smooth_px: int = 3,
     max_pixels: int = 16_000_000,
+    style: Literal["edges", "hatch", "stipple"] = "edges",
+    levels: int = 3,
+    pitch_mm: float = 0.8,
+    blur_px: float = 0.0,
+    dots: int = 3000,
 ) -> List[Floats]: ...
 @overload
 def paths(
