@@ -187,7 +187,10 @@ fn a_picture_in_tone_is_drawn_as_hatching_and_as_taps_within_the_limits() {
     // The pen's limits hold in the air too: the hops are planned under them.
     let limits = crate::motion_limits::check_limits(&out, "ik");
     crate::motion_limits::assert_within_limits(&limits, "stipple");
-    for (key, limit) in [("max_pen_speed_m_per_s", 0.25), ("max_pen_accel_m_per_s2", 1.2)] {
+    for (key, limit) in [
+        ("max_pen_speed_m_per_s", 0.25),
+        ("max_pen_accel_m_per_s2", 1.2),
+    ] {
         let v = limits[key].as_f64().unwrap();
         assert!(v <= limit, "stipple: {key} = {v}, over {limit}");
     }

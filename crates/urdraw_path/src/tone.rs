@@ -10,7 +10,8 @@
 //! - [`stipple`]: dots whose density follows the darkness, placed by weighted Voronoi
 //!   relaxation (Secord, "Weighted Voronoi Stippling", NPAR 2002): seeded by sampling the
 //!   darkness, then moved to the darkness-weighted centroids of their Voronoi cells (Lloyd's
-//!   method) until they settle. Each dot is a stroke of one point: a tap.
+//!   method) until they settle; darkness under a white cutoff (5%) draws none. Each dot is a
+//!   stroke of one point: a tap.
 //!
 //! Both are bounded: the work grows with the picture's pixels (bounded where it is read) and
 //! the lines or dots asked for, and the strokes stop at the caller's budget with an error.
@@ -60,6 +61,9 @@ pub struct StippleOptions {
     pub iterations: usize,
     /// The random seed of the first placement (the result is the same for the same seed).
     pub seed: u64,
+    /// Darkness below this counts as white (a scan's or a photograph's near-white
+    /// background would otherwise draw a sprinkle of dots over all of it), 0–1.
+    pub white_cutoff: f64,
 }
 
 impl Default for StippleOptions {
@@ -69,6 +73,7 @@ impl Default for StippleOptions {
             blur_px: 0.0,
             iterations: 60,
             seed: 0x5EC0_2D02,
+            white_cutoff: 0.05,
         }
     }
 }
@@ -465,10 +470,12 @@ pub fn stipple(
     let (gw, gh) = (w.div_ceil(factor), h.div_ceil(factor));
     let mut weight = vec![0.0_f64; gw * gh];
     let mut covered = vec![0u32; gw * gh];
+    let cutoff = options.white_cutoff;
     for y in 0..h {
         for x in 0..w {
             let cell = (y / factor) * gw + x / factor;
-            weight[cell] += f64::from(dark.values[y * w + x]).max(0.0);
+            let v = f64::from(dark.values[y * w + x]);
+            weight[cell] += if v >= cutoff { v } else { 0.0 };
             covered[cell] += 1;
         }
     }

@@ -143,8 +143,8 @@ def test_draw_of_the_paths_is_the_clis_draw(method, tmp_path):
         stdout=subprocess.DEVNULL,
     )
     cli = json.loads((out / "summary.json").read_text())["runs"][0]
-    # A picture's pen lifts 50 mm between strokes unless told otherwise, in both.
-    record, states = urdraw.draw(urdraw.paths("image", png), method, pen_up_mm=50)
+    # The pen hops 3 mm between strokes unless told otherwise, in both.
+    record, states = urdraw.draw(urdraw.paths("image", png), method)
     close(record, cli)
     assert record["status"] == "ok" and record["ink_strokes"] == 2
     assert [w["name"] for w in record["waypoints"]] == [w["name"] for w in cli["waypoints"]]
