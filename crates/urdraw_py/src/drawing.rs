@@ -389,10 +389,7 @@ pub(crate) fn paths<'py>(
             let strokes = py
                 .allow_threads(|| svg::load_fitted(&file, &pipeline, tolerance_m, &limits))
                 .map_err(|e| value_error(format!("source: {e}")))?;
-            Source {
-                strokes,
-                pipeline,
-            }
+            Source { strokes, pipeline }
         }
         _ => {
             let text: String = source.extract()?;
@@ -418,10 +415,7 @@ pub(crate) fn paths<'py>(
                     .map_err(|e| value_error(format!("font: {e}")))?;
                 pipeline = pipeline.with_cap_height(cap, height_m);
             }
-            Source {
-                strokes,
-                pipeline,
-            }
+            Source { strokes, pipeline }
         }
     };
     if source.strokes.is_empty() {

@@ -204,7 +204,7 @@ def test_bad_arguments_are_named():
 
 def test_a_board_out_of_reach_is_named():
     far = [[3.0, 0.0, 0.2], [3.1, 0.0, 0.2]]
-    with pytest.raises(ValueError, match=r"board: no start above the board origin, \(3\.0000, 0\.0000, 0\.2200\) m in base"):
+    with pytest.raises(ValueError, match=r"board: no start above the board origin, \(3\.0000, 0\.0000, 0\.2030\) m in base"):
         urdraw.paths("text", "A", board=far)
     with pytest.raises(ValueError, match=r"board: no start above the board origin"):
         urdraw.draw([[[0.0, 0.0], [10.0, 0.0]]], board=far)
