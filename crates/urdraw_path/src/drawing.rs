@@ -186,161 +186,20 @@ impl Drawing {
 
     /// Orders the strokes to shorten pen-up travel from `origin`: greedy nearest neighbour
     /// (each stroke may be drawn reversed), then passes of 2-opt (reversing runs of strokes)
-    /// and Or-opt (moving a chain of one to three strokes, either way round, to its
-    /// cheapest gap) until no move
-    /// helps or `max_passes` passes are done.
+    /// and Or-opt (moving a chain of one to three strokes, either way round, to its cheapest
+    /// gap) until no move helps or `max_passes` passes are done, then an iterated local
+    /// search of kicks and the same moves around them (`crate::order`; none when
+    /// `max_passes` is 0). The same strokes always give the same order.
     pub fn ordered(&self, origin: Point2, max_passes: usize) -> Drawing {
-        let n = self.strokes.len();
-        if n == 0 {
-            return self.clone();
-        }
         let ends: Vec<(Point2, Point2)> = self
             .strokes
             .iter()
-            .map(|s| (s[0], s[s.len() - 1]))
+            .filter_map(|s| Some((*s.first()?, *s.last()?)))
             .collect();
-        // Greedy: (index, reversed).
-        let mut used = vec![false; n];
-        let mut order: Vec<(usize, bool)> = Vec::with_capacity(n);
-        let mut at = origin;
-        for _ in 0..n {
-            let mut best = (f64::INFINITY, 0, false);
-            for (i, (first, last)) in ends.iter().enumerate() {
-                if used[i] {
-                    continue;
-                }
-                let d_first = dist(&at, first);
-                if d_first < best.0 {
-                    best = (d_first, i, false);
-                }
-                let d_last = dist(&at, last);
-                if d_last < best.0 {
-                    best = (d_last, i, true);
-                }
-            }
-            let (_, i, reversed) = best;
-            used[i] = true;
-            order.push((i, reversed));
-            at = if reversed { ends[i].0 } else { ends[i].1 };
+        if ends.len() != self.strokes.len() {
+            return self.clone();
         }
-        let start_of = |(i, r): (usize, bool)| if r { ends[i].1 } else { ends[i].0 };
-        let end_of = |(i, r): (usize, bool)| if r { ends[i].0 } else { ends[i].1 };
-        // 2-opt: reversing order[a..=b] (and each stroke's direction) replaces the jumps
-        // (end(a−1) → start(a)) and (end(b) → start(b+1)) by (end(a−1) → end(b)) and
-        // (start(a) → start(b+1)).
-        // The 12 strokes nearest each stroke (closest pair of ends), for Or-opt's candidates.
-        let neighbours: Vec<Vec<usize>> = (0..n)
-            .map(|i| {
-                let mut near: Vec<(f64, usize)> = (0..n)
-                    .filter(|&j| j != i)
-                    .map(|j| {
-                        let (a, b) = (ends[i], ends[j]);
-                        let d = dist(&a.0, &b.0)
-                            .min(dist(&a.0, &b.1))
-                            .min(dist(&a.1, &b.0))
-                            .min(dist(&a.1, &b.1));
-                        (d, j)
-                    })
-                    .collect();
-                let k = near.len().min(12);
-                if k > 0 {
-                    near.select_nth_unstable_by(k - 1, |x, y| x.0.total_cmp(&y.0));
-                }
-                near.truncate(k);
-                near.into_iter().map(|(_, j)| j).collect()
-            })
-            .collect();
-        // Above a few thousand strokes the runs tried are bounded, to keep a pass O(n·w).
-        let window = if n <= 2000 { n } else { 400 };
-        for _ in 0..max_passes {
-            let mut improved = false;
-            for a in 0..n {
-                let before = if a == 0 { origin } else { end_of(order[a - 1]) };
-                for b in a..n.min(a + window) {
-                    let old_in = dist(&before, &start_of(order[a]));
-                    let new_in = dist(&before, &end_of(order[b]));
-                    let (old_out, new_out) = if b + 1 < n {
-                        let next = start_of(order[b + 1]);
-                        (
-                            dist(&end_of(order[b]), &next),
-                            dist(&start_of(order[a]), &next),
-                        )
-                    } else {
-                        (0.0, 0.0)
-                    };
-                    if new_in + new_out < old_in + old_out - 1e-12 {
-                        order[a..=b].reverse();
-                        for o in &mut order[a..=b] {
-                            o.1 = !o.1;
-                        }
-                        improved = true;
-                    }
-                }
-            }
-            // Or-opt: move a chain of one to three strokes (either way round) into the gap
-            // beside one of its first or last stroke's nearest neighbours, where it costs least.
-            // `pos[stroke]` is the stroke's place in `order`, rebuilt whenever a move changes it.
-            let positions = |order: &[(usize, bool)], pos: &mut [usize]| {
-                for (k, o) in order.iter().enumerate() {
-                    pos[o.0] = k;
-                }
-            };
-            let mut pos = vec![0usize; n];
-            for chain in 1..=3usize {
-                let mut i = 0;
-                positions(&order, &mut pos);
-                while n > chain + 1 && i + chain <= n {
-                    let prev_end = |order: &[(usize, bool)], k: usize| {
-                        if k == 0 { origin } else { end_of(order[k - 1]) }
-                    };
-                    let (first, last) = (order[i], order[i + chain - 1]);
-                    let before = prev_end(&order, i);
-                    let after = (i + chain < n).then(|| start_of(order[i + chain]));
-                    let removal_gain = dist(&before, &start_of(first))
-                        + after.map_or(0.0, |r| dist(&end_of(last), &r) - dist(&before, &r));
-                    let ends_fwd = (start_of(first), end_of(last));
-                    let ends_rev = (end_of(last), start_of(first));
-                    let mut best: Option<(f64, usize, bool)> = None;
-                    let candidates = neighbours[first.0].iter().chain(&neighbours[last.0]);
-                    for &m in candidates {
-                        for gap in [pos[m], pos[m] + 1] {
-                            if gap >= i && gap <= i + chain || gap > n {
-                                continue;
-                            }
-                            let left = prev_end(&order, gap);
-                            let right = (gap < n).then(|| start_of(order[gap]));
-                            for (reversed, (head, tail)) in [(false, ends_fwd), (true, ends_rev)] {
-                                let cost = dist(&left, &head)
-                                    + right.map_or(0.0, |r| dist(&tail, &r) - dist(&left, &r));
-                                if cost < removal_gain - 1e-12
-                                    && best.is_none_or(|(c, _, _)| cost < c)
-                                {
-                                    best = Some((cost, gap, reversed));
-                                }
-                            }
-                        }
-                    }
-                    if let Some((_, gap, reversed)) = best {
-                        let mut moved: Vec<(usize, bool)> = order.drain(i..i + chain).collect();
-                        if reversed {
-                            moved.reverse();
-                            for m in &mut moved {
-                                m.1 = !m.1;
-                            }
-                        }
-                        let at = if gap > i { gap - chain } else { gap };
-                        order.splice(at..at, moved);
-                        positions(&order, &mut pos);
-                        improved = true;
-                    } else {
-                        i += 1;
-                    }
-                }
-            }
-            if !improved {
-                break;
-            }
-        }
+        let order = crate::order::order(&ends, origin, max_passes);
         Drawing {
             strokes: order
                 .iter()

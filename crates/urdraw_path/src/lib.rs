@@ -5,7 +5,8 @@
 //! - [`drawing`]: [`drawing::Drawing`], a list of strokes (polylines), with the pen-plotter
 //!   pipeline: fit into a rectangle keeping the aspect ratio, Ramer–Douglas–Peucker
 //!   simplification, merging strokes whose ends meet, ordering to minimise pen-up travel
-//!   (greedy nearest neighbour with reversal, then 2-opt and Or-opt), decimation, vpype-style
+//!   (greedy nearest neighbour with reversal, 2-opt and Or-opt, then an iterated local search
+//!   of kicks), decimation, vpype-style
 //!   statistics; [`drawing::Pipeline`] runs them in order, and says why a drawing does not fit
 //!   ([`drawing::FitError`]).
 //! - [`spline`]: cubic B-splines (clamped, approximating) and interpolating splines in 3-D,
@@ -40,11 +41,12 @@
 //!
 //! ## Limitations
 //!
-//! - Ordering is heuristic (greedy, 2-opt, Or-opt); above 2,000 strokes 2-opt only tries runs
-//!   of up to 400 strokes, and the neighbour lists are O(n²) to build.
+//! - Ordering is heuristic (greedy, 2-opt, Or-opt, one kick a stroke); above 2,000 strokes
+//!   2-opt only tries runs of up to 400 strokes.
 
 pub mod drawing;
 mod input;
+mod order;
 #[cfg(feature = "image")]
 pub mod picture;
 pub mod spline;

@@ -463,9 +463,9 @@ pub fn stipple(
     }
     let dark = Darkness::new(gray, options.blur_px)?;
     let (w, h) = (dark.width, dark.height);
-    // The relaxation works on a raster of about a hundred pixels a dot (at most the picture's
-    // own): each cell's darkness the mean of the picture's pixels it covers.
-    let cells_wanted = (dots as f64 * 100.0).max(4096.0);
+    // The relaxation works on a raster of about `CELLS_PER_DOT` cells a dot (at most the
+    // picture's pixels): each cell's darkness the mean of the picture's pixels it covers.
+    let cells_wanted = (dots as f64 * CELLS_PER_DOT).max(4096.0);
     let factor = ((w * h) as f64 / cells_wanted).sqrt().floor().max(1.0) as usize;
     let (gw, gh) = (w.div_ceil(factor), h.div_ceil(factor));
     let mut weight = vec![0.0_f64; gw * gh];
@@ -515,24 +515,61 @@ pub fn stipple(
     let spacing = ((w * h) as f64 / dots as f64).sqrt();
     let mut mass = vec![0.0_f64; dots];
     let mut moment = vec![[0.0_f64; 2]; dots];
+    // The raster's rows in a fixed number of bands, each band's sums on a thread of its own
+    // and added in band order: the same dots whatever the machine's cores.
+    const BANDS: usize = 8;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(BANDS));
+    let band_rows = gh.div_ceil(BANDS);
     for _ in 0..options.iterations {
         let grid = SiteGrid::new(&sites, w as f64, h as f64);
+        let sums = |band: usize| -> BandSums {
+            let mut mass = vec![0.0_f64; dots];
+            let mut moment = vec![[0.0_f64; 2]; dots];
+            for cy in band * band_rows..((band + 1) * band_rows).min(gh) {
+                for cx in 0..gw {
+                    let v = weight[cy * gw + cx];
+                    if v <= 0.0 {
+                        continue;
+                    }
+                    let p = [
+                        ((cx as f64 + 0.5) * cell_size).min(w as f64),
+                        ((cy as f64 + 0.5) * cell_size).min(h as f64),
+                    ];
+                    let i = grid.nearest(&sites, p);
+                    mass[i] += v;
+                    moment[i][0] += v * p[0];
+                    moment[i][1] += v * p[1];
+                }
+            }
+            (mass, moment)
+        };
+        let mut banded: Vec<Option<BandSums>> = vec![None; BANDS];
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads)
+                .map(|t| {
+                    let sums = &sums;
+                    scope.spawn(move || {
+                        (t..BANDS)
+                            .step_by(threads)
+                            .map(|band| (band, sums(band)))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for worker in workers {
+                // A worker that panicked leaves its bands empty: they count nothing.
+                for (band, result) in worker.join().unwrap_or_default() {
+                    banded[band] = Some(result);
+                }
+            }
+        });
         mass.iter_mut().for_each(|m| *m = 0.0);
         moment.iter_mut().for_each(|m| *m = [0.0, 0.0]);
-        for cy in 0..gh {
-            for cx in 0..gw {
-                let v = weight[cy * gw + cx];
-                if v <= 0.0 {
-                    continue;
-                }
-                let p = [
-                    ((cx as f64 + 0.5) * cell_size).min(w as f64),
-                    ((cy as f64 + 0.5) * cell_size).min(h as f64),
-                ];
-                let i = grid.nearest(&sites, p);
-                mass[i] += v;
-                moment[i][0] += v * p[0];
-                moment[i][1] += v * p[1];
+        for (band_mass, band_moment) in banded.into_iter().flatten() {
+            for i in 0..dots {
+                mass[i] += band_mass[i];
+                moment[i][0] += band_moment[i][0];
+                moment[i][1] += band_moment[i][1];
             }
         }
         let mut moved: f64 = 0.0;
@@ -549,6 +586,13 @@ pub fn stipple(
     }
     Ok(sites.into_iter().map(|p| vec![p]).collect())
 }
+
+/// One band of rows' darkness per dot and its moment: what Lloyd's step sums.
+type BandSums = (Vec<f64>, Vec<[f64; 2]>);
+
+/// Raster cells a stippled dot's Voronoi cell is made of, about: enough for its centroid to
+/// move smoothly, few enough for 3,000 dots on a large picture in a second.
+const CELLS_PER_DOT: f64 = 60.0;
 
 /// The dots in buckets of a uniform grid (about two a bucket), for nearest-dot queries.
 struct SiteGrid {

@@ -121,6 +121,79 @@ fn merge_joins_touching_ends_and_order_shortens_travel() {
     assert!(after.pen_up_length <= greedy_only.pen_up_length + 1e-9);
 }
 
+/// The greedy order (`ordered(origin, 0)`), found in a grid of the strokes' ends, is the
+/// nearest-neighbour order by brute force — ties to the lower stroke, then its first end — over
+/// random drawings: spread out, in tight clusters, on a line, with repeated points, and from
+/// an origin inside or far outside them.
+#[test]
+fn the_greedy_order_is_the_brute_force_nearest_neighbour_order() {
+    let mut rng = SmallRng::seed_from_u64(31);
+    for case in 0..60 {
+        let n = rng.random_range(1..400);
+        let spread = [100.0, 1.0, 1e-3][case % 3];
+        let centres: Vec<[f64; 2]> = (0..1 + case % 5)
+            .map(|_| [rng.random_range(0.0..100.0), rng.random_range(0.0..100.0)])
+            .collect();
+        let strokes: Vec<Vec<[f64; 2]>> = (0..n)
+            .map(|k| {
+                let c = centres[k % centres.len()];
+                let on_line = case % 7 == 0;
+                let mut point = || {
+                    let x = c[0] + rng.random_range(-spread..spread);
+                    let y = if on_line {
+                        c[1]
+                    } else {
+                        c[1] + rng.random_range(-spread..spread)
+                    };
+                    // Now and then a point on a coarse lattice: exact ties.
+                    if case % 4 == 1 {
+                        [x.round(), y.round()]
+                    } else {
+                        [x, y]
+                    }
+                };
+                let a = point();
+                let b = if k % 5 == 0 { a } else { point() };
+                vec![a, b]
+            })
+            .collect();
+        let origin = if case % 2 == 0 {
+            [0.0, 0.0]
+        } else {
+            [-1e4, 3e3]
+        };
+        let got = Drawing::new(strokes.clone()).ordered(origin, 0);
+        // Brute force.
+        let dist =
+            |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let mut used = vec![false; n];
+        let mut at = origin;
+        let mut want: Vec<Vec<[f64; 2]>> = Vec::new();
+        for _ in 0..n {
+            let mut best = (f64::INFINITY, 0, false);
+            for (i, s) in strokes.iter().enumerate() {
+                if used[i] {
+                    continue;
+                }
+                for (last, end) in [(false, s[0]), (true, s[1])] {
+                    if dist(at, end) < best.0 {
+                        best = (dist(at, end), i, last);
+                    }
+                }
+            }
+            let (_, i, last) = best;
+            used[i] = true;
+            let mut s = strokes[i].clone();
+            if last {
+                s.reverse();
+            }
+            at = s[1];
+            want.push(s);
+        }
+        assert_eq!(got.strokes, want, "case {case}: {n} strokes");
+    }
+}
+
 #[test]
 fn fit_keeps_the_aspect_ratio_inside_the_margin() {
     let d = Drawing::new(vec![vec![[0.0, 0.0], [200.0, 100.0]]]);
