@@ -291,6 +291,32 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The live page's board panel while `draw text` draws, in Chromium: the ink on it grows,
+/// every pixel of it is within 1 mm (at the panel's scale) of the strokes `urdraw paths`
+/// plans, the panel draws the board at a readable scale, and the 3-D view starts with the
+/// arm's base and the board in view.
+#[test]
+fn the_live_board_panel_shows_the_ink_where_the_strokes_are_planned() {
+    let _machine = crate::alone();
+    let (chromium, modules) = prerequisites();
+    let dir = crate::support::TempDir::new("live-board");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let result = in_browser("board.cjs", &dir, &chromium, &modules);
+    eprintln!("board panel: {result}");
+    let (first, second) = (
+        result["ink_pixels_first"].as_u64().unwrap(),
+        result["ink_pixels_second"].as_u64().unwrap(),
+    );
+    assert!(first > 0 && second > first, "{result:#}");
+    let off = result["max_ink_distance_mm"].as_f64().unwrap();
+    assert!(off <= 1.0, "ink {off:.2} mm from the planned strokes: {result:#}");
+    // A 100 mm board in a 1400 × 900 window: at least 4 px a millimetre.
+    assert!(result["px_per_mm"].as_f64().unwrap() >= 4.0, "{result:#}");
+    assert_eq!(result["framed"], true, "{result:#}");
+    assert_eq!(result["problems"], serde_json::json!([]), "{result:#}");
+}
+
 /// `--live` refuses an address it cannot listen on before anything moves, and a bad one
 /// when the flags are read.
 #[test]

@@ -1,6 +1,7 @@
 // urdraw's live view: the arm, the board, the safety box, the planned strokes and the ink in
-// 3-D (three.js), live charts and a STOP button, fed by the server-sent events of /events.
-// Every length is in metres in the robot's `base` frame (z up). Bundled by ../build.sh.
+// 3-D (three.js), the board from above at a readable scale, live charts and a STOP button,
+// fed by the server-sent events of /events. Every length is in metres in the robot's `base`
+// frame (z up) unless it says `board`. Bundled by ../build.sh.
 
 import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
@@ -31,6 +32,7 @@ scene.add(grid);
 let world = new THREE.Group(); // everything a hello builds
 scene.add(world);
 let arm = null; // { links: [Mesh], radii }
+let framedPoints = []; // the arm's base, 0.6 m above it, the board's corners: in view at the start
 let inkLines = []; // per line: { line, positions, count }
 let sceneInfo = null;
 
@@ -105,11 +107,34 @@ function build(info) {
   }
   inkLines = [];
   status.inkPoints = 0;
-  // Look at the board.
-  const centre = new THREE.Vector3((x0 + x1) / 2, (y0 + y1) / 2, 0).applyMatrix4(matrixOf(info.base_from_board));
+  // The board panel's geometry: the planned strokes in the board's own frame.
+  boardFromBase = matrixOf(info.base_from_board).invert();
+  plannedOnBoard = info.strokes_m.map((s) => s.map((p) => onBoard(p)));
+  inkOnBoard = [];
+  layerStale = true;
+  // Look at the arm and the board together: the box around the arm's base, 0.6 m above it,
+  // and the board's corners, all in view from the usual side.
+  const baseFromBoard = matrixOf(info.base_from_board);
+  const around = new THREE.Box3().setFromPoints([
+    new THREE.Vector3(0, 0, 0),
+    new THREE.Vector3(0, 0, 0.6),
+    ...[[x0, y0], [x1, y0], [x0, y1], [x1, y1]].map(([x, y]) => new THREE.Vector3(x, y, 0).applyMatrix4(baseFromBoard)),
+  ]);
+  const centre = around.getCenter(new THREE.Vector3());
+  const radius = around.getSize(new THREE.Vector3()).length() / 2;
+  // The narrower of the view's two angles (the canvas may be tall and thin).
+  const aspect = canvas.clientWidth / Math.max(canvas.clientHeight, 1);
+  const halfV = THREE.MathUtils.degToRad(camera.fov / 2);
+  const half = Math.min(halfV, Math.atan(Math.tan(halfV) * aspect));
+  const distance = (1.05 * radius) / Math.sin(half);
   controls.target.copy(centre);
-  camera.position.copy(centre).add(new THREE.Vector3(0.85, -1.05, 0.75));
+  camera.position.copy(centre).add(new THREE.Vector3(0.85, -1.05, 0.75).normalize().multiplyScalar(distance));
   controls.update();
+  framedPoints = [
+    new THREE.Vector3(0, 0, 0),
+    new THREE.Vector3(0, 0, 0.6),
+    ...[[x0, y0], [x1, y0], [x0, y1], [x1, y1]].map(([x, y]) => new THREE.Vector3(x, y, 0).applyMatrix4(baseFromBoard)),
+  ];
   $("task").textContent = `${info.task} · ${info.model}${info.mode === "replay" ? " · replay" : ""}`;
 }
 
@@ -151,6 +176,7 @@ function inkLine(id) {
   return inkLines[id];
 }
 function addInk(id, x, y, z) {
+  addInkOnBoard(id, onBoard([x, y, z]));
   const l = inkLine(id);
   if (3 * (l.count + 1) > l.positions.length) {
     const bigger = new Float32Array(l.positions.length * 2);
@@ -165,6 +191,110 @@ function addInk(id, x, y, z) {
   l.line.geometry.setDrawRange(0, l.count);
   status.inkPoints += 1;
   dirty = true;
+}
+
+// --- the board from above ----------------------------------------------------------------
+// The board's own frame, x right and y up, fitted to the panel around the planned strokes'
+// extent: the planned strokes and the ink in a layer of their own (the ink drawn onto it as
+// it comes), the stroke being drawn and the pen on top at every render.
+const boardCanvas = $("board");
+let boardFromBase = new THREE.Matrix4();
+let plannedOnBoard = []; // per stroke: [[x, y, z]], board m
+let inkOnBoard = []; // per ink line: [[x, y, z]], board m
+let strokesDrawn = 0;
+const layer = document.createElement("canvas");
+let layerStale = true;
+let panel = null; // board m → panel px: px = ox + scale·x, py = oy − scale·y
+const INK = "#1a2f8a", PLANNED = "#b9c6d8", CURRENT = "#e8912c", PEN = "#d50000";
+function onBoard(p) {
+  const v = new THREE.Vector3(...p).applyMatrix4(boardFromBase);
+  return [v.x, v.y, v.z];
+}
+const px = (p) => [panel.ox + panel.scale * p[0], panel.oy - panel.scale * p[1]];
+function inkWidth() {
+  return Math.max(1.5 * panel.dpr, 0.5e-3 * panel.scale); // a 0.5 mm pen, at least 1.5 px
+}
+function strokePath(g, points) {
+  g.beginPath();
+  const [a0, a1] = px(points[0]);
+  g.moveTo(a0, a1);
+  if (points.length === 1) g.lineTo(a0 + 0.01, a1); // a tap: a dot by the round cap
+  for (let i = 1; i < points.length; i++) g.lineTo(...px(points[i]));
+  g.stroke();
+}
+function addInkOnBoard(id, p) {
+  while (inkOnBoard.length <= id) inkOnBoard.push([]);
+  const line = inkOnBoard[id];
+  line.push(p);
+  if (layerStale || !panel) return;
+  const g = layer.getContext("2d");
+  g.strokeStyle = INK;
+  g.lineWidth = inkWidth();
+  g.lineCap = "round";
+  strokePath(g, line.slice(-2));
+}
+function drawBoard() {
+  if (!sceneInfo) return;
+  const dpr = window.devicePixelRatio || 1;
+  const w = Math.max(Math.floor(boardCanvas.clientWidth * dpr), 1);
+  const h = Math.max(Math.floor(boardCanvas.clientHeight * dpr), 1);
+  if (boardCanvas.width !== w || boardCanvas.height !== h) {
+    boardCanvas.width = w;
+    boardCanvas.height = h;
+    layerStale = true;
+  }
+  const [[x0, y0], [x1, y1]] = sceneInfo.board_extent_m;
+  const pad = 24 * dpr;
+  const scale = Math.min((w - 2 * pad) / Math.max(x1 - x0, 1e-6), (h - 2 * pad) / Math.max(y1 - y0, 1e-6));
+  panel = { scale, ox: (w - scale * (x1 - x0)) / 2 - scale * x0, oy: (h + scale * (y1 - y0)) / 2 + scale * y0, dpr };
+  status.panel = { ...panel, px_per_mm: scale / 1000 };
+  if (layerStale) {
+    layer.width = w;
+    layer.height = h;
+    const g = layer.getContext("2d");
+    g.fillStyle = "#f2f3f5";
+    g.fillRect(0, 0, w, h);
+    g.fillStyle = "#ffffff";
+    g.fillRect(panel.ox + scale * x0, panel.oy - scale * y1, scale * (x1 - x0), scale * (y1 - y0));
+    g.lineCap = "round";
+    g.lineJoin = "round";
+    g.strokeStyle = PLANNED;
+    g.lineWidth = 1 * dpr;
+    for (const s of plannedOnBoard) if (s.length) strokePath(g, s);
+    g.strokeStyle = INK;
+    g.lineWidth = inkWidth();
+    for (const line of inkOnBoard) if (line.length) strokePath(g, line);
+    layerStale = false;
+  }
+  const g = boardCanvas.getContext("2d");
+  g.drawImage(layer, 0, 0);
+  g.lineCap = "round";
+  g.lineJoin = "round";
+  const current = plannedOnBoard[strokesDrawn];
+  if (current && current.length) {
+    g.strokeStyle = CURRENT;
+    g.lineWidth = 1.5 * dpr;
+    g.globalAlpha = 0.8;
+    strokePath(g, current);
+    g.globalAlpha = 1;
+  }
+  if (status.pen) {
+    const p = onBoard(status.pen);
+    const [a, b] = px(p);
+    g.beginPath();
+    g.arc(a, b, 5 * dpr, 0, 2 * Math.PI);
+    g.lineWidth = 2 * dpr;
+    g.strokeStyle = PEN;
+    g.stroke();
+    if (p[2] < 0.5e-3) {
+      g.fillStyle = PEN;
+      g.fill();
+    }
+  }
+  const mm = (10e-3 * scale) / dpr;
+  g.fillStyle = "#5a6270";
+  g.font = `${11 * dpr}px sans-serif`;
+  g.fillText(`10 mm = ${mm.toFixed(0)} px`, 10 * dpr, h - 8 * dpr);
 }
 
 // --- charts ---------------------------------------------------------------------------
@@ -229,6 +359,7 @@ function charts() {
 // --- progress, messages, STOP -----------------------------------------------------------
 function progress(frame) {
   const n = sceneInfo ? sceneInfo.strokes_m.length : 0;
+  strokesDrawn = frame.strokes_drawn;
   $("stroke").textContent = `stroke ${Math.min(frame.strokes_drawn, n)} of ${n}`;
   const planned = sceneInfo && sceneInfo.planned_duration_s;
   $("time").textContent =
@@ -262,6 +393,8 @@ function clearInk() {
   for (const l of inkLines) world.remove(l.line);
   inkLines = [];
   status.inkPoints = 0;
+  inkOnBoard = [];
+  layerStale = true;
 }
 function firstAtOrAfter(frames, t) {
   let lo = 0, hi = frames.length;
@@ -439,8 +572,7 @@ events.addEventListener("frame", (e) => frame(JSON.parse(e.data)));
 events.addEventListener("method", (e) => {
   const m = JSON.parse(e.data).method;
   $("method").textContent = m;
-  for (const l of inkLines) world.remove(l.line);
-  inkLines = [];
+  clearInk();
   history = [];
   say(`method ${m}`);
 });
@@ -465,6 +597,11 @@ function loop() {
     dirty = false;
     renderer.render(scene, camera);
     status.rendered += 1;
+    status.framed = framedPoints.length > 0 && framedPoints.every((p) => {
+      const v = p.clone().project(camera);
+      return Math.abs(v.x) <= 1 && Math.abs(v.y) <= 1 && v.z < 1;
+    });
+    drawBoard();
     charts();
   }
   requestAnimationFrame(loop);
