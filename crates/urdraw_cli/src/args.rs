@@ -797,6 +797,11 @@ pub struct SvgSource {
     /// The most path segments (lines and curves) an SVG may have.
     #[arg(long, default_value_t = urdraw_path::svg::MAX_SEGMENTS, value_name = "N")]
     pub max_segments: usize,
+    /// Draw only this pen: an Inkscape layer's label, or (in a file without layers) a stroke
+    /// colour `#rrggbb`; placed where it is among the others, so that the pens, drawn one by
+    /// one, line up.
+    #[arg(long, value_name = "COLOUR|LAYER")]
+    pub pen: Option<String>,
     #[command(flatten)]
     pub board: BoardArgs,
 }

@@ -39,6 +39,10 @@ pub struct Job {
     /// Warnings about the input, printed once the preflight passes (a run that cannot start
     /// gets its one-line error alone).
     pub warnings: Vec<String>,
+    /// An SVG's pens and what each draws (empty for other sources).
+    pub pens: Vec<urdraw_record::PenRecord>,
+    /// Each planned stroke's pen, an index into `pens` (empty without pens).
+    pub stroke_pens: Vec<usize>,
 }
 
 /// The joints for a taught pose `name`: the safe IK solution nearest `near` (or the nearest
@@ -146,6 +150,8 @@ pub fn t(args: &DrawTArgs, robot: &RobotConfig, det_threshold: f64) -> Result<Jo
         drawing: None,
         spline: None,
         warnings,
+        pens: Vec::new(),
+        stroke_pens: Vec::new(),
     })
 }
 
@@ -275,6 +281,8 @@ pub fn source(
     det_threshold: f64,
     press_m: f64,
 ) -> Result<Job> {
+    // An SVG's pens and each stroke's; one pen otherwise.
+    let mut pens: (Vec<urdraw_path::svg::Pen>, Vec<usize>) = (Vec::new(), Vec::new());
     let (strokes_src, board_args, mut pipe, cap_height) = match source {
         Source::Spline(s) => return spline_job(s, robot, det_threshold),
         Source::Image(s) => {
@@ -298,14 +306,41 @@ pub fn source(
         }
         Source::Svg(s) => {
             let tolerance_m = ranged(s.tolerance_mm, "--tolerance-mm", 1e-3, 100.0, "mm")? * 1e-3;
-            let pipe = pipeline(&s.board, true)?;
+            let mut pipe = pipeline(&s.board, true)?;
             let limits = urdraw_path::svg::SvgLimits {
                 max_segments: s.max_segments,
                 max_points: s.board.max_points.saturating_mul(10),
                 ..urdraw_path::svg::SvgLimits::default()
             };
-            let strokes = urdraw_path::svg::load_fitted(&s.file, &pipe, tolerance_m, &limits)?;
-            (strokes, &s.board, pipe, None)
+            let loaded = urdraw_path::svg::load_fitted_pens(&s.file, &pipe, tolerance_m, &limits)?;
+            // Only the pen asked for, placed where it is among the others.
+            if let Some(name) = &s.pen {
+                let Some(chosen) = loaded.pens.iter().position(|p| p.is(name)) else {
+                    bail!(
+                        "--pen `{name}`: {} has no such pen; its pens: {}",
+                        s.file.display(),
+                        loaded
+                            .pens
+                            .iter()
+                            .map(ToString::to_string)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
+                };
+                pipe.frame = Drawing::new(loaded.strokes.clone()).bounds();
+                let (strokes, pen_of) = loaded
+                    .strokes
+                    .iter()
+                    .zip(&loaded.pen_of)
+                    .filter(|(_, p)| **p == chosen)
+                    .map(|(s, p)| (s.clone(), *p))
+                    .unzip();
+                pens = (loaded.pens, pen_of);
+                (strokes, &s.board, pipe, None)
+            } else {
+                pens = (loaded.pens, loaded.pen_of);
+                (loaded.strokes, &s.board, pipe, None)
+            }
         }
         Source::Text(s) => {
             let text = s.text.replace("\\n", "\n");
@@ -355,12 +390,18 @@ pub fn source(
     if let Some((cap, height_m)) = cap_height {
         pipe = pipe.with_cap_height(cap, height_m);
     }
-    let placed = drawing::place(
+    let pen_of = if pens.1.len() == strokes_src.len() {
+        std::mem::take(&mut pens.1)
+    } else {
+        vec![0; strokes_src.len()]
+    };
+    let placed = drawing::place_pens(
         &robot.ctx(),
         &placement,
         q_start,
         &pipe,
         &Drawing::new(strokes_src),
+        &pen_of,
         det_threshold,
     )
     .map_err(|e| match (e, source) {
@@ -398,6 +439,8 @@ pub fn source(
         board_args.max_points,
         "--max-points",
     )?;
+    let pens = pen_records(&pens.0, &placed);
+    let placed_pen_of = placed.pen_of.clone();
     Ok(Job {
         task: source.task_name(),
         drawing: Some(drawing_stats(&placed.stats)),
@@ -406,7 +449,48 @@ pub fn source(
         strokes_on_board: Some(placed.strokes_on_board_m),
         spline: None,
         warnings: Vec::new(),
+        stroke_pens: if pens.is_empty() {
+            Vec::new()
+        } else {
+            placed_pen_of
+        },
+        pens,
     })
+}
+
+/// What each of `pens` draws of `placed` (its strokes are pen by pen): strokes, pen-down
+/// length, and pen-up travel from where the pen before it ended (or the start).
+fn pen_records(
+    pens: &[urdraw_path::svg::Pen],
+    placed: &drawing::PlacedDrawing,
+) -> Vec<urdraw_record::PenRecord> {
+    let mut previous: Option<[f64; 2]> = placed.plan.waypoints.first().map(|w| {
+        let p = placed.plan.board.to_board(&w.base_from_tcp.origin()).coords;
+        [p.x, p.y]
+    });
+    pens.iter()
+        .enumerate()
+        .map(|(k, pen)| {
+            let own: Vec<Vec<[f64; 2]>> = placed
+                .strokes_on_board_m
+                .iter()
+                .zip(&placed.pen_of)
+                .filter(|(_, p)| **p == k)
+                .map(|(s, _)| s.clone())
+                .collect();
+            let stats = Drawing::new(own.clone()).stats(previous);
+            if let Some(last) = own.last().and_then(|s| s.last()) {
+                previous = Some(*last);
+            }
+            urdraw_record::PenRecord {
+                colour: pen.colour.clone(),
+                layer: pen.layer.clone(),
+                strokes: stats.strokes,
+                pen_down_length_m: stats.pen_down_length,
+                pen_up_length_m: stats.pen_up_length,
+            }
+        })
+        .collect()
 }
 
 fn drawing_stats(s: &urdraw_path::drawing::Stats) -> DrawingStats {
@@ -542,5 +626,7 @@ fn spline_job(s: &SplineSource, robot: &RobotConfig, det_threshold: f64) -> Resu
             samples_m,
         }),
         warnings,
+        pens: Vec::new(),
+        stroke_pens: Vec::new(),
     })
 }

@@ -197,6 +197,99 @@ fn a_picture_in_tone_is_drawn_as_hatching_and_as_taps_within_the_limits() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// An SVG of three stroke colours is three pens in the file's order; `--pen` draws one of
+/// them where it is among the others, and its ink is that colour's paths (within 0.2 mm) and
+/// nothing else; a pen the file does not have is refused naming its pens.
+#[test]
+fn an_svgs_colours_are_pens_and_pen_draws_one_where_it_is() {
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("pens");
+    let file = d.join("pens.svg");
+    std::fs::write(
+        &file,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="120" height="80" viewBox="0 0 120 80">
+  <rect x="5" y="5" width="30" height="30" fill="none" stroke="#1f77b4"/>
+  <circle cx="60" cy="20" r="14" fill="none" stroke="#d62728"/>
+  <path d="M 80 10 L 110 30" fill="none" stroke="#2ca02c"/>
+  <rect x="5" y="45" width="30" height="30" fill="none" stroke="#1f77b4"/>
+  <circle cx="60" cy="60" r="14" fill="none" stroke="#d62728"/>
+  <path d="M 80 50 L 110 70" fill="none" stroke="#2ca02c"/>
+</svg>"##,
+    )
+    .unwrap();
+    let svg = file.to_str().unwrap();
+    let all = crate::support::json_of(&["paths", "svg", svg, "--json", "-"]);
+    let pens: Vec<(&str, u64)> = all["pens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["colour"].as_str().unwrap(),
+                p["strokes"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(pens, [("#1f77b4", 2), ("#d62728", 2), ("#2ca02c", 2)]);
+    // The strokes come pen by pen, in the pens' order.
+    let stroke_pens: Vec<u64> = all["stroke_pens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_u64().unwrap())
+        .collect();
+    assert_eq!(stroke_pens, [0, 0, 1, 1, 2, 2]);
+    let red: Vec<Vec<[f64; 2]>> = all["strokes_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(&stroke_pens)
+        .filter(|(_, p)| **p == 1)
+        .map(|(s, _)| {
+            s.as_array()
+                .unwrap()
+                .iter()
+                .map(|p| [p[0].as_f64().unwrap() * 1e3, p[1].as_f64().unwrap() * 1e3])
+                .collect()
+        })
+        .collect();
+    let out = d.join("red");
+    ok(&[
+        "draw",
+        "svg",
+        svg,
+        "--pen",
+        "#d62728",
+        "--method",
+        "ik",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    assert_eq!(s["pens"][1]["strokes"], 2, "{}", s["pens"]);
+    assert_eq!(s["pens"][0]["strokes"], 0, "{}", s["pens"]);
+    let drawn = std::fs::read_to_string(out.join("ik/drawing.svg")).unwrap();
+    let ink = polylines(&drawn, "ink");
+    assert_eq!(ink.len(), 2, "two red circles");
+    for p in ink.iter().flatten() {
+        let d = dist_to(p, &red);
+        assert!(d <= 0.2, "ink at {p:?} is {d:.3} mm from the red paths");
+    }
+    for p in red.iter().flatten() {
+        let d = dist_to(p, &ink);
+        assert!(d <= 0.2, "the red path's {p:?} is {d:.3} mm from the ink");
+    }
+    let o = urdraw(&["paths", "svg", svg, "--pen", "#00ff00"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--pen `#00ff00`") && err.contains("its pens: #1f77b4, #d62728, #2ca02c"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn svg_and_text_are_drawn_by_rr() {
     let _machine = crate::shared();

@@ -310,7 +310,10 @@ fn the_live_board_panel_shows_the_ink_where_the_strokes_are_planned() {
     );
     assert!(first > 0 && second > first, "{result:#}");
     let off = result["max_ink_distance_mm"].as_f64().unwrap();
-    assert!(off <= 1.0, "ink {off:.2} mm from the planned strokes: {result:#}");
+    assert!(
+        off <= 1.0,
+        "ink {off:.2} mm from the planned strokes: {result:#}"
+    );
     // A 100 mm board in a 1400 × 900 window: at least 4 px a millimetre.
     assert!(result["px_per_mm"].as_f64().unwrap() >= 4.0, "{result:#}");
     assert_eq!(result["framed"], true, "{result:#}");

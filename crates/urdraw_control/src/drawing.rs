@@ -45,6 +45,9 @@ pub struct PlacedDrawing {
     pub strokes_on_board_m: Vec<Vec<[f64; 2]>>,
     /// Their statistics, m; the pen-up travel starts where the pen starts.
     pub stats: Stats,
+    /// Each stroke's pen (an index into the source's pens; all 0 for a drawing of one pen),
+    /// the strokes pen by pen in the pens' order.
+    pub pen_of: Vec<usize>,
 }
 
 /// Why a drawing cannot be placed.
@@ -127,21 +130,77 @@ pub fn place(
     source: &Drawing,
     det_threshold: f64,
 ) -> Result<PlacedDrawing, DrawingError> {
+    let pen_of = vec![0; source.strokes.len()];
+    place_pens(
+        ctx,
+        placement,
+        q_start,
+        pipeline,
+        source,
+        &pen_of,
+        det_threshold,
+    )
+}
+
+/// [`place`] for a drawing of several pens (`pen_of`: each source stroke's pen): the whole
+/// drawing is fitted as one (its frame, unless `pipeline` has one, is all the strokes'
+/// bounds, so that each pen's strokes land where they are among the others, also when only
+/// some pens are given), then each pen's strokes are cleaned up and ordered on their own,
+/// pen by pen in the pens' order, each pen's ordering starting where the last one ended.
+pub fn place_pens(
+    ctx: &StepContext<'_>,
+    placement: &Placement,
+    q_start: Option<JointVector>,
+    pipeline: &Pipeline,
+    source: &Drawing,
+    pen_of: &[usize],
+    det_threshold: f64,
+) -> Result<PlacedDrawing, DrawingError> {
     let q_start = match q_start {
         Some(q) => q,
         None => start_above_origin(ctx, placement, det_threshold)?,
     };
     let start_pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_start);
     let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
-    let pipeline = Pipeline {
-        origin_m: [start_on_board.x, start_on_board.y],
-        ..*pipeline
-    };
-    let drawing = pipeline.run(source)?;
+    let origin_m = [start_on_board.x, start_on_board.y];
+    let frame = pipeline.frame.or(source.bounds());
+    let mut pens: Vec<usize> = pen_of.to_vec();
+    pens.sort_unstable();
+    pens.dedup();
+    let mut strokes: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut placed_pen_of: Vec<usize> = Vec::new();
+    let mut at = origin_m;
+    for pen in pens {
+        let own = Drawing::new(
+            source
+                .strokes
+                .iter()
+                .zip(pen_of)
+                .filter(|(_, p)| **p == pen)
+                .map(|(s, _)| s.clone())
+                .collect(),
+        );
+        let drawing = Pipeline {
+            origin_m: at,
+            frame,
+            ..*pipeline
+        }
+        .run(&own)?;
+        if let Some(last) = drawing.strokes.last().and_then(|s| s.last()) {
+            at = *last;
+        }
+        placed_pen_of.extend(std::iter::repeat_n(pen, drawing.strokes.len()));
+        strokes.extend(drawing.strokes);
+    }
+    if strokes.is_empty() {
+        return Err(FitError::Empty.into());
+    }
+    let drawing = Drawing { strokes };
     Ok(PlacedDrawing {
         plan: plan::from_strokes(placement, &drawing.strokes, &start_pose),
         q_start,
-        stats: drawing.stats(Some(pipeline.origin_m)),
+        stats: drawing.stats(Some(origin_m)),
         strokes_on_board_m: drawing.strokes,
+        pen_of: placed_pen_of,
     })
 }

@@ -67,8 +67,12 @@ impl Default for SvgLimits {
 /// Reads an SVG file into strokes; `tolerance` is the largest distance (user units) between
 /// a curve and its flattened polyline.
 pub fn load(path: &std::path::Path, tolerance: f64) -> Result<Vec<Vec<Point2>>, SvgError> {
-    let tree = read_tree(path, &SvgLimits::default())?;
-    flatten(&tree, tolerance, &SvgLimits::default()).map_err(|e| e.at(path))
+    let (tree, _) = read_tree(path, &SvgLimits::default())?;
+    Ok(
+        flatten(&tree, &Layers::new(), tolerance, &SvgLimits::default())
+            .map_err(|e| e.at(path))?
+            .0,
+    )
 }
 
 /// Parses SVG text into strokes (see [`load`]).
@@ -76,11 +80,14 @@ pub fn parse(text: &str, tolerance: f64) -> Result<Vec<Vec<Point2>>, String> {
     let tree = Tree::from_str(text, &Options::default()).map_err(|e| e.to_string())?;
     let limits = SvgLimits::default();
     count_segments(&tree, &limits).map_err(|e| e.to_string())?;
-    flatten(&tree, tolerance, &limits).map_err(|e| e.to_string())
+    Ok(flatten(&tree, &Layers::new(), tolerance, &limits)
+        .map_err(|e| e.to_string())?
+        .0)
 }
 
-/// Reads and parses `path` within `limits` (its size, then its segments).
-fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<Tree, SvgError> {
+/// Reads and parses `path` within `limits` (its size, then its segments), with its Inkscape
+/// layers.
+fn read_tree(path: &std::path::Path, limits: &SvgLimits) -> Result<(Tree, Layers), SvgError> {
     let io = |source| SvgError::Io {
         path: path.display().to_string(),
         source,
@@ -114,8 +121,13 @@ fn read_file(path: &std::path::Path, limits: &SvgLimits) -> Result<String, SvgEr
     std::fs::read_to_string(path).map_err(io)
 }
 
-/// Parses the SVG `text` read from `path` within `limits` (its segments).
-fn parse_tree(path: &std::path::Path, text: &str, limits: &SvgLimits) -> Result<Tree, SvgError> {
+/// Parses the SVG `text` read from `path` within `limits` (its segments), with its Inkscape
+/// layers.
+fn parse_tree(
+    path: &std::path::Path,
+    text: &str,
+    limits: &SvgLimits,
+) -> Result<(Tree, Layers), SvgError> {
     let parse = |message: String| SvgError::Parse {
         path: path.display().to_string(),
         message,
@@ -142,7 +154,108 @@ fn parse_tree(path: &std::path::Path, text: &str, limits: &SvgLimits) -> Result<
     }
     let tree = Tree::from_xmltree(&xml, &Options::default()).map_err(|e| parse(e.to_string()))?;
     count_segments(&tree, limits).map_err(|e| e.at(path))?;
-    Ok(tree)
+    Ok((tree, layers_of(&xml)))
+}
+
+/// Inkscape's layers: the id of every `<g inkscape:groupmode="layer">` (usvg keeps every
+/// group's id) and its label (`inkscape:label`, else the id).
+type Layers = std::collections::HashMap<String, String>;
+
+const INKSCAPE: &str = "http://www.inkscape.org/namespaces/inkscape";
+
+fn layers_of(doc: &usvg::roxmltree::Document<'_>) -> Layers {
+    doc.descendants()
+        .filter(|n| {
+            n.tag_name().name() == "g" && n.attribute((INKSCAPE, "groupmode")) == Some("layer")
+        })
+        .filter_map(|n| {
+            let id = n.attribute("id")?;
+            let label = n.attribute((INKSCAPE, "label")).unwrap_or(id);
+            Some((id.to_string(), label.to_string()))
+        })
+        .collect()
+}
+
+/// A pen of a drawing: an Inkscape layer, or (in a file without layers) a stroke colour.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Pen {
+    /// `#rrggbb`: the layer's first stroke colour, or the pen's colour.
+    pub colour: String,
+    /// The layer's label, when the pens are layers.
+    pub layer: Option<String>,
+}
+
+impl Pen {
+    /// Whether `name` names this pen: its layer's label, or its colour (`#rrggbb` or `rrggbb`,
+    /// any case).
+    pub fn is(&self, name: &str) -> bool {
+        let hex = name.trim_start_matches('#');
+        self.layer.as_deref() == Some(name) || self.colour[1..].eq_ignore_ascii_case(hex)
+    }
+}
+
+impl std::fmt::Display for Pen {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.layer {
+            Some(layer) => write!(f, "{} (layer {layer})", self.colour),
+            None => f.write_str(&self.colour),
+        }
+    }
+}
+
+/// Where a flattened stroke came from: its layer and its path's colour.
+#[derive(Clone, Debug, PartialEq)]
+struct Origin {
+    layer: Option<String>,
+    colour: [u8; 3],
+}
+
+/// A path's colour: its stroke's, else its fill's (a plotter outlines it), else black.
+fn colour_of(path: &usvg::Path) -> [u8; 3] {
+    let solid = |paint: &usvg::Paint| match paint {
+        usvg::Paint::Color(c) => Some([c.red, c.green, c.blue]),
+        _ => None,
+    };
+    path.stroke()
+        .and_then(|s| solid(s.paint()))
+        .or_else(|| path.fill().and_then(|f| solid(f.paint())))
+        .unwrap_or([0, 0, 0])
+}
+
+/// The pens of strokes of these origins, in the order they first appear, and each stroke's
+/// pen: by layer if the file has layers (strokes outside every layer share a pen), else by
+/// colour.
+fn pens_of(origins: &[Origin]) -> (Vec<Pen>, Vec<usize>) {
+    let by_layer = origins.iter().any(|o| o.layer.is_some());
+    let hex = |c: [u8; 3]| format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2]);
+    let mut pens: Vec<Pen> = Vec::new();
+    let mut keys: Vec<(Option<String>, Option<[u8; 3]>)> = Vec::new();
+    let pen_of = origins
+        .iter()
+        .map(|o| {
+            let key = if by_layer {
+                (o.layer.clone(), None)
+            } else {
+                (None, Some(o.colour))
+            };
+            match keys.iter().position(|k| *k == key) {
+                Some(i) => i,
+                None => {
+                    keys.push(key);
+                    pens.push(Pen {
+                        colour: hex(o.colour),
+                        layer: if by_layer {
+                            Some(o.layer.clone().unwrap_or_else(|| "(no layer)".to_string()))
+                        } else {
+                            None
+                        },
+                    });
+                    pens.len() - 1
+                }
+            }
+        })
+        .collect();
+    (pens, pen_of)
 }
 
 /// About how many path segments `doc` holds once usvg has expanded it: a path's commands (or
@@ -284,17 +397,33 @@ fn count_segments(tree: &Tree, limits: &SvgLimits) -> Result<usize, Budget> {
     Ok(segments)
 }
 
-fn flatten(tree: &Tree, tolerance: f64, limits: &SvgLimits) -> Result<Vec<Vec<Point2>>, Budget> {
-    let mut out = Vec::new();
-    let mut points = 0;
-    walk(
-        tree.root(),
-        tolerance.max(1e-6),
-        &mut out,
-        &mut points,
-        limits.max_points,
-    )?;
-    Ok(out)
+/// Every visible path flattened, with where each stroke came from.
+fn flatten(
+    tree: &Tree,
+    layers: &Layers,
+    tolerance: f64,
+    limits: &SvgLimits,
+) -> Result<(Vec<Vec<Point2>>, Vec<Origin>), Budget> {
+    let mut out = Walk {
+        tolerance: tolerance.max(1e-6),
+        layers,
+        strokes: Vec::new(),
+        origins: Vec::new(),
+        points: 0,
+        max_points: limits.max_points,
+    };
+    walk(tree.root(), None, &mut out)?;
+    Ok((out.strokes, out.origins))
+}
+
+/// What [`walk`] collects, and its settings.
+struct Walk<'a> {
+    tolerance: f64,
+    layers: &'a Layers,
+    strokes: Vec<Vec<Point2>>,
+    origins: Vec<Origin>,
+    points: usize,
+    max_points: usize,
 }
 
 /// Reads an SVG file into strokes flattened within `tolerance_m` of the curves *on the
@@ -307,8 +436,33 @@ pub fn load_fitted(
     tolerance_m: f64,
     limits: &SvgLimits,
 ) -> Result<Vec<Vec<Point2>>, SvgError> {
-    let tree = read_tree(path, limits)?;
-    let coarse = crate::drawing::Drawing::new(flatten(&tree, 1.0, limits).map_err(|e| e.at(path))?);
+    Ok(load_fitted_pens(path, pipeline, tolerance_m, limits)?.strokes)
+}
+
+/// An SVG's strokes and its pens.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PenStrokes {
+    /// The strokes, in the file's order (SVG user units, y down).
+    pub strokes: Vec<Vec<Point2>>,
+    /// Each stroke's pen, an index into `pens`.
+    pub pen_of: Vec<usize>,
+    /// The pens in the order they first appear: the file's Inkscape layers, or its colours.
+    pub pens: Vec<Pen>,
+}
+
+/// [`load_fitted`], with each stroke's pen.
+pub fn load_fitted_pens(
+    path: &std::path::Path,
+    pipeline: &crate::drawing::Pipeline,
+    tolerance_m: f64,
+    limits: &SvgLimits,
+) -> Result<PenStrokes, SvgError> {
+    let (tree, layers) = read_tree(path, limits)?;
+    let coarse = crate::drawing::Drawing::new(
+        flatten(&tree, &layers, 1.0, limits)
+            .map_err(|e| e.at(path))?
+            .0,
+    );
     let scale = match pipeline.scale {
         Some(scale) => scale,
         None => coarse
@@ -320,22 +474,31 @@ pub fn load_fitted(
             )
             .map_or(1.0, |(scale, _)| scale),
     };
-    flatten(&tree, tolerance_m / scale, limits).map_err(|e| e.at(path))
+    let (strokes, origins) =
+        flatten(&tree, &layers, tolerance_m / scale, limits).map_err(|e| e.at(path))?;
+    let (pens, pen_of) = pens_of(&origins);
+    Ok(PenStrokes {
+        strokes,
+        pen_of,
+        pens,
+    })
 }
 
-/// Flattens every visible path under `group` into `out`, counting `points` against `max_points`
-/// after every segment (a cubic adds at most 65,536).
-fn walk(
-    group: &Group,
-    tolerance: f64,
-    out: &mut Vec<Vec<Point2>>,
-    points: &mut usize,
-    max_points: usize,
-) -> Result<(), Budget> {
+/// Flattens every visible path under `group` (in `layer`) into `out`, counting its points
+/// against its budget after every segment (a cubic adds at most 65,536).
+fn walk(group: &Group, layer: Option<&str>, out: &mut Walk<'_>) -> Result<(), Budget> {
+    let tolerance = out.tolerance;
     for node in group.children() {
         match node {
-            Node::Group(child) => walk(child, tolerance, out, points, max_points)?,
+            Node::Group(child) => {
+                let inner = out.layers.get(child.id()).map(String::as_str).or(layer);
+                walk(child, inner, out)?;
+            }
             Node::Path(path) if path.is_visible() => {
+                let origin = Origin {
+                    layer: layer.map(str::to_string),
+                    colour: colour_of(path),
+                };
                 let ts = path.abs_transform();
                 let map = |p: Point| {
                     let mut q = p;
@@ -345,9 +508,10 @@ fn walk(
                 let mut current: Vec<Point2> = Vec::new();
                 let mut last = Point::zero();
                 let mut start = Point::zero();
-                let flush = |current: &mut Vec<Point2>, out: &mut Vec<Vec<Point2>>| {
+                let flush = |current: &mut Vec<Point2>, out: &mut Walk<'_>| {
                     if current.len() >= 2 {
-                        out.push(std::mem::take(current));
+                        out.strokes.push(std::mem::take(current));
+                        out.origins.push(origin.clone());
                     } else {
                         current.clear();
                     }
@@ -397,12 +561,12 @@ fn walk(
                             last = start;
                         }
                     }
-                    *points += current.len().saturating_sub(before);
-                    if *points > max_points {
+                    out.points += current.len().saturating_sub(before);
+                    if out.points > out.max_points {
                         return Err(Budget {
                             what: "flattened points",
-                            count: *points,
-                            limit: max_points,
+                            count: out.points,
+                            limit: out.max_points,
                             flag: "raise it with --max-points, or a larger --tolerance-mm",
                         });
                     }

@@ -67,6 +67,62 @@ fn svg_rect_circle_and_transformed_curves() {
     assert!(svg::parse("<svg", 0.1).is_err());
 }
 
+/// An SVG's pens: its stroke colours in the order they first appear (a `rgb()` colour the
+/// same pen as its hex; a filled shape with no stroke its fill's), or, when it has Inkscape
+/// layers, its layers (labelled, coloured by their first stroke).
+#[test]
+fn an_svgs_pens_are_its_colours_or_its_layers() {
+    let dir = std::env::temp_dir().join(format!("urdraw-pens-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pipeline = urdraw_path::drawing::Pipeline::default();
+    let limits = svg::SvgLimits::default();
+    let colours = dir.join("colours.svg");
+    std::fs::write(
+        &colours,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="100" height="60" viewBox="0 0 100 60">
+  <rect x="5" y="5" width="20" height="20" fill="none" stroke="#1f77b4"/>
+  <circle cx="50" cy="15" r="10" fill="none" stroke="#D62728"/>
+  <rect x="5" y="35" width="20" height="20" fill="#2ca02c"/>
+  <circle cx="50" cy="45" r="10" fill="none" stroke="rgb(214,39,40)"/>
+  <path d="M 70 10 L 95 50" fill="none" stroke="#1f77b4"/>
+</svg>"##,
+    )
+    .unwrap();
+    let got = svg::load_fitted_pens(&colours, &pipeline, 1e-4, &limits).unwrap();
+    let names: Vec<String> = got.pens.iter().map(ToString::to_string).collect();
+    assert_eq!(names, ["#1f77b4", "#d62728", "#2ca02c"]);
+    assert_eq!(got.pen_of, [0, 1, 2, 1, 0]);
+    assert!(got.pens[1].is("#d62728") && got.pens[1].is("D62728") && !got.pens[1].is("#d62729"));
+    let layers = dir.join("layers.svg");
+    std::fs::write(
+        &layers,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape" width="100" height="60" viewBox="0 0 100 60">
+  <path d="M 1 1 L 9 9" stroke="#777777" fill="none"/>
+  <g inkscape:groupmode="layer" id="layer1" inkscape:label="Outline">
+    <rect x="5" y="5" width="20" height="20" fill="none" stroke="#000000"/>
+    <g><circle cx="50" cy="15" r="10" fill="none" stroke="#ff0000"/></g>
+  </g>
+  <g inkscape:groupmode="layer" id="layer2" inkscape:label="Shading">
+    <path d="M 70 10 L 95 50" fill="none" stroke="#0000ff"/>
+  </g>
+</svg>"##,
+    )
+    .unwrap();
+    let got = svg::load_fitted_pens(&layers, &pipeline, 1e-4, &limits).unwrap();
+    let names: Vec<String> = got.pens.iter().map(ToString::to_string).collect();
+    assert_eq!(
+        names,
+        [
+            "#777777 (layer (no layer))",
+            "#000000 (layer Outline)",
+            "#0000ff (layer Shading)"
+        ]
+    );
+    assert_eq!(got.pen_of, [0, 1, 1, 2]);
+    assert!(got.pens[2].is("Shading"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn text_hi_has_the_strokes_of_h_and_i() {
     let font = Font::builtin();

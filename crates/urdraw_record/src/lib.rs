@@ -66,8 +66,8 @@ use std::path::{Path, PathBuf};
 pub use event::{FLUSH_BYTES, RunEvent, RunLog};
 pub use fingerprint::Fingerprint;
 pub use summary::{
-    DrawingStats, LimitsRecord, ModelRecord, PlanWaypoint, Preflight, RunRecord, RunStatusName,
-    SafetyRecord, Setup, SplineRecord, Summary, WaypointRecord, joints,
+    DrawingStats, LimitsRecord, ModelRecord, PenRecord, PlanWaypoint, Preflight, RunRecord,
+    RunStatusName, SafetyRecord, Setup, SplineRecord, Summary, WaypointRecord, joints,
 };
 
 /// A record that cannot be read or written.

@@ -29,6 +29,10 @@ pub struct Summary {
     pub fingerprint: Option<crate::Fingerprint>,
     /// The model's name as given (`ur5`, a model file's `name`).
     pub model: String,
+    /// The drawing's pens (an SVG's Inkscape layers, or its stroke colours), in drawing order;
+    /// absent for other drawings.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pens: Vec<PenRecord>,
     /// Every waypoint of the plan, in order.
     #[serde(default)]
     pub plan: Vec<PlanWaypoint>,
@@ -316,6 +320,23 @@ pub struct WaypointRecord {
     /// Robot time on the leg, s.
     #[serde(rename = "time_s")]
     pub time_secs: f64,
+}
+
+/// One pen of a drawing and what it draws.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PenRecord {
+    /// `#rrggbb`.
+    pub colour: String,
+    /// The Inkscape layer's label, when the pens are layers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layer: Option<String>,
+    /// Its strokes in the drawing (0 for a pen `--pen` left out).
+    pub strokes: usize,
+    /// Its pen-down length on the board, m.
+    pub pen_down_length_m: f64,
+    /// Its pen-up travel on the board, from where the pen before it ended (or the start), m.
+    pub pen_up_length_m: f64,
 }
 
 /// Drawing statistics (vpype's `stat`).

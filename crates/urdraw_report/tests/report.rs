@@ -44,6 +44,7 @@ fn t_run(method: Method) -> Run {
         drawing: None,
         fingerprint: None,
         model: "ur5".into(),
+        pens: Vec::new(),
         plan: PlanWaypoint::all(&plan),
         preflight: Preflight {
             error: None,

@@ -196,6 +196,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         drawing: job.drawing,
         fingerprint: Some(fingerprint.clone()),
         model: robot.robot.model.name().to_string(),
+        pens: job.pens.clone(),
         plan: PlanWaypoint::all(plan),
         preflight,
         preset: run.preset.name().to_string(),

@@ -18,9 +18,15 @@ use crate::output;
 struct PathsDocument<'a> {
     board: BoardDocument,
     model: &'a str,
+    /// An SVG's pens, in drawing order (summary.json's `pens`).
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    pens: &'a [urdraw_record::PenRecord],
     preflight: Preflight,
     #[serde(skip_serializing_if = "Option::is_none")]
     spline: Option<&'a SplineRecord>,
+    /// Each stroke's pen, an index into `pens` (with pens only).
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    stroke_pens: &'a [usize],
     stats: PathsStats,
     strokes_m: &'a [Vec<[f64; 2]>],
     task: &'a str,
@@ -103,6 +109,19 @@ pub fn paths(args: PathsArgs) -> Result<()> {
     lines.push(format!(
         "pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)"
     ));
+    for (k, pen) in job.pens.iter().enumerate() {
+        let name = pen.layer.as_ref().map_or(pen.colour.clone(), |l| {
+            format!("{} (layer {l})", pen.colour)
+        });
+        lines.push(format!(
+            "pen {} of {} {name}: {} strokes, {:.4} m down, {:.4} m up",
+            k + 1,
+            job.pens.len(),
+            pen.strokes,
+            pen.pen_down_length_m,
+            pen.pen_up_length_m
+        ));
+    }
     let preflight_record = match &preflight {
         Ok(r) => {
             lines.push(format!(
@@ -150,8 +169,14 @@ pub fn paths(args: PathsArgs) -> Result<()> {
                 y_axis: column(1),
             },
             model: robot.robot.model.name(),
+            pens: &job.pens,
             preflight: preflight_record,
             spline: job.spline.as_ref(),
+            stroke_pens: if job.pens.is_empty() {
+                &[]
+            } else {
+                &job.stroke_pens
+            },
             stats: PathsStats {
                 estimated_duration_secs: preflight.as_ref().ok().map(|r| r.duration_secs),
                 drawing: stats,
