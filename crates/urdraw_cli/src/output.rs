@@ -252,3 +252,24 @@ fn progress_bar(method: Method, waypoints: usize) -> Option<indicatif::ProgressB
     bar.set_prefix(method.name().to_uppercase());
     Some(bar)
 }
+
+/// One line a pen: its colour (and layer), strokes, pen-down and pen-up lengths on the board
+/// (`paths` and `draw --dry-run`).
+pub fn pen_lines(pens: &[urdraw_record::PenRecord]) -> Vec<String> {
+    pens.iter()
+        .enumerate()
+        .map(|(k, pen)| {
+            let name = pen.layer.as_ref().map_or(pen.colour.clone(), |l| {
+                format!("{} (layer {l})", pen.colour)
+            });
+            format!(
+                "pen {} of {} {name}: {} strokes, {:.4} m down, {:.4} m up",
+                k + 1,
+                pens.len(),
+                pen.strokes,
+                pen.pen_down_length_m,
+                pen.pen_up_length_m
+            )
+        })
+        .collect()
+}

@@ -280,6 +280,15 @@ fn an_svgs_colours_are_pens_and_pen_draws_one_where_it_is() {
         let d = dist_to(p, &ink);
         assert!(d <= 0.2, "the red path's {p:?} is {d:.3} mm from the ink");
     }
+    // The estimates per pen, in `paths` and `--dry-run` alike.
+    let paths = ok(&["paths", "svg", svg]);
+    let dry = ok(&["draw", "svg", svg, "--dry-run"]);
+    for text in [&paths, &dry] {
+        assert!(
+            text.contains("pen 2 of 3 #d62728: 2 strokes, 0.1506 m down"),
+            "{text}"
+        );
+    }
     let o = urdraw(&["paths", "svg", svg, "--pen", "#00ff00"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);

@@ -8,15 +8,17 @@
 //! 3. Iterated local search: a kick (a double bridge — two neighbouring runs of strokes
 //!    swapped, a move 2-opt cannot undo one step at a time) at a random place, 2-opt around
 //!    it, kept if the travel is shorter and undone if not; `KICKS_PER_STROKE` kicks a stroke
-//!    (at least `MIN_KICKS`), from a fixed seed (the same strokes always give the same order). Each kick touches a
-//!    window of a few dozen strokes, so its cost does not grow with the drawing. (Or-opt after
-//!    each kick found the same orders at three times the cost; more kicks than one a stroke
-//!    gained a few tenths of a percent for each doubling of the time.)
+//!    (at least `MIN_KICKS`), from a fixed seed (the same strokes always give the same
+//!    order). Each kick touches a window of a few dozen strokes, so its cost does not grow
+//!    with the drawing. (Or-opt after each kick found the same orders at three times the
+//!    cost; more kicks than one a stroke gained a few tenths of a percent for each doubling
+//!    of the time.)
 //!
 //! The greedy step and the neighbour lists look ends up in a grid of buckets ([`EndGrid`]),
 //! so neither is quadratic in the strokes: 10,000 strokes are ordered in 0.64 s, not 3.2 s.
 
-use crate::drawing::Point2;
+/// A 2-D point (the drawing's `Point2`; this module sits below `drawing`, which calls it).
+type Point2 = [f64; 2];
 
 /// A stroke on the path: its index and whether it is drawn reversed.
 pub(crate) type Visit = (usize, bool);
@@ -150,24 +152,16 @@ impl Tour<'_> {
         improved
     }
 
-    /// One pass of Or-opt: each chain of one to three strokes starting in `lo..hi` moves
-    /// (either way round) into the gap beside one of its first or last stroke's nearest
-    /// neighbours where it costs least, if that is less than where it is; gaps only in
-    /// `lo..=hi` (and chains only within `lo..hi`). `pos[stroke]` is the stroke's place in
+    /// One pass of Or-opt: each chain of one to three strokes moves (either way round) into
+    /// the gap beside one of its first or last stroke's nearest neighbours where it costs
+    /// least, if that is less than where it is. `pos[stroke]` is the stroke's place in
     /// `order`, kept up to date. Returns whether it changed anything.
-    fn or_opt(
-        &self,
-        order: &mut [Visit],
-        pos: &mut [usize],
-        neighbours: &[Vec<usize>],
-        lo: usize,
-        hi: usize,
-    ) -> bool {
+    fn or_opt(&self, order: &mut [Visit], pos: &mut [usize], neighbours: &[Vec<usize>]) -> bool {
         let n = order.len();
         let mut improved = false;
         for chain in 1..=3usize {
-            let mut i = lo;
-            while n > chain + 1 && i + chain <= hi {
+            let mut i = 0;
+            while n > chain + 1 && i + chain <= n {
                 let (first, last) = (order[i], order[i + chain - 1]);
                 let before = self.before(order, i);
                 let after = (i + chain < n).then(|| self.start_of(order[i + chain]));
@@ -178,7 +172,7 @@ impl Tour<'_> {
                 let mut best: Option<(f64, usize, bool)> = None;
                 for &m in neighbours[first.0].iter().chain(&neighbours[last.0]) {
                     for gap in [pos[m], pos[m] + 1] {
-                        if (gap >= i && gap <= i + chain) || gap < lo || gap > hi || gap > n {
+                        if (gap >= i && gap <= i + chain) || gap > n {
                             continue;
                         }
                         let left = self.before(order, gap);
@@ -220,21 +214,20 @@ impl Tour<'_> {
         improved
     }
 
-    /// 2-opt and Or-opt passes over `lo..hi` until neither helps or `max_passes` are done.
-    #[allow(clippy::too_many_arguments)]
+    /// 2-opt and Or-opt passes over the whole order until neither helps or `max_passes` are
+    /// done.
     fn local_search(
         &self,
         order: &mut [Visit],
         pos: &mut [usize],
         neighbours: &[Vec<usize>],
-        lo: usize,
-        hi: usize,
         window: usize,
         max_passes: usize,
     ) {
+        let n = order.len();
         for _ in 0..max_passes {
-            let two = self.two_opt(order, pos, lo, hi, window);
-            let or = self.or_opt(order, pos, neighbours, lo, hi);
+            let two = self.two_opt(order, pos, 0, n, window);
+            let or = self.or_opt(order, pos, neighbours);
             if !(two || or) {
                 break;
             }
@@ -436,7 +429,7 @@ pub(crate) fn order(ends: &[(Point2, Point2)], origin: Point2, max_passes: usize
     }
     // Above a few thousand strokes the runs 2-opt tries are bounded, to keep a pass O(n·w).
     let window = if n <= 2000 { n } else { 400 };
-    tour.local_search(&mut order, &mut pos, &neighbours, 0, n, window, max_passes);
+    tour.local_search(&mut order, &mut pos, &neighbours, window, max_passes);
     if n < 4 {
         return order;
     }

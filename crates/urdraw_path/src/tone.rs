@@ -272,9 +272,22 @@ pub fn hatch(
             ]
         };
         let inside = |p: Point2| dark.at(p[0], p[1]) >= threshold;
-        let lines: Vec<(i64, Vec<Run>)> = (-count..=count)
-            .map(|k| (k, runs_on_line(&at, k, half, step, min_run, w, h, &inside)))
-            .collect();
+        // Every run becomes two points of a stroke: the runs are held to the points' budget
+        // as they are found, before the band's serpentines are made of them.
+        let mut lines: Vec<(i64, Vec<Run>)> = Vec::new();
+        let mut runs = budget.points;
+        for k in -count..=count {
+            let on_line = runs_on_line(&at, k, half, step, min_run, w, h, &inside);
+            runs += 2 * on_line.len();
+            if runs > max_points {
+                return Err(ToneError::Budget {
+                    what: "points",
+                    max: max_points,
+                    flag: "--max-points",
+                });
+            }
+            lines.push((k, on_line));
+        }
         let join = Join {
             pitch,
             step,

@@ -277,6 +277,9 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
                 preflight.min_abs_det_jb,
                 preflight.duration_secs
             )?;
+            for line in output::pen_lines(&job.pens) {
+                outln!("{line}")?;
+            }
         }
         return Ok(true);
     }

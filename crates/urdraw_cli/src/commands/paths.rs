@@ -109,19 +109,7 @@ pub fn paths(args: PathsArgs) -> Result<()> {
     lines.push(format!(
         "pen travel:         {pen_down:.4} m down, {pen_up:.4} m up (with lifts and lowering)"
     ));
-    for (k, pen) in job.pens.iter().enumerate() {
-        let name = pen.layer.as_ref().map_or(pen.colour.clone(), |l| {
-            format!("{} (layer {l})", pen.colour)
-        });
-        lines.push(format!(
-            "pen {} of {} {name}: {} strokes, {:.4} m down, {:.4} m up",
-            k + 1,
-            job.pens.len(),
-            pen.strokes,
-            pen.pen_down_length_m,
-            pen.pen_up_length_m
-        ));
-    }
+    lines.extend(output::pen_lines(&job.pens));
     let preflight_record = match &preflight {
         Ok(r) => {
             lines.push(format!(
