@@ -221,6 +221,8 @@ pub(crate) fn draw_t<'py>(
 struct Source {
     strokes: Vec<Vec<[f64; 2]>>,
     pipeline: Pipeline,
+    /// Each stroke's pen (an SVG's layers or colours; all 0 otherwise).
+    pen_of: Vec<usize>,
 }
 
 /// Options that only one kind takes: an error when given for another.
@@ -244,7 +246,7 @@ fn only<T>(value: Option<T>, name: &str, kind: &str, for_kind: &str) -> PyResult
     max_points = drawing::MAX_POINTS, max_strokes = drawing::MAX_STROKES,
     threshold = None, canny = None, smooth_px = None, max_pixels = None,
     style = None, levels = None, pitch_mm = None, blur_px = None, dots = None,
-    tolerance_mm = None, max_segments = None,
+    tolerance_mm = None, max_segments = None, pen = None,
     font = None, height_mm = None, max_glyphs = None,
     through = None, samples = None, spacing_mm = None, max_samples = None
 ))]
@@ -274,6 +276,7 @@ pub(crate) fn paths<'py>(
     dots: Option<usize>,
     tolerance_mm: Option<f64>,
     max_segments: Option<usize>,
+    pen: Option<String>,
     font: Option<std::path::PathBuf>,
     height_mm: Option<f64>,
     max_glyphs: Option<usize>,
@@ -299,6 +302,7 @@ pub(crate) fn paths<'py>(
     let tolerance_mm = only(tolerance_mm, "tolerance_mm", kind, "svg")?.unwrap_or(0.1);
     let max_segments =
         only(max_segments, "max_segments", kind, "svg")?.unwrap_or(svg::MAX_SEGMENTS);
+    let pen = only(pen, "pen", kind, "svg")?;
     let font = only(font, "font", kind, "text")?;
     let height_mm = only(height_mm, "height_mm", kind, "text")?;
     let max_glyphs = only(max_glyphs, "max_glyphs", kind, "text")?.unwrap_or(text::MAX_GLYPHS);
@@ -376,7 +380,12 @@ pub(crate) fn paths<'py>(
                     )
                 })
                 .map_err(|e| value_error(format!("source: {e}")))?;
-            Source { strokes, pipeline }
+            let pen_of = vec![0; strokes.len()];
+            Source {
+                strokes,
+                pipeline,
+                pen_of,
+            }
         }
         "svg" => {
             let file: std::path::PathBuf = source.extract()?;
@@ -386,10 +395,39 @@ pub(crate) fn paths<'py>(
                 max_points: max_points.saturating_mul(10),
                 ..svg::SvgLimits::default()
             };
-            let strokes = py
-                .allow_threads(|| svg::load_fitted(&file, &pipeline, tolerance_m, &limits))
+            let loaded = py
+                .allow_threads(|| svg::load_fitted_pens(&file, &pipeline, tolerance_m, &limits))
                 .map_err(|e| value_error(format!("source: {e}")))?;
-            Source { strokes, pipeline }
+            // One pen only, placed where it is among the others (the CLI's `--pen`).
+            match pen {
+                Some(name) => {
+                    let Some(chosen) = loaded.pens.iter().position(|p| p.is(&name)) else {
+                        let pens: Vec<String> =
+                            loaded.pens.iter().map(ToString::to_string).collect();
+                        return Err(value_error(format!(
+                            "pen: `{name}`: the SVG has no such pen; its pens: {}",
+                            pens.join(", ")
+                        )));
+                    };
+                    pipeline.frame = Drawing::new(loaded.strokes.clone()).bounds();
+                    let (strokes, pen_of) = loaded
+                        .strokes
+                        .into_iter()
+                        .zip(loaded.pen_of)
+                        .filter(|(_, p)| *p == chosen)
+                        .unzip();
+                    Source {
+                        strokes,
+                        pipeline,
+                        pen_of,
+                    }
+                }
+                None => Source {
+                    strokes: loaded.strokes,
+                    pipeline,
+                    pen_of: loaded.pen_of,
+                },
+            }
         }
         _ => {
             let text: String = source.extract()?;
@@ -415,7 +453,12 @@ pub(crate) fn paths<'py>(
                     .map_err(|e| value_error(format!("font: {e}")))?;
                 pipeline = pipeline.with_cap_height(cap, height_m);
             }
-            Source { strokes, pipeline }
+            let pen_of = vec![0; strokes.len()];
+            Source {
+                strokes,
+                pipeline,
+                pen_of,
+            }
         }
     };
     if source.strokes.is_empty() {
@@ -442,12 +485,13 @@ pub(crate) fn paths<'py>(
     let det_threshold = DriveOptions::new(Method::Ik).controller.det_threshold;
     let placed: PlacedDrawing = py
         .allow_threads(|| {
-            drawing::place(
+            drawing::place_pens(
                 &arm.ctx(),
                 &placement,
                 q_start,
                 &source.pipeline,
                 &Drawing::new(source.strokes),
+                &source.pen_of,
                 det_threshold,
             )
         })

@@ -20,6 +20,15 @@ SVG = """<svg xmlns="http://www.w3.org/2000/svg" width="100" height="60" viewBox
 </svg>
 """
 
+PENS = """<svg xmlns="http://www.w3.org/2000/svg" width="120" height="80" viewBox="0 0 120 80">
+  <rect x="5" y="5" width="30" height="30" fill="none" stroke="#1f77b4"/>
+  <circle cx="60" cy="20" r="14" fill="none" stroke="#d62728"/>
+  <path d="M 80 10 L 110 30" fill="none" stroke="#2ca02c"/>
+  <rect x="5" y="45" width="30" height="30" fill="none" stroke="#1f77b4"/>
+  <circle cx="60" cy="60" r="14" fill="none" stroke="#d62728"/>
+</svg>
+"""
+
 SPLINE = [[-0.45, 0.10, 0.30], [-0.40, 0.16, 0.30], [-0.34, 0.12, 0.30], [-0.30, 0.18, 0.30], [-0.26, 0.11, 0.30]]
 
 
@@ -70,6 +79,8 @@ def assert_same_strokes(python_mm, cli_m):
         ("image", {"style": "stipple", "dots": 150, "blur_px": 2}, ["--style", "stipple", "--dots", "150", "--blur-px", "2"]),
         ("svg", {}, []),
         ("svg", {"tolerance_mm": 0.02, "margin_mm": 10, "merge_mm": 0}, ["--tolerance-mm", "0.02", "--margin-mm", "10", "--merge-mm", "0"]),
+        ("pens", {}, []),
+        ("pens", {"pen": "#D62728"}, ["--pen", "#D62728"]),
         ("text", {}, []),
         ("text", {"height_mm": 12, "every": 2, "simplify_mm": 0}, ["--height-mm", "12", "--every", "2", "--simplify-mm", "0"]),
         ("spline", {}, []),
@@ -80,9 +91,10 @@ def test_paths_equal_the_clis(kind, options, flags, tmp_path):
     if kind == "image":
         source = picture(tmp_path / "disk.png")
         cli = cli_paths(tmp_path, [kind, source, *flags])
-    elif kind == "svg":
+    elif kind in ("svg", "pens"):
         source = tmp_path / "shapes.svg"
-        source.write_text(SVG)
+        source.write_text(SVG if kind == "svg" else PENS)
+        kind = "svg"
         cli = cli_paths(tmp_path, [kind, source, *flags])
     elif kind == "text":
         source = "Hi, UR5!\nurdraw"
@@ -184,6 +196,8 @@ def test_bad_arguments_are_named():
         urdraw.paths("image", "x.png", style="tone")
     with pytest.raises(ValueError, match="dots: an option of kind image, not text"):
         urdraw.paths("text", "A", dots=10)
+    with pytest.raises(ValueError, match="pen: an option of kind svg, not text"):
+        urdraw.paths("text", "A", pen="#000000")
     with pytest.raises(ValueError, match=r"the text's characters: 6 is over the limit of 5 \(raise it with max_glyphs=\)"):
         urdraw.paths("text", "ABCDEF", max_glyphs=5)
     with pytest.raises(ValueError, match="max_points"):

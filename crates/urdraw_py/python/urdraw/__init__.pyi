@@ -123,6 +123,7 @@ def paths(
     max_strokes: int = 20_000,
     tolerance_mm: float = 0.1,
     max_segments: int = 200_000,
+    pen: Optional[str] = None,
 ) -> List[Floats]: ...
 @overload
 def paths(
