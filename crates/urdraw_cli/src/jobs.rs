@@ -312,35 +312,18 @@ pub fn source(
                 max_points: s.board.max_points.saturating_mul(10),
                 ..urdraw_path::svg::SvgLimits::default()
             };
-            let loaded = urdraw_path::svg::load_fitted_pens(&s.file, &pipe, tolerance_m, &limits)?;
+            let mut loaded =
+                urdraw_path::svg::load_fitted_pens(&s.file, &pipe, tolerance_m, &limits)?;
             // Only the pen asked for, placed where it is among the others.
             if let Some(name) = &s.pen {
-                let Some(chosen) = loaded.pens.iter().position(|p| p.is(name)) else {
-                    bail!(
-                        "--pen `{name}`: {} has no such pen; its pens: {}",
-                        s.file.display(),
-                        loaded
-                            .pens
-                            .iter()
-                            .map(ToString::to_string)
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    );
-                };
-                pipe.frame = Drawing::new(loaded.strokes.clone()).bounds();
-                let (strokes, pen_of) = loaded
-                    .strokes
-                    .iter()
-                    .zip(&loaded.pen_of)
-                    .filter(|(_, p)| **p == chosen)
-                    .map(|(s, p)| (s.clone(), *p))
-                    .unzip();
-                pens = (loaded.pens, pen_of);
-                (strokes, &s.board, pipe, None)
-            } else {
-                pens = (loaded.pens, loaded.pen_of);
-                (loaded.strokes, &s.board, pipe, None)
+                let (one, frame) = loaded
+                    .only(name)
+                    .map_err(|e| anyhow!("--pen `{name}`: {}: {e}", s.file.display()))?;
+                pipe.frame = frame;
+                loaded = one;
             }
+            pens = (loaded.pens, loaded.pen_of);
+            (loaded.strokes, &s.board, pipe, None)
         }
         Source::Text(s) => {
             let text = s.text.replace("\\n", "\n");

@@ -31,7 +31,8 @@ run() {
     done
   fi
   (cd "$src" && timeout 90 stdbuf -oL -eL "$build/examples/$name" "$@" 2>&1)
-  echo "EXAMPLE $name exit=$?"
+  status=$?
+  echo "EXAMPLE $name exit=$status"
   if [ -n "$recording" ]; then
     sleep 0.2
     kill "$recording"
@@ -46,4 +47,13 @@ run dashboard_example 127.0.0.1
 run primary_pipeline_example 127.0.0.1 1
 run send_script 127.0.0.1
 run driver_example 127.0.0.1
+# full_driver streams a servoj target every 2 ms from its own loop; on a loaded 2-core machine
+# a target now and then comes a cycle late, and the sim-server, which steps to each target
+# as it comes (it has no servoj lookahead filter yet), stops the arm for the acceleration
+# (once in six full runs: 60.7 rad/s² at joint 6). One more try after such a stop; the test
+# still fails if that one does too.
+if [ "$status" -ne 0 ] && grep -q "protective stop: joint .* would accelerate" "$log"; then
+  echo "EXAMPLE driver_example again: its first try ended in a protective stop for the acceleration"
+  run driver_example 127.0.0.1
+fi
 exit 0

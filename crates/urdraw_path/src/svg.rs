@@ -450,6 +450,34 @@ pub struct PenStrokes {
     pub pens: Vec<Pen>,
 }
 
+impl PenStrokes {
+    /// Only the strokes of the pen `name` names ([`Pen::is`]), with the frame of the whole
+    /// drawing (all pens' strokes' bounds) to fit them by, so that they land where they are
+    /// among the others; `Err` lists the pens there are.
+    #[allow(clippy::type_complexity)]
+    pub fn only(self, name: &str) -> Result<(PenStrokes, Option<(Point2, Point2)>), String> {
+        let frame = crate::drawing::Drawing::new(self.strokes.clone()).bounds();
+        let Some(chosen) = self.pens.iter().position(|p| p.is(name)) else {
+            let pens: Vec<String> = self.pens.iter().map(ToString::to_string).collect();
+            return Err(format!("no such pen; its pens: {}", pens.join(", ")));
+        };
+        let (strokes, pen_of) = self
+            .strokes
+            .into_iter()
+            .zip(self.pen_of)
+            .filter(|(_, p)| *p == chosen)
+            .unzip();
+        Ok((
+            PenStrokes {
+                strokes,
+                pen_of,
+                pens: self.pens,
+            },
+            frame,
+        ))
+    }
+}
+
 /// [`load_fitted`], with each stroke's pen.
 pub fn load_fitted_pens(
     path: &std::path::Path,

@@ -399,34 +399,20 @@ pub(crate) fn paths<'py>(
                 .allow_threads(|| svg::load_fitted_pens(&file, &pipeline, tolerance_m, &limits))
                 .map_err(|e| value_error(format!("source: {e}")))?;
             // One pen only, placed where it is among the others (the CLI's `--pen`).
-            match pen {
+            let loaded = match pen {
                 Some(name) => {
-                    let Some(chosen) = loaded.pens.iter().position(|p| p.is(&name)) else {
-                        let pens: Vec<String> =
-                            loaded.pens.iter().map(ToString::to_string).collect();
-                        return Err(value_error(format!(
-                            "pen: `{name}`: the SVG has no such pen; its pens: {}",
-                            pens.join(", ")
-                        )));
-                    };
-                    pipeline.frame = Drawing::new(loaded.strokes.clone()).bounds();
-                    let (strokes, pen_of) = loaded
-                        .strokes
-                        .into_iter()
-                        .zip(loaded.pen_of)
-                        .filter(|(_, p)| *p == chosen)
-                        .unzip();
-                    Source {
-                        strokes,
-                        pipeline,
-                        pen_of,
-                    }
+                    let (one, frame) = loaded
+                        .only(&name)
+                        .map_err(|e| value_error(format!("pen: `{name}`: {e}")))?;
+                    pipeline.frame = frame;
+                    one
                 }
-                None => Source {
-                    strokes: loaded.strokes,
-                    pipeline,
-                    pen_of: loaded.pen_of,
-                },
+                None => loaded,
+            };
+            Source {
+                strokes: loaded.strokes,
+                pipeline,
+                pen_of: loaded.pen_of,
             }
         }
         _ => {
