@@ -366,6 +366,9 @@ impl EndGrid {
     /// of ends), nearest first; ties to the lower stroke.
     fn nearest_strokes(&self, i: usize, ends: &[(Point2, Point2)], k: usize) -> Vec<usize> {
         let mut found: Vec<(f64, usize)> = Vec::new();
+        if k == 0 {
+            return Vec::new();
+        }
         for p in [ends[i].0, ends[i].1] {
             let centre = self.cell_of(&p);
             for ring in 0..=self.max_ring() {

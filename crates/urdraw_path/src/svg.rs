@@ -190,7 +190,11 @@ impl Pen {
     /// any case).
     pub fn is(&self, name: &str) -> bool {
         let hex = name.trim_start_matches('#');
-        self.layer.as_deref() == Some(name) || self.colour[1..].eq_ignore_ascii_case(hex)
+        self.layer.as_deref() == Some(name)
+            || self
+                .colour
+                .trim_start_matches('#')
+                .eq_ignore_ascii_case(hex)
     }
 }
 
