@@ -49,6 +49,7 @@ mod input;
 mod order;
 #[cfg(feature = "image")]
 pub mod picture;
+mod rings;
 pub mod spline;
 #[cfg(feature = "svg")]
 pub mod svg;

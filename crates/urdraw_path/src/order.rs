@@ -307,29 +307,12 @@ impl EndGrid {
         }
     }
 
-    /// The buckets of ring `ring` around bucket `(c0, r0)` (ring 0 is the bucket itself).
-    fn ring(&self, (c0, r0): (usize, usize), ring: usize) -> impl Iterator<Item = usize> + '_ {
-        let (c0, r0, ring) = (c0 as isize, r0 as isize, ring as isize);
-        let (columns, rows) = (self.columns as isize, self.rows as isize);
-        ((r0 - ring)..=(r0 + ring))
-            .filter(move |r| (0..rows).contains(r))
-            .flat_map(move |r| {
-                let edge_row = r == r0 - ring || r == r0 + ring;
-                let step = if edge_row || ring == 0 {
-                    1
-                } else {
-                    2 * ring as usize
-                };
-                ((c0 - ring)..=(c0 + ring))
-                    .step_by(step)
-                    .filter(move |c| (0..columns).contains(c))
-                    .map(move |c| (r * columns + c) as usize)
-            })
+    fn ring(&self, centre: (usize, usize), ring: usize) -> impl Iterator<Item = usize> {
+        crate::rings::ring(centre, ring, self.columns, self.rows)
     }
 
-    /// How near ring `ring` can come to a point of its centre bucket (anywhere in it).
     fn reach(&self, ring: usize) -> f64 {
-        (ring as f64 - 1.0).max(0.0) * self.cell
+        crate::rings::reach(ring, self.cell)
     }
 
     /// The most rings there are.

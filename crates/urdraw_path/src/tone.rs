@@ -197,7 +197,12 @@ impl Budget {
                 flag: "--max-strokes",
             });
         }
-        if self.points > self.max_points {
+        self.points_fit(0)
+    }
+
+    /// Whether `more` points on top of those spent stay within the points' budget.
+    fn points_fit(&self, more: usize) -> Result<(), ToneError> {
+        if self.points + more > self.max_points {
             return Err(ToneError::Budget {
                 what: "points",
                 max: self.max_points,
@@ -275,17 +280,11 @@ pub fn hatch(
         // Every run becomes two points of a stroke: the runs are held to the points' budget
         // as they are found, before the band's serpentines are made of them.
         let mut lines: Vec<(i64, Vec<Run>)> = Vec::new();
-        let mut runs = budget.points;
+        let mut runs = 0;
         for k in -count..=count {
             let on_line = runs_on_line(&at, k, half, step, min_run, w, h, &inside);
-            runs += 2 * on_line.len();
-            if runs > max_points {
-                return Err(ToneError::Budget {
-                    what: "points",
-                    max: max_points,
-                    flag: "--max-points",
-                });
-            }
+            runs += on_line.len();
+            budget.points_fit(2 * runs)?;
             lines.push((k, on_line));
         }
         let join = Join {
@@ -655,34 +654,20 @@ impl SiteGrid {
     /// The index of the dot nearest `p`: rings of buckets outward until the next ring is
     /// further than the best found.
     fn nearest(&self, sites: &[Point2], p: Point2) -> usize {
-        let c0 = ((p[0] / self.cell) as isize).clamp(0, self.columns as isize - 1);
-        let r0 = ((p[1] / self.cell) as isize).clamp(0, self.rows as isize - 1);
+        let c0 = ((p[0] / self.cell).max(0.0) as usize).min(self.columns - 1);
+        let r0 = ((p[1] / self.cell).max(0.0) as usize).min(self.rows - 1);
         let (mut best, mut best_d2) = (0usize, f64::INFINITY);
-        let max_ring = self.columns.max(self.rows) as isize;
-        for ring in 0..=max_ring {
-            // Every point of ring `ring` is at least (ring − 1) cells away.
-            let reach = (ring as f64 - 1.0).max(0.0) * self.cell;
+        for ring in 0..=self.columns.max(self.rows) {
+            let reach = crate::rings::reach(ring, self.cell);
             if reach * reach > best_d2 {
                 break;
             }
-            for r in (r0 - ring)..=(r0 + ring) {
-                if r < 0 || r >= self.rows as isize {
-                    continue;
-                }
-                let edge_row = r == r0 - ring || r == r0 + ring;
-                let mut c = c0 - ring;
-                while c <= c0 + ring {
-                    if c >= 0 && c < self.columns as isize {
-                        let b = r as usize * self.columns + c as usize;
-                        for &i in &self.order[self.start[b]..self.start[b + 1]] {
-                            let d2 = (sites[i][0] - p[0]).powi(2) + (sites[i][1] - p[1]).powi(2);
-                            if d2 < best_d2 || (d2 == best_d2 && i < best) {
-                                (best, best_d2) = (i, d2);
-                            }
-                        }
+            for b in crate::rings::ring((c0, r0), ring, self.columns, self.rows) {
+                for &i in &self.order[self.start[b]..self.start[b + 1]] {
+                    let d2 = (sites[i][0] - p[0]).powi(2) + (sites[i][1] - p[1]).powi(2);
+                    if d2 < best_d2 || (d2 == best_d2 && i < best) {
+                        (best, best_d2) = (i, d2);
                     }
-                    // Inside the ring only its two edge columns.
-                    c += if edge_row || ring == 0 { 1 } else { 2 * ring };
                 }
             }
         }
