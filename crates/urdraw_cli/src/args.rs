@@ -477,6 +477,11 @@ pub struct RunArgs {
     /// Pace the simulator in wall time.
     #[arg(long)]
     pub realtime: bool,
+    /// A drawing of several pens: hold this long at each pen change, s (0–3600), instead of
+    /// waiting for Enter on a terminal. On the simulator the run goes on at once unless this
+    /// is given (then it holds this long in robot time).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub pen_change_wait_s: Option<f64>,
     /// Watch the run in a browser: a live 3-D view with charts and a STOP button at
     /// http://HOST:PORT/ (127.0.0.1 unless a host is given; port 0 picks a free one). STOP is
     /// a convenience, not a safety function: the pendant's emergency stop is.
@@ -802,6 +807,10 @@ pub struct SvgSource {
     /// one, line up.
     #[arg(long, value_name = "COLOUR|LAYER")]
     pub pen: Option<String>,
+    /// Where the arm holds the pen for a pen change between two pens' strokes: these joints'
+    /// pen pose (default: 100 mm above the board origin).
+    #[arg(long, value_name = "Q1,...,Q6", allow_hyphen_values = true)]
+    pub pen_change_joints: Option<String>,
     #[command(flatten)]
     pub board: BoardArgs,
 }

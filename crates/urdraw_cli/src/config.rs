@@ -347,6 +347,8 @@ pub struct RunConfig {
     pub report_asked: Option<PathBuf>,
     /// `--realtime`.
     pub realtime: bool,
+    /// How a pen change ends (a drawing of several pens).
+    pub pen_change: PenChangeWait,
     /// `--live`: where the live view listens.
     pub live: Option<std::net::SocketAddr>,
     /// `--power-on`.
@@ -360,6 +362,20 @@ pub struct RunConfig {
     /// The built-in robot's world: `--surface`, `--press-mm`, `--pen-spring`,
     /// `--max-contact-force-n`.
     pub world: World,
+}
+
+/// The longest `--pen-change-wait-s`, s: an hour.
+pub const MAX_PEN_CHANGE_WAIT_S: f64 = 3600.0;
+
+/// How the arm's hold at a pen change ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PenChangeWait {
+    /// At once: the simulator's pen needs no hand (without `--pen-change-wait-s`).
+    AtOnce,
+    /// `--pen-change-wait-s S`: after S s of robot time.
+    Seconds(f64),
+    /// When Enter is pressed on the terminal (a controller, without `--pen-change-wait-s`).
+    Enter,
 }
 
 /// `--contact force --pen-force-n N`, checked: tracked motion on the simulator, a force the
@@ -610,6 +626,17 @@ impl RunConfig {
             dry_run: args.dry_run,
             report_asked: args.report.clone().filter(|_| args.dry_run),
             realtime: args.realtime,
+            pen_change: match (args.pen_change_wait_s, &args.robot_target) {
+                (Some(s), _) => PenChangeWait::Seconds(ranged(
+                    s,
+                    "--pen-change-wait-s",
+                    0.0,
+                    MAX_PEN_CHANGE_WAIT_S,
+                    "s",
+                )?),
+                (None, RobotTarget::Sim) => PenChangeWait::AtOnce,
+                (None, RobotTarget::Ur(_)) => PenChangeWait::Enter,
+            },
             live: args.live,
             power_on: args.power_on,
             use_controller_dh: args.use_controller_dh,

@@ -378,13 +378,28 @@ pub fn source(
     } else {
         vec![0; strokes_src.len()]
     };
+    let change_joints = match source {
+        Source::Svg(s) => s.pen_change_joints.as_deref(),
+        _ => None,
+    };
+    let change_at = change_joints
+        .map(|t| robot.joints(t, "--pen-change-joints"))
+        .transpose()?
+        .map(|q| fk::base_from_tcp(&robot.robot.model, &robot.robot.tool0_from_tcp, &q));
+    let colours: Vec<String> = pens.0.iter().map(|p| p.colour.clone()).collect();
+    let labels: Vec<String> = pens.0.iter().map(urdraw_path::svg::Pen::label).collect();
     let placed = drawing::place_pens(
         &robot.ctx(),
         &placement,
         q_start,
         &pipe,
         &Drawing::new(strokes_src),
-        &pen_of,
+        &drawing::Pens {
+            of: &pen_of,
+            colours: &colours,
+            labels: &labels,
+            change_at,
+        },
         det_threshold,
     )
     .map_err(|e| match (e, source) {
@@ -442,7 +457,8 @@ pub fn source(
 }
 
 /// What each of `pens` draws of `placed` (its strokes are pen by pen): strokes, pen-down
-/// length, and pen-up travel from where the pen before it ended (or the start).
+/// length, and pen-up travel on the board from where the pen before it ended (or the start,
+/// or below the pen change before it).
 fn pen_records(
     pens: &[urdraw_path::svg::Pen],
     placed: &drawing::PlacedDrawing,
@@ -461,6 +477,17 @@ fn pen_records(
                 .filter(|(_, p)| **p == k)
                 .map(|(s, _)| s.clone())
                 .collect();
+            // After a pen change, from below where the pen was changed.
+            if let Some(w) = placed
+                .plan
+                .pens
+                .iter()
+                .find(|span| span.pen == k && span.change)
+                .and_then(|span| placed.plan.waypoints.get(span.from_waypoint))
+            {
+                let p = placed.plan.board.to_board(&w.base_from_tcp.origin()).coords;
+                previous = Some([p.x, p.y]);
+            }
             let stats = Drawing::new(own.clone()).stats(previous);
             if let Some(last) = own.last().and_then(|s| s.last()) {
                 previous = Some(*last);

@@ -1,12 +1,15 @@
 //! What the CLI prints and the files it writes besides the run record: the waypoint and
 //! drawing tables, the totals, `drawing.svg`, progress bars.
 
+use std::sync::mpsc::{Receiver, TryRecvError};
+
 use urdraw_control::controller::Method;
 use urdraw_control::plan::Plan;
 use urdraw_control::{Event, EventSink, RunReport, RunStatus, WaypointReport};
 use urdraw_record::RunLog;
 use urdraw_report::svg as svg_out;
 
+use crate::config::PenChangeWait;
 use crate::error::Stdout;
 
 /// One method's outcome as printed: its report and how many ink polylines it left.
@@ -140,8 +143,8 @@ fn mm(lines: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 2]>> {
 }
 
 /// `drawing.svg`: the planned legs on the board (mm), strokes solid, travel dashed, and the
-/// ink (board m).
-pub fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
+/// ink (board m), each pen's in its colour (`ink_pens`: each ink line's pen).
+pub fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>], ink_pens: &[usize]) -> String {
     let points: Vec<([f64; 2], bool)> = plan
         .waypoints
         .iter()
@@ -151,14 +154,19 @@ pub fn drawing_svg(plan: &Plan, ink: &[Vec<[f64; 2]>]) -> String {
         })
         .collect();
     let (strokes, travel) = svg_out::planned_layers(&points);
-    svg_out::document(
-        "urdraw: ink on the board (board mm, y up)",
-        &[
-            svg_out::Layer::planned(&strokes),
-            svg_out::Layer::travel(&travel),
-            svg_out::Layer::ink(&mm(ink)),
-        ],
-    )
+    let colour_of = |pen: usize| {
+        plan.pens
+            .iter()
+            .find(|span| span.pen == pen)
+            .map(|span| span.colour.clone())
+    };
+    let inks = svg_out::ink_by_pen(&mm(ink), ink_pens, colour_of);
+    let mut layers = vec![
+        svg_out::Layer::planned(&strokes),
+        svg_out::Layer::travel(&travel),
+    ];
+    layers.extend(inks.iter().map(|(c, l)| svg_out::Layer::ink_of(l, c)));
+    svg_out::document("urdraw: ink on the board (board mm, y up)", &layers)
 }
 
 /// `paths --svg`: the planned strokes (board m) and the pen-up moves between them, dashed.
@@ -186,6 +194,12 @@ pub struct RunSink {
     progress: Option<indicatif::ProgressBar>,
     /// The live view's, with `--live`: its STOP cancels the run.
     live: Option<urdraw_live::LiveSink>,
+    /// How a pen change ends, and whether to say so on stderr.
+    pen_change: (PenChangeWait, bool),
+    /// The pen change being held at (its waypoint), once it was announced.
+    holding_at: Option<usize>,
+    /// Enter presses ([`enter_presses`], with [`PenChangeWait::Enter`]).
+    enter: Option<Receiver<()>>,
 }
 
 impl RunSink {
@@ -202,7 +216,22 @@ impl RunSink {
             log,
             progress: progress.then(|| progress_bar(method, waypoints)).flatten(),
             live,
+            pen_change: (PenChangeWait::AtOnce, false),
+            holding_at: None,
+            enter: None,
         }
+    }
+
+    /// Pen changes end as `wait` says, announced on stderr when `talk` (a wait for Enter
+    /// always is).
+    /// With `Enter`, standard input is read from now on, so that a press before a pen
+    /// change (dropped when it begins) cannot skip it.
+    pub fn with_pen_change(mut self, wait: PenChangeWait, talk: bool) -> Self {
+        self.pen_change = (wait, talk);
+        if wait == PenChangeWait::Enter {
+            self.enter = Some(enter_presses());
+        }
+        self
     }
 
     /// Clears the bar; returns the log.
@@ -212,6 +241,37 @@ impl RunSink {
         }
         self.log
     }
+
+    /// A line on stderr, above the progress bar.
+    fn say(&self, line: &str) {
+        match &self.progress {
+            Some(bar) => bar.suspend(|| eprintln!("{line}")),
+            None => eprintln!("{line}"),
+        }
+    }
+
+    /// Whether Enter was pressed since the last call; the end of standard input counts as
+    /// one (nothing more can come).
+    fn entered(&mut self) -> bool {
+        self.enter
+            .as_ref()
+            .is_none_or(|rx| !matches!(rx.try_recv(), Err(TryRecvError::Empty)))
+    }
+}
+
+/// Enter presses on standard input, from a thread that reads its lines for as long as the
+/// program runs (bounded: a press not yet taken is kept, more are dropped).
+fn enter_presses() -> Receiver<()> {
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lines() {
+            if line.is_err() {
+                break;
+            }
+            let _ = tx.try_send(());
+        }
+    });
+    rx
 }
 
 impl EventSink for RunSink {
@@ -224,6 +284,41 @@ impl EventSink for RunSink {
         if let Some(live) = &mut self.live {
             live.event(event);
         }
+    }
+
+    /// A pen change: announced once, then held for `--pen-change-wait-s`, or until Enter
+    /// on a terminal, or not at all on the simulator.
+    fn holding(&mut self, span: &urdraw_control::PenSpan, held_secs: f64) -> bool {
+        let (wait, talk) = self.pen_change;
+        let first = self.holding_at != Some(span.from_waypoint);
+        if first {
+            self.holding_at = Some(span.from_waypoint);
+            let text = span.change_text();
+            match wait {
+                PenChangeWait::AtOnce if talk => {
+                    self.say(&format!("{text} (the simulator goes on at once)"));
+                }
+                PenChangeWait::Seconds(s) if talk => {
+                    self.say(&format!("{text}: going on in {s} s"));
+                }
+                PenChangeWait::Enter => {
+                    // Only what is pressed from now on counts.
+                    while self.enter.as_ref().is_some_and(|rx| rx.try_recv().is_ok()) {}
+                    self.say(&format!("{text}, then press Enter"));
+                }
+                _ => {}
+            }
+        }
+        let go_on = match wait {
+            PenChangeWait::AtOnce => true,
+            // Within a microsecond: the robot's clock is a sum of ticks.
+            PenChangeWait::Seconds(s) => held_secs >= s - 1e-6,
+            PenChangeWait::Enter => !first && self.entered(),
+        };
+        if go_on {
+            self.holding_at = None;
+        }
+        !go_on
     }
 
     /// STOP on a live view, or SIGINT/SIGTERM ([`crate::signals`]).

@@ -200,23 +200,233 @@ fn a_picture_in_tone_is_drawn_as_hatching_and_as_taps_within_the_limits() {
 /// An SVG of three stroke colours is three pens in the file's order; `--pen` draws one of
 /// them where it is among the others, and its ink is that colour's paths (within 0.2 mm) and
 /// nothing else; a pen the file does not have is refused naming its pens.
-#[test]
-fn an_svgs_colours_are_pens_and_pen_draws_one_where_it_is() {
-    let _machine = crate::shared();
-    let d = crate::support::out_dir("pens");
-    let file = d.join("pens.svg");
-    std::fs::write(
-        &file,
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="120" height="80" viewBox="0 0 120 80">
+/// Three colours, two shapes each, the colours interleaved in the file.
+pub const THREE_PENS_SVG: &str = r##"<svg xmlns="http://www.w3.org/2000/svg" width="120" height="80" viewBox="0 0 120 80">
   <rect x="5" y="5" width="30" height="30" fill="none" stroke="#1f77b4"/>
   <circle cx="60" cy="20" r="14" fill="none" stroke="#d62728"/>
   <path d="M 80 10 L 110 30" fill="none" stroke="#2ca02c"/>
   <rect x="5" y="45" width="30" height="30" fill="none" stroke="#1f77b4"/>
   <circle cx="60" cy="60" r="14" fill="none" stroke="#d62728"/>
   <path d="M 80 50 L 110 70" fill="none" stroke="#2ca02c"/>
-</svg>"##,
-    )
-    .unwrap();
+</svg>"##;
+
+/// [`THREE_PENS_SVG`] written into `dir`: its path, and `paths --json`'s strokes of each pen.
+pub fn three_pens(dir: &Path) -> (String, Vec<Vec<Vec<[f64; 2]>>>) {
+    let file = dir.join("pens.svg");
+    std::fs::write(&file, THREE_PENS_SVG).unwrap();
+    let svg = file.to_str().unwrap().to_string();
+    let paths = crate::support::json_of(&["paths", "svg", &svg, "--json", "-"]);
+    (svg, strokes_by_pen(&paths))
+}
+
+/// The ink of `colour` in a run's `METHOD/drawing.svg`, board mm.
+pub fn ink_of(run: &Path, method: &str, colour: &str) -> Vec<Vec<[f64; 2]>> {
+    std::fs::read_to_string(run.join(method).join("drawing.svg"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(&format!("stroke=\"{colour}\"")))
+        .flat_map(|l| polylines(l, "ink"))
+        .collect()
+}
+
+/// `paths --json`'s strokes of each pen, board mm.
+pub fn strokes_by_pen(paths: &Value) -> Vec<Vec<Vec<[f64; 2]>>> {
+    let stroke_pens: Vec<usize> = paths["stroke_pens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_u64().unwrap() as usize)
+        .collect();
+    let mut by_pen = vec![Vec::new(); paths["pens"].as_array().unwrap().len()];
+    for (s, &pen) in paths["strokes_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(&stroke_pens)
+    {
+        by_pen[pen].push(
+            s.as_array()
+                .unwrap()
+                .iter()
+                .map(|p| [p[0].as_f64().unwrap() * 1e3, p[1].as_f64().unwrap() * 1e3])
+                .collect(),
+        );
+    }
+    by_pen
+}
+
+/// Every point of `ink` within `mm` of `paths` and every point of `paths` within `mm` of
+/// `ink`.
+pub fn assert_same_lines(ink: &[Vec<[f64; 2]>], paths: &[Vec<[f64; 2]>], mm: f64, what: &str) {
+    for p in ink.iter().flatten() {
+        let d = dist_to(p, paths);
+        assert!(d <= mm, "{what}: ink at {p:?} is {d:.3} mm from its paths");
+    }
+    for p in paths.iter().flatten() {
+        let d = dist_to(p, ink);
+        assert!(
+            d <= mm,
+            "{what}: the path's {p:?} is {d:.3} mm from the ink"
+        );
+    }
+}
+
+#[test]
+fn three_colours_are_drawn_pen_by_pen_with_the_arm_held_at_each_pen_change() {
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("three-pens");
+    let (svg, by_pen) = three_pens(&d);
+    let svg = svg.as_str();
+    let out = d.join("run");
+    ok(&[
+        "draw",
+        "svg",
+        svg,
+        "--method",
+        "ik",
+        "--pen-change-wait-s",
+        "0.5",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let log = std::fs::read_to_string(out.join("ik/run.jsonl")).unwrap();
+    let events: Vec<Value> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // Three pens in the file's order; the second and third each a change.
+    let pens: Vec<(u64, &str, bool)> = events
+        .iter()
+        .filter(|e| e["event"] == "pen")
+        .map(|e| {
+            (
+                e["pen"].as_u64().unwrap(),
+                e["colour"].as_str().unwrap(),
+                e["change"].as_bool().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        pens,
+        [
+            (0, "#1f77b4", false),
+            (1, "#d62728", true),
+            (2, "#2ca02c", true)
+        ]
+    );
+    let changes: Vec<(f64, &str)> = events
+        .iter()
+        .filter(|e| {
+            e["event"] == "message" && e["text"].as_str().unwrap().ends_with("change the pen")
+        })
+        .map(|e| (e["t"].as_f64().unwrap(), e["text"].as_str().unwrap()))
+        .collect();
+    let texts: Vec<&str> = changes.iter().map(|c| c.1).collect();
+    assert_eq!(
+        texts,
+        [
+            "pen 2 of 3 (#d62728): change the pen",
+            "pen 3 of 3 (#2ca02c): change the pen"
+        ]
+    );
+    // At each change the arm stands still for the 0.5 s asked, 100 mm above the board's
+    // origin (the waypoint it holds at), then goes on.
+    let states: Vec<(f64, Vec<f64>)> = events
+        .iter()
+        .filter(|e| e["event"] == "state")
+        .map(|e| (e["t"].as_f64().unwrap(), crate::support::floats(&e["q"])))
+        .collect();
+    for (t_change, text) in &changes {
+        let held: Vec<&(f64, Vec<f64>)> = states
+            .iter()
+            .filter(|(t, _)| *t >= *t_change && *t <= t_change + 0.5)
+            .collect();
+        assert!(
+            held.len() >= 240,
+            "{text}: {} states in the hold",
+            held.len()
+        );
+        let q0 = &held[0].1;
+        for (t, q) in &held {
+            let moved = q
+                .iter()
+                .zip(q0)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                moved < 1e-9,
+                "{text}: the arm moved {moved:e} rad at t = {t}"
+            );
+        }
+        let next_move = states
+            .iter()
+            .find(|(t, q)| *t > *t_change && q.iter().zip(q0).any(|(a, b)| (a - b).abs() > 1e-7))
+            .map(|(t, _)| *t)
+            .unwrap();
+        assert!(
+            next_move >= t_change + 0.5,
+            "{text}: the arm moved again {:.3} s after the change began",
+            next_move - t_change
+        );
+    }
+    for name in ["pen 2 change", "pen 3 change"] {
+        let w = events
+            .iter()
+            .find(|e| e["event"] == "waypoint" && e["name"] == name)
+            .unwrap_or_else(|| panic!("{name} not reached"));
+        assert!(w["d_r3_m"].as_f64().unwrap() < 1e-4, "{w}");
+    }
+    // Each pen's ink is its colour's paths, in its colour.
+    for (pen, colour) in ["#1f77b4", "#d62728", "#2ca02c"].iter().enumerate() {
+        let ink = ink_of(&out, "ik", colour);
+        assert_eq!(ink.len(), 2, "{colour}: two shapes of ink");
+        assert_same_lines(&ink, &by_pen[pen], 0.2, colour);
+    }
+    // The report's drawing too, from the record alone.
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for colour in ["#1f77b4", "#d62728", "#2ca02c"] {
+        let coloured = report
+            .split("<polyline class=\"ink\"")
+            .skip(1)
+            .filter(|l| {
+                l.split("/>")
+                    .next()
+                    .is_some_and(|own| own.contains(&format!("stroke=\"{colour}\"")))
+            })
+            .count();
+        assert_eq!(coloured, 2, "{colour}: the report's ink");
+    }
+    let s = summary(&out);
+    let strokes: Vec<u64> = s["pens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["strokes"].as_u64().unwrap())
+        .collect();
+    assert_eq!(strokes, [2, 2, 2]);
+    // Every motion limit holds through the stops and holds.
+    let limits = crate::motion_limits::check_limits(&out, "ik");
+    crate::motion_limits::assert_within_limits(&limits, "three pens");
+    // A controller's change waits for Enter: without a terminal, and without a set wait,
+    // nothing is sent (the check comes before any connection).
+    crate::support::assert_fails(
+        &["draw", "svg", svg, "--robot", "ur://127.0.0.1"],
+        "stops 2 times for a pen change on ur://127.0.0.1, and standard input is not a terminal to press Enter on: pass --pen-change-wait-s S (nothing sent)",
+    );
+    crate::support::assert_fails(
+        &["draw", "svg", svg, "--pen-change-wait-s", "-1"],
+        "--pen-change-wait-s",
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn an_svgs_colours_are_pens_and_pen_draws_one_where_it_is() {
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("pens");
+    let file = d.join("pens.svg");
+    std::fs::write(&file, THREE_PENS_SVG).unwrap();
     let svg = file.to_str().unwrap();
     let all = crate::support::json_of(&["paths", "svg", svg, "--json", "-"]);
     let pens: Vec<(&str, u64)> = all["pens"]

@@ -296,7 +296,7 @@ fn the_live_view_renders_resumes_after_a_reload_and_its_stop_ends_the_run() {
 /// plans, the panel draws the board at a readable scale, and the 3-D view starts with the
 /// arm's base and the board in view.
 #[test]
-fn the_live_board_panel_shows_the_ink_where_the_strokes_are_planned() {
+fn the_live_board_panel_shows_the_ink_where_the_strokes_are_planned_each_pen_in_its_colour() {
     let _machine = crate::alone();
     let (chromium, modules) = prerequisites();
     let dir = crate::support::TempDir::new("live-board");
@@ -318,6 +318,13 @@ fn the_live_board_panel_shows_the_ink_where_the_strokes_are_planned() {
     assert!(result["px_per_mm"].as_f64().unwrap() >= 4.0, "{result:#}");
     assert_eq!(result["framed"], true, "{result:#}");
     assert_eq!(result["problems"], serde_json::json!([]), "{result:#}");
+    // Three pens: each one's ink in its colour, where its strokes are planned.
+    let pens = result["pens"].as_array().unwrap();
+    assert_eq!(pens.len(), 3, "{result:#}");
+    for pen in pens {
+        assert!(pen["pixels"].as_u64().unwrap() > 100, "{pen}");
+        assert!(pen["max_distance_mm"].as_f64().unwrap() <= 1.0, "{pen}");
+    }
 }
 
 /// `--live` refuses an address it cannot listen on before anything moves, and a bad one

@@ -164,3 +164,107 @@ fn a_run_killed_midway_leaves_a_record_whose_every_line_parses() {
     assert_eq!(summary["runs"].as_array().map(Vec::len), Some(0));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A drawing of three pens stopped (SIGTERM) while the arm holds for the second, then
+/// resumed: the first run drew the first pen's paths alone, the resumed one the others,
+/// with both changes, each in its colour.
+#[test]
+fn a_drawing_of_several_pens_stopped_at_a_pen_change_resumes_there() {
+    use crate::drawings::{assert_same_lines, ink_of, three_pens};
+    let _machine = crate::shared();
+    let d = crate::support::out_dir("resume-pens");
+    let (svg, by_pen) = three_pens(&d);
+    let svg = svg.as_str();
+    let first = d.join("first");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdraw"))
+        .args(["draw", "svg", svg, "--method", "ik", "--realtime"])
+        .args(["--pen-change-wait-s", "60", "--quiet", "--out"])
+        .arg(&first)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = first.join("ik").join("run.jsonl");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !std::fs::read_to_string(&log)
+        .unwrap_or_default()
+        .contains("pen 2 of 3 (#d62728): change the pen")
+    {
+        assert!(
+            Instant::now() < deadline,
+            "the first pen was not drawn within 60 s"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "urdraw exited early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_same_lines(
+        &ink_of(&first, "ik", "#1f77b4"),
+        &by_pen[0],
+        0.2,
+        "first run, blue",
+    );
+    assert!(
+        ink_of(&first, "ik", "#d62728").is_empty() && ink_of(&first, "ik", "#2ca02c").is_empty()
+    );
+    let second = d.join("second");
+    let out = urdraw(&[
+        "draw",
+        "svg",
+        svg,
+        "--method",
+        "ik",
+        "--pen-change-wait-s",
+        "0",
+        "--quiet",
+        "--resume",
+        first.to_str().unwrap(),
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let events = std::fs::read_to_string(second.join("ik/run.jsonl")).unwrap();
+    let pens: Vec<(u64, bool)> = events
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .filter(|e| e["event"] == "pen")
+        .map(|e| (e["pen"].as_u64().unwrap(), e["change"].as_bool().unwrap()))
+        .collect();
+    assert_eq!(
+        pens,
+        [(1, true), (2, true)],
+        "the red pen's change, then green's"
+    );
+    assert!(
+        ink_of(&second, "ik", "#1f77b4").is_empty(),
+        "blue drawn again"
+    );
+    assert_same_lines(
+        &ink_of(&second, "ik", "#d62728"),
+        &by_pen[1],
+        0.2,
+        "resumed, red",
+    );
+    assert_same_lines(
+        &ink_of(&second, "ik", "#2ca02c"),
+        &by_pen[2],
+        0.2,
+        "resumed, green",
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

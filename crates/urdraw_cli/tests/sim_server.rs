@@ -1004,6 +1004,56 @@ fn speed_scaling_is_followed_and_pictures_draw_over_the_network() {
     // outline (0.1 mm on the in-process simulator).
     let deviation = pic["runs"][0]["max_stroke_deviation_m"].as_f64().unwrap();
     assert!(deviation < 0.001, "{deviation}");
+    // Two pens over the network: the controller holds the arm still at the change for the
+    // 0.3 s asked (chunks of moves to where it stands), then draws the second.
+    let svg = dir.join("two.svg");
+    std::fs::write(
+        &svg,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="60" height="20">
+  <path d="M 5 10 L 25 10" fill="none" stroke="#1f77b4"/>
+  <path d="M 35 10 L 55 10" fill="none" stroke="#d62728"/>
+</svg>"##,
+    )
+    .unwrap();
+    let out = dir.join("two");
+    let two = run(&[
+        "svg",
+        svg.to_str().unwrap(),
+        "--method",
+        "ik",
+        "--pen-change-wait-s",
+        "0.3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(two["runs"][0]["status"], "ok");
+    assert_eq!(two["runs"][0]["ink_strokes"], 2);
+    let events: Vec<Value> = std::fs::read_to_string(out.join("ik/run.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let change_t = events
+        .iter()
+        .find(|e| e["event"] == "message" && e["text"] == "pen 2 of 2 (#d62728): change the pen")
+        .and_then(|e| e["t"].as_f64())
+        .expect("the pen change's message");
+    let states: Vec<(f64, Vec<f64>)> = events
+        .iter()
+        .filter(|e| e["event"] == "state" && e["t"].as_f64().unwrap() >= change_t)
+        .map(|e| (e["t"].as_f64().unwrap(), crate::support::floats(&e["q"])))
+        .collect();
+    let q0 = &states[0].1;
+    let moved_at = states
+        .iter()
+        .find(|(_, q)| q.iter().zip(q0).any(|(a, b)| (a - b).abs() > 1e-6))
+        .map(|(t, _)| *t)
+        .unwrap();
+    assert!(
+        moved_at - change_t >= 0.3 - 0.01,
+        "the arm moved {:.3} s into the pen change",
+        moved_at - change_t
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

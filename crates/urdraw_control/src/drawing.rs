@@ -12,11 +12,11 @@
 //! 3. the pipeline ([`Pipeline::run`]) with that origin: fit, simplify, merge, order, decimate;
 //! 4. the plan ([`plan::from_strokes`]) from the start configuration's pen pose.
 
-use urdraw_kin::{JointVector, Pose, Tcp, Vec3, fk};
+use urdraw_kin::{Base, JointVector, Pose, Tcp, Vec3, fk};
 use urdraw_path::drawing::{Drawing, FitError, Pipeline, Stats};
 
 use crate::controller::{self, ControlError, StepContext};
-use crate::plan::{self, Placement, PlacementError, Plan};
+use crate::plan::{self, PenSpan, Placement, PlacementError, Plan, Waypoint};
 use crate::task_t;
 
 /// The pen's hop between the strokes of a picture, an SVG or a text when none is given, m:
@@ -131,51 +131,99 @@ pub fn place(
     det_threshold: f64,
 ) -> Result<PlacedDrawing, DrawingError> {
     let pen_of = vec![0; source.strokes.len()];
+    let pens = Pens {
+        of: &pen_of,
+        ..Pens::default()
+    };
     place_pens(
         ctx,
         placement,
         q_start,
         pipeline,
         source,
-        &pen_of,
+        &pens,
         det_threshold,
     )
 }
 
-/// [`place`] for a drawing of several pens (`pen_of`: each source stroke's pen): the whole
+/// How high above the board origin the arm holds the pen for a pen change when no place is
+/// given (`--pen-change-joints`), m: out of the way of the drawing, within a hand's reach.
+pub const PEN_CHANGE_HEIGHT_M: f64 = 0.1;
+
+/// The pens of a drawing (an SVG's colours or layers).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Pens<'a> {
+    /// Each source stroke's pen: an index into `colours`.
+    pub of: &'a [usize],
+    /// Each pen's colour, `#rrggbb`. Empty for a source with no pens of its own (a picture,
+    /// a text): its plan has no [`PenSpan`]s.
+    pub colours: &'a [String],
+    /// What the operator is told of each pen (`#d62728, layer Outline`); its colour where
+    /// this has none.
+    pub labels: &'a [String],
+    /// Where the pen is held for a pen change, in `base` (default: [`PEN_CHANGE_HEIGHT_M`]
+    /// above the board origin, the pen as it draws).
+    pub change_at: Option<Pose<Base, Tcp>>,
+}
+
+/// The pen pose of a pen change when none is given: [`PEN_CHANGE_HEIGHT_M`] above the board
+/// origin.
+pub fn default_pen_change(placement: &Placement) -> Pose<Base, Tcp> {
+    placement.pose_at([0.0, 0.0], PEN_CHANGE_HEIGHT_M)
+}
+
+/// [`place`] for a drawing of several pens (`pens.of`: each source stroke's pen): the whole
 /// drawing is fitted as one (its frame, unless `pipeline` has one, is all the strokes'
 /// bounds, so that each pen's strokes land where they are among the others, also when only
 /// some pens are given), then each pen's strokes are cleaned up and ordered on their own,
-/// pen by pen in the pens' order, each pen's ordering starting where the last one ended.
+/// pen by pen in the pens' order. The first pen's ordering starts where the pen starts.
+/// With colours and more than one pen, the plan stops at a `pen K change` waypoint (at
+/// `pens.change_at`) before each next pen's strokes, whose ordering starts below it; the
+/// plan's [`Plan::pens`] say which pen draws where.
 pub fn place_pens(
     ctx: &StepContext<'_>,
     placement: &Placement,
     q_start: Option<JointVector>,
     pipeline: &Pipeline,
     source: &Drawing,
-    pen_of: &[usize],
+    pens: &Pens<'_>,
     det_threshold: f64,
 ) -> Result<PlacedDrawing, DrawingError> {
     let q_start = match q_start {
         Some(q) => q,
         None => start_above_origin(ctx, placement, det_threshold)?,
     };
+    let on_board = |pose: &Pose<Base, Tcp>| {
+        let p = placement.board.to_board(&pose.origin()).coords;
+        [p.x, p.y]
+    };
     let start_pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_start);
-    let start_on_board = placement.board.to_board(&start_pose.origin()).coords;
-    let origin_m = [start_on_board.x, start_on_board.y];
+    let origin_m = on_board(&start_pose);
+    let change_pose = pens
+        .change_at
+        .unwrap_or_else(|| default_pen_change(placement));
+    let change_m = on_board(&change_pose);
     let frame = pipeline.frame.or(source.bounds());
-    let mut pens: Vec<usize> = pen_of.to_vec();
-    pens.sort_unstable();
-    pens.dedup();
+    let mut drawn: Vec<usize> = pens.of.to_vec();
+    drawn.sort_unstable();
+    drawn.dedup();
+    let changes = !pens.colours.is_empty() && drawn.len() > 1;
     let mut strokes: Vec<Vec<[f64; 2]>> = Vec::new();
     let mut placed_pen_of: Vec<usize> = Vec::new();
+    let mut first_strokes: Vec<usize> = Vec::new();
+    let mut stats = Stats::default();
     let mut at = origin_m;
-    for pen in pens {
+    for (k, &pen) in drawn.iter().enumerate() {
+        if changes && k > 0 {
+            // Over to the pen change, then on from below it.
+            stats.pen_up_length += dist(&at, &change_m);
+            at = change_m;
+        }
         let own = Drawing::new(
             source
                 .strokes
                 .iter()
-                .zip(pen_of)
+                .zip(pens.of)
                 .filter(|(_, p)| **p == pen)
                 .map(|(s, _)| s.clone())
                 .collect(),
@@ -186,21 +234,69 @@ pub fn place_pens(
             ..*pipeline
         }
         .run(&own)?;
+        let own_stats = drawing.stats(Some(at));
+        stats.strokes += own_stats.strokes;
+        stats.points += own_stats.points;
+        stats.pen_down_length += own_stats.pen_down_length;
+        stats.pen_up_length += own_stats.pen_up_length;
         if let Some(last) = drawing.strokes.last().and_then(|s| s.last()) {
             at = *last;
         }
+        first_strokes.push(strokes.len());
         placed_pen_of.extend(std::iter::repeat_n(pen, drawing.strokes.len()));
         strokes.extend(drawing.strokes);
     }
     if strokes.is_empty() {
         return Err(FitError::Empty.into());
     }
-    let drawing = Drawing { strokes };
+    let stops = if changes {
+        first_strokes
+            .iter()
+            .enumerate()
+            .skip(1)
+            .map(|(k, &first)| {
+                let stop = Waypoint {
+                    name: format!("pen {} change", k + 1),
+                    base_from_tcp: change_pose,
+                    on_board: false,
+                };
+                (first, stop)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let (mut plan, stops_at) = plan::from_strokes_via(placement, &strokes, &start_pose, stops);
+    if !pens.colours.is_empty() {
+        plan.pens = drawn
+            .iter()
+            .enumerate()
+            .map(|(k, &pen)| {
+                let colour = pens.colours.get(pen).cloned().unwrap_or_default();
+                let label = pens.labels.get(pen).unwrap_or(&colour);
+                PenSpan {
+                    from_waypoint: if k == 0 {
+                        0
+                    } else {
+                        stops_at.get(k - 1).copied().unwrap_or(0)
+                    },
+                    pen,
+                    label: format!("pen {} of {} ({label})", k + 1, drawn.len()),
+                    colour,
+                    change: k > 0,
+                }
+            })
+            .collect();
+    }
     Ok(PlacedDrawing {
-        plan: plan::from_strokes(placement, &drawing.strokes, &start_pose),
+        plan,
         q_start,
-        stats: drawing.stats(Some(origin_m)),
-        strokes_on_board_m: drawing.strokes,
+        stats,
+        strokes_on_board_m: strokes,
         pen_of: placed_pen_of,
     })
+}
+
+fn dist(a: &[f64; 2], b: &[f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
 }

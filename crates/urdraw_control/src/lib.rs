@@ -99,7 +99,7 @@ pub mod trajectory;
 pub use controller::{ControllerOptions, Method, StepContext};
 pub use joint_move::{MotionLimits, Trapezoid, joint_move};
 pub use options::{DriveOptions, ForceControl, PathOptions};
-pub use plan::{Interpolation, Plan, Waypoint};
+pub use plan::{Interpolation, PenSpan, Plan, Waypoint};
 pub use preflight::{PreflightError, PreflightReason, PreflightReport, preflight};
 pub use run::{
     BackendError, ContactMeasures, Event, EventSink, MotionMeasures, NullSink, RunError,

@@ -29,6 +29,35 @@ pub struct Plan {
     pub waypoints: Vec<Waypoint>,
     /// The board.
     pub board: Board,
+    /// A drawing of several pens: which pen draws from which waypoint on, in plan order
+    /// (empty: one pen, the only one there is).
+    pub pens: Vec<PenSpan>,
+}
+
+/// One pen's turn in a plan of several: from waypoint `from_waypoint` on, until the next
+/// span, the pen `pen` draws. A span that is a `change` is a pen change: the arm comes to
+/// rest at `from_waypoint` and holds there while the pen is changed (the run asks its sink,
+/// [`crate::EventSink::holding`], how long), then goes on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PenSpan {
+    /// The waypoint the pen starts at (index into the plan's waypoints).
+    pub from_waypoint: usize,
+    /// The pen: its index among the drawing's pens (0-based, in the source's order).
+    pub pen: usize,
+    /// Its colour, `#rrggbb`: the ink's colour where a run is shown.
+    pub colour: String,
+    /// How the operator is told which pen it is: `pen 2 of 3 (#d62728)`.
+    pub label: String,
+    /// Whether the arm stops for the pen to be changed (not for the pen a drawing starts
+    /// with).
+    pub change: bool,
+}
+
+impl PenSpan {
+    /// What a pen change says: `pen 2 of 3 (#d62728): change the pen`.
+    pub fn change_text(&self) -> String {
+        format!("{}: change the pen", self.label)
+    }
 }
 
 /// A leg's kind.
@@ -74,6 +103,19 @@ impl Interpolation {
 }
 
 impl Plan {
+    /// The pen change at waypoint `index`, if the arm stops there for one.
+    pub fn pen_change_at(&self, index: usize) -> Option<&PenSpan> {
+        self.pens
+            .iter()
+            .find(|p| p.from_waypoint == index && p.change)
+    }
+
+    /// The span of the pen that draws at waypoint `index` (the last that starts at or before
+    /// it), if the plan has pens.
+    pub fn pen_at(&self, index: usize) -> Option<&PenSpan> {
+        self.pens.iter().rev().find(|p| p.from_waypoint <= index)
+    }
+
     /// The kind of the leg that ends at waypoint `index`: a stroke when it and the waypoint
     /// before it are both on the board, travel otherwise (the first waypoint's leg, and any
     /// index past the end, are travel).
@@ -371,13 +413,32 @@ pub fn from_strokes(
     strokes: &[Vec<[f64; 2]>],
     start: &Pose<Base, Tcp>,
 ) -> Plan {
+    from_strokes_via(placement, strokes, start, Vec::new()).0
+}
+
+/// [`from_strokes`] with stops on the way: before stroke `k` (0-based) of each `(k,
+/// waypoint)` of `stops` (in stroke order), the pen travels to `waypoint` (in the air)
+/// first; stops after the last stroke are left out. Returns the plan and the index in it of
+/// each stop placed, in order.
+pub fn from_strokes_via(
+    placement: &Placement,
+    strokes: &[Vec<[f64; 2]>],
+    start: &Pose<Base, Tcp>,
+    stops: Vec<(usize, Waypoint)>,
+) -> (Plan, Vec<usize>) {
     let mut waypoints = vec![Waypoint {
         name: "start".to_string(),
         base_from_tcp: *start,
         on_board: false,
     }];
+    let mut stops = stops.into_iter().peekable();
+    let mut at = Vec::new();
     let mut last: Option<[f64; 2]> = None;
     for (k, stroke) in strokes.iter().enumerate().filter(|(_, s)| !s.is_empty()) {
+        while let Some((_, stop)) = stops.next_if(|(before, _)| *before <= k) {
+            at.push(waypoints.len());
+            waypoints.push(stop);
+        }
         waypoints.push(Waypoint {
             name: format!("stroke {} above", k + 1),
             base_from_tcp: placement.pose_at(stroke[0], placement.pen_up_m),
@@ -399,10 +460,12 @@ pub fn from_strokes(
             on_board: false,
         });
     }
-    Plan {
+    let plan = Plan {
         waypoints,
         board: placement.board,
-    }
+        pens: Vec::new(),
+    };
+    (plan, at)
 }
 
 /// A curve sampled in 3-D (`base`, m), drawn as one pen-down stroke with the pen held at
@@ -464,7 +527,11 @@ impl SampledCurve<'_> {
                 on_board: false,
             });
         }
-        Plan { waypoints, board }
+        Plan {
+            waypoints,
+            board,
+            pens: Vec::new(),
+        }
     }
 
     /// The samples in board coordinates (x, y), m: the stroke as the board sees it.

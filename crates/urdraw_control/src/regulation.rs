@@ -155,7 +155,7 @@ pub(crate) fn run<B: RobotBackend>(
             });
         }
         runner.report.waypoints.push(report);
-        if let Err(error) = outcome {
+        if let Err(error) = outcome.and_then(|()| runner.pen_at_waypoint(plan, index)) {
             runner.fail(error);
             break;
         }

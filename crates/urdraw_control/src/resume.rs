@@ -4,9 +4,11 @@
 use urdraw_kin::{Base, Pose, Tcp};
 
 use crate::approach::LIFT_M;
-use crate::plan::{Plan, Waypoint};
+use crate::plan::{PenSpan, Plan, Waypoint};
 
-/// A plan that finishes an interrupted one.
+/// A plan that finishes an interrupted one (its pens: each pen change still ahead, and, for
+/// a drawing of several pens resumed within one pen's strokes, a change to that pen at
+/// `resume lift`).
 #[derive(Clone, Debug)]
 pub struct Resumed {
     /// `resume` (where the pen is), `resume lift` ([`LIFT_M`] above it), then the original
@@ -69,10 +71,33 @@ pub fn resume(
         },
     ];
     resumed.extend(waypoints[from_index..].iter().cloned());
+    // The pens from there on. A drawing of several pens resumed within one pen's strokes
+    // first stops for that pen (whatever is in the holder now), once the pen is lifted.
+    let shift = |i: usize| i + 2 - from_index;
+    let mut pens: Vec<PenSpan> = Vec::new();
+    if !plan.pens.iter().any(|p| p.from_waypoint == from_index)
+        && let Some(current) = plan.pen_at(from_index)
+    {
+        pens.push(PenSpan {
+            from_waypoint: 1,
+            change: plan.pens.len() > 1,
+            ..current.clone()
+        });
+    }
+    pens.extend(
+        plan.pens
+            .iter()
+            .filter(|p| p.from_waypoint >= from_index)
+            .map(|p| PenSpan {
+                from_waypoint: shift(p.from_waypoint),
+                ..p.clone()
+            }),
+    );
     Ok(Resumed {
         plan: Plan {
             waypoints: resumed,
             board: plan.board,
+            pens,
         },
         last_reached,
         from_index,

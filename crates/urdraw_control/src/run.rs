@@ -8,7 +8,7 @@ use urdraw_robot::{RobotBackend, RobotState};
 
 use crate::controller::{ControlError, Method, PoseError, StepContext};
 use crate::options::DriveOptions;
-use crate::plan::{LegKind, Plan, distance_to_segment_m, planned_lengths_m};
+use crate::plan::{LegKind, PenSpan, Plan, distance_to_segment_m, planned_lengths_m};
 use crate::preflight::PreflightError;
 use crate::safety::{Violation, join_violations};
 
@@ -42,7 +42,15 @@ pub enum Event<'a> {
         /// The error.
         err: &'a PoseError,
     },
-    /// A notice that is not an error (singularity damping engaged, …).
+    /// A pen starts drawing (a drawing of several pens, [`Plan::pens`]): at its first
+    /// waypoint, before the hold of a pen change.
+    Pen {
+        /// Robot clock, s.
+        t_secs: f64,
+        /// Which pen, from where, and whether it is a change.
+        span: &'a PenSpan,
+    },
+    /// A notice that is not an error (singularity damping engaged, a pen change, …).
     Message {
         /// Robot clock, s.
         t_secs: f64,
@@ -69,7 +77,20 @@ pub trait EventSink {
     fn cancelled(&self) -> bool {
         false
     }
+
+    /// Whether the robot holds on at a pen change (`span`, a [`PenSpan::change`]), asked
+    /// when the arm has come to rest there and again every [`HOLD_CHUNK_SECS`] of robot time
+    /// held (`held_secs` so far): `true` while the pen is being changed. The default goes
+    /// on at once, as a simulated pen needs no hand.
+    fn holding(&mut self, span: &PenSpan, held_secs: f64) -> bool {
+        let _ = (span, held_secs);
+        false
+    }
 }
+
+/// A pen change holds the arm in chunks of this much robot time, s, asking the sink between
+/// them whether to go on (and whether the run is cancelled).
+pub const HOLD_CHUNK_SECS: f64 = 0.1;
 
 /// A sink that drops everything.
 pub struct NullSink;
@@ -678,6 +699,50 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
                 waypoint: waypoint.to_string(),
                 error: BackendError::new(e),
             })
+    }
+
+    /// Waypoint `index` of `plan` reached: the pen that starts there, if one does, as an
+    /// event; for a pen change (the arm at rest there), a message and the hold, chunk by
+    /// chunk, for as long as the sink asks ([`EventSink::holding`]).
+    pub(crate) fn pen_at_waypoint(&mut self, plan: &Plan, index: usize) -> Result<(), RunError> {
+        let Some(span) = plan.pens.iter().find(|p| p.from_waypoint == index) else {
+            return Ok(());
+        };
+        let t_start = self.backend.time_secs();
+        self.sink.event(&Event::Pen {
+            t_secs: t_start,
+            span,
+        });
+        if !span.change {
+            return Ok(());
+        }
+        let text = span.change_text();
+        self.sink.event(&Event::Message {
+            t_secs: t_start,
+            text: &text,
+        });
+        let waypoint = plan.waypoints.get(index).map_or("", |w| w.name.as_str());
+        loop {
+            let held_secs = self.backend.time_secs() - t_start;
+            if !self.sink.holding(span, held_secs) {
+                break;
+            }
+            if self.sink.cancelled() {
+                return Err(RunError::Stopped {
+                    waypoint: waypoint.to_string(),
+                });
+            }
+            self.backend
+                .hold(HOLD_CHUNK_SECS)
+                .map_err(|e| RunError::Hold(BackendError::new(e)))?;
+            self.drain(&Leg::idle());
+        }
+        let held_secs = self.backend.time_secs() - t_start;
+        self.sink.event(&Event::Message {
+            t_secs: self.backend.time_secs(),
+            text: &format!("{}: going on after {held_secs:.1} s", span.label),
+        });
+        Ok(())
     }
 
     /// The report, with the run's duration and what the meter measured.

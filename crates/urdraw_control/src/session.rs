@@ -119,6 +119,9 @@ pub struct MethodRun {
     pub report: RunReport,
     /// The ink, from the recorded states: polylines on the board (x, y), m.
     pub ink: Vec<Vec<[f64; 2]>>,
+    /// Each ink line's pen ([`crate::PenSpan::pen`]): the pen in the holder when the line
+    /// began, by the run's pen events (all 0 for a plan without pens).
+    pub ink_pens: Vec<usize>,
 }
 
 /// A plan and the methods that draw it, each from `q_start`.
@@ -246,12 +249,15 @@ impl Session<'_> {
         let mut ink = InkSink {
             ctx: &self.ctx,
             trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
+            pen: 0,
+            line_pens: Vec::new(),
             inner: sink,
         };
         let trajectory = prepared.trajectory(options);
         let report = drive(backend, &self.ctx, self.plan, options, trajectory, &mut ink);
         Ok(MethodRun {
             report,
+            ink_pens: ink.line_pens,
             ink: ink.trace.into_lines(),
         })
     }
@@ -267,25 +273,41 @@ fn report_of(t: &Trajectory, q_start: &JointVector) -> PreflightReport {
     }
 }
 
-/// Passes every event on, tracing the ink of every state.
+/// Passes every event on, tracing the ink of every state and the pen of each ink line.
 struct InkSink<'a, 'c> {
     ctx: &'a StepContext<'c>,
     trace: InkTrace,
+    /// The pen in the holder.
+    pen: usize,
+    /// Each line's pen.
+    line_pens: Vec<usize>,
     inner: &'a mut dyn EventSink,
 }
 
 impl EventSink for InkSink<'_, '_> {
     fn event(&mut self, event: &Event<'_>) {
-        if let Event::State(state) = event {
-            self.trace.add_state(
-                &fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).origin(),
-                state.contact_force_n,
-            );
+        match event {
+            Event::State(state) => {
+                self.trace.add_state(
+                    &fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).origin(),
+                    state.contact_force_n,
+                );
+                let lines = self.trace.lines().len();
+                if lines > self.line_pens.len() {
+                    self.line_pens.resize(lines, self.pen);
+                }
+            }
+            Event::Pen { span, .. } => self.pen = span.pen,
+            _ => {}
         }
         self.inner.event(event);
     }
 
     fn cancelled(&self) -> bool {
         self.inner.cancelled()
+    }
+
+    fn holding(&mut self, span: &crate::PenSpan, held_secs: f64) -> bool {
+        self.inner.holding(span, held_secs)
     }
 }

@@ -141,6 +141,7 @@ pub fn plan_t(
             .map(|(name, (point, on_board))| at(name, point, on_board))
             .collect(),
         board: t_board(&p),
+        pens: Vec::new(),
     })
 }
 

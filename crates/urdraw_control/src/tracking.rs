@@ -504,6 +504,7 @@ fn track<B: RobotBackend>(
     if !plan.waypoints.is_empty() && starts_there {
         waypoint_report(runner, plan, 0, q, None, 0, leg_start);
         reported = Some(0);
+        runner.pen_at_waypoint(plan, 0)?;
     }
     let mut admittance = options
         .force
@@ -588,7 +589,7 @@ fn track<B: RobotBackend>(
             )?;
             last_ref = target;
             // Waypoints passed in this tick (the move's last one waits for the end).
-            while let Some(mark) = marks.peek() {
+            while let Some(&mark) = marks.peek() {
                 if k == ticks || mark.t_secs > t + 1e-9 {
                     break;
                 }
@@ -606,6 +607,10 @@ fn track<B: RobotBackend>(
                 leg_start = runner.backend.time_secs();
                 leg = Leg::of(plan, next_index(reported));
                 marks.next();
+                // A pen change ends its move (`trajectory`): one passed in motion only
+                // starts a pen, with no hold.
+                debug_assert!(plan.pen_change_at(mark.index).is_none());
+                runner.pen_at_waypoint(plan, mark.index)?;
             }
         }
         // At rest at the move's end: every state in, then its remaining waypoints.
@@ -623,6 +628,7 @@ fn track<B: RobotBackend>(
             waypoint_report(runner, plan, mark.index, q, None, ticks_on_leg, leg_start);
             reported = Some(mark.index);
             ticks_on_leg = 0;
+            runner.pen_at_waypoint(plan, mark.index)?;
             leg_start = runner.backend.time_secs();
         }
         if options.settle_secs > 0.0 {

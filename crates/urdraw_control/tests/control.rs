@@ -735,3 +735,157 @@ fn jt_ticks_reach_the_reference_within_tolerance_from_near_and_far_starts() {
     // Steepest descent, however measured: more steps the farther it starts.
     assert!(inner_at[0] <= inner_at[2], "{inner_at:?}");
 }
+
+/// A plan's pens: the waypoint each starts at (by name), the pen, whether it is a change.
+fn resumed_spans(plan: &urdraw_control::Plan) -> Vec<(&str, usize, bool)> {
+    plan.pens
+        .iter()
+        .map(|s| {
+            (
+                plan.waypoints[s.from_waypoint].name.as_str(),
+                s.pen,
+                s.change,
+            )
+        })
+        .collect()
+}
+
+/// A sink that holds each pen change for `hold_secs` of robot time and records the pens and
+/// the holds.
+struct PenChanger {
+    hold_secs: f64,
+    pens: Vec<(usize, bool)>,
+    /// Per change: how often it was asked, and the longest hold it was told of.
+    asked: Vec<(usize, f64)>,
+}
+
+impl EventSink for PenChanger {
+    fn event(&mut self, event: &Event<'_>) {
+        if let Event::Pen { span, .. } = event {
+            self.pens.push((span.pen, span.change));
+            if span.change {
+                self.asked.push((0, 0.0));
+            }
+        }
+    }
+
+    fn holding(&mut self, _span: &urdraw_control::PenSpan, held_secs: f64) -> bool {
+        if let Some(last) = self.asked.last_mut() {
+            last.0 += 1;
+            last.1 = last.1.max(held_secs);
+        }
+        held_secs < self.hold_secs - 1e-6 // the robot clock's sum of ticks
+    }
+}
+
+#[test]
+fn a_drawing_of_three_pens_holds_at_each_change_and_resumes_with_the_pen_it_was_drawing() {
+    use urdraw_control::{drawing, resume};
+    use urdraw_path::drawing::{Drawing, Pipeline};
+
+    let model = ur5();
+    let pen = tool0_from_pen();
+    let safety = default_safety();
+    let ctx = ctx(&model, &pen, &safety);
+    let points = drawing::default_board_points(&model, &pen);
+    let placement = drawing::placement(&points, None, 0.003).unwrap();
+    // Two short lines a pen, the pens interleaved in the source.
+    let line = |x: f64, y: f64| vec![[x, y], [x + 10.0, y]];
+    let source = Drawing::new(vec![
+        line(0.0, 0.0),
+        line(30.0, 0.0),
+        line(60.0, 0.0),
+        line(0.0, 20.0),
+        line(30.0, 20.0),
+        line(60.0, 20.0),
+    ]);
+    let pen_of = [0, 1, 2, 0, 1, 2];
+    let colours = ["#1f77b4", "#d62728", "#2ca02c"].map(String::from);
+    let pens = drawing::Pens {
+        of: &pen_of,
+        colours: &colours,
+        labels: &[],
+        change_at: None,
+    };
+    let placed = drawing::place_pens(
+        &ctx,
+        &placement,
+        None,
+        &Pipeline::default(),
+        &source,
+        &pens,
+        1e-6,
+    )
+    .unwrap();
+    let plan = &placed.plan;
+    assert_eq!(placed.pen_of, [0, 0, 1, 1, 2, 2]);
+    // Before the second and third pens' strokes, a stop 100 mm above the board origin.
+    let names: Vec<&str> = plan.waypoints.iter().map(|w| w.name.as_str()).collect();
+    let at = |name: &str| names.iter().position(|n| *n == name).unwrap();
+    assert_eq!(at("pen 2 change") + 1, at("stroke 3 above"));
+    assert_eq!(at("pen 3 change") + 1, at("stroke 5 above"));
+    let above = placement.pose_at([0.0, 0.0], drawing::PEN_CHANGE_HEIGHT_M);
+    let change = &plan.waypoints[at("pen 2 change")].base_from_tcp;
+    assert!((change.translation() - above.translation()).norm() < 1e-12);
+    let spans: Vec<(usize, usize, bool, &str)> = plan
+        .pens
+        .iter()
+        .map(|s| (s.from_waypoint, s.pen, s.change, s.label.as_str()))
+        .collect();
+    assert_eq!(
+        spans,
+        [
+            (0, 0, false, "pen 1 of 3 (#1f77b4)"),
+            (at("pen 2 change"), 1, true, "pen 2 of 3 (#d62728)"),
+            (at("pen 3 change"), 2, true, "pen 3 of 3 (#2ca02c)"),
+        ]
+    );
+    // Drawn: the sink is asked every 0.1 s of the hold until it lets go.
+    for method in [Method::Ik, Method::Rr] {
+        let options = DriveOptions::new(method);
+        let mut robot = SimRobot::new(
+            model.clone(),
+            pen,
+            placed.q_start,
+            SimConfig {
+                board: Some(plan.board),
+                ..SimConfig::default()
+            },
+        )
+        .unwrap();
+        let mut sink = PenChanger {
+            hold_secs: 0.3,
+            pens: Vec::new(),
+            asked: Vec::new(),
+        };
+        let report = urdraw_control::run(&mut robot, &ctx, plan, &options, &mut sink);
+        assert_eq!(report.status, RunStatus::Ok, "{method:?}");
+        assert_eq!(sink.pens, [(0, false), (1, true), (2, true)], "{method:?}");
+        for (asked, held) in &sink.asked {
+            assert_eq!(*asked, 4, "{method:?}: asked at 0, 0.1, 0.2 and 0.3 s");
+            assert!((held - 0.3).abs() < 1e-6, "{method:?}: held {held} s");
+        }
+        let change = report
+            .waypoints
+            .iter()
+            .find(|w| w.name == "pen 2 change")
+            .unwrap();
+        assert!(change.reached && change.d_r3_m < 1e-4, "{change:?}");
+    }
+    // Resumed after the red pen's first stroke: the red pen first (whatever the holder has
+    // now), then the change to green.
+    let reached: Vec<&str> = names[..=at("stroke 3 point 2")].to_vec();
+    let here = plan.waypoints[at("stroke 3 point 2")].base_from_tcp;
+    let resumed = resume::resume(plan, &reached, &here).unwrap();
+    let spans = resumed_spans(&resumed.plan);
+    assert_eq!(spans, [("resume lift", 1, true), ("pen 3 change", 2, true)]);
+    // Resumed at a change: that change, once.
+    let reached: Vec<&str> = names[..=at("pen 2 change")].to_vec();
+    let here = plan.waypoints[at("pen 2 change")].base_from_tcp;
+    let resumed = resume::resume(plan, &reached, &here).unwrap();
+    let spans = resumed_spans(&resumed.plan);
+    assert_eq!(
+        spans,
+        [("pen 2 change", 1, true), ("pen 3 change", 2, true)]
+    );
+}

@@ -365,7 +365,11 @@ fn a_resumed_travel_that_turns_the_pen_slightly_moves_smoothly() {
             on_board: false,
         },
     ];
-    let plan = Plan { waypoints, board };
+    let plan = Plan {
+        waypoints,
+        board,
+        pens: Vec::new(),
+    };
     let traj = trajectory::plan_trajectory(
         &ctx,
         &plan,

@@ -212,6 +212,8 @@ struct Shared {
     method: Option<String>,
     /// The ink of the current method's run, thinned, in `base`.
     ink: Vec<Vec<[f64; 3]>>,
+    /// Each ink line's colour, `#rrggbb` ("" for the page's own ink colour).
+    ink_colours: Vec<String>,
     ink_points: usize,
     last_frame: Option<String>,
     ended: Option<String>,
@@ -315,6 +317,7 @@ impl Hub {
             let mut s = lock(&self.shared);
             s.method = Some(method.to_string());
             s.ink.clear();
+            s.ink_colours.clear();
             s.ink_points = 0;
             s.last_frame = None;
         }
@@ -359,10 +362,11 @@ impl Hub {
         let mut s = lock(&self.shared);
         s.pages.push(tx);
         let hello = format!(
-            "{{\"scene\":{},\"method\":{},\"ink\":{},\"frame\":{},\"end\":{},\"status\":{}}}",
+            "{{\"scene\":{},\"method\":{},\"ink\":{},\"ink_colours\":{},\"frame\":{},\"end\":{},\"status\":{}}}",
             s.scene_json,
             serde_json::to_string(&s.method).unwrap_or_else(|_| "null".into()),
             serde_json::to_string(&s.ink).unwrap_or_else(|_| "[]".into()),
+            serde_json::to_string(&s.ink_colours).unwrap_or_else(|_| "[]".into()),
             s.last_frame.as_deref().unwrap_or("null"),
             s.ended.as_deref().unwrap_or("null"),
             s.status.as_deref().unwrap_or("null"),
@@ -386,6 +390,10 @@ pub(crate) struct Framer {
     pen_speed: f64,
     /// Ink since the last frame: `[line, x, y, z]`.
     new_ink: Vec<[f64; 4]>,
+    /// The colour of the pen in the holder (a drawing of several pens), `#rrggbb`.
+    colour: Option<String>,
+    /// The colours of the lines begun since the last frame, when there is a pen colour.
+    new_colours: Vec<(usize, String)>,
     pen_down: bool,
     last_ink: Option<Vec3>,
     line: usize,
@@ -407,6 +415,8 @@ impl Framer {
             joint_speed: [0.0; 6],
             pen_speed: 0.0,
             new_ink: Vec::new(),
+            colour: None,
+            new_colours: Vec::new(),
             pen_down: false,
             last_ink: None,
             line: 0,
@@ -445,6 +455,9 @@ impl Framer {
             if new_line {
                 self.line = self.lines;
                 self.lines += 1;
+                if let Some(colour) = &self.colour {
+                    self.new_colours.push((self.line, colour.clone()));
+                }
             }
             let far = self
                 .last_ink
@@ -457,14 +470,19 @@ impl Framer {
         self.pen_down = down;
     }
 
+    /// The pen in the holder is now the one of `colour` (`#rrggbb`): the ink from here on.
+    pub(crate) fn pen(&mut self, colour: &str) {
+        self.colour = Some(colour.to_string());
+    }
+
     pub(crate) fn reached(&mut self, waypoint: &str) {
         self.waypoint = waypoint.to_string();
         self.waypoints_reached += 1;
     }
 
-    /// The frame of the newest state (JSON) and the ink it carries; the speeds start
-    /// afresh. None before the first state.
-    pub(crate) fn frame(&mut self) -> Option<(String, Vec<[f64; 4]>)> {
+    /// The frame of the newest state (JSON), the ink it carries and the colours of the ink
+    /// lines it begins; the speeds start afresh. None before the first state.
+    pub(crate) fn frame(&mut self) -> Option<Frame> {
         let (t_secs, q, pen) = self.previous?;
         let mut points: Vec<[f64; 3]> = vec![[0.0; 3]];
         points.extend(
@@ -474,6 +492,7 @@ impl Framer {
         );
         points.push(pen.into());
         let ink = std::mem::take(&mut self.new_ink);
+        let colours = std::mem::take(&mut self.new_colours);
         let frame = json!({
             "t": t_secs,
             "elapsed": t_secs - self.t_start.unwrap_or(t_secs),
@@ -482,6 +501,7 @@ impl Framer {
             "pen_speed": self.pen_speed,
             "points": points,
             "ink": ink,
+            "ink_colours": colours,
             "strokes_drawn": self.lines,
             "waypoint": self.waypoint,
             "waypoints_reached": self.waypoints_reached,
@@ -491,8 +511,22 @@ impl Framer {
         self.joint_speed = [0.0; 6];
         self.pen_speed = 0.0;
         self.contact_force_n = None;
-        Some((frame, ink))
+        Some(Frame {
+            json: frame,
+            ink,
+            colours,
+        })
     }
+}
+
+/// One frame of a [`Framer`].
+pub(crate) struct Frame {
+    /// What the pages get.
+    pub(crate) json: String,
+    /// Its ink: `[line, x, y, z]`.
+    pub(crate) ink: Vec<[f64; 4]>,
+    /// The colours of the lines it begins.
+    pub(crate) colours: Vec<(usize, String)>,
 }
 
 /// One method's run as frames for the pages: an [`EventSink`] beside the run's log.
@@ -507,7 +541,12 @@ impl LiveSink {
     /// its ink for pages that connect later — both under one lock, so that a page's `hello`
     /// holds exactly the ink of the frames before it.
     fn publish(&mut self) {
-        let Some((frame, ink)) = self.framer.frame() else {
+        let Some(Frame {
+            json: frame,
+            ink,
+            colours,
+        }) = self.framer.frame()
+        else {
             return;
         };
         self.last_sent = Some(Instant::now());
@@ -522,6 +561,15 @@ impl LiveSink {
             }
             s.ink[line].push([x, y, z]);
             s.ink_points += 1;
+        }
+        // Kept for the lines kept (bounded as they are).
+        for (line, colour) in colours {
+            if line < s.ink.len() {
+                if s.ink_colours.len() <= line {
+                    s.ink_colours.resize(line + 1, String::new());
+                }
+                s.ink_colours[line] = colour;
+            }
         }
         s.last_frame = Some(frame.clone());
         Hub::send_locked(&mut s, "frame", &frame);
@@ -550,6 +598,7 @@ impl EventSink for LiveSink {
                 }
             }
             Event::Waypoint { report, .. } => self.framer.reached(&report.name),
+            Event::Pen { span, .. } => self.framer.pen(&span.colour),
             Event::Message { text, .. } => self
                 .hub
                 .send("message", json!({ "text": text }).to_string()),

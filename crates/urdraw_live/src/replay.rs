@@ -75,18 +75,19 @@ pub fn load(dir: &Path) -> Result<Replay, ReplayError> {
                 framer.add(t_secs, &q.into(), f_n);
                 pending = true;
                 if t_secs - last_t >= step_secs && frames.len() < MAX_FRAMES {
-                    if let Some((frame, _)) = framer.frame() {
-                        frames.push(frame);
+                    if let Some(frame) = framer.frame() {
+                        frames.push(frame.json);
                     }
                     last_t = t_secs;
                     pending = false;
                 }
             }
             RunEvent::Waypoint { name, .. } => framer.reached(&name),
+            RunEvent::Pen { colour, .. } => framer.pen(&colour),
             _ => {}
         })?;
-        if pending && let Some((frame, _)) = framer.frame() {
-            frames.push(frame);
+        if pending && let Some(frame) = framer.frame() {
+            frames.push(frame.json);
         }
         // The frames are JSON already: joined in, not parsed again.
         let document = format!(

@@ -28,7 +28,7 @@ pub fn polyline_length(points: &[Point2]) -> f64 {
 }
 
 /// Drawing statistics, in the spirit of vpype's `stat`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
     /// Strokes.
     pub strokes: usize,

@@ -186,6 +186,15 @@ pub struct Pen {
 }
 
 impl Pen {
+    /// The pen as an operator is told of it: its colour, and its layer's label when the
+    /// pens are layers (`#d62728, layer Outline`).
+    pub fn label(&self) -> String {
+        match &self.layer {
+            Some(layer) => format!("{}, layer {layer}", self.colour),
+            None => self.colour.clone(),
+        }
+    }
+
     /// Whether `name` names this pen: its layer's label, or its colour (`#rrggbb` or `rrggbb`,
     /// any case).
     pub fn is(&self, name: &str) -> bool {

@@ -223,6 +223,9 @@ struct Source {
     pipeline: Pipeline,
     /// Each stroke's pen (an SVG's layers or colours; all 0 otherwise).
     pen_of: Vec<usize>,
+    /// Each pen's colour and label (an SVG's; empty otherwise).
+    colours: Vec<String>,
+    labels: Vec<String>,
 }
 
 /// Options that only one kind takes: an error when given for another.
@@ -385,6 +388,8 @@ pub(crate) fn paths<'py>(
                 strokes,
                 pipeline,
                 pen_of,
+                colours: Vec::new(),
+                labels: Vec::new(),
             }
         }
         "svg" => {
@@ -413,6 +418,8 @@ pub(crate) fn paths<'py>(
                 strokes: loaded.strokes,
                 pipeline,
                 pen_of: loaded.pen_of,
+                colours: loaded.pens.iter().map(|p| p.colour.clone()).collect(),
+                labels: loaded.pens.iter().map(svg::Pen::label).collect(),
             }
         }
         _ => {
@@ -444,6 +451,8 @@ pub(crate) fn paths<'py>(
                 strokes,
                 pipeline,
                 pen_of,
+                colours: Vec::new(),
+                labels: Vec::new(),
             }
         }
     };
@@ -477,7 +486,12 @@ pub(crate) fn paths<'py>(
                 q_start,
                 &source.pipeline,
                 &Drawing::new(source.strokes),
-                &source.pen_of,
+                &drawing::Pens {
+                    of: &source.pen_of,
+                    colours: &source.colours,
+                    labels: &source.labels,
+                    change_at: None,
+                },
                 det_threshold,
             )
         })

@@ -69,7 +69,22 @@ pub enum RunEvent {
         /// The angular error `|w|`, rad.
         w_rad: f64,
     },
-    /// A notice (damping engaged, …).
+    /// A pen starts drawing (a drawing of several pens): at its first waypoint, before the
+    /// hold of a pen change.
+    Pen {
+        /// When, s.
+        #[serde(rename = "t")]
+        t_secs: f64,
+        /// Which pen: its index among the drawing's pens (`summary.json`'s `pens`, 0-based).
+        pen: usize,
+        /// Its colour, `#rrggbb`.
+        colour: String,
+        /// `pen 2 of 3 (#d62728)`.
+        label: String,
+        /// Whether the arm stopped for it to be put in (a pen change).
+        change: bool,
+    },
+    /// A notice (damping engaged, a pen change, …).
     Message {
         /// When, s.
         #[serde(rename = "t")]
@@ -145,6 +160,7 @@ impl RunEvent {
             | RunEvent::Waypoint { t_secs, .. }
             | RunEvent::Iteration { t_secs, .. }
             | RunEvent::Message { t_secs, .. }
+            | RunEvent::Pen { t_secs, .. }
             | RunEvent::Error { t_secs, .. } => *t_secs,
         }
     }
@@ -200,6 +216,13 @@ impl From<&Event<'_>> for RunEvent {
                 waypoint: (*waypoint).to_string(),
                 v_m: err.v_m,
                 w_rad: err.w_rad,
+            },
+            Event::Pen { t_secs, span } => RunEvent::Pen {
+                t_secs: recorded_time(*t_secs),
+                pen: span.pen,
+                colour: span.colour.clone(),
+                label: span.label.clone(),
+                change: span.change,
             },
             Event::Message { t_secs, text } => RunEvent::Message {
                 t_secs: recorded_time(*t_secs),
@@ -266,6 +289,20 @@ impl Serialize for RunEvent {
                 map.serialize_entry("event", "message")?;
                 map.serialize_entry("t", t_secs)?;
                 map.serialize_entry("text", text)?;
+            }
+            RunEvent::Pen {
+                t_secs,
+                pen,
+                colour,
+                label,
+                change,
+            } => {
+                map.serialize_entry("change", change)?;
+                map.serialize_entry("colour", colour)?;
+                map.serialize_entry("event", "pen")?;
+                map.serialize_entry("label", label)?;
+                map.serialize_entry("pen", pen)?;
+                map.serialize_entry("t", t_secs)?;
             }
             RunEvent::Error { t_secs, message } => {
                 map.serialize_entry("event", "error")?;
@@ -334,7 +371,10 @@ impl RunLog {
         {
             let urgent = matches!(
                 event,
-                RunEvent::Waypoint { .. } | RunEvent::Message { .. } | RunEvent::Error { .. }
+                RunEvent::Waypoint { .. }
+                    | RunEvent::Message { .. }
+                    | RunEvent::Pen { .. }
+                    | RunEvent::Error { .. }
             );
             let written = serde_json::to_writer(&mut *pending, &event)
                 .map_err(std::io::Error::from)

@@ -101,6 +101,8 @@ struct State {
     f_n: Option<f64>,
     /// Whether the plan has the pen down on the leg the state is on.
     pen_down: bool,
+    /// The pen in the holder (the last `pen` event's; 0 before one).
+    pen: usize,
 }
 
 /// One method's recorded events, read as often as the report needs (twice): in memory, or
@@ -138,17 +140,20 @@ impl Source<'_> {
             .collect();
         let on_board = |i: usize| plan.get(i).is_some_and(|w| w.on_board);
         let mut heading_to = 1usize;
+        let mut pen = 0;
         self.each(&mut |e| match e {
             RunEvent::Waypoint { name, .. } => {
                 if let Some(&i) = index.get(name.as_str()) {
                     heading_to = i + 1;
                 }
             }
+            RunEvent::Pen { pen: p, .. } => pen = *p,
             RunEvent::State { t_secs, q, f_n } => f(&State {
                 t: *t_secs,
                 q: JointVector::from(*q),
                 f_n: *f_n,
                 pen_down: on_board(heading_to - 1) && on_board(heading_to),
+                pen,
             }),
             _ => {}
         })
@@ -223,7 +228,7 @@ fn census(source: &Source<'_>) -> Result<Census, ReportError> {
 /// What the report shows of one method, from the second pass over its states: the ink, the
 /// arm's animation frames and the plots.
 struct Digest {
-    ink: svg::Lines,
+    ink: Inks,
     missing: svg::Lines,
     arm: String,
     plots: String,
@@ -242,25 +247,50 @@ fn board_mm(board: &urdraw_robot::Board, p: &Vec3) -> [f64; 2] {
     [b.x * 1e3, b.y * 1e3]
 }
 
-/// The ink the pen left, in board mm, from a trace fed every state.
-fn ink_lines(trace: urdraw_robot::InkTrace) -> svg::Lines {
-    // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
-    // 2,000-stroke picture's panels stay small.
-    trace
-        .into_lines()
-        .into_iter()
-        .map(|line| {
-            let mm: Vec<[f64; 2]> = line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect();
-            urdraw_path::drawing::rdp(&mm, 0.02)
-        })
-        .collect()
+/// The ink per pen, in the pens' order, each with its colour: board mm.
+type Inks = Vec<(String, svg::Lines)>;
+
+/// A trace of the ink (board points of states that press, by their recorded force, or
+/// within 0.5 mm above the board or into it, split where the pen is lifted), and each ink
+/// line's pen.
+struct PenInk {
+    trace: urdraw_robot::InkTrace,
+    line_pens: Vec<usize>,
 }
 
-/// A trace of the ink: board points of states that press (by their recorded force, or within
-/// 0.5 mm above the board or into it), split where the
-/// pen is lifted.
-fn ink_trace(setup: &Setup) -> urdraw_robot::InkTrace {
-    urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M)
+impl PenInk {
+    fn new(setup: &Setup) -> Self {
+        Self {
+            trace: urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M),
+            line_pens: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, pen_tip: &Point<Base>, s: &State) {
+        self.trace.add_state(pen_tip, s.f_n);
+        let lines = self.trace.lines().len();
+        if lines > self.line_pens.len() {
+            self.line_pens.resize(lines, s.pen);
+        }
+    }
+
+    /// The ink the pen left, in board mm, each pen's in its colour (`pens`: the summary's).
+    fn finish(self, pens: &[urdraw_record::PenRecord]) -> Inks {
+        // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
+        // 2,000-stroke picture's panels stay small.
+        let lines: svg::Lines = self
+            .trace
+            .into_lines()
+            .into_iter()
+            .map(|line| {
+                let mm: Vec<[f64; 2]> = line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect();
+                urdraw_path::drawing::rdp(&mm, 0.02)
+            })
+            .collect();
+        svg::ink_by_pen(&lines, &self.line_pens, |pen| {
+            pens.get(pen).map(|p| p.colour.clone())
+        })
+    }
 }
 
 fn plan_points(plan: &[PlanWaypoint]) -> Vec<(Vec3, bool)> {
@@ -278,17 +308,17 @@ pub fn drawing_panel(
 ) -> Result<String, ReportError> {
     Ok(match setup(summary)? {
         Some(setup) => {
-            let mut trace = ink_trace(&setup);
+            let mut ink = PenInk::new(&setup);
             let mut missing = MissingInk::default();
             Source::Events(method_events).each_state(&summary.plan, &mut |s| {
                 let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
-                trace.add_state(&pen.origin(), s.f_n);
+                ink.add(&pen.origin(), s);
                 missing.add(s, || board_mm(&setup.board, &pen.translation()));
             })?;
             panel(
                 &setup,
                 &plan_points(&summary.plan),
-                &ink_lines(trace),
+                &ink.finish(&summary.pens),
                 &missing.finish(),
                 id,
             )
@@ -303,7 +333,7 @@ const NO_SETUP: &str = "<p>This run's summary.json has no setup: no drawing pane
 fn panel(
     setup: &Setup,
     plan: &[(Vec3, bool)],
-    ink: &svg::Lines,
+    inks: &Inks,
     missing: &svg::Lines,
     id: &str,
 ) -> String {
@@ -319,7 +349,10 @@ fn panel(
         layers.push(svg::Layer::missing(missing));
         "planned strokes, pen-up travel (dashed), ink, and in red where the pen was down without ink, board mm"
     };
-    layers.push(svg::Layer::ink(ink));
+    layers.extend(
+        inks.iter()
+            .map(|(colour, ink)| svg::Layer::ink_of(ink, colour)),
+    );
     svg::document_with(title, &layers, &format!(" id=\"{id}\" class=\"drawing\""))
 }
 
@@ -450,6 +483,7 @@ fn scene_data(setup: &Setup, plan: &[(Vec3, bool)]) -> String {
 fn digest(
     setup: &Setup,
     plan: &[PlanWaypoint],
+    pens: &[urdraw_record::PenRecord],
     source: &Source<'_>,
     census: &Census,
     method: &str,
@@ -467,7 +501,7 @@ fn digest(
     let arm_picks = spread(census.states, 600);
     let margin_picks = spread(census.states, 800);
     let (mut arm, mut margin) = (Vec::with_capacity(arm_picks.len()), Vec::new());
-    let mut trace = ink_trace(setup);
+    let mut ink = PenInk::new(setup);
     let mut missing = MissingInk::default();
     let mut index = 0;
     // The last two states, with their pen positions.
@@ -475,7 +509,7 @@ fn digest(
     source.each_state(plan, &mut |s| {
         let pen = fk::base_from_tcp(&setup.model, &setup.tool0_from_tcp, &s.q);
         let here = pen.translation();
-        trace.add_state(&pen.origin(), s.f_n);
+        ink.add(&pen.origin(), s);
         missing.add(s, || board_mm(&setup.board, &here));
         if let Some(f) = s.f_n {
             force.push((s.t, f));
@@ -727,7 +761,7 @@ fn digest(
         }],
     ));
     Ok(Digest {
-        ink: ink_lines(trace),
+        ink: ink.finish(pens),
         missing: missing.finish(),
         arm: arm_data(setup, &arm),
         plots: out,
@@ -1031,7 +1065,14 @@ fn render_methods(
     for (method, source) in methods {
         let census = census(source)?;
         digests.push(match &setup {
-            Some(setup) => Some(digest(setup, &summary.plan, source, &census, method)?),
+            Some(setup) => Some(digest(
+                setup,
+                &summary.plan,
+                &summary.pens,
+                source,
+                &census,
+                method,
+            )?),
             None => None,
         });
     }

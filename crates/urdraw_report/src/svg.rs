@@ -7,8 +7,18 @@ pub type Lines = Vec<Vec<[f64; 2]>>;
 /// One group of polylines with one style.
 pub struct Layer<'a> {
     class: &'static str,
-    style: &'static str,
+    style: std::borrow::Cow<'static, str>,
     lines: &'a [Vec<[f64; 2]>],
+}
+
+/// The ink's colour when the pen has none of its own.
+pub const INK_COLOUR: &str = "#123";
+
+/// `colour` if it is a colour these files may carry (`#rrggbb`), else `None`: a colour read
+/// from a record is written into SVG and HTML only in this form.
+pub fn pen_colour(colour: &str) -> Option<&str> {
+    let hex = colour.strip_prefix('#')?;
+    (hex.len() == 6 && hex.bytes().all(|b| b.is_ascii_hexdigit())).then_some(colour)
 }
 
 impl<'a> Layer<'a> {
@@ -16,7 +26,7 @@ impl<'a> Layer<'a> {
     pub fn planned(lines: &'a [Vec<[f64; 2]>]) -> Self {
         Self {
             class: "planned",
-            style: "stroke=\"#9ab\" stroke-width=\"1.2\"",
+            style: "stroke=\"#9ab\" stroke-width=\"1.2\"".into(),
             lines,
         }
     }
@@ -24,7 +34,7 @@ impl<'a> Layer<'a> {
     pub fn travel(lines: &'a [Vec<[f64; 2]>]) -> Self {
         Self {
             class: "travel",
-            style: "stroke=\"#bbb\" stroke-width=\"0.4\" stroke-dasharray=\"2 2\"",
+            style: "stroke=\"#bbb\" stroke-width=\"0.4\" stroke-dasharray=\"2 2\"".into(),
             lines,
         }
     }
@@ -32,18 +42,46 @@ impl<'a> Layer<'a> {
     pub fn missing(lines: &'a [Vec<[f64; 2]>]) -> Self {
         Self {
             class: "missing",
-            style: "stroke=\"#d62728\" stroke-width=\"0.9\"",
+            style: "stroke=\"#d62728\" stroke-width=\"0.9\"".into(),
             lines,
         }
     }
     /// Ink the simulator left.
     pub fn ink(lines: &'a [Vec<[f64; 2]>]) -> Self {
+        Self::ink_of(lines, INK_COLOUR)
+    }
+    /// Ink of the pen of `colour` (`#rrggbb`; another form is drawn as [`INK_COLOUR`]).
+    pub fn ink_of(lines: &'a [Vec<[f64; 2]>], colour: &str) -> Self {
+        let colour = pen_colour(colour).unwrap_or(INK_COLOUR);
         Self {
             class: "ink",
-            style: "stroke=\"#123\" stroke-width=\"0.5\"",
+            style: format!("stroke=\"{colour}\" stroke-width=\"0.5\"").into(),
             lines,
         }
     }
+}
+
+/// Ink lines grouped by pen (`line_pens`: each line's pen; a line without one is pen 0), in
+/// the pens' order, each group with its colour (`colour_of`, `#rrggbb`, or the ink colour).
+pub fn ink_by_pen(
+    ink: &[Vec<[f64; 2]>],
+    line_pens: &[usize],
+    colour_of: impl Fn(usize) -> Option<String>,
+) -> Vec<(String, Lines)> {
+    let mut groups: Vec<(usize, String, Lines)> = Vec::new();
+    for (k, line) in ink.iter().enumerate() {
+        let pen = line_pens.get(k).copied().unwrap_or(0);
+        match groups.iter_mut().find(|g| g.0 == pen) {
+            Some(g) => g.2.push(line.clone()),
+            None => groups.push((
+                pen,
+                colour_of(pen).unwrap_or_else(|| INK_COLOUR.to_string()),
+                vec![line.clone()],
+            )),
+        }
+    }
+    groups.sort_by_key(|g| g.0);
+    groups.into_iter().map(|(_, c, l)| (c, l)).collect()
 }
 
 /// The planned legs between consecutive waypoints given as board points (mm) with their

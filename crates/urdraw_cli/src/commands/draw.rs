@@ -4,7 +4,9 @@
 use std::fs;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow};
+use std::io::IsTerminal;
+
+use anyhow::{Context, Result, anyhow, bail};
 use urdraw_control::RunStatus;
 use urdraw_control::plan::Plan;
 use urdraw_control::session::{MethodRun, Session};
@@ -18,7 +20,7 @@ use urdraw_robot::RobotBackend;
 use urdraw_ur_client::backend::{DhComparison, UrBackend, compare_dh};
 
 use crate::args::{DrawArgs, DrawTask, RobotTarget, RunArgs, Source};
-use crate::config::{RobotConfig, RunConfig, short};
+use crate::config::{PenChangeWait, RobotConfig, RunConfig, short};
 use crate::error::TaskFailure;
 use crate::jobs::{self, Job};
 use crate::output::{self, Printed, RunSink};
@@ -146,6 +148,19 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     if let Some(dir) = &run.resume {
         resume::check_same_drawing(dir, &fingerprint, run.out.as_deref())?;
         resume::method_to_resume(dir, &job.plan, &run.methods)?;
+    }
+    // A controller's pen changes wait for a hand: Enter on a terminal, or a set time (a
+    // resumed drawing of several pens has a change too, if only the one it resumes with).
+    let changes = job.plan.pens.iter().filter(|p| p.change).count();
+    if changes > 0
+        && !run.dry_run
+        && run.pen_change == PenChangeWait::Enter
+        && !std::io::stdin().is_terminal()
+    {
+        bail!(
+            "the drawing stops {changes} times for a pen change on {}, and standard input is not a terminal to press Enter on: pass --pen-change-wait-s S (nothing sent)",
+            run.target.name()
+        );
     }
     let (mut ur, controller_model) = match &run.target {
         RobotTarget::Sim => (None, None),
@@ -316,7 +331,8 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         let live_sink = live
             .as_ref()
             .map(|(hub, _)| hub.sink(name, model, tcp, &plan.board));
-        let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink);
+        let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink)
+            .with_pen_change(run.pen_change, run.progress);
         let method_run = match &mut ur {
             None => {
                 let contact = run.world.contact(&plan.board);
@@ -335,8 +351,11 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         }
         if let Some(dir) = out {
             let path = urdraw_record::drawing_path(dir, name);
-            fs::write(&path, output::drawing_svg(plan, &method_run.ink))
-                .with_context(|| format!("cannot write {}", path.display()))?;
+            fs::write(
+                &path,
+                output::drawing_svg(plan, &method_run.ink, &method_run.ink_pens),
+            )
+            .with_context(|| format!("cannot write {}", path.display()))?;
         }
         let failed = method_run.report.status != RunStatus::Ok;
         runs.push(method_run);

@@ -360,7 +360,9 @@ pub(super) fn group(plan: &Plan, here: &Pose<Base, Tcp>) -> Vec<MoveVertices> {
             LegKind::Stroke => MoveKind::Stroke,
             LegKind::Travel => MoveKind::Travel,
         };
-        let continues = moves.last().is_some_and(|m| m.kind == kind);
+        // A pen change ends the move that reaches it: the arm holds there at rest.
+        let continues =
+            moves.last().is_some_and(|m| m.kind == kind) && plan.pen_change_at(index - 1).is_none();
         if !continues {
             moves.push(MoveVertices {
                 kind,

@@ -111,6 +111,7 @@ function build(info) {
   boardFromBase = matrixOf(info.base_from_board).invert();
   plannedOnBoard = info.strokes_m.map((s) => s.map((p) => onBoard(p)));
   inkOnBoard = [];
+  inkColours = [];
   layerStale = true;
   // Look at the arm and the board together: the box around the arm's base, 0.6 m above it,
   // and the board's corners, all in view from the usual side.
@@ -161,14 +162,29 @@ function pose(frame) {
   }
 }
 
-const inkMaterial = new THREE.LineBasicMaterial({ color: 0x1a2f8a });
+// A drawing of several pens: each ink line's pen colour ("#rrggbb"), as the frames say when
+// the line begins; the page's own ink colour otherwise.
+let inkColours = [];
+const inkMaterials = new Map();
+function inkColour(id) {
+  const c = inkColours[id];
+  return typeof c === "string" && /^#[0-9a-fA-F]{6}$/.test(c) ? c : INK;
+}
+function inkMaterial(id) {
+  const c = inkColour(id);
+  if (!inkMaterials.has(c)) inkMaterials.set(c, new THREE.LineBasicMaterial({ color: new THREE.Color(c) }));
+  return inkMaterials.get(c);
+}
+function setInkColours(pairs) {
+  for (const [id, c] of pairs || []) inkColours[id] = c;
+}
 function inkLine(id) {
   while (inkLines.length <= id) {
     const positions = new Float32Array(3 * 256);
     const g = new THREE.BufferGeometry();
     g.setAttribute("position", new THREE.BufferAttribute(positions, 3));
     g.setDrawRange(0, 0);
-    const line = new THREE.Line(g, inkMaterial);
+    const line = new THREE.Line(g, inkMaterial(inkLines.length));
     line.frustumCulled = false;
     world.add(line);
     inkLines.push({ line, positions, count: 0 });
@@ -228,7 +244,7 @@ function addInkOnBoard(id, p) {
   line.push(p);
   if (layerStale || !panel) return;
   const g = layer.getContext("2d");
-  g.strokeStyle = INK;
+  g.strokeStyle = inkColour(id);
   g.lineWidth = inkWidth();
   g.lineCap = "round";
   strokePath(g, line.slice(-2));
@@ -261,9 +277,12 @@ function drawBoard() {
     g.strokeStyle = PLANNED;
     g.lineWidth = 1 * dpr;
     for (const s of plannedOnBoard) if (s.length) strokePath(g, s);
-    g.strokeStyle = INK;
     g.lineWidth = inkWidth();
-    for (const line of inkOnBoard) if (line.length) strokePath(g, line);
+    inkOnBoard.forEach((line, id) => {
+      if (!line.length) return;
+      g.strokeStyle = inkColour(id);
+      strokePath(g, line);
+    });
     layerStale = false;
   }
   const g = boardCanvas.getContext("2d");
@@ -394,6 +413,7 @@ function clearInk() {
   inkLines = [];
   status.inkPoints = 0;
   inkOnBoard = [];
+  inkColours = [];
   layerStale = true;
 }
 function firstAtOrAfter(frames, t) {
@@ -412,7 +432,10 @@ function show(k) {
     clearInk();
     replay.k = -1;
   }
-  for (let i = replay.k + 1; i <= k; i++) for (const [id, x, y, z] of frames[i].ink) addInk(id, x, y, z);
+  for (let i = replay.k + 1; i <= k; i++) {
+    setInkColours(frames[i].ink_colours);
+    for (const [id, x, y, z] of frames[i].ink) addInk(id, x, y, z);
+  }
   replay.k = k;
   const f = frames[k];
   pose(f);
@@ -543,6 +566,7 @@ function frame(f) {
   status.lastT = f.t;
   if (f.f_n != null) status.maxForce = Math.max(status.maxForce ?? 0, f.f_n);
   pose(f);
+  setInkColours(f.ink_colours);
   for (const [id, x, y, z] of f.ink) addInk(id, x, y, z);
   history.push(f);
   while (history.length && history[0].t < f.t - WINDOW_S) history.shift();
@@ -554,6 +578,7 @@ events.addEventListener("hello", (e) => {
   status.hellos += 1;
   build(hello.scene);
   history = [];
+  setInkColours((hello.ink_colours || []).map((c, id) => [id, c]));
   hello.ink.forEach((line, id) => line.forEach(([x, y, z]) => addInk(id, x, y, z)));
   if (hello.method) $("method").textContent = hello.method;
   if (hello.frame) frame({ ...hello.frame, ink: [] });
