@@ -386,6 +386,18 @@ pub fn source(
         .map(|t| robot.joints(t, "--pen-change-joints"))
         .transpose()?
         .map(|q| fk::base_from_tcp(&robot.robot.model, &robot.robot.tool0_from_tcp, &q));
+    // Travel there lifts first and lowers last, from and to the hop's height: a change below
+    // it would drag the pen across the board on the way.
+    if let (Some(pose), Some(text)) = (&change_at, change_joints) {
+        let height_m = placement.board.to_board(&pose.origin()).coords.z;
+        if height_m < placement.pen_up_m {
+            bail!(
+                "--pen-change-joints {text}: the pen there is {:.1} mm above the board, under its hop between strokes (--pen-up-mm {:.1}): it would drag across the board on the way",
+                height_m * 1e3,
+                placement.pen_up_m * 1e3
+            );
+        }
+    }
     let colours: Vec<String> = pens.0.iter().map(|p| p.colour.clone()).collect();
     let labels: Vec<String> = pens.0.iter().map(urdraw_path::svg::Pen::label).collect();
     let placed = drawing::place_pens(
@@ -463,35 +475,15 @@ fn pen_records(
     pens: &[urdraw_path::svg::Pen],
     placed: &drawing::PlacedDrawing,
 ) -> Vec<urdraw_record::PenRecord> {
-    let mut previous: Option<[f64; 2]> = placed.plan.waypoints.first().map(|w| {
-        let p = placed.plan.board.to_board(&w.base_from_tcp.origin()).coords;
-        [p.x, p.y]
-    });
     pens.iter()
         .enumerate()
         .map(|(k, pen)| {
-            let own: Vec<Vec<[f64; 2]>> = placed
-                .strokes_on_board_m
+            let stats = placed
+                .pen_stats
                 .iter()
-                .zip(&placed.pen_of)
-                .filter(|(_, p)| **p == k)
-                .map(|(s, _)| s.clone())
-                .collect();
-            // After a pen change, from below where the pen was changed.
-            if let Some(w) = placed
-                .plan
-                .pens
-                .iter()
-                .find(|span| span.pen == k && span.change)
-                .and_then(|span| placed.plan.waypoints.get(span.from_waypoint))
-            {
-                let p = placed.plan.board.to_board(&w.base_from_tcp.origin()).coords;
-                previous = Some([p.x, p.y]);
-            }
-            let stats = Drawing::new(own.clone()).stats(previous);
-            if let Some(last) = own.last().and_then(|s| s.last()) {
-                previous = Some(*last);
-            }
+                .find(|(p, _)| *p == k)
+                .map(|(_, s)| *s)
+                .unwrap_or_default();
             urdraw_record::PenRecord {
                 colour: pen.colour.clone(),
                 layer: pen.layer.clone(),

@@ -1,7 +1,10 @@
 //! What the CLI prints and the files it writes besides the run record: the waypoint and
 //! drawing tables, the totals, `drawing.svg`, progress bars.
 
-use std::sync::mpsc::{Receiver, TryRecvError};
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, TryRecvError, TrySendError};
+use std::sync::{Mutex, PoisonError};
 
 use urdraw_control::controller::Method;
 use urdraw_control::plan::Plan;
@@ -9,7 +12,7 @@ use urdraw_control::{Event, EventSink, RunReport, RunStatus, WaypointReport};
 use urdraw_record::RunLog;
 use urdraw_report::svg as svg_out;
 
-use crate::config::PenChangeWait;
+use crate::config::{MAX_PEN_CHANGE_WAIT_S, PenChangeWait};
 use crate::error::Stdout;
 
 /// One method's outcome as printed: its report and how many ink polylines it left.
@@ -198,8 +201,9 @@ pub struct RunSink {
     pen_change: (PenChangeWait, bool),
     /// The pen change being held at (its waypoint), once it was announced.
     holding_at: Option<usize>,
-    /// Enter presses ([`enter_presses`], with [`PenChangeWait::Enter`]).
-    enter: Option<Receiver<()>>,
+    /// Why a hold for Enter stopped the run (standard input ended, or no Enter within
+    /// [`MAX_PEN_CHANGE_WAIT_S`]).
+    stopped: bool,
 }
 
 impl RunSink {
@@ -218,19 +222,14 @@ impl RunSink {
             live,
             pen_change: (PenChangeWait::AtOnce, false),
             holding_at: None,
-            enter: None,
+            stopped: false,
         }
     }
 
     /// Pen changes end as `wait` says, announced on stderr when `talk` (a wait for Enter
-    /// always is).
-    /// With `Enter`, standard input is read from now on, so that a press before a pen
-    /// change (dropped when it begins) cannot skip it.
+    /// always is). A wait for Enter needs [`read_enter_presses`] started.
     pub fn with_pen_change(mut self, wait: PenChangeWait, talk: bool) -> Self {
         self.pen_change = (wait, talk);
-        if wait == PenChangeWait::Enter {
-            self.enter = Some(enter_presses());
-        }
         self
     }
 
@@ -249,29 +248,66 @@ impl RunSink {
             None => eprintln!("{line}"),
         }
     }
+}
 
-    /// Whether Enter was pressed since the last call; the end of standard input counts as
-    /// one (nothing more can come).
-    fn entered(&mut self) -> bool {
-        self.enter
-            .as_ref()
-            .is_none_or(|rx| !matches!(rx.try_recv(), Err(TryRecvError::Empty)))
+/// What the reader of standard input saw.
+enum Input {
+    /// A line: Enter.
+    Enter,
+    /// The end of input (or an error reading it): nothing more can come.
+    End,
+}
+
+/// The one reader of standard input's lines, for the whole process (a second reader would
+/// wait on the first one's lock forever): a press not yet taken is kept, more are dropped.
+static ENTER: std::sync::OnceLock<Mutex<Receiver<Input>>> = std::sync::OnceLock::new();
+/// Whether standard input has ended (its reader said so once).
+static INPUT_ENDED: AtomicBool = AtomicBool::new(false);
+
+/// Starts reading standard input's lines (once; later calls do nothing): from now on an
+/// Enter can end a pen change, and one pressed before a change begins is dropped then.
+pub fn read_enter_presses() {
+    ENTER.get_or_init(|| {
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines() {
+                if line.is_err() {
+                    break;
+                }
+                if let Err(TrySendError::Disconnected(_)) = tx.try_send(Input::Enter) {
+                    return;
+                }
+            }
+            let _ = tx.send(Input::End);
+        });
+        Mutex::new(rx)
+    });
+}
+
+/// Whether Enter was pressed since the last call (`Some(true)`), not (`Some(false)`), or
+/// standard input has ended or is not read (`None`).
+fn enter_pressed() -> Option<bool> {
+    if INPUT_ENDED.load(Ordering::Relaxed) {
+        return None;
+    }
+    let rx = ENTER.get()?.lock().unwrap_or_else(PoisonError::into_inner);
+    match rx.try_recv() {
+        Ok(Input::Enter) => Some(true),
+        Err(TryRecvError::Empty) => Some(false),
+        Ok(Input::End) | Err(TryRecvError::Disconnected) => {
+            INPUT_ENDED.store(true, Ordering::Relaxed);
+            None
+        }
     }
 }
 
-/// Enter presses on standard input, from a thread that reads its lines for as long as the
-/// program runs (bounded: a press not yet taken is kept, more are dropped).
-fn enter_presses() -> Receiver<()> {
-    let (tx, rx) = std::sync::mpsc::sync_channel(1);
-    std::thread::spawn(move || {
-        for line in std::io::stdin().lines() {
-            if line.is_err() {
-                break;
-            }
-            let _ = tx.try_send(());
-        }
-    });
-    rx
+/// Whether standard input is a terminal this process may read: a terminal, and this
+/// process in its foreground (a shell's background job that read it would be stopped by
+/// SIGTTIN, mid-run).
+pub fn stdin_is_foreground_terminal() -> bool {
+    let stdin = std::io::stdin();
+    stdin.is_terminal()
+        && rustix::termios::tcgetpgrp(&stdin).is_ok_and(|group| group == rustix::process::getpgrp())
 }
 
 impl EventSink for RunSink {
@@ -303,7 +339,7 @@ impl EventSink for RunSink {
                 }
                 PenChangeWait::Enter => {
                     // Only what is pressed from now on counts.
-                    while self.enter.as_ref().is_some_and(|rx| rx.try_recv().is_ok()) {}
+                    while enter_pressed() == Some(true) {}
                     self.say(&format!("{text}, then press Enter"));
                 }
                 _ => {}
@@ -313,7 +349,21 @@ impl EventSink for RunSink {
             PenChangeWait::AtOnce => true,
             // Within a microsecond: the robot's clock is a sum of ticks.
             PenChangeWait::Seconds(s) => held_secs >= s - 1e-6,
-            PenChangeWait::Enter => !first && self.entered(),
+            PenChangeWait::Enter => match enter_pressed() {
+                Some(pressed) if held_secs <= MAX_PEN_CHANGE_WAIT_S => !first && pressed,
+                // The run stops (`cancelled`) rather than draw on with the wrong pen.
+                ended => {
+                    self.stopped = true;
+                    self.say(&if ended.is_none() {
+                        "urdraw: standard input ended during the pen change: the run stops there (--resume continues it)".to_string()
+                    } else {
+                        format!(
+                            "urdraw: no Enter within {MAX_PEN_CHANGE_WAIT_S} s of the pen change: the run stops there (--resume continues it)"
+                        )
+                    });
+                    false
+                }
+            },
         };
         if go_on {
             self.holding_at = None;
@@ -321,9 +371,11 @@ impl EventSink for RunSink {
         !go_on
     }
 
-    /// STOP on a live view, or SIGINT/SIGTERM ([`crate::signals`]).
+    /// STOP on a live view, SIGINT/SIGTERM ([`crate::signals`]), or a pen change that got
+    /// no Enter.
     fn cancelled(&self) -> bool {
-        crate::signals::received().is_some()
+        self.stopped
+            || crate::signals::received().is_some()
             || self
                 .live
                 .as_ref()
@@ -333,7 +385,6 @@ impl EventSink for RunSink {
 
 /// A progress bar on stderr, only on a terminal.
 fn progress_bar(method: Method, waypoints: usize) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
     if !std::io::stderr().is_terminal() {
         return None;
     }

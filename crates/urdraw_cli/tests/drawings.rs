@@ -411,12 +411,44 @@ fn three_colours_are_drawn_pen_by_pen_with_the_arm_held_at_each_pen_change() {
     // A controller's change waits for Enter: without a terminal, and without a set wait,
     // nothing is sent (the check comes before any connection).
     crate::support::assert_fails(
-        &["draw", "svg", svg, "--robot", "ur://127.0.0.1"],
-        "stops 2 times for a pen change on ur://127.0.0.1, and standard input is not a terminal to press Enter on: pass --pen-change-wait-s S (nothing sent)",
+        &[
+            "draw",
+            "svg",
+            svg,
+            "--robot",
+            "ur://127.0.0.1",
+            "--method",
+            "ik",
+        ],
+        "a drawing of 3 pens stops for each pen change on ur://127.0.0.1, and standard input is not a terminal this process can read (not one, or a background job's): pass --pen-change-wait-s S (nothing sent)",
+    );
+    // Each method would start with the last pen in the holder.
+    crate::support::assert_fails(
+        &[
+            "draw",
+            "svg",
+            svg,
+            "--robot",
+            "ur://127.0.0.1",
+            "--pen-change-wait-s",
+            "1",
+        ],
+        "a drawing of 3 pens is drawn by one method at a time on ur://127.0.0.1",
     );
     crate::support::assert_fails(
         &["draw", "svg", svg, "--pen-change-wait-s", "-1"],
         "--pen-change-wait-s",
+    );
+    // A pen change on the board: refused, naming the joints and the height.
+    crate::support::assert_fails(
+        &[
+            "draw",
+            "svg",
+            svg,
+            "--pen-change-joints",
+            "2.7498,-1.0955,1.6680,0.9983,1.5708,-1.9626",
+        ],
+        "--pen-change-joints 2.7498,-1.0955,1.6680,0.9983,1.5708,-1.9626: the pen there is 0.0 mm above the board",
     );
     let _ = std::fs::remove_dir_all(&d);
 }

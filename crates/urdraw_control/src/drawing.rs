@@ -48,6 +48,10 @@ pub struct PlacedDrawing {
     /// Each stroke's pen (an index into the source's pens; all 0 for a drawing of one pen),
     /// the strokes pen by pen in the pens' order.
     pub pen_of: Vec<usize>,
+    /// Each pen drawn, in order, with its strokes' statistics (m; its pen-up travel from
+    /// where its ordering started: the start, the end of the pen before it, or below the pen
+    /// change).
+    pub pen_stats: Vec<(usize, Stats)>,
 }
 
 /// Why a drawing cannot be placed.
@@ -193,24 +197,28 @@ pub fn place_pens(
         Some(q) => q,
         None => start_above_origin(ctx, placement, det_threshold)?,
     };
-    let on_board = |pose: &Pose<Base, Tcp>| {
-        let p = placement.board.to_board(&pose.origin()).coords;
-        [p.x, p.y]
-    };
     let start_pose = fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, &q_start);
-    let origin_m = on_board(&start_pose);
+    let origin_m = plan::on_board(&placement.board, &start_pose);
     let change_pose = pens
         .change_at
         .unwrap_or_else(|| default_pen_change(placement));
-    let change_m = on_board(&change_pose);
+    let change_m = plan::on_board(&placement.board, &change_pose);
     let frame = pipeline.frame.or(source.bounds());
-    let mut drawn: Vec<usize> = pens.of.to_vec();
+    // The pens with something to draw, in order.
+    let mut drawn: Vec<usize> = pens
+        .of
+        .iter()
+        .zip(&source.strokes)
+        .filter(|(_, s)| !s.is_empty())
+        .map(|(p, _)| *p)
+        .collect();
     drawn.sort_unstable();
     drawn.dedup();
     let changes = !pens.colours.is_empty() && drawn.len() > 1;
     let mut strokes: Vec<Vec<[f64; 2]>> = Vec::new();
     let mut placed_pen_of: Vec<usize> = Vec::new();
     let mut first_strokes: Vec<usize> = Vec::new();
+    let mut pen_stats: Vec<(usize, Stats)> = Vec::new();
     let mut stats = Stats::default();
     let mut at = origin_m;
     for (k, &pen) in drawn.iter().enumerate() {
@@ -239,6 +247,7 @@ pub fn place_pens(
         stats.points += own_stats.points;
         stats.pen_down_length += own_stats.pen_down_length;
         stats.pen_up_length += own_stats.pen_up_length;
+        pen_stats.push((pen, own_stats));
         if let Some(last) = drawing.strokes.last().and_then(|s| s.last()) {
             at = *last;
         }
@@ -268,18 +277,18 @@ pub fn place_pens(
     };
     let (mut plan, stops_at) = plan::from_strokes_via(placement, &strokes, &start_pose, stops);
     if !pens.colours.is_empty() {
+        // The first pen from the start; each next one from its change (every pen has
+        // strokes, so every stop is placed).
+        let starts = std::iter::once(0).chain(stops_at);
         plan.pens = drawn
             .iter()
+            .zip(starts)
             .enumerate()
-            .map(|(k, &pen)| {
+            .map(|(k, (&pen, from_waypoint))| {
                 let colour = pens.colours.get(pen).cloned().unwrap_or_default();
                 let label = pens.labels.get(pen).unwrap_or(&colour);
                 PenSpan {
-                    from_waypoint: if k == 0 {
-                        0
-                    } else {
-                        stops_at.get(k - 1).copied().unwrap_or(0)
-                    },
+                    from_waypoint,
                     pen,
                     label: format!("pen {} of {} ({label})", k + 1, drawn.len()),
                     colour,
@@ -294,6 +303,7 @@ pub fn place_pens(
         stats,
         strokes_on_board_m: strokes,
         pen_of: placed_pen_of,
+        pen_stats,
     })
 }
 

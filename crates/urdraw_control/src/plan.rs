@@ -250,6 +250,12 @@ impl Plan {
     }
 }
 
+/// Where `pose`'s origin lies on `board`, `(x, y)` in m (projected along its normal).
+pub fn on_board(board: &Board, pose: &Pose<Base, Tcp>) -> [f64; 2] {
+    let p = board.to_board(&pose.origin()).coords;
+    [p.x, p.y]
+}
+
 /// `pose` moved `height_m` along `board`'s normal, orientation kept.
 pub fn lifted(board: &Board, pose: &Pose<Base, Tcp>, height_m: f64) -> Pose<Base, Tcp> {
     Pose::from_parts(

@@ -722,19 +722,19 @@ impl<'a, 'c, B: RobotBackend> Runner<'a, 'c, B> {
             text: &text,
         });
         let waypoint = plan.waypoints.get(index).map_or("", |w| w.name.as_str());
+        // Held where it came to rest: each chunk to the same joints, so that no servo error
+        // accumulates over a long hold.
+        let q_hold = self
+            .backend
+            .read_joints()
+            .map_err(|e| RunError::ReadJoints(BackendError::new(e)))?;
         loop {
             let held_secs = self.backend.time_secs() - t_start;
             if !self.sink.holding(span, held_secs) {
                 break;
             }
-            if self.sink.cancelled() {
-                return Err(RunError::Stopped {
-                    waypoint: waypoint.to_string(),
-                });
-            }
-            self.backend
-                .hold(HOLD_CHUNK_SECS)
-                .map_err(|e| RunError::Hold(BackendError::new(e)))?;
+            // Cancelled (STOP, a signal) before each chunk, as every command is.
+            self.command(&q_hold, HOLD_CHUNK_SECS, waypoint)?;
             self.drain(&Leg::idle());
         }
         let held_secs = self.backend.time_secs() - t_start;

@@ -249,16 +249,15 @@ impl Session<'_> {
         let mut ink = InkSink {
             ctx: &self.ctx,
             trace: InkTrace::new(self.plan.board, DEFAULT_INK_DISTANCE_M),
-            pen: 0,
-            line_pens: Vec::new(),
             inner: sink,
         };
         let trajectory = prepared.trajectory(options);
         let report = drive(backend, &self.ctx, self.plan, options, trajectory, &mut ink);
+        let (ink, ink_pens) = ink.trace.into_lines_and_pens();
         Ok(MethodRun {
             report,
-            ink_pens: ink.line_pens,
-            ink: ink.trace.into_lines(),
+            ink,
+            ink_pens,
         })
     }
 }
@@ -273,14 +272,10 @@ fn report_of(t: &Trajectory, q_start: &JointVector) -> PreflightReport {
     }
 }
 
-/// Passes every event on, tracing the ink of every state and the pen of each ink line.
+/// Passes every event on, tracing the ink of every state (and its pen, by the pen events).
 struct InkSink<'a, 'c> {
     ctx: &'a StepContext<'c>,
     trace: InkTrace,
-    /// The pen in the holder.
-    pen: usize,
-    /// Each line's pen.
-    line_pens: Vec<usize>,
     inner: &'a mut dyn EventSink,
 }
 
@@ -292,12 +287,8 @@ impl EventSink for InkSink<'_, '_> {
                     &fk::base_from_tcp(self.ctx.model, self.ctx.tool0_from_tcp, &state.q).origin(),
                     state.contact_force_n,
                 );
-                let lines = self.trace.lines().len();
-                if lines > self.line_pens.len() {
-                    self.line_pens.resize(lines, self.pen);
-                }
             }
-            Event::Pen { span, .. } => self.pen = span.pen,
+            Event::Pen { span, .. } => self.trace.set_pen(span.pen),
             _ => {}
         }
         self.inner.event(event);

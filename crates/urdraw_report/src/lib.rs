@@ -251,43 +251,37 @@ fn board_mm(board: &urdraw_robot::Board, p: &Vec3) -> [f64; 2] {
 type Inks = Vec<(String, svg::Lines)>;
 
 /// A trace of the ink (board points of states that press, by their recorded force, or
-/// within 0.5 mm above the board or into it, split where the pen is lifted), and each ink
-/// line's pen.
+/// within 0.5 mm above the board or into it, split where the pen is lifted), each line with
+/// the pen that drew it (the states' `pen`).
 struct PenInk {
     trace: urdraw_robot::InkTrace,
-    line_pens: Vec<usize>,
 }
 
 impl PenInk {
     fn new(setup: &Setup) -> Self {
         Self {
             trace: urdraw_robot::InkTrace::new(setup.board, urdraw_robot::DEFAULT_INK_DISTANCE_M),
-            line_pens: Vec::new(),
         }
     }
 
     fn add(&mut self, pen_tip: &Point<Base>, s: &State) {
+        self.trace.set_pen(s.pen);
         self.trace.add_state(pen_tip, s.f_n);
-        let lines = self.trace.lines().len();
-        if lines > self.line_pens.len() {
-            self.line_pens.resize(lines, s.pen);
-        }
     }
 
     /// The ink the pen left, in board mm, each pen's in its colour (`pens`: the summary's).
     fn finish(self, pens: &[urdraw_record::PenRecord]) -> Inks {
         // The ink is sampled at 500 Hz: keep what a 0.02 mm tolerance needs, so that a
         // 2,000-stroke picture's panels stay small.
-        let lines: svg::Lines = self
-            .trace
-            .into_lines()
+        let (lines, line_pens) = self.trace.into_lines_and_pens();
+        let lines: svg::Lines = lines
             .into_iter()
             .map(|line| {
                 let mm: Vec<[f64; 2]> = line.into_iter().map(|[x, y]| [x * 1e3, y * 1e3]).collect();
                 urdraw_path::drawing::rdp(&mm, 0.02)
             })
             .collect();
-        svg::ink_by_pen(&lines, &self.line_pens, |pen| {
+        svg::ink_by_pen(&lines, &line_pens, |pen| {
             pens.get(pen).map(|p| p.colour.clone())
         })
     }

@@ -200,13 +200,16 @@ pub fn inks_at_height(height_m: f64, distance_m: f64) -> bool {
 
 /// The ink a pen leaves on a board: the pen tip's successive positions where it presses (by
 /// force, or within `distance_m` above the board without one), as polylines in board coordinates (x, y), metres. A new polyline starts each time
-/// the pen comes down.
+/// the pen comes down. Each polyline also has the pen that drew it (a drawing of several
+/// pens: [`InkTrace::set_pen`]; 0 otherwise).
 #[derive(Clone, Debug)]
 pub struct InkTrace {
     board: Board,
     distance_m: f64,
     down: bool,
     lines: Vec<Vec<[f64; 2]>>,
+    pen: usize,
+    line_pens: Vec<usize>,
 }
 
 impl InkTrace {
@@ -217,7 +220,14 @@ impl InkTrace {
             distance_m,
             down: false,
             lines: Vec::new(),
+            pen: 0,
+            line_pens: Vec::new(),
         }
+    }
+
+    /// The pen in the holder from now on: the pen of the lines that begin after this.
+    pub fn set_pen(&mut self, pen: usize) {
+        self.pen = pen;
     }
 
     /// The pen tip is now at `pen_in_base`: ink within the trace's distance of the board.
@@ -237,6 +247,7 @@ impl InkTrace {
         if down {
             if !self.down {
                 self.lines.push(Vec::new());
+                self.line_pens.push(self.pen);
             }
             if let Some(line) = self.lines.last_mut() {
                 line.push([p.x, p.y]);
@@ -253,5 +264,10 @@ impl InkTrace {
     /// The polylines, taken.
     pub fn into_lines(self) -> Vec<Vec<[f64; 2]>> {
         self.lines
+    }
+
+    /// The polylines and each one's pen, taken.
+    pub fn into_lines_and_pens(self) -> (Vec<Vec<[f64; 2]>>, Vec<usize>) {
+        (self.lines, self.line_pens)
     }
 }

@@ -4,8 +4,6 @@
 use std::fs;
 use std::path::Path;
 
-use std::io::IsTerminal;
-
 use anyhow::{Context, Result, anyhow, bail};
 use urdraw_control::RunStatus;
 use urdraw_control::plan::Plan;
@@ -151,16 +149,23 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     }
     // A controller's pen changes wait for a hand: Enter on a terminal, or a set time (a
     // resumed drawing of several pens has a change too, if only the one it resumes with).
-    let changes = job.plan.pens.iter().filter(|p| p.change).count();
-    if changes > 0
-        && !run.dry_run
-        && run.pen_change == PenChangeWait::Enter
-        && !std::io::stdin().is_terminal()
-    {
-        bail!(
-            "the drawing stops {changes} times for a pen change on {}, and standard input is not a terminal to press Enter on: pass --pen-change-wait-s S (nothing sent)",
-            run.target.name()
-        );
+    let pens = job.plan.pens.len();
+    if pens > 1 && !run.dry_run && matches!(run.target, RobotTarget::Ur(_)) {
+        if run.methods.len() > 1 {
+            bail!(
+                "a drawing of {pens} pens is drawn by one method at a time on {} (each would start with the last pen in the holder): pass --method ik, rr or jt (nothing sent)",
+                run.target.name()
+            );
+        }
+        if run.pen_change == PenChangeWait::Enter {
+            if !output::stdin_is_foreground_terminal() {
+                bail!(
+                    "a drawing of {pens} pens stops for each pen change on {}, and standard input is not a terminal this process can read (not one, or a background job's): pass --pen-change-wait-s S (nothing sent)",
+                    run.target.name()
+                );
+            }
+            output::read_enter_presses();
+        }
     }
     let (mut ur, controller_model) = match &run.target {
         RobotTarget::Sim => (None, None),
@@ -332,7 +337,7 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
             .as_ref()
             .map(|(hub, _)| hub.sink(name, model, tcp, &plan.board));
         let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink)
-            .with_pen_change(run.pen_change, run.progress);
+            .with_pen_change(run.pen_change, run.progress || ur.is_some());
         let method_run = match &mut ur {
             None => {
                 let contact = run.world.contact(&plan.board);
