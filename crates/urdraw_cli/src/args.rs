@@ -477,6 +477,19 @@ pub struct RunArgs {
     /// Pace the simulator in wall time.
     #[arg(long)]
     pub realtime: bool,
+    /// Publish the run on a ROS 2 graph (over DDS, no ROS installation; the domain is
+    /// `ROS_DOMAIN_ID`'s): `joint_states`, `tf`, `tf_static`, `urdraw/plan`, `urdraw/ink`.
+    #[arg(long)]
+    pub ros2: bool,
+    /// `--ros2`: the node's namespace (several arms on one graph: `arm1`, `arm2`).
+    #[arg(long, value_name = "NS", requires = "ros2", default_value = "")]
+    pub ros2_namespace: String,
+    /// `--ros2`: before anything moves, wait at most this long for the ROS 2 readers there are
+    /// to discover urdraw, s (0–60; 2 s at most when there is none): what is published
+    /// before a reader has discovered the writer never reaches it, and DDS discovery takes a
+    /// few seconds.
+    #[arg(long, value_name = "S", requires = "ros2", default_value_t = 10.0)]
+    pub ros2_wait_s: f64,
     /// A drawing of several pens: hold this long at each pen change, s (0–3600), instead of
     /// waiting for Enter on a terminal. On the simulator the run goes on at once unless this
     /// is given (then it holds this long in robot time).

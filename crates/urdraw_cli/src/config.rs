@@ -349,6 +349,8 @@ pub struct RunConfig {
     pub realtime: bool,
     /// How a pen change ends (a drawing of several pens).
     pub pen_change: PenChangeWait,
+    /// `--ros2 [--ros2-namespace NS]`: the node's namespace, and `--ros2-wait-s`.
+    pub ros2: Option<(String, std::time::Duration)>,
     /// `--live`: where the live view listens.
     pub live: Option<std::net::SocketAddr>,
     /// `--power-on`.
@@ -636,6 +638,19 @@ impl RunConfig {
                 )?),
                 (None, RobotTarget::Sim) => PenChangeWait::AtOnce,
                 (None, RobotTarget::Ur(_)) => PenChangeWait::Enter,
+            },
+            ros2: match args.ros2 {
+                true => Some((
+                    args.ros2_namespace.clone(),
+                    std::time::Duration::from_secs_f64(ranged(
+                        args.ros2_wait_s,
+                        "--ros2-wait-s",
+                        0.0,
+                        60.0,
+                        "s",
+                    )?),
+                )),
+                false => None,
             },
             live: args.live,
             power_on: args.power_on,

@@ -39,6 +39,8 @@ mod files;
 mod jobs;
 mod lines;
 mod output;
+#[cfg(feature = "ros2")]
+mod ros2;
 mod signals;
 mod taught;
 

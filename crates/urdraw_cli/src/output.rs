@@ -204,6 +204,9 @@ pub struct RunSink {
     /// Why a hold for Enter stopped the run (standard input ended, or no Enter within
     /// [`MAX_PEN_CHANGE_WAIT_S`]).
     stopped: bool,
+    /// `--ros2`: the run's messages.
+    #[cfg(feature = "ros2")]
+    ros2: Option<std::sync::Arc<Mutex<crate::ros2::Ros2Out>>>,
 }
 
 impl RunSink {
@@ -223,7 +226,19 @@ impl RunSink {
             pen_change: (PenChangeWait::AtOnce, false),
             holding_at: None,
             stopped: false,
+            #[cfg(feature = "ros2")]
+            ros2: None,
         }
+    }
+
+    /// The states and pens also go to `ros2` (`--ros2`), whose ink starts afresh.
+    #[cfg(feature = "ros2")]
+    pub fn with_ros2(mut self, ros2: Option<std::sync::Arc<Mutex<crate::ros2::Ros2Out>>>) -> Self {
+        if let Some(out) = &ros2 {
+            out.lock().unwrap_or_else(PoisonError::into_inner).new_run();
+        }
+        self.ros2 = ros2;
+        self
     }
 
     /// Pen changes end as `wait` says, announced on stderr when `talk` (a wait for Enter
@@ -319,6 +334,15 @@ impl EventSink for RunSink {
         self.log.event(event);
         if let Some(live) = &mut self.live {
             live.event(event);
+        }
+        #[cfg(feature = "ros2")]
+        if let Some(out) = &self.ros2 {
+            let mut out = out.lock().unwrap_or_else(PoisonError::into_inner);
+            match event {
+                Event::State(state) => out.state(state),
+                Event::Pen { span, .. } => out.pen(&span.colour),
+                _ => {}
+            }
         }
     }
 

@@ -11,6 +11,7 @@ mod motion_limits;
 mod preflight_and_report;
 mod report;
 mod resume;
+mod ros2_topics;
 mod sim_server;
 mod support;
 mod surface_contact;

@@ -318,6 +318,23 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     // From here on SIGINT and SIGTERM stop the run as STOP does (the robot stopped, the
     // record and the report written, exit 1), also in a background job that ignores SIGINT.
     crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
+    // --ros2: one node for every method's run; one that cannot start is a warning.
+    #[cfg(feature = "ros2")]
+    let ros2 = run.ros2.as_ref().and_then(|(namespace, wait)| {
+        match crate::ros2::Ros2Out::start(namespace, *wait, model, tcp, plan) {
+            Ok(out) => Some(std::sync::Arc::new(std::sync::Mutex::new(out))),
+            Err(e) => {
+                errln!("urdraw: warning: --ros2: {e}; drawing on without ROS 2");
+                None
+            }
+        }
+    });
+    #[cfg(not(feature = "ros2"))]
+    if run.ros2.is_some() {
+        errln!(
+            "urdraw: warning: --ros2: this urdraw was built without ROS 2 (its feature `ros2`); drawing on without it"
+        );
+    }
     let mut logs = Vec::new();
     let mut runs: Vec<MethodRun> = Vec::new();
     for o in &run.methods {
@@ -336,8 +353,11 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         let live_sink = live
             .as_ref()
             .map(|(hub, _)| hub.sink(name, model, tcp, &plan.board));
-        let mut sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink)
+        let sink = RunSink::new(log, run.progress, o.method, plan.waypoints.len(), live_sink)
             .with_pen_change(run.pen_change, run.progress || ur.is_some());
+        #[cfg(feature = "ros2")]
+        let sink = sink.with_ros2(ros2.clone());
+        let mut sink = sink;
         let method_run = match &mut ur {
             None => {
                 let contact = run.world.contact(&plan.board);
@@ -366,6 +386,16 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         runs.push(method_run);
         if failed && ur.is_some() {
             break; // a real robot that failed is not driven on by the next method
+        }
+    }
+    #[cfg(feature = "ros2")]
+    if let Some(out) = &ros2 {
+        let failed = out
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .failed();
+        if failed > 0 {
+            errln!("urdraw: warning: --ros2: {failed} messages could not be written");
         }
     }
     if let Some((hub, _)) = &live {

@@ -1,0 +1,275 @@
+//! `--ros2`: a run on a ROS 2 graph (`urdraw_ros2`'s node, over RustDDS). Every recorded
+//! state becomes a `joint_states` message (UR's joint names; the velocity by the difference
+//! to the state before) and a `tf` message (`base_link`→`tool0` by FK, `tool0`→`pen_tip`,
+//! the TCP); `tf_static` has `base_link`→`board`, `urdraw/plan` the planned strokes once
+//! (a line list in `board`), `urdraw/ink` the ink as it comes (a line list of the new
+//! segments about ten times a second, each pen's in its colour). Stamps are the wall clock's,
+//! as ROS 2 tools expect.
+
+use urdraw_control::plan::{Board, Plan};
+use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk, frame};
+use urdraw_robot::RobotState;
+use urdraw_ros2::msg::{
+    ColorRgba, Header, JointState, Marker, Point, Quaternion, TfMessage, Time, Transform,
+    TransformStamped, Vector3,
+};
+use urdraw_ros2::node::Ros2Node;
+
+/// UR's joint names, as its ROS 2 driver publishes them.
+pub const JOINT_NAMES: [&str; 6] = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+];
+
+/// Ink is sent every this many states (10 Hz at 500 Hz).
+const INK_EVERY: usize = 50;
+/// The most ink segments one message carries (more wait for the next).
+const MAX_INK_SEGMENTS: usize = 5_000;
+
+/// The run's messages, made from its states.
+pub struct Ros2Out {
+    node: Ros2Node,
+    model: DhModel,
+    tool0_from_tcp: Pose<Tool0, Tcp>,
+    board: Board,
+    /// The state before: its time and joints.
+    last: Option<(f64, JointVector)>,
+    /// The pen's last inking point on the board, if it was down.
+    pen_down_at: Option<Point>,
+    /// Ink segments not sent yet (board m), two points each.
+    ink: Vec<Point>,
+    ink_id: i32,
+    states: usize,
+    colour: ColorRgba,
+}
+
+fn now() -> Time {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
+    Time::from_secs(t)
+}
+
+fn header(frame: &str) -> Header {
+    Header {
+        stamp: now(),
+        frame_id: frame.to_string(),
+    }
+}
+
+fn transform<A, B>(pose: &Pose<A, B>) -> Transform {
+    let t = pose.translation();
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(pose.rotation());
+    Transform {
+        translation: Vector3 {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
+        rotation: Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
+    }
+}
+
+/// `#rrggbb` as an opaque colour (the ink's dark blue otherwise).
+fn colour(hex: &str) -> ColorRgba {
+    let channel = |i: usize| {
+        hex.get(i..i + 2)
+            .and_then(|h| u8::from_str_radix(h, 16).ok())
+            .map(|v| f32::from(v) / 255.0)
+    };
+    match (
+        hex.strip_prefix('#').map(str::len),
+        channel(1),
+        channel(3),
+        channel(5),
+    ) {
+        (Some(6), Some(r), Some(g), Some(b)) => ColorRgba { r, g, b, a: 1.0 },
+        _ => ColorRgba {
+            r: 0.1,
+            g: 0.18,
+            b: 0.54,
+            a: 1.0,
+        },
+    }
+}
+
+fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRgba) -> Marker {
+    Marker {
+        header: header("board"),
+        ns: ns.to_string(),
+        id,
+        kind: Marker::LINE_LIST,
+        action: Marker::ADD,
+        scale: Vector3 {
+            x: width_m,
+            y: 0.0,
+            z: 0.0,
+        },
+        color,
+        points,
+        ..Marker::default()
+    }
+}
+
+impl Ros2Out {
+    /// The node in `namespace` on `ROS_DOMAIN_ID`'s domain, `tf_static` and the plan sent
+    /// once every topic has a reader or `wait` has passed.
+    pub fn start(
+        namespace: &str,
+        wait: std::time::Duration,
+        model: &DhModel,
+        tool0_from_tcp: &Pose<Tool0, Tcp>,
+        plan: &Plan,
+    ) -> Result<Ros2Out, urdraw_ros2::node::Ros2Error> {
+        let domain = urdraw_ros2::node::domain_from_env()?;
+        let mut node = Ros2Node::start(domain, namespace)?;
+        let base_link_from_board = frame::base_link_from_base() * plan.board.base_from_board;
+        node.tf_static(TfMessage {
+            transforms: vec![TransformStamped {
+                header: header("base_link"),
+                child_frame_id: "board".into(),
+                transform: transform(&base_link_from_board),
+            }],
+        });
+        let on_board = |i: usize| {
+            let p = plan
+                .board
+                .to_board(&plan.waypoints[i].base_from_tcp.origin())
+                .coords;
+            Point {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            }
+        };
+        let mut planned = Vec::new();
+        for i in 1..plan.waypoints.len() {
+            if plan.waypoints[i - 1].on_board && plan.waypoints[i].on_board {
+                planned.push(on_board(i - 1));
+                planned.push(on_board(i));
+            }
+        }
+        let faint = ColorRgba {
+            r: 0.6,
+            g: 0.67,
+            b: 0.73,
+            a: 0.6,
+        };
+        node.plan(line_list("urdraw/plan", 0, planned, 0.0004, faint));
+        node.wait_for_readers(wait);
+        Ok(Ros2Out {
+            node,
+            model: model.clone(),
+            tool0_from_tcp: *tool0_from_tcp,
+            board: plan.board,
+            last: None,
+            pen_down_at: None,
+            ink: Vec::new(),
+            ink_id: 0,
+            states: 0,
+            colour: colour(""),
+        })
+    }
+
+    /// A new method's run: its ink starts afresh (after the last one's is sent).
+    pub fn new_run(&mut self) {
+        self.send_ink();
+        self.last = None;
+        self.pen_down_at = None;
+    }
+
+    /// The pen of `hex` is in the holder from now on.
+    pub fn pen(&mut self, hex: &str) {
+        self.send_ink();
+        self.colour = colour(hex);
+    }
+
+    /// One recorded state.
+    pub fn state(&mut self, s: &RobotState) {
+        let velocity: Vec<f64> = match &self.last {
+            Some((t, q)) if s.t_secs > *t => ((s.q - q) / (s.t_secs - t)).iter().copied().collect(),
+            _ => vec![0.0; 6],
+        };
+        self.last = Some((s.t_secs, s.q));
+        // One stamp for the state's messages, so that a reader can pair them.
+        let stamp = now();
+        let stamped = |frame: &str| Header {
+            stamp,
+            frame_id: frame.to_string(),
+        };
+        self.node.joint_state(JointState {
+            header: stamped("base_link"),
+            name: JOINT_NAMES.iter().map(|n| n.to_string()).collect(),
+            position: s.q.iter().copied().collect(),
+            velocity,
+            effort: Vec::new(),
+        });
+        let base_link_from_tool0 =
+            frame::base_link_from_base() * fk::base_from_tool0(&self.model, &s.q);
+        self.node.tf(TfMessage {
+            transforms: vec![
+                TransformStamped {
+                    header: stamped("base_link"),
+                    child_frame_id: "tool0".into(),
+                    transform: transform(&base_link_from_tool0),
+                },
+                TransformStamped {
+                    header: stamped("tool0"),
+                    child_frame_id: "pen_tip".into(),
+                    transform: transform(&self.tool0_from_tcp),
+                },
+            ],
+        });
+        // The ink, as the run's trace sees it.
+        let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &s.q);
+        let b = self.board.to_board(&pen.origin()).coords;
+        let down = match s.contact_force_n {
+            Some(f) => f >= urdraw_robot::contact::INK_FORCE_N,
+            None => urdraw_robot::inks_at_height(b.z, urdraw_robot::DEFAULT_INK_DISTANCE_M),
+        };
+        let here = Point {
+            x: b.x,
+            y: b.y,
+            z: 0.0,
+        };
+        if down {
+            if let Some(from) = self.pen_down_at
+                && self.ink.len() < 2 * MAX_INK_SEGMENTS
+            {
+                self.ink.push(from);
+                self.ink.push(here);
+            }
+            self.pen_down_at = Some(here);
+        } else {
+            self.pen_down_at = None;
+        }
+        self.states += 1;
+        if self.states.is_multiple_of(INK_EVERY) {
+            self.send_ink();
+        }
+    }
+
+    fn send_ink(&mut self) {
+        if self.ink.is_empty() {
+            return;
+        }
+        let points = std::mem::take(&mut self.ink);
+        self.ink_id += 1;
+        let marker = line_list("urdraw/ink", self.ink_id, points, 0.0005, self.colour);
+        self.node.ink(marker);
+    }
+
+    /// Messages that could not be written so far.
+    pub fn failed(&self) -> usize {
+        self.node.failed
+    }
+}

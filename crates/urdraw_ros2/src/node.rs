@@ -1,0 +1,242 @@
+//! A ROS 2 node over RustDDS (`ros2-client`, no ROS installation): urdraw's topics with the
+//! names and types UR's ROS 2 driver uses where it has one.
+//!
+//! | topic | type | QoS |
+//! | --- | --- | --- |
+//! | `joint_states` | `sensor_msgs/msg/JointState` | reliable, keep last 100 |
+//! | `tf` | `tf2_msgs/msg/TFMessage` | reliable, keep last 100 |
+//! | `tf_static` | `tf2_msgs/msg/TFMessage` | reliable, transient local, keep last 1 (latched) |
+//! | `urdraw/plan` | `visualization_msgs/msg/Marker` | reliable, transient local, keep last 1 |
+//! | `urdraw/ink` | `visualization_msgs/msg/Marker` | reliable, keep last 100 |
+//!
+//! The names are under the node's namespace (`--ros2-namespace arm1`: `/arm1/joint_states`,
+//! DDS topic `rt/arm1/joint_states`). The domain is `ROS_DOMAIN_ID`'s
+//! (0 without it). A message that cannot be written is counted, never waited for: a
+//! drawing does not slow down for a reader.
+
+use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions};
+use rustdds::policy::{Durability, History, Reliability};
+use rustdds::{DataWriterStatus, QosPolicies, QosPolicyBuilder, StatusEvented, TopicKind};
+
+use crate::msg::{JointState, Marker, RosMessage, TfMessage};
+
+/// The node's name.
+pub const NODE_NAME: &str = "urdraw";
+
+/// A run waits this long for any reader to match before it takes it that nobody listens.
+pub const ANY_READER_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The most `ROS_DOMAIN_ID` may be (ROS 2's limit for the default port mapping).
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// Why the node cannot start.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Ros2Error {
+    /// `ROS_DOMAIN_ID` is not a domain.
+    #[error("ROS_DOMAIN_ID={0:?} is not a ROS 2 domain (0–232)")]
+    Domain(String),
+    /// The namespace is not a ROS 2 name.
+    #[error("--ros2-namespace {namespace:?}: {reason}")]
+    Namespace {
+        /// As given.
+        namespace: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// DDS could not start (no interface, no multicast, …).
+    #[error("the ROS 2 node could not start: {0}")]
+    Dds(String),
+}
+
+/// The domain `ROS_DOMAIN_ID` names (0 when it is unset or empty).
+pub fn domain_from_env() -> Result<u16, Ros2Error> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= MAX_DOMAIN_ID)
+            .ok_or(Ros2Error::Domain(v)),
+    }
+}
+
+fn qos(latched: bool, depth: i32) -> QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::from_millis(0),
+        })
+        .durability(if latched {
+            Durability::TransientLocal
+        } else {
+            Durability::Volatile
+        })
+        .history(History::KeepLast { depth })
+        .build()
+}
+
+/// One topic's writer: RustDDS's own, for its matched readers.
+type Writer<M> = rustdds::no_key::DataWriterCdr<M>;
+
+/// urdraw's ROS 2 node and its publishers.
+pub struct Ros2Node {
+    // Kept alive for as long as the writers are: the node is what `ros2 node list` shows.
+    _node: Node,
+    _context: Context,
+    joint_states: Writer<JointState>,
+    tf: Writer<TfMessage>,
+    tf_static: Writer<TfMessage>,
+    plan: Writer<Marker>,
+    ink: Writer<Marker>,
+    /// Messages that could not be written.
+    pub failed: usize,
+    /// Each writer's matched readers, by its last status event.
+    matched: [usize; 5],
+}
+
+impl Ros2Node {
+    /// The node `urdraw` in `namespace` (`""`: the root) on `domain`, its topics created.
+    pub fn start(domain: u16, namespace: &str) -> Result<Ros2Node, Ros2Error> {
+        let dds = |e: &dyn std::fmt::Debug| Ros2Error::Dds(format!("{e:?}"));
+        let space = namespace.trim_matches('/');
+        let bad_namespace = |e: &dyn std::fmt::Debug| Ros2Error::Namespace {
+            namespace: namespace.to_string(),
+            reason: format!("{e:?}"),
+        };
+        let name = NodeName::new(&format!("/{space}"), NODE_NAME).map_err(|e| bad_namespace(&e))?;
+        let context =
+            Context::with_options(ContextOptions::new().domain_id(domain)).map_err(|e| dds(&e))?;
+        let node = context
+            .new_node(name, NodeOptions::new().enable_rosout(false))
+            .map_err(|e| dds(&e))?;
+        let participant = context.domain_participant();
+        let publisher = participant
+            .create_publisher(&QosPolicies::qos_none())
+            .map_err(|e| dds(&e))?;
+        // DDS names as ROS 2 writes them: `rt/arm1/urdraw/plan` for `urdraw/plan` in `arm1`
+        // (the name checked as a ROS 2 name first).
+        let topic = |topic: &str, kind: String, qos: &QosPolicies| {
+            let (dir, base) = topic.rsplit_once('/').unwrap_or(("", topic));
+            let path: Vec<&str> = [space, dir].into_iter().filter(|p| !p.is_empty()).collect();
+            let path = format!("/{}", path.join("/"));
+            Name::new(&path, base).map_err(|e| bad_namespace(&e))?;
+            let dds_name = format!("rt{}/{base}", path.trim_end_matches('/'));
+            participant
+                .create_topic(dds_name, kind, qos, TopicKind::NoKey)
+                .map_err(|e| dds(&e))
+        };
+        let volatile = qos(false, 100);
+        let latched = qos(true, 1);
+        let joint_states = topic("joint_states", JointState::dds_type_name(), &volatile)?;
+        let tf = topic("tf", TfMessage::dds_type_name(), &volatile)?;
+        let tf_static = topic("tf_static", TfMessage::dds_type_name(), &latched)?;
+        let plan = topic("urdraw/plan", Marker::dds_type_name(), &latched)?;
+        let ink = topic("urdraw/ink", Marker::dds_type_name(), &volatile)?;
+        Ok(Ros2Node {
+            joint_states: publisher
+                .create_datawriter_no_key_cdr(&joint_states, None)
+                .map_err(|e| dds(&e))?,
+            tf: publisher
+                .create_datawriter_no_key_cdr(&tf, None)
+                .map_err(|e| dds(&e))?,
+            tf_static: publisher
+                .create_datawriter_no_key_cdr(&tf_static, None)
+                .map_err(|e| dds(&e))?,
+            plan: publisher
+                .create_datawriter_no_key_cdr(&plan, None)
+                .map_err(|e| dds(&e))?,
+            ink: publisher
+                .create_datawriter_no_key_cdr(&ink, None)
+                .map_err(|e| dds(&e))?,
+            _node: node,
+            _context: context,
+            failed: 0,
+            matched: [0; 5],
+        })
+    }
+
+    /// How many readers each topic has matched: `joint_states`, `tf`, `tf_static`,
+    /// `urdraw/plan`, `urdraw/ink` (from the writers' status events).
+    pub fn matched(&mut self) -> [usize; 5] {
+        fn update<M: serde::Serialize>(writer: &Writer<M>, count: &mut usize) {
+            while let Some(status) = writer.try_recv_status() {
+                if let DataWriterStatus::PublicationMatched { current, .. } = status {
+                    *count = usize::try_from(current.count()).unwrap_or(0);
+                }
+            }
+        }
+        let mut m = self.matched;
+        update(&self.joint_states, &mut m[0]);
+        update(&self.tf, &mut m[1]);
+        update(&self.tf_static, &mut m[2]);
+        update(&self.plan, &mut m[3]);
+        update(&self.ink, &mut m[4]);
+        self.matched = m;
+        m
+    }
+
+    /// Waits, at most `limit`, for the readers there are to be ready: DDS discovery takes a
+    /// few seconds, and a reader drops what a writer it has not discovered yet sends. This
+    /// writer matches a remote reader within a fraction of a second, well before that
+    /// reader has discovered the writer (3–7 s with Cyclone DDS, measured), and only an
+    /// acknowledgment says it has. So: no reader at all within [`ANY_READER_WAIT`] (or
+    /// `limit`): nobody listens, go. Otherwise until every topic has a reader, and
+    /// `tf_static`'s (write it first) have acknowledged it. Returns the readers matched
+    /// ([`Ros2Node::matched`]) and whether `tf_static` was acknowledged.
+    pub fn wait_for_readers(&mut self, limit: std::time::Duration) -> ([usize; 5], bool) {
+        let start = std::time::Instant::now();
+        let tick = std::time::Duration::from_millis(20);
+        while self.matched().iter().all(|m| *m == 0) {
+            if start.elapsed() >= limit.min(ANY_READER_WAIT) {
+                return (self.matched(), false);
+            }
+            std::thread::sleep(tick);
+        }
+        while self.matched().contains(&0) && start.elapsed() < limit {
+            std::thread::sleep(tick);
+        }
+        let acknowledged = self
+            .tf_static
+            .wait_for_acknowledgments(limit.saturating_sub(start.elapsed()))
+            .unwrap_or(false);
+        (self.matched(), acknowledged)
+    }
+
+    fn count<T, E>(&mut self, written: Result<T, E>) {
+        if written.is_err() {
+            self.failed += 1;
+        }
+    }
+
+    /// Publishes a joint state.
+    pub fn joint_state(&mut self, m: JointState) {
+        let w = self.joint_states.write(m, None);
+        self.count(w);
+    }
+
+    /// Publishes transforms on `tf`.
+    pub fn tf(&mut self, m: TfMessage) {
+        let w = self.tf.write(m, None);
+        self.count(w);
+    }
+
+    /// Publishes transforms on `tf_static` (latched: later subscribers get it too).
+    pub fn tf_static(&mut self, m: TfMessage) {
+        let w = self.tf_static.write(m, None);
+        self.count(w);
+    }
+
+    /// Publishes the planned strokes (latched).
+    pub fn plan(&mut self, m: Marker) {
+        let w = self.plan.write(m, None);
+        self.count(w);
+    }
+
+    /// Publishes ink.
+    pub fn ink(&mut self, m: Marker) {
+        let w = self.ink.write(m, None);
+        self.count(w);
+    }
+}

@@ -1,0 +1,199 @@
+//! Each message's DDS type name and CDR bytes equal those of the same message written from
+//! its ROS 2 `.msg` definition as a Cyclone DDS IDL type and serialized by Cyclone DDS
+//! (`ros2_layouts.py`, PyPI `cyclonedds`): an encoder other than ours, and the one
+//! `rmw_cyclonedds` uses.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+use byteorder::LittleEndian;
+use serde::Serialize;
+use serde_json::{Value, json};
+use urdraw_ros2::RosMessage;
+use urdraw_ros2::msg::*;
+
+fn python() -> PathBuf {
+    let venv = std::env::var("URDRAW_UR_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python")
+        });
+    assert!(
+        venv.exists(),
+        "{} is missing: ./scripts/test creates the venv with cyclonedds==11.0.1",
+        venv.display()
+    );
+    venv
+}
+
+/// One message: its DDS type name, its value as JSON, its CDR bytes by cdr-encoding (what
+/// RustDDS writes), hex.
+fn case<M: RosMessage + Serialize>(message: &M) -> (String, Value, String) {
+    let bytes = cdr_encoding::to_vec::<M, LittleEndian>(message).unwrap();
+    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    (
+        M::dds_type_name(),
+        serde_json::to_value(message).unwrap(),
+        hex,
+    )
+}
+
+fn header(frame: &str) -> Header {
+    Header {
+        stamp: Time::from_secs(1_766_563_200.123_456),
+        frame_id: frame.into(),
+    }
+}
+
+fn colour(r: f32) -> ColorRgba {
+    ColorRgba {
+        r,
+        g: 0.25,
+        b: 0.5,
+        a: 1.0,
+    }
+}
+
+#[test]
+fn every_message_is_laid_out_as_cyclone_dds_lays_out_its_ros_2_definition() {
+    let point = |x: f64| Point {
+        x,
+        y: -0.25,
+        z: 1e-9,
+    };
+    let transform = |child: &str| TransformStamped {
+        header: header("base_link"),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 {
+                x: 0.1,
+                y: -0.2,
+                z: 0.3,
+            },
+            rotation: Quaternion {
+                x: 0.5,
+                y: -0.5,
+                z: 0.5,
+                w: 0.5,
+            },
+        },
+    };
+    let cases = [
+        case(&Time::from_secs(-1.5)),
+        case(&Float64 { data: -0.1 }),
+        case(&JointState {
+            header: header("base_link"),
+            name: vec!["shoulder_pan_joint".into(), "elbow_joint".into()],
+            position: vec![0.1, -1.2],
+            velocity: vec![0.01, 0.0],
+            effort: Vec::new(),
+        }),
+        // A string whose length makes the next double need padding, and none.
+        case(&JointState {
+            header: header("b"),
+            name: vec!["abc".into()],
+            position: vec![std::f64::consts::PI],
+            velocity: Vec::new(),
+            effort: vec![1.0],
+        }),
+        case(&TfMessage {
+            transforms: vec![transform("tool0"), transform("pen_tip")],
+        }),
+        case(&TfMessage::default()),
+        case(&Marker {
+            header: header("board"),
+            ns: "urdraw/ink".into(),
+            id: 7,
+            kind: Marker::LINE_LIST,
+            action: Marker::ADD,
+            pose: Pose::default(),
+            scale: Vector3 {
+                x: 0.0005,
+                y: 0.0,
+                z: 0.0,
+            },
+            color: colour(0.1),
+            lifetime: Duration::default(),
+            frame_locked: true,
+            points: vec![point(0.0), point(0.01), point(0.02)],
+            colors: vec![colour(0.9)],
+            texture_resource: String::new(),
+            texture: CompressedImage {
+                header: header("x"),
+                format: "png".into(),
+                data: vec![1, 2, 3],
+            },
+            uv_coordinates: vec![UvCoordinate { u: 0.5, v: 0.25 }],
+            text: "T".into(),
+            mesh_resource: String::new(),
+            mesh_file: MeshFile {
+                filename: "m".into(),
+                data: vec![9],
+            },
+            mesh_use_embedded_materials: false,
+        }),
+    ];
+    let input: Vec<Value> = cases
+        .iter()
+        .map(|(name, value, _)| json!({"type": name, "value": value}))
+        .collect();
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ros2_layouts.py");
+    let mut child = Command::new(python())
+        .arg(&script)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(serde_json::to_string(&input).unwrap().as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "ros2_layouts.py failed (./scripts/test installs cyclonedds==11.0.1 in .venv): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let reference: Vec<Value> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(reference.len(), cases.len());
+    for ((name, _, ours), theirs) in cases.iter().zip(&reference) {
+        assert_eq!(theirs["typename"], name.as_str());
+        assert_eq!(
+            theirs["hex"].as_str().unwrap(),
+            ours,
+            "{name}: Cyclone DDS's bytes, then ours"
+        );
+    }
+}
+
+#[test]
+fn times_are_split_into_seconds_and_nanoseconds() {
+    assert_eq!(
+        Time::from_secs(2.5),
+        Time {
+            sec: 2,
+            nanosec: 500_000_000
+        }
+    );
+    assert_eq!(
+        Time::from_secs(-0.25),
+        Time {
+            sec: -1,
+            nanosec: 750_000_000
+        }
+    );
+    assert_eq!(Time::from_secs(f64::NAN), Time::default());
+    assert_eq!(Time::from_secs(1e12).sec, i32::MAX);
+    assert_eq!(
+        JointState::dds_type_name(),
+        "sensor_msgs::msg::dds_::JointState_"
+    );
+    assert_eq!(
+        TfMessage::dds_type_name(),
+        "tf2_msgs::msg::dds_::TFMessage_"
+    );
+}

@@ -1,0 +1,209 @@
+"""The ROS 2 messages urdraw publishes, written from their .msg definitions (ROS 2 Humble and
+later) as Cyclone DDS IDL types (PyPI `cyclonedds`), serialized by Cyclone DDS's own CDR
+encoder: the independent reference for urdraw_ros2's layouts.
+
+The types are imported by the CLI's ROS 2 reader (crates/urdraw_cli/tests/ros2_reader.py).
+
+usage: python ros2_layouts.py < messages.json
+  stdin: [{"type": "sensor_msgs::msg::dds_::JointState_", "value": {...}}, ...]
+  stdout: [{"type": ..., "typename": <the IDL type's name>, "hex": <CDR bytes, no header>}]
+"""
+
+import json
+import sys
+import typing
+from dataclasses import dataclass, fields
+
+import cyclonedds.idl.annotations as annotate
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint32
+
+
+def ros(package, name):
+    return dict(typename=f"{package}::msg::dds_::{name}_")
+
+
+@dataclass
+@annotate.final
+class Time(IdlStruct, **ros("builtin_interfaces", "Time")):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+@annotate.final
+class Duration(IdlStruct, **ros("builtin_interfaces", "Duration")):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+@annotate.final
+class Header(IdlStruct, **ros("std_msgs", "Header")):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+@annotate.final
+class Float64(IdlStruct, **ros("std_msgs", "Float64")):
+    data: float64
+
+
+@dataclass
+@annotate.final
+class ColorRGBA(IdlStruct, **ros("std_msgs", "ColorRGBA")):
+    r: float32
+    g: float32
+    b: float32
+    a: float32
+
+
+@dataclass
+@annotate.final
+class JointState(IdlStruct, **ros("sensor_msgs", "JointState")):
+    header: Header
+    name: sequence[str]
+    position: sequence[float64]
+    velocity: sequence[float64]
+    effort: sequence[float64]
+
+
+@dataclass
+@annotate.final
+class CompressedImage(IdlStruct, **ros("sensor_msgs", "CompressedImage")):
+    header: Header
+    format: str
+    data: sequence[uint8]
+
+
+@dataclass
+@annotate.final
+class Vector3(IdlStruct, **ros("geometry_msgs", "Vector3")):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+@annotate.final
+class Point(IdlStruct, **ros("geometry_msgs", "Point")):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+@annotate.final
+class Quaternion(IdlStruct, **ros("geometry_msgs", "Quaternion")):
+    x: float64
+    y: float64
+    z: float64
+    w: float64
+
+
+@dataclass
+@annotate.final
+class Pose(IdlStruct, **ros("geometry_msgs", "Pose")):
+    position: Point
+    orientation: Quaternion
+
+
+@dataclass
+@annotate.final
+class Transform(IdlStruct, **ros("geometry_msgs", "Transform")):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+@annotate.final
+class TransformStamped(IdlStruct, **ros("geometry_msgs", "TransformStamped")):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+@annotate.final
+class TFMessage(IdlStruct, **ros("tf2_msgs", "TFMessage")):
+    transforms: sequence[TransformStamped]
+
+
+@dataclass
+@annotate.final
+class UVCoordinate(IdlStruct, **ros("visualization_msgs", "UVCoordinate")):
+    u: float32
+    v: float32
+
+
+@dataclass
+@annotate.final
+class MeshFile(IdlStruct, **ros("visualization_msgs", "MeshFile")):
+    filename: str
+    data: sequence[uint8]
+
+
+@dataclass
+@annotate.final
+class Marker(IdlStruct, **ros("visualization_msgs", "Marker")):
+    header: Header
+    ns: str
+    id: int32
+    type: int32
+    action: int32
+    pose: Pose
+    scale: Vector3
+    color: ColorRGBA
+    lifetime: Duration
+    frame_locked: bool
+    points: sequence[Point]
+    colors: sequence[ColorRGBA]
+    texture_resource: str
+    texture: CompressedImage
+    uv_coordinates: sequence[UVCoordinate]
+    text: str
+    mesh_resource: str
+    mesh_file: MeshFile
+    mesh_use_embedded_materials: bool
+
+
+TYPES = {
+    cls.__idl_typename__: cls
+    for cls in [Time, Duration, Header, Float64, ColorRGBA, JointState, CompressedImage, Vector3,
+                Point, Quaternion, Pose, Transform, TransformStamped, TFMessage, UVCoordinate,
+                MeshFile, Marker]
+}
+
+
+def build(kind, value):
+    """`value` (JSON) as an instance of the IDL type `kind`."""
+    if isinstance(kind, type) and issubclass(kind, IdlStruct):
+        hints = typing.get_type_hints(kind, include_extras=True)
+        missing = [f.name for f in fields(kind) if f.name not in value]
+        extra = [k for k in value if k not in hints]
+        if missing or extra:
+            raise SystemExit(f"{kind.__name__}: missing {missing}, unknown {extra}")
+        return kind(**{f.name: build(hints[f.name], value[f.name]) for f in fields(kind)})
+    meta = typing.get_args(kind)
+    if meta and hasattr(meta[1], "subtype"):  # sequence[T]
+        return [build(meta[1].subtype, v) for v in value]
+    return value
+
+
+def main():
+    out = []
+    for item in json.load(sys.stdin):
+        cls = TYPES.get(item["type"])
+        if cls is None:
+            raise SystemExit(f"no IDL type {item['type']}")
+        data = build(cls, item["value"]).serialize()
+        # The first 4 bytes are the encapsulation (CDR, little endian): the payload follows.
+        if data[:2] != b"\x00\x01":
+            raise SystemExit(f"{item['type']}: encapsulation {data[:4].hex()}, not CDR_LE")
+        out.append({"type": item["type"], "typename": cls.__idl_typename__, "hex": data[4:].hex()})
+    json.dump(out, sys.stdout)
+
+
+if __name__ == "__main__":
+    main()
