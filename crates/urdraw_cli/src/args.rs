@@ -1011,6 +1011,14 @@ pub struct SimServerArgs {
     /// free-drive, speed slider, power and brakes, protective-stop reset, emergency stop.
     #[arg(long, value_name = "[HOST:]PORT", value_parser = parse_listen)]
     pub pendant: Option<std::net::SocketAddr>,
+    /// Publish the controller on a ROS 2 graph (over DDS, no ROS installation; the domain is
+    /// `ROS_DOMAIN_ID`'s): `joint_states`, `tf` and
+    /// `speed_scaling_state_broadcaster/speed_scaling` at every control tick.
+    #[arg(long)]
+    pub ros2: bool,
+    /// `--ros2`: the node's namespace (several controllers on one graph: `arm1`, `arm2`).
+    #[arg(long, value_name = "NS", requires = "ros2", default_value = "")]
+    pub ros2_namespace: String,
     #[command(flatten)]
     pub robot: RobotArgs,
     /// The surface the pen meets (`--surface`, and the pen's options). Without `--surface`

@@ -13,7 +13,7 @@ use urdraw_ros2::msg::{
     ColorRgba, Header, JointState, Marker, Point, Quaternion, TfMessage, Time, Transform,
     TransformStamped, Vector3,
 };
-use urdraw_ros2::node::Ros2Node;
+use urdraw_ros2::node::{Role, Ros2Node};
 
 /// UR's joint names, as its ROS 2 driver publishes them.
 pub const JOINT_NAMES: [&str; 6] = [
@@ -102,6 +102,74 @@ fn colour(hex: &str) -> ColorRgba {
     }
 }
 
+/// A state's `joint_states` and `tf` messages, with one stamp (so that a reader can pair
+/// them): UR's joint names, `base_link`→`tool0` by FK and `tool0`→`pen_tip`.
+fn state_messages(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &JointVector,
+    velocity: Vec<f64>,
+) -> (JointState, TfMessage) {
+    let stamp = now();
+    let stamped = |frame: &str| Header {
+        stamp,
+        frame_id: frame.to_string(),
+    };
+    let joints = JointState {
+        header: stamped("base_link"),
+        name: JOINT_NAMES.iter().map(|n| n.to_string()).collect(),
+        position: q.iter().copied().collect(),
+        velocity,
+        effort: Vec::new(),
+    };
+    let base_link_from_tool0 = frame::base_link_from_base() * fk::base_from_tool0(model, q);
+    let tf = TfMessage {
+        transforms: vec![
+            TransformStamped {
+                header: stamped("base_link"),
+                child_frame_id: "tool0".into(),
+                transform: transform(&base_link_from_tool0),
+            },
+            TransformStamped {
+                header: stamped("tool0"),
+                child_frame_id: "pen_tip".into(),
+                transform: transform(tool0_from_tcp),
+            },
+        ],
+    };
+    (joints, tf)
+}
+
+/// `sim-server --ros2`: the virtual controller's `joint_states`, `tf` and speed scaling at
+/// every control tick (the state polled every millisecond), until `stop`.
+pub fn serve_controller(
+    server: std::sync::Arc<urdraw_sim_server::server::SimServer>,
+    namespace: &str,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> Result<std::thread::JoinHandle<()>, urdraw_ros2::node::Ros2Error> {
+    let domain = urdraw_ros2::node::domain_from_env()?;
+    let mut node = Ros2Node::start(domain, namespace, Role::Controller)?;
+    Ok(std::thread::spawn(move || {
+        let mut last_tick = None;
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let state = server.state();
+            if last_tick != Some(state.ticks) {
+                last_tick = Some(state.ticks);
+                let (joints, tf) = state_messages(
+                    &state.model,
+                    &state.tool0_from_tcp,
+                    &state.q,
+                    state.qd.iter().copied().collect(),
+                );
+                node.joint_state(joints);
+                node.tf(tf);
+                node.speed_scaling(state.speed_slider);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }))
+}
+
 fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRgba) -> Marker {
     Marker {
         header: header("board"),
@@ -121,17 +189,19 @@ fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRg
 }
 
 impl Ros2Out {
-    /// The node in `namespace` on `ROS_DOMAIN_ID`'s domain, `tf_static` and the plan sent
-    /// once every topic has a reader or `wait` has passed.
+    /// The node in `namespace` on `ROS_DOMAIN_ID`'s domain; `tf_static`, the plan and the
+    /// robot as it stands (`q_now`) sent, and the readers there are waited for
+    /// ([`Ros2Node::wait_for_readers`], at most `wait`).
     pub fn start(
         namespace: &str,
         wait: std::time::Duration,
         model: &DhModel,
         tool0_from_tcp: &Pose<Tool0, Tcp>,
         plan: &Plan,
+        q_now: &JointVector,
     ) -> Result<Ros2Out, urdraw_ros2::node::Ros2Error> {
         let domain = urdraw_ros2::node::domain_from_env()?;
-        let mut node = Ros2Node::start(domain, namespace)?;
+        let mut node = Ros2Node::start(domain, namespace, Role::Drawing)?;
         let base_link_from_board = frame::base_link_from_base() * plan.board.base_from_board;
         node.tf_static(TfMessage {
             transforms: vec![TransformStamped {
@@ -165,6 +235,9 @@ impl Ros2Out {
             a: 0.6,
         };
         node.plan(line_list("urdraw/plan", 0, planned, 0.0004, faint));
+        let (joints, tf) = state_messages(model, tool0_from_tcp, q_now, vec![0.0; 6]);
+        node.joint_state(joints);
+        node.tf(tf);
         node.wait_for_readers(wait);
         Ok(Ros2Out {
             node,
@@ -200,35 +273,9 @@ impl Ros2Out {
             _ => vec![0.0; 6],
         };
         self.last = Some((s.t_secs, s.q));
-        // One stamp for the state's messages, so that a reader can pair them.
-        let stamp = now();
-        let stamped = |frame: &str| Header {
-            stamp,
-            frame_id: frame.to_string(),
-        };
-        self.node.joint_state(JointState {
-            header: stamped("base_link"),
-            name: JOINT_NAMES.iter().map(|n| n.to_string()).collect(),
-            position: s.q.iter().copied().collect(),
-            velocity,
-            effort: Vec::new(),
-        });
-        let base_link_from_tool0 =
-            frame::base_link_from_base() * fk::base_from_tool0(&self.model, &s.q);
-        self.node.tf(TfMessage {
-            transforms: vec![
-                TransformStamped {
-                    header: stamped("base_link"),
-                    child_frame_id: "tool0".into(),
-                    transform: transform(&base_link_from_tool0),
-                },
-                TransformStamped {
-                    header: stamped("tool0"),
-                    child_frame_id: "pen_tip".into(),
-                    transform: transform(&self.tool0_from_tcp),
-                },
-            ],
-        });
+        let (joints, tf) = state_messages(&self.model, &self.tool0_from_tcp, &s.q, velocity);
+        self.node.joint_state(joints);
+        self.node.tf(tf);
         // The ink, as the run's trace sees it.
         let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &s.q);
         let b = self.board.to_board(&pen.origin()).coords;

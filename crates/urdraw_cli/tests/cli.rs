@@ -11,6 +11,7 @@ mod motion_limits;
 mod preflight_and_report;
 mod report;
 mod resume;
+#[cfg(feature = "ros2")]
 mod ros2_topics;
 mod sim_server;
 mod support;

@@ -4,7 +4,8 @@ the type names the writers announced, every joint state's positions and velociti
 tf's base_link->tool0 translation and tool0->pen_tip translation, the tf_static transforms
 and the plan and ink markers' point counts.
 
-usage: python ros2_reader.py NAMESPACE -- URDRAW ARGS...
+usage: python ros2_reader.py NAMESPACE -- URDRAW ARGS...   (read while the command runs)
+       python ros2_reader.py NAMESPACE --seconds S           (read for S seconds)
 (the domain is ROS_DOMAIN_ID's, as for urdraw)
 """
 
@@ -16,7 +17,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "urdraw_ros2" / "tests"))
-from ros2_layouts import JointState, Marker, TFMessage  # noqa: E402
+from ros2_layouts import Float64, JointState, Marker, TFMessage  # noqa: E402
 
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
@@ -27,7 +28,8 @@ from cyclonedds.util import duration  # noqa: E402
 
 def main():
     namespace = sys.argv[1].strip("/")
-    command = sys.argv[sys.argv.index("--") + 1:]
+    command = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else None
+    seconds = float(sys.argv[sys.argv.index("--seconds") + 1]) if "--seconds" in sys.argv else None
     prefix = f"rt/{namespace}/" if namespace else "rt/"
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     dp = DomainParticipant(domain)
@@ -40,31 +42,34 @@ def main():
         "tf_static": DataReader(dp, Topic(dp, prefix + "tf_static", TFMessage), qos=latched),
         "plan": DataReader(dp, Topic(dp, prefix + "urdraw/plan", Marker), qos=latched),
         "ink": DataReader(dp, Topic(dp, prefix + "urdraw/ink", Marker), qos=volatile),
+        "speed_scaling": DataReader(
+            dp, Topic(dp, prefix + "speed_scaling_state_broadcaster/speed_scaling", Float64), qos=volatile),
     }
     got = {k: [] for k in readers}
     # Discovery first: the readers exist before urdraw's writers do.
     time.sleep(0.5)
-    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) if command else None
 
     def take():
         # Only data: a writer that leaves sends invalid samples (its instance's end).
         for k, r in readers.items():
-            got[k].extend(m for m in r.take(N=10000) if isinstance(m, (JointState, TFMessage, Marker)))
+            got[k].extend(m for m in r.take(N=10000) if isinstance(m, (JointState, TFMessage, Marker, Float64)))
 
-    while child.poll() is None:
+    until = time.time() + (seconds or 0)
+    while (child.poll() is None) if child else time.time() < until:
         take()
         time.sleep(0.005)
     end = time.time() + 1.0
     while time.time() < end:
         take()
         time.sleep(0.02)
-    stderr = child.stderr.read().decode(errors="replace")
+    stderr = child.stderr.read().decode(errors="replace") if child else ""
 
     def t(x):
         return [x.translation.x, x.translation.y, x.translation.z]
 
     out = {
-        "exit": child.returncode,
+        "exit": child.returncode if child else 0,
         "stderr": stderr[-2000:],
         "typenames": {k: r.topic.typename for k, r in readers.items()},
         "joint_states": [
@@ -86,6 +91,7 @@ def main():
         ],
         "plan_points": [len(m.points) for m in got["plan"]],
         "ink_points": [len(m.points) for m in got["ink"]],
+        "speed_scaling": [m.data for m in got["speed_scaling"]],
     }
     print(json.dumps(out))
 

@@ -10,7 +10,6 @@ use urdraw_kin::{JointVector, fk, frame};
 
 use crate::support::floats;
 
-#[cfg(feature = "ros2")]
 #[test]
 fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
     let _machine = crate::alone();
@@ -79,6 +78,12 @@ fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
         .map(|e| floats(&e["q"]))
         .collect();
     let received = r["joint_states"].as_array().unwrap();
+    eprintln!(
+        "ros2: {} joint states, {} tf of the run's {} states",
+        received.len(),
+        r["tf"].as_array().map_or(0, Vec::len),
+        states.len()
+    );
     assert!(
         received.len() as f64 >= 0.95 * states.len() as f64,
         "{} of the run's {} states",
@@ -145,5 +150,67 @@ fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
         .map(|n| n.as_u64().unwrap())
         .sum();
     assert!(ink > 100, "{ink} ink points");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Two virtual controllers on one domain, in namespaces `arm1` and `arm2`, each read by a
+/// Cyclone DDS reader of its namespace: each reader gets its own arm's joints (where each
+/// was started) and its speed scaling, and none of the other's.
+#[test]
+fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
+    let _machine = crate::alone();
+    let python = crate::sim_server::python();
+    let dir = crate::support::out_dir("ros2-arms");
+    std::fs::create_dir_all(&dir).unwrap();
+    let reader = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros2_reader.py");
+    let (arm1, arm2) = (
+        "2.7498,-1.0955,1.668,0.9983,1.5708,-1.9626",
+        "2.9779,-1.0733,1.6324,1.0117,1.5708,-1.7345",
+    );
+    let script = format!(
+        "ip link set lo up && ip link add dds0 type veth peer name dds1 && ip link set dds1 up \
+         && ip addr add 10.200.0.1/24 dev dds0 && ip link set dds0 multicast on up \
+         && ip route add 224.0.0.0/4 dev dds0 || exit 3
+         \"$URDRAW\" sim-server --host 127.0.0.1 --ros2 --ros2-namespace arm1 --initial-joints {arm1} </dev/null >/dev/null 2>&1 &
+         p1=$!
+         \"$URDRAW\" sim-server --host 127.0.0.2 --ros2 --ros2-namespace arm2 --initial-joints {arm2} </dev/null >/dev/null 2>&1 &
+         p2=$!
+         \"$PY\" \"$READER\" arm1 --seconds 8 > \"$OUT/arm1.json\" &
+         r1=$!
+         \"$PY\" \"$READER\" arm2 --seconds 8 > \"$OUT/arm2.json\"
+         wait $r1
+         kill $p1 $p2; wait"
+    );
+    let status = Command::new("unshare")
+        .args(["-n", "sh", "-c", &script])
+        .env("URDRAW", env!("CARGO_BIN_EXE_urdraw"))
+        .env("PY", &python)
+        .env("READER", &reader)
+        .env("OUT", &*dir)
+        .env("ROS_DOMAIN_ID", "43")
+        .status()
+        .unwrap();
+    assert!(status.success() || status.code() == Some(143), "{status}");
+    for (ns, mine, other) in [("arm1", arm1, arm2), ("arm2", arm2, arm1)] {
+        let text = std::fs::read_to_string(dir.join(format!("{ns}.json"))).unwrap_or_default();
+        let r: Value = serde_json::from_str(&text)
+            .unwrap_or_else(|e| panic!("{ns}: no result from ros2_reader.py ({e}): {text}"));
+        let q = |s: &str| -> Vec<f64> { s.split(',').map(|v| v.parse().unwrap()).collect() };
+        let (mine, other) = (q(mine), q(other));
+        let states = r["joint_states"].as_array().unwrap();
+        // 500 Hz for the seconds after discovery: hundreds at least.
+        assert!(states.len() > 500, "{ns}: {} joint states", states.len());
+        for m in states {
+            let p = floats(&m["position"]);
+            let near = |a: &[f64]| p.iter().zip(a).all(|(x, y)| (x - y).abs() < 1e-3);
+            assert!(near(&mine) && !near(&other), "{ns}: {p:?}");
+        }
+        assert!(!r["tf"].as_array().unwrap().is_empty(), "{ns}: no tf");
+        let scaling = r["speed_scaling"].as_array().unwrap();
+        assert!(
+            !scaling.is_empty() && scaling.iter().all(|v| v == 1.0),
+            "{ns}: {scaling:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

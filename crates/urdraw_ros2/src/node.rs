@@ -8,6 +8,10 @@
 //! | `tf_static` | `tf2_msgs/msg/TFMessage` | reliable, transient local, keep last 1 (latched) |
 //! | `urdraw/plan` | `visualization_msgs/msg/Marker` | reliable, transient local, keep last 1 |
 //! | `urdraw/ink` | `visualization_msgs/msg/Marker` | reliable, keep last 100 |
+//! | `speed_scaling_state_broadcaster/speed_scaling` | `std_msgs/msg/Float64` | reliable, keep last 100 |
+//!
+//! A drawing ([`Role::Drawing`]) has all but the last; the virtual controller
+//! ([`Role::Controller`]) has `joint_states`, `tf` and the last, as UR's driver does.
 //!
 //! The names are under the node's namespace (`--ros2-namespace arm1`: `/arm1/joint_states`,
 //! DDS topic `rt/arm1/joint_states`). The domain is `ROS_DOMAIN_ID`'s
@@ -18,7 +22,7 @@ use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions};
 use rustdds::policy::{Durability, History, Reliability};
 use rustdds::{DataWriterStatus, QosPolicies, QosPolicyBuilder, StatusEvented, TopicKind};
 
-use crate::msg::{JointState, Marker, RosMessage, TfMessage};
+use crate::msg::{Float64, JointState, Marker, RosMessage, TfMessage};
 
 /// The node's name.
 pub const NODE_NAME: &str = "urdraw";
@@ -80,6 +84,23 @@ fn qos(latched: bool, depth: i32) -> QosPolicies {
 /// One topic's writer: RustDDS's own, for its matched readers.
 type Writer<M> = rustdds::no_key::DataWriterCdr<M>;
 
+/// What the node publishes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// A drawing: `joint_states`, `tf`, `tf_static`, `urdraw/plan`, `urdraw/ink`.
+    Drawing,
+    /// The virtual controller: `joint_states`, `tf`,
+    /// `speed_scaling_state_broadcaster/speed_scaling`.
+    Controller,
+}
+
+/// The writers a drawing has besides the state's.
+struct DrawingWriters {
+    tf_static: Writer<TfMessage>,
+    plan: Writer<Marker>,
+    ink: Writer<Marker>,
+}
+
 /// urdraw's ROS 2 node and its publishers.
 pub struct Ros2Node {
     // Kept alive for as long as the writers are: the node is what `ros2 node list` shows.
@@ -87,9 +108,8 @@ pub struct Ros2Node {
     _context: Context,
     joint_states: Writer<JointState>,
     tf: Writer<TfMessage>,
-    tf_static: Writer<TfMessage>,
-    plan: Writer<Marker>,
-    ink: Writer<Marker>,
+    drawing: Option<DrawingWriters>,
+    speed_scaling: Option<Writer<Float64>>,
     /// Messages that could not be written.
     pub failed: usize,
     /// Each writer's matched readers, by its last status event.
@@ -97,8 +117,9 @@ pub struct Ros2Node {
 }
 
 impl Ros2Node {
-    /// The node `urdraw` in `namespace` (`""`: the root) on `domain`, its topics created.
-    pub fn start(domain: u16, namespace: &str) -> Result<Ros2Node, Ros2Error> {
+    /// The node `urdraw` in `namespace` (`""`: the root) on `domain`, the topics of its
+    /// `role` created.
+    pub fn start(domain: u16, namespace: &str, role: Role) -> Result<Ros2Node, Ros2Error> {
         let dds = |e: &dyn std::fmt::Debug| Ros2Error::Dds(format!("{e:?}"));
         let space = namespace.trim_matches('/');
         let bad_namespace = |e: &dyn std::fmt::Debug| Ros2Error::Namespace {
@@ -129,27 +150,35 @@ impl Ros2Node {
         };
         let volatile = qos(false, 100);
         let latched = qos(true, 1);
-        let joint_states = topic("joint_states", JointState::dds_type_name(), &volatile)?;
-        let tf = topic("tf", TfMessage::dds_type_name(), &volatile)?;
-        let tf_static = topic("tf_static", TfMessage::dds_type_name(), &latched)?;
-        let plan = topic("urdraw/plan", Marker::dds_type_name(), &latched)?;
-        let ink = topic("urdraw/ink", Marker::dds_type_name(), &volatile)?;
+        macro_rules! writer {
+            ($name:expr, $type:ty, $qos:expr) => {{
+                let t = topic($name, <$type>::dds_type_name(), $qos)?;
+                publisher
+                    .create_datawriter_no_key_cdr::<$type>(&t, None)
+                    .map_err(|e| dds(&e))?
+            }};
+        }
+        let drawing = match role {
+            Role::Drawing => Some(DrawingWriters {
+                tf_static: writer!("tf_static", TfMessage, &latched),
+                plan: writer!("urdraw/plan", Marker, &latched),
+                ink: writer!("urdraw/ink", Marker, &volatile),
+            }),
+            Role::Controller => None,
+        };
+        let speed_scaling = match role {
+            Role::Controller => Some(writer!(
+                "speed_scaling_state_broadcaster/speed_scaling",
+                Float64,
+                &volatile
+            )),
+            Role::Drawing => None,
+        };
         Ok(Ros2Node {
-            joint_states: publisher
-                .create_datawriter_no_key_cdr(&joint_states, None)
-                .map_err(|e| dds(&e))?,
-            tf: publisher
-                .create_datawriter_no_key_cdr(&tf, None)
-                .map_err(|e| dds(&e))?,
-            tf_static: publisher
-                .create_datawriter_no_key_cdr(&tf_static, None)
-                .map_err(|e| dds(&e))?,
-            plan: publisher
-                .create_datawriter_no_key_cdr(&plan, None)
-                .map_err(|e| dds(&e))?,
-            ink: publisher
-                .create_datawriter_no_key_cdr(&ink, None)
-                .map_err(|e| dds(&e))?,
+            joint_states: writer!("joint_states", JointState, &volatile),
+            tf: writer!("tf", TfMessage, &volatile),
+            drawing,
+            speed_scaling,
             _node: node,
             _context: context,
             failed: 0,
@@ -157,8 +186,9 @@ impl Ros2Node {
         })
     }
 
-    /// How many readers each topic has matched: `joint_states`, `tf`, `tf_static`,
-    /// `urdraw/plan`, `urdraw/ink` (from the writers' status events).
+    /// How many readers each topic has matched: `joint_states`, `tf`, then `tf_static`,
+    /// `urdraw/plan`, `urdraw/ink` for a drawing or `speed_scaling` for the controller
+    /// (from the writers' status events).
     pub fn matched(&mut self) -> [usize; 5] {
         fn update<M: serde::Serialize>(writer: &Writer<M>, count: &mut usize) {
             while let Some(status) = writer.try_recv_status() {
@@ -170,9 +200,16 @@ impl Ros2Node {
         let mut m = self.matched;
         update(&self.joint_states, &mut m[0]);
         update(&self.tf, &mut m[1]);
-        update(&self.tf_static, &mut m[2]);
-        update(&self.plan, &mut m[3]);
-        update(&self.ink, &mut m[4]);
+        if let Some(d) = &self.drawing {
+            update(&d.tf_static, &mut m[2]);
+            update(&d.plan, &mut m[3]);
+            update(&d.ink, &mut m[4]);
+        }
+        if let Some(w) = &self.speed_scaling {
+            update(w, &mut m[2]);
+            m[3] = m[2];
+            m[4] = m[2];
+        }
         self.matched = m;
         m
     }
@@ -182,9 +219,10 @@ impl Ros2Node {
     /// writer matches a remote reader within a fraction of a second, well before that
     /// reader has discovered the writer (3–7 s with Cyclone DDS, measured), and only an
     /// acknowledgment says it has. So: no reader at all within [`ANY_READER_WAIT`] (or
-    /// `limit`): nobody listens, go. Otherwise until every topic has a reader, and
-    /// `tf_static`'s (write it first) have acknowledged it. Returns the readers matched
-    /// ([`Ros2Node::matched`]) and whether `tf_static` was acknowledged.
+    /// `limit`): nobody listens, go. Otherwise until every topic has a reader, and the
+    /// readers of `joint_states`, `tf` and `tf_static` have acknowledged what was written
+    /// (write the robot's state as it stands, and the static transforms, first). Returns
+    /// the readers matched ([`Ros2Node::matched`]) and whether all was acknowledged.
     pub fn wait_for_readers(&mut self, limit: std::time::Duration) -> ([usize; 5], bool) {
         let start = std::time::Instant::now();
         let tick = std::time::Duration::from_millis(20);
@@ -197,10 +235,13 @@ impl Ros2Node {
         while self.matched().contains(&0) && start.elapsed() < limit {
             std::thread::sleep(tick);
         }
-        let acknowledged = self
-            .tf_static
-            .wait_for_acknowledgments(limit.saturating_sub(start.elapsed()))
-            .unwrap_or(false);
+        let left = || limit.saturating_sub(start.elapsed());
+        let acked = |w: Result<bool, _>| w.unwrap_or(false);
+        let mut acknowledged = acked(self.joint_states.wait_for_acknowledgments(left()))
+            && acked(self.tf.wait_for_acknowledgments(left()));
+        if let Some(d) = &self.drawing {
+            acknowledged &= acked(d.tf_static.wait_for_acknowledgments(left()));
+        }
         (self.matched(), acknowledged)
     }
 
@@ -212,31 +253,50 @@ impl Ros2Node {
 
     /// Publishes a joint state.
     pub fn joint_state(&mut self, m: JointState) {
-        let w = self.joint_states.write(m, None);
+        let w = self.joint_states.write(m, None).map_err(drop);
         self.count(w);
     }
 
     /// Publishes transforms on `tf`.
     pub fn tf(&mut self, m: TfMessage) {
-        let w = self.tf.write(m, None);
+        let w = self.tf.write(m, None).map_err(drop);
         self.count(w);
     }
 
-    /// Publishes transforms on `tf_static` (latched: later subscribers get it too).
+    /// Publishes transforms on `tf_static` (latched: later subscribers get it too; a
+    /// drawing's).
     pub fn tf_static(&mut self, m: TfMessage) {
-        let w = self.tf_static.write(m, None);
-        self.count(w);
+        let w = self
+            .drawing
+            .as_ref()
+            .map(|d| d.tf_static.write(m, None).map_err(drop));
+        self.count(w.unwrap_or(Ok(())));
     }
 
-    /// Publishes the planned strokes (latched).
+    /// Publishes the planned strokes (latched; a drawing's).
     pub fn plan(&mut self, m: Marker) {
-        let w = self.plan.write(m, None);
-        self.count(w);
+        let w = self
+            .drawing
+            .as_ref()
+            .map(|d| d.plan.write(m, None).map_err(drop));
+        self.count(w.unwrap_or(Ok(())));
     }
 
-    /// Publishes ink.
+    /// Publishes ink (a drawing's).
     pub fn ink(&mut self, m: Marker) {
-        let w = self.ink.write(m, None);
-        self.count(w);
+        let w = self
+            .drawing
+            .as_ref()
+            .map(|d| d.ink.write(m, None).map_err(drop));
+        self.count(w.unwrap_or(Ok(())));
+    }
+
+    /// Publishes the speed scaling, 0–1 (the controller's).
+    pub fn speed_scaling(&mut self, fraction: f64) {
+        let w = self
+            .speed_scaling
+            .as_ref()
+            .map(|s| s.write(Float64 { data: fraction }, None).map_err(drop));
+        self.count(w.unwrap_or(Ok(())));
     }
 }

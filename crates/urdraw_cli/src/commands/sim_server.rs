@@ -136,6 +136,29 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         Some(addr) => Some(start_pendant(addr, &server)?),
         None => None,
     };
+    // --ros2: its states on a ROS 2 graph; a node that cannot start is a warning.
+    let ros2_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if args.ros2 {
+        #[cfg(feature = "ros2")]
+        match crate::ros2::serve_controller(
+            std::sync::Arc::clone(&server),
+            &args.ros2_namespace,
+            std::sync::Arc::clone(&ros2_stop),
+        ) {
+            Ok(_) => outln!(
+                "sim-server: on the ROS 2 graph as /{}urdraw",
+                match args.ros2_namespace.trim_matches('/') {
+                    "" => String::new(),
+                    ns => format!("{ns}/"),
+                }
+            )?,
+            Err(e) => errln!("sim-server: warning: --ros2: {e}; serving without ROS 2"),
+        }
+        #[cfg(not(feature = "ros2"))]
+        errln!(
+            "sim-server: warning: --ros2: this urdraw was built without ROS 2 (its feature `ros2`)"
+        );
+    }
     {
         let server = std::sync::Arc::clone(&server);
         std::thread::spawn(move || {
@@ -178,6 +201,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     loop {
         std::thread::sleep(Duration::from_millis(20));
         if let Some(signal) = crate::signals::received() {
+            ros2_stop.store(true, std::sync::atomic::Ordering::Relaxed);
             return stop_on_signal(&server, signal);
         }
         if std::time::Instant::now() < next_report {
