@@ -27,7 +27,8 @@ pub const JOINT_NAMES: [&str; 6] = [
 
 /// Ink is sent every this many states (10 Hz at 500 Hz).
 const INK_EVERY: usize = 50;
-/// The most ink segments one message carries (more wait for the next).
+/// The most ink segments one message carries (more are dropped; at [`INK_EVERY`] states a
+/// message, never reached).
 const MAX_INK_SEGMENTS: usize = 5_000;
 
 /// The run's messages, made from its states.
@@ -140,8 +141,10 @@ fn state_messages(
     (joints, tf)
 }
 
-/// `sim-server --ros2`: the virtual controller's `joint_states`, `tf` and speed scaling at
-/// every control tick (the state polled every millisecond), until `stop`.
+/// `sim-server --ros2`: the virtual controller's `joint_states`, `tf` and speed scaling (a
+/// percentage, as UR's `speed_scaling_state_broadcaster` publishes it) at each control tick
+/// seen: the state is polled every millisecond (a tick can be missed under load), copying
+/// only what the messages need under the control loop's lock, until `stop`.
 pub fn serve_controller(
     server: std::sync::Arc<urdraw_sim_server::server::SimServer>,
     namespace: &str,
@@ -151,19 +154,17 @@ pub fn serve_controller(
     let mut node = Ros2Node::start(domain, namespace, Role::Controller)?;
     Ok(std::thread::spawn(move || {
         let mut last_tick = None;
+        let (model, tool0_from_tcp) = server.with_state(|s| (s.model.clone(), s.tool0_from_tcp));
         while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-            let state = server.state();
-            if last_tick != Some(state.ticks) {
-                last_tick = Some(state.ticks);
-                let (joints, tf) = state_messages(
-                    &state.model,
-                    &state.tool0_from_tcp,
-                    &state.q,
-                    state.qd.iter().copied().collect(),
-                );
+            let (ticks, q, qd, slider) =
+                server.with_state(|s| (s.ticks, s.q, s.qd, s.speed_slider));
+            if last_tick != Some(ticks) {
+                last_tick = Some(ticks);
+                let (joints, tf) =
+                    state_messages(&model, &tool0_from_tcp, &q, qd.iter().copied().collect());
                 node.joint_state(joints);
                 node.tf(tf);
-                node.speed_scaling(state.speed_slider);
+                node.speed_scaling(slider * 100.0);
             }
             std::thread::sleep(std::time::Duration::from_millis(1));
         }
@@ -191,7 +192,8 @@ fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRg
 impl Ros2Out {
     /// The node in `namespace` on `ROS_DOMAIN_ID`'s domain; `tf_static`, the plan and the
     /// robot as it stands (`q_now`) sent, and the readers there are waited for
-    /// ([`Ros2Node::wait_for_readers`], at most `wait`).
+    /// ([`Ros2Node::wait_for_readers`], at most `wait`, until SIGINT or SIGTERM): a warning
+    /// when some were matched but did not acknowledge in time.
     pub fn start(
         namespace: &str,
         wait: std::time::Duration,
@@ -238,7 +240,14 @@ impl Ros2Out {
         let (joints, tf) = state_messages(model, tool0_from_tcp, q_now, vec![0.0; 6]);
         node.joint_state(joints);
         node.tf(tf);
-        node.wait_for_readers(wait);
+        let (matched, acknowledged) =
+            node.wait_for_readers(wait, &|| crate::signals::received().is_some());
+        if matched.iter().any(|m| *m > 0) && !acknowledged {
+            errln!(
+                "urdraw: warning: --ros2: the ROS 2 readers did not acknowledge within --ros2-wait-s {} s: the first states may not reach them",
+                wait.as_secs_f64()
+            );
+        }
         Ok(Ros2Out {
             node,
             model: model.clone(),
@@ -279,10 +288,7 @@ impl Ros2Out {
         // The ink, as the run's trace sees it.
         let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &s.q);
         let b = self.board.to_board(&pen.origin()).coords;
-        let down = match s.contact_force_n {
-            Some(f) => f >= urdraw_robot::contact::INK_FORCE_N,
-            None => urdraw_robot::inks_at_height(b.z, urdraw_robot::DEFAULT_INK_DISTANCE_M),
-        };
+        let down = urdraw_robot::inks(b.z, s.contact_force_n, urdraw_robot::DEFAULT_INK_DISTANCE_M);
         let here = Point {
             x: b.x,
             y: b.y,

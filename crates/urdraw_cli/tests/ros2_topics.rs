@@ -206,9 +206,10 @@ fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
             assert!(near(&mine) && !near(&other), "{ns}: {p:?}");
         }
         assert!(!r["tf"].as_array().unwrap().is_empty(), "{ns}: no tf");
+        // Percent, as UR's broadcaster publishes it.
         let scaling = r["speed_scaling"].as_array().unwrap();
         assert!(
-            !scaling.is_empty() && scaling.iter().all(|v| v == 1.0),
+            !scaling.is_empty() && scaling.iter().all(|v| v == 100.0),
             "{ns}: {scaling:?}"
         );
     }

@@ -446,10 +446,7 @@ impl Framer {
         }
         // The ink, as the run's trace sees it, thinned for the pages.
         let on_board = self.board.to_board(&Point::new(pen)).coords;
-        let down = match contact_force_n {
-            Some(f) => f >= urdraw_robot::contact::INK_FORCE_N,
-            None => urdraw_robot::inks_at_height(on_board.z, DEFAULT_INK_DISTANCE_M),
-        };
+        let down = urdraw_robot::inks(on_board.z, contact_force_n, DEFAULT_INK_DISTANCE_M);
         if down {
             let new_line = !self.pen_down;
             if new_line {

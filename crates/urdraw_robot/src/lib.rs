@@ -198,6 +198,15 @@ pub fn inks_at_height(height_m: f64, distance_m: f64) -> bool {
     (-INK_MAX_DEPTH_M..=distance_m).contains(&height_m)
 }
 
+/// Whether the pen tip leaves ink, pressing with `contact_force_n` when known (at least
+/// [`contact::INK_FORCE_N`]), or else by its height over the board ([`inks_at_height`]).
+pub fn inks(height_m: f64, contact_force_n: Option<f64>, distance_m: f64) -> bool {
+    match contact_force_n {
+        Some(f) => f >= contact::INK_FORCE_N,
+        None => inks_at_height(height_m, distance_m),
+    }
+}
+
 /// The ink a pen leaves on a board: the pen tip's successive positions where it presses (by
 /// force, or within `distance_m` above the board without one), as polylines in board coordinates (x, y), metres. A new polyline starts each time
 /// the pen comes down. Each polyline also has the pen that drew it (a drawing of several
@@ -240,10 +249,7 @@ impl InkTrace {
     /// [`inks_at_height`] says so.
     pub fn add_state(&mut self, pen_in_base: &Point<Base>, contact_force_n: Option<f64>) {
         let p = self.board.to_board(pen_in_base).coords;
-        let down = match contact_force_n {
-            Some(f) => f >= contact::INK_FORCE_N,
-            None => inks_at_height(p.z, self.distance_m),
-        };
+        let down = inks(p.z, contact_force_n, self.distance_m);
         if down {
             if !self.down {
                 self.lines.push(Vec::new());

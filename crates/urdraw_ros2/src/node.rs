@@ -8,7 +8,7 @@
 //! | `tf_static` | `tf2_msgs/msg/TFMessage` | reliable, transient local, keep last 1 (latched) |
 //! | `urdraw/plan` | `visualization_msgs/msg/Marker` | reliable, transient local, keep last 1 |
 //! | `urdraw/ink` | `visualization_msgs/msg/Marker` | reliable, keep last 100 |
-//! | `speed_scaling_state_broadcaster/speed_scaling` | `std_msgs/msg/Float64` | reliable, keep last 100 |
+//! | `speed_scaling_state_broadcaster/speed_scaling` | `std_msgs/msg/Float64` (percent, as UR's broadcaster) | reliable, keep last 100 |
 //!
 //! A drawing ([`Role::Drawing`]) has all but the last; the virtual controller
 //! ([`Role::Controller`]) has `joint_states`, `tf` and the last, as UR's driver does.
@@ -26,6 +26,10 @@ use crate::msg::{Float64, JointState, Marker, RosMessage, TfMessage};
 
 /// The node's name.
 pub const NODE_NAME: &str = "urdraw";
+
+/// Once some readers have matched, the wait for more ends when the set has not changed for
+/// this long.
+pub const READERS_SETTLED: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// A run waits this long for any reader to match before it takes it that nobody listens.
 pub const ANY_READER_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
@@ -214,33 +218,54 @@ impl Ros2Node {
         m
     }
 
-    /// Waits, at most `limit`, for the readers there are to be ready: DDS discovery takes a
-    /// few seconds, and a reader drops what a writer it has not discovered yet sends. This
-    /// writer matches a remote reader within a fraction of a second, well before that
-    /// reader has discovered the writer (3–7 s with Cyclone DDS, measured), and only an
-    /// acknowledgment says it has. So: no reader at all within [`ANY_READER_WAIT`] (or
-    /// `limit`): nobody listens, go. Otherwise until every topic has a reader, and the
-    /// readers of `joint_states`, `tf` and `tf_static` have acknowledged what was written
-    /// (write the robot's state as it stands, and the static transforms, first). Returns
-    /// the readers matched ([`Ros2Node::matched`]) and whether all was acknowledged.
-    pub fn wait_for_readers(&mut self, limit: std::time::Duration) -> ([usize; 5], bool) {
+    /// Waits, at most `limit` and while `cancelled` says no, for the readers there are to
+    /// be ready. DDS discovery takes a few seconds, and a reader drops what a writer it has
+    /// not discovered yet sends. This writer matches a remote reader within a fraction of a
+    /// second, well before that reader has discovered the writer (3–7 s with Cyclone DDS,
+    /// measured), and only an acknowledgment says it has. So:
+    /// - no reader at all within [`ANY_READER_WAIT`] (or `limit`): nobody listens, go;
+    /// - otherwise until every topic has a reader, or the readers matched have not changed
+    ///   for [`READERS_SETTLED`] (a reader of some topics only);
+    /// - then until the readers of `joint_states`, `tf` and `tf_static` have acknowledged
+    ///   what was written (write the robot's state as it stands, and the static transforms,
+    ///   first; a topic without a reader has nothing to wait for).
+    ///
+    /// Returns the readers matched ([`Ros2Node::matched`]) and whether all was acknowledged.
+    pub fn wait_for_readers(
+        &mut self,
+        limit: std::time::Duration,
+        cancelled: &dyn Fn() -> bool,
+    ) -> ([usize; 5], bool) {
         let start = std::time::Instant::now();
         let tick = std::time::Duration::from_millis(20);
+        let over = |start: std::time::Instant| start.elapsed() >= limit || cancelled();
         while self.matched().iter().all(|m| *m == 0) {
-            if start.elapsed() >= limit.min(ANY_READER_WAIT) {
+            if start.elapsed() >= limit.min(ANY_READER_WAIT) || cancelled() {
                 return (self.matched(), false);
             }
             std::thread::sleep(tick);
         }
-        while self.matched().contains(&0) && start.elapsed() < limit {
+        let mut seen = self.matched();
+        let mut since = std::time::Instant::now();
+        while seen.contains(&0) && since.elapsed() < READERS_SETTLED && !over(start) {
             std::thread::sleep(tick);
+            let now = self.matched();
+            if now != seen {
+                seen = now;
+                since = std::time::Instant::now();
+            }
         }
-        let left = || limit.saturating_sub(start.elapsed());
-        let acked = |w: Result<bool, _>| w.unwrap_or(false);
-        let mut acknowledged = acked(self.joint_states.wait_for_acknowledgments(left()))
-            && acked(self.tf.wait_for_acknowledgments(left()));
-        if let Some(d) = &self.drawing {
-            acknowledged &= acked(d.tf_static.wait_for_acknowledgments(left()));
+        // Acknowledgments, a slice at a time so that a cancel is seen.
+        let mut acknowledged = false;
+        while !acknowledged && !over(start) {
+            let slice = std::time::Duration::from_millis(100);
+            let acked = |w: Result<bool, _>| w.unwrap_or(false);
+            acknowledged = acked(self.joint_states.wait_for_acknowledgments(slice))
+                && acked(self.tf.wait_for_acknowledgments(slice))
+                && self
+                    .drawing
+                    .as_ref()
+                    .is_none_or(|d| acked(d.tf_static.wait_for_acknowledgments(slice)));
         }
         (self.matched(), acknowledged)
     }
@@ -291,12 +316,12 @@ impl Ros2Node {
         self.count(w.unwrap_or(Ok(())));
     }
 
-    /// Publishes the speed scaling, 0–1 (the controller's).
-    pub fn speed_scaling(&mut self, fraction: f64) {
+    /// Publishes the speed scaling, percent (the controller's).
+    pub fn speed_scaling(&mut self, percent: f64) {
         let w = self
             .speed_scaling
             .as_ref()
-            .map(|s| s.write(Float64 { data: fraction }, None).map_err(drop));
+            .map(|s| s.write(Float64 { data: percent }, None).map_err(drop));
         self.count(w.unwrap_or(Ok(())));
     }
 }

@@ -319,6 +319,11 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
     // record and the report written, exit 1), also in a background job that ignores SIGINT.
     crate::signals::handle().context("cannot handle SIGINT and SIGTERM")?;
     // --ros2: one node for every method's run; one that cannot start is a warning.
+    if run.ros2.is_some() && ur.is_none() && !run.realtime {
+        errln!(
+            "urdraw: warning: --ros2 without --realtime: the simulator runs faster than real time, so the states reach the graph in a burst, stamped as they are sent"
+        );
+    }
     #[cfg(feature = "ros2")]
     let ros2 = run.ros2.as_ref().and_then(|(namespace, wait)| {
         // Where the robot stands: the controller's joints, or the simulator's start.

@@ -138,6 +138,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     };
     // --ros2: its states on a ROS 2 graph; a node that cannot start is a warning.
     let ros2_stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut ros2_thread: Option<std::thread::JoinHandle<()>> = None;
     if args.ros2 {
         #[cfg(feature = "ros2")]
         match crate::ros2::serve_controller(
@@ -145,13 +146,16 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
             &args.ros2_namespace,
             std::sync::Arc::clone(&ros2_stop),
         ) {
-            Ok(_) => outln!(
-                "sim-server: on the ROS 2 graph as /{}urdraw",
-                match args.ros2_namespace.trim_matches('/') {
-                    "" => String::new(),
-                    ns => format!("{ns}/"),
-                }
-            )?,
+            Ok(thread) => {
+                ros2_thread = Some(thread);
+                outln!(
+                    "sim-server: on the ROS 2 graph as /{}urdraw",
+                    match args.ros2_namespace.trim_matches('/') {
+                        "" => String::new(),
+                        ns => format!("{ns}/"),
+                    }
+                )?
+            }
             Err(e) => errln!("sim-server: warning: --ros2: {e}; serving without ROS 2"),
         }
         #[cfg(not(feature = "ros2"))]
@@ -201,7 +205,12 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
     loop {
         std::thread::sleep(Duration::from_millis(20));
         if let Some(signal) = crate::signals::received() {
+            // The publisher first (it ends within its 1 ms poll), so that its node leaves
+            // the graph as it goes.
             ros2_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            if let Some(thread) = ros2_thread.take() {
+                let _ = thread.join();
+            }
             return stop_on_signal(&server, signal);
         }
         if std::time::Instant::now() < next_report {
