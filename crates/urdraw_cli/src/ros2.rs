@@ -7,7 +7,7 @@
 //! as ROS 2 tools expect.
 
 use urdraw_control::plan::{Board, Plan};
-use urdraw_kin::{DhModel, JointVector, Pose, Tcp, Tool0, fk, frame};
+use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, fk, frame};
 use urdraw_robot::RobotState;
 use urdraw_ros2::msg::{
     ColorRgba, Header, JointState, Marker, Point, Quaternion, TfMessage, Time, Transform,
@@ -104,9 +104,10 @@ fn colour(hex: &str) -> ColorRgba {
 }
 
 /// A state's `joint_states` and `tf` messages, with one stamp (so that a reader can pair
-/// them): UR's joint names, `base_link`→`tool0` by FK and `tool0`→`pen_tip`.
+/// them): UR's joint names, `base_link`→`tool0` (from `base_from_tool0`, the FK of `q`) and
+/// `tool0`→`pen_tip`.
 fn state_messages(
-    model: &DhModel,
+    base_from_tool0: &Pose<Base, Tool0>,
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &JointVector,
     velocity: Vec<f64>,
@@ -123,7 +124,7 @@ fn state_messages(
         velocity,
         effort: Vec::new(),
     };
-    let base_link_from_tool0 = frame::base_link_from_base() * fk::base_from_tool0(model, q);
+    let base_link_from_tool0 = frame::base_link_from_base() * *base_from_tool0;
     let tf = TfMessage {
         transforms: vec![
             TransformStamped {
@@ -160,8 +161,13 @@ pub fn serve_controller(
                 server.with_state(|s| (s.ticks, s.q, s.qd, s.speed_slider));
             if last_tick != Some(ticks) {
                 last_tick = Some(ticks);
-                let (joints, tf) =
-                    state_messages(&model, &tool0_from_tcp, &q, qd.iter().copied().collect());
+                let base_from_tool0 = fk::base_from_tool0(&model, &q);
+                let (joints, tf) = state_messages(
+                    &base_from_tool0,
+                    &tool0_from_tcp,
+                    &q,
+                    qd.iter().copied().collect(),
+                );
                 node.joint_state(joints);
                 node.tf(tf);
                 node.speed_scaling(slider * 100.0);
@@ -237,7 +243,8 @@ impl Ros2Out {
             a: 0.6,
         };
         node.plan(line_list("urdraw/plan", 0, planned, 0.0004, faint));
-        let (joints, tf) = state_messages(model, tool0_from_tcp, q_now, vec![0.0; 6]);
+        let base_from_tool0 = fk::base_from_tool0(model, q_now);
+        let (joints, tf) = state_messages(&base_from_tool0, tool0_from_tcp, q_now, vec![0.0; 6]);
         node.joint_state(joints);
         node.tf(tf);
         let (matched, acknowledged) =
@@ -282,11 +289,13 @@ impl Ros2Out {
             _ => vec![0.0; 6],
         };
         self.last = Some((s.t_secs, s.q));
-        let (joints, tf) = state_messages(&self.model, &self.tool0_from_tcp, &s.q, velocity);
+        // One FK for the tf and the ink.
+        let base_from_tool0 = fk::base_from_tool0(&self.model, &s.q);
+        let (joints, tf) = state_messages(&base_from_tool0, &self.tool0_from_tcp, &s.q, velocity);
         self.node.joint_state(joints);
         self.node.tf(tf);
         // The ink, as the run's trace sees it.
-        let pen = fk::base_from_tcp(&self.model, &self.tool0_from_tcp, &s.q);
+        let pen = base_from_tool0 * self.tool0_from_tcp;
         let b = self.board.to_board(&pen.origin()).coords;
         let down = urdraw_robot::inks(b.z, s.contact_force_n, urdraw_robot::DEFAULT_INK_DISTANCE_M);
         let here = Point {

@@ -228,6 +228,19 @@ struct Source {
     labels: Vec<String>,
 }
 
+impl Source {
+    /// A source of one pen (a picture, a text): no colours of its own.
+    fn one_pen(strokes: Vec<Vec<[f64; 2]>>, pipeline: Pipeline) -> Source {
+        Source {
+            pen_of: vec![0; strokes.len()],
+            strokes,
+            pipeline,
+            colours: Vec::new(),
+            labels: Vec::new(),
+        }
+    }
+}
+
 /// Options that only one kind takes: an error when given for another.
 fn only<T>(value: Option<T>, name: &str, kind: &str, for_kind: &str) -> PyResult<Option<T>> {
     if value.is_some() && kind != for_kind {
@@ -383,14 +396,7 @@ pub(crate) fn paths<'py>(
                     )
                 })
                 .map_err(|e| value_error(format!("source: {e}")))?;
-            let pen_of = vec![0; strokes.len()];
-            Source {
-                strokes,
-                pipeline,
-                pen_of,
-                colours: Vec::new(),
-                labels: Vec::new(),
-            }
+            Source::one_pen(strokes, pipeline)
         }
         "svg" => {
             let file: std::path::PathBuf = source.extract()?;
@@ -446,14 +452,7 @@ pub(crate) fn paths<'py>(
                     .map_err(|e| value_error(format!("font: {e}")))?;
                 pipeline = pipeline.with_cap_height(cap, height_m);
             }
-            let pen_of = vec![0; strokes.len()];
-            Source {
-                strokes,
-                pipeline,
-                pen_of,
-                colours: Vec::new(),
-                labels: Vec::new(),
-            }
+            Source::one_pen(strokes, pipeline)
         }
     };
     if source.strokes.is_empty() {

@@ -116,8 +116,9 @@ pub struct Ros2Node {
     speed_scaling: Option<Writer<Float64>>,
     /// Messages that could not be written.
     pub failed: usize,
-    /// Each writer's matched readers, by its last status event.
-    matched: [usize; 5],
+    /// Each writer's matched readers, by its last status event ([`Ros2Node::matched`]'s
+    /// order).
+    matched: Vec<usize>,
 }
 
 impl Ros2Node {
@@ -186,14 +187,14 @@ impl Ros2Node {
             _node: node,
             _context: context,
             failed: 0,
-            matched: [0; 5],
+            matched: Vec::new(),
         })
     }
 
-    /// How many readers each topic has matched: `joint_states`, `tf`, then `tf_static`,
-    /// `urdraw/plan`, `urdraw/ink` for a drawing or `speed_scaling` for the controller
-    /// (from the writers' status events).
-    pub fn matched(&mut self) -> [usize; 5] {
+    /// How many readers each topic of the node's role has matched: `joint_states`, `tf`,
+    /// then `tf_static`, `urdraw/plan`, `urdraw/ink` for a drawing or `speed_scaling` for
+    /// the controller (from the writers' status events).
+    pub fn matched(&mut self) -> Vec<usize> {
         fn update<M: serde::Serialize>(writer: &Writer<M>, count: &mut usize) {
             while let Some(status) = writer.try_recv_status() {
                 if let DataWriterStatus::PublicationMatched { current, .. } = status {
@@ -201,7 +202,11 @@ impl Ros2Node {
                 }
             }
         }
-        let mut m = self.matched;
+        let topics = 2
+            + if self.drawing.is_some() { 3 } else { 0 }
+            + usize::from(self.speed_scaling.is_some());
+        let m = &mut self.matched;
+        m.resize(topics, 0);
         update(&self.joint_states, &mut m[0]);
         update(&self.tf, &mut m[1]);
         if let Some(d) = &self.drawing {
@@ -211,11 +216,8 @@ impl Ros2Node {
         }
         if let Some(w) = &self.speed_scaling {
             update(w, &mut m[2]);
-            m[3] = m[2];
-            m[4] = m[2];
         }
-        self.matched = m;
-        m
+        m.clone()
     }
 
     /// Waits, at most `limit` and while `cancelled` says no, for the readers there are to
@@ -235,7 +237,7 @@ impl Ros2Node {
         &mut self,
         limit: std::time::Duration,
         cancelled: &dyn Fn() -> bool,
-    ) -> ([usize; 5], bool) {
+    ) -> (Vec<usize>, bool) {
         let start = std::time::Instant::now();
         let tick = std::time::Duration::from_millis(20);
         let over = |start: std::time::Instant| start.elapsed() >= limit || cancelled();
@@ -270,58 +272,53 @@ impl Ros2Node {
         (self.matched(), acknowledged)
     }
 
-    fn count<T, E>(&mut self, written: Result<T, E>) {
-        if written.is_err() {
+    /// Counts a message that could not be written.
+    fn sent(&mut self, ok: bool) {
+        if !ok {
             self.failed += 1;
         }
     }
 
     /// Publishes a joint state.
     pub fn joint_state(&mut self, m: JointState) {
-        let w = self.joint_states.write(m, None).map_err(drop);
-        self.count(w);
+        let ok = write(Some(&self.joint_states), m);
+        self.sent(ok);
     }
 
     /// Publishes transforms on `tf`.
     pub fn tf(&mut self, m: TfMessage) {
-        let w = self.tf.write(m, None).map_err(drop);
-        self.count(w);
+        let ok = write(Some(&self.tf), m);
+        self.sent(ok);
     }
 
     /// Publishes transforms on `tf_static` (latched: later subscribers get it too; a
     /// drawing's).
     pub fn tf_static(&mut self, m: TfMessage) {
-        let w = self
-            .drawing
-            .as_ref()
-            .map(|d| d.tf_static.write(m, None).map_err(drop));
-        self.count(w.unwrap_or(Ok(())));
+        let ok = write(self.drawing.as_ref().map(|d| &d.tf_static), m);
+        self.sent(ok);
     }
 
     /// Publishes the planned strokes (latched; a drawing's).
     pub fn plan(&mut self, m: Marker) {
-        let w = self
-            .drawing
-            .as_ref()
-            .map(|d| d.plan.write(m, None).map_err(drop));
-        self.count(w.unwrap_or(Ok(())));
+        let ok = write(self.drawing.as_ref().map(|d| &d.plan), m);
+        self.sent(ok);
     }
 
     /// Publishes ink (a drawing's).
     pub fn ink(&mut self, m: Marker) {
-        let w = self
-            .drawing
-            .as_ref()
-            .map(|d| d.ink.write(m, None).map_err(drop));
-        self.count(w.unwrap_or(Ok(())));
+        let ok = write(self.drawing.as_ref().map(|d| &d.ink), m);
+        self.sent(ok);
     }
 
     /// Publishes the speed scaling, percent (the controller's).
     pub fn speed_scaling(&mut self, percent: f64) {
-        let w = self
-            .speed_scaling
-            .as_ref()
-            .map(|s| s.write(Float64 { data: percent }, None).map_err(drop));
-        self.count(w.unwrap_or(Ok(())));
+        let ok = write(self.speed_scaling.as_ref(), Float64 { data: percent });
+        self.sent(ok);
     }
+}
+
+/// Writes `m` with `writer` (none: this role has no such topic, nothing to write); whether
+/// it was written.
+fn write<M: serde::Serialize>(writer: Option<&Writer<M>>, m: M) -> bool {
+    writer.is_none_or(|w| w.write(m, None).is_ok())
 }
