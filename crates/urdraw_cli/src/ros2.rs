@@ -9,11 +9,19 @@
 use urdraw_control::plan::{Board, Plan};
 use urdraw_kin::{Base, DhModel, JointVector, Pose, Tcp, Tool0, fk, frame};
 use urdraw_robot::RobotState;
+use urdraw_ros2::action::{ActionEvent, GoalEnd, GoalKey, TrajectoryAction};
 use urdraw_ros2::msg::{
     ColorRgba, Header, JointState, Marker, Point, Quaternion, TfMessage, Time, Transform,
     TransformStamped, Vector3,
 };
+use urdraw_ros2::msg::{
+    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
+    JointTrajectoryPoint,
+};
 use urdraw_ros2::node::{Role, Ros2Node};
+use urdraw_sim_server::trajectory::{
+    FollowOutcome, Following, JointTrajectory, Progress, TrajectoryPoint,
+};
 
 /// UR's joint names, as its ROS 2 driver publishes them.
 pub const JOINT_NAMES: [&str; 6] = [
@@ -144,8 +152,9 @@ fn state_messages(
 
 /// `sim-server --ros2`: the virtual controller's `joint_states`, `tf` and speed scaling (a
 /// percentage, as UR's `speed_scaling_state_broadcaster` publishes it) at each control tick
-/// seen: the state is polled every millisecond (a tick can be missed under load), copying
-/// only what the messages need under the control loop's lock, until `stop`.
+/// as the control loop publishes it (`SimServer::states_after`: each tick's state once its
+/// program step is in it; a thread more than 0.5 s behind loses the oldest), and its
+/// `FollowJointTrajectory` action ([`Goals`]), until `stop`.
 pub fn serve_controller(
     server: std::sync::Arc<urdraw_sim_server::server::SimServer>,
     namespace: &str,
@@ -153,28 +162,249 @@ pub fn serve_controller(
 ) -> Result<std::thread::JoinHandle<()>, urdraw_ros2::node::Ros2Error> {
     let domain = urdraw_ros2::node::domain_from_env()?;
     let mut node = Ros2Node::start(domain, namespace, Role::Controller)?;
+    let mut goals = Goals {
+        action: node.trajectory_action()?,
+        active: None,
+    };
     Ok(std::thread::spawn(move || {
-        let mut last_tick = None;
+        let mut last_tick = server.with_state(|s| s.ticks).saturating_sub(1);
         let (model, tool0_from_tcp) = server.with_state(|s| (s.model.clone(), s.tool0_from_tcp));
         while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-            let (ticks, q, qd, slider) =
-                server.with_state(|s| (s.ticks, s.q, s.qd, s.speed_slider));
-            if last_tick != Some(ticks) {
-                last_tick = Some(ticks);
-                let base_from_tool0 = fk::base_from_tool0(&model, &q);
+            // Every published tick (the last 0.5 s of them at most, if this thread fell
+            // behind), waiting at most 1 ms for one so that the goals are served meanwhile.
+            for (tick, s) in server.states_after(last_tick, std::time::Duration::from_millis(1)) {
+                last_tick = tick;
+                let base_from_tool0 = fk::base_from_tool0(&model, &s.q);
                 let (joints, tf) = state_messages(
                     &base_from_tool0,
                     &tool0_from_tcp,
-                    &q,
-                    qd.iter().copied().collect(),
+                    &s.q,
+                    s.qd.iter().copied().collect(),
                 );
                 node.joint_state(joints);
                 node.tf(tf);
-                node.speed_scaling(slider * 100.0);
+                node.speed_scaling(s.speed_slider * 100.0);
             }
-            std::thread::sleep(std::time::Duration::from_millis(1));
+            goals.serve(&server);
         }
+        goals.end_active("the controller stopped");
     }))
+}
+
+/// Feedback is published at most this often while a goal runs (100 Hz).
+const FEEDBACK_PERIOD: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// The goal the controller follows.
+struct ActiveGoal {
+    id: GoalKey,
+    following: std::sync::Arc<Following>,
+    /// A client asked to cancel it (otherwise a cancel was a newer goal's).
+    canceled_by_client: bool,
+    last_feedback: Option<std::time::Instant>,
+}
+
+/// The virtual controller's `FollowJointTrajectory` goals: each new goal checked
+/// ([`goal_trajectory`]) and handed to the controller
+/// (`SimServer::follow_trajectory`, which checks it against the limits from where the arm
+/// stands and preempts the goal before it), its feedback at [`FEEDBACK_PERIOD`] and its end
+/// as `control_msgs` codes it:
+/// - a goal the controller cannot follow (its joints, its form, its limits, the robot not
+///   running or running a program): `ABORTED`, `INVALID_GOAL`, nothing moved, and the
+///   reason in `error_string`;
+/// - followed to its end: `SUCCEEDED`, `SUCCESSFUL`;
+/// - cancelled by a client, or preempted by a newer goal: `CANCELED` once the arm is at rest;
+/// - stopped on the way (a protective stop, an emergency stop, the dashboard, another
+///   program): `ABORTED`, `PATH_TOLERANCE_VIOLATED`, with the controller's reason.
+struct Goals {
+    action: TrajectoryAction,
+    active: Option<ActiveGoal>,
+}
+
+impl Goals {
+    fn serve(&mut self, server: &urdraw_sim_server::server::SimServer) {
+        for event in self.action.poll() {
+            match event {
+                ActionEvent::Goal { id, goal } => {
+                    let followed = goal_trajectory(&goal)
+                        .and_then(|t| server.follow_trajectory(&t).map_err(|e| e.to_string()));
+                    match followed {
+                        Ok(following) => {
+                            // The goal before it was cancelled for it.
+                            self.end_active("preempted by a newer goal");
+                            self.action.executing(&id);
+                            self.active = Some(ActiveGoal {
+                                id,
+                                following,
+                                canceled_by_client: false,
+                                last_feedback: None,
+                            });
+                        }
+                        Err(reason) => self.action.finish(
+                            &id,
+                            GoalEnd::Aborted,
+                            FollowJointTrajectoryResult {
+                                error_code: FollowJointTrajectoryResult::INVALID_GOAL,
+                                error_string: reason,
+                            },
+                        ),
+                    }
+                }
+                ActionEvent::Cancel { id } => match &mut self.active {
+                    Some(a) if a.id == id => {
+                        a.following.cancel();
+                        a.canceled_by_client = true;
+                    }
+                    // Accepted and not followed: it has ended already.
+                    _ => {}
+                },
+            }
+        }
+        let Some(a) = &mut self.active else {
+            return;
+        };
+        if a.following.outcome().is_some() {
+            self.end_active("");
+            return;
+        }
+        if a.last_feedback
+            .is_some_and(|t| t.elapsed() < FEEDBACK_PERIOD)
+        {
+            return;
+        }
+        a.last_feedback = Some(std::time::Instant::now());
+        let feedback = feedback(&a.following.progress());
+        let id = a.id;
+        self.action.feedback(&id, feedback);
+    }
+
+    /// Ends the active goal as its trajectory ended (`why` if it has not: the controller
+    /// stopped, or a newer goal preempted it and it was cancelled).
+    fn end_active(&mut self, why: &str) {
+        let Some(a) = self.active.take() else {
+            return;
+        };
+        let code = |error_code: i32, error_string: String| FollowJointTrajectoryResult {
+            error_code,
+            error_string,
+        };
+        let (end, result) = match a.following.outcome() {
+            Some(FollowOutcome::Succeeded) => (
+                GoalEnd::Succeeded,
+                code(FollowJointTrajectoryResult::SUCCESSFUL, String::new()),
+            ),
+            Some(FollowOutcome::Canceled) => (
+                GoalEnd::Canceled,
+                code(
+                    FollowJointTrajectoryResult::SUCCESSFUL,
+                    if a.canceled_by_client || why.is_empty() {
+                        "canceled: the arm was brought to rest".into()
+                    } else {
+                        format!("canceled: {why}")
+                    },
+                ),
+            ),
+            Some(FollowOutcome::Aborted(reason)) => (
+                GoalEnd::Aborted,
+                code(FollowJointTrajectoryResult::PATH_TOLERANCE_VIOLATED, reason),
+            ),
+            None => {
+                a.following.cancel();
+                (
+                    GoalEnd::Aborted,
+                    code(
+                        FollowJointTrajectoryResult::PATH_TOLERANCE_VIOLATED,
+                        why.to_string(),
+                    ),
+                )
+            }
+        };
+        self.action.finish(&a.id, end, result);
+    }
+}
+
+/// A goal's trajectory in the controller's joint order: its joints must be UR's six names,
+/// each once, in any order; each point has a position for each, and velocities and
+/// accelerations for each or none (efforts are not used: the arm is position-controlled);
+/// no multi-DOF joints. The header's stamp is not used: a goal starts when it comes, and
+/// its tolerances are met by a kinematic arm that follows its commands exactly (what stops
+/// it on the way is a protective stop: `PATH_TOLERANCE_VIOLATED`).
+fn goal_trajectory(goal: &FollowJointTrajectoryGoal) -> Result<JointTrajectory, String> {
+    let multi = &goal.multi_dof_trajectory;
+    if !multi.joint_names.is_empty() || !multi.points.is_empty() {
+        return Err("the goal has a multi-DOF trajectory, and a UR has no multi-DOF joints".into());
+    }
+    let names = &goal.trajectory.joint_names;
+    // Where each of the controller's joints is among the goal's.
+    let mut index = [usize::MAX; 6];
+    for (k, name) in names.iter().enumerate() {
+        let Some(j) = JOINT_NAMES.iter().position(|n| n == name) else {
+            return Err(format!(
+                "joint `{name}` is not one of the controller's ({})",
+                JOINT_NAMES.join(", ")
+            ));
+        };
+        if index[j] != usize::MAX {
+            return Err(format!("joint `{name}` is given twice"));
+        }
+        index[j] = k;
+    }
+    if let Some(j) = index.iter().position(|i| *i == usize::MAX) {
+        return Err(format!("the goal has no joint `{}`", JOINT_NAMES[j]));
+    }
+    let points = &goal.trajectory.points;
+    if points.len() > urdraw_sim_server::trajectory::MAX_POINTS {
+        return Err(format!(
+            "the trajectory has {} points, over {}",
+            points.len(),
+            urdraw_sim_server::trajectory::MAX_POINTS
+        ));
+    }
+    let mut out = JointTrajectory::default();
+    for (i, p) in points.iter().enumerate() {
+        let field = |values: &[f64], what: &str| match values.len() {
+            0 => Ok(None),
+            n if n == names.len() => Ok(Some(JointVector::from_fn(|j, _| values[index[j]]))),
+            n => Err(format!(
+                "point {i} has {n} {what} for {} joints",
+                names.len()
+            )),
+        };
+        out.points.push(TrajectoryPoint {
+            time_from_start_secs: p.time_from_start.as_secs(),
+            positions: field(&p.positions, "positions")?
+                .ok_or_else(|| format!("point {i} has no positions"))?,
+            velocities: field(&p.velocities, "velocities")?,
+            accelerations: field(&p.accelerations, "accelerations")?,
+        });
+    }
+    Ok(out)
+}
+
+/// A goal's feedback: where the trajectory is, where the arm is, and the difference, in
+/// UR's joint order.
+fn feedback(p: &Progress) -> FollowJointTrajectoryFeedback {
+    let values = |v: &JointVector| v.iter().copied().collect::<Vec<f64>>();
+    let at = urdraw_ros2::msg::Duration::from_secs(p.time_from_start_secs);
+    let point =
+        |q: &JointVector, qd: &JointVector, qdd: Option<&JointVector>| JointTrajectoryPoint {
+            positions: values(q),
+            velocities: values(qd),
+            accelerations: qdd.map(values).unwrap_or_default(),
+            effort: Vec::new(),
+            time_from_start: at,
+        };
+    FollowJointTrajectoryFeedback {
+        header: header("base_link"),
+        joint_names: JOINT_NAMES.iter().map(|n| n.to_string()).collect(),
+        desired: point(&p.desired.q, &p.desired.qd, Some(&p.desired.qdd)),
+        actual: point(&p.actual_q, &p.actual_qd, None),
+        error: point(
+            &(p.desired.q - p.actual_q),
+            &(p.desired.qd - p.actual_qd),
+            None,
+        ),
+        ..FollowJointTrajectoryFeedback::default()
+    }
 }
 
 fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRgba) -> Marker {

@@ -109,6 +109,10 @@ struct DrawingWriters {
 pub struct Ros2Node {
     // Kept alive for as long as the writers are: the node is what `ros2 node list` shows.
     _node: Node,
+    /// Its DDS participant.
+    participant: rustdds::DomainParticipant,
+    /// The namespace, as given.
+    namespace: String,
     _context: Context,
     joint_states: Writer<JointState>,
     tf: Writer<TfMessage>,
@@ -185,10 +189,23 @@ impl Ros2Node {
             drawing,
             speed_scaling,
             _node: node,
+            participant: participant.clone(),
+            namespace: namespace.to_string(),
             _context: context,
             failed: 0,
             matched: Vec::new(),
         })
+    }
+
+    /// The virtual controller's `FollowJointTrajectory` action server on this node
+    /// ([`crate::action`]).
+    pub fn trajectory_action(&mut self) -> Result<crate::action::TrajectoryAction, Ros2Error> {
+        crate::action::TrajectoryAction::start(
+            &self.participant,
+            &self.namespace,
+            crate::action::Mapping::from_env(),
+        )
+        .map_err(Ros2Error::Dds)
     }
 
     /// How many readers each topic of the node's role has matched: `joint_states`, `tf`,

@@ -134,6 +134,78 @@ fn every_message_is_laid_out_as_cyclone_dds_lays_out_its_ros_2_definition() {
             mesh_use_embedded_materials: false,
         }),
     ];
+    let point = |t: f64, n: usize| JointTrajectoryPoint {
+        positions: (0..n).map(|i| 0.1 * i as f64 - t).collect(),
+        velocities: vec![0.5; n],
+        accelerations: Vec::new(),
+        effort: Vec::new(),
+        time_from_start: Duration::from_secs(t),
+    };
+    let twist = Twist {
+        linear: Vector3 {
+            x: 1.0,
+            y: 2.0,
+            z: 3.0,
+        },
+        angular: Vector3::default(),
+    };
+    let multi = MultiDofJointTrajectoryPoint {
+        transforms: vec![transform("x").transform],
+        velocities: vec![twist],
+        accelerations: Vec::new(),
+        time_from_start: Duration::from_secs(0.25),
+    };
+    let joints: Vec<String> = ["shoulder_pan_joint", "elbow_joint", "wrist_3_joint"]
+        .map(String::from)
+        .into();
+    let goal = FollowJointTrajectoryGoal {
+        trajectory: JointTrajectory {
+            header: header(""),
+            joint_names: joints.clone(),
+            points: vec![point(0.5, 3), point(1.25, 3)],
+        },
+        multi_dof_trajectory: MultiDofJointTrajectory {
+            header: header("world"),
+            joint_names: vec!["base".into()],
+            points: vec![multi.clone()],
+        },
+        path_tolerance: vec![JointTolerance {
+            name: "elbow_joint".into(),
+            position: 0.01,
+            velocity: 0.0,
+            acceleration: -1.0,
+        }],
+        component_path_tolerance: vec![JointComponentTolerance {
+            joint_name: "base".into(),
+            component: 4,
+            position: 0.1,
+            velocity: 0.2,
+            acceleration: 0.3,
+        }],
+        goal_tolerance: Vec::new(),
+        component_goal_tolerance: Vec::new(),
+        goal_time_tolerance: Duration::from_secs(0.5),
+    };
+    let cases = cases.into_iter().chain([
+        case(&point(0.002, 6)),
+        case(&goal),
+        case(&FollowJointTrajectoryResult {
+            error_code: FollowJointTrajectoryResult::INVALID_GOAL,
+            error_string: "joint `elbow` is not one of the controller's".into(),
+        }),
+        case(&FollowJointTrajectoryFeedback {
+            header: header("base_link"),
+            joint_names: joints,
+            desired: point(0.5, 3),
+            actual: point(0.5, 3),
+            error: point(0.0, 3),
+            multi_dof_joint_names: Vec::new(),
+            multi_dof_desired: multi,
+            multi_dof_actual: MultiDofJointTrajectoryPoint::default(),
+            multi_dof_error: MultiDofJointTrajectoryPoint::default(),
+        }),
+    ]);
+    let cases: Vec<_> = cases.collect();
     let input: Vec<Value> = cases
         .iter()
         .map(|(name, value, _)| json!({"type": name, "value": value}))
@@ -196,4 +268,9 @@ fn times_are_split_into_seconds_and_nanoseconds() {
         TfMessage::dds_type_name(),
         "tf2_msgs::msg::dds_::TFMessage_"
     );
+    assert_eq!(
+        FollowJointTrajectoryGoal::dds_type_name(),
+        "control_msgs::action::dds_::FollowJointTrajectory_Goal_"
+    );
+    assert_eq!(Duration::from_secs(-0.25).as_secs(), -0.25);
 }

@@ -16,11 +16,11 @@ from dataclasses import dataclass, fields
 
 import cyclonedds.idl.annotations as annotate
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint32
+from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint16, uint32
 
 
-def ros(package, name):
-    return dict(typename=f"{package}::msg::dds_::{name}_")
+def ros(package, name, interface="msg"):
+    return dict(typename=f"{package}::{interface}::dds_::{name}_")
 
 
 @dataclass
@@ -168,11 +168,108 @@ class Marker(IdlStruct, **ros("visualization_msgs", "Marker")):
     mesh_use_embedded_materials: bool
 
 
+@dataclass
+@annotate.final
+class Twist(IdlStruct, **ros("geometry_msgs", "Twist")):
+    linear: Vector3
+    angular: Vector3
+
+
+@dataclass
+@annotate.final
+class JointTrajectoryPoint(IdlStruct, **ros("trajectory_msgs", "JointTrajectoryPoint")):
+    positions: sequence[float64]
+    velocities: sequence[float64]
+    accelerations: sequence[float64]
+    effort: sequence[float64]
+    time_from_start: Duration
+
+
+@dataclass
+@annotate.final
+class JointTrajectory(IdlStruct, **ros("trajectory_msgs", "JointTrajectory")):
+    header: Header
+    joint_names: sequence[str]
+    points: sequence[JointTrajectoryPoint]
+
+
+@dataclass
+@annotate.final
+class MultiDOFJointTrajectoryPoint(IdlStruct, **ros("trajectory_msgs", "MultiDOFJointTrajectoryPoint")):
+    transforms: sequence[Transform]
+    velocities: sequence[Twist]
+    accelerations: sequence[Twist]
+    time_from_start: Duration
+
+
+@dataclass
+@annotate.final
+class MultiDOFJointTrajectory(IdlStruct, **ros("trajectory_msgs", "MultiDOFJointTrajectory")):
+    header: Header
+    joint_names: sequence[str]
+    points: sequence[MultiDOFJointTrajectoryPoint]
+
+
+@dataclass
+@annotate.final
+class JointTolerance(IdlStruct, **ros("control_msgs", "JointTolerance")):
+    name: str
+    position: float64
+    velocity: float64
+    acceleration: float64
+
+
+@dataclass
+@annotate.final
+class JointComponentTolerance(IdlStruct, **ros("control_msgs", "JointComponentTolerance")):
+    joint_name: str
+    component: uint16
+    position: float64
+    velocity: float64
+    acceleration: float64
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_Goal(IdlStruct, **ros("control_msgs", "FollowJointTrajectory_Goal", "action")):
+    trajectory: JointTrajectory
+    multi_dof_trajectory: MultiDOFJointTrajectory
+    path_tolerance: sequence[JointTolerance]
+    component_path_tolerance: sequence[JointComponentTolerance]
+    goal_tolerance: sequence[JointTolerance]
+    component_goal_tolerance: sequence[JointComponentTolerance]
+    goal_time_tolerance: Duration
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_Result(IdlStruct, **ros("control_msgs", "FollowJointTrajectory_Result", "action")):
+    error_code: int32
+    error_string: str
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_Feedback(IdlStruct, **ros("control_msgs", "FollowJointTrajectory_Feedback", "action")):
+    header: Header
+    joint_names: sequence[str]
+    desired: JointTrajectoryPoint
+    actual: JointTrajectoryPoint
+    error: JointTrajectoryPoint
+    multi_dof_joint_names: sequence[str]
+    multi_dof_desired: MultiDOFJointTrajectoryPoint
+    multi_dof_actual: MultiDOFJointTrajectoryPoint
+    multi_dof_error: MultiDOFJointTrajectoryPoint
+
+
 TYPES = {
     cls.__idl_typename__: cls
     for cls in [Time, Duration, Header, Float64, ColorRGBA, JointState, CompressedImage, Vector3,
                 Point, Quaternion, Pose, Transform, TransformStamped, TFMessage, UVCoordinate,
-                MeshFile, Marker]
+                MeshFile, Marker, Twist, JointTrajectoryPoint, JointTrajectory,
+                MultiDOFJointTrajectoryPoint, MultiDOFJointTrajectory, JointTolerance,
+                JointComponentTolerance, FollowJointTrajectory_Goal, FollowJointTrajectory_Result,
+                FollowJointTrajectory_Feedback]
 }
 
 

@@ -13,7 +13,7 @@ use urdraw_ur::rtde::{Value, register_index};
 /// How many published ticks the control loop keeps (0.5 s at 500 Hz): for RTDE connections
 /// that woke late, and the joint history `get_actual_joint_positions_history` and
 /// `tool_contact` reach back into.
-pub(crate) const HISTORY: usize = 250;
+pub const HISTORY: usize = 250;
 
 /// UR robot modes (RTDE `robot_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -73,4 +73,5 @@ pub mod motion;
 pub mod program;
 pub mod server;
 mod shared;
+pub mod trajectory;
 mod util;

@@ -51,6 +51,7 @@ impl SimServer {
             clock: Clock::default(),
             input_owners: Mutex::new(HashMap::new()),
             next_connection: AtomicU64::new(1),
+            following: Mutex::new(None),
         });
         let p = config.ports;
         let kinds: [(&'static str, Serve, u16); 5] = [
@@ -151,6 +152,95 @@ impl SimServer {
     /// Changes the state (tests inject faults this way).
     pub fn with_state<R>(&self, f: impl FnOnce(&mut ControllerState) -> R) -> R {
         f(&mut lock(&self.shared.state))
+    }
+
+    /// The states the control loop published after `tick` (each tick's state once the
+    /// program's step is in it, as RTDE streams them), oldest first: at most the last
+    /// [`crate::controller::HISTORY`] ticks. `wait` bounds how long it waits for a newer one.
+    pub fn states_after(&self, tick: u64, wait: Duration) -> Vec<(u64, Arc<ControllerState>)> {
+        self.shared.clock.wait_published_after(tick, wait);
+        self.shared.clock.snapshots_after(tick)
+    }
+
+    /// Hands `trajectory` (its joints in the controller's order) to the controller to
+    /// follow, as the program [`crate::trajectory::PROGRAM`], and returns the handle that
+    /// shows it followed. Refused, nothing moving, when the robot is not running in normal
+    /// safety, another program runs, the arm moves (a jog, free drive), or the trajectory
+    /// is malformed or would break a limit from where the arm stands
+    /// ([`crate::trajectory::Spline::check`]). A trajectory still being followed is
+    /// cancelled first and its stop waited for (a new goal preempts the old).
+    pub fn follow_trajectory(
+        &self,
+        trajectory: &crate::trajectory::JointTrajectory,
+    ) -> Result<Arc<crate::trajectory::Following>, crate::trajectory::TrajectoryError> {
+        use crate::controller::{ProgramState, RobotMode, SafetyMode};
+        use crate::trajectory::{Following, Progress, Sample, Spline, TrajectoryError};
+        fn not_ready<T>(why: String) -> Result<T, TrajectoryError> {
+            Err(TrajectoryError::NotReady(why))
+        }
+        let waited = |done: &dyn Fn() -> bool, limit: Duration| {
+            let until = std::time::Instant::now() + limit;
+            while !done() && std::time::Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            done()
+        };
+        let before = lock(&self.shared.following).clone();
+        if let Some(old) = before.filter(|f| f.outcome().is_none()) {
+            old.cancel();
+            if !waited(&|| old.outcome().is_some(), Duration::from_secs(2)) {
+                return not_ready("the trajectory before it did not stop within 2 s".into());
+            }
+            // Its program ends right after it.
+            let stopped = || lock(&self.shared.state).program != ProgramState::Playing;
+            waited(&stopped, Duration::from_millis(500));
+        }
+        let ready = |s: &ControllerState| -> Result<(), TrajectoryError> {
+            if s.robot_mode != RobotMode::Running {
+                return not_ready(format!(
+                    "the robot is not running (robot mode {})",
+                    s.robot_mode.name()
+                ));
+            }
+            if s.safety_mode != SafetyMode::Normal {
+                return not_ready(format!("the robot is in {}", s.safety_mode.name()));
+            }
+            if s.program == ProgramState::Playing {
+                return not_ready("the controller is running a program".into());
+            }
+            if s.free_drive || s.jog.is_some() || s.qd.amax() > 0.0 {
+                return not_ready("the arm is moving (a jog, or free drive)".into());
+            }
+            Ok(())
+        };
+        // Checked on a copy, the control loop going on meanwhile.
+        let state = lock(&self.shared.state).clone();
+        ready(&state)?;
+        let spline = Spline::new(&state.q, trajectory)?;
+        let rate = state.speed_slider.clamp(0.01, 1.0);
+        spline.check(&state, &state.safety(), rate)?;
+        {
+            let s = lock(&self.shared.state);
+            ready(&s)?;
+            if s.q != state.q {
+                return not_ready("the arm moved while its trajectory was checked".into());
+            }
+        }
+        let start = Progress {
+            desired: Sample {
+                q: state.q,
+                ..Sample::default()
+            },
+            actual_q: state.q,
+            tick: state.ticks,
+            ..Progress::default()
+        };
+        let following = Arc::new(Following::new(spline, rate, start));
+        *lock(&self.shared.following) = Some(Arc::clone(&following));
+        let name = crate::trajectory::PROGRAM;
+        let program = format!("def {name}():\n  {}()\nend\n", crate::trajectory::BUILTIN);
+        crate::program::submit(&self.shared, &program, None);
+        Ok(following)
     }
 
     /// Stops the arm and the server without waiting for its threads: the running program

@@ -102,4 +102,7 @@ pub(crate) struct Shared {
     pub(crate) input_owners: Mutex<HashMap<String, u64>>,
     /// The next connection's id.
     pub(crate) next_connection: AtomicU64,
+    /// The trajectory handed over last ([`crate::server::SimServer::follow_trajectory`]),
+    /// which the program [`crate::trajectory::PROGRAM`] follows.
+    pub(crate) following: Mutex<Option<Arc<crate::trajectory::Following>>>,
 }

@@ -3,3 +3,4 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::approx_constant)]
 
 mod server;
+mod trajectory_following;

@@ -12,11 +12,11 @@ use urdraw_ur::rtde::{self, DataType, Package, Value};
 /// The network tests run one at a time: timing assertions must not compete for two cores.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
+pub(crate) fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
+pub(crate) const Q0: [f64; 6] = [0.1, -1.2, 1.3, -1.6, -1.57, 0.2];
 
 /// ur_rtde 1.6.5's default receive recipe for a 5.11 controller (58 names), with its
 /// trailing comma.
@@ -57,7 +57,7 @@ fn large_cell_state(q: [f64; 6]) -> ControllerState {
 }
 
 /// [`server_at`] the [`large_cell_state`].
-fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
+pub(crate) fn server_in_a_large_cell(q: [f64; 6]) -> SimServer {
     let state = large_cell_state(q);
     let config = ServerConfig {
         host: IpAddr::V4(Ipv4Addr::LOCALHOST),
@@ -480,7 +480,7 @@ impl PrimaryClient {
     }
 }
 
-fn power_up(s: &SimServer) {
+pub(crate) fn power_up(s: &SimServer) {
     s.with_state(|st| {
         st.dashboard("power on");
         st.dashboard("brake release");

@@ -29,6 +29,6 @@ mod runner;
 mod serve;
 
 pub use builtins::socket::{MAX_SOCKETS, SOCKET_CONNECT_TIMEOUT};
-pub(crate) use runner::{announce_protective_stop, emergency_stop, release_emergency_stop};
+pub(crate) use runner::{announce_protective_stop, emergency_stop, release_emergency_stop, submit};
 pub use serve::MAX_SCRIPT;
 pub(crate) use serve::{serve_primary, serve_realtime};

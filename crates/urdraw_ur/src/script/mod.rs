@@ -55,6 +55,10 @@ pub const BUILTINS: &[&str] = &[
     "sleep",
     "sync",
     "protective_stop",
+    // Not UR's: the virtual controller's program that follows a trajectory handed to it
+    // whole (its ROS 2 action's goal; urdraw_sim_server's `trajectory`); an error when no
+    // trajectory was handed over.
+    "urdraw_follow_joint_trajectory",
     // Known, and a runtime error when called: a kinematic arm has no torque control.
     "direct_torque",
     // Modes, force and the F/T sensor.

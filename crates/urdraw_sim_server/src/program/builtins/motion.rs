@@ -16,6 +16,7 @@ use crate::controller::{RobotMode, SafetyMode, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
 use crate::program::builtins::args::{number, pose_of, six};
 use crate::program::runner::Runner;
+use crate::trajectory::{FollowOutcome, Following, Progress, STOP_ACCEL_FRACTION};
 use crate::util::lock;
 
 /// A joint target given as joints, or as a pose reached by IK nearest the arm's joints.
@@ -73,6 +74,7 @@ impl Runner {
     ) -> Option<Result<Value, String>> {
         let mut run = || -> Result<Option<Value>, String> {
             match name {
+                crate::trajectory::BUILTIN => self.follow_trajectory()?,
                 "movej" => {
                     let q = joint_target(self, args.first().ok_or("`q` is missing")?, "q")?;
                     let a = number(args, kw, 1, "a", 1.4)?;
@@ -249,6 +251,91 @@ impl Runner {
             }
         }
         Ok(())
+    }
+
+    /// [`crate::trajectory::BUILTIN`]: follows the trajectory handed to the controller
+    /// (`SimServer::follow_trajectory`; only once, and only that one), one sample a tick,
+    /// each step checked as every step is, and says how it ended on its handle.
+    fn follow_trajectory(&mut self) -> Result<(), String> {
+        let following = lock(&self.shared.following).clone();
+        let Some(following) = following.filter(|f| f.start()) else {
+            return Err("no trajectory was handed to the controller to follow".into());
+        };
+        let outcome = self.follow(&following);
+        following.finish(match &outcome {
+            Ok(o) => o.clone(),
+            Err(e) => FollowOutcome::Aborted(e.clone()),
+        });
+        outcome.map(|_| ())
+    }
+
+    fn follow(&mut self, f: &Following) -> Result<FollowOutcome, String> {
+        self.ready_to_move()?;
+        self.arm().servo = None;
+        let period = self.period();
+        for t in f.spline.tick_times(period, f.rate) {
+            if f.cancel_requested() {
+                return self.stop_following(f);
+            }
+            if !self.next_tick() {
+                return Ok(self.stopped_why());
+            }
+            let (mut desired, point) = f.spline.sample(t);
+            // In controller time.
+            desired.qd *= f.rate;
+            desired.qdd *= f.rate * f.rate;
+            self.step(desired.q)?;
+            let s = lock(&self.shared.state);
+            f.report(Progress {
+                time_from_start_secs: t,
+                desired,
+                actual_q: s.q,
+                actual_qd: s.qd,
+                point,
+                tick: s.ticks,
+            });
+        }
+        Ok(FollowOutcome::Succeeded)
+    }
+
+    /// A cancelled trajectory: every joint's speed ramps to zero together
+    /// ([`crate::trajectory::STOP_ACCEL_FRACTION`] of the hardware's acceleration).
+    fn stop_following(&mut self, f: &Following) -> Result<FollowOutcome, String> {
+        let limits = *lock(&self.shared.state).model.limits();
+        let accel = STOP_ACCEL_FRACTION
+            * limits
+                .accel_max_rad_per_s2
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+        let period = self.period();
+        let mut qd = self
+            .arm()
+            .last_step
+            .map_or(JointVector::zeros(), |(_, v)| v);
+        while qd.amax() > 0.0 {
+            qd = ramp_speed(&qd, &JointVector::zeros(), accel, period);
+            if !self.next_tick() {
+                return Ok(self.stopped_why());
+            }
+            let q = lock(&self.shared.state).q + qd * period;
+            self.step(q)?;
+            let mut p = f.progress();
+            let s = lock(&self.shared.state);
+            (p.actual_q, p.actual_qd, p.tick) = (s.q, s.qd, s.ticks);
+            f.report(p);
+        }
+        Ok(FollowOutcome::Canceled)
+    }
+
+    /// Why a program was told to end.
+    fn stopped_why(&self) -> FollowOutcome {
+        let s = lock(&self.shared.state);
+        FollowOutcome::Aborted(if s.safety_mode != SafetyMode::Normal {
+            format!("the robot is in {}", s.safety_mode.name())
+        } else {
+            "the program was stopped".into()
+        })
     }
 
     /// `movej`: rest to rest along the joint-space line to `target`, a trapezoid of the

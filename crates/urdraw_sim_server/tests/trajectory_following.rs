@@ -1,0 +1,209 @@
+//! Trajectories handed to the controller whole (`SimServer::follow_trajectory`, what the ROS
+//! 2 action's goals become), judged from the controller's own state tick by tick: the arm
+//! passes through the points, a program runs meanwhile, a trajectory over the limits is
+//! refused with nothing moved, and a cancel brings the arm to rest within 100 ms.
+
+use std::time::{Duration, Instant};
+
+use urdraw_kin::JointVector;
+use urdraw_sim_server::controller::{ProgramState, SafetyMode};
+use urdraw_sim_server::server::SimServer;
+use urdraw_sim_server::trajectory::{
+    FollowOutcome, JointTrajectory, TrajectoryError, TrajectoryPoint,
+};
+
+use crate::server::{Q0, power_up, serial, server_in_a_large_cell};
+
+/// Every tick's joints while `until` says go on (polled each 0.5 ms; the loop's ticks are
+/// 2 ms), with whether a program was playing, and the tick.
+fn record(
+    s: &SimServer,
+    limit: Duration,
+    until: &dyn Fn(&SimServer) -> bool,
+) -> Vec<(u64, JointVector, bool)> {
+    let mut seen: Vec<(u64, JointVector, bool)> = Vec::new();
+    let start = Instant::now();
+    while start.elapsed() < limit && until(s) {
+        let (tick, q, playing) =
+            s.with_state(|st| (st.ticks, st.q, st.program == ProgramState::Playing));
+        if seen.last().is_none_or(|l| l.0 != tick) {
+            seen.push((tick, q, playing));
+        }
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    seen
+}
+
+/// The distance from `p` to the polyline through `path`, rad (largest joint, along the
+/// nearest segment).
+fn distance_to_path(p: &JointVector, path: &[JointVector]) -> f64 {
+    path.windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let f = if d.norm_squared() > 0.0 {
+                ((p - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (w[0] + d * f)).amax()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn five_points() -> JointTrajectory {
+    let q0 = JointVector::from(Q0);
+    let offsets = [0.1, 0.25, 0.15, -0.05, 0.2];
+    let speeds = [0.3, 0.1, -0.2, 0.1, 0.0];
+    JointTrajectory {
+        points: (0..5)
+            .map(|i| TrajectoryPoint {
+                time_from_start_secs: 0.5 * (i + 1) as f64,
+                positions: q0 + JointVector::from([1.0, -0.5, 0.8, 0.3, 0.6, -1.0]) * offsets[i],
+                velocities: Some(JointVector::from([1.0, -0.5, 0.8, 0.3, 0.6, -1.0]) * speeds[i]),
+                accelerations: None,
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn a_trajectory_of_five_points_is_followed_through_each_as_a_running_program() {
+    let _serial = serial();
+    let s = server_in_a_large_cell(Q0);
+    // Powered off: refused, saying so.
+    let refused = s.follow_trajectory(&five_points()).unwrap_err();
+    assert!(refused.to_string().contains("not running"), "{refused}");
+    power_up(&s);
+    let traj = five_points();
+    let following = s.follow_trajectory(&traj).unwrap();
+    let states = record(&s, Duration::from_secs(6), &|_| {
+        following.outcome().is_none()
+    });
+    assert_eq!(following.outcome(), Some(FollowOutcome::Succeeded));
+    let path: Vec<JointVector> = states.iter().map(|x| x.1).collect();
+    for (i, p) in traj.points.iter().enumerate() {
+        let off = distance_to_path(&p.positions, &path);
+        eprintln!("point {i}: {off:.2e} rad from the arm's path");
+        assert!(off <= 1e-3, "point {i} is {off} rad from the arm's path");
+    }
+    // Every tick after the first step, to the end, a program ran; it took 2.5 s of ticks.
+    let moving: Vec<_> = states.iter().filter(|x| x.1 != path[0]).collect();
+    assert!(moving.iter().all(|x| x.2), "a tick without a program");
+    let ticks = moving.last().unwrap().0 - moving[0].0 + 1;
+    assert!((1249..=1251).contains(&ticks), "{ticks} ticks");
+    let end = s.state().q;
+    assert!((end - traj.points[4].positions).amax() < 1e-12, "{end}");
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(s.state().program, ProgramState::Stopped);
+    assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    s.shutdown();
+}
+
+#[test]
+fn a_trajectory_over_the_limits_is_refused_whole_and_nothing_moves() {
+    let _serial = serial();
+    let s = server_in_a_large_cell(Q0);
+    power_up(&s);
+    let q0 = JointVector::from(Q0);
+    let point = |t: f64, dq: f64| TrajectoryPoint {
+        time_from_start_secs: t,
+        positions: q0 + JointVector::from([dq, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        velocities: Some(JointVector::zeros()),
+        accelerations: None,
+    };
+    // 2.5 rad in 1 s, cubic: 3.75 rad/s at its fastest, over a UR5's 3.15 (at 15 rad/s²).
+    let fast = JointTrajectory {
+        points: vec![point(1.0, 2.5)],
+    };
+    // 1 rad in 0.2 s: 150 rad/s² at the start.
+    let sudden = JointTrajectory {
+        points: vec![point(0.2, 1.0)],
+    };
+    // Ends moving: a stop at once.
+    let mut moving = point(1.0, 0.1);
+    moving.velocities = Some(JointVector::from([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    for (traj, says) in [
+        (fast, "would turn at"),
+        (sudden, "over its hardware limit"),
+        (
+            JointTrajectory {
+                points: vec![moving],
+            },
+            "accelerate",
+        ),
+        (
+            JointTrajectory {
+                points: vec![point(4.0, 6.5)],
+            },
+            "outside its limits",
+        ),
+    ] {
+        let e = s.follow_trajectory(&traj).unwrap_err();
+        assert!(matches!(e, TrajectoryError::Limit { .. }), "{e}");
+        assert!(e.to_string().contains(says), "{e}");
+    }
+    std::thread::sleep(Duration::from_millis(30));
+    let st = s.state();
+    assert_eq!(st.q, q0);
+    assert_eq!(st.program, ProgramState::Stopped);
+    assert_eq!(st.safety_mode, SafetyMode::Normal);
+    s.shutdown();
+}
+
+#[test]
+fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_the_old() {
+    let _serial = serial();
+    let s = server_in_a_large_cell(Q0);
+    power_up(&s);
+    let q0 = JointVector::from(Q0);
+    // 2 rad of joint 1 in 2 s, cubic from rest to rest: 1.5 rad/s at the middle.
+    let long = JointTrajectory {
+        points: vec![TrajectoryPoint {
+            time_from_start_secs: 2.0,
+            positions: q0 + JointVector::from([2.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            velocities: Some(JointVector::zeros()),
+            accelerations: None,
+        }],
+    };
+    let following = s.follow_trajectory(&long).unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let speed_then = s.state().qd.amax();
+    assert!(speed_then > 1.0, "{speed_then}");
+    let (asked_tick, asked) = (s.state().ticks, Instant::now());
+    following.cancel();
+    let states = record(&s, Duration::from_secs(1), &|s| s.state().qd.amax() > 0.0);
+    let took = asked.elapsed();
+    let rest_tick = states.last().map_or(asked_tick, |x| x.0);
+    let ticks = rest_tick - asked_tick;
+    eprintln!(
+        "cancel at {speed_then:.2} rad/s: at rest {ticks} ticks later ({took:?} of the host)"
+    );
+    // 1.5 rad/s at 38 rad/s²: 40 ms.
+    assert!(ticks <= 50, "{ticks} ticks");
+    assert!(took < Duration::from_millis(100), "{took:?}");
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while following.outcome().is_none() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(following.outcome(), Some(FollowOutcome::Canceled));
+    assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    // A new one while another moves: the old is cancelled, the new starts from rest.
+    let at = s.state().q;
+    let back = JointTrajectory {
+        points: vec![TrajectoryPoint {
+            time_from_start_secs: 3.0,
+            positions: q0,
+            velocities: Some(JointVector::zeros()),
+            accelerations: None,
+        }],
+    };
+    let first = s.follow_trajectory(&back).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let second = s.follow_trajectory(&back).unwrap();
+    assert_eq!(first.outcome(), Some(FollowOutcome::Canceled));
+    record(&s, Duration::from_secs(5), &|_| second.outcome().is_none());
+    assert_eq!(second.outcome(), Some(FollowOutcome::Succeeded));
+    assert!((s.state().q - q0).amax() < 1e-12 && at != q0);
+    assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    s.shutdown();
+}
