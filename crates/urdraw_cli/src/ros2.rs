@@ -188,6 +188,9 @@ pub fn serve_controller(
             goals.serve(&server);
         }
         goals.end_active("the controller stopped");
+        // The action's endpoints before the node's participant (see `Ros2Node`).
+        drop(goals);
+        drop(node);
     }))
 }
 

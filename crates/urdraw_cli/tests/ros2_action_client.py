@@ -1,7 +1,7 @@
 """A Cyclone DDS (PyPI `cyclonedds`) client of a `FollowJointTrajectory` action, written
-from the ROS 2 definitions alone: its services as `rmw_cyclonedds_cpp` carries them (a request
-header of the client's id and a sequence number before each request and reply) and its
-feedback and status topics. It drives `urdraw sim-server --ros2` and prints one JSON line.
+from the ROS 2 definitions alone (the messages are ros2_layouts.py's): its services as
+`rmw_cyclonedds_cpp` carries them (a request header of the client's id and a sequence number
+before each request and reply) and its feedback and status topics. It drives `urdraw sim-server --ros2` and prints one JSON line.
 
 usage: python ros2_action_client.py NAMESPACE DASHBOARD_PORT
 (the domain is ROS_DOMAIN_ID's, as for urdraw)
@@ -11,7 +11,8 @@ What it does, in order, each goal's joint states recorded while it runs:
 2. `five`: five points through which the arm goes and back, cubic (positions and
    velocities), asking the dashboard whether a program runs while it does;
 3. `wrong_joint`: a goal whose third joint is `elbow`;
-4. `cancel`: a long goal, cancelled after 1 s.
+4. `cancel`: a long goal, cancelled after 1 s;
+5. `stopped`: a long goal, the program stopped from the dashboard after 0.5 s.
 """
 
 import json
@@ -25,15 +26,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "urdraw_ros2" / "tests"))
 from ros2_layouts import (  # noqa: E402
-    Duration, FollowJointTrajectory_Feedback, FollowJointTrajectory_Goal, FollowJointTrajectory_Result,
-    Header, JointState, JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory, Time,
+    UUID, Duration, FollowJointTrajectory_FeedbackMessage as FeedbackMessage, FollowJointTrajectory_Goal,
+    FollowJointTrajectory_Result, GoalInfo, GoalStatusArray, Header, JointState, JointTrajectory,
+    JointTrajectoryPoint, MultiDOFJointTrajectory, Time,
 )
 
 import cyclonedds.idl.annotations as annotate  # noqa: E402
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
-from cyclonedds.idl.types import array, int8, int64, sequence, uint8, uint64  # noqa: E402
+from cyclonedds.idl.types import int8, int64, sequence, uint64  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
@@ -49,32 +51,6 @@ JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_j
 class RequestHeader(IdlStruct, typename="urdraw_test::RequestHeader"):
     guid: uint64
     seq: int64
-
-
-@dataclass
-@annotate.final
-class UUID(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
-    uuid: array[uint8, 16]
-
-
-@dataclass
-@annotate.final
-class GoalInfo(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
-    goal_id: UUID
-    stamp: Time
-
-
-@dataclass
-@annotate.final
-class GoalStatus(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
-    goal_info: GoalInfo
-    status: int8
-
-
-@dataclass
-@annotate.final
-class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
-    status_list: sequence[GoalStatus]
 
 
 @dataclass
@@ -121,13 +97,6 @@ class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal
     header: RequestHeader
     return_code: int8
     goals_canceling: sequence[GoalInfo]
-
-
-@dataclass
-@annotate.final
-class FeedbackMessage(IdlStruct, typename=ACTION + "FeedbackMessage_"):
-    goal_id: UUID
-    feedback: FollowJointTrajectory_Feedback
 
 
 def dashboard(port, *commands):
@@ -231,22 +200,27 @@ def trajectory(names, points):
         goal_time_tolerance=Duration(sec=0, nanosec=0))
 
 
-def run_goal(client, goal, port=None, cancel_after=None, running_until=0.0):
+def run_goal(client, goal, port=None, cancel_after=None, running_until=0.0, stop_after=None):
     """Sends `goal`, asks for its result, and waits for it: what happened. With `port`, the
-    dashboard is asked every 0.5 s until `running_until` s whether a program runs."""
+    dashboard is asked every 0.5 s until `running_until` s whether a program runs, and told
+    to `stop` after `stop_after` s."""
     goal_id = UUID(uuid=list(random.randbytes(16)))
     first_state = len(client.states)
     first_feedback = len(client.feedbacks)
     sent = time.time()
     response = client.call("send_goal", lambda h: SendGoalRequest(header=h, goal_id=goal_id, goal=goal))
     out = {"accepted": response.accepted, "running": [], "cancel": None}
-    checks = {"next": time.time() + 0.5, "cancel": cancel_after and sent + cancel_after}
+    checks = {"next": time.time() + 0.5, "cancel": cancel_after and sent + cancel_after,
+              "stop": stop_after and sent + stop_after}
 
     def during():
         now = time.time()
         if port and now >= checks["next"] and now < sent + running_until:
             checks["next"] = now + 0.5
             out["running"].append(dashboard(port, "running")[0])
+        if checks["stop"] and now >= checks["stop"]:
+            checks["stop"] = None
+            out["dashboard_stop"] = dashboard(port, "stop")[0]
         if checks["cancel"] and now >= checks["cancel"]:
             checks["cancel"] = None
             out["cancel_sent"] = time.time()
@@ -309,6 +283,8 @@ def main():
     out["wrong_joint"]["moved_rad"] = max(abs(a - b) for a, b in zip(before, client.latest()))
     far = [(2.0, [q + 2.0 * (j == 5) for j, q in enumerate(client.latest())], [0.0] * 6)]
     out["cancel"] = run_goal(client, trajectory(JOINTS, far), cancel_after=1.0)
+    back = [(2.0, [q - 2.0 * (j == 5) for j, q in enumerate(client.latest())], [0.0] * 6)]
+    out["stopped"] = run_goal(client, trajectory(JOINTS, back), port=port, stop_after=0.5)
     out["statuses"] = client.statuses[-1] if client.statuses else []
     out["statuses"] = [[g.hex(), s] for g, s in out["statuses"]]
     print(json.dumps(out))

@@ -248,7 +248,8 @@ fn distance_to_path(p: &[f64], path: &[Vec<f64>]) -> f64 {
 /// carries them), judged from the arm's own `joint_states`: a goal of five points moves the
 /// arm through each within 1 mrad with feedback at 50 Hz or more and a program running,
 /// `SUCCEEDED`; a goal with a wrong joint name ends `INVALID_GOAL`, nothing moving; a cancel
-/// brings the arm to rest within 100 ms, `CANCELED`.
+/// brings the arm to rest within 100 ms, `CANCELED`; the program stopped from the dashboard
+/// ends a goal `PATH_TOLERANCE_VIOLATED`.
 #[test]
 fn a_cyclone_dds_action_client_drives_the_sim_server_through_a_trajectory_and_cancels_one() {
     let _machine = crate::alone();
@@ -353,6 +354,20 @@ fn a_cyclone_dds_action_client_drives_the_sim_server_through_a_trajectory_and_ca
     eprintln!("action: cancelled at {moving_then:.2} rad/s, at rest {rest:?} s later");
     assert!(moving_then > 1.0, "{moving_then} rad/s");
     assert!(rest.is_some_and(|t| t <= 0.1), "{rest:?}");
+    // The program stopped from the dashboard on the way: PATH_TOLERANCE_VIOLATED.
+    let stopped = &r["stopped"];
+    assert_eq!(stopped["dashboard_stop"], "Stopped", "{stopped}");
+    assert_eq!(stopped["status"], 6, "{stopped}");
+    assert_eq!(stopped["error_code"], -4);
+    assert_eq!(stopped["error_string"], "the program was stopped");
+    // The status topic has every goal's end, in order.
+    let statuses: Vec<i64> = r["statuses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s[1].as_i64().unwrap())
+        .collect();
+    assert_eq!(statuses, [4, 6, 5, 6]);
     assert!(status.success(), "{status}");
     let _ = std::fs::remove_dir_all(&dir);
 }

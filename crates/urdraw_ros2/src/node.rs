@@ -107,13 +107,8 @@ struct DrawingWriters {
 
 /// urdraw's ROS 2 node and its publishers.
 pub struct Ros2Node {
-    // Kept alive for as long as the writers are: the node is what `ros2 node list` shows.
-    _node: Node,
-    /// Its DDS participant.
-    participant: rustdds::DomainParticipant,
-    /// The namespace, as given.
-    namespace: String,
-    _context: Context,
+    // The writers come first: fields drop in order, and a writer dropped after its
+    // participant cannot say goodbye (RustDDS logs an error for each).
     joint_states: Writer<JointState>,
     tf: Writer<TfMessage>,
     drawing: Option<DrawingWriters>,
@@ -123,6 +118,13 @@ pub struct Ros2Node {
     /// Each writer's matched readers, by its last status event ([`Ros2Node::matched`]'s
     /// order).
     matched: Vec<usize>,
+    /// The namespace, as given.
+    namespace: String,
+    // Kept alive for as long as the writers are: the node is what `ros2 node list` shows.
+    _node: Node,
+    /// Its DDS participant.
+    participant: rustdds::DomainParticipant,
+    _context: Context,
 }
 
 impl Ros2Node {

@@ -205,6 +205,49 @@ fn every_message_is_laid_out_as_cyclone_dds_lays_out_its_ros_2_definition() {
             multi_dof_error: MultiDofJointTrajectoryPoint::default(),
         }),
     ]);
+    let id = Uuid {
+        uuid: std::array::from_fn(|i| i as u8 * 17),
+    };
+    let info = GoalInfo {
+        goal_id: id,
+        stamp: Time::from_secs(12.5),
+    };
+    let cases = cases.chain([
+        case(&GoalStatusArray {
+            status_list: vec![
+                GoalStatus {
+                    goal_info: info,
+                    status: GoalStatus::EXECUTING,
+                },
+                GoalStatus::default(),
+            ],
+        }),
+        case(&CancelGoalRequest { goal_info: info }),
+        case(&CancelGoalResponse {
+            return_code: CancelGoalResponse::ERROR_NONE,
+            goals_canceling: vec![info],
+        }),
+        case(&FollowJointTrajectorySendGoalRequest {
+            goal_id: id,
+            goal: FollowJointTrajectoryGoal::default(),
+        }),
+        case(&FollowJointTrajectorySendGoalResponse {
+            accepted: true,
+            stamp: info.stamp,
+        }),
+        case(&FollowJointTrajectoryGetResultRequest { goal_id: id }),
+        case(&FollowJointTrajectoryGetResultResponse {
+            status: GoalStatus::ABORTED,
+            result: FollowJointTrajectoryResult {
+                error_code: FollowJointTrajectoryResult::PATH_TOLERANCE_VIOLATED,
+                error_string: "protective stop".into(),
+            },
+        }),
+        case(&FollowJointTrajectoryFeedbackMessage {
+            goal_id: id,
+            feedback: FollowJointTrajectoryFeedback::default(),
+        }),
+    ]);
     let cases: Vec<_> = cases.collect();
     let input: Vec<Value> = cases
         .iter()
@@ -271,6 +314,10 @@ fn times_are_split_into_seconds_and_nanoseconds() {
     assert_eq!(
         FollowJointTrajectoryGoal::dds_type_name(),
         "control_msgs::action::dds_::FollowJointTrajectory_Goal_"
+    );
+    assert_eq!(
+        CancelGoalRequest::dds_type_name(),
+        "action_msgs::srv::dds_::CancelGoal_Request_"
     );
     assert_eq!(Duration::from_secs(-0.25).as_secs(), -0.25);
 }

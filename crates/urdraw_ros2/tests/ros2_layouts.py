@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 
 import cyclonedds.idl.annotations as annotate
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint16, uint32
+from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint8, uint16, uint32
 
 
 def ros(package, name, interface="msg"):
@@ -262,6 +262,84 @@ class FollowJointTrajectory_Feedback(IdlStruct, **ros("control_msgs", "FollowJoi
     multi_dof_error: MultiDOFJointTrajectoryPoint
 
 
+@dataclass
+@annotate.final
+class UUID(IdlStruct, **ros("unique_identifier_msgs", "UUID")):
+    uuid: array[uint8, 16]
+
+
+@dataclass
+@annotate.final
+class GoalInfo(IdlStruct, **ros("action_msgs", "GoalInfo")):
+    goal_id: UUID
+    stamp: Time
+
+
+@dataclass
+@annotate.final
+class GoalStatus(IdlStruct, **ros("action_msgs", "GoalStatus")):
+    goal_info: GoalInfo
+    status: int8
+
+
+@dataclass
+@annotate.final
+class GoalStatusArray(IdlStruct, **ros("action_msgs", "GoalStatusArray")):
+    status_list: sequence[GoalStatus]
+
+
+@dataclass
+@annotate.final
+class CancelGoal_Request(IdlStruct, **ros("action_msgs", "CancelGoal_Request", "srv")):
+    goal_info: GoalInfo
+
+
+@dataclass
+@annotate.final
+class CancelGoal_Response(IdlStruct, **ros("action_msgs", "CancelGoal_Response", "srv")):
+    return_code: int8
+    goals_canceling: sequence[GoalInfo]
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_SendGoal_Request(
+        IdlStruct, **ros("control_msgs", "FollowJointTrajectory_SendGoal_Request", "action")):
+    goal_id: UUID
+    goal: FollowJointTrajectory_Goal
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_SendGoal_Response(
+        IdlStruct, **ros("control_msgs", "FollowJointTrajectory_SendGoal_Response", "action")):
+    accepted: bool
+    stamp: Time
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_GetResult_Request(
+        IdlStruct, **ros("control_msgs", "FollowJointTrajectory_GetResult_Request", "action")):
+    goal_id: UUID
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_GetResult_Response(
+        IdlStruct, **ros("control_msgs", "FollowJointTrajectory_GetResult_Response", "action")):
+    status: int8
+    result: FollowJointTrajectory_Result
+
+
+@dataclass
+@annotate.final
+class FollowJointTrajectory_FeedbackMessage(
+        IdlStruct, **ros("control_msgs", "FollowJointTrajectory_FeedbackMessage", "action")):
+    goal_id: UUID
+    feedback: FollowJointTrajectory_Feedback
+
+
 TYPES = {
     cls.__idl_typename__: cls
     for cls in [Time, Duration, Header, Float64, ColorRGBA, JointState, CompressedImage, Vector3,
@@ -269,7 +347,10 @@ TYPES = {
                 MeshFile, Marker, Twist, JointTrajectoryPoint, JointTrajectory,
                 MultiDOFJointTrajectoryPoint, MultiDOFJointTrajectory, JointTolerance,
                 JointComponentTolerance, FollowJointTrajectory_Goal, FollowJointTrajectory_Result,
-                FollowJointTrajectory_Feedback]
+                FollowJointTrajectory_Feedback, UUID, GoalInfo, GoalStatus, GoalStatusArray,
+                CancelGoal_Request, CancelGoal_Response, FollowJointTrajectory_SendGoal_Request,
+                FollowJointTrajectory_SendGoal_Response, FollowJointTrajectory_GetResult_Request,
+                FollowJointTrajectory_GetResult_Response, FollowJointTrajectory_FeedbackMessage]
 }
 
 

@@ -320,6 +320,10 @@ impl Spline {
             out.qd[j] = qd;
             out.qdd[j] = qdd;
         }
+        if s >= span {
+            // At a point: exactly there (the polynomials' rounding is an ulp or two).
+            out.q = p1;
+        }
         (out, end - 1)
     }
 

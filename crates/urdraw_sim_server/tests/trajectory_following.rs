@@ -96,6 +96,25 @@ fn a_trajectory_of_five_points_is_followed_through_each_as_a_running_program() {
     std::thread::sleep(Duration::from_millis(50));
     assert_eq!(s.state().program, ProgramState::Stopped);
     assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    // Back to the start at the speed slider's 50%: twice the ticks.
+    s.with_state(|st| st.speed_slider = 0.5);
+    let back = JointTrajectory {
+        points: vec![TrajectoryPoint {
+            time_from_start_secs: 1.0,
+            positions: JointVector::from(Q0),
+            velocities: Some(JointVector::zeros()),
+            accelerations: None,
+        }],
+    };
+    let following = s.follow_trajectory(&back).unwrap();
+    let states = record(&s, Duration::from_secs(4), &|_| {
+        following.outcome().is_none()
+    });
+    assert_eq!(following.outcome(), Some(FollowOutcome::Succeeded));
+    let moving: Vec<_> = states.iter().filter(|x| x.1 != end).collect();
+    let ticks = moving.last().unwrap().0 - moving[0].0 + 1;
+    assert!((999..=1001).contains(&ticks), "{ticks} ticks at 50%");
+    assert_eq!(s.state().q, JointVector::from(Q0));
     s.shutdown();
 }
 
@@ -205,5 +224,18 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
     assert_eq!(second.outcome(), Some(FollowOutcome::Succeeded));
     assert!((s.state().q - q0).amax() < 1e-12 && at != q0);
     assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    // A protective stop on the way ends it, saying so.
+    let following = s.follow_trajectory(&long).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    s.with_state(|st| st.safety_mode = SafetyMode::ProtectiveStop);
+    record(&s, Duration::from_secs(1), &|_| {
+        following.outcome().is_none()
+    });
+    assert_eq!(
+        following.outcome(),
+        Some(FollowOutcome::Aborted(
+            "the robot is in PROTECTIVE_STOP".into()
+        ))
+    );
     s.shutdown();
 }

@@ -27,16 +27,35 @@ fn parse_version(text: &str) -> Result<[u32; 4]> {
 }
 
 /// Prints the virtual controller's log (connections closed for bad packages, rejected
-/// scripts, protective and emergency stops) on stderr, one line each.
+/// scripts, protective and emergency stops) on stderr, one line each; of the libraries
+/// under it (RustDDS for `--ros2`), only errors, named by their crate (RustDDS logs each
+/// discovery event at `info` and a peer's goodbye as a warning), and none once the server
+/// stops ([`LIBRARIES_QUIET`]).
 struct StderrLog;
+
+/// Set when the server stops: RustDDS logs as errors the events that reach its endpoints
+/// as they are removed, which say nothing to the user.
+static LIBRARIES_QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 impl log::Log for StderrLog {
     fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
-        metadata.level() <= log::Level::Info
+        if metadata.target().starts_with("urdraw") {
+            metadata.level() <= log::Level::Info
+        } else {
+            metadata.level() <= log::Level::Error
+                && !LIBRARIES_QUIET.load(std::sync::atomic::Ordering::Relaxed)
+        }
     }
     fn log(&self, record: &log::Record<'_>) {
-        if self.enabled(record.metadata()) {
+        if !self.enabled(record.metadata()) {
+            return;
+        }
+        let target = record.target();
+        if target.starts_with("urdraw") {
             errln!("sim-server: {}", record.args());
+        } else {
+            let library = target.split("::").next().unwrap_or(target);
+            errln!("sim-server: {library}: {}", record.args());
         }
     }
     fn flush(&self) {}
@@ -207,6 +226,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         if let Some(signal) = crate::signals::received() {
             // The publisher first (it ends within its 1 ms poll), so that its node leaves
             // the graph as it goes.
+            LIBRARIES_QUIET.store(true, std::sync::atomic::Ordering::Relaxed);
             ros2_stop.store(true, std::sync::atomic::Ordering::Relaxed);
             if let Some(thread) = ros2_thread.take() {
                 let _ = thread.join();
