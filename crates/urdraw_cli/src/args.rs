@@ -490,6 +490,11 @@ pub struct RunArgs {
     /// few seconds.
     #[arg(long, value_name = "S", requires = "ros2", default_value_t = 10.0)]
     pub ros2_wait_s: f64,
+    /// `--ros2`: leave `base_link`→`tool0` to a `robot_state_publisher` with UR's URDF
+    /// (which makes it, and every link, from `joint_states`): urdraw's `tf` then has
+    /// `tool0`→`pen_tip` only, and `tool0` keeps one parent.
+    #[arg(long, requires = "ros2")]
+    pub ros2_no_tool0_tf: bool,
     /// A drawing of several pens: hold this long at each pen change, s (0–3600), instead of
     /// waiting for Enter on a terminal. On the simulator the run goes on at once unless this
     /// is given (then it holds this long in robot time).
@@ -1013,12 +1018,18 @@ pub struct SimServerArgs {
     pub pendant: Option<std::net::SocketAddr>,
     /// Publish the controller on a ROS 2 graph (over DDS, no ROS installation; the domain is
     /// `ROS_DOMAIN_ID`'s): `joint_states`, `tf` and
-    /// `speed_scaling_state_broadcaster/speed_scaling` at every control tick.
+    /// `speed_scaling_state_broadcaster/speed_scaling` at every control tick, and serve
+    /// `scaled_joint_trajectory_controller/follow_joint_trajectory` (what MoveIt drives).
     #[arg(long)]
     pub ros2: bool,
     /// `--ros2`: the node's namespace (several controllers on one graph: `arm1`, `arm2`).
     #[arg(long, value_name = "NS", requires = "ros2", default_value = "")]
     pub ros2_namespace: String,
+    /// `--ros2`: leave `base_link`→`tool0` to a `robot_state_publisher` with UR's URDF
+    /// (which makes it, and every link, from `joint_states`): urdraw's `tf` then has
+    /// `tool0`→`pen_tip` only, and `tool0` keeps one parent.
+    #[arg(long, requires = "ros2")]
+    pub ros2_no_tool0_tf: bool,
     #[command(flatten)]
     pub robot: RobotArgs,
     /// The surface the pen meets (`--surface`, and the pen's options). Without `--surface`

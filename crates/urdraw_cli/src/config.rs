@@ -320,6 +320,17 @@ impl RobotConfig {
     }
 }
 
+/// `--ros2`'s settings.
+#[derive(Clone, Debug)]
+pub struct Ros2Settings {
+    /// `--ros2-namespace`.
+    pub namespace: String,
+    /// `--ros2-wait-s`.
+    pub wait: std::time::Duration,
+    /// Whether urdraw publishes `base_link`→`tool0` (not `--ros2-no-tool0-tf`).
+    pub tool0_tf: bool,
+}
+
 /// How a run is controlled and what it writes, checked.
 #[derive(Clone, Debug)]
 pub struct RunConfig {
@@ -349,8 +360,8 @@ pub struct RunConfig {
     pub realtime: bool,
     /// How a pen change ends (a drawing of several pens).
     pub pen_change: PenChangeWait,
-    /// `--ros2 [--ros2-namespace NS]`: the node's namespace, and `--ros2-wait-s`.
-    pub ros2: Option<(String, std::time::Duration)>,
+    /// `--ros2 [--ros2-namespace NS] [--ros2-wait-s S] [--ros2-no-tool0-tf]`.
+    pub ros2: Option<Ros2Settings>,
     /// `--live`: where the live view listens.
     pub live: Option<std::net::SocketAddr>,
     /// `--power-on`.
@@ -640,16 +651,17 @@ impl RunConfig {
                 (None, RobotTarget::Ur(_)) => PenChangeWait::Enter,
             },
             ros2: match args.ros2 {
-                true => Some((
-                    args.ros2_namespace.clone(),
-                    std::time::Duration::from_secs_f64(ranged(
+                true => Some(Ros2Settings {
+                    namespace: args.ros2_namespace.clone(),
+                    wait: std::time::Duration::from_secs_f64(ranged(
                         args.ros2_wait_s,
                         "--ros2-wait-s",
                         0.0,
                         60.0,
                         "s",
                     )?),
-                )),
+                    tool0_tf: !args.ros2_no_tool0_tf,
+                }),
                 false => None,
             },
             live: args.live,

@@ -42,6 +42,8 @@ const MAX_INK_SEGMENTS: usize = 5_000;
 /// The run's messages, made from its states.
 pub struct Ros2Out {
     node: Ros2Node,
+    /// Whether `tf` has `base_link`→`tool0`.
+    tool0_tf: bool,
     model: DhModel,
     tool0_from_tcp: Pose<Tool0, Tcp>,
     board: Board,
@@ -112,13 +114,14 @@ fn colour(hex: &str) -> ColorRgba {
 }
 
 /// A state's `joint_states` and `tf` messages, with one stamp (so that a reader can pair
-/// them): UR's joint names, `base_link`→`tool0` (from `base_from_tool0`, the FK of `q`) and
-/// `tool0`→`pen_tip`.
+/// them): UR's joint names, `base_link`→`tool0` (from `base_from_tool0`, the FK of `q`;
+/// unless `tool0_tf` is false: a `robot_state_publisher` makes it) and `tool0`→`pen_tip`.
 fn state_messages(
     base_from_tool0: &Pose<Base, Tool0>,
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &JointVector,
     velocity: Vec<f64>,
+    tool0_tf: bool,
 ) -> (JointState, TfMessage) {
     let stamp = now();
     let stamped = |frame: &str| Header {
@@ -133,21 +136,22 @@ fn state_messages(
         effort: Vec::new(),
     };
     let base_link_from_tool0 = frame::base_link_from_base() * *base_from_tool0;
-    let tf = TfMessage {
-        transforms: vec![
-            TransformStamped {
-                header: stamped("base_link"),
-                child_frame_id: "tool0".into(),
-                transform: transform(&base_link_from_tool0),
-            },
-            TransformStamped {
-                header: stamped("tool0"),
-                child_frame_id: "pen_tip".into(),
-                transform: transform(tool0_from_tcp),
-            },
-        ],
+    let tool0 = TransformStamped {
+        header: stamped("base_link"),
+        child_frame_id: "tool0".into(),
+        transform: transform(&base_link_from_tool0),
     };
-    (joints, tf)
+    let pen_tip = TransformStamped {
+        header: stamped("tool0"),
+        child_frame_id: "pen_tip".into(),
+        transform: transform(tool0_from_tcp),
+    };
+    let transforms = if tool0_tf {
+        vec![tool0, pen_tip]
+    } else {
+        vec![pen_tip]
+    };
+    (joints, TfMessage { transforms })
 }
 
 /// `sim-server --ros2`: the virtual controller's `joint_states`, `tf` and speed scaling (a
@@ -158,6 +162,7 @@ fn state_messages(
 pub fn serve_controller(
     server: std::sync::Arc<urdraw_sim_server::server::SimServer>,
     namespace: &str,
+    tool0_tf: bool,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
 ) -> Result<std::thread::JoinHandle<()>, urdraw_ros2::node::Ros2Error> {
     let domain = urdraw_ros2::node::domain_from_env()?;
@@ -180,6 +185,7 @@ pub fn serve_controller(
                     &tool0_from_tcp,
                     &s.q,
                     s.qd.iter().copied().collect(),
+                    tool0_tf,
                 );
                 node.joint_state(joints);
                 node.tf(tf);
@@ -429,20 +435,19 @@ fn line_list(ns: &str, id: i32, points: Vec<Point>, width_m: f64, color: ColorRg
 }
 
 impl Ros2Out {
-    /// The node in `namespace` on `ROS_DOMAIN_ID`'s domain; `tf_static`, the plan and the
-    /// robot as it stands (`q_now`) sent, and the readers there are waited for
-    /// ([`Ros2Node::wait_for_readers`], at most `wait`, until SIGINT or SIGTERM): a warning
-    /// when some were matched but did not acknowledge in time.
+    /// The node in the settings' namespace on `ROS_DOMAIN_ID`'s domain; `tf_static`, the
+    /// plan and the robot as it stands (`q_now`) sent, and the readers there are waited for
+    /// ([`Ros2Node::wait_for_readers`], at most the settings' wait, until SIGINT or
+    /// SIGTERM): a warning when some were matched but did not acknowledge in time.
     pub fn start(
-        namespace: &str,
-        wait: std::time::Duration,
+        settings: &crate::config::Ros2Settings,
         model: &DhModel,
         tool0_from_tcp: &Pose<Tool0, Tcp>,
         plan: &Plan,
         q_now: &JointVector,
     ) -> Result<Ros2Out, urdraw_ros2::node::Ros2Error> {
         let domain = urdraw_ros2::node::domain_from_env()?;
-        let mut node = Ros2Node::start(domain, namespace, Role::Drawing)?;
+        let mut node = Ros2Node::start(domain, &settings.namespace, Role::Drawing)?;
         let base_link_from_board = frame::base_link_from_base() * plan.board.base_from_board;
         node.tf_static(TfMessage {
             transforms: vec![TransformStamped {
@@ -477,19 +482,26 @@ impl Ros2Out {
         };
         node.plan(line_list("urdraw/plan", 0, planned, 0.0004, faint));
         let base_from_tool0 = fk::base_from_tool0(model, q_now);
-        let (joints, tf) = state_messages(&base_from_tool0, tool0_from_tcp, q_now, vec![0.0; 6]);
+        let (joints, tf) = state_messages(
+            &base_from_tool0,
+            tool0_from_tcp,
+            q_now,
+            vec![0.0; 6],
+            settings.tool0_tf,
+        );
         node.joint_state(joints);
         node.tf(tf);
         let (matched, acknowledged) =
-            node.wait_for_readers(wait, &|| crate::signals::received().is_some());
+            node.wait_for_readers(settings.wait, &|| crate::signals::received().is_some());
         if matched.iter().any(|m| *m > 0) && !acknowledged {
             errln!(
                 "urdraw: warning: --ros2: the ROS 2 readers did not acknowledge within --ros2-wait-s {} s: the first states may not reach them",
-                wait.as_secs_f64()
+                settings.wait.as_secs_f64()
             );
         }
         Ok(Ros2Out {
             node,
+            tool0_tf: settings.tool0_tf,
             model: model.clone(),
             tool0_from_tcp: *tool0_from_tcp,
             board: plan.board,
@@ -524,7 +536,13 @@ impl Ros2Out {
         self.last = Some((s.t_secs, s.q));
         // One FK for the tf and the ink.
         let base_from_tool0 = fk::base_from_tool0(&self.model, &s.q);
-        let (joints, tf) = state_messages(&base_from_tool0, &self.tool0_from_tcp, &s.q, velocity);
+        let (joints, tf) = state_messages(
+            &base_from_tool0,
+            &self.tool0_from_tcp,
+            &s.q,
+            velocity,
+            self.tool0_tf,
+        );
         self.node.joint_state(joints);
         self.node.tf(tf);
         // The ink, as the run's trace sees it.

@@ -272,7 +272,7 @@ def main():
     direction = [1.0, -0.5, 0.8, 0.3, 0.6, -1.0]
     offsets = [0.1, 0.25, 0.15, -0.05, 0.0]
     speeds = [0.3, 0.1, -0.2, 0.1, 0.0]
-    points = [(0.6 * (i + 1), [q + d * offsets[i] for q, d in zip(q0, direction)],
+    points = [(0.6 * (i + 1) + 0.0007, [q + d * offsets[i] for q, d in zip(q0, direction)],
                [d * speeds[i] for d in direction]) for i in range(5)]
     out = {"q0": q0, "points": [p for _, p, _ in points], "times": [t for t, _, _ in points]}
     out["five"] = run_goal(client, trajectory(JOINTS, points), port=port, running_until=points[-1][0] - 0.2)

@@ -155,7 +155,8 @@ fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
 
 /// Two virtual controllers on one domain, in namespaces `arm1` and `arm2`, each read by a
 /// Cyclone DDS reader of its namespace: each reader gets its own arm's joints (where each
-/// was started) and its speed scaling, and none of the other's.
+/// was started) and its speed scaling, and none of the other's; arm2, with
+/// `--ros2-no-tool0-tf`, no `base_link`→`tool0`.
 #[test]
 fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
     let _machine = crate::alone();
@@ -173,7 +174,7 @@ fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
          && ip route add 224.0.0.0/4 dev dds0 || exit 3
          \"$URDRAW\" sim-server --host 127.0.0.1 --ros2 --ros2-namespace arm1 --initial-joints {arm1} </dev/null >/dev/null 2>&1 &
          p1=$!
-         \"$URDRAW\" sim-server --host 127.0.0.2 --ros2 --ros2-namespace arm2 --initial-joints {arm2} </dev/null >/dev/null 2>&1 &
+         \"$URDRAW\" sim-server --host 127.0.0.2 --ros2 --ros2-namespace arm2 --ros2-no-tool0-tf --initial-joints {arm2} </dev/null >/dev/null 2>&1 &
          p2=$!
          \"$PY\" \"$READER\" arm1 --seconds 8 > \"$OUT/arm1.json\" &
          r1=$!
@@ -205,7 +206,15 @@ fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
             let near = |a: &[f64]| p.iter().zip(a).all(|(x, y)| (x - y).abs() < 1e-3);
             assert!(near(&mine) && !near(&other), "{ns}: {p:?}");
         }
-        assert!(!r["tf"].as_array().unwrap().is_empty(), "{ns}: no tf");
+        let tf = r["tf"].as_array().unwrap();
+        assert!(!tf.is_empty(), "{ns}: no tf");
+        // arm2 leaves base_link→tool0 to a robot_state_publisher (--ros2-no-tool0-tf).
+        assert!(
+            tf.iter()
+                .all(|t| t.get("pen_tip").is_some() && t.get("tool0").is_some() == (ns == "arm1")),
+            "{ns}: {}",
+            tf[0]
+        );
         // Percent, as UR's broadcaster publishes it.
         let scaling = r["speed_scaling"].as_array().unwrap();
         assert!(
@@ -344,8 +353,8 @@ fn a_cyclone_dds_action_client_drives_the_sim_server_through_a_trajectory_and_ca
     let speed = |s: &Value| floats(&s[2]).iter().fold(0.0, |m: f64, v| m.max(v.abs()));
     let moving_then = states
         .iter()
-        .filter(|s| s[0].as_f64().unwrap() <= sent)
-        .last()
+        .rev()
+        .find(|s| s[0].as_f64().unwrap() <= sent)
         .map_or(0.0, speed);
     let rest = states
         .iter()

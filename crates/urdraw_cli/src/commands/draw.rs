@@ -325,13 +325,13 @@ pub fn execute(job: &Job, robot: &RobotConfig, run: &RunConfig) -> Result<bool> 
         );
     }
     #[cfg(feature = "ros2")]
-    let ros2 = run.ros2.as_ref().and_then(|(namespace, wait)| {
+    let ros2 = run.ros2.as_ref().and_then(|settings| {
         // Where the robot stands: the controller's joints, or the simulator's start.
         let q_now = match &mut ur {
             Some(backend) => backend.read_joints().unwrap_or(q_start),
             None => q_start,
         };
-        match crate::ros2::Ros2Out::start(namespace, *wait, model, tcp, plan, &q_now) {
+        match crate::ros2::Ros2Out::start(settings, model, tcp, plan, &q_now) {
             Ok(out) => Some(std::sync::Arc::new(std::sync::Mutex::new(out))),
             Err(e) => {
                 errln!("urdraw: warning: --ros2: {e}; drawing on without ROS 2");

@@ -163,6 +163,7 @@ pub fn sim_server(args: SimServerArgs) -> Result<()> {
         match crate::ros2::serve_controller(
             std::sync::Arc::clone(&server),
             &args.ros2_namespace,
+            !args.ros2_no_tool0_tf,
             std::sync::Arc::clone(&ros2_stop),
         ) {
             Ok(thread) => {
