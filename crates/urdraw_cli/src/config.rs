@@ -320,8 +320,9 @@ impl RobotConfig {
     }
 }
 
-/// `--ros2`'s settings.
+/// `--ros2`'s settings (read only when the feature `ros2` is built).
 #[derive(Clone, Debug)]
+#[cfg_attr(not(feature = "ros2"), allow(dead_code))]
 pub struct Ros2Settings {
     /// `--ros2-namespace`.
     pub namespace: String,

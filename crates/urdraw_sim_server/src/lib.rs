@@ -26,10 +26,16 @@
 //!   one file per group (`motion`, `io`, `state`, `socket`, `settings`, asked in that order
 //!   by `builtins/mod.rs`; a group answers `None` for a name that is not its own) and the
 //!   arguments they share (`args`).
+//! - [`trajectory`]: joint trajectories handed to the controller whole (ROS 2's
+//!   `FollowJointTrajectory` goals, as the CLI's `--ros2` turns them): their interpolation, the
+//!   check of every tick against the limits before anything moves, and [`trajectory::Following`],
+//!   the handle that shows one followed; [`server::SimServer::follow_trajectory`] hands one
+//!   over, and the program [`trajectory::PROGRAM`] follows it.
 //!
 //! No module imports one that imports it back: `motion` imports nothing of the crate,
-//! `controller` only `motion`; within `program`, the builtins import the runner, the
-//! connections the runner, and the runner neither.
+//! `controller` only `motion`, `trajectory` only `controller` (and the helpers); within
+//! `program`, the builtins import the runner, the connections the runner, and the runner
+//! neither.
 //!
 //! It logs through the `log` facade (targets under `urdraw_sim_server::`, its module paths):
 //! connections closed for bad packages, rejected scripts, protective and emergency stops. The `urdraw sim-server`
