@@ -248,14 +248,24 @@ impl Goals {
                                 last_feedback: None,
                             });
                         }
-                        Err(reason) => self.action.finish(
-                            &id,
-                            GoalEnd::Aborted,
-                            FollowJointTrajectoryResult {
-                                error_code: FollowJointTrajectoryResult::INVALID_GOAL,
-                                error_string: reason,
-                            },
-                        ),
+                        Err(reason) => {
+                            // A goal before it may have been stopped for it all the same.
+                            if self
+                                .active
+                                .as_ref()
+                                .is_some_and(|a| a.following.outcome().is_some())
+                            {
+                                self.end_active("preempted by a newer goal");
+                            }
+                            self.action.finish(
+                                &id,
+                                GoalEnd::Aborted,
+                                FollowJointTrajectoryResult {
+                                    error_code: FollowJointTrajectoryResult::INVALID_GOAL,
+                                    error_string: reason,
+                                },
+                            );
+                        }
                     }
                 }
                 ActionEvent::Cancel { id } => match &mut self.active {

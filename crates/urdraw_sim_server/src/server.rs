@@ -185,13 +185,15 @@ impl SimServer {
             }
             done()
         };
-        let before = lock(&self.shared.following).clone();
-        if let Some(old) = before.filter(|f| f.outcome().is_none()) {
-            old.cancel();
-            if !waited(&|| old.outcome().is_some(), Duration::from_secs(2)) {
-                return not_ready("the trajectory before it did not stop within 2 s".into());
+        if let Some(old) = lock(&self.shared.following).clone() {
+            if old.outcome().is_none() {
+                old.cancel();
+                if !waited(&|| old.outcome().is_some(), Duration::from_secs(2)) {
+                    return not_ready("the trajectory before it did not stop within 2 s".into());
+                }
             }
-            // Its program ends right after it.
+            // Its program ends right after it (a client may send the next goal as soon as
+            // it has the last one's result).
             let stopped = || lock(&self.shared.state).program != ProgramState::Playing;
             waited(&stopped, Duration::from_millis(500));
         }
