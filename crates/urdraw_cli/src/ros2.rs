@@ -257,6 +257,8 @@ impl Goals {
                             {
                                 self.end_active("preempted by a newer goal");
                             }
+                            // ACCEPTED → EXECUTING → ABORTED, as ROS 2's goal states go.
+                            self.action.executing(&id);
                             self.action.finish(
                                 &id,
                                 GoalEnd::Aborted,

@@ -12,7 +12,8 @@ What it does, in order, each goal's joint states recorded while it runs:
    velocities), asking the dashboard whether a program runs while it does;
 3. `wrong_joint`: a goal whose third joint is `elbow`;
 4. `cancel`: a long goal, cancelled after 1 s;
-5. `stopped`: a long goal, the program stopped from the dashboard after 0.5 s.
+5. `stopped`: a long goal, the program stopped from the dashboard after 0.5 s;
+6. cancels of a goal that ended and of one never sent.
 """
 
 import json
@@ -268,12 +269,12 @@ def main():
     print(dashboard(port, "power on", "brake release"), file=sys.stderr)
     time.sleep(0.3)
     q0 = client.latest()
-    # Five points, each 0.6 s after the one before, and back where it started.
-    direction = [1.0, -0.5, 0.8, 0.3, 0.6, -1.0]
-    offsets = [0.1, 0.25, 0.15, -0.05, 0.0]
-    speeds = [0.3, 0.1, -0.2, 0.1, 0.0]
-    points = [(0.6 * (i + 1) + 0.0007, [q + d * offsets[i] for q, d in zip(q0, direction)],
-               [d * speeds[i] for d in direction]) for i in range(5)]
+    # Five points, each 0.6 s after the one before (between control ticks), each joint
+    # its own way (seeded): the path is no line.
+    rng = random.Random(7)
+    offsets = [[rng.uniform(-0.15, 0.15) for _ in range(6)] for _ in range(5)]
+    speeds = [[rng.uniform(-0.1, 0.1) for _ in range(6)] for _ in range(4)] + [[0.0] * 6]
+    points = [(0.6 * (i + 1) + 0.0007, [q + d for q, d in zip(q0, offsets[i])], speeds[i]) for i in range(5)]
     out = {"q0": q0, "points": [p for _, p, _ in points], "times": [t for t, _, _ in points]}
     out["five"] = run_goal(client, trajectory(JOINTS, points), port=port, running_until=points[-1][0] - 0.2)
     wrong = list(JOINTS)
@@ -285,6 +286,13 @@ def main():
     out["cancel"] = run_goal(client, trajectory(JOINTS, far), cancel_after=1.0)
     back = [(2.0, [q - 2.0 * (j == 5) for j, q in enumerate(client.latest())], [0.0] * 6)]
     out["stopped"] = run_goal(client, trajectory(JOINTS, back), port=port, stop_after=0.5)
+    # Cancelling a goal that has ended, and one that never was.
+    def cancel(goal_id):
+        reply = client.call("cancel_goal", lambda h: CancelGoalRequest(
+            header=h, goal_info=GoalInfo(goal_id=UUID(uuid=list(goal_id)), stamp=Time(sec=0, nanosec=0))))
+        return reply.return_code
+    out["cancel_ended"] = cancel(bytes.fromhex(out["five"]["goal_id"]))
+    out["cancel_unknown"] = cancel(random.randbytes(16))
     out["statuses"] = client.statuses[-1] if client.statuses else []
     out["statuses"] = [[g.hex(), s] for g, s in out["statuses"]]
     print(json.dumps(out))

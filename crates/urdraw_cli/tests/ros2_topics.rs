@@ -377,6 +377,12 @@ fn a_cyclone_dds_action_client_drives_the_sim_server_through_a_trajectory_and_ca
         .map(|s| s[1].as_i64().unwrap())
         .collect();
     assert_eq!(statuses, [4, 6, 5, 6]);
+    // Cancels of a goal that ended and of one never sent: ERROR_GOAL_TERMINATED (3) and
+    // ERROR_UNKNOWN_GOAL_ID (2), as rcl answers them.
+    assert_eq!(
+        (r["cancel_ended"].as_i64(), r["cancel_unknown"].as_i64()),
+        (Some(3), Some(2))
+    );
     assert!(status.success(), "{status}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -295,13 +295,6 @@ fn now() -> Time {
     Time::from_secs(secs)
 }
 
-fn is_active(status: i8) -> bool {
-    matches!(
-        status,
-        GoalStatus::ACCEPTED | GoalStatus::EXECUTING | GoalStatus::CANCELING
-    )
-}
-
 impl TrajectoryAction {
     /// The action server on `participant`, under `namespace` (`""`: the root; checked as a
     /// ROS 2 name by the node), answering the way `mapping` says.
@@ -493,22 +486,30 @@ impl TrajectoryAction {
         events
     }
 
-    /// `action_msgs/srv/CancelGoal`: a zero id and stamp cancel every goal; a zero id and a
-    /// stamp, every goal accepted at or before it; an id, that goal (and with a stamp, those
-    /// accepted at or before it too).
+    /// `action_msgs/srv/CancelGoal`, as `rcl_action_process_cancel_request` answers it:
+    /// - an id and no stamp: that goal — `ERROR_UNKNOWN_GOAL_ID` if there is none,
+    ///   `ERROR_GOAL_TERMINATED` if it cannot be cancelled (it ended, or is canceling);
+    /// - a zero id and no stamp: every goal; a zero id and a stamp: every goal accepted at or
+    ///   before it; an id and a stamp: that goal and those — `ERROR_NONE`, with the goals
+    ///   that are now canceling (none, maybe).
+    ///
+    /// A goal accepted or executing can be cancelled.
     fn cancel(&mut self, info: &GoalInfo, events: &mut Vec<ActionEvent>) -> CancelGoalResponse {
         let all = info.goal_id == Uuid::default();
         let by_time = info.stamp != Time::default();
         let before = |t: &Time| (t.sec, t.nanosec) <= (info.stamp.sec, info.stamp.nanosec);
-        let named = (!all).then(|| self.goals.iter().any(|g| g.id == info.goal_id));
+        let cancelable =
+            |status: i8| matches!(status, GoalStatus::ACCEPTED | GoalStatus::EXECUTING);
         let mut goals_canceling = Vec::new();
+        let mut named = None;
         for g in &mut self.goals {
-            let chosen =
-                (all && !by_time) || g.id == info.goal_id || (by_time && before(&g.accepted));
-            if chosen && is_active(g.status) {
-                if g.status != GoalStatus::CANCELING {
-                    events.push(ActionEvent::Cancel { id: g.id.uuid });
-                }
+            let this = !all && g.id == info.goal_id;
+            if this {
+                named = Some(cancelable(g.status));
+            }
+            let chosen = this || (all && !by_time) || (by_time && before(&g.accepted));
+            if chosen && cancelable(g.status) {
+                events.push(ActionEvent::Cancel { id: g.id.uuid });
                 g.status = GoalStatus::CANCELING;
                 goals_canceling.push(GoalInfo {
                     goal_id: g.id,
@@ -516,11 +517,10 @@ impl TrajectoryAction {
                 });
             }
         }
-        let return_code = match (goals_canceling.is_empty(), named) {
-            (false, _) => CancelGoalResponse::ERROR_NONE,
-            (true, Some(false)) => CancelGoalResponse::ERROR_UNKNOWN_GOAL_ID,
-            (true, Some(true)) => CancelGoalResponse::ERROR_GOAL_TERMINATED,
-            (true, None) => CancelGoalResponse::ERROR_REJECTED,
+        let return_code = match (all, by_time, named) {
+            (false, false, None) => CancelGoalResponse::ERROR_UNKNOWN_GOAL_ID,
+            (false, false, Some(false)) => CancelGoalResponse::ERROR_GOAL_TERMINATED,
+            _ => CancelGoalResponse::ERROR_NONE,
         };
         CancelGoalResponse {
             return_code,

@@ -570,7 +570,11 @@ impl ControllerState {
     /// [`ControllerState::set_input`] for the inputs that are not registers.
     fn set_named_input(&mut self, name: &str, value: &Value) -> bool {
         match (name, value) {
-            ("speed_slider_fraction", Value::Double(v)) => self.speed_slider = v.clamp(0.0, 1.0),
+            // A value that is no number leaves the slider where it is.
+            ("speed_slider_fraction", Value::Double(v)) if v.is_finite() => {
+                self.speed_slider = v.clamp(0.0, 1.0)
+            }
+            ("speed_slider_fraction", Value::Double(_)) => {}
             ("standard_digital_output", Value::Uint8(v)) => {
                 self.digital_outputs = (self.digital_outputs & !0xff) | u64::from(*v)
             }

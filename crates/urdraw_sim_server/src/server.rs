@@ -52,6 +52,7 @@ impl SimServer {
             input_owners: Mutex::new(HashMap::new()),
             next_connection: AtomicU64::new(1),
             following: Mutex::new(None),
+            handover: Mutex::new(()),
         });
         let p = config.ports;
         let kinds: [(&'static str, Serve, u16); 5] = [
@@ -185,6 +186,17 @@ impl SimServer {
             }
             done()
         };
+        let _one_at_a_time = lock(&self.shared.handover);
+        // Its form first, from where the arm is now: a malformed trajectory does not stop
+        // the one before it.
+        {
+            let q_now = lock(&self.shared.state).q;
+            match Spline::new(&q_now, trajectory) {
+                Err(TrajectoryError::StartsElsewhere { .. } | TrajectoryError::StartsMoving)
+                | Ok(_) => {}
+                Err(e) => return Err(e),
+            }
+        }
         if let Some(old) = lock(&self.shared.following).clone() {
             if old.outcome().is_none() {
                 old.cancel();
@@ -242,6 +254,14 @@ impl SimServer {
         let name = crate::trajectory::PROGRAM;
         let program = format!("def {name}():\n  {}()\nend\n", crate::trajectory::BUILTIN);
         crate::program::submit(&self.shared, &program, None);
+        // A program stopped before its first statement (a stop, a protective stop, another
+        // program, all within the tick) never follows it: it ends here, and for good (the
+        // program cannot start it after this).
+        if !waited(&|| following.started(), Duration::from_secs(1)) && following.start() {
+            following.finish(crate::trajectory::FollowOutcome::Aborted(
+                "the program ended before it followed the trajectory".into(),
+            ));
+        }
         Ok(following)
     }
 

@@ -105,4 +105,6 @@ pub(crate) struct Shared {
     /// The trajectory handed over last ([`crate::server::SimServer::follow_trajectory`]),
     /// which the program [`crate::trajectory::PROGRAM`] follows.
     pub(crate) following: Mutex<Option<Arc<crate::trajectory::Following>>>,
+    /// Held while a trajectory is handed over: one at a time.
+    pub(crate) handover: Mutex<()>,
 }

@@ -117,6 +117,8 @@ pub enum TrajectoryError {
         /// How far, rad (the largest joint's).
         off_rad: f64,
     },
+    /// The first point at time 0 moves, and the arm stands still.
+    StartsMoving,
     /// The controller cannot follow one now.
     NotReady(String),
     /// Following it would break a limit: what, and when.
@@ -157,6 +159,10 @@ impl std::fmt::Display for TrajectoryError {
                 f,
                 "the first point is at 0 s but {off_rad:.6} rad from where the arm is"
             ),
+            TrajectoryError::StartsMoving => write!(
+                f,
+                "the first point is at 0 s with a velocity or acceleration, and the arm stands still"
+            ),
             TrajectoryError::NotReady(why) => write!(f, "{why}"),
             TrajectoryError::Limit { at_secs, reason } => {
                 write!(f, "at {at_secs:.3} s of the trajectory: {reason}")
@@ -193,6 +199,9 @@ pub struct Spline {
     /// acceleration.
     knots: Vec<(f64, JointVector, JointVector, JointVector)>,
     order: Order,
+    /// The trajectory's first point was at 0 s, the start: knot k is its point k (otherwise
+    /// point k − 1).
+    first_at_start: bool,
 }
 
 impl Spline {
@@ -217,6 +226,7 @@ impl Spline {
         let zero = JointVector::zeros();
         let mut knots = Vec::with_capacity(points.len() + 1);
         knots.push((0.0, *q_start, zero, zero));
+        let mut first_at_start = false;
         for (i, p) in points.iter().enumerate() {
             if fields(p) != fields(first) {
                 return Err(TrajectoryError::MixedFields { point: i });
@@ -232,11 +242,16 @@ impl Spline {
             let t = p.time_from_start_secs;
             let before = knots.last().map_or(0.0, |k| k.0);
             if i == 0 && t == 0.0 {
-                // At the start: it must be where the arm is, and is the start.
+                // At the start: it must be where the arm is, at rest, and is the start.
                 let off_rad = (p.positions - q_start).amax();
                 if off_rad > START_TOLERANCE_RAD {
                     return Err(TrajectoryError::StartsElsewhere { off_rad });
                 }
+                let still = |v: &Option<JointVector>| v.is_none_or(|v| v.amax() == 0.0);
+                if !still(&p.velocities) || !still(&p.accelerations) {
+                    return Err(TrajectoryError::StartsMoving);
+                }
+                first_at_start = true;
                 continue;
             }
             if t <= before {
@@ -249,7 +264,16 @@ impl Spline {
                 p.accelerations.unwrap_or(zero),
             ));
         }
-        Ok(Spline { knots, order })
+        Ok(Spline {
+            knots,
+            order,
+            first_at_start,
+        })
+    }
+
+    /// Where it starts, rad (the arm, at rest).
+    pub fn start(&self) -> JointVector {
+        self.knots[0].1
     }
 
     /// The trajectory's duration, s of trajectory time.
@@ -258,7 +282,7 @@ impl Spline {
     }
 
     /// The trajectory at `t` s (clamped to its span), and the index of the point it is
-    /// heading for (0-based, of the trajectory's points).
+    /// heading for (0-based, of the trajectory's points; exactly at a point, that point).
     pub fn sample(&self, t: f64) -> (Sample, usize) {
         let last = self.knots.len() - 1;
         let t = t.clamp(0.0, self.duration_secs());
@@ -324,21 +348,28 @@ impl Spline {
             // At a point: exactly there (the polynomials' rounding is an ulp or two).
             out.q = p1;
         }
-        (out, end - 1)
+        (out, end - usize::from(!self.first_at_start))
     }
 
     /// The trajectory times of the control ticks that follow it at `rate` (the speed
     /// slider's fraction) with `period_secs` ticks: `k·period·rate` for k = 1, 2, …, the
-    /// last one its end.
+    /// last one its end exactly.
     pub fn tick_times(&self, period_secs: f64, rate: f64) -> impl Iterator<Item = f64> {
         let (end, step) = (self.duration_secs(), period_secs * rate);
         let ticks = (end / step - 1e-9).ceil().max(1.0) as u64;
-        (1..=ticks).map(move |k| (k as f64 * step).min(end))
+        (1..=ticks).map(move |k| {
+            if k == ticks {
+                end
+            } else {
+                (k as f64 * step).min(end)
+            }
+        })
     }
 
     /// Checks that following it from `state` (the arm at rest where it starts) at `rate`
     /// breaks none of the controller's limits at any tick, nor in coming to rest after the
-    /// last: each step as [`ControllerState::step_violation`] checks a program's.
+    /// last: each step as a program's step is checked (the joint limits, the hardware's
+    /// speeds and acceleration, the safety cell).
     pub fn check(
         &self,
         state: &ControllerState,
@@ -447,9 +478,15 @@ impl Following {
         self.spline.duration_secs()
     }
 
-    /// For the program: true once, for the one that follows it.
+    /// For the program: true once, for the one that follows it (or for the one that ends
+    /// it unfollowed).
     pub(crate) fn start(&self) -> bool {
         !self.started.swap(true, Ordering::AcqRel)
+    }
+
+    /// Whether it was taken up.
+    pub(crate) fn started(&self) -> bool {
+        self.started.load(Ordering::Acquire)
     }
 
     pub(crate) fn report(&self, progress: Progress) {
@@ -554,6 +591,19 @@ mod tests {
             refused(vec![point(0.0, 0.1, None)]),
             TrajectoryError::StartsElsewhere { off_rad: 0.1 }
         );
+        assert_eq!(
+            refused(vec![point(0.0, 0.0, Some(0.2)), point(1.0, 0.1, Some(0.0))]),
+            TrajectoryError::StartsMoving
+        );
+        // A first point at 0 s is the start: the point heading for is then point 1.
+        let s = Spline::new(
+            &q0,
+            &JointTrajectory {
+                points: vec![point(0.0, 0.0, None), point(1.0, 0.1, None)],
+            },
+        )
+        .unwrap();
+        assert_eq!(s.sample(0.5).1, 1);
         assert_eq!(
             refused(vec![point(f64::NAN, 0.1, None)]),
             TrajectoryError::NotFinite { point: 0 }

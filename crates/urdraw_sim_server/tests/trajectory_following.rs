@@ -1,7 +1,8 @@
 //! Trajectories handed to the controller whole (`SimServer::follow_trajectory`, what the ROS
 //! 2 action's goals become), judged from the controller's own state tick by tick: the arm
 //! passes through the points, a program runs meanwhile, a trajectory over the limits is
-//! refused with nothing moved, and a cancel brings the arm to rest within 100 ms.
+//! refused with nothing moved, a cancel brings the arm to rest within 100 ms, and a pause,
+//! a newer trajectory or a protective stop ends one.
 
 use std::time::{Duration, Instant};
 
@@ -224,6 +225,28 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
     assert_eq!(second.outcome(), Some(FollowOutcome::Succeeded));
     assert!((s.state().q - q0).amax() < 1e-12 && at != q0);
     assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    // A malformed goal does not stop the one that runs; a pause brings it to rest and ends it.
+    let following = s.follow_trajectory(&long).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let malformed = s
+        .follow_trajectory(&JointTrajectory::default())
+        .unwrap_err();
+    assert_eq!(malformed, TrajectoryError::Empty);
+    assert_eq!(following.outcome(), None);
+    assert!(s.state().qd.amax() > 0.5);
+    assert!(s.dashboard("pause").starts_with("Pausing"), "pause");
+    record(&s, Duration::from_secs(1), &|_| {
+        following.outcome().is_none()
+    });
+    assert_eq!(
+        following.outcome(),
+        Some(FollowOutcome::Aborted(
+            "the program was paused: the arm was brought to rest".into()
+        ))
+    );
+    assert_eq!(s.state().qd.amax(), 0.0);
+    assert_eq!(s.state().safety_mode, SafetyMode::Normal);
+    std::thread::sleep(Duration::from_millis(50));
     // A protective stop on the way ends it, saying so.
     let following = s.follow_trajectory(&long).unwrap();
     std::thread::sleep(Duration::from_millis(300));

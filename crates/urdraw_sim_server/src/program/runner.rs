@@ -263,7 +263,7 @@ impl Runner {
     /// and waits for the next one; a `sec` program (which cannot move) sleeps one period.
     /// False when the program must end.
     /// The other threads of the program get their slices of the tick meanwhile.
-    fn tick(&self) -> bool {
+    pub(super) fn tick(&self) -> bool {
         self.gate.tick(&|| self.wait_tick()) && !self.should_stop()
     }
 

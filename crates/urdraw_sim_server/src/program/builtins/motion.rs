@@ -12,7 +12,7 @@ use urdraw_kin::{Base, JointVector, Pose, Tcp, fk, ik};
 use urdraw_ur::script::{SERVOJ_GAIN_RANGE, SERVOJ_LOOKAHEAD_RANGE_SECS, Value};
 
 use crate::controller::too_fast;
-use crate::controller::{RobotMode, SafetyMode, ur_pose};
+use crate::controller::{ProgramState, RobotMode, SafetyMode, ur_pose};
 use crate::motion::{ServoFilter, ramp_speed};
 use crate::program::builtins::args::{number, pose_of, six};
 use crate::program::runner::Runner;
@@ -269,15 +269,39 @@ impl Runner {
         outcome.map(|_| ())
     }
 
+    /// Its ticks are taken through a pause (`Runner::tick`, not `next_tick`, which would
+    /// hold the arm at once): a pause, like a cancel, brings the arm to rest along its way
+    /// and ends the trajectory.
     fn follow(&mut self, f: &Following) -> Result<FollowOutcome, String> {
         self.ready_to_move()?;
+        {
+            let s = lock(&self.shared.state);
+            if s.q != f.spline.start() || s.qd.amax() > 0.0 {
+                return Ok(FollowOutcome::Aborted(
+                    "the arm moved between the trajectory's check and its start".into(),
+                ));
+            }
+        }
         self.arm().servo = None;
         let period = self.period();
         for t in f.spline.tick_times(period, f.rate) {
             if f.cancel_requested() {
-                return self.stop_following(f);
+                return Ok(match self.stop_following(f)? {
+                    true => FollowOutcome::Canceled,
+                    false => self.stopped_why(),
+                });
             }
-            if !self.next_tick() {
+            // (Asked before the tick, as the cancel is: the ramp's first step is the next
+            // tick's, right after the last step.)
+            if lock(&self.shared.state).program == ProgramState::Paused {
+                return Ok(match self.stop_following(f)? {
+                    true => FollowOutcome::Aborted(
+                        "the program was paused: the arm was brought to rest".into(),
+                    ),
+                    false => self.stopped_why(),
+                });
+            }
+            if !self.tick() {
                 return Ok(self.stopped_why());
             }
             let (mut desired, point) = f.spline.sample(t);
@@ -298,9 +322,12 @@ impl Runner {
         Ok(FollowOutcome::Succeeded)
     }
 
-    /// A cancelled trajectory: every joint's speed ramps to zero together
-    /// ([`crate::trajectory::STOP_ACCEL_FRACTION`] of the hardware's acceleration).
-    fn stop_following(&mut self, f: &Following) -> Result<FollowOutcome, String> {
+    /// Brings the arm to rest: every joint's speed ramps to zero together
+    /// ([`crate::trajectory::STOP_ACCEL_FRACTION`] of the hardware's acceleration), each
+    /// tick's step checked as every step is: whether it came to rest so (false: the program
+    /// was stopped meanwhile, the arm held where it was; `Err`: a step broke a limit, a
+    /// protective stop).
+    fn stop_following(&mut self, f: &Following) -> Result<bool, String> {
         let limits = *lock(&self.shared.state).model.limits();
         let accel = STOP_ACCEL_FRACTION
             * limits
@@ -315,8 +342,8 @@ impl Runner {
             .map_or(JointVector::zeros(), |(_, v)| v);
         while qd.amax() > 0.0 {
             qd = ramp_speed(&qd, &JointVector::zeros(), accel, period);
-            if !self.next_tick() {
-                return Ok(self.stopped_why());
+            if !self.tick() {
+                return Ok(false);
             }
             let q = lock(&self.shared.state).q + qd * period;
             self.step(q)?;
@@ -325,7 +352,7 @@ impl Runner {
             (p.actual_q, p.actual_qd, p.tick) = (s.q, s.qd, s.ticks);
             f.report(p);
         }
-        Ok(FollowOutcome::Canceled)
+        Ok(true)
     }
 
     /// Why a program was told to end.
