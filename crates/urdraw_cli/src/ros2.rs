@@ -194,6 +194,14 @@ pub fn serve_controller(
             goals.serve(&server);
         }
         goals.end_active("the controller stopped");
+        let failed = (node.failed, goals.action.failed);
+        if failed != (0, 0) {
+            errln!(
+                "sim-server: warning: --ros2: {} messages could not be written, {} action requests or replies failed",
+                failed.0,
+                failed.1
+            );
+        }
         // The action's endpoints before the node's participant (see `Ros2Node`).
         drop(goals);
         drop(node);
