@@ -15,24 +15,34 @@ use urdraw_sim_server::trajectory::{
 
 use crate::server::{Q0, power_up, serial, server_in_a_large_cell};
 
-/// Every tick's joints while `until` says go on (polled each 0.5 ms; the loop's ticks are
-/// 2 ms), with whether a program was playing, and the tick.
+/// Every tick's joints from `after` (a tick of the last 0.5 s) while `until` says go on,
+/// with whether a program was playing, and the tick: the states the control loop published
+/// (`SimServer::states_after`, none missed).
+fn record_from(
+    s: &SimServer,
+    after: u64,
+    limit: Duration,
+    until: &dyn Fn(&SimServer) -> bool,
+) -> Vec<(u64, JointVector, bool)> {
+    let mut seen: Vec<(u64, JointVector, bool)> = Vec::new();
+    let mut last = after;
+    let start = Instant::now();
+    while start.elapsed() < limit && until(s) {
+        for (tick, st) in s.states_after(last, Duration::from_millis(5)) {
+            last = tick;
+            seen.push((tick, st.q, st.program == ProgramState::Playing));
+        }
+    }
+    seen
+}
+
+/// [`record_from`] now.
 fn record(
     s: &SimServer,
     limit: Duration,
     until: &dyn Fn(&SimServer) -> bool,
 ) -> Vec<(u64, JointVector, bool)> {
-    let mut seen: Vec<(u64, JointVector, bool)> = Vec::new();
-    let start = Instant::now();
-    while start.elapsed() < limit && until(s) {
-        let (tick, q, playing) =
-            s.with_state(|st| (st.ticks, st.q, st.program == ProgramState::Playing));
-        if seen.last().is_none_or(|l| l.0 != tick) {
-            seen.push((tick, q, playing));
-        }
-        std::thread::sleep(Duration::from_micros(500));
-    }
-    seen
+    record_from(s, s.with_state(|st| st.ticks), limit, until)
 }
 
 /// The distance from `p` to the polyline through `path`, rad (largest joint, along the
@@ -75,9 +85,13 @@ fn a_trajectory_of_five_points_is_followed_through_each_as_a_running_program() {
     let refused = s.follow_trajectory(&five_points()).unwrap_err();
     assert!(refused.to_string().contains("not running"), "{refused}");
     power_up(&s);
+    // Some ticks at rest first, to record the start from.
+    std::thread::sleep(Duration::from_millis(50));
     let traj = five_points();
+    // From a published tick before it, at rest.
+    let before = s.with_state(|st| st.ticks).saturating_sub(2);
     let following = s.follow_trajectory(&traj).unwrap();
-    let states = record(&s, Duration::from_secs(6), &|_| {
+    let states = record_from(&s, before, Duration::from_secs(6), &|_| {
         following.outcome().is_none()
     });
     assert_eq!(following.outcome(), Some(FollowOutcome::Succeeded));
@@ -87,11 +101,21 @@ fn a_trajectory_of_five_points_is_followed_through_each_as_a_running_program() {
         eprintln!("point {i}: {off:.2e} rad from the arm's path");
         assert!(off <= 1e-3, "point {i} is {off} rad from the arm's path");
     }
-    // Every tick after the first step, to the end, a program ran; it took 2.5 s of ticks.
-    let moving: Vec<_> = states.iter().filter(|x| x.1 != path[0]).collect();
-    assert!(moving.iter().all(|x| x.2), "a tick without a program");
+    // The arm stepped in 1,250 ticks (2.5 s), one after the other, each with a program
+    // running (the last: it ends in the tick of its last step).
+    let moving: Vec<_> = states
+        .windows(2)
+        .filter(|w| w[1].1 != w[0].1)
+        .map(|w| w[1])
+        .collect();
+    let without: Vec<usize> = (0..moving.len()).filter(|&i| !moving[i].2).collect();
+    assert!(
+        without.is_empty() || without == [moving.len() - 1],
+        "ticks without a program: {without:?} of {}",
+        moving.len()
+    );
     let ticks = moving.last().unwrap().0 - moving[0].0 + 1;
-    assert!((1249..=1251).contains(&ticks), "{ticks} ticks");
+    assert_eq!((ticks, moving.len()), (1250, 1250));
     let end = s.state().q;
     assert!((end - traj.points[4].positions).amax() < 1e-12, "{end}");
     std::thread::sleep(Duration::from_millis(50));
@@ -107,14 +131,20 @@ fn a_trajectory_of_five_points_is_followed_through_each_as_a_running_program() {
             accelerations: None,
         }],
     };
+    // From a published tick before it, at rest.
+    let before = s.with_state(|st| st.ticks).saturating_sub(2);
     let following = s.follow_trajectory(&back).unwrap();
-    let states = record(&s, Duration::from_secs(4), &|_| {
+    let states = record_from(&s, before, Duration::from_secs(4), &|_| {
         following.outcome().is_none()
     });
     assert_eq!(following.outcome(), Some(FollowOutcome::Succeeded));
-    let moving: Vec<_> = states.iter().filter(|x| x.1 != end).collect();
+    let moving: Vec<_> = states
+        .windows(2)
+        .filter(|w| w[1].1 != w[0].1)
+        .map(|w| w[1])
+        .collect();
     let ticks = moving.last().unwrap().0 - moving[0].0 + 1;
-    assert!((999..=1001).contains(&ticks), "{ticks} ticks at 50%");
+    assert_eq!((ticks, moving.len()), (1000, 1000), "at 50%");
     assert_eq!(s.state().q, JointVector::from(Q0));
     s.shutdown();
 }
@@ -191,10 +221,16 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
     assert!(speed_then > 1.0, "{speed_then}");
     let (asked_tick, asked) = (s.state().ticks, Instant::now());
     following.cancel();
-    let states = record(&s, Duration::from_secs(1), &|s| s.state().qd.amax() > 0.0);
+    let states = record_from(&s, asked_tick - 1, Duration::from_secs(1), &|s| {
+        s.state().qd.amax() > 0.0
+    });
     let took = asked.elapsed();
-    let rest_tick = states.last().map_or(asked_tick, |x| x.0);
-    let ticks = rest_tick - asked_tick;
+    // The first tick the arm did not move in.
+    let rest_tick = states
+        .windows(2)
+        .find(|w| w[1].1 == w[0].1)
+        .map_or(u64::MAX, |w| w[1].0);
+    let ticks = rest_tick.saturating_sub(asked_tick);
     eprintln!(
         "cancel at {speed_then:.2} rad/s: at rest {ticks} ticks later ({took:?} of the host)"
     );
