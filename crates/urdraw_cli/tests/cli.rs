@@ -12,6 +12,8 @@ mod preflight_and_report;
 mod report;
 mod resume;
 #[cfg(feature = "ros2")]
+mod ros2_action;
+#[cfg(feature = "ros2")]
 mod ros2_topics;
 mod sim_server;
 mod support;
