@@ -36,6 +36,15 @@ fn record_from(
     seen
 }
 
+/// The arm's largest joint speed in the newest published tick, rad/s (the live state's is
+/// zero between a tick's start and its program's step).
+fn published_speed(s: &SimServer) -> f64 {
+    let now = s.with_state(|st| st.ticks);
+    s.states_after(now.saturating_sub(3), Duration::from_millis(5))
+        .last()
+        .map_or(0.0, |(_, st)| st.qd.amax())
+}
+
 /// [`record_from`] now.
 fn record(
     s: &SimServer,
@@ -217,12 +226,12 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
     };
     let following = s.follow_trajectory(&long).unwrap();
     std::thread::sleep(Duration::from_millis(1000));
-    let speed_then = s.state().qd.amax();
+    let speed_then = published_speed(&s);
     assert!(speed_then > 1.0, "{speed_then}");
     let (asked_tick, asked) = (s.state().ticks, Instant::now());
     following.cancel();
     let states = record_from(&s, asked_tick - 1, Duration::from_secs(1), &|s| {
-        s.state().qd.amax() > 0.0
+        published_speed(s) > 0.0
     });
     let took = asked.elapsed();
     // The first tick the arm did not move in.
@@ -269,7 +278,7 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
         .unwrap_err();
     assert_eq!(malformed, TrajectoryError::Empty);
     assert_eq!(following.outcome(), None);
-    assert!(s.state().qd.amax() > 0.5);
+    assert!(published_speed(&s) > 0.5);
     assert!(s.dashboard("pause").starts_with("Pausing"), "pause");
     record(&s, Duration::from_secs(1), &|_| {
         following.outcome().is_none()
@@ -280,7 +289,7 @@ fn a_cancel_brings_the_arm_to_rest_within_100_ms_and_a_new_trajectory_preempts_t
             "the program was paused: the arm was brought to rest".into()
         ))
     );
-    assert_eq!(s.state().qd.amax(), 0.0);
+    assert_eq!(published_speed(&s), 0.0);
     assert_eq!(s.state().safety_mode, SafetyMode::Normal);
     std::thread::sleep(Duration::from_millis(50));
     // A protective stop on the way ends it, saying so.
