@@ -158,28 +158,15 @@ impl<Q: RosMessage + DeserializeOwned + 'static, A: RosMessage + Serialize + 'st
         };
         let q = topic("rq", "Request", Q::dds_type_name())?;
         let a = topic("rr", "Reply", A::dds_type_name())?;
-        let e = |e: &dyn std::fmt::Debug| format!("{e:?}");
         Ok(match mapping {
-            Mapping::Cyclone => Service::Cyclone {
-                requests: ends
-                    .subscriber
-                    .create_datareader_no_key_cdr(&q, None)
-                    .map_err(|x| e(&x))?,
-                replies: ends
-                    .publisher
-                    .create_datawriter_no_key_cdr(&a, None)
-                    .map_err(|x| e(&x))?,
-            },
-            Mapping::FastDds => Service::FastDds {
-                requests: ends
-                    .subscriber
-                    .create_datareader_no_key_cdr(&q, None)
-                    .map_err(|x| e(&x))?,
-                replies: ends
-                    .publisher
-                    .create_datawriter_no_key_cdr(&a, None)
-                    .map_err(|x| e(&x))?,
-            },
+            Mapping::Cyclone => {
+                let (requests, replies) = ends.endpoints(&q, &a)?;
+                Service::Cyclone { requests, replies }
+            }
+            Mapping::FastDds => {
+                let (requests, replies) = ends.endpoints(&q, &a)?;
+                Service::FastDds { requests, replies }
+            }
         })
     }
 
@@ -253,6 +240,25 @@ struct Ends {
     subscriber: rustdds::Subscriber,
 }
 
+impl Ends {
+    /// A reader of `requests` and a writer of `replies`.
+    fn endpoints<Q: DeserializeOwned + 'static, A: Serialize + 'static>(
+        &self,
+        requests: &rustdds::Topic,
+        replies: &rustdds::Topic,
+    ) -> Result<(Reader<Q>, Writer<A>), String> {
+        let e = |e: &dyn std::fmt::Debug| format!("{e:?}");
+        Ok((
+            self.subscriber
+                .create_datareader_no_key_cdr(requests, None)
+                .map_err(|x| e(&x))?,
+            self.publisher
+                .create_datawriter_no_key_cdr(replies, None)
+                .map_err(|x| e(&x))?,
+        ))
+    }
+}
+
 struct Goal {
     id: Uuid,
     accepted: Time,
@@ -274,7 +280,8 @@ pub struct TrajectoryAction {
     pub failed: usize,
 }
 
-fn qos(latched: bool, depth: i32) -> QosPolicies {
+/// Reliable (a write never blocks), transient local when `latched`, keep last `depth`.
+pub(crate) fn qos(latched: bool, depth: i32) -> QosPolicies {
     rustdds::QosPolicyBuilder::new()
         .reliability(Reliability::Reliable {
             max_blocking_time: rustdds::Duration::from_millis(0),

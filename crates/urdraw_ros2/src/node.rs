@@ -19,9 +19,9 @@
 //! drawing does not slow down for a reader.
 
 use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions};
-use rustdds::policy::{Durability, History, Reliability};
-use rustdds::{DataWriterStatus, QosPolicies, QosPolicyBuilder, StatusEvented, TopicKind};
+use rustdds::{DataWriterStatus, QosPolicies, StatusEvented, TopicKind};
 
+use crate::action::qos;
 use crate::msg::{Float64, JointState, Marker, RosMessage, TfMessage};
 
 /// The node's name.
@@ -69,20 +69,6 @@ pub fn domain_from_env() -> Result<u16, Ros2Error> {
             .filter(|d| *d <= MAX_DOMAIN_ID)
             .ok_or(Ros2Error::Domain(v)),
     }
-}
-
-fn qos(latched: bool, depth: i32) -> QosPolicies {
-    QosPolicyBuilder::new()
-        .reliability(Reliability::Reliable {
-            max_blocking_time: rustdds::Duration::from_millis(0),
-        })
-        .durability(if latched {
-            Durability::TransientLocal
-        } else {
-            Durability::Volatile
-        })
-        .history(History::KeepLast { depth })
-        .build()
 }
 
 /// One topic's writer: RustDDS's own, for its matched readers.

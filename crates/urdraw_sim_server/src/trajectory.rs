@@ -516,11 +516,12 @@ mod tests {
     }
 
     #[test]
-    fn a_cubic_passes_through_each_point_with_its_velocity_and_is_smooth_between() {
+    fn a_cubic_passes_through_each_point_with_its_velocity_and_is_smooth_between()
+    -> Result<(), TrajectoryError> {
         let traj = JointTrajectory {
             points: vec![point(1.0, 0.2, Some(0.1)), point(2.5, -0.1, Some(0.0))],
         };
-        let s = Spline::new(&JointVector::zeros(), &traj).unwrap();
+        let s = Spline::new(&JointVector::zeros(), &traj)?;
         for (t, q, v) in [(0.0, 0.0, 0.0), (1.0, 0.2, 0.1), (2.5, -0.1, 0.0)] {
             let (x, _) = s.sample(t);
             assert!(
@@ -546,11 +547,12 @@ mod tests {
         assert_eq!(s.sample(1.2).1, 1);
         let ticks: Vec<f64> = s.tick_times(0.002, 1.0).collect();
         assert_eq!(ticks.len(), 1250);
-        assert_eq!(*ticks.last().unwrap(), 2.5);
+        assert_eq!(ticks.last(), Some(&2.5));
+        Ok(())
     }
 
     #[test]
-    fn a_quintic_meets_each_point_s_acceleration() {
+    fn a_quintic_meets_each_point_s_acceleration() -> Result<(), TrajectoryError> {
         let mut p = point(1.0, 0.3, Some(0.2));
         p.accelerations = Some(JointVector::repeat(-0.4));
         let mut end = point(2.0, 0.5, Some(0.0));
@@ -560,8 +562,7 @@ mod tests {
             &JointTrajectory {
                 points: vec![p, end],
             },
-        )
-        .unwrap();
+        )?;
         let (x, _) = s.sample(1.0);
         assert!(
             (x.q[0] - 0.3).abs() < 1e-12 && (x.qd[0] - 0.2).abs() < 1e-12,
@@ -569,10 +570,11 @@ mod tests {
         );
         assert!((x.qdd[0] + 0.4).abs() < 1e-12, "{}", x.qdd[0]);
         assert!(s.sample(0.0).0.qdd[0].abs() < 1e-12);
+        Ok(())
     }
 
     #[test]
-    fn malformed_trajectories_are_refused_saying_why() {
+    fn malformed_trajectories_are_refused_saying_why() -> Result<(), TrajectoryError> {
         let q0 = JointVector::zeros();
         let refused = |points| Spline::new(&q0, &JointTrajectory { points }).unwrap_err();
         assert_eq!(refused(vec![]), TrajectoryError::Empty);
@@ -601,8 +603,7 @@ mod tests {
             &JointTrajectory {
                 points: vec![point(0.0, 0.0, None), point(1.0, 0.1, None)],
             },
-        )
-        .unwrap();
+        )?;
         assert_eq!(s.sample(0.5).1, 1);
         assert_eq!(
             refused(vec![point(f64::NAN, 0.1, None)]),
@@ -613,5 +614,6 @@ mod tests {
                 .to_string()
                 .contains("not after")
         );
+        Ok(())
     }
 }
