@@ -18,7 +18,7 @@ use pulp::{Arch, Simd, WithSimd};
 use crate::fk::{self, BodyPoints, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
-use crate::jacobian::{self, BodyJacobian, body_jacobian_r};
+use crate::jacobian::{self, BodyJacobian, DetLengths, body_jacobian_r, det_body_jacobian_r};
 use crate::lanes::{Real, V3, Wide};
 use crate::math::{JointVector, Mat6, sin_cos_n};
 use crate::model::{DhModel, Structure};
@@ -62,6 +62,37 @@ pub fn body_points_batch(
     q: &[JointVector],
 ) -> Vec<BodyPoints> {
     chain_batch(model, tool0_from_tcp, q)
+}
+
+/// [`jacobian::det_body_jacobian`] of every configuration in `q` (rad), in SIMD lanes, bit for
+/// bit the single call's (for a D-H table other than the UR layout, its nominal UR's value,
+/// as the single call).
+pub fn det_body_jacobian_batch(model: &DhModel, q: &[JointVector]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(q.len());
+    Arch::new().dispatch(DetBlocks {
+        lengths: &DetLengths::of(model),
+        q,
+        out: &mut out,
+    });
+    out
+}
+
+/// The determinants of `q` into `out`, block by block.
+struct DetBlocks<'a> {
+    lengths: &'a DetLengths,
+    q: &'a [JointVector],
+    out: &'a mut Vec<f64>,
+}
+
+impl WithSimd for DetBlocks<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        for block in self.q.chunks(S::F64_LANES) {
+            let det = det_body_jacobian_r(self.lengths, &load(simd, block));
+            self.out.extend_from_slice(&det.lanes()[..block.len()]);
+        }
+    }
 }
 
 /// What a batch over the frames yields for each configuration: the TCP pose ([`fk_batch`]),
@@ -360,8 +391,23 @@ mod tests {
                         out: &mut solutions,
                     },
                 );
+                let mut dets = Vec::new();
+                Simd::vectorize(
+                    simd,
+                    DetBlocks {
+                        lengths: &DetLengths::of(&ur5),
+                        q: &q,
+                        out: &mut dets,
+                    },
+                );
                 for i in 0..q.len() {
                     assert_eq!(poses[i].to_matrix(), single_fk[i], "{} fk {i}", $name);
+                    assert_eq!(
+                        dets[i].to_bits(),
+                        jacobian::det_body_jacobian(&ur5, &q[i]).to_bits(),
+                        "{} det {i}",
+                        $name
+                    );
                     assert_eq!(
                         solutions[i].as_slice(),
                         single_ik[i].as_slice(),

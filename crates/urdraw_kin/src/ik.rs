@@ -166,6 +166,86 @@ impl IkSolutions {
     pub fn iter(&self) -> std::slice::Iter<'_, IkSolution> {
         self.as_slice().iter()
     }
+
+    /// [`select_nearest`] of these solutions accepting every one, bit for bit: the nearest to
+    /// `q_current` after each joint's 2π representation, and its branch. Every joint of
+    /// every solution is wrapped at once, joint by joint across the solutions (eight lanes,
+    /// compiled for the widest SIMD this CPU has, as the closed form is), rather than
+    /// solution by solution; [`nearest_representation`] remains for a solution with a joint
+    /// outside its limits, and the general path for differences that are huge or NaN.
+    pub fn nearest(
+        &self,
+        q_current: &JointVector,
+        limits: &JointLimits,
+    ) -> Option<(JointVector, Branch)> {
+        struct Nearest<'a> {
+            solutions: &'a IkSolutions,
+            q_current: &'a JointVector,
+            limits: &'a JointLimits,
+        }
+        impl pulp::WithSimd for Nearest<'_> {
+            type Output = Option<(JointVector, Branch)>;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
+                self.solutions.nearest_here(self.q_current, self.limits)
+            }
+        }
+        pulp::Arch::new().dispatch(Nearest {
+            solutions: self,
+            q_current,
+            limits,
+        })
+    }
+
+    /// [`IkSolutions::nearest`] for the SIMD width of its caller.
+    #[inline(always)]
+    fn nearest_here(
+        &self,
+        q_current: &JointVector,
+        limits: &JointLimits,
+    ) -> Option<(JointVector, Branch)> {
+        // Joint-major: `nearest[i][k]` is joint i of solution k, moved next to `q_current`.
+        let mut nearest = [[0.0; 8]; 6];
+        let mut squares = [0.0; 8];
+        let mut inside = [true; 8];
+        let mut small = true;
+        for i in 0..6 {
+            let (c, lo, hi) = (
+                q_current[i],
+                limits.position_min_rad[i],
+                limits.position_max_rad[i],
+            );
+            let d: [f64; 8] = std::array::from_fn(|k| self.items[k].q[i] - c);
+            for k in 0..8 {
+                small &= d[k].abs() < 1.0e15;
+                let v = c + wrap_small(d[k]);
+                nearest[i][k] = v;
+                inside[k] &= (v >= lo) & (v <= hi);
+                // (q − q_current).norm()'s terms, summed in its order.
+                let e = v - c;
+                squares[k] += e * e;
+            }
+        }
+        if !small {
+            return select_nearest(self, q_current, limits, |_| true);
+        }
+        let mut best: Option<(f64, JointVector, Branch)> = None;
+        for (k, solution) in self.as_slice().iter().enumerate() {
+            let (q, distance) = if inside[k] {
+                (JointVector::from_fn(|i, _| nearest[i][k]), squares[k].sqrt())
+            } else {
+                match nearest_representation(&solution.q, q_current, limits) {
+                    Some(q) => (q, (q - q_current).norm()),
+                    None => continue,
+                }
+            };
+            if best.as_ref().is_some_and(|(d, _, _)| *d <= distance) {
+                continue;
+            }
+            best = Some((distance, q, solution.branch));
+        }
+        best.map(|(_, q, branch)| (q, branch))
+    }
 }
 
 impl<'a> IntoIterator for &'a IkSolutions {

@@ -16,7 +16,7 @@ use nalgebra::{SVD, Vector6};
 use crate::fk::{Chain, ChainUr, TcpParts, chain, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::lanes::{Real, V3};
-use crate::math::{JointVector, Mat6, Vec3};
+use crate::math::{JointVector, Mat6, Vec3, sin_cos_n};
 use crate::model::{DhModel, Structure};
 use crate::se3::{BodyTwist, SpatialTwist, Twist, adjoint};
 
@@ -246,16 +246,39 @@ pub fn body_jacobian(
 /// use `body_jacobian(..).det()` when exactness matters there.
 #[inline]
 pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
-    let l1 = model.a_m()[1].abs();
-    let l2 = model.a_m()[2].abs();
-    let l4 = model.d_m()[4];
-    // The five sines and cosines lane-wise (`math::sin_cos_lanes`: the planner asks at every
+    det_body_jacobian_r(&DetLengths::of(model), &[q[0], q[1], q[2], q[3], q[4], q[5]])
+}
+
+/// The lengths [`det_body_jacobian`] takes from a model.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DetLengths {
+    l1: f64,
+    l2: f64,
+    l4: f64,
+}
+
+impl DetLengths {
+    pub(crate) fn of(model: &DhModel) -> Self {
+        Self {
+            l1: model.a_m()[1].abs(),
+            l2: model.a_m()[2].abs(),
+            l4: model.d_m()[4],
+        }
+    }
+}
+
+/// [`det_body_jacobian`] of any [`Real`] (a batch's lanes: `crate::batch`), bit for bit.
+#[inline(always)]
+pub(crate) fn det_body_jacobian_r<R: Real>(lengths: &DetLengths, q: &[R; 6]) -> R {
+    let DetLengths { l1, l2, l4 } = *lengths;
+    // The five sines and cosines lane-wise (`math::sin_cos_n`: the planner asks at every
     // grid point, and the library's five calls were 3% of a plan), in six lanes (three SSE2
     // pairs: five took 580 instructions a call, six take 330).
     let q12 = q[1] + q[2];
-    let (s, c) = crate::math::sin_cos_lanes(&[q[1], q12, q12 + q[3], q[2], q[4], 0.0]);
-    let shoulder = l1 * c[0] + l2 * c[1] - l4 * s[2];
-    -l1 * l2 * s[3] * shoulder * s[4]
+    let (s, c) = sin_cos_n(&[q[1], q12, q12 + q[3], q[2], q[4], q[0].splat(0.0)]);
+    // (IEEE products and sums commute exactly: `c·l` is `l·c`.)
+    let shoulder = c[0] * l1 + c[1] * l2 - s[2] * l4;
+    s[3] * (-l1 * l2) * shoulder * s[4]
 }
 
 /// The LU factorisation, with partial pivoting, of a 6×6 matrix (a Jacobian), on the stack and

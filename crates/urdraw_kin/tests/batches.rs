@@ -77,12 +77,20 @@ fn batches_equal_the_single_calls_bit_for_bit() {
             let poses = batch::fk_batch(model, &tcp, &q);
             let with_jacobians = batch::jacobian_batch(model, &tcp, &q);
             let points = batch::body_points_batch(model, &tcp, &q);
+            let dets = batch::det_body_jacobian_batch(model, &q);
             assert_eq!((poses.len(), with_jacobians.len(), points.len()), (n, n, n));
+            assert_eq!(dets.len(), n);
             for (i, q) in q.iter().enumerate() {
                 let alone = fk::base_from_tcp(model, &tcp, q).to_matrix();
                 assert!(
                     same_bits(&poses[i].to_matrix(), &alone),
                     "{} fk {i}",
+                    model.name()
+                );
+                assert_eq!(
+                    dets[i].to_bits(),
+                    jacobian::det_body_jacobian(model, q).to_bits(),
+                    "{} det {i}",
                     model.name()
                 );
                 let (pose, jb) = jacobian::fk_with_body_jacobian(model, &tcp, q);

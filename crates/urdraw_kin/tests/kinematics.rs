@@ -609,3 +609,40 @@ fn the_nearest_representation_is_each_joints_nearest_two_pi_shift_within_the_lim
     }
     assert!(found > 19_000, "{found}");
 }
+
+#[test]
+fn the_nearest_solution_of_a_set_is_select_nearests_bit_for_bit() {
+    let mut rng = SmallRng::seed_from_u64(2425);
+    let mut differs_from_first = 0;
+    for model in all_models() {
+        let pen = random_tcp(&mut rng);
+        for i in 0..4096 {
+            let q = random_q(&mut rng);
+            let pose = fk::base_from_tcp(&model, &pen, &q);
+            let solutions = ik::ik_tcp(&model, &pen, &pose, &q);
+            // Current joints near the solution, anywhere in and beyond the ±2π limits, near
+            // the limits, and now and then huge or NaN.
+            let current = match i % 64 {
+                0 => JointVector::from_fn(|_, _| rng.random_range(-1e16..1e16)),
+                1 => JointVector::from_fn(|j, _| if j == 2 { f64::NAN } else { q[j] }),
+                2..=9 => JointVector::from_fn(|_, _| {
+                    rng.random_range(6.0..6.3) * if rng.random_bool(0.5) { 1.0 } else { -1.0 }
+                }),
+                10..=31 => JointVector::from_fn(|_, _| rng.random_range(-10.0..10.0)),
+                _ => q + JointVector::from_fn(|_, _| rng.random_range(-0.01..0.01)),
+            };
+            let limits = model.limits();
+            let general = ik::select_nearest(&solutions, &current, limits, |_| true);
+            let ours = solutions.nearest(&current, limits);
+            let bits = |r: &Option<(JointVector, ik::Branch)>| {
+                r.map(|(q, b)| (q.map(f64::to_bits), b))
+            };
+            assert_eq!(bits(&ours), bits(&general), "case {i}: {current:?}");
+            if let (Some((_, branch)), Some(first)) = (ours, solutions.iter().next()) {
+                differs_from_first += usize::from(branch != first.branch);
+            }
+        }
+    }
+    // The choice is made among several branches, not always the first solution's.
+    assert!(differs_from_first > 1000, "{differs_from_first}");
+}

@@ -74,7 +74,7 @@ use crate::preflight::PreflightError;
 
 pub use path::{Path, PathPoint, ROTATION_LEVER_M};
 use profile::{Scaled, profile_move};
-use sampling::{Sampled, sample_moves};
+use sampling::{Sampled, check, sample_moves};
 
 /// A stroke or a travel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -237,6 +237,69 @@ impl Trajectory {
     }
 }
 
+/// A bundle of sampled moves, numbered by its first.
+type Bundle = (usize, Vec<Sampled>);
+
+/// A move checked and profiled, with its smallest `|det J_b|`.
+type Checked = Result<(Move, f64), TrajectoryError>;
+
+/// The bundles waiting for a worker: at most `capacity`, taken in order until closed.
+struct Bundles {
+    state: std::sync::Mutex<(std::collections::VecDeque<Bundle>, bool)>,
+    ready: std::sync::Condvar,
+    capacity: usize,
+}
+
+impl Bundles {
+    fn new(capacity: usize) -> Self {
+        Self {
+            state: std::sync::Mutex::new((std::collections::VecDeque::new(), false)),
+            ready: std::sync::Condvar::new(),
+            capacity,
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, (std::collections::VecDeque<Bundle>, bool)> {
+        self.state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// Queues `job`, or gives it back when the queue is full.
+    fn offer(&self, job: Bundle) -> Result<(), Bundle> {
+        let mut state = self.lock();
+        if state.0.len() >= self.capacity {
+            return Err(job);
+        }
+        state.0.push_back(job);
+        self.ready.notify_one();
+        Ok(())
+    }
+
+    /// No more bundles will come: the waiting workers are woken to empty the queue and stop.
+    fn close(&self) {
+        self.lock().1 = true;
+        self.ready.notify_all();
+    }
+
+    /// The next bundle, waiting for one; `None` once closed and empty.
+    fn take(&self) -> Option<Bundle> {
+        let mut state = self.lock();
+        loop {
+            if let Some(job) = state.0.pop_front() {
+                return Some(job);
+            }
+            if state.1 {
+                return None;
+            }
+            state = self
+                .ready
+                .wait(state)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+    }
+}
+
 /// Why a plan cannot be made a trajectory, with the waypoint of the leg where it fails.
 pub type TrajectoryError = PreflightError;
 
@@ -269,78 +332,80 @@ pub fn plan_trajectory(
     let full = Scaled::new(limits, 1.0);
     let here = urdraw_kin::fk::base_from_tcp(ctx.model, ctx.tool0_from_tcp, q_start);
     // The moves are sampled here, in order (each starts where the last one's joints
-    // ended), and profiled on every core as they come: a bounded queue keeps at most a few
-    // sampled moves waiting.
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-    // Moves go in bundles of about `BUNDLE_POINTS` grid points (a dot of a picture is a few
-    // dozen): fewer hand-overs between threads.
-    const BUNDLE_POINTS: usize = 4096;
-    type Bundle = (usize, Vec<Sampled>);
-    let (work_tx, work_rx) = std::sync::mpsc::sync_channel::<Bundle>(2 * workers);
-    let work_rx = std::sync::Mutex::new(work_rx);
-    let (done_tx, done_rx) =
-        std::sync::mpsc::channel::<(usize, Vec<Result<Move, TrajectoryError>>)>();
+    // ended), and checked and profiled as they come, in bundles of about `BUNDLE_POINTS`
+    // grid points (a dot of a picture is a few dozen: fewer hand-overs), by one worker per
+    // other core and by this thread itself whenever the queue is full (and, at the end,
+    // until it is empty): one thread per core, each busy until the plan is done.
+    const BUNDLE_POINTS: usize = 2048;
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()) - 1;
+    let queue = Bundles::new(2 * workers);
+    let profile_bundle = |(first, moves): Bundle| -> (usize, Vec<Checked>) {
+        // The preflight's checks of the joints found, then the profile.
+        let profiled = moves
+            .into_iter()
+            .map(|m| {
+                let min_abs_det = check(ctx, plan, &m, limits, options, det_margin)?;
+                let mv = profile_move(ctx, plan, m, &planned, &full, options)?;
+                Ok((mv, min_abs_det))
+            })
+            .collect();
+        (first, profiled)
+    };
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<(usize, Vec<Checked>)>();
     let mut sampled_moves = 0usize;
     let mut bundle: Vec<Sampled> = Vec::new();
     let mut bundle_points = 0usize;
     let sampling = std::thread::scope(|scope| {
         for _ in 0..workers {
             let done_tx = done_tx.clone();
-            let work_rx = &work_rx;
-            let (planned, full) = (&planned, &full);
+            let (queue, profile_bundle) = (&queue, &profile_bundle);
             scope.spawn(move || {
-                loop {
-                    let job = work_rx
-                        .lock()
-                        .unwrap_or_else(std::sync::PoisonError::into_inner)
-                        .recv();
-                    let Ok((first, moves)) = job else {
-                        break;
-                    };
-                    let profiled = moves
-                        .into_iter()
-                        .map(|m| profile_move(ctx, plan, m, planned, full, options))
-                        .collect();
-                    if done_tx.send((first, profiled)).is_err() {
+                while let Some(job) = queue.take() {
+                    if done_tx.send(profile_bundle(job)).is_err() {
                         break;
                     }
                 }
             });
         }
-        drop(done_tx);
-        // Hands a bundle on, numbered by its first move; false when the workers are gone.
+        // Hands a bundle on, numbered by its first move, or profiles it here when the
+        // queue is full.
         let mut send = |moves: Vec<Sampled>| {
             let first = sampled_moves;
             sampled_moves += moves.len();
-            work_tx.send((first, moves)).is_ok()
+            if let Err(job) = queue.offer((first, moves)) {
+                // The receiver lives until the end of this function.
+                let _ = done_tx.send(profile_bundle(job));
+            }
         };
         let result = sample_moves(
             ctx,
             plan,
             &here,
             q_start,
-            limits,
             options,
             det_margin,
             &mut trajectory,
             &mut |sampled| {
                 bundle_points += sampled.s_grid.len();
                 bundle.push(sampled);
-                if bundle_points < BUNDLE_POINTS {
-                    return true;
+                if bundle_points >= BUNDLE_POINTS {
+                    bundle_points = 0;
+                    send(std::mem::take(&mut bundle));
                 }
-                bundle_points = 0;
-                send(std::mem::take(&mut bundle))
+                true
             },
         );
         if !bundle.is_empty() {
             send(bundle);
         }
-        drop(work_tx);
+        queue.close();
+        while let Some(job) = queue.take() {
+            let _ = done_tx.send(profile_bundle(job));
+        }
+        drop(done_tx);
         result
     });
-    let mut profiled: Vec<Option<Result<Move, TrajectoryError>>> =
-        (0..sampled_moves).map(|_| None).collect();
+    let mut profiled: Vec<Option<Checked>> = (0..sampled_moves).map(|_| None).collect();
     for (first, results) in done_rx {
         for (i, result) in results.into_iter().enumerate() {
             if let Some(slot) = profiled.get_mut(first + i) {
@@ -351,7 +416,10 @@ pub fn plan_trajectory(
     // The first failure in plan order: a profile's before a later move's sampling.
     for result in profiled {
         match result {
-            Some(Ok(mv)) => trajectory.moves.push(mv),
+            Some(Ok((mv, min_abs_det))) => {
+                trajectory.min_abs_det_jb = trajectory.min_abs_det_jb.min(min_abs_det);
+                trajectory.moves.push(mv);
+            }
             Some(Err(e)) => return Err(e),
             None => break,
         }

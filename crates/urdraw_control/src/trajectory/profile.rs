@@ -585,6 +585,7 @@ pub(super) fn profile_move(
         points,
         qs,
         q_end,
+        ..
     } = sampled;
     let n = s_grid.len();
     let fail = |s: f64, reason: PreflightReason| PreflightError {

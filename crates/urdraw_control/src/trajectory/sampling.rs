@@ -2,7 +2,7 @@
 
 use urdraw_kin::ik::{self, Branch};
 use urdraw_kin::jacobian::det_body_jacobian;
-use urdraw_kin::{Base, JointVector, Pose, Tcp, ik_batch};
+use urdraw_kin::{Base, JointVector, Pose, Tcp, det_body_jacobian_batch, ik_batch};
 
 use super::path::{Path, PathPoint, Shape, group};
 use super::{MoveKind, Trajectory, TrajectoryError};
@@ -23,18 +23,12 @@ pub(super) fn sample_moves(
     plan: &Plan,
     here: &Pose<Base, Tcp>,
     q_start: &JointVector,
-    limits: &MotionLimits,
     options: &PathOptions,
     det_margin: f64,
     trajectory: &mut Trajectory,
     emit: &mut dyn FnMut(Sampled) -> bool,
 ) -> Result<(), TrajectoryError> {
     let mut q = *q_start;
-    // The box margin at `q`: each move's start is the last one's end, whose margin its batch
-    // computed.
-    let mut margin_q = ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, &q);
-    // How far a body can move per radian of joint travel: the arm's reach and the pen's.
-    let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
     let name = |i: usize| plan.waypoints[i].name.clone();
     let fail = |waypoint: usize, reason: PreflightReason| PreflightError {
         waypoint: name(waypoint),
@@ -64,26 +58,35 @@ pub(super) fn sample_moves(
         // The grid: every piece subdivided (arcs in at least 4, 11.25° at most, lines in at
         // least 2), and every move in at least 8 intervals (a move from rest to rest needs
         // two at the least: one to speed up, one to brake).
-        let mut s_grid = vec![0.0];
+        let line_min = (8.0 / path.pieces.len() as f64).ceil().max(2.0);
+        let parts_of: Vec<usize> = path
+            .pieces
+            .iter()
+            .map(|piece| {
+                let min_parts = match piece.shape {
+                    Shape::Arc { radius, .. } => ((piece.length / radius)
+                        / (std::f64::consts::PI / 16.0))
+                        .ceil()
+                        .max(4.0),
+                    Shape::Line { .. } => line_min,
+                };
+                (piece.length / grid).ceil().max(min_parts) as usize
+            })
+            .collect();
+        let points_at_most = 1 + parts_of.iter().sum::<usize>();
+        let mut s_grid = Vec::with_capacity(points_at_most);
+        s_grid.push(0.0);
         // Each grid point's place on the pieces: the piece and the offset in it, and at a
         // boundary between pieces the piece that ends there, whose curvature (and with it
         // q'') holds on the other side. Tagged as built, not looked up from `s`, so that
         // rounding cannot hide a boundary.
-        let mut tags: Vec<GridTag> = vec![GridTag {
+        let mut tags: Vec<GridTag> = Vec::with_capacity(points_at_most);
+        tags.push(GridTag {
             piece: 0,
             sigma: 0.0,
             ends: None,
-        }];
-        let line_min = (8.0 / path.pieces.len() as f64).ceil().max(2.0);
-        for (i, piece) in path.pieces.iter().enumerate() {
-            let min_parts = match piece.shape {
-                Shape::Arc { radius, .. } => ((piece.length / radius)
-                    / (std::f64::consts::PI / 16.0))
-                    .ceil()
-                    .max(4.0),
-                Shape::Line { .. } => line_min,
-            };
-            let parts = (piece.length / grid).ceil().max(min_parts) as usize;
+        });
+        for (i, (piece, &parts)) in path.pieces.iter().zip(&parts_of).enumerate() {
             for k in 1..=parts {
                 let s = piece.s0 + piece.length * k as f64 / parts as f64;
                 let tag = if k == parts && i + 1 < path.pieces.len() {
@@ -120,15 +123,21 @@ pub(super) fn sample_moves(
             s_grid.truncate(1);
             tags.truncate(1);
         }
-        // IK along the grid, on one branch; the checks of the preflight: first reach,
-        // regularity and branch for the whole move, then the safety of every move between
-        // grid points (so that a flip of the arm is named as such).
+        // IK along the grid, on one branch, and the checks that need it in order: reach,
+        // the joint limits and the branch. Whatever only reads the joints found (the
+        // determinants, the safety of the moves between grid points) is left to `check`,
+        // on the workers; a failure here is named after a near-singular point at or before
+        // it first, as one by one.
         let n = s_grid.len();
         let mut qs: Vec<JointVector> = Vec::with_capacity(n);
         let points: Vec<PathPoint> = tags
             .iter()
             .map(|tag| path.pieces[tag.piece].at(tag.sigma))
             .collect();
+        let fail_after = |solved: &[JointVector], s: f64, reason: PreflightReason| match first_near_singular(ctx, solved, det_margin) {
+            Some((j, singular)) => fail_at(s_grid[j], singular),
+            None => fail_at(s, reason),
+        };
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
         let mut q_prev = q;
         // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the joints
@@ -152,31 +161,18 @@ pub(super) fn sample_moves(
                 solutions = &resolved;
             }
             if solutions.is_empty() {
-                return Err(fail_at(s, ControlError::Unreachable.into()));
+                return Err(fail_after(&qs, s, ControlError::Unreachable.into()));
             }
-            let Some((q_next, b)) =
-                ik::select_nearest(solutions, &q_prev, &ctx.safety.config().limits, |_| true)
-            else {
-                return Err(fail_at(s, ControlError::OutsideJointLimits.into()));
+            let Some((q_next, b)) = solutions.nearest(&q_prev, &ctx.safety.config().limits) else {
+                return Err(fail_after(&qs, s, ControlError::OutsideJointLimits.into()));
             };
-            let abs_det = det_body_jacobian(ctx.model, &q_next).abs();
-            if abs_det < det_margin {
-                return Err(fail_at(
-                    s,
-                    PreflightReason::NearSingular {
-                        abs_det,
-                        margin: det_margin,
-                    },
-                ));
-            }
+            qs.push(q_next);
+            let change = PreflightReason::BranchChange {
+                from: branch,
+                to: b,
+            };
             if mv.kind == MoveKind::Stroke && b != branch && k > 0 {
-                return Err(fail_at(
-                    s,
-                    PreflightReason::BranchChange {
-                        from: branch,
-                        to: b,
-                    },
-                ));
+                return Err(fail_after(&qs, s, change));
             }
             // A joint that turns more than 0.1 rad per mm of path is the arm flipping through
             // a singularity between grid points: it cannot be followed smoothly.
@@ -184,45 +180,15 @@ pub(super) fn sample_moves(
                 let ds = (s - s_grid[k - 1]).max(1e-9);
                 let jump = (q_next - q_prev).amax();
                 if jump > 0.1 * (ds / 1e-3).max(1.0) {
-                    return Err(fail_at(
-                        s,
-                        PreflightReason::BranchChange {
-                            from: branch,
-                            to: b,
-                        },
-                    ));
+                    return Err(fail_after(&qs, s, change));
                 }
             }
             branch = b;
-            trajectory.min_abs_det_jb = trajectory.min_abs_det_jb.min(abs_det);
             q_prev = q_next;
-            qs.push(q_next);
         }
-        // The moves between grid points, at no more than the joint speed limit. No body
-        // moves further than `travel` (the joints' turns times the arm's reach) between two
-        // grid points, so every point of the move is within `travel/2` of an end: with both
-        // ends at least that far inside the box (and within the joint limits, which IK
-        // kept) the move is safe. Nearer the box, the move is checked along its path.
-        let margins = ctx.safety.box_margins_m(ctx.model, ctx.tool0_from_tcp, &qs);
-        let mut from = q;
-        let mut margin_from = margin_q;
-        for ((k, q_next), &margin_next) in qs.iter().enumerate().zip(&margins) {
-            let dq = q_next - from;
-            let travel = dq.iter().map(|d| d.abs()).sum::<f64>() * lever;
-            if margin_from.min(margin_next) < travel / 2.0 {
-                let duration = (0..6)
-                    .map(|j| dq[j].abs() / limits.joint_speed_rad_per_s[j])
-                    .fold(options.tick_secs, f64::max);
-                ctx.safety
-                    .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
-                    .map_err(|(_, v)| fail_at(s_grid[k], PreflightReason::UnsafePath(v)))?;
-            }
-            from = *q_next;
-            margin_from = margin_next;
-        }
-        q = from;
-        margin_q = margin_from;
         trajectory.grid_points += n;
+        let q_start = q;
+        q = q_prev;
         let go_on = emit(Sampled {
             kind: mv.kind,
             waypoint_of: mv.waypoint_of,
@@ -233,6 +199,7 @@ pub(super) fn sample_moves(
             tags,
             points,
             qs,
+            q_start,
             q_end: q,
         });
         if !go_on {
@@ -240,6 +207,96 @@ pub(super) fn sample_moves(
         }
     }
     Ok(())
+}
+
+/// The first of `qs` whose `|det J_b|` is under `det_margin`: its index and the reason.
+fn first_near_singular(
+    ctx: &StepContext<'_>,
+    qs: &[JointVector],
+    det_margin: f64,
+) -> Option<(usize, PreflightReason)> {
+    qs.iter().enumerate().find_map(|(k, q)| {
+        let abs_det = det_body_jacobian(ctx.model, q).abs();
+        (abs_det < det_margin).then_some((
+            k,
+            PreflightReason::NearSingular {
+                abs_det,
+                margin: det_margin,
+            },
+        ))
+    })
+}
+
+/// The preflight's checks of a sampled move that only read its joints (run on the workers,
+/// [`sample_moves`] having found the joints and checked them in order): `|det J_b|` at
+/// every grid point at least `det_margin`, then every move between grid points (from the
+/// move's start) passing the safety gate at the joint speed limit. Returns the smallest
+/// `|det J_b|`.
+pub(super) fn check(
+    ctx: &StepContext<'_>,
+    plan: &Plan,
+    sampled: &Sampled,
+    limits: &MotionLimits,
+    options: &PathOptions,
+    det_margin: f64,
+) -> Result<f64, TrajectoryError> {
+    let (qs, s_grid) = (&sampled.qs, &sampled.s_grid);
+    let mut min_abs_det = f64::INFINITY;
+    for (k, det) in det_body_jacobian_batch(ctx.model, qs).iter().enumerate() {
+        let abs_det = det.abs();
+        if abs_det < det_margin {
+            return Err(sampled.fail(
+                plan,
+                s_grid[k],
+                PreflightReason::NearSingular {
+                    abs_det,
+                    margin: det_margin,
+                },
+            ));
+        }
+        min_abs_det = min_abs_det.min(abs_det);
+    }
+    // The moves between grid points, at no more than the joint speed limit. No body moves
+    // further than `travel` (the joints' turns times `lever`, the arm's reach and the pen's)
+    // between two grid points, so every point of the move is within `travel/2` of an end:
+    // with both ends at least that far inside the box (and within the joint limits, which
+    // IK kept) the move is safe. Nearer the box, the move is checked along its path.
+    //
+    // The same argument bounds each end's margin from below by the last one measured, less
+    // the travel since: the box margin (an FK of every joint) is measured only where that
+    // bound falls short, and the decision is then the one the measured margins give.
+    let lever = ctx.model.reach_m() + ctx.tool0_from_tcp.translation().norm();
+    let margin = |q: &JointVector| ctx.safety.box_margin_m(ctx.model, ctx.tool0_from_tcp, q);
+    let mut from = sampled.q_start;
+    // A lower bound on `from`'s margin, and whether it is the measured margin itself.
+    let (mut bound_from, mut measured_from) = (margin(&from), true);
+    for (k, q_next) in qs.iter().enumerate() {
+        let dq = q_next - from;
+        let travel = dq.iter().map(|d| d.abs()).sum::<f64>() * lever;
+        // (Rounding is covered by a part in 10¹² and a picometre.)
+        let mut bound_next = bound_from - travel * (1.0 + 1e-12) - 1e-12;
+        let mut measured_next = false;
+        if bound_from.min(bound_next) < travel / 2.0 {
+            if !measured_from {
+                bound_from = margin(&from);
+            }
+            bound_next = margin(q_next);
+            measured_next = true;
+            if bound_from.min(bound_next) < travel / 2.0 {
+                let duration = (0..6)
+                    .map(|j| dq[j].abs() / limits.joint_speed_rad_per_s[j])
+                    .fold(options.tick_secs, f64::max);
+                ctx.safety
+                    .check_move(ctx.model, ctx.tool0_from_tcp, &from, q_next, duration)
+                    .map_err(|(_, v)| {
+                        sampled.fail(plan, s_grid[k], PreflightReason::UnsafePath(v))
+                    })?;
+            }
+        }
+        from = *q_next;
+        (bound_from, measured_from) = (bound_next, measured_next);
+    }
+    Ok(min_abs_det)
 }
 
 /// Where a grid point lies on a path's pieces.
@@ -264,7 +321,21 @@ pub(super) struct Sampled {
     pub(super) tags: Vec<GridTag>,
     pub(super) points: Vec<PathPoint>,
     pub(super) qs: Vec<JointVector>,
+    /// The joints the move starts from (the last move's end), rad.
+    pub(super) q_start: JointVector,
     pub(super) q_end: JointVector,
+}
+
+impl Sampled {
+    /// The preflight's error for a failure at parameter `s`, named after its leg's waypoint.
+    pub(super) fn fail(&self, plan: &Plan, s: f64, reason: PreflightReason) -> PreflightError {
+        PreflightError {
+            waypoint: plan.waypoints[leg_of(&self.marks, &self.waypoint_of, s)]
+                .name
+                .clone(),
+            reason,
+        }
+    }
 }
 
 /// The waypoint whose leg contains parameter `s` of a move (the first mark at or after it).
