@@ -309,19 +309,19 @@ impl Lu6 {
     /// Factorises `m`.
     #[inline]
     pub fn new(m: &Mat6) -> Self {
-        let mut lu = [[0.0; 6]; 6];
-        for (r, row) in lu.iter_mut().enumerate() {
-            for (c, value) in row.iter_mut().enumerate() {
-                *value = m[(r, c)];
-            }
-        }
+        // Filled in place (a local array moved in was a copy of its 288 bytes).
         let mut lu = Self {
-            lu,
+            lu: [[0.0; 6]; 6],
             perm: [0, 1, 2, 3, 4, 5],
             inv_pivot: [0.0; 6],
             invertible: true,
             odd: false,
         };
+        for (r, row) in lu.lu.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                *value = m[(r, c)];
+            }
+        }
         // One column at a time, each a constant: the loops unroll.
         lu.eliminate::<0>();
         lu.eliminate::<1>();

@@ -73,7 +73,7 @@ use crate::plan::Plan;
 use crate::preflight::PreflightError;
 
 pub use path::{Path, PathPoint, ROTATION_LEVER_M};
-use profile::{Scaled, profile_move};
+use profile::{Scaled, Scratch, profile_move};
 use sampling::{Sampled, check, sample_moves};
 
 /// A stroke or a travel.
@@ -339,13 +339,13 @@ pub fn plan_trajectory(
     const BUNDLE_POINTS: usize = 2048;
     let workers = std::thread::available_parallelism().map_or(1, |n| n.get()) - 1;
     let queue = Bundles::new(2 * workers);
-    let profile_bundle = |(first, moves): Bundle| -> (usize, Vec<Checked>) {
+    let profile_bundle = |(first, moves): Bundle, scratch: &mut Scratch| {
         // The preflight's checks of the joints found, then the profile.
         let profiled = moves
             .into_iter()
             .map(|m| {
                 let min_abs_det = check(ctx, plan, &m, limits, options, det_margin)?;
-                let mv = profile_move(ctx, plan, m, &planned, &full, options)?;
+                let mv = profile_move(ctx, plan, m, &planned, &full, options, scratch)?;
                 Ok((mv, min_abs_det))
             })
             .collect();
@@ -360,8 +360,9 @@ pub fn plan_trajectory(
             let done_tx = done_tx.clone();
             let (queue, profile_bundle) = (&queue, &profile_bundle);
             scope.spawn(move || {
+                let mut scratch = Scratch::default();
                 while let Some(job) = queue.take() {
-                    if done_tx.send(profile_bundle(job)).is_err() {
+                    if done_tx.send(profile_bundle(job, &mut scratch)).is_err() {
                         break;
                     }
                 }
@@ -369,12 +370,13 @@ pub fn plan_trajectory(
         }
         // Hands a bundle on, numbered by its first move, or profiles it here when the
         // queue is full.
-        let mut send = |moves: Vec<Sampled>| {
+        let mut scratch = Scratch::default();
+        let mut send = |moves: Vec<Sampled>, scratch: &mut Scratch| {
             let first = sampled_moves;
             sampled_moves += moves.len();
             if let Err(job) = queue.offer((first, moves)) {
                 // The receiver lives until the end of this function.
-                let _ = done_tx.send(profile_bundle(job));
+                let _ = done_tx.send(profile_bundle(job, scratch));
             }
         };
         let result = sample_moves(
@@ -390,17 +392,17 @@ pub fn plan_trajectory(
                 bundle.push(sampled);
                 if bundle_points >= BUNDLE_POINTS {
                     bundle_points = 0;
-                    send(std::mem::take(&mut bundle));
+                    send(std::mem::take(&mut bundle), &mut scratch);
                 }
                 true
             },
         );
         if !bundle.is_empty() {
-            send(bundle);
+            send(bundle, &mut scratch);
         }
         queue.close();
         while let Some(job) = queue.take() {
-            let _ = done_tx.send(profile_bundle(job));
+            let _ = done_tx.send(profile_bundle(job, &mut scratch));
         }
         drop(done_tx);
         result

@@ -77,7 +77,9 @@ impl Piece {
         }
     }
 
-    #[inline]
+    // Always inlined: a point returned from a call was copied again where it was kept (a
+    // copy of 176 bytes just written, which the CPU cannot forward from its stores).
+    #[inline(always)]
     pub(super) fn at(&self, sigma: f64) -> PathPoint {
         let frac = if self.length > 0.0 {
             (sigma / self.length).clamp(0.0, 1.0)

@@ -351,16 +351,32 @@ impl Step {
             return None;
         }
         let (slope, reach) = (&self.slope[..self.rows], &self.reach[..self.rows]);
-        let mut lo = 0.0_f64;
-        let mut hi = f64::INFINITY;
-        for (s, r) in slope.iter().zip(reach) {
-            let mid = s * x;
-            let (l, h) = (mid - m * r, mid + m * r);
-            // Plain comparisons, not f64::max/min (whose NaN rules cost a blend a row): no
-            // value here is NaN.
-            lo = if l > lo { l } else { lo };
-            hi = if h < hi { h } else { hi };
+        // Four rows at a time, each into its own running bound (no chain of dependent
+        // comparisons; the largest and smallest are the same whatever the order). The rows
+        // past `rows` are no bound (slope 0, reach ∞: −∞ and +∞), so the groups may run over.
+        let mut lo4 = [0.0_f64; 4];
+        let mut hi4 = [f64::INFINITY; 4];
+        let groups = self.rows.div_ceil(4);
+        for (s4, r4) in self
+            .slope
+            .chunks_exact(4)
+            .zip(self.reach.chunks_exact(4))
+            .take(groups)
+        {
+            for i in 0..4 {
+                let mid = s4[i] * x;
+                let (l, h) = (mid - m * r4[i], mid + m * r4[i]);
+                // Plain comparisons, not f64::max/min (whose NaN rules cost a blend a row):
+                // no value here is NaN (a row past `rows` at an infinite x is, and is then
+                // no bound either).
+                lo4[i] = if l > lo4[i] { l } else { lo4[i] };
+                hi4[i] = if h < hi4[i] { h } else { hi4[i] };
+            }
         }
+        let larger = |a: f64, b: f64| if b > a { b } else { a };
+        let smaller = |a: f64, b: f64| if b < a { b } else { a };
+        let lo = larger(larger(lo4[0], lo4[1]), larger(lo4[2], lo4[3]));
+        let hi = smaller(smaller(hi4[0], hi4[1]), smaller(hi4[2], hi4[3]));
         let (mut dlo, mut dhi) = (0.0, 0.0);
         if slopes {
             // The row that gave each bound (the first, where several give it).
@@ -520,19 +536,24 @@ pub(super) fn integrate(
     steps: &[Step],
     stops: &[bool],
     lim: &Scaled,
+    scratch: &mut Passes,
 ) -> (Vec<f64>, Vec<f64>) {
     let n = s.len();
-    let mvc: Vec<f64> = cons
-        .iter()
-        .zip(stops)
-        .map(|(c, stop)| if *stop { 0.0 } else { c.max_x(lim) })
-        .collect();
+    let Passes { mvc, back, fwd } = scratch;
+    mvc.clear();
+    mvc.extend(
+        cons.iter()
+            .zip(stops)
+            .map(|(c, stop)| if *stop { 0.0 } else { c.max_x(lim) }),
+    );
     // Rest at both ends: back[0] and back[n − 1] stay 0.
-    let mut back = vec![0.0; n];
+    back.clear();
+    back.resize(n, 0.0);
     for k in (1..n - 1).rev() {
         back[k] = steps[k].backward(mvc[k], back[k + 1], lim);
     }
-    let mut fwd = vec![0.0; n];
+    fwd.clear();
+    fwd.resize(n, 0.0);
     for k in 0..n - 1 {
         let ds = s[k + 1] - s[k];
         fwd[k + 1] = match steps[k].interval(fwd[k], lim) {
@@ -563,6 +584,27 @@ pub(super) fn integrate(
     (v, t)
 }
 
+/// The passes' curves, kept from move to move (their memory reused).
+#[derive(Default)]
+pub(super) struct Passes {
+    mvc: Vec<f64>,
+    back: Vec<f64>,
+    fwd: Vec<f64>,
+}
+
+/// What [`profile_move`] works in, kept by each thread from move to move: a move's
+/// constraints, steps and passes need no allocation of their own once the largest move so
+/// far has been profiled (no more than the plan's grid, which is checked before planning).
+#[derive(Default)]
+pub(super) struct Scratch {
+    cons: Vec<Constraint>,
+    befores: Vec<Option<PathPoint>>,
+    derivatives: Vec<Option<(JointVector, [JointVector; 2])>>,
+    steps: Vec<Step>,
+    stops: Vec<bool>,
+    passes: Passes,
+}
+
 /// One move's constraints along its grid and its time parametrisation: the planned profile
 /// (at the margin, steady on a stroke when that costs little), the time-optimal bound, the
 /// times its waypoints are passed.
@@ -573,6 +615,7 @@ pub(super) fn profile_move(
     planned: &Scaled,
     full: &Scaled,
     options: &PathOptions,
+    scratch: &mut Scratch,
 ) -> Result<Move, TrajectoryError> {
     let Sampled {
         kind,
@@ -596,18 +639,32 @@ pub(super) fn profile_move(
     // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
     // unit of path — exact at every grid point, and on both sides of a boundary between
     // pieces, where the path's second derivative (and with it q'') jumps.
-    let mut cons: Vec<Constraint> = Vec::with_capacity(n);
-    let befores: Vec<Option<PathPoint>> = tags
-        .iter()
-        .map(|tag| tag.ends.map(|i| path.pieces[i].at(path.pieces[i].length)))
-        .collect();
-    let mut derivatives = Vec::with_capacity(DERIVATIVES_BLOCK);
+    let Scratch {
+        cons,
+        befores,
+        derivatives,
+        steps,
+        stops,
+        passes,
+    } = scratch;
+    cons.clear();
+    befores.clear();
+    befores.extend(
+        tags.iter()
+            .map(|tag| tag.ends.map(|i| path.pieces[i].at(path.pieces[i].length))),
+    );
     for k in 0..n {
         let here = &points[k];
         let before = befores[k];
         if k % DERIVATIVES_BLOCK == 0 {
             let end = n.min(k + DERIVATIVES_BLOCK);
-            derivatives = joint_derivatives(ctx, &qs[k..end], &points[k..end], &befores[k..end]);
+            joint_derivatives(
+                ctx,
+                &qs[k..end],
+                &points[k..end],
+                &befores[k..end],
+                derivatives,
+            );
         }
         let derivatives = derivatives[k % DERIVATIVES_BLOCK]
             .ok_or_else(|| fail(s_grid[k], ControlError::NotInvertible.into()))?;
@@ -621,20 +678,22 @@ pub(super) fn profile_move(
         constraint.accel_x = constraint.accel_bound(full);
         cons.push(constraint);
     }
-    let steps: Vec<Step> = (0..n.saturating_sub(1))
-        .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k], full))
-        .collect();
+    steps.clear();
+    steps.extend(
+        (0..n.saturating_sub(1))
+            .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k], full)),
+    );
+    let (cons, steps) = (&cons[..], &steps[..]);
     // The pen comes to rest where the path turns back on itself.
-    let stops: Vec<bool> = {
-        let mut stop = vec![false; n];
-        for &vertex in &reversals {
-            let s = marks[vertex];
-            if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
-                stop[k] = true;
-            }
+    stops.clear();
+    stops.resize(n, false);
+    for &vertex in &reversals {
+        let s = marks[vertex];
+        if let Some(k) = s_grid.iter().position(|g| (g - s).abs() < 1e-9) {
+            stops[k] = true;
         }
-        stop
-    };
+    }
+    let stops = &stops[..];
     // The time-optimal profile under the full limits; the planned one is it slowed down in
     // time by λ (speeds over λ, accelerations over λ²): λ = 1/√m brings every acceleration
     // within the margin m, and λ = r/m every speed, r being the largest fraction of a speed
@@ -642,7 +701,7 @@ pub(super) fn profile_move(
     // optimum at margin m (every acceleration constraint is homogeneous in (s̈, ṡ²)); where
     // one does, a little slower than it.
     let (mut v, mut t) = if n >= 2 {
-        integrate(&s_grid, &cons, &steps, &stops, full)
+        integrate(&s_grid, cons, steps, stops, full, passes)
     } else {
         (vec![0.0; n], vec![0.0; n])
     };
@@ -667,15 +726,21 @@ pub(super) fn profile_move(
             .fold(f64::INFINITY, f64::min);
         // The cruise alone, over the middle, would take longer than the cost allows:
         // no need to try.
-        let too_slow = f * path.length / cruise > options.steady_cost * time_optimal_secs;
+        let allowed_secs = options.steady_cost * time_optimal_secs;
+        let too_slow = f * path.length / cruise > allowed_secs;
         if cruise.is_finite() && cruise > 0.0 && !too_slow {
             let steady = Scaled {
                 tcp_speed: planned.tcp_speed.min(cruise),
                 ..*planned
             };
-            let (v2, t2) = integrate(&s_grid, &cons, &steps, &stops, &steady);
-            if t2[n - 1] <= options.steady_cost * time_optimal_secs {
-                (v, t) = (v2, t2);
+            // Nor when no profile under the steady limits could be fast enough (most of a
+            // dots picture's strokes, whose cruise clips them everywhere).
+            let at_least = steady_secs_at_least(&s_grid, cons, &accel_scaled, &steady);
+            if at_least <= allowed_secs * (1.0 + 1e-9) {
+                let (v2, t2) = integrate(&s_grid, cons, steps, stops, &steady, passes);
+                if t2[n - 1] <= allowed_secs {
+                    (v, t) = (v2, t2);
+                }
             }
         }
     }
@@ -719,6 +784,43 @@ pub(super) fn profile_move(
     })
 }
 
+/// A lower bound on the duration of the profile `integrate` finds under `steady` (the planned
+/// limits with the pen's speed capped), from the time-optimal profile at the full limits
+/// slowed to the margin's accelerations (`accel_scaled`, `√m·ṡ`): a profile feasible at
+/// margin `m` is, sped up by `1/√m`, feasible at the full limits (every acceleration
+/// constraint is homogeneous in `(s̈, ṡ²)`, and its speeds stay within `√m` of theirs), so
+/// it is nowhere faster than `accel_scaled`, nor than the cap allows the pen. (A part in 10³
+/// of speed covers the backward pass's stop below each root, a part in 10⁴ of `ṡ²`.)
+fn steady_secs_at_least(
+    s: &[f64],
+    cons: &[Constraint],
+    accel_scaled: &[f64],
+    steady: &Scaled,
+) -> f64 {
+    let fastest = |k: usize| {
+        let v = accel_scaled[k] * (1.0 + 1e-3);
+        if cons[k].c > 0.0 {
+            v.min(steady.tcp_speed / cons[k].c)
+        } else {
+            v
+        }
+    };
+    (0..s.len().saturating_sub(1))
+        .map(|k| {
+            let ds = s[k + 1] - s[k];
+            // `integrate`'s time for an interval between two stops bounds the interval
+            // however fast its ends.
+            let between_stops = 2.0 * (ds / (0.1 * steady.tcp_accel)).sqrt();
+            let sum = fastest(k) + fastest(k + 1);
+            if sum > 0.0 {
+                (2.0 * ds / sum).min(between_stops)
+            } else {
+                between_stops
+            }
+        })
+        .sum()
+}
+
 /// Grid points whose joint derivatives are worked out together (the FK + `J_b` of a block
 /// in SIMD batches, `urdraw_kin::jacobian_batch`, bit for bit the single calls' results;
 /// `J̇_b·q'` in closed form, `BodyJacobian::dot_times`).
@@ -727,15 +829,17 @@ const DERIVATIVES_BLOCK: usize = 64;
 /// `q'` and `q''` (on the side of `before` and of `here`) at joints `q`, the pen at `here` on
 /// the path (and, at a boundary between pieces, `before`: the same point as the end of the
 /// previous piece; inside a piece the two `q''` are one): for each of a block of grid points,
-/// `None` where `J_b` is not invertible.
+/// `None` where `J_b` is not invertible, into `out` (cleared first).
 pub(super) fn joint_derivatives(
     ctx: &StepContext<'_>,
     qs: &[JointVector],
     heres: &[PathPoint],
     befores: &[Option<PathPoint>],
-) -> Vec<Option<(JointVector, [JointVector; 2])>> {
+    out: &mut Vec<Option<(JointVector, [JointVector; 2])>>,
+) {
     use urdraw_kin::jacobian_batch;
-    jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
+    out.clear();
+    out.extend(jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
         .iter()
         .zip(heres.iter().zip(befores))
         .map(|((pose, jb), (here, before))| {
@@ -757,8 +861,7 @@ pub(super) fn joint_derivatives(
                 None => after,
             };
             Some((dq, [before, after]))
-        })
-        .collect()
+        }));
 }
 
 /// The time at which `profile` reaches parameter `s`.
