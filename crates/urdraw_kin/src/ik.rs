@@ -229,22 +229,27 @@ impl IkSolutions {
         if !small {
             return select_nearest(self, q_current, limits, |_| true);
         }
-        let mut best: Option<(f64, JointVector, Branch)> = None;
+        // The best solution's index (its joints are gathered once, at the end) or, for one
+        // outside the limits, its joints shifted.
+        let mut best: Option<(f64, usize, Option<JointVector>)> = None;
         for (k, solution) in self.as_slice().iter().enumerate() {
-            let (q, distance) = if inside[k] {
-                (JointVector::from_fn(|i, _| nearest[i][k]), squares[k].sqrt())
+            let (shifted, distance) = if inside[k] {
+                (None, squares[k].sqrt())
             } else {
                 match nearest_representation(&solution.q, q_current, limits) {
-                    Some(q) => (q, (q - q_current).norm()),
+                    Some(q) => (Some(q), (q - q_current).norm()),
                     None => continue,
                 }
             };
             if best.as_ref().is_some_and(|(d, _, _)| *d <= distance) {
                 continue;
             }
-            best = Some((distance, q, solution.branch));
+            best = Some((distance, k, shifted));
         }
-        best.map(|(_, q, branch)| (q, branch))
+        best.map(|(_, k, shifted)| {
+            let q = shifted.unwrap_or_else(|| JointVector::from_fn(|i, _| nearest[i][k]));
+            (q, self.items[k].branch)
+        })
     }
 }
 

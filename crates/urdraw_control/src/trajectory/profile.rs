@@ -282,39 +282,70 @@ type Sloped = (f64, f64);
 
 impl Step {
     /// The step from `a` to `b`, `ds` apart; `unit` the limits at margin 1.
+    #[cfg(test)]
     pub(super) fn new(a: &Constraint, b: &Constraint, ds: f64, unit: &Scaled) -> Self {
-        let k = 1.0 / (2.0 * ds);
-        let c2k2 = b.c * b.c * k * k;
-        let kc2_b = b.kappa * b.c * b.c;
-        let qa = c2k2 + kc2_b * kc2_b;
-        let mut step = Self {
+        let mut step = Self::none();
+        step.set(a, b, ds, unit);
+        step
+    }
+
+    /// A step that bounds nothing, to be [`Step::set`].
+    pub(super) fn none() -> Self {
+        Self {
             slope: [0.0; MAX_ROWS],
             reach: [f64::INFINITY; MAX_ROWS],
             rows: 0,
             x_cap: f64::INFINITY,
             pen_a: PenStart {
-                c: a.c,
-                kc2: a.kappa * a.c * a.c,
-                inv_c: 1.0 / a.c,
-                inv_k: 2.0 * ds,
+                c: 0.0,
+                kc2: 0.0,
+                inv_c: f64::INFINITY,
+                inv_k: 0.0,
             },
             pen_b: PenEnd {
-                c: b.c,
-                c2k2,
-                qa,
-                inv_2qa: 1.0 / (2.0 * qa),
+                c: 0.0,
+                c2k2: 0.0,
+                qa: 0.0,
+                inv_2qa: f64::INFINITY,
             },
+        }
+    }
+
+    /// Makes this the step from `a` to `b`, `ds` apart; `unit` the limits at margin 1
+    /// (written in place: a step is 424 bytes, and one built elsewhere was copied in).
+    pub(super) fn set(&mut self, a: &Constraint, b: &Constraint, ds: f64, unit: &Scaled) {
+        let k = 1.0 / (2.0 * ds);
+        let c2k2 = b.c * b.c * k * k;
+        let kc2_b = b.kappa * b.c * b.c;
+        let qa = c2k2 + kc2_b * kc2_b;
+        // The rows past `rows` are no bound (slope 0, reach ∞; `sloped_bounds` reads them
+        // four at a time).
+        self.slope = [0.0; MAX_ROWS];
+        self.reach = [f64::INFINITY; MAX_ROWS];
+        self.rows = 0;
+        self.x_cap = f64::INFINITY;
+        self.pen_a = PenStart {
+            c: a.c,
+            kc2: a.kappa * a.c * a.c,
+            inv_c: 1.0 / a.c,
+            inv_k: 2.0 * ds,
+        };
+        self.pen_b = PenEnd {
+            c: b.c,
+            c2k2,
+            qa,
+            inv_2qa: 1.0 / (2.0 * qa),
         };
         let mut row = |p: f64, q: f64, j: usize| {
             let amax = unit.joint_accel[j];
             if p.abs() < 1e-12 {
                 if q != 0.0 {
-                    step.x_cap = step.x_cap.min(amax / q.abs());
+                    self.x_cap = self.x_cap.min(amax / q.abs());
                 }
-            } else if step.rows < MAX_ROWS {
-                step.slope[step.rows] = -q / p;
-                step.reach[step.rows] = amax / p.abs();
-                step.rows += 1;
+            } else if self.rows < MAX_ROWS {
+                self.slope[self.rows] = -q / p;
+                self.reach[self.rows] = amax / p.abs();
+                self.rows += 1;
             }
         };
         for j in 0..6 {
@@ -327,7 +358,6 @@ impl Step {
                 row(b.dq[j] * k + ddq[j], -b.dq[j] * k, j);
             }
         }
-        step
     }
 
     /// The feasible `y` from `x`, or `None`.
@@ -678,12 +708,14 @@ pub(super) fn profile_move(
         constraint.accel_x = constraint.accel_bound(full);
         cons.push(constraint);
     }
-    steps.clear();
-    steps.extend(
-        (0..n.saturating_sub(1))
-            .map(|k| Step::new(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k], full)),
-    );
-    let (cons, steps) = (&cons[..], &steps[..]);
+    let intervals = n.saturating_sub(1);
+    if steps.len() < intervals {
+        steps.resize(intervals, Step::none());
+    }
+    for (k, step) in steps[..intervals].iter_mut().enumerate() {
+        step.set(&cons[k], &cons[k + 1], s_grid[k + 1] - s_grid[k], full);
+    }
+    let (cons, steps) = (&cons[..], &steps[..intervals]);
     // The pen comes to rest where the path turns back on itself.
     stops.clear();
     stops.resize(n, false);
