@@ -246,7 +246,10 @@ pub fn body_jacobian(
 /// use `body_jacobian(..).det()` when exactness matters there.
 #[inline]
 pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
-    det_body_jacobian_r(&DetLengths::of(model), &[q[0], q[1], q[2], q[3], q[4], q[5]])
+    det_body_jacobian_r(
+        &DetLengths::of(model),
+        &[q[0], q[1], q[2], q[3], q[4], q[5]],
+    )
 }
 
 /// The lengths [`det_body_jacobian`] takes from a model.

@@ -634,9 +634,8 @@ fn the_nearest_solution_of_a_set_is_select_nearests_bit_for_bit() {
             let limits = model.limits();
             let general = ik::select_nearest(&solutions, &current, limits, |_| true);
             let ours = solutions.nearest(&current, limits);
-            let bits = |r: &Option<(JointVector, ik::Branch)>| {
-                r.map(|(q, b)| (q.map(f64::to_bits), b))
-            };
+            let bits =
+                |r: &Option<(JointVector, ik::Branch)>| r.map(|(q, b)| (q.map(f64::to_bits), b));
             assert_eq!(bits(&ours), bits(&general), "case {i}: {current:?}");
             if let (Some((_, branch)), Some(first)) = (ours, solutions.iter().next()) {
                 differs_from_first += usize::from(branch != first.branch);

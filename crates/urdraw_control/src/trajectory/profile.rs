@@ -122,7 +122,9 @@ impl Constraint {
                     continue;
                 }
                 // u = (±A − b·x)/a.
-                let (p1, p2, r) = (-amax / a, amax / a, -b / a);
+                // (−A)/a is −(A/a) exactly: one division for both.
+                let p2 = amax / a;
+                let (p1, r) = (-p2, -b / a);
                 let (pl, ph) = if a > 0.0 { (p1, p2) } else { (p2, p1) };
                 lows[n] = (pl, r);
                 highs[n] = (ph, r);
@@ -871,29 +873,31 @@ pub(super) fn joint_derivatives(
 ) {
     use urdraw_kin::jacobian_batch;
     out.clear();
-    out.extend(jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
-        .iter()
-        .zip(heres.iter().zip(befores))
-        .map(|((pose, jb), (here, before))| {
-            // q' from J_b; then J̇_b·q' in closed form from J_b's columns.
-            let rt = pose.rotation_matrix().transpose();
-            let lu = jb.lu();
-            let (v, w) = (rt * here.tangent, rt * here.angular);
-            let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z))?;
-            let jdot_dq = jb.dot_times(&dq);
-            let ddq = |p: &PathPoint| -> Option<JointVector> {
-                // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
-                let a = rt * (p.bend - p.angular.cross(&p.tangent));
-                let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
-                lu.solve(&rhs)
-            };
-            let after = ddq(here)?;
-            let before = match before {
-                Some(p) => ddq(p)?,
-                None => after,
-            };
-            Some((dq, [before, after]))
-        }));
+    out.extend(
+        jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
+            .iter()
+            .zip(heres.iter().zip(befores))
+            .map(|((pose, jb), (here, before))| {
+                // q' from J_b; then J̇_b·q' in closed form from J_b's columns.
+                let rt = pose.rotation_matrix().transpose();
+                let lu = jb.lu();
+                let (v, w) = (rt * here.tangent, rt * here.angular);
+                let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z))?;
+                let jdot_dq = jb.dot_times(&dq);
+                let ddq = |p: &PathPoint| -> Option<JointVector> {
+                    // d/ds (Rᵀp') = Rᵀ(p'' − ω'×p'); d/ds (Rᵀω') = 0 (ω' is constant on a piece).
+                    let a = rt * (p.bend - p.angular.cross(&p.tangent));
+                    let rhs = nalgebra::Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0) - jdot_dq;
+                    lu.solve(&rhs)
+                };
+                let after = ddq(here)?;
+                let before = match before {
+                    Some(p) => ddq(p)?,
+                    None => after,
+                };
+                Some((dq, [before, after]))
+            }),
+    );
 }
 
 /// The time at which `profile` reaches parameter `s`.

@@ -134,10 +134,13 @@ pub(super) fn sample_moves(
             .iter()
             .map(|tag| path.pieces[tag.piece].at(tag.sigma))
             .collect();
-        let fail_after = |solved: &[JointVector], s: f64, reason: PreflightReason| match first_near_singular(ctx, solved, det_margin) {
-            Some((j, singular)) => fail_at(s_grid[j], singular),
-            None => fail_at(s, reason),
-        };
+        let fail_after =
+            |solved: &[JointVector], s: f64, reason: PreflightReason| match first_near_singular(
+                ctx, solved, det_margin,
+            ) {
+                Some((j, singular)) => fail_at(s_grid[j], singular),
+                None => fail_at(s, reason),
+            };
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
         let mut q_prev = q;
         // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the joints
