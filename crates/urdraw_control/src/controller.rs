@@ -327,7 +327,8 @@ pub fn taught_joints(
         Ok((q, _)) => Ok(q),
         Err(ControlError::AllSingular { .. } | ControlError::AllUnsafe { .. }) => {
             let solutions = ik::ik_tcp(ctx.model, ctx.tool0_from_tcp, goal, near);
-            ik::select_nearest(&solutions, near, &ctx.safety.config().limits, |_| true)
+            solutions
+                .nearest(near, &ctx.safety.config().limits)
                 .map(|(q, _)| q)
                 .ok_or(ControlError::OutsideJointLimits)
         }

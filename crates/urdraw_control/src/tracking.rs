@@ -260,7 +260,8 @@ pub fn ik_tick(
     if solutions.is_empty() {
         return Err(ControlError::Unreachable);
     }
-    let (q_next, _) = ik::select_nearest(&solutions, q, &ctx.safety.config().limits, |_| true)
+    let (q_next, _) = solutions
+        .nearest(q, &ctx.safety.config().limits)
         .ok_or(ControlError::OutsideJointLimits)?;
     Ok(Proposal {
         q: q_next,

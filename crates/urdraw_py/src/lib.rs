@@ -83,9 +83,51 @@ const CHUNK: usize = 256;
 
 /// `0..n` in [`CHUNK`]s.
 fn chunks(n: usize) -> impl Iterator<Item = std::ops::Range<usize>> {
-    (0..n)
-        .step_by(CHUNK)
-        .map(move |start| start..n.min(start + CHUNK))
+    chunks_of(0..n)
+}
+
+/// `rows` in [`CHUNK`]s.
+fn chunks_of(rows: std::ops::Range<usize>) -> impl Iterator<Item = std::ops::Range<usize>> {
+    let end = rows.end;
+    rows.step_by(CHUNK)
+        .map(move |start| start..end.min(start + CHUNK))
+}
+
+/// Rows from which a batch is split among the cores (below, starting a thread costs more
+/// than it saves).
+const PARALLEL_ROWS: usize = 4096;
+
+/// `work(rows, out)` over rows `0..n`, a large batch in one part per core (each at least
+/// half of [`PARALLEL_ROWS`]), `out` (`width` values a row) split with the rows. The parts
+/// are independent: the answer is the same whatever the number of cores.
+fn in_parts<T: Send>(
+    n: usize,
+    out: &mut [T],
+    width: usize,
+    work: &(dyn Fn(std::ops::Range<usize>, &mut [T]) + Sync),
+) {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let parts = if n >= PARALLEL_ROWS {
+        cores.min(n / (PARALLEL_ROWS / 2)).max(1)
+    } else {
+        1
+    };
+    let per_part = n.div_ceil(parts).max(1);
+    std::thread::scope(|scope| {
+        let mut rest = out;
+        let mut start = 0;
+        while start < n {
+            let end = n.min(start + per_part);
+            let (part, tail) = std::mem::take(&mut rest).split_at_mut((end - start) * width);
+            rest = tail;
+            if end == n {
+                work(start..end, part);
+            } else {
+                scope.spawn(move || work(start..end, part));
+            }
+            start = end;
+        }
+    });
 }
 
 /// The joints of rows `range` of a `(N, 6)` array, into `q` (cleared first).
@@ -415,18 +457,22 @@ impl Model {
                 None => Vec::new(),
             };
             let mut q = vec![f64::NAN; n * 48];
-            let mut valid = vec![false; n * 8];
-            for chunk in chunks(n) {
-                let (start, hints) = (chunk.start, hints_of(&hints, chunk.clone()));
-                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints);
-                for (i, solutions) in (start..).zip(&solutions) {
-                    for s in solutions {
-                        let k = code(&s.branch);
-                        valid[8 * i + k] = true;
-                        q[48 * i + 6 * k..48 * i + 6 * k + 6].copy_from_slice(s.q.as_slice());
+            in_parts(n, &mut q, 48, &|rows, out| {
+                let first = rows.start;
+                for chunk in chunks_of(rows) {
+                    let (start, hints) = (chunk.start - first, hints_of(&hints, chunk.clone()));
+                    let solutions =
+                        ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints);
+                    for (i, solutions) in (start..).zip(&solutions) {
+                        for s in solutions {
+                            let k = 48 * i + 6 * code(&s.branch);
+                            out[k..k + 6].copy_from_slice(s.q.as_slice());
+                        }
                     }
                 }
-            }
+            });
+            // IK never gives NaN: a branch is there where its joints are numbers.
+            let valid: Vec<bool> = q.chunks_exact(6).map(|s| !s[0].is_nan()).collect();
             (q, valid)
         });
         let (qs, vs): (&[usize], &[usize]) = if batched {
@@ -465,7 +511,7 @@ impl Model {
         let near: Vec<JointVector> = (0..if nb { n } else { 1 }).map(|i| joints(nd, i)).collect();
         let nearest = |i: usize, solutions: &ik::IkSolutions| {
             let q0 = near[if nb { i } else { 0 }];
-            ik::select_nearest(solutions, &q0, limits, |_| true).map(|(q, _)| q)
+            solutions.nearest(&q0, limits).map(|(q, _)| q)
         };
         if !batched {
             let solutions = ik::ik_tcp(&self.model, &self.tool0_from_tcp, &poses[0], &near[0]);
@@ -476,15 +522,24 @@ impl Model {
         }
         let out = py.allow_threads(|| {
             let mut out = vec![f64::NAN; 6 * n];
-            for chunk in chunks(n) {
-                let (start, near) = (chunk.start, hints_of(&near, chunk.clone()));
-                let solutions = ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], near);
-                for (i, solutions) in (start..).zip(&solutions) {
-                    if let Some(q) = nearest(i, solutions) {
-                        out[6 * i..6 * i + 6].copy_from_slice(q.as_slice());
+            in_parts(n, &mut out, 6, &|rows, out| {
+                let first = rows.start;
+                for chunk in chunks_of(rows) {
+                    let hints = hints_of(&near, chunk.clone());
+                    let solutions = ik_batch(
+                        &self.model,
+                        &self.tool0_from_tcp,
+                        &poses[chunk.clone()],
+                        hints,
+                    );
+                    for (i, solutions) in chunk.zip(&solutions) {
+                        if let Some(q) = nearest(i, solutions) {
+                            let k = 6 * (i - first);
+                            out[k..k + 6].copy_from_slice(q.as_slice());
+                        }
                     }
                 }
-            }
+            });
             out
         });
         Ok(Some(array(py, out, &[n, 6])?))

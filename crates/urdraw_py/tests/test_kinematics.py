@@ -78,6 +78,21 @@ def test_nearest_single_and_batched_agree():
     assert np.isnan(model.ik_nearest(np.stack([far, poses[0]]), q[:2])[0]).all()
 
 
+def test_large_batches_split_among_the_cores_equal_the_single_calls():
+    # 10,000 rows: split into one part per core (from 4,096 rows), every row where it belongs.
+    model = urdraw.Model("ur5")
+    q = random_joints(4)
+    poses = model.fk(q)
+    near = q + 0.01
+    sols, valid = model.ik(poses, hint=q)
+    nearest = model.ik_nearest(poses, near)
+    for k in range(N):
+        s, v = model.ik(poses[k], hint=q[k])
+        assert np.array_equal(v, valid[k]), k
+        assert np.array_equal(s[v], sols[k][v]) and np.isnan(sols[k][~v]).all(), k
+        assert np.array_equal(model.ik_nearest(poses[k], near[k]), nearest[k]), k
+
+
 def test_jacobians_match_finite_differences():
     model = urdraw.Model("ur5e", tcp=np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.15], [0, 0, 0, 1.0]]))
     rng = np.random.default_rng(4)

@@ -158,8 +158,7 @@ fn evaluate<'a>(query: &Query, robot: &'a Robot, opts: &KinOptions) -> Answer<'a
                 .collect();
             let mut selected = None;
             if let Some(current) = near
-                && let Some((q, branch)) =
-                    ik::select_nearest(&solutions, current, model.limits(), |_| true)
+                && let Some((q, branch)) = solutions.nearest(current, model.limits())
             {
                 let name = branch.to_string();
                 list.retain(|(_, b)| *b != name);
