@@ -18,7 +18,7 @@ use pulp::{Arch, Simd, WithSimd};
 use crate::fk::{self, BodyPoints, ChainUr, TcpParts, UrLengths, chain_ur_r, pose_from_lanes};
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::ik::{self, Goal, IkSolutions, Reach, assemble, closed_form_stages};
-use crate::jacobian::{self, BodyJacobian, DetLengths, body_jacobian_r, det_body_jacobian_r};
+use crate::jacobian::{self, BodyJacobian, DetLengths, Lu6, body_jacobian_r, det_body_jacobian_r};
 use crate::lanes::{Real, V3, Wide};
 use crate::math::{JointVector, Mat6, sin_cos_n};
 use crate::model::{DhModel, Structure};
@@ -51,6 +51,17 @@ pub fn jacobian_batch(
     tool0_from_tcp: &Pose<Tool0, Tcp>,
     q: &[JointVector],
 ) -> Vec<(Pose<Base, Tcp>, BodyJacobian)> {
+    chain_batch(model, tool0_from_tcp, q)
+}
+
+/// [`jacobian_batch`] with each `J_b`'s [`Lu6`], factorised in the SIMD lanes too ([`Lu6`]'s
+/// steps lane by lane, bit for bit [`BodyJacobian::lu`]): what a joint-rate solve at many
+/// configurations needs (the planner's, at every grid point).
+pub fn jacobian_lu_batch(
+    model: &DhModel,
+    tool0_from_tcp: &Pose<Tool0, Tcp>,
+    q: &[JointVector],
+) -> Vec<(Pose<Base, Tcp>, BodyJacobian, Lu6)> {
     chain_batch(model, tool0_from_tcp, q)
 }
 
@@ -139,6 +150,32 @@ impl FromFrames for BodyPoints {
         out: &mut Vec<Self>,
     ) {
         out.extend((0..n).map(|i| frames.body_points(origin_m, i)));
+    }
+}
+
+impl FromFrames for (Pose<Base, Tcp>, BodyJacobian, Lu6) {
+    fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self {
+        let (pose, jb) = jacobian::fk_with_body_jacobian(model, tool0_from_tcp, q);
+        let lu = jb.lu();
+        (pose, jb, lu)
+    }
+    #[inline(always)]
+    fn push_lanes<R: Real>(
+        frames: &ChainUr<R>,
+        axes: &[V3<R>; 3],
+        origin_m: &V3<R>,
+        n: usize,
+        out: &mut Vec<Self>,
+    ) {
+        let columns = body_jacobian_r(frames, axes, *origin_m);
+        let lus = Lu6::lanes(&columns);
+        out.extend((0..n).map(|i| {
+            (
+                pose_from_lanes(axes, origin_m, i),
+                BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
+                lus.lane(i),
+            )
+        }));
     }
 }
 
@@ -348,6 +385,61 @@ mod tests {
 
     use super::*;
     use crate::model::tool0_from_pen;
+
+    /// `Lu6::lanes` at every SIMD width this CPU has is `Lu6::new` lane by lane, bit for bit
+    /// (its determinant, invertibility and solves), on random matrices and on the awkward
+    /// ones: a zero column (a zero pivot), equal rows, exact ties for the pivot, NaN.
+    #[test]
+    fn factorisations_in_lanes_are_each_lanes_own() {
+        use crate::lanes::Wide;
+        let mut rng = SmallRng::seed_from_u64(6);
+        let mut matrices: Vec<Mat6> = (0..61)
+            .map(|_| Mat6::from_fn(|_, _| rng.random_range(-2.0..2.0)))
+            .collect();
+        let mut zero_column = matrices[0];
+        zero_column.column_mut(2).fill(0.0);
+        let mut equal_rows = matrices[1];
+        let row = equal_rows.row(0).into_owned();
+        equal_rows.row_mut(4).copy_from(&row);
+        let ties = Mat6::from_fn(|r, c| if (r + c) % 2 == 0 { 1.0 } else { -1.0 });
+        let mut nan = matrices[2];
+        nan[(3, 1)] = f64::NAN;
+        matrices.extend([zero_column, equal_rows, ties, nan, Mat6::zeros()]);
+        let b = nalgebra::Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+        fn check<S: Simd>(simd: S, matrices: &[Mat6], b: &nalgebra::Vector6<f64>, name: &str) {
+            for block in matrices.chunks(S::F64_LANES) {
+                let mut columns = [[Wide::new(simd, 0.0); 6]; 6];
+                for (i, m) in block.iter().enumerate() {
+                    for (c, column) in columns.iter_mut().enumerate() {
+                        for (r, value) in column.iter_mut().enumerate() {
+                            value.lanes_mut()[i] = m[(r, c)];
+                        }
+                    }
+                }
+                let lus = Lu6::lanes(&columns);
+                for (i, m) in block.iter().enumerate() {
+                    let (ours, alone) = (lus.lane(i), Lu6::new(m));
+                    assert_eq!(ours.is_invertible(), alone.is_invertible(), "{name} {i}");
+                    assert_eq!(ours.det().to_bits(), alone.det().to_bits(), "{name} {i}");
+                    let bits = |x: Option<nalgebra::Vector6<f64>>| x.map(|x| x.map(f64::to_bits));
+                    assert_eq!(bits(ours.solve(b)), bits(alone.solve(b)), "{name} {i}");
+                }
+            }
+        }
+        check(pulp::Scalar::new(), &matrices, &b, "scalar");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                check(simd, &matrices, &b, "AVX2");
+            }
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                check(simd, &matrices, &b, "AVX-512");
+            }
+        }
+        // The awkward ones are what they are meant to be.
+        assert!(!Lu6::new(&zero_column).is_invertible());
+        assert!(Lu6::new(&nan).det().is_nan());
+    }
 
     /// The dispatch picks only the widest SIMD this CPU has: each width it has is run here.
     #[test]

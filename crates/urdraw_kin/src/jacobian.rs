@@ -284,6 +284,37 @@ pub(crate) fn det_body_jacobian_r<R: Real>(lengths: &DetLengths, q: &[R; 6]) -> 
     s[3] * (-l1 * l2) * shoulder * s[4]
 }
 
+/// [`Lu6`]s of a batch's lanes ([`Lu6::lanes`]).
+#[derive(Clone, Copy)]
+pub(crate) struct LuLanes<R: Real> {
+    lu: [[R; 6]; 6],
+    /// Each pivot row's original row, as a number.
+    perm: [R; 6],
+    inv_pivot: [R; 6],
+    singular: R::Mask,
+    odd: R::Mask,
+}
+
+impl<R: Real> LuLanes<R> {
+    /// Lane `i`'s factorisation.
+    #[inline(always)]
+    pub(crate) fn lane(&self, i: usize) -> Lu6 {
+        let zero = self.lu[0][0].splat(0.0);
+        let one = zero.splat(1.0);
+        // The masks as numbers, to read a lane.
+        let singular = R::select(self.singular, one, zero).lanes()[i] != 0.0;
+        let odd = R::select(self.odd, one, zero).lanes()[i] != 0.0;
+        Lu6 {
+            lu: std::array::from_fn(|r| std::array::from_fn(|c| self.lu[r][c].lanes()[i])),
+            // The row numbers are 0 to 5, exactly.
+            perm: std::array::from_fn(|r| self.perm[r].lanes()[i] as usize),
+            inv_pivot: std::array::from_fn(|r| self.inv_pivot[r].lanes()[i]),
+            invertible: !singular,
+            odd,
+        }
+    }
+}
+
 /// The LU factorisation, with partial pivoting, of a 6×6 matrix (a Jacobian), on the stack and
 /// unrolled: what nalgebra's general `LU` computes, for the one size every joint-rate solve
 /// has, in under half its instructions (783 against 1,700 for a factorisation and a solve;
@@ -362,6 +393,75 @@ impl Lu6 {
             for c in K + 1..6 {
                 row[c] -= f * row_k[c];
             }
+        }
+    }
+
+    /// [`Lu6::new`] of every lane of `columns` (`columns[c][r]`, a batch's Jacobians side by
+    /// side) at once: the same steps lane by lane, the pivot rows chosen and swapped by
+    /// selects, so each lane's factorisation is bit for bit its own `Lu6::new`. A lane with a
+    /// zero pivot skips that column's elimination, as `Lu6::new` does.
+    #[inline(always)]
+    pub(crate) fn lanes<R: Real>(columns: &[[R; 6]; 6]) -> LuLanes<R> {
+        let zero = columns[0][0].splat(0.0);
+        let no = zero.lt(zero);
+        let mut lu = [[zero; 6]; 6];
+        for (r, row) in lu.iter_mut().enumerate() {
+            for (c, value) in row.iter_mut().enumerate() {
+                *value = columns[c][r];
+            }
+        }
+        let mut perm: [R; 6] = std::array::from_fn(|r| zero.splat(r as f64));
+        let mut inv_pivot = [zero; 6];
+        let mut singular = no;
+        let mut odd = no;
+        for k in 0..6 {
+            // The pivot row: the first of the largest |a_rk| at or below the diagonal.
+            let mut best = lu[k][k].abs();
+            let mut pivot_row = lu[k];
+            let mut pivot_perm = perm[k];
+            let mut at = zero.splat(k as f64);
+            for r in k + 1..6 {
+                let take = lu[r][k].abs().gt(best);
+                best = R::select(take, lu[r][k].abs(), best);
+                for (value, &candidate) in pivot_row.iter_mut().zip(&lu[r]) {
+                    *value = R::select(take, candidate, *value);
+                }
+                pivot_perm = R::select(take, perm[r], pivot_perm);
+                at = R::select(take, zero.splat(r as f64), at);
+            }
+            // Row k goes where the pivot row was.
+            let row_was_k = lu[k];
+            for r in k + 1..6 {
+                let here = at.eq(zero.splat(r as f64));
+                for (value, &was_k) in lu[r].iter_mut().zip(&row_was_k) {
+                    *value = R::select(here, was_k, *value);
+                }
+                perm[r] = R::select(here, perm[k], perm[r]);
+            }
+            let swapped = !at.eq(zero.splat(k as f64));
+            odd = (odd & !swapped) | (!odd & swapped);
+            lu[k] = pivot_row;
+            perm[k] = pivot_perm;
+            let pivot = lu[k][k];
+            let zero_pivot = pivot.eq(zero);
+            singular = singular | zero_pivot;
+            let inv = zero.splat(1.0) / pivot;
+            inv_pivot[k] = R::select(zero_pivot, inv_pivot[k], inv);
+            let row_k = lu[k];
+            for row in lu.iter_mut().skip(k + 1) {
+                let f = row[k] * inv;
+                row[k] = R::select(zero_pivot, row[k], f);
+                for c in k + 1..6 {
+                    row[c] = R::select(zero_pivot, row[c], row[c] - f * row_k[c]);
+                }
+            }
+        }
+        LuLanes {
+            lu,
+            perm,
+            inv_pivot,
+            singular,
+            odd,
         }
     }
 

@@ -58,7 +58,10 @@ pub mod model;
 mod model_file;
 pub mod se3;
 
-pub use batch::{body_points_batch, det_body_jacobian_batch, fk_batch, ik_batch, jacobian_batch};
+pub use batch::{
+    body_points_batch, det_body_jacobian_batch, fk_batch, ik_batch, jacobian_batch,
+    jacobian_lu_batch,
+};
 pub use frame::{Base, BaseLink, Board, Frame, Point, Pose, Table, Tcp, Tool0};
 pub use jacobian::{BodyJacobian, Lu6, SpatialJacobian};
 pub use math::{JointVector, Mat3, Mat6, Vec3};

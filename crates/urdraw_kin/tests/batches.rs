@@ -78,6 +78,8 @@ fn batches_equal_the_single_calls_bit_for_bit() {
             let with_jacobians = batch::jacobian_batch(model, &tcp, &q);
             let points = batch::body_points_batch(model, &tcp, &q);
             let dets = batch::det_body_jacobian_batch(model, &q);
+            let with_lus = batch::jacobian_lu_batch(model, &tcp, &q);
+            assert_eq!(with_lus.len(), n);
             assert_eq!((poses.len(), with_jacobians.len(), points.len()), (n, n, n));
             assert_eq!(dets.len(), n);
             for (i, q) in q.iter().enumerate() {
@@ -117,7 +119,25 @@ fn batches_equal_the_single_calls_bit_for_bit() {
                 for (a, b) in single.joint_origins.iter().zip(&chain) {
                     assert!((a.coords - b.coords).norm() < 1e-12);
                 }
+                let (lu_pose, lu_jb, lu) = &with_lus[i];
+                assert!(same_bits(&lu_pose.to_matrix(), &pose.to_matrix()));
+                let alone = jb.lu();
+                assert_eq!(
+                    lu.det().to_bits(),
+                    alone.det().to_bits(),
+                    "{} LU {i}",
+                    model.name()
+                );
+                let rhs = urdraw_kin::Vector6::new(0.1, -0.2, 0.3, -0.4, 0.5, -0.6);
+                let solved = |lu: &urdraw_kin::Lu6| lu.solve(&rhs).map(|x| x.map(f64::to_bits));
+                assert_eq!(solved(lu), solved(&alone), "{} LU {i}", model.name());
                 let jb_bits = |j: &urdraw_kin::Mat6| j.map(f64::to_bits);
+                assert_eq!(
+                    jb_bits(&lu_jb.0),
+                    jb_bits(&jb.0),
+                    "{} J_b {i}",
+                    model.name()
+                );
                 assert_eq!(
                     jb_bits(&with_jacobians[i].1.0),
                     jb_bits(&jb.0),

@@ -871,16 +871,16 @@ pub(super) fn joint_derivatives(
     befores: &[Option<PathPoint>],
     out: &mut Vec<Option<(JointVector, [JointVector; 2])>>,
 ) {
-    use urdraw_kin::jacobian_batch;
+    use urdraw_kin::jacobian_lu_batch;
     out.clear();
     out.extend(
-        jacobian_batch(ctx.model, ctx.tool0_from_tcp, qs)
+        jacobian_lu_batch(ctx.model, ctx.tool0_from_tcp, qs)
             .iter()
             .zip(heres.iter().zip(befores))
-            .map(|((pose, jb), (here, before))| {
-                // q' from J_b; then J̇_b·q' in closed form from J_b's columns.
+            .map(|((pose, jb, lu), (here, before))| {
+                // q' from J_b (factorised in the batch's lanes); then J̇_b·q' in closed form
+                // from J_b's columns.
                 let rt = pose.rotation_matrix().transpose();
-                let lu = jb.lu();
                 let (v, w) = (rt * here.tangent, rt * here.angular);
                 let dq = lu.solve(&nalgebra::Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z))?;
                 let jdot_dq = jb.dot_times(&dq);
