@@ -172,7 +172,7 @@ impl FromFrames for (Pose<Base, Tcp>, BodyJacobian, Lu6) {
         out.extend((0..n).map(|i| {
             (
                 pose_from_lanes(axes, origin_m, i),
-                BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
+                jacobian_lane(&columns, i),
                 lus.lane(i),
             )
         }));
@@ -195,14 +195,21 @@ impl FromFrames for (Pose<Base, Tcp>, BodyJacobian) {
         out.extend((0..n).map(|i| {
             (
                 pose_from_lanes(axes, origin_m, i),
-                BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
+                jacobian_lane(&columns, i),
             )
         }));
     }
 }
 
-/// [`fk_batch`] and [`jacobian_batch`]: the UR layout block by block in SIMD lanes, any other
-/// table one by one.
+/// Lane `i` of a block's `J_b` (`columns[c][r]`).
+#[inline(always)]
+fn jacobian_lane<R: Real>(columns: &[[R; 6]; 6], i: usize) -> BodyJacobian {
+    BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i]))
+}
+
+/// The batches over the frames ([`fk_batch`], [`jacobian_batch`], [`jacobian_lu_batch`],
+/// [`body_points_batch`]): the UR layout block by block in SIMD lanes, any other table one by
+/// one.
 fn chain_batch<T: FromFrames>(
     model: &DhModel,
     tool0_from_tcp: &Pose<Tool0, Tcp>,
