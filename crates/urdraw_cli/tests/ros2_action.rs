@@ -2,10 +2,9 @@
 //! that is not urdraw's code: Cyclone DDS (PyPI `cyclonedds`; `ros2_action_client.py`), in a
 //! network namespace of its own, judged from the arm's own `joint_states`.
 
-use std::process::Command;
-
 use serde_json::Value;
 
+use crate::ros2_topics::in_dds_namespace;
 use crate::support::floats;
 
 /// The distance from `p` to the polyline through `path`, rad (largest joint, from the
@@ -51,22 +50,17 @@ fn a_cyclone_dds_action_client_drives_the_sim_server_through_a_trajectory_and_ca
     let client =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros2_action_client.py");
     // UR's ports, free in a network namespace of its own.
-    let script = "ip link set lo up && ip link add dds0 type veth peer name dds1 && ip link set dds1 up \
-         && ip addr add 10.200.0.1/24 dev dds0 && ip link set dds0 multicast on up \
-         && ip route add 224.0.0.0/4 dev dds0 || exit 3
-         \"$URDRAW\" sim-server --ros2 --ros2-namespace arm1 </dev/null >/dev/null 2>\"$OUT/server.log\" &
+    let script = "\"$URDRAW\" sim-server --ros2 --ros2-namespace arm1 </dev/null >/dev/null 2>\"$OUT/server.log\" &
          p=$!
          \"$PY\" \"$CLIENT\" arm1 29999 > \"$OUT/client.json\" 2>\"$OUT/client.log\"
          r=$?
          kill $p; wait $p
          exit $r";
-    let status = Command::new("unshare")
-        .args(["-n", "sh", "-c", script])
+    let status = in_dds_namespace(script, "44")
         .env("URDRAW", env!("CARGO_BIN_EXE_urdraw"))
         .env("PY", &python)
         .env("CLIENT", &client)
         .env("OUT", &*dir)
-        .env("ROS_DOMAIN_ID", "44")
         .env("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")
         .status()
         .unwrap();

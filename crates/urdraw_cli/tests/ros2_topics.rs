@@ -10,6 +10,29 @@ use urdraw_kin::{JointVector, fk, frame};
 
 use crate::support::floats;
 
+/// `sh -c script` in a network namespace of its own, with nothing outside it: loopback, and a
+/// veth pair whose two ends are both in it (RustDDS 0.11 uses no loopback interface, for
+/// unicast or multicast), multicast routed on it for DDS discovery; and DDS domain `domain`.
+/// The script runs once the network is up (exit status 3 if it could not be made); arguments
+/// added to the command are its `$@`.
+pub(crate) fn in_dds_namespace(script: &str, domain: &str) -> Command {
+    let mut command = Command::new("unshare");
+    command
+        .args([
+            "-n",
+            "sh",
+            "-c",
+            &format!(
+                "ip link set lo up && ip link add dds0 type veth peer name dds1 && ip link set dds1 up \
+                 && ip addr add 10.200.0.1/24 dev dds0 && ip link set dds0 multicast on up \
+                 && ip route add 224.0.0.0/4 dev dds0 || exit 3\n{script}"
+            ),
+            "sh",
+        ])
+        .env("ROS_DOMAIN_ID", domain);
+    command
+}
+
 #[test]
 fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
     let _machine = crate::alone();
@@ -17,19 +40,7 @@ fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
     let dir = crate::support::out_dir("ros2");
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros2_reader.py");
     let out = dir.join("run");
-    // A network namespace of its own, with nothing outside it: loopback, and a veth pair
-    // whose two ends are both in it (RustDDS 0.11 uses no loopback interface, for unicast or
-    // multicast), multicast routed on it for DDS discovery; and a domain of its own.
-    let output = Command::new("unshare")
-        .args([
-            "-n",
-            "sh",
-            "-c",
-            "ip link set lo up && ip link add dds0 type veth peer name dds1 && ip link set dds1 up \
-             && ip addr add 10.200.0.1/24 dev dds0 && ip link set dds0 multicast on up \
-             && ip route add 224.0.0.0/4 dev dds0 && exec \"$@\"",
-            "sh",
-        ])
+    let output = in_dds_namespace("exec \"$@\"", "42")
         .arg(&python)
         .arg(&script)
         .arg("arm1")
@@ -45,7 +56,6 @@ fn a_cyclone_dds_reader_gets_every_joint_state_and_the_tool_pose_of_the_run() {
         ])
         .args(["--method", "ik", "--quiet", "--out"])
         .arg(&out)
-        .env("ROS_DOMAIN_ID", "42")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -169,10 +179,7 @@ fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
         "2.9779,-1.0733,1.6324,1.0117,1.5708,-1.7345",
     );
     let script = format!(
-        "ip link set lo up && ip link add dds0 type veth peer name dds1 && ip link set dds1 up \
-         && ip addr add 10.200.0.1/24 dev dds0 && ip link set dds0 multicast on up \
-         && ip route add 224.0.0.0/4 dev dds0 || exit 3
-         \"$URDRAW\" sim-server --host 127.0.0.1 --ros2 --ros2-namespace arm1 --initial-joints {arm1} </dev/null >/dev/null 2>&1 &
+        "\"$URDRAW\" sim-server --host 127.0.0.1 --ros2 --ros2-namespace arm1 --initial-joints {arm1} </dev/null >/dev/null 2>&1 &
          p1=$!
          \"$URDRAW\" sim-server --host 127.0.0.2 --ros2 --ros2-namespace arm2 --ros2-no-tool0-tf --initial-joints {arm2} </dev/null >/dev/null 2>&1 &
          p2=$!
@@ -182,13 +189,11 @@ fn two_sim_servers_in_namespaces_are_each_seen_by_their_own_reader_alone() {
          wait $r1
          kill $p1 $p2; wait"
     );
-    let status = Command::new("unshare")
-        .args(["-n", "sh", "-c", &script])
+    let status = in_dds_namespace(&script, "43")
         .env("URDRAW", env!("CARGO_BIN_EXE_urdraw"))
         .env("PY", &python)
         .env("READER", &reader)
         .env("OUT", &*dir)
-        .env("ROS_DOMAIN_ID", "43")
         .status()
         .unwrap();
     assert!(status.success() || status.code() == Some(143), "{status}");

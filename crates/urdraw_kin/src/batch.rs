@@ -155,9 +155,8 @@ impl FromFrames for BodyPoints {
 
 impl FromFrames for (Pose<Base, Tcp>, BodyJacobian, Lu6) {
     fn single(model: &DhModel, tool0_from_tcp: &Pose<Tool0, Tcp>, q: &JointVector) -> Self {
-        let (pose, jb) = jacobian::fk_with_body_jacobian(model, tool0_from_tcp, q);
-        let lu = jb.lu();
-        (pose, jb, lu)
+        let (pose, jb) = <(Pose<Base, Tcp>, BodyJacobian)>::single(model, tool0_from_tcp, q);
+        (pose, jb, jb.lu())
     }
     #[inline(always)]
     fn push_lanes<R: Real>(

@@ -81,11 +81,6 @@ fn floats<'py>(
 /// their scratch buffers stay small (no page faults of fresh megabytes on every call).
 const CHUNK: usize = 256;
 
-/// `0..n` in [`CHUNK`]s.
-fn chunks(n: usize) -> impl Iterator<Item = std::ops::Range<usize>> {
-    chunks_of(0..n)
-}
-
 /// `rows` in [`CHUNK`]s.
 fn chunks_of(rows: std::ops::Range<usize>) -> impl Iterator<Item = std::ops::Range<usize>> {
     let end = rows.end;
@@ -403,7 +398,7 @@ impl Model {
             // translation (a 4×4 matrix built and pushed entry by entry cost a sixth more).
             let mut out = vec![0.0; 16 * n];
             let mut q = Vec::with_capacity(CHUNK);
-            for (chunk, cells) in chunks(n).zip(out.chunks_mut(16 * CHUNK)) {
+            for (chunk, cells) in chunks_of(0..n).zip(out.chunks_mut(16 * CHUNK)) {
                 joints_into(&mut q, data, chunk);
                 let poses = fk_batch(&self.model, &self.tool0_from_tcp, &q);
                 for (base_from_tcp, cell) in poses.iter().zip(cells.chunks_exact_mut(16)) {
@@ -566,7 +561,7 @@ impl Model {
                 }
             };
             let mut q = Vec::with_capacity(CHUNK);
-            for chunk in chunks(n) {
+            for chunk in chunks_of(0..n) {
                 joints_into(&mut q, data, chunk);
                 if spatial {
                     for q in &q {

@@ -3,13 +3,13 @@
 use urdraw_kin::JointVector;
 
 use super::path::PathPoint;
-use super::sampling::{Sampled, leg_of};
+use super::sampling::{Sampled, failure_at};
 use super::{Move, MoveKind, Profile, TrajectoryError, WaypointMark};
 use crate::controller::{ControlError, StepContext};
 use crate::joint_move::MotionLimits;
 use crate::options::PathOptions;
 use crate::plan::Plan;
-use crate::preflight::{PreflightError, PreflightReason};
+use crate::preflight::PreflightReason;
 
 /// What the limits ask at one grid point: the pen's `|p'|` and curvature, and `q'`, `q''`
 /// — on both sides at a boundary between pieces, where `q''` jumps with the curvature.
@@ -663,10 +663,7 @@ pub(super) fn profile_move(
         ..
     } = sampled;
     let n = s_grid.len();
-    let fail = |s: f64, reason: PreflightReason| PreflightError {
-        waypoint: plan.waypoints[leg_of(&marks, &waypoint_of, s)].name.clone(),
-        reason,
-    };
+    let fail = |s: f64, reason: PreflightReason| failure_at(plan, &marks, &waypoint_of, s, reason);
     // The path's own p' and curvature (the larger of the two pieces' at a boundary), and
     // q'(s) = J_b⁻¹·V_b and q''(s) = J_b⁻¹·(dV_b/ds − J̇_b·q'), V_b the pen's body twist per
     // unit of path — exact at every grid point, and on both sides of a boundary between

@@ -29,11 +29,6 @@ pub(super) fn sample_moves(
     emit: &mut dyn FnMut(Sampled) -> bool,
 ) -> Result<(), TrajectoryError> {
     let mut q = *q_start;
-    let name = |i: usize| plan.waypoints[i].name.clone();
-    let fail = |waypoint: usize, reason: PreflightReason| PreflightError {
-        waypoint: name(waypoint),
-        reason,
-    };
     for mv in group(plan, here) {
         let grid = match mv.kind {
             MoveKind::Stroke => options.stroke_grid_m,
@@ -52,9 +47,8 @@ pub(super) fn sample_moves(
             })
             .collect();
         let (path, marks, reversals) = Path::blended(&mv.vertices, &tolerance);
-        // The waypoint of the leg at `s`, named only in a failure.
         let fail_at =
-            |s: f64, reason: PreflightReason| fail(leg_of(&marks, &mv.waypoint_of, s), reason);
+            |s: f64, reason: PreflightReason| failure_at(plan, &marks, &mv.waypoint_of, s, reason);
         // The grid: every piece subdivided (arcs in at least 4, 11.25° at most, lines in at
         // least 2), and every move in at least 8 intervals (a move from rest to rest needs
         // two at the least: one to speed up, one to brake).
@@ -134,13 +128,13 @@ pub(super) fn sample_moves(
             .iter()
             .map(|tag| path.pieces[tag.piece].at(tag.sigma))
             .collect();
-        let fail_after =
-            |solved: &[JointVector], s: f64, reason: PreflightReason| match first_near_singular(
-                ctx, solved, det_margin,
-            ) {
+        let fail_after = |solved: &[JointVector], s: f64, reason: PreflightReason| {
+            let abs_dets = solved.iter().map(|q| det_body_jacobian(ctx.model, q).abs());
+            match first_near_singular(abs_dets, det_margin) {
                 Some((j, singular)) => fail_at(s_grid[j], singular),
                 None => fail_at(s, reason),
-            };
+            }
+        };
         let mut branch: Branch = ik::branch_of(ctx.model, &q);
         let mut q_prev = q;
         // Every grid point's solutions in SIMD batches (`urdraw_kin::ik_batch`), the joints
@@ -212,14 +206,12 @@ pub(super) fn sample_moves(
     Ok(())
 }
 
-/// The first of `qs` whose `|det J_b|` is under `det_margin`: its index and the reason.
+/// The first of the grid points' `|det J_b|` under `det_margin`: its index and the reason.
 fn first_near_singular(
-    ctx: &StepContext<'_>,
-    qs: &[JointVector],
+    abs_dets: impl IntoIterator<Item = f64>,
     det_margin: f64,
 ) -> Option<(usize, PreflightReason)> {
-    qs.iter().enumerate().find_map(|(k, q)| {
-        let abs_det = det_body_jacobian(ctx.model, q).abs();
+    abs_dets.into_iter().enumerate().find_map(|(k, abs_det)| {
         (abs_det < det_margin).then_some((
             k,
             PreflightReason::NearSingular {
@@ -228,6 +220,21 @@ fn first_near_singular(
             },
         ))
     })
+}
+
+/// The preflight's error for a failure at parameter `s` of a move, named after the waypoint
+/// of its leg there.
+pub(super) fn failure_at(
+    plan: &Plan,
+    marks: &[f64],
+    waypoint_of: &[Option<usize>],
+    s: f64,
+    reason: PreflightReason,
+) -> PreflightError {
+    PreflightError {
+        waypoint: plan.waypoints[leg_of(marks, waypoint_of, s)].name.clone(),
+        reason,
+    }
 }
 
 /// The preflight's checks of a sampled move that only read its joints (run on the workers,
@@ -244,21 +251,14 @@ pub(super) fn check(
     det_margin: f64,
 ) -> Result<f64, TrajectoryError> {
     let (qs, s_grid) = (&sampled.qs, &sampled.s_grid);
-    let mut min_abs_det = f64::INFINITY;
-    for (k, det) in det_body_jacobian_batch(ctx.model, qs).iter().enumerate() {
-        let abs_det = det.abs();
-        if abs_det < det_margin {
-            return Err(sampled.fail(
-                plan,
-                s_grid[k],
-                PreflightReason::NearSingular {
-                    abs_det,
-                    margin: det_margin,
-                },
-            ));
-        }
-        min_abs_det = min_abs_det.min(abs_det);
+    let abs_dets: Vec<f64> = det_body_jacobian_batch(ctx.model, qs)
+        .iter()
+        .map(|d| d.abs())
+        .collect();
+    if let Some((k, singular)) = first_near_singular(abs_dets.iter().copied(), det_margin) {
+        return Err(sampled.fail(plan, s_grid[k], singular));
     }
+    let min_abs_det = abs_dets.iter().copied().fold(f64::INFINITY, f64::min);
     // The moves between grid points, at no more than the joint speed limit. No body moves
     // further than `travel` (the joints' turns times `lever`, the arm's reach and the pen's)
     // between two grid points, so every point of the move is within `travel/2` of an end:
@@ -332,12 +332,7 @@ pub(super) struct Sampled {
 impl Sampled {
     /// The preflight's error for a failure at parameter `s`, named after its leg's waypoint.
     pub(super) fn fail(&self, plan: &Plan, s: f64, reason: PreflightReason) -> PreflightError {
-        PreflightError {
-            waypoint: plan.waypoints[leg_of(&self.marks, &self.waypoint_of, s)]
-                .name
-                .clone(),
-            reason,
-        }
+        failure_at(plan, &self.marks, &self.waypoint_of, s, reason)
     }
 }
 
