@@ -123,20 +123,24 @@ pub struct IkSolutions {
 }
 
 impl IkSolutions {
+    /// No solutions, from a constant: built at run time, the eight empty slots were written
+    /// to the stack field by field (around `IkSolution`'s padding) and read back whole, a
+    /// store-to-load forwarding stall for every slot.
+    #[inline(always)]
     fn new() -> Self {
-        let empty = IkSolution {
-            q: JointVector::zeros(),
-            branch: Branch {
-                shoulder: Shoulder::Right,
-                elbow: Elbow::Up,
-                wrist: Wrist::Up,
-            },
-        };
-        Self {
-            items: [empty; 8],
+        const EMPTY: IkSolutions = IkSolutions {
+            items: [IkSolution {
+                q: JointVector::from_array_storage(nalgebra::ArrayStorage([[0.0; 6]; 1])),
+                branch: Branch {
+                    shoulder: Shoulder::Right,
+                    elbow: Elbow::Up,
+                    wrist: Wrist::Up,
+                },
+            }; 8],
             len: 0,
             used_hint: false,
-        }
+        };
+        EMPTY
     }
     fn push(&mut self, solution: IkSolution) {
         if self.len < 8 {
