@@ -245,6 +245,10 @@ impl<R: Real> ChainUr<R> {
     /// The TCP's pose: its axes (the columns of `R6·R_tcp`) and its origin `o6 + R6·t_tcp`.
     #[inline(always)]
     pub(crate) fn tcp(&self, tool0_from_tcp: &TcpParts) -> ([V3<R>; 3], V3<R>) {
+        if tool0_from_tcp.identity {
+            // T·I = T: no arithmetic (which would turn some −0 into +0 and nothing else).
+            return (self.axes, self.origin_m[5]);
+        }
         let [x6, y6, z6] = self.axes;
         #[inline(always)]
         fn apply<R: Real>(x6: V3<R>, y6: V3<R>, z6: V3<R>, v: &Vec3) -> V3<R> {
@@ -267,18 +271,22 @@ impl<R: Real> ChainUr<R> {
 pub(crate) struct TcpParts {
     pub axes: [Vec3; 3],
     pub origin_m: Vec3,
+    /// The TCP is the flange (exactly): [`ChainUr::tcp`] returns tool0's frame as it is.
+    pub identity: bool,
 }
 
 impl TcpParts {
     pub(crate) fn of(tool0_from_tcp: &Pose<Tool0, Tcp>) -> Self {
         let r = tool0_from_tcp.rotation_matrix();
+        let origin_m = tool0_from_tcp.translation();
         Self {
             axes: [
                 r.column(0).into_owned(),
                 r.column(1).into_owned(),
                 r.column(2).into_owned(),
             ],
-            origin_m: tool0_from_tcp.translation(),
+            origin_m,
+            identity: *r == Mat3::identity() && origin_m == Vec3::zeros(),
         }
     }
 }

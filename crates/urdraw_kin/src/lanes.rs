@@ -51,14 +51,14 @@ pub(crate) trait Real:
     fn le(self, other: Self) -> Self::Mask;
     /// `self > other`.
     fn gt(self, other: Self) -> Self::Mask;
-    /// `self >= other`.
-    fn ge(self, other: Self) -> Self::Mask;
     /// `self == other`.
     fn eq(self, other: Self) -> Self::Mask;
     /// `if mask { yes } else { no }`, lane by lane.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
     /// Whether any lane is true.
     fn any(mask: Self::Mask) -> bool;
+    /// Whether every bit of `bits` is set in the lane's IEEE bit pattern.
+    fn bits_set(self, bits: u64) -> Self::Mask;
     /// The lanes.
     fn lanes(&self) -> &[f64];
     /// The lanes, to patch one.
@@ -100,10 +100,6 @@ impl Real for f64 {
         self > other
     }
     #[inline(always)]
-    fn ge(self, other: Self) -> bool {
-        self >= other
-    }
-    #[inline(always)]
     fn eq(self, other: Self) -> bool {
         self == other
     }
@@ -114,6 +110,10 @@ impl Real for f64 {
     #[inline(always)]
     fn any(mask: bool) -> bool {
         mask
+    }
+    #[inline(always)]
+    fn bits_set(self, bits: u64) -> bool {
+        self.to_bits() & bits == bits
     }
     #[inline(always)]
     fn lanes(&self) -> &[f64] {
@@ -259,10 +259,6 @@ impl<S: Simd> Real for Wide<S> {
         self.mask(self.simd.greater_than_f64s(self.v, other.v))
     }
     #[inline(always)]
-    fn ge(self, other: Self) -> WideMask<S> {
-        self.mask(self.simd.greater_than_or_equal_f64s(self.v, other.v))
-    }
-    #[inline(always)]
     fn eq(self, other: Self) -> WideMask<S> {
         self.mask(self.simd.equal_f64s(self.v, other.v))
     }
@@ -273,6 +269,13 @@ impl<S: Simd> Real for Wide<S> {
     #[inline(always)]
     fn any(mask: WideMask<S>) -> bool {
         mask.simd.first_true_m64s(mask.m) < S::F64_LANES
+    }
+    #[inline(always)]
+    fn bits_set(self, bits: u64) -> WideMask<S> {
+        let simd = self.simd;
+        let bits = simd.splat_u64s(bits);
+        let set = simd.and_u64s(simd.transmute_u64s_f64s(self.v), bits);
+        self.mask(simd.equal_u64s(set, bits))
     }
     #[inline(always)]
     fn lanes(&self) -> &[f64] {

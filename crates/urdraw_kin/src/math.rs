@@ -123,7 +123,10 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     let k = |v| x.splat(v);
     // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰; then
     // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
-    let n = round_small(x * FRAC_2_PI);
+    // n = round(x·2/π) as round_small finds it; `shifted` = 1.5·2⁵² + n exactly, whose
+    // mantissa's low bits are n's (1.5·2⁵² is a multiple of 4, and its ulp is 1).
+    let shifted = x * FRAC_2_PI + MAGIC;
+    let n = shifted - MAGIC;
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let z = r * r;
     // The kernels' polynomials by Estrin's scheme (three levels deep, not Horner's six: the
@@ -136,14 +139,13 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     let hz = z * 0.5;
     let w = k(1.0) - hz;
     let cos_r = w + (((k(1.0) - w) - hz) + z2 * cos_poly);
-    // The quadrant, n mod 4, in floating point (n is an exact integer, |n| < 2^17, for
-    // |x| ≤ 1e5; the caller redoes other lanes): n/4 − 3/8 rounds to ⌊n/4⌋ without a tie.
-    let quadrant = n - round_small(n * 0.25 - 0.375) * 4.0;
-    let (one, two, three) = (k(1.0), k(2.0), k(3.0));
-    let swap = quadrant.eq(one) | quadrant.eq(three);
+    // The quadrant n mod 4 from those bits (|n| < 2^17 for |x| ≤ 1e5; the caller redoes
+    // other lanes): odd quadrants swap sine and cosine, quadrants 2 and 3 negate the sine, and
+    // 1 and 2 (where n + 1 has bit 1) the cosine. `shifted + 1` is exact too.
+    let swap = shifted.bits_set(1);
     let (s, c) = (R::select(swap, cos_r, sin_r), R::select(swap, sin_r, cos_r));
-    let s = R::select(quadrant.ge(two), -s, s);
-    let c = R::select(quadrant.eq(one) | quadrant.eq(two), -c, c);
+    let s = R::select(shifted.bits_set(2), -s, s);
+    let c = R::select((shifted + 1.0).bits_set(2), -c, c);
     (s, c)
 }
 
@@ -151,9 +153,11 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
 /// standard `round` is a library call on baseline x86-64.
 #[inline(always)]
 fn round_small<R: Real>(x: R) -> R {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
     (x + MAGIC) - MAGIC
 }
+
+/// `1.5 · 2^52`: adding it rounds to an integer (ties to even) for `|x| < 2^51`.
+const MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// `atan2(y, x)` in `(−π, π]`, within 2 ulp of the standard library's (tested), and several
 /// times faster than the library call on baseline x86-64: it reduces to the first octant and
