@@ -5,22 +5,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use urdraw_bench::random_configurations;
 use urdraw_kin::model::tool0_from_pen;
-use urdraw_kin::{DhModel, JointVector, fk, ik, jacobian};
-
-/// 4,096 configurations, each joint uniform in [−π, π] (xorshift64, a fixed seed).
-fn random_configurations(n: usize) -> Vec<JointVector> {
-    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    (0..n)
-        .map(|_| JointVector::from_fn(|_, _| std::f64::consts::PI * (2.0 * next() - 1.0)))
-        .collect()
-}
+use urdraw_kin::{DhModel, fk, ik, jacobian};
 
 fn kinematics(c: &mut Criterion) {
     let ur5 = DhModel::ur5();

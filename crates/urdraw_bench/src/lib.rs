@@ -106,3 +106,21 @@ pub fn picture_plan(
         strokes: ordered.strokes.len(),
     })
 }
+
+/// `n` configurations, each joint uniform in [−π, π] (xorshift64, a fixed seed): the
+/// kinematics benchmarks' inputs (`crates/urdraw_bench/ur_kin/harness.cpp` draws the same ones
+/// for ur_kin.cpp, bit for bit).
+pub fn random_configurations(n: usize) -> Vec<urdraw_kin::JointVector> {
+    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|_| {
+            urdraw_kin::JointVector::from_fn(|_, _| std::f64::consts::PI * (2.0 * next() - 1.0))
+        })
+        .collect()
+}

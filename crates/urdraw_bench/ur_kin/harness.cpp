@@ -35,9 +35,10 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;  // std::f64::consts::PI, the same double
 constexpr std::size_t kConfigurations = 4096;
 
-// The Rust benchmark's `random_configurations`, step for step. Every operation is exact or
-// one rounding (the integer-to-double conversion of a 53-bit value and the division by 2^53 are
-// exact, and so is 2u, so even a fused 2u − 1 rounds the same), hence bit-identical to Rust.
+// The Rust benchmark's `random_configurations` (crates/urdraw_bench/src/lib.rs), step for
+// step. Every operation is exact or one rounding (the integer-to-double conversion of a
+// 53-bit value and the division by 2^53 are exact, and so is 2u, so even a fused 2u − 1
+// rounds the same), hence bit-identical to Rust.
 std::vector<double> random_configurations(std::size_t n) {
   std::uint64_t state = 0x2545F4914F6CDD1DULL;
   std::vector<double> qs(6 * n);
