@@ -37,6 +37,30 @@ pub struct Server {
     pub child: Child,
     /// The loopback address it listens on.
     pub host: String,
+    /// Its log (stderr), read as it comes by a thread (so the pipe never fills): the last
+    /// [`LOG_KEPT`] bytes.
+    log: std::sync::Arc<std::sync::Mutex<String>>,
+    log_reader: Option<std::thread::JoinHandle<()>>,
+}
+
+/// How much of a server's log a test keeps: the end, where a failure's story is.
+const LOG_KEPT: usize = 64 * 1024;
+
+impl Server {
+    /// What the server has logged so far; all of it once it has exited (the reader is joined).
+    pub fn log(&mut self) -> String {
+        if matches!(self.child.try_wait(), Ok(Some(_)))
+            && let Some(reader) = self.log_reader.take()
+        {
+            let _ = reader.join();
+        }
+        self.log_now()
+    }
+
+    /// What the server has logged so far.
+    fn log_now(&self) -> String {
+        self.log.lock().map(|l| l.clone()).unwrap_or_default()
+    }
 }
 
 impl Drop for Server {
@@ -44,6 +68,29 @@ impl Drop for Server {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// Reads `stderr` line by line into `log`, keeping its last [`LOG_KEPT`] bytes.
+fn read_log(
+    stderr: std::process::ChildStderr,
+    log: std::sync::Arc<std::sync::Mutex<String>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(stderr).lines() {
+            let Ok(line) = line else { break };
+            let Ok(mut log) = log.lock() else { break };
+            log.push_str(&line);
+            log.push('\n');
+            if log.len() > 2 * LOG_KEPT {
+                let cut = log.len() - LOG_KEPT;
+                let cut = (cut..log.len())
+                    .find(|&i| log.is_char_boundary(i))
+                    .unwrap_or(0);
+                log.drain(..cut);
+            }
+        }
+    })
 }
 
 /// A loopback address for a sim-server (the UR ports on 127.0.0.1 may be taken by another
@@ -107,20 +154,26 @@ fn start_on(
             }
         }
     });
-    let server = Server {
+    let log = std::sync::Arc::default();
+    let log_reader = child
+        .stderr
+        .take()
+        .map(|stderr| read_log(stderr, std::sync::Arc::clone(&log)));
+    let mut server = Server {
         child,
         host: host.to_string(),
+        log,
+        log_reader,
     };
     match rx.recv_timeout(Duration::from_secs(10)) {
         Ok(()) => Ok(server),
         Err(_) => {
-            let mut server = server;
             let _ = server.child.kill();
-            let mut stderr = String::new();
-            if let Some(e) = server.child.stderr.as_mut() {
-                let _ = std::io::Read::read_to_string(e, &mut stderr);
-            }
-            Err(format!("sim-server on {host} did not start: {stderr}"))
+            let _ = server.child.wait();
+            Err(format!(
+                "sim-server on {host} did not start: {}",
+                server.log()
+            ))
         }
     }
 }
@@ -166,8 +219,13 @@ pub fn draw_t_over(host: &str, method: &str, out: &std::path::Path) -> Command {
 /// pause of the state stream longer than the default 100 ms is the machine's, not a fault.
 pub const STREAM_TIMEOUT: [&str; 2] = ["--stream-timeout-ms", "2000"];
 
-fn run_clients(host: &str) -> Value {
-    run_python("ur_clients.py", &[host], Duration::from_secs(60))
+fn run_clients(server: &Server) -> Value {
+    run_python(
+        server,
+        "ur_clients.py",
+        &[&server.host],
+        Duration::from_secs(60),
+    )
 }
 
 #[test]
@@ -175,7 +233,7 @@ fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
     let _machine = crate::alone();
     let server = start(&[]);
     let host = server.host.as_str();
-    let v = run_clients(host);
+    let v = run_clients(&server);
     let q: Vec<f64> = v["q"]
         .as_array()
         .unwrap()
@@ -232,8 +290,15 @@ fn ur_rtde_receive_io_and_dashboard_work_against_the_sim_server() {
     assert_eq!(v["remote"], true);
 }
 
-/// Runs a Python client script with `args`, killed after `limit`; its stdout as JSON.
-fn run_python(script: &str, args: &[&str], limit: Duration) -> Value {
+/// Runs a Python client script of `server` with `args`, killed after `limit`; its stdout as
+/// JSON. A failure says what the server logged too.
+fn run_python(server: &Server, script: &str, args: &[&str], limit: Duration) -> Value {
+    try_run_python(script, args, limit)
+        .unwrap_or_else(|e| panic!("{e}\nthe sim-server's log:\n{}", server.log_now()))
+}
+
+/// [`run_python`], its failure as a message.
+fn try_run_python(script: &str, args: &[&str], limit: Duration) -> Result<Value, String> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests")
         .join(script);
@@ -253,13 +318,17 @@ fn run_python(script: &str, args: &[&str], limit: Duration) -> Value {
         std::thread::sleep(Duration::from_millis(50));
     }
     let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{script} failed ({:?}): {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    if !out.status.success() {
+        return Err(format!(
+            "{script} failed ({:?}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    serde_json::from_slice(&out.stdout).map_err(|e| {
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        format!("{script} printed no JSON ({e}): {stdout}")
+    })
 }
 
 #[test]
@@ -267,6 +336,7 @@ fn ur_rtdes_control_interface_drives_the_sim_server() {
     let _machine = crate::alone();
     let server = start_at(T_START, &[]);
     let v = run_python(
+        &server,
         "ur_rtde_control.py",
         &[server.host.as_str()],
         Duration::from_secs(120),
@@ -294,18 +364,30 @@ fn ur_rtdes_control_interface_drives_the_sim_server() {
         f("servoj_lag_max") > 1e-4 && f("servoj_lag_max") < 0.05,
         "{v}"
     );
-    // speedJ turns the wrist at the commanded 0.2 rad/s; speedStop brings it to rest.
+    // speedJ turns the wrist at the commanded 0.2 rad/s; speedStop brings it to rest. The
+    // script slept 1 s; how much of the controller's time that was, RTDE's timestamps say (a
+    // loaded host slows the simulated clock, as it should: it never runs ticks back to back
+    // to catch up). At 0.2 rad/s for that time, less the 1 rad/s² ramp up (0.02 rad) and
+    // plus the 2 rad/s² stop (0.01 rad), within 0.03 rad for the commands' latency.
     assert!((f("speedj_speed") - 0.2).abs() < 1e-6, "{v}");
+    let speedj_secs = f("speedj_secs");
+    assert!((0.3..1.5).contains(&speedj_secs), "{v}");
     assert!(
-        (0.15..0.25).contains(&f("speedj_moved")),
-        "about 1 s at 0.2 rad/s: {v}"
+        (f("speedj_moved") - (0.2 * speedj_secs - 0.01)).abs() < 0.03,
+        "{speedj_secs} s at 0.2 rad/s: {v}"
     );
     assert!(f("speed_after_speed_stop") < 1e-9, "{v}");
     // speedL moves the TCP along its line at the commanded speed (RTDE's TCP speed is the
-    // twist in base), through the Jacobian: 0.5 s at 2 cm/s, less the ramps. (The speed read
-    // back is the twist at the joints after the step: 0.05% off at 2 ms steps.)
+    // twist in base), through the Jacobian: 2 cm/s for the 0.5 s the script slept (in the
+    // controller's time, as above), less the ramps, within 1.5 mm. (The speed read back is
+    // the twist at the joints after the step: 0.05% off at 2 ms steps.)
     assert!((f("speedl_tcp_speed_z") - 0.02).abs() < 1e-5, "{v}");
-    assert!((0.008..0.011).contains(&f("speedl_rise_m")), "{v}");
+    let speedl_secs = f("speedl_secs");
+    assert!((0.15..0.75).contains(&speedl_secs), "{v}");
+    assert!(
+        (f("speedl_rise_m") - 0.02 * speedl_secs).abs() < 0.0015,
+        "{speedl_secs} s at 2 cm/s: {v}"
+    );
     assert!(f("speedl_drift_m") < 1e-4, "a straight line: {v}");
     // stopJ ends an asynchronous moveJ short of its target, at rest.
     assert!(f("speed_after_stopj") < 1e-9, "{v}");
@@ -345,6 +427,7 @@ fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
     let server = start_at(T_START, &["--surface", spec]);
     let board = crate::surface_contact::default_board();
     let v = run_python(
+        &server,
         "ur_rtde_contact.py",
         &[server.host.as_str(), &board, spec],
         Duration::from_secs(120),
@@ -409,8 +492,7 @@ fn ur_rtdes_contact_calls_meet_the_sim_servers_surface() {
 fn a_cb3_sim_server_streams_at_125_hz_to_ur_rtde() {
     let _machine = crate::alone();
     let server = start(&["--cb3", "--controller-version", "3.15.7"]);
-    let host = server.host.as_str();
-    let v = run_clients(host);
+    let v = run_clients(&server);
     // ur_rtde asks a 3.x controller for 125 Hz and its 57-variable recipe.
     let rate = v["distinct_per_s"].as_u64().unwrap();
     assert!((100..=130).contains(&rate), "{rate} packages/s");
@@ -1400,10 +1482,7 @@ fn sim_server_exits_within_a_second_on_sigint_and_sigterm_while_serving() {
             "SIG{signal}: exited after {took:?}"
         );
         let status = exited.unwrap();
-        let mut stderr = String::new();
-        if let Some(e) = server.child.stderr.as_mut() {
-            let _ = std::io::Read::read_to_string(e, &mut stderr);
-        }
+        let stderr = server.log();
         assert!(status.success(), "SIG{signal}: {status}: {stderr}");
         assert!(
             stderr.contains(&format!("SIG{signal}: stopping the arm"))

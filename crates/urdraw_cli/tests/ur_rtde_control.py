@@ -76,11 +76,15 @@ out["servoj_lag_max"] = max(lag)
 c.servoStop(2.0)
 
 # speedJ for 1 s, then speedStop (how ur_rtde stops a speedJ): the wrist turned at the
-# commanded speed, and came to rest.
+# commanded speed, and came to rest. How long it turned is read off the controller's clock
+# (RTDE's timestamp), which a loaded host slows: a second of the script's is less of the
+# controller's then.
 q_before = r.getActualQ()
+t_before = r.getTimestamp()
 c.speedJ([0.0, 0.0, 0.0, 0.0, 0.0, 0.2], 1.0, 0.002)
 time.sleep(1.0)
 out["speedj_speed"] = r.getActualQd()[5]
+out["speedj_secs"] = r.getTimestamp() - t_before
 c.speedStop(2.0)
 time.sleep(0.2)
 out["speedj_moved"] = r.getActualQ()[5] - q_before[5]
@@ -88,9 +92,11 @@ out["speed_after_speed_stop"] = max(abs(v) for v in r.getActualQd())
 
 # speedL: 2 cm/s straight up for 0.5 s, then speedStop: the TCP rises about 1 cm along z.
 p_before = r.getActualTCPPose()
+t_before = r.getTimestamp()
 c.speedL([0.0, 0.0, 0.02, 0.0, 0.0, 0.0], 0.5, 0.002)
 time.sleep(0.5)
 out["speedl_tcp_speed_z"] = r.getActualTCPSpeed()[2]
+out["speedl_secs"] = r.getTimestamp() - t_before
 c.speedStop(2.0)
 time.sleep(0.2)
 p_after = r.getActualTCPPose()
