@@ -291,19 +291,18 @@ pub(crate) struct LuLanes<R: Real> {
     /// Each pivot row's original row, as a number.
     perm: [R; 6],
     inv_pivot: [R; 6],
-    singular: R::Mask,
-    odd: R::Mask,
+    /// The masks as numbers (1 or 0), made where the SIMD code is: [`LuLanes::lane`] runs in
+    /// the caller's `extend`, which is not, and a select there was a call to the intrinsic.
+    singular: R,
+    odd: R,
 }
 
 impl<R: Real> LuLanes<R> {
     /// Lane `i`'s factorisation.
     #[inline(always)]
     pub(crate) fn lane(&self, i: usize) -> Lu6 {
-        let zero = self.lu[0][0].splat(0.0);
-        let one = zero.splat(1.0);
-        // The masks as numbers, to read a lane.
-        let singular = R::select(self.singular, one, zero).lanes()[i] != 0.0;
-        let odd = R::select(self.odd, one, zero).lanes()[i] != 0.0;
+        let singular = self.singular.lanes()[i] != 0.0;
+        let odd = self.odd.lanes()[i] != 0.0;
         Lu6 {
             lu: std::array::from_fn(|r| std::array::from_fn(|c| self.lu[r][c].lanes()[i])),
             // The row numbers are 0 to 5, exactly.
@@ -456,12 +455,13 @@ impl Lu6 {
                 }
             }
         }
+        let one = zero.splat(1.0);
         LuLanes {
             lu,
             perm,
             inv_pivot,
-            singular,
-            odd,
+            singular: R::select(singular, one, zero),
+            odd: R::select(odd, one, zero),
         }
     }
 
