@@ -1,20 +1,23 @@
-//! The batch calls equal the single calls bit for bit, on every model, over seeded random
-//! configurations mixed with singular ones, unreachable and non-finite poses, and batch
-//! lengths that leave a short last block.
+//! The batch calls equal the single calls bit for bit, on every model, with a random TCP and
+//! the flange, over seeded random configurations mixed with singular ones, unreachable and
+//! non-finite poses, and batch lengths that leave a short last block.
 use nalgebra::Matrix4;
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 use urdraw_kin::math::TAU;
+use urdraw_kin::model::Structure;
 use urdraw_kin::{JointVector, Pose, batch, fk, ik, jacobian};
 
 use crate::kinematics::{all_models, calibrated_ur5, random_tcp};
 
 /// Random joints, with every tenth configuration singular at the wrist (θ5 = 0), the elbow
-/// (θ3 = 0) or both, and values beyond ±2π.
+/// (θ3 = 0) or both, every twentieth the home configuration, and values beyond ±2π.
 fn configurations(rng: &mut SmallRng, n: usize) -> Vec<JointVector> {
     (0..n)
         .map(|i| {
             let mut q = JointVector::from_fn(|_, _| rng.random_range(-2.0 * TAU..2.0 * TAU));
             match i % 10 {
+                // Home, whose frames have exact zeros of both signs.
+                0 if i % 20 == 0 => q = JointVector::zeros(),
                 3 => q[4] = 0.0,
                 6 => q[2] = 0.0,
                 9 => (q[2], q[4]) = (0.0, std::f64::consts::PI),
@@ -71,8 +74,12 @@ fn batches_equal_the_single_calls_bit_for_bit() {
     let mut models = all_models();
     models.push(calibrated_ur5());
     for model in &models {
-        for n in [0, 1, 7, 9, 1003] {
-            let tcp = random_tcp(&mut rng);
+        // A random TCP, and the flange itself (an identity TCP, which the kernels skip).
+        let tcps = [random_tcp(&mut rng), Pose::identity()];
+        for (n, tcp) in [0, 1, 7, 9, 1003]
+            .into_iter()
+            .flat_map(|n| tcps.map(|t| (n, t)))
+        {
             let q = configurations(&mut rng, n);
             let poses = batch::fk_batch(model, &tcp, &q);
             let with_jacobians = batch::jacobian_batch(model, &tcp, &q);
@@ -84,6 +91,11 @@ fn batches_equal_the_single_calls_bit_for_bit() {
             assert_eq!(dets.len(), n);
             for (i, q) in q.iter().enumerate() {
                 let alone = fk::base_from_tcp(model, &tcp, q).to_matrix();
+                if tcp.to_matrix() == Matrix4::identity() && model.structure() == Structure::Ur {
+                    // T·I is T, exactly: the flange's pose.
+                    let flange = fk::base_from_tool0(model, q).to_matrix();
+                    assert!(same_bits(&alone, &flange), "{} flange {i}", model.name());
+                }
                 assert!(
                     same_bits(&poses[i].to_matrix(), &alone),
                     "{} fk {i}",
