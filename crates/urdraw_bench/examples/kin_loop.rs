@@ -42,38 +42,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     match what.as_str() {
         "fk" => {
             for k in 0..n {
-                let pose = fk::base_from_tool0(black_box(&ur5), black_box(&qs[k % 4096]));
+                // The whole answer through black_box (as criterion's iter does): reading one
+                // number of it would let the compiler drop the work on the others.
+                let pose = black_box(fk::base_from_tool0(&ur5, black_box(&qs[k % 4096])));
                 checksum += pose.translation().x;
             }
         }
         "fk_jacobian" => {
             for k in 0..n {
-                let (_, jb) = jacobian::fk_with_body_jacobian(&ur5, &pen, black_box(&qs[k % 4096]));
+                let q = black_box(&qs[k % 4096]);
+                let (_, jb) = black_box(jacobian::fk_with_body_jacobian(&ur5, &pen, q));
                 checksum += jb.0[(0, 0)];
             }
         }
         "ik" => {
             for k in 0..n {
                 let goal = black_box(&goals[k % 4096]);
-                checksum += ik::ik_tool0(&ur5, goal, &qs[(k + 1) % 4096]).len() as f64;
+                let solutions = black_box(ik::ik_tool0(&ur5, goal, &qs[(k + 1) % 4096]));
+                checksum += solutions.len() as f64;
             }
         }
         "batch_fk" => {
             for _ in 0..batches {
-                let poses = urdraw_kin::fk_batch(&ur5, &flange, black_box(&batch_qs));
+                let poses = black_box(urdraw_kin::fk_batch(&ur5, &flange, black_box(&batch_qs)));
                 checksum += poses.iter().map(|p| p.translation().x).sum::<f64>();
             }
         }
         "batch_ik" => {
             for _ in 0..batches {
                 let goals = black_box(&batch_goals);
-                let solutions = urdraw_kin::ik_batch(&ur5, &flange, goals, &batch_hints);
+                let solutions = black_box(urdraw_kin::ik_batch(&ur5, &flange, goals, &batch_hints));
                 checksum += solutions.iter().map(|s| s.len()).sum::<usize>() as f64;
             }
         }
         "batch_fk_jacobian" => {
             for _ in 0..batches {
-                let frames = urdraw_kin::jacobian_batch(&ur5, &pen, black_box(&batch_qs));
+                let frames =
+                    black_box(urdraw_kin::jacobian_batch(&ur5, &pen, black_box(&batch_qs)));
                 checksum += frames.iter().map(|(_, jb)| jb.0[(0, 0)]).sum::<f64>();
             }
         }
