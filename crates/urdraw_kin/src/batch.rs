@@ -169,11 +169,8 @@ impl FromFrames for (Pose<Base, Tcp>, BodyJacobian, Lu6) {
         let columns = body_jacobian_r(frames, axes, *origin_m);
         let lus = Lu6::lanes(&columns);
         out.extend((0..n).map(|i| {
-            (
-                pose_from_lanes(axes, origin_m, i),
-                jacobian_lane(&columns, i),
-                lus.lane(i),
-            )
+            let (pose, jb) = frame_lane(axes, origin_m, &columns, i);
+            (pose, jb, lus.lane(i))
         }));
     }
 }
@@ -191,19 +188,22 @@ impl FromFrames for (Pose<Base, Tcp>, BodyJacobian) {
         out: &mut Vec<Self>,
     ) {
         let columns = body_jacobian_r(frames, axes, *origin_m);
-        out.extend((0..n).map(|i| {
-            (
-                pose_from_lanes(axes, origin_m, i),
-                jacobian_lane(&columns, i),
-            )
-        }));
+        out.extend((0..n).map(|i| frame_lane(axes, origin_m, &columns, i)));
     }
 }
 
-/// Lane `i` of a block's `J_b` (`columns[c][r]`).
+/// Lane `i` of a block's TCP pose and `J_b` (`columns[c][r]`).
 #[inline(always)]
-fn jacobian_lane<R: Real>(columns: &[[R; 6]; 6], i: usize) -> BodyJacobian {
-    BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i]))
+fn frame_lane<R: Real>(
+    axes: &[V3<R>; 3],
+    origin_m: &V3<R>,
+    columns: &[[R; 6]; 6],
+    i: usize,
+) -> (Pose<Base, Tcp>, BodyJacobian) {
+    (
+        pose_from_lanes(axes, origin_m, i),
+        BodyJacobian(Mat6::from_fn(|r, c| columns[c][r].lanes()[i])),
+    )
 }
 
 /// The batches over the frames ([`fk_batch`], [`jacobian_batch`], [`jacobian_lu_batch`],

@@ -286,6 +286,31 @@ struct Model {
     tool0_from_tcp: Pose<Tool0, Tcp>,
 }
 
+impl Model {
+    /// IK of `poses[rows]` in [`CHUNK`]s (`hints` one per pose, one for all, or none), each
+    /// pose's solutions handed to `each` with its row.
+    fn solve_rows(
+        &self,
+        poses: &[Pose<Base, Tcp>],
+        hints: &[JointVector],
+        rows: std::ops::Range<usize>,
+        mut each: impl FnMut(usize, &ik::IkSolutions),
+    ) {
+        for chunk in chunks_of(rows) {
+            let hints = hints_of(hints, chunk.clone());
+            let solutions = ik_batch(
+                &self.model,
+                &self.tool0_from_tcp,
+                &poses[chunk.clone()],
+                hints,
+            );
+            for (i, solutions) in chunk.zip(&solutions) {
+                each(i, solutions);
+            }
+        }
+    }
+}
+
 #[pymethods]
 impl Model {
     /// `Model("ur5")` (any built-in model: ur3, ur3e, ur5, ur5e, ur10, ur10e, ur16e, …), or
@@ -454,17 +479,12 @@ impl Model {
             let mut q = vec![f64::NAN; n * 48];
             in_parts(n, &mut q, 48, &|rows, out| {
                 let first = rows.start;
-                for chunk in chunks_of(rows) {
-                    let (start, hints) = (chunk.start - first, hints_of(&hints, chunk.clone()));
-                    let solutions =
-                        ik_batch(&self.model, &self.tool0_from_tcp, &poses[chunk], hints);
-                    for (i, solutions) in (start..).zip(&solutions) {
-                        for s in solutions {
-                            let k = 48 * i + 6 * code(&s.branch);
-                            out[k..k + 6].copy_from_slice(s.q.as_slice());
-                        }
+                self.solve_rows(&poses, &hints, rows, |i, solutions| {
+                    for s in solutions {
+                        let k = 48 * (i - first) + 6 * code(&s.branch);
+                        out[k..k + 6].copy_from_slice(s.q.as_slice());
                     }
-                }
+                });
             });
             // IK never gives NaN: a branch is there where its joints are numbers.
             let valid: Vec<bool> = q.chunks_exact(6).map(|s| !s[0].is_nan()).collect();
@@ -519,21 +539,12 @@ impl Model {
             let mut out = vec![f64::NAN; 6 * n];
             in_parts(n, &mut out, 6, &|rows, out| {
                 let first = rows.start;
-                for chunk in chunks_of(rows) {
-                    let hints = hints_of(&near, chunk.clone());
-                    let solutions = ik_batch(
-                        &self.model,
-                        &self.tool0_from_tcp,
-                        &poses[chunk.clone()],
-                        hints,
-                    );
-                    for (i, solutions) in chunk.zip(&solutions) {
-                        if let Some(q) = nearest(i, solutions) {
-                            let k = 6 * (i - first);
-                            out[k..k + 6].copy_from_slice(q.as_slice());
-                        }
+                self.solve_rows(&poses, &near, rows, |i, solutions| {
+                    if let Some(q) = nearest(i, solutions) {
+                        let k = 6 * (i - first);
+                        out[k..k + 6].copy_from_slice(q.as_slice());
                     }
-                }
+                });
             });
             out
         });

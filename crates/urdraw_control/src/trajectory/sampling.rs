@@ -251,10 +251,10 @@ pub(super) fn check(
     det_margin: f64,
 ) -> Result<f64, TrajectoryError> {
     let (qs, s_grid) = (&sampled.qs, &sampled.s_grid);
-    let abs_dets: Vec<f64> = det_body_jacobian_batch(ctx.model, qs)
-        .iter()
-        .map(|d| d.abs())
-        .collect();
+    let mut abs_dets = det_body_jacobian_batch(ctx.model, qs);
+    for det in &mut abs_dets {
+        *det = det.abs();
+    }
     if let Some((k, singular)) = first_near_singular(abs_dets.iter().copied(), det_margin) {
         return Err(sampled.fail(plan, s_grid[k], singular));
     }
