@@ -1,16 +1,20 @@
 //! Forward kinematics: `T_base_tool0(q)`, any TCP, and every joint frame's origin.
 //!
 //! For the UR layout ([`Structure::Ur`]) the frames are written out in closed form from six
-//! sine/cosine pairs (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`): no 4×4 products. Any other
+//! sine/cosine pairs (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`): no 4×4 products, the six
+//! pairs in one SIMD register of the widest kind the CPU has (`pulp`'s run-time dispatch),
+//! bit for bit what every other build and the batches compute. Any other
 //! D-H table goes through the general chain `R_i = R_{i−1}·Rz(θ_i)·Rx(α_i)`,
 //! `o_i = o_{i−1} + d_i·z_{i−1} + a_i·x_i`.
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
 
 use crate::frame::{Base, Point, Pose, Tcp, Tool0};
+use crate::lanes::Wide;
 use crate::lanes::{Real, V3};
 use crate::math::{JointVector, Mat3, Vec3, sin_cos, sin_cos_n};
 use crate::model::{DhModel, Structure};
+use pulp::{Arch, Simd, WithSimd};
 
 /// Every D-H frame of a configuration, in `base`: the data that FK, the Jacobians and the
 /// safety checks share.
@@ -53,10 +57,9 @@ pub fn chain(model: &DhModel, q: &JointVector) -> Chain {
 #[inline]
 pub fn base_from_tool0(model: &DhModel, q: &JointVector) -> Pose<Base, Tool0> {
     match model.structure() {
-        Structure::Ur => {
-            let frames = ChainUr::of(model, q);
+        Structure::Ur => ChainUr::with(model, q, |frames| {
             pose_from_lanes(&frames.axes, &frames.origin_m[5], 0)
-        }
+        }),
         Structure::General => chain_general(model, q).base_from_tool0(),
     }
 }
@@ -86,8 +89,11 @@ pub fn base_from_tcp(
 ) -> Pose<Base, Tcp> {
     match model.structure() {
         Structure::Ur => {
-            let (axes, origin_m) = ChainUr::of(model, q).tcp(&TcpParts::of(tool0_from_tcp));
-            pose_from_lanes(&axes, &origin_m, 0)
+            let tcp = TcpParts::of(tool0_from_tcp);
+            ChainUr::with(model, q, |frames| {
+                let (axes, origin_m) = frames.tcp(&tcp);
+                pose_from_lanes(&axes, &origin_m, 0)
+            })
         }
         Structure::General => base_from_tool0(model, q) * *tool0_from_tcp,
     }
@@ -117,9 +123,11 @@ pub fn body_points(
 ) -> BodyPoints {
     match model.structure() {
         Structure::Ur => {
-            let frames = ChainUr::of(model, q);
-            let (_, tcp) = frames.tcp(&TcpParts::of(tool0_from_tcp));
-            frames.body_points(&tcp, 0)
+            let tcp = TcpParts::of(tool0_from_tcp);
+            ChainUr::with(model, q, |frames| {
+                let (_, tcp_m) = frames.tcp(&tcp);
+                frames.body_points(&tcp_m, 0)
+            })
         }
         Structure::General => {
             let chain = chain_general(model, q);
@@ -173,9 +181,15 @@ pub(crate) struct ChainUr<R> {
 pub(crate) fn chain_ur_r<R: Real>(l: &UrLengths, q: &[R; 6]) -> ChainUr<R> {
     let q23 = q[1] + q[2];
     let (s, c) = sin_cos_n(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
-    let [s1, s2, s23, s234, s5, s6] = s;
-    let [c1, c2, c23, c234, c5, c6] = c;
-    let zero = q[0].splat(0.0);
+    chain_ur_from_sin_cos(l, &s, &c)
+}
+
+/// [`chain_ur_r`] from the sines and cosines of `q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`.
+#[inline(always)]
+fn chain_ur_from_sin_cos<R: Real>(l: &UrLengths, s: &[R; 6], c: &[R; 6]) -> ChainUr<R> {
+    let [s1, s2, s23, s234, s5, s6] = *s;
+    let [c1, c2, c23, c234, c5, c6] = *c;
+    let zero = s1.splat(0.0);
 
     // Frames 1..3 turn about the same horizontal axis y4 = (s1, −c1, 0).
     let z1 = V3::new(s1, -c1, zero);
@@ -206,11 +220,78 @@ pub(crate) fn chain_ur_r<R: Real>(l: &UrLengths, q: &[R; 6]) -> ChainUr<R> {
 }
 
 impl ChainUr<f64> {
-    /// The frames of one configuration `q` (rad) of a UR-layout model.
+    /// The frames of one configuration `q` (rad) of a UR-layout model, built for baseline
+    /// x86-64 where the caller is (see [`ChainUr::with`] for the dispatched ones).
     #[inline(always)]
     pub(crate) fn of(model: &DhModel, q: &JointVector) -> Self {
         chain_ur_r(&UrLengths::of(model), &(*q).into())
     }
+
+    /// The frames of one configuration `q` (rad) of a UR-layout model, handed to `then`: both
+    /// run in the function `pulp` dispatched to for this CPU ([`chain_ur_one`]).
+    #[inline(always)]
+    pub(crate) fn with<T>(model: &DhModel, q: &JointVector, then: impl FnOnce(&Self) -> T) -> T {
+        struct One<'a, F> {
+            lengths: UrLengths,
+            q: &'a JointVector,
+            then: F,
+        }
+        impl<T, F: FnOnce(&ChainUr<f64>) -> T> WithSimd for One<'_, F> {
+            type Output = T;
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, simd: S) -> T {
+                (self.then)(&chain_ur_one(simd, &self.lengths, self.q))
+            }
+        }
+        Arch::new().dispatch(One {
+            lengths: UrLengths::of(model),
+            q,
+            then,
+        })
+    }
+}
+
+/// [`chain_ur_r`] of one configuration, its six sines and cosines computed side by side in
+/// `simd`'s registers: one AVX-512 register holds the six angles, two AVX2 registers do. Built
+/// for baseline x86-64 instead, LLVM packs them into three SSE2 pairs, and built for AVX2 it
+/// stores the two sums `q2+q3` and `q2+q3+q4` and loads them back as part of a vector, a load
+/// the CPU cannot forward from those stores (a third slower than SSE2). Here the angles are
+/// loaded from `q` as they are and the sums made in the register; every operation is the one
+/// [`chain_ur_r`] does, so the frames are the same to the bit.
+#[inline(always)]
+fn chain_ur_one<S: Simd>(simd: S, l: &UrLengths, q: &JointVector) -> ChainUr<f64> {
+    let q = q.as_slice();
+    let (s, c) = if S::F64_LANES >= 6 {
+        // [q1, q2, q3, q4, q5, q6, 0, …] → lane 2 q2+q3, then lane 3 (q2+q3)+q4.
+        let angles = Wide::load(simd, q)
+            .add_previous_lane(2)
+            .add_previous_lane(3);
+        let ([s], [c]) = sin_cos_n(&[angles]);
+        (
+            first_six(s.lanes(), s.lanes()),
+            first_six(c.lanes(), c.lanes()),
+        )
+    } else if S::F64_LANES == 4 {
+        let q1234 = Wide::load(simd, &q[..4])
+            .add_previous_lane(2)
+            .add_previous_lane(3);
+        let (s, c) = sin_cos_n(&[q1234, Wide::load(simd, &q[4..])]);
+        (
+            first_six(s[0].lanes(), s[1].lanes()),
+            first_six(c[0].lanes(), c[1].lanes()),
+        )
+    } else {
+        let q: [f64; 6] = std::array::from_fn(|i| q[i]);
+        return chain_ur_r(l, &q);
+    };
+    chain_ur_from_sin_cos(l, &s, &c)
+}
+
+/// The first six of the lanes of `a` and then `b` (the six angles' order).
+#[inline(always)]
+fn first_six(a: &[f64], b: &[f64]) -> [f64; 6] {
+    let n = a.len().min(6);
+    std::array::from_fn(|i| if i < n { a[i] } else { b[i - n] })
 }
 
 impl<R: Real> ChainUr<R> {
@@ -317,7 +398,7 @@ pub(crate) fn pose_from_parts<A: crate::frame::Frame, B: crate::frame::Frame>(
 }
 
 fn chain_ur(model: &DhModel, q: &JointVector) -> Chain {
-    ChainUr::of(model, q).lane(0)
+    ChainUr::with(model, q, |frames| frames.lane(0))
 }
 
 fn chain_general(model: &DhModel, q: &JointVector) -> Chain {
@@ -365,4 +446,77 @@ pub fn dh_matrix(theta_rad: f64, d_m: f64, a_m: f64, alpha_rad: f64) -> nalgebra
         0.0,
         1.0,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng, rngs::SmallRng};
+
+    use super::*;
+
+    /// Every number of the frames, as bits; every NaN as one (Rust leaves a NaN's sign and
+    /// payload to the instructions LLVM picks).
+    fn bits(frames: &ChainUr<f64>) -> Vec<u64> {
+        let bits = |x: f64| if x.is_nan() { f64::NAN } else { x }.to_bits();
+        let vectors = frames.z.iter().chain(&frames.origin_m).chain(&frames.axes);
+        vectors
+            .flat_map(|v| [bits(v.x), bits(v.y), bits(v.z)])
+            .collect()
+    }
+
+    /// The dispatch runs only the widest SIMD this CPU has: [`chain_ur_one`] at each width it
+    /// has equals [`chain_ur_r`] built for baseline x86-64, bit for bit, on random angles and
+    /// on the ones its lanes treat apart (signed zeros, NaN, the huge ones std redoes).
+    #[test]
+    fn one_configuration_at_every_simd_width_is_the_baseline_chain() {
+        let ur5 = DhModel::ur5();
+        let lengths = UrLengths::of(&ur5);
+        let mut rng = SmallRng::seed_from_u64(24);
+        let mut qs: Vec<JointVector> = (0..500)
+            .map(|_| JointVector::from_fn(|_, _| rng.random_range(-7.0..7.0)))
+            .collect();
+        let special = [-0.0, 0.0, f64::NAN, f64::INFINITY, 3.0e5, -1.0e300, 1e-310];
+        for (i, &v) in special.iter().enumerate() {
+            for j in 0..6 {
+                let mut q = qs[i * 6 + j];
+                q[j] = v;
+                qs.push(q);
+            }
+        }
+        qs.push(JointVector::from_element(-0.0));
+        let check = |simd: &dyn Fn(&JointVector) -> ChainUr<f64>, name: &str| {
+            for (k, q) in qs.iter().enumerate() {
+                let want = chain_ur_r(&lengths, &(*q).into());
+                assert_eq!(
+                    bits(&simd(q)),
+                    bits(&want),
+                    "{name}: configuration {k}: {q:?}"
+                );
+            }
+        };
+        check(
+            &|q| chain_ur_one(pulp::Scalar::new(), &lengths, q),
+            "scalar",
+        );
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                check(
+                    &|q| simd.vectorize(|| chain_ur_one(simd, &lengths, q)),
+                    "AVX2",
+                );
+            }
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                check(
+                    &|q| simd.vectorize(|| chain_ur_one(simd, &lengths, q)),
+                    "AVX-512",
+                );
+            }
+        }
+        // And the dispatched single calls use it.
+        for q in &qs {
+            let want = chain_ur_r(&lengths, &(*q).into());
+            assert_eq!(bits(&ChainUr::with(&ur5, q, |f| *f)), bits(&want));
+        }
+    }
 }

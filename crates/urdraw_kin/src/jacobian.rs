@@ -156,6 +156,8 @@ pub fn fk_with_body_jacobian(
     q: &JointVector,
 ) -> (Pose<Base, Tcp>, BodyJacobian) {
     if model.structure() == Structure::Ur {
+        // Built for baseline x86-64, not dispatched as FK is: the Jacobian's products built
+        // for AVX-512 after the dispatched sines took 12% longer (alternating builds).
         let frames = ChainUr::of(model, q);
         let (axes, origin_m) = frames.tcp(&TcpParts::of(tool0_from_tcp));
         let columns = body_jacobian_r(&frames, &axes, origin_m);

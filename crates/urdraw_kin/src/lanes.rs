@@ -57,8 +57,10 @@ pub(crate) trait Real:
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
     /// Whether any lane is true.
     fn any(mask: Self::Mask) -> bool;
-    /// Whether every bit of `bits` is set in the lane's IEEE bit pattern.
-    fn bits_set(self, bits: u64) -> Self::Mask;
+    /// `self`, negated in the lanes where bit `K` of `of`'s IEEE bit pattern is set.
+    fn neg_where_bit<const K: u32>(self, of: Self) -> Self;
+    /// `(a, b)`, or `(b, a)` in the lanes where bit 0 of `of`'s IEEE bit pattern is set.
+    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self);
     /// The lanes.
     fn lanes(&self) -> &[f64];
     /// The lanes, to patch one.
@@ -111,9 +113,21 @@ impl Real for f64 {
     fn any(mask: bool) -> bool {
         mask
     }
+    // The single calls' kernels run on baseline x86-64, where LLVM packs the six angles of
+    // FK into SSE2 registers: these are written as bit arithmetic, without the masks and
+    // selects SSE2 has no instruction for (one shift and one `xor` negate; one `xor`-swap
+    // makes both halves of a swap), the same bits as `if`s would give.
     #[inline(always)]
-    fn bits_set(self, bits: u64) -> bool {
-        self.to_bits() & bits == bits
+    fn neg_where_bit<const K: u32>(self, of: Self) -> Self {
+        f64::from_bits(self.to_bits() ^ ((of.to_bits() >> K) << 63))
+    }
+    #[inline(always)]
+    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self) {
+        let differ = (a.to_bits() ^ b.to_bits()) & 0u64.wrapping_sub(of.to_bits() & 1);
+        (
+            f64::from_bits(a.to_bits() ^ differ),
+            f64::from_bits(b.to_bits() ^ differ),
+        )
     }
     #[inline(always)]
     fn lanes(&self) -> &[f64] {
@@ -149,6 +163,39 @@ impl<S: Simd> Wide<S> {
             simd,
             v: simd.splat_f64s(v),
         }
+    }
+    /// `values` in the first lanes (as many as fit), `0.0` in any others.
+    #[inline(always)]
+    pub fn load(simd: S, values: &[f64]) -> Self {
+        Self {
+            simd,
+            v: simd.partial_load_f64s(values),
+        }
+    }
+    /// `self`, with lane `i` replaced by lane `i − 1` plus lane `i` (in that order: the sum
+    /// `a + b` a kernel writes for the two).
+    #[inline(always)]
+    pub fn add_previous_lane(self, i: usize) -> Self {
+        const INDEX: [f64; 16] = [
+            0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0,
+        ];
+        let simd = self.simd;
+        let previous = simd.rotate_right_f64s(self.v, 1);
+        // A whole register's load (`partial_load` is a call into pulp's masked loads).
+        let index = match S::as_simd_f64s(&INDEX).0.first() {
+            Some(&index) => index,
+            None => simd.splat_f64s(-1.0),
+        };
+        let at_i = simd.equal_f64s(index, simd.splat_f64s(i as f64));
+        self.with(simd.select_f64s(at_i, simd.add_f64s(previous, self.v), self.v))
+    }
+    /// Whether `bit` is set in each lane's IEEE bit pattern.
+    #[inline(always)]
+    fn bit_set(self, bit: u64) -> WideMask<S> {
+        let simd = self.simd;
+        let bit = simd.splat_u64s(bit);
+        let set = simd.and_u64s(simd.transmute_u64s_f64s(self.v), bit);
+        self.mask(simd.equal_u64s(set, bit))
     }
     #[inline(always)]
     fn with(self, v: S::f64s) -> Self {
@@ -270,12 +317,15 @@ impl<S: Simd> Real for Wide<S> {
     fn any(mask: WideMask<S>) -> bool {
         mask.simd.first_true_m64s(mask.m) < S::F64_LANES
     }
+    // pulp has no 64-bit shifts; a mask and a select are one instruction each on AVX-512.
     #[inline(always)]
-    fn bits_set(self, bits: u64) -> WideMask<S> {
-        let simd = self.simd;
-        let bits = simd.splat_u64s(bits);
-        let set = simd.and_u64s(simd.transmute_u64s_f64s(self.v), bits);
-        self.mask(simd.equal_u64s(set, bits))
+    fn neg_where_bit<const K: u32>(self, of: Self) -> Self {
+        Self::select(of.bit_set(1 << K), -self, self)
+    }
+    #[inline(always)]
+    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self) {
+        let swap = of.bit_set(1);
+        (Self::select(swap, b, a), Self::select(swap, a, b))
     }
     #[inline(always)]
     fn lanes(&self) -> &[f64] {

@@ -101,7 +101,8 @@ pub(crate) fn sin_cos_n<R: Real, const N: usize>(x: &[R; N]) -> ([R; N], [R; N])
 }
 
 /// The fast path of [`sin_cos`] (`|x| ≤ 1e5`), without branches: the quadrant's swap and
-/// signs are selects.
+/// signs are bit arithmetic on one `f64` and selects on a batch's lanes
+/// ([`Real::swap_where_bit0`], [`Real::neg_where_bit`]).
 #[inline(always)]
 fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
@@ -121,7 +122,8 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     const C5: f64 = 2.087_572_321_298_174_827_90e-09;
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
     let k = |v| x.splat(v);
-    // fdlibm's split of π/2 (e_rem_pio2.c): PIO2_1 + PIO2_1T = π/2 to ~2⁻¹⁴⁰; then
+    // fdlibm's split of π/2 in three (e_rem_pio2.c: PIO2_1 + PIO2_2 + PIO2_3, the first two
+    // of 33 bits, so n times them is exact); then
     // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
     // n = round(x·2/π) as round_small finds it; `shifted` = 1.5·2⁵² + n exactly, whose
     // mantissa's low bits are n's (1.5·2⁵² is a multiple of 4, and its ulp is 1).
@@ -142,11 +144,11 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     // The quadrant n mod 4 from those bits (|n| < 2^17 for |x| ≤ 1e5; the caller redoes
     // other lanes): odd quadrants swap sine and cosine, quadrants 2 and 3 negate the sine, and
     // 1 and 2 (where n + 1 has bit 1) the cosine. `shifted + 1` is exact too.
-    let swap = shifted.bits_set(1);
-    let (s, c) = (R::select(swap, cos_r, sin_r), R::select(swap, sin_r, cos_r));
-    let s = R::select(shifted.bits_set(2), -s, s);
-    let c = R::select((shifted + 1.0).bits_set(2), -c, c);
-    (s, c)
+    let (s, c) = R::swap_where_bit0(sin_r, cos_r, shifted);
+    (
+        s.neg_where_bit::<1>(shifted),
+        c.neg_where_bit::<1>(shifted + 1.0),
+    )
 }
 
 /// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
