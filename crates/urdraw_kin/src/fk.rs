@@ -256,25 +256,27 @@ impl ChainUr<f64> {
 /// for baseline x86-64 instead, LLVM packs them into three SSE2 pairs, and built for AVX2 it
 /// stores the two sums `q2+q3` and `q2+q3+q4` and loads them back as part of a vector, a load
 /// the CPU cannot forward from those stores (a third slower than SSE2). Here the angles are
-/// loaded from `q` as they are and the sums made in the register; every operation is the one
-/// [`chain_ur_r`] does, so the frames are the same to the bit.
+/// loaded from `q` as they are and the two sums, made in scalar registers meanwhile, are
+/// broadcast into their lanes (7% faster than making them in the vector by a lane rotation and
+/// two dependent additions); every operation is the one [`chain_ur_r`] does, so the frames
+/// are the same to the bit.
 #[inline(always)]
 fn chain_ur_one<S: Simd>(simd: S, l: &UrLengths, q: &JointVector) -> ChainUr<f64> {
     let q = q.as_slice();
     let (s, c) = if S::F64_LANES >= 6 {
-        // [q1, q2, q3, q4, q5, q6, 0, …] → lane 2 q2+q3, then lane 3 (q2+q3)+q4.
-        let angles = Wide::load(simd, q)
-            .add_previous_lane(2)
-            .add_previous_lane(3);
+        // [q1, q2, q3, q4, q5, q6, 0, …] → lane 2 q2+q3, lane 3 (q2+q3)+q4.
+        let q23 = q[1] + q[2];
+        let angles = Wide::load(simd, q).set_lane(2, q23).set_lane(3, q23 + q[3]);
         let ([s], [c]) = sin_cos_n(&[angles]);
         (
             first_six(s.lanes(), s.lanes()),
             first_six(c.lanes(), c.lanes()),
         )
     } else if S::F64_LANES == 4 {
+        let q23 = q[1] + q[2];
         let q1234 = Wide::load(simd, &q[..4])
-            .add_previous_lane(2)
-            .add_previous_lane(3);
+            .set_lane(2, q23)
+            .set_lane(3, q23 + q[3]);
         let (s, c) = sin_cos_n(&[q1234, Wide::load(simd, &q[4..])]);
         (
             first_six(s[0].lanes(), s[1].lanes()),

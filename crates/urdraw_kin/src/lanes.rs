@@ -172,22 +172,20 @@ impl<S: Simd> Wide<S> {
             v: simd.partial_load_f64s(values),
         }
     }
-    /// `self`, with lane `i` replaced by lane `i − 1` plus lane `i` (in that order: the sum
-    /// `a + b` a kernel writes for the two).
+    /// `self`, with lane `i` replaced by `value`.
     #[inline(always)]
-    pub fn add_previous_lane(self, i: usize) -> Self {
+    pub fn set_lane(self, i: usize, value: f64) -> Self {
         const INDEX: [f64; 16] = [
             0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0, 13.0, 14.0, 15.0,
         ];
         let simd = self.simd;
-        let previous = simd.rotate_right_f64s(self.v, 1);
         // A whole register's load (`partial_load` is a call into pulp's masked loads).
         let index = match S::as_simd_f64s(&INDEX).0.first() {
             Some(&index) => index,
             None => simd.splat_f64s(-1.0),
         };
         let at_i = simd.equal_f64s(index, simd.splat_f64s(i as f64));
-        self.with(simd.select_f64s(at_i, simd.add_f64s(previous, self.v), self.v))
+        self.with(simd.select_f64s(at_i, simd.splat_f64s(value), self.v))
     }
     /// Whether `bit` is set in each lane's IEEE bit pattern.
     #[inline(always)]

@@ -90,11 +90,20 @@ pub(crate) fn sin_cos_n<R: Real, const N: usize>(x: &[R; N]) -> ([R; N], [R; N])
     for i in 0..N {
         // `!(|x| <= 1e5)` is also true for NaN and the infinities.
         if R::any(!x[i].abs().le(x[i].splat(1.0e5))) {
-            for (j, &v) in x[i].lanes().iter().enumerate() {
-                if v.abs() > 1.0e5 || !v.is_finite() {
-                    (sines[i].lanes_mut()[j], cosines[i].lanes_mut()[j]) = v.sin_cos();
-                }
-            }
+            (sines[i], cosines[i]) = redo_rare_lanes(x[i], sines[i], cosines[i]);
+        }
+    }
+    (sines, cosines)
+}
+
+/// The lanes of `x` outside [`sin_cos_core`]'s range, by the standard library: out of line,
+/// so that the kernels' registers need not survive its calls on the common path.
+#[cold]
+#[inline(never)]
+fn redo_rare_lanes<R: Real>(x: R, mut sines: R, mut cosines: R) -> (R, R) {
+    for (j, &v) in x.lanes().iter().enumerate() {
+        if v.abs() > 1.0e5 || !v.is_finite() {
+            (sines.lanes_mut()[j], cosines.lanes_mut()[j]) = v.sin_cos();
         }
     }
     (sines, cosines)
