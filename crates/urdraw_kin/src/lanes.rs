@@ -57,10 +57,10 @@ pub(crate) trait Real:
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
     /// Whether any lane is true.
     fn any(mask: Self::Mask) -> bool;
-    /// `self`, negated in the lanes where bit `K` of `of`'s IEEE bit pattern is set.
-    fn neg_where_bit<const K: u32>(self, of: Self) -> Self;
-    /// `(a, b)`, or `(b, a)` in the lanes where bit 0 of `of`'s IEEE bit pattern is set.
-    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self);
+    /// The sine and cosine of `r + n·π/2` from those of `r`, where the two lowest bits of
+    /// `n_bits`'s IEEE bit pattern are `n`'s: an odd `n` swaps them, bit 1 negates the sine,
+    /// and bit 0 ≠ bit 1 (`n mod 4` is 1 or 2) the cosine.
+    fn to_quadrant(sin_r: Self, cos_r: Self, n_bits: Self) -> (Self, Self);
     /// The lanes.
     fn lanes(&self) -> &[f64];
     /// The lanes, to patch one.
@@ -113,20 +113,19 @@ impl Real for f64 {
     fn any(mask: bool) -> bool {
         mask
     }
-    // The single calls' kernels run on baseline x86-64, where LLVM packs the six angles of
-    // FK into SSE2 registers: these are written as bit arithmetic, without the masks and
-    // selects SSE2 has no instruction for (one shift and one `xor` negate; one `xor`-swap
-    // makes both halves of a swap), the same bits as `if`s would give.
+    // The single calls' kernels run on baseline x86-64, where LLVM packs the angles into
+    // SSE2 registers: bit arithmetic, without the 64-bit compares and blends SSE2 has no
+    // instruction for (an `xor`-swap; shifts and `xor`s for the signs), the same bits as
+    // `if`s would give.
     #[inline(always)]
-    fn neg_where_bit<const K: u32>(self, of: Self) -> Self {
-        f64::from_bits(self.to_bits() ^ ((of.to_bits() >> K) << 63))
-    }
-    #[inline(always)]
-    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self) {
-        let differ = (a.to_bits() ^ b.to_bits()) & 0u64.wrapping_sub(of.to_bits() & 1);
+    fn to_quadrant(sin_r: Self, cos_r: Self, n_bits: Self) -> (Self, Self) {
+        let n = n_bits.to_bits();
+        let (s, c) = (sin_r.to_bits(), cos_r.to_bits());
+        let differ = (s ^ c) & 0u64.wrapping_sub(n & 1);
+        let (s, c) = (s ^ differ, c ^ differ);
         (
-            f64::from_bits(a.to_bits() ^ differ),
-            f64::from_bits(b.to_bits() ^ differ),
+            f64::from_bits(s ^ ((n >> 1) << 63)),
+            f64::from_bits(c ^ ((n ^ (n >> 1)) << 63)),
         )
     }
     #[inline(always)]
@@ -251,6 +250,15 @@ impl<S: Simd> BitOr for WideMask<S> {
     }
 }
 
+impl<S: Simd> WideMask<S> {
+    /// `self ≠ other`, lane by lane.
+    #[inline(always)]
+    fn mask_xor(self, other: Self) -> Self {
+        let m = self.simd.xor_m64s(self.m, other.m);
+        Self { m, ..self }
+    }
+}
+
 impl<S: Simd> Not for WideMask<S> {
     type Output = Self;
     #[inline(always)]
@@ -315,15 +323,14 @@ impl<S: Simd> Real for Wide<S> {
     fn any(mask: WideMask<S>) -> bool {
         mask.simd.first_true_m64s(mask.m) < S::F64_LANES
     }
-    // pulp has no 64-bit shifts; a mask and a select are one instruction each on AVX-512.
+    // Masks and selects: one instruction each on AVX-512 (and pulp has no 64-bit shifts).
     #[inline(always)]
-    fn neg_where_bit<const K: u32>(self, of: Self) -> Self {
-        Self::select(of.bit_set(1 << K), -self, self)
-    }
-    #[inline(always)]
-    fn swap_where_bit0(a: Self, b: Self, of: Self) -> (Self, Self) {
-        let swap = of.bit_set(1);
-        (Self::select(swap, b, a), Self::select(swap, a, b))
+    fn to_quadrant(sin_r: Self, cos_r: Self, n_bits: Self) -> (Self, Self) {
+        let (odd, bit1) = (n_bits.bit_set(1), n_bits.bit_set(2));
+        let s = Self::select(odd, cos_r, sin_r);
+        let c = Self::select(odd, sin_r, cos_r);
+        let differ = odd.mask_xor(bit1);
+        (Self::select(bit1, -s, s), Self::select(differ, -c, c))
     }
     #[inline(always)]
     fn lanes(&self) -> &[f64] {

@@ -111,7 +111,7 @@ fn redo_rare_lanes<R: Real>(x: R, mut sines: R, mut cosines: R) -> (R, R) {
 
 /// The fast path of [`sin_cos`] (`|x| ≤ 1e5`), without branches: the quadrant's swap and
 /// signs are bit arithmetic on one `f64` and selects on a batch's lanes
-/// ([`Real::swap_where_bit0`], [`Real::neg_where_bit`]).
+/// ([`Real::to_quadrant`]).
 #[inline(always)]
 fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
@@ -152,12 +152,8 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     let cos_r = w + (((k(1.0) - w) - hz) + z2 * cos_poly);
     // The quadrant n mod 4 from those bits (|n| < 2^17 for |x| ≤ 1e5; the caller redoes
     // other lanes): odd quadrants swap sine and cosine, quadrants 2 and 3 negate the sine, and
-    // 1 and 2 (where n + 1 has bit 1) the cosine. `shifted + 1` is exact too.
-    let (s, c) = R::swap_where_bit0(sin_r, cos_r, shifted);
-    (
-        s.neg_where_bit::<1>(shifted),
-        c.neg_where_bit::<1>(shifted + 1.0),
-    )
+    // 1 and 2 (bit 0 ≠ bit 1) the cosine.
+    R::to_quadrant(sin_r, cos_r, shifted)
 }
 
 /// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
