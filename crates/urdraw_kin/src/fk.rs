@@ -232,7 +232,7 @@ impl ChainUr<f64> {
     #[inline(always)]
     pub(crate) fn with<T>(model: &DhModel, q: &JointVector, then: impl FnOnce(&Self) -> T) -> T {
         struct One<'a, F> {
-            lengths: UrLengths,
+            model: &'a DhModel,
             q: &'a JointVector,
             then: F,
         }
@@ -240,14 +240,11 @@ impl ChainUr<f64> {
             type Output = T;
             #[inline(always)]
             fn with_simd<S: Simd>(self, simd: S) -> T {
-                (self.then)(&chain_ur_one(simd, &self.lengths, self.q))
+                let lengths = UrLengths::of(self.model);
+                (self.then)(&chain_ur_one(simd, &lengths, self.q))
             }
         }
-        Arch::new().dispatch(One {
-            lengths: UrLengths::of(model),
-            q,
-            then,
-        })
+        Arch::new().dispatch(One { model, q, then })
     }
 }
 
