@@ -57,6 +57,9 @@ pub(crate) trait Real:
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
     /// Whether any lane is true.
     fn any(mask: Self::Mask) -> bool;
+    /// `self − a·b` for a product `a·b` that is exact (so that fusing the two changes no
+    /// bit): one fused instruction on SIMD that has it, a multiply and a subtraction else.
+    fn sub_exact_product(self, a: Self, b: f64) -> Self;
     /// The sine and cosine of `r + n·π/2` from those of `r`, where the two lowest bits of
     /// `n_bits`'s IEEE bit pattern are `n`'s: an odd `n` swaps them, bit 1 negates the sine,
     /// and bit 0 ≠ bit 1 (`n mod 4` is 1 or 2) the cosine.
@@ -112,6 +115,10 @@ impl Real for f64 {
     #[inline(always)]
     fn any(mask: bool) -> bool {
         mask
+    }
+    #[inline(always)]
+    fn sub_exact_product(self, a: Self, b: f64) -> Self {
+        self - a * b
     }
     // The single calls' kernels run on baseline x86-64, where LLVM packs the angles into
     // SSE2 registers: bit arithmetic, without the 64-bit compares and blends SSE2 has no
@@ -322,6 +329,15 @@ impl<S: Simd> Real for Wide<S> {
     #[inline(always)]
     fn any(mask: WideMask<S>) -> bool {
         mask.simd.first_true_m64s(mask.m) < S::F64_LANES
+    }
+    #[inline(always)]
+    fn sub_exact_product(self, a: Self, b: f64) -> Self {
+        if S::F64_LANES == 1 {
+            // pulp's scalar fallback fuses in software (a library call): the same bits here.
+            return self - a * b;
+        }
+        let simd = self.simd;
+        self.with(simd.negate_mul_add_f64s(a.v, simd.splat_f64s(b), self.v))
     }
     // Masks and selects: one instruction each on AVX-512 (and pulp has no 64-bit shifts).
     #[inline(always)]

@@ -138,7 +138,9 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     // mantissa's low bits are n's (1.5·2⁵² is a multiple of 4, and its ulp is 1).
     let shifted = x * FRAC_2_PI + MAGIC;
     let n = shifted - MAGIC;
-    let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
+    // n·PIO2_1 and n·PIO2_2 are exact (|n| < 2^17, 33-bit constants), so the first two
+    // steps may be fused without changing a bit; n·PIO2_3 is rounded, and stays apart.
+    let r = x.sub_exact_product(n, PIO2_1).sub_exact_product(n, PIO2_2) - n * PIO2_3;
     let z = r * r;
     // The kernels' polynomials by Estrin's scheme (three levels deep, not Horner's six: the
     // batches were waiting on the chain).
@@ -292,7 +294,65 @@ pub fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::Wide;
+    use pulp::Simd;
     use rand::{Rng, SeedableRng, rngs::SmallRng};
+
+    /// `sin_cos` in SIMD lanes (the batches' and the dispatched single FK's: their first two
+    /// reduction steps fused) is the scalar `sin_cos` bit for bit, at every width this CPU has,
+    /// over the whole fast path and the lanes redone by std.
+    #[test]
+    fn sin_cos_in_lanes_is_the_scalar_one_at_every_simd_width() {
+        // The fused steps rely on n·PIO2_1 and n·PIO2_2 being exact: 33-bit constants (what
+        // random inputs cannot show: fusing the rounded n·PIO2_3 too changed none of these,
+        // only a remainder within ~1e-16 of a multiple of π/2 would tell).
+        let low_20_bits = (1u64 << 20) - 1;
+        assert_eq!(1.570_796_326_734_125_614_17_f64.to_bits() & low_20_bits, 0);
+        assert_eq!(
+            6.077_100_506_303_965_976_6e-11_f64.to_bits() & low_20_bits,
+            0
+        );
+        let mut rng = SmallRng::seed_from_u64(99);
+        let xs: Vec<f64> = (0..20_000)
+            .map(|i| match i % 3 {
+                0 => rng.random_range(-20.0..20.0),
+                1 => rng.random_range(-1.0e5..1.0e5),
+                // Near multiples of π/2, where the reduction cancels.
+                _ => f64::from(rng.random_range(-60_000..60_000)) * std::f64::consts::FRAC_PI_2,
+            })
+            .chain([
+                0.0,
+                -0.0,
+                1.0e5,
+                -1.0e5,
+                1.000_01e5,
+                1e300,
+                f64::INFINITY,
+                f64::NAN,
+            ])
+            .collect();
+        fn check<S: Simd>(simd: S, xs: &[f64], name: &str) {
+            let bits = |v: f64| if v.is_nan() { f64::NAN } else { v }.to_bits();
+            for chunk in xs.chunks(S::F64_LANES) {
+                let ([s], [c]) = sin_cos_n(&[Wide::load(simd, chunk)]);
+                for (j, &x) in chunk.iter().enumerate() {
+                    let (want_s, want_c) = sin_cos(x);
+                    assert_eq!(bits(s.lanes()[j]), bits(want_s), "{name}: sin({x})");
+                    assert_eq!(bits(c.lanes()[j]), bits(want_c), "{name}: cos({x})");
+                }
+            }
+        }
+        check(pulp::Scalar::new(), &xs, "scalar");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                simd.vectorize(|| check(simd, &xs, "AVX2"));
+            }
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                simd.vectorize(|| check(simd, &xs, "AVX-512"));
+            }
+        }
+    }
 
     #[test]
     fn sin_cos_matches_std_within_two_ulp() {
