@@ -8,13 +8,12 @@
 //! `o_i = o_{i−1} + d_i·z_{i−1} + a_i·x_i`.
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+use pulp::{Arch, Simd, WithSimd};
 
 use crate::frame::{Base, Point, Pose, Tcp, Tool0};
-use crate::lanes::Wide;
-use crate::lanes::{Real, V3};
+use crate::lanes::{Real, V3, Wide};
 use crate::math::{JointVector, Mat3, Vec3, sin_cos, sin_cos_n};
 use crate::model::{DhModel, Structure};
-use pulp::{Arch, Simd, WithSimd};
 
 /// Every D-H frame of a configuration, in `base`: the data that FK, the Jacobians and the
 /// safety checks share.
