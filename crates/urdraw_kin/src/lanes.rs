@@ -5,7 +5,8 @@
 //! configurations side by side (the batch calls in `crate::batch`, structure of arrays).
 //! Every operation on `Wide` is the same IEEE operation lane by lane, and Rust never fuses or
 //! reorders floating-point arithmetic, so a batch's results are bit for bit those of the
-//! single calls. Data-dependent branches are selects: both sides are computed and each lane
+//! single calls. The one fused operation, [`Real::sub_exact_product`], is only used where the
+//! product is exact, so it rounds where the multiply and the subtraction would. Data-dependent branches are selects: both sides are computed and each lane
 //! takes its own (`f64::max`, `clamp` and the comparisons keep `f64`'s NaN rules).
 //!
 //! `Wide` is `pulp`'s explicit SIMD: each operation is one AVX2 or AVX-512 instruction inside
