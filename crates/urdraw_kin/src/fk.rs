@@ -1,9 +1,10 @@
 //! Forward kinematics: `T_base_tool0(q)`, any TCP, and every joint frame's origin.
 //!
 //! For the UR layout ([`Structure::Ur`]) the frames are written out in closed form from six
-//! sine/cosine pairs (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`): no 4×4 products, the six
-//! pairs in one SIMD register of the widest kind the CPU has (`pulp`'s run-time dispatch),
-//! bit for bit what every other build and the batches compute. Any other
+//! sine/cosine pairs (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`): no 4×4 products. The
+//! single FK computes the six pairs in the widest SIMD the CPU has (`pulp`'s run-time
+//! dispatch: one AVX-512 register, two AVX2 ones, else one by one), bit for bit what every
+//! other build and the batches compute. Any other
 //! D-H table goes through the general chain `R_i = R_{i−1}·Rz(θ_i)·Rx(α_i)`,
 //! `o_i = o_{i−1} + d_i·z_{i−1} + a_i·x_i`.
 

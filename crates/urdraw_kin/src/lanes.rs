@@ -6,8 +6,9 @@
 //! Every operation on `Wide` is the same IEEE operation lane by lane, and Rust never fuses or
 //! reorders floating-point arithmetic, so a batch's results are bit for bit those of the
 //! single calls. The one fused operation, [`Real::sub_exact_product`], is only used where the
-//! product is exact, so it rounds where the multiply and the subtraction would. Data-dependent branches are selects: both sides are computed and each lane
-//! takes its own (`f64::max`, `clamp` and the comparisons keep `f64`'s NaN rules).
+//! product is exact, so it rounds where the multiply and the subtraction would.
+//! Data-dependent branches are selects: both sides are computed and each lane takes its own
+//! (`f64::max`, `clamp` and the comparisons keep `f64`'s NaN rules).
 //!
 //! `Wide` is `pulp`'s explicit SIMD: each operation is one AVX2 or AVX-512 instruction inside
 //! the function `pulp` dispatches to for the CPU at run time. Plain loops over `[f64; 8]`
@@ -121,10 +122,10 @@ impl Real for f64 {
     fn sub_exact_product(self, a: Self, b: f64) -> Self {
         self - a * b
     }
-    // The single calls' kernels run on baseline x86-64, where LLVM packs the angles into
-    // SSE2 registers: bit arithmetic, without the 64-bit compares and blends SSE2 has no
-    // instruction for (an `xor`-swap; shifts and `xor`s for the signs), the same bits as
-    // `if`s would give.
+    // Bit arithmetic (an `xor`-swap; shifts and `xor`s for the signs), the same bits as `if`s
+    // would give: where the `f64` kernels are built for baseline x86-64 (`sin_cos`, FK + J_b),
+    // LLVM packs the angles into SSE2 registers, and SSE2 has no 64-bit compare or blend for
+    // selects.
     #[inline(always)]
     fn to_quadrant(sin_r: Self, cos_r: Self, n_bits: Self) -> (Self, Self) {
         let n = n_bits.to_bits();

@@ -132,13 +132,13 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
     let k = |v| x.splat(v);
     // fdlibm's split of π/2 in three (e_rem_pio2.c: PIO2_1 + PIO2_2 + PIO2_3, the first two
-    // of 33 bits, so n times them is exact); then
+    // with their low 20 bits zero, so n times them is exact); then
     // __kernel_sin / __kernel_cos (fdlibm k_sin.c, k_cos.c).
     // n = round(x·2/π) as round_small finds it; `shifted` = 1.5·2⁵² + n exactly, whose
     // mantissa's low bits are n's (1.5·2⁵² is a multiple of 4, and its ulp is 1).
     let shifted = x * FRAC_2_PI + MAGIC;
     let n = shifted - MAGIC;
-    // n·PIO2_1 and n·PIO2_2 are exact (|n| < 2^17, 33-bit constants), so the first two
+    // n·PIO2_1 and n·PIO2_2 are exact (|n| < 2^17, at most 33 significant bits), so the two
     // steps may be fused without changing a bit; n·PIO2_3 is rounded, and stays apart.
     let r = x.sub_exact_product(n, PIO2_1).sub_exact_product(n, PIO2_2) - n * PIO2_3;
     let z = r * r;
@@ -303,9 +303,9 @@ mod tests {
     /// over the whole fast path and the lanes redone by std.
     #[test]
     fn sin_cos_in_lanes_is_the_scalar_one_at_every_simd_width() {
-        // The fused steps rely on n·PIO2_1 and n·PIO2_2 being exact: 33-bit constants (what
-        // random inputs cannot show: fusing the rounded n·PIO2_3 too changed none of these,
-        // only a remainder within ~1e-16 of a multiple of π/2 would tell).
+        // The fused steps rely on n·PIO2_1 and n·PIO2_2 being exact: the constants' low 20
+        // bits are zero. Random inputs cannot show it: fusing the rounded n·PIO2_3 too
+        // changed none of these; only a remainder within ~1e-16 of a multiple of π/2 would.
         let low_20_bits = (1u64 << 20) - 1;
         assert_eq!(1.570_796_326_734_125_614_17_f64.to_bits() & low_20_bits, 0);
         assert_eq!(
