@@ -220,11 +220,24 @@ fn chain_ur_from_sin_cos<R: Real>(l: &UrLengths, s: &[R; 6], c: &[R; 6]) -> Chai
 }
 
 impl ChainUr<f64> {
-    /// The frames of one configuration `q` (rad) of a UR-layout model, built for baseline
-    /// x86-64 where the caller is (see [`ChainUr::with`] for the dispatched ones).
+    /// The frames of one configuration `q` (rad) of a UR-layout model, built where the caller
+    /// is from the sines and cosines of the dispatched function ([`sin_cos_one`]): for FK +
+    /// `J_b`, whose products built for AVX-512 in the dispatched function took 12% longer,
+    /// and with the whole frames handed back 6% longer (alternating builds).
     #[inline(always)]
     pub(crate) fn of(model: &DhModel, q: &JointVector) -> Self {
-        chain_ur_r(&UrLengths::of(model), &(*q).into())
+        struct SinCos<'a> {
+            q: &'a JointVector,
+        }
+        impl WithSimd for SinCos<'_> {
+            type Output = ([f64; 6], [f64; 6]);
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+                sin_cos_one(simd, self.q)
+            }
+        }
+        let (s, c) = Arch::new().dispatch(SinCos { q });
+        chain_ur_from_sin_cos(&UrLengths::of(model), &s, &c)
     }
 
     /// The frames of one configuration `q` (rad) of a UR-layout model, handed to `then`: both
@@ -259,10 +272,18 @@ impl ChainUr<f64> {
 /// are the same to the bit.
 #[inline(always)]
 fn chain_ur_one<S: Simd>(simd: S, l: &UrLengths, q: &JointVector) -> ChainUr<f64> {
+    let (s, c) = sin_cos_one(simd, q);
+    chain_ur_from_sin_cos(l, &s, &c)
+}
+
+/// The six sines and cosines of [`chain_ur_one`] (`q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`,
+/// `q6`).
+#[inline(always)]
+fn sin_cos_one<S: Simd>(simd: S, q: &JointVector) -> ([f64; 6], [f64; 6]) {
     let q = q.as_slice();
-    let (s, c) = if S::F64_LANES >= 6 {
+    let q23 = q[1] + q[2];
+    if S::F64_LANES >= 6 {
         // [q1, q2, q3, q4, q5, q6, 0, …] → lane 2 q2+q3, lane 3 (q2+q3)+q4.
-        let q23 = q[1] + q[2];
         let angles = Wide::load(simd, q).set_lane(2, q23).set_lane(3, q23 + q[3]);
         let ([s], [c]) = sin_cos_n(&[angles]);
         (
@@ -270,7 +291,6 @@ fn chain_ur_one<S: Simd>(simd: S, l: &UrLengths, q: &JointVector) -> ChainUr<f64
             first_six(c.lanes(), c.lanes()),
         )
     } else if S::F64_LANES == 4 {
-        let q23 = q[1] + q[2];
         let q1234 = Wide::load(simd, &q[..4])
             .set_lane(2, q23)
             .set_lane(3, q23 + q[3]);
@@ -280,10 +300,8 @@ fn chain_ur_one<S: Simd>(simd: S, l: &UrLengths, q: &JointVector) -> ChainUr<f64
             first_six(c[0].lanes(), c[1].lanes()),
         )
     } else {
-        let q: [f64; 6] = std::array::from_fn(|i| q[i]);
-        return chain_ur_r(l, &q);
-    };
-    chain_ur_from_sin_cos(l, &s, &c)
+        sin_cos_n(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]])
+    }
 }
 
 /// The first six of the lanes of `a` and then `b` (the six angles' order).

@@ -42,7 +42,7 @@ use crate::fk::UrLengths;
 use crate::frame::{Base, Pose, Tcp, Tool0};
 use crate::jacobian::fk_with_body_jacobian;
 use crate::lanes::{Real, V3};
-use crate::math::{JointVector, TAU, atan2_n, sin_cos_lanes, wrap_small, wrap_to_pi};
+use crate::math::{JointVector, TAU, atan2_n, sin_cos_n, wrap_small, wrap_to_pi};
 
 const PI: f64 = std::f64::consts::PI;
 use crate::model::{DhModel, JointLimits, Structure};
@@ -394,7 +394,7 @@ fn closed_form_here(
     let r = base_from_tool0.rotation_matrix();
     let column = |j: usize| V3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
     let t = base_from_tool0.translation();
-    let (hint_sines, hint_cosines) = sin_cos_lanes(&[hint[0], hint[5]]);
+    let (hint_sines, hint_cosines) = sin_cos_n(&[hint[0], hint[5]]);
     let lengths = UrLengths::of(model);
     let stages = closed_form_stages(
         &lengths,

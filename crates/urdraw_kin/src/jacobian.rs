@@ -156,8 +156,8 @@ pub fn fk_with_body_jacobian(
     q: &JointVector,
 ) -> (Pose<Base, Tcp>, BodyJacobian) {
     if model.structure() == Structure::Ur {
-        // Built for baseline x86-64, not dispatched as FK is: the Jacobian's products built
-        // for AVX-512 after the dispatched sines took 12% longer (alternating builds).
+        // The sines and cosines from the dispatched function (fused, as the batches'), the
+        // frames and the Jacobian's products here (`ChainUr::of`).
         let frames = ChainUr::of(model, q);
         let (axes, origin_m) = frames.tcp(&TcpParts::of(tool0_from_tcp));
         let columns = body_jacobian_r(&frames, &axes, origin_m);
@@ -248,10 +248,24 @@ pub fn body_jacobian(
 /// use `body_jacobian(..).det()` when exactness matters there.
 #[inline]
 pub fn det_body_jacobian(model: &DhModel, q: &JointVector) -> f64 {
-    det_body_jacobian_r(
-        &DetLengths::of(model),
-        &[q[0], q[1], q[2], q[3], q[4], q[5]],
-    )
+    // In the function `pulp` dispatches to, where `f64::mul_add` (the sines' fused steps,
+    // as in the batches) is the CPU's instruction.
+    struct One<'a> {
+        model: &'a DhModel,
+        q: &'a JointVector,
+    }
+    impl pulp::WithSimd for One<'_> {
+        type Output = f64;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) -> f64 {
+            let q = self.q;
+            det_body_jacobian_r(
+                &DetLengths::of(self.model),
+                &[q[0], q[1], q[2], q[3], q[4], q[5]],
+            )
+        }
+    }
+    pulp::Arch::new().dispatch(One { model, q })
 }
 
 /// The lengths [`det_body_jacobian`] takes from a model.

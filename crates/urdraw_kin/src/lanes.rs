@@ -62,6 +62,9 @@ pub(crate) trait Real:
     /// `self − a·b` for a product `a·b` that is exact (so that fusing the two changes no
     /// bit): one fused instruction on SIMD that has it, a multiply and a subtraction else.
     fn sub_exact_product(self, a: Self, b: f64) -> Self;
+    /// `self·b + c`, rounded once (a fused multiply-add: the CPU's instruction where the
+    /// code is built for one that has it, else the C library's `fma`, to the same bits).
+    fn mul_add(self, b: Self, c: Self) -> Self;
     /// The sine and cosine of `r + n·π/2` from those of `r`, where the two lowest bits of
     /// `n_bits`'s IEEE bit pattern are `n`'s: an odd `n` swaps them, bit 1 negates the sine,
     /// and bit 0 ≠ bit 1 (`n mod 4` is 1 or 2) the cosine.
@@ -121,6 +124,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sub_exact_product(self, a: Self, b: f64) -> Self {
         self - a * b
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        f64::mul_add(self, b, c)
     }
     // Bit arithmetic (an `xor`-swap; shifts and `xor`s for the signs), the same bits as `if`s
     // would give: where the `f64` kernels are built for baseline x86-64 (`sin_cos`, FK + J_b),
@@ -331,6 +338,10 @@ impl<S: Simd> Real for Wide<S> {
     #[inline(always)]
     fn any(mask: WideMask<S>) -> bool {
         mask.simd.first_true_m64s(mask.m) < S::F64_LANES
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        self.with(self.simd.mul_add_f64s(self.v, b.v, c.v))
     }
     #[inline(always)]
     fn sub_exact_product(self, a: Self, b: f64) -> Self {

@@ -68,7 +68,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > 1.0e5 || !x.is_finite() {
         return x.sin_cos();
     }
-    sin_cos_core(x)
+    sin_cos_core::<f64, false>(x)
 }
 
 /// [`sin_cos`] of `N` angles at once, lane by lane with the same arithmetic (so the results
@@ -77,15 +77,26 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// library afterwards.
 #[inline]
 pub fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
-    sin_cos_n(x)
+    sin_cos_lanes_of::<f64, N, false>(x)
 }
 
-/// [`sin_cos_lanes`] of any [`Real`]: each of the `N` values may itself be a batch's lanes.
+/// The kinematics kernels' sines and cosines, of any [`Real`] (each of the `N` values may
+/// itself be a batch's lanes): [`sin_cos_lanes`] with its polynomials in fused multiply-adds,
+/// two roundings fewer a step and half the instructions. The kernels run where the CPU's
+/// FMA is compiled in (`pulp`'s dispatch) or on SIMD registers; elsewhere `f64::mul_add` is
+/// the C library's `fma`, slow but the same bits, so a batch and a single call agree on every
+/// CPU.
 #[inline(always)]
 pub(crate) fn sin_cos_n<R: Real, const N: usize>(x: &[R; N]) -> ([R; N], [R; N]) {
+    sin_cos_lanes_of::<R, N, true>(x)
+}
+
+/// [`sin_cos_lanes`] (`FUSED` false) or [`sin_cos_n`] (true).
+#[inline(always)]
+fn sin_cos_lanes_of<R: Real, const N: usize, const FUSED: bool>(x: &[R; N]) -> ([R; N], [R; N]) {
     let (mut sines, mut cosines) = (*x, *x);
     for i in 0..N {
-        (sines[i], cosines[i]) = sin_cos_core(x[i]);
+        (sines[i], cosines[i]) = sin_cos_core::<R, FUSED>(x[i]);
     }
     for i in 0..N {
         // `!(|x| <= 1e5)` is also true for NaN and the infinities.
@@ -113,7 +124,7 @@ fn redo_rare_lanes<R: Real>(x: R, mut sines: R, mut cosines: R) -> (R, R) {
 /// signs are bit arithmetic on one `f64` and selects on a batch's lanes
 /// ([`Real::to_quadrant`]).
 #[inline(always)]
-fn sin_cos_core<R: Real>(x: R) -> (R, R) {
+fn sin_cos_core<R: Real, const FUSED: bool>(x: R) -> (R, R) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
     const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
@@ -146,12 +157,30 @@ fn sin_cos_core<R: Real>(x: R) -> (R, R) {
     // batches were waiting on the chain).
     let z2 = z * z;
     let z4 = z2 * z2;
-    let sin_poly = (z * S2 + S1) + z2 * (z * S4 + S3) + z4 * (z * S6 + S5);
-    let cos_poly = (z * C2 + C1) + z2 * (z * C4 + C3) + z4 * (z * C6 + C5);
-    let sin_r = r + r * z * sin_poly;
+    let (cos_poly, sin_r) = if FUSED {
+        /// `c[0] + z·c[1] + z²·(c[2] + z·c[3]) + z⁴·(c[4] + z·c[5])` in fused steps (a
+        /// function: a closure was not inlined into the SIMD function).
+        #[inline(always)]
+        fn poly<R: Real>(z: R, z2: R, z4: R, c: [f64; 6]) -> R {
+            let low = z.mul_add(z.splat(c[1]), z.splat(c[0]));
+            let middle = z2.mul_add(z.mul_add(z.splat(c[3]), z.splat(c[2])), low);
+            z4.mul_add(z.mul_add(z.splat(c[5]), z.splat(c[4])), middle)
+        }
+        let sin_poly = poly(z, z2, z4, [S1, S2, S3, S4, S5, S6]);
+        let cos_poly = poly(z, z2, z4, [C1, C2, C3, C4, C5, C6]);
+        (cos_poly, (r * z).mul_add(sin_poly, r))
+    } else {
+        let sin_poly = (z * S2 + S1) + z2 * (z * S4 + S3) + z4 * (z * S6 + S5);
+        let cos_poly = (z * C2 + C1) + z2 * (z * C4 + C3) + z4 * (z * C6 + C5);
+        (cos_poly, r + r * z * sin_poly)
+    };
     let hz = z * 0.5;
     let w = k(1.0) - hz;
-    let cos_r = w + (((k(1.0) - w) - hz) + z2 * cos_poly);
+    let cos_r = if FUSED {
+        w + z2.mul_add(cos_poly, (k(1.0) - w) - hz)
+    } else {
+        w + (((k(1.0) - w) - hz) + z2 * cos_poly)
+    };
     // The quadrant n mod 4 from those bits (|n| < 2^17 for |x| ≤ 1e5; the caller redoes
     // other lanes): odd quadrants swap sine and cosine, quadrants 2 and 3 negate the sine, and
     // 1 and 2 (bit 0 ≠ bit 1) the cosine.
@@ -298,9 +327,10 @@ mod tests {
     use pulp::Simd;
     use rand::{Rng, SeedableRng, rngs::SmallRng};
 
-    /// `sin_cos` in SIMD lanes (the batches' and the dispatched single FK's: their first two
-    /// reduction steps fused) is the scalar `sin_cos` bit for bit, at every width this CPU has,
-    /// over the whole fast path and the lanes redone by std.
+    /// The kernels' sines and cosines in SIMD lanes (the batches' and the dispatched single
+    /// FK's: the first two reduction steps fused, and the polynomials) are those of one `f64`
+    /// (`f64::mul_add`) bit for bit, at every width this CPU has, over the whole fast path and
+    /// the lanes redone by std; and within 2 ulp of std, as `sin_cos` is.
     #[test]
     fn sin_cos_in_lanes_is_the_scalar_one_at_every_simd_width() {
         // The fused steps rely on n·PIO2_1 and n·PIO2_2 being exact: the constants' low 20
@@ -336,9 +366,19 @@ mod tests {
             for chunk in xs.chunks(S::F64_LANES) {
                 let ([s], [c]) = sin_cos_n(&[Wide::load(simd, chunk)]);
                 for (j, &x) in chunk.iter().enumerate() {
-                    let (want_s, want_c) = sin_cos(x);
+                    let ([want_s], [want_c]) = sin_cos_n(&[x]);
                     assert_eq!(bits(s.lanes()[j]), bits(want_s), "{name}: sin({x})");
                     assert_eq!(bits(c.lanes()[j]), bits(want_c), "{name}: cos({x})");
+                    let (std_s, std_c) = x.sin_cos();
+                    let close = |a: f64, b: f64| {
+                        (a - b).abs() <= 2.3e-16
+                            || a.to_bits() == b.to_bits()
+                            || (a.is_nan() && b.is_nan())
+                    };
+                    assert!(
+                        close(want_s, std_s) && close(want_c, std_c),
+                        "{name}: sin_cos({x}) = ({want_s}, {want_c}), std ({std_s}, {std_c})"
+                    );
                 }
             }
         }
