@@ -5,8 +5,10 @@
 //! configurations side by side (the batch calls in `crate::batch`, structure of arrays).
 //! Every operation on `Wide` is the same IEEE operation lane by lane, and Rust never fuses or
 //! reorders floating-point arithmetic, so a batch's results are bit for bit those of the
-//! single calls. The one fused operation, [`Real::sub_exact_product`], is only used where the
-//! product is exact, so it rounds where the multiply and the subtraction would.
+//! single calls. The fused operations are the same on both: [`Real::sub_exact_product`] where
+//! the product is exact (so it rounds where the multiply and the subtraction would), and
+//! [`Real::mul_add`] in the kernels' sines and cosines, which every single call that uses them
+//! runs where the CPU's FMA is compiled in (`crate::math::sin_cos_n`).
 //! Data-dependent branches are selects: both sides are computed and each lane takes its own
 //! (`f64::max`, `clamp` and the comparisons keep `f64`'s NaN rules).
 //!

@@ -62,7 +62,9 @@ fn wrap_huge_to_pi(angle_rad: f64) -> f64 {
 /// by `π/2` with a three-part constant, then fdlibm's minimax kernels on `[-π/4, π/4]`
 /// (their polynomials evaluated by Estrin's scheme rather than fdlibm's Horner form). For
 /// `|x| ≤ 1e5` it is within 2 ulp of the correctly rounded result (tested against `f64::sin_cos`
-/// over seeded random inputs); larger or non-finite inputs go to the standard library.
+/// over seeded random inputs); larger or non-finite inputs go to the standard library. The
+/// UR-layout kernels use the same scheme with fused polynomials (`sin_cos_n`, crate-private),
+/// so their sines may differ from this one's in the last bit.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > 1.0e5 || !x.is_finite() {
