@@ -179,9 +179,16 @@ pub(crate) struct ChainUr<R> {
 /// The UR layout's frames in closed form, for one configuration or a batch's lanes.
 #[inline(always)]
 pub(crate) fn chain_ur_r<R: Real>(l: &UrLengths, q: &[R; 6]) -> ChainUr<R> {
-    let q23 = q[1] + q[2];
-    let (s, c) = sin_cos_n(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
+    let (s, c) = sin_cos_n(&ur_angles(q));
     chain_ur_from_sin_cos(l, &s, &c)
+}
+
+/// The six angles whose sines and cosines the UR layout's frames take: `q1`, `q2`, `q2+q3`,
+/// `(q2+q3)+q4`, `q5`, `q6` (the sums in that order, on every path).
+#[inline(always)]
+fn ur_angles<R: Real>(q: &[R; 6]) -> [R; 6] {
+    let q23 = q[1] + q[2];
+    [q[0], q[1], q23, q23 + q[3], q[4], q[5]]
 }
 
 /// [`chain_ur_r`] from the sines and cosines of `q1`, `q2`, `q2+q3`, `q2+q3+q4`, `q5`, `q6`.
@@ -300,7 +307,7 @@ fn sin_cos_one<S: Simd>(simd: S, q: &JointVector) -> ([f64; 6], [f64; 6]) {
             first_six(c[0].lanes(), c[1].lanes()),
         )
     } else {
-        sin_cos_n(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]])
+        sin_cos_n(&ur_angles(&std::array::from_fn(|i| q[i])))
     }
 }
 

@@ -128,8 +128,6 @@ fn redo_rare_lanes<R: Real>(x: R, mut sines: R, mut cosines: R) -> (R, R) {
 #[inline(always)]
 fn sin_cos_core<R: Real, const FUSED: bool>(x: R) -> (R, R) {
     const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
-    const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
-    const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
     const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
     const S1: f64 = -1.666_666_666_666_663_243_48e-01;
     const S2: f64 = 8.333_333_333_322_489_461_24e-03;
@@ -188,6 +186,11 @@ fn sin_cos_core<R: Real, const FUSED: bool>(x: R) -> (R, R) {
     // 1 and 2 (bit 0 ≠ bit 1) the cosine.
     R::to_quadrant(sin_r, cos_r, shifted)
 }
+
+/// fdlibm's first two parts of π/2 (e_rem_pio2.c), their low 20 bits zero: `n` times either
+/// is exact for `|n| < 2^20`.
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
 
 /// Rounds to the nearest integer (ties to even) for `|x| < 2^51`, with two additions: the
 /// standard `round` is a library call on baseline x86-64.
@@ -339,11 +342,8 @@ mod tests {
         // bits are zero. Random inputs cannot show it: fusing the rounded n·PIO2_3 too
         // changed none of these; only a remainder within ~1e-16 of a multiple of π/2 would.
         let low_20_bits = (1u64 << 20) - 1;
-        assert_eq!(1.570_796_326_734_125_614_17_f64.to_bits() & low_20_bits, 0);
-        assert_eq!(
-            6.077_100_506_303_965_976_6e-11_f64.to_bits() & low_20_bits,
-            0
-        );
+        assert_eq!(PIO2_1.to_bits() & low_20_bits, 0);
+        assert_eq!(PIO2_2.to_bits() & low_20_bits, 0);
         let mut rng = SmallRng::seed_from_u64(99);
         let xs: Vec<f64> = (0..20_000)
             .map(|i| match i % 3 {
